@@ -1,0 +1,201 @@
+"""Scripting API: cloths and the simulator.  Validates input, then delegates to ``muslin._engine``."""
+from __future__ import annotations
+
+from typing import Mapping, Sequence, Union
+
+import numpy as np
+
+from . import _engine
+from ._engine import Material
+
+MaterialLike = Union[str, Material]
+
+
+def material_presets() -> list[str]:
+    """Names accepted by ``Material.preset`` and by ``Cloth(material=...)``."""
+    return list(Material.preset_names())
+
+
+def _as_float_array(name: str, value, columns: int) -> np.ndarray:
+    array = np.asarray(value)
+    if array.dtype == object or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        raise TypeError(f"{name} must be a numeric array of shape (n, {columns}); got dtype {array.dtype}")
+    if array.ndim != 2 or array.shape[1] != columns:
+        raise ValueError(f"{name} must have shape (n, {columns}); got shape {array.shape}")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if not np.isfinite(array).all():
+        row = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise ValueError(f"{name} row {row} has a NaN or infinite coordinate: pass finite values")
+    return array
+
+
+def _as_index_array(name: str, value, shape_hint: str) -> np.ndarray:
+    array = np.asarray(value)
+    if array.size == 0 and array.dtype == np.float64:  # e.g. [] or np.empty((0, 3))
+        array = array.astype(np.int64)
+    if not np.issubdtype(array.dtype, np.integer):
+        raise TypeError(f"{name} must be an integer array {shape_hint}; got dtype {array.dtype} "
+                        f"(convert with .astype(np.int32) if the values are whole numbers)")
+    if array.size and (array.min() < np.iinfo(np.int32).min or array.max() > np.iinfo(np.int32).max):
+        raise ValueError(f"{name} has indices beyond the 32-bit range")
+    return np.ascontiguousarray(array, dtype=np.int32)
+
+
+class Cloth:
+    """One piece of cloth: a triangle mesh, its material and its pinned vertices.
+
+    vertices: (n, 3) rest positions in metres; triangles: (m, 3) vertex indices;
+    material: a preset name (see :func:`material_presets`) or a :class:`Material`;
+    pinned: vertex indices held at their targets (default: where they start).
+    """
+
+    def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth"):
+        self.vertices = _as_float_array("vertices", vertices, 3)
+        self.triangles = _as_index_array("triangles", triangles, "of shape (m, 3)")
+        if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
+            raise ValueError(f"triangles must have shape (m, 3); got shape {self.triangles.shape}")
+        if len(self.vertices) == 0 or len(self.triangles) == 0:
+            raise ValueError(f"cloth '{name}' is empty ({len(self.vertices)} vertices, {len(self.triangles)} "
+                             "triangles): pass at least one triangle")
+        if isinstance(material, str):
+            material = Material.preset(material)
+        elif not isinstance(material, Material):
+            raise TypeError(f"material must be a preset name {material_presets()} or a muslin.Material; "
+                            f"got {type(material).__name__}")
+        material.validate()
+        self.material = material
+        pins = _as_index_array("pinned", [] if pinned is None else pinned, "of vertex indices")
+        if pins.ndim != 1:
+            raise ValueError(f"pinned must be a 1-D array of vertex indices; got shape {pins.shape}")
+        self.pinned = pins
+        self.name = str(name)
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.vertices)
+
+    def _desc(self) -> _engine.ClothDesc:
+        return _engine.ClothDesc(self.vertices, self.triangles, self.material, self.pinned.tolist(), self.name)
+
+    def __repr__(self) -> str:
+        return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
+                f"pinned={len(self.pinned)})")
+
+
+class Simulator:
+    """Implicit-Euler cloth simulation of one or more :class:`Cloth` objects.
+
+    dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps);
+    gravity: m/s^2; threads: engine threads (results are identical for any count);
+    air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
+    """
+
+    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
+                 gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
+                 cg_max_iterations: int = 1000):
+        self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
+        if not self.cloths:
+            raise ValueError("Simulator needs at least one Cloth")
+        for c in self.cloths:
+            if not isinstance(c, Cloth):
+                raise TypeError(f"Simulator takes muslin.Cloth objects; got {type(c).__name__}")
+        gravity = np.asarray(gravity, dtype=np.float64)
+        if gravity.shape != (3,):
+            raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
+        for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance)):
+            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+                raise TypeError(f"{label} must be a number; got {type(value).__name__}")
+        for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+                raise TypeError(f"{label} must be an integer; got {type(value).__name__}")
+        params = _engine.SimulatorParams(dt=float(dt), substeps=int(substeps), gravity=gravity, threads=int(threads),
+                                         air_drag=float(air_drag), cg_tolerance=float(cg_tolerance),
+                                         cg_max_iterations=int(cg_max_iterations))
+        self._engine = _engine.Simulator([c._desc() for c in self.cloths], params)
+
+    # --- stepping -----------------------------------------------------------------------------
+    def _pin_targets(self, pin_targets) -> np.ndarray | None:
+        if pin_targets is None:
+            return None
+        if not isinstance(pin_targets, Mapping):
+            if len(self.cloths) != 1:
+                raise ValueError("with several cloths pass pin_targets as {cloth_index: (k, 3) array}")
+            pin_targets = {0: pin_targets}
+        targets = np.array(self._engine.pin_positions(), dtype=np.float64).reshape(-1, 3)
+        for index, value in pin_targets.items():
+            if not 0 <= int(index) < len(self.cloths):
+                raise ValueError(f"pin_targets names cloth {index}, but there are {len(self.cloths)} cloths")
+            k = self._engine.num_pins(int(index))
+            array = _as_float_array(f"pin_targets[{index}]", value, 3)
+            if len(array) != k:
+                raise ValueError(f"pin_targets[{index}] has {len(array)} rows but cloth "
+                                 f"'{self.cloths[int(index)].name}' has {k} pinned vertices: one target per pin")
+            start = self._engine.pin_offset(int(index))
+            targets[start:start + k] = array
+        return targets
+
+    def step(self, pin_targets=None) -> None:
+        """Advance one substep; ``pin_targets`` are the pinned positions at the end of the step."""
+        self._engine.step(self._pin_targets(pin_targets))
+
+    def advance_frame(self, pin_targets=None) -> None:
+        """Advance one frame (``substeps`` steps), pin targets interpolated linearly within it."""
+        self._engine.advance_frame(self._pin_targets(pin_targets))
+
+    # --- state ----------------------------------------------------------------------------------
+    def _check_index(self, i: int) -> int:
+        if not 0 <= int(i) < len(self.cloths):
+            raise IndexError(f"cloth index {i} out of range: the simulator has {len(self.cloths)} cloths")
+        return int(i)
+
+    def positions(self, i: int = 0) -> np.ndarray:
+        """(n_i, 3) read-only view of cloth i's positions; it updates as the simulation steps."""
+        return self._engine.positions(self._check_index(i))
+
+    def velocities(self, i: int = 0) -> np.ndarray:
+        return self._engine.velocities(self._check_index(i))
+
+    def kinetic_energy(self) -> float:
+        return self._engine.kinetic_energy()
+
+    def set_threads(self, threads: int) -> None:
+        self._engine.set_threads(int(threads))
+
+    @property
+    def num_cloths(self) -> int:
+        return len(self.cloths)
+
+    @property
+    def dt(self) -> float:
+        return self._engine.params.dt
+
+    @property
+    def substeps(self) -> int:
+        return self._engine.params.substeps
+
+    @property
+    def frame_duration(self) -> float:
+        return self.dt * self.substeps
+
+    @property
+    def frame(self) -> int:
+        return self._engine.frame_count
+
+    @property
+    def step_count(self) -> int:
+        return self._engine.step_count
+
+    @property
+    def time(self) -> float:
+        return self._engine.time
+
+    def stats(self) -> dict:
+        """Last step's phase seconds and CG outcome, plus running totals (``total_*``)."""
+        stats = self._engine.last_stats()
+        totals = self._engine.total_stats()
+        stats["total_steps"] = self.step_count
+        stats["total_seconds"] = totals["step"]
+        for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step",
+                    "cg_iterations"):
+            stats[f"total_{key}"] = totals[key]
+        return stats

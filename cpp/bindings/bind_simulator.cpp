@@ -1,0 +1,133 @@
+#include "bindings.hpp"
+#include "muslin/sim/simulator.hpp"
+
+namespace muslin::bindings {
+
+namespace {
+
+using RowMajorX3 = py::array_t<double, py::array::c_style>;
+
+/// Read-only numpy view of rows [begin, begin + count) of an #V x 3 array owned by `owner`.
+py::array rows_view(const MatX3& m, Index begin, Index count, py::handle owner) {
+    py::array view(py::dtype::of<double>(), {static_cast<py::ssize_t>(count), py::ssize_t(3)},
+                   {static_cast<py::ssize_t>(3 * sizeof(double)), static_cast<py::ssize_t>(sizeof(double))},
+                   m.data() + 3 * static_cast<size_t>(begin), owner);
+    view.attr("setflags")(py::arg("write") = false);
+    return view;
+}
+
+py::dict stats_dict(const StepStats& s) {
+    py::dict d;
+    d["forces"] = s.forces;
+    d["assembly"] = s.assembly;
+    d["pc_setup"] = s.pc_setup;
+    d["pc_apply"] = s.pc_apply;
+    d["spmv"] = s.spmv;
+    d["vector_ops"] = s.vector_ops;
+    d["solve"] = s.solve;
+    d["step"] = s.step;
+    d["cg_iterations"] = s.cg_iterations;
+    d["cg_residual"] = s.cg_residual;
+    d["cg_converged"] = s.cg_converged;
+    return d;
+}
+
+}  // namespace
+
+void define_simulator(py::module_& m) {
+    static py::exception<SimulationError> simulation_error(m, "SimulationError", PyExc_RuntimeError);
+
+    py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
+        .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name) {
+                 return ClothDesc{std::move(rest), std::move(triangles), material, std::move(pinned), std::move(name)};
+             }),
+             py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth")
+        .def_readonly("rest", &ClothDesc::rest)
+        .def_readonly("triangles", &ClothDesc::triangles)
+        .def_readonly("material", &ClothDesc::material)
+        .def_readonly("pinned", &ClothDesc::pinned)
+        .def_readonly("name", &ClothDesc::name);
+
+    py::class_<SimulatorParams>(m, "SimulatorParams")
+        .def(py::init([](double dt, int substeps, Vec3 gravity, int threads, double air_drag, double cg_tolerance,
+                         int cg_max_iterations) {
+                 SimulatorParams p;
+                 p.dt = dt;
+                 p.substeps = substeps;
+                 p.gravity = gravity;
+                 p.threads = threads;
+                 p.air_drag = air_drag;
+                 p.cg.tolerance = cg_tolerance;
+                 p.cg.max_iterations = cg_max_iterations;
+                 p.validate();
+                 return p;
+             }),
+             py::arg("dt") = SimulatorParams{}.dt, py::arg("substeps") = SimulatorParams{}.substeps,
+             py::arg("gravity") = SimulatorParams{}.gravity, py::arg("threads") = SimulatorParams{}.threads,
+             py::arg("air_drag") = SimulatorParams{}.air_drag, py::arg("cg_tolerance") = SimulatorParams{}.cg.tolerance,
+             py::arg("cg_max_iterations") = SimulatorParams{}.cg.max_iterations)
+        .def_readonly("dt", &SimulatorParams::dt)
+        .def_readonly("substeps", &SimulatorParams::substeps)
+        .def_readonly("gravity", &SimulatorParams::gravity)
+        .def_readonly("threads", &SimulatorParams::threads)
+        .def_readonly("air_drag", &SimulatorParams::air_drag)
+        .def_property_readonly("cg_tolerance", [](const SimulatorParams& p) { return p.cg.tolerance; })
+        .def_property_readonly("cg_max_iterations", [](const SimulatorParams& p) { return p.cg.max_iterations; });
+
+    py::class_<Simulator>(m, "Simulator")
+        .def(py::init<const std::vector<ClothDesc>&, const SimulatorParams&>(), py::arg("cloths"), py::arg("params"),
+             py::call_guard<py::gil_scoped_release>())
+        .def("step", [](Simulator& s, std::optional<MatX3> targets) {
+                 py::gil_scoped_release release;
+                 s.step(targets ? &*targets : nullptr);
+             }, py::arg("pin_targets") = py::none())
+        .def("advance_frame", [](Simulator& s, std::optional<MatX3> targets) {
+                 py::gil_scoped_release release;
+                 s.advance_frame(targets ? &*targets : nullptr);
+             }, py::arg("pin_targets") = py::none())
+        .def("positions", [](py::object self, Index cloth) {
+                 const Simulator& s = self.cast<const Simulator&>();
+                 return rows_view(s.positions(), s.model().offset(cloth), s.model().num_cloth_vertices(cloth), self);
+             }, py::arg("cloth") = 0)
+        .def("velocities", [](py::object self, Index cloth) {
+                 const Simulator& s = self.cast<const Simulator&>();
+                 return rows_view(s.velocities(), s.model().offset(cloth), s.model().num_cloth_vertices(cloth), self);
+             }, py::arg("cloth") = 0)
+        .def("set_state", [](Simulator& s, const MatX3& x, const MatX3& v) {
+                 if (x.rows() != s.positions().rows() || v.rows() != s.velocities().rows())
+                     throw std::invalid_argument("set_state: positions and velocities must be #V x 3 for the whole scene");
+                 s.positions_mutable() = x;
+                 s.velocities_mutable() = v;
+             }, py::arg("positions"), py::arg("velocities"))
+        .def("pin_positions", &Simulator::pin_positions)
+        .def("set_threads", &Simulator::set_threads, py::arg("threads"))
+        .def_property_readonly("params", &Simulator::params)
+        .def_property_readonly("num_cloths", [](const Simulator& s) { return s.model().num_cloths(); })
+        .def("num_vertices", [](const Simulator& s, Index c) { return s.model().num_cloth_vertices(c); }, py::arg("cloth") = 0)
+        .def("num_pins", [](const Simulator& s, Index c) { return s.model().num_pins_of(c); }, py::arg("cloth") = 0)
+        .def("pin_offset", [](const Simulator& s, Index c) { return s.model().pin_offset(c); }, py::arg("cloth") = 0)
+        .def_property_readonly("total_vertices", [](const Simulator& s) { return s.model().num_vertices(); })
+        .def_property_readonly("total_pins", [](const Simulator& s) { return s.model().pinned().size(); })
+        .def_property_readonly("vertex_mass", [](const Simulator& s) { return s.model().vertex_mass(); })
+        .def_property_readonly("step_count", &Simulator::step_count)
+        .def_property_readonly("frame_count", &Simulator::frame_count)
+        .def_property_readonly("time", &Simulator::time)
+        .def("kinetic_energy", &Simulator::kinetic_energy)
+        .def("last_stats", [](const Simulator& s) { return stats_dict(s.last_stats()); })
+        .def("total_stats", [](const Simulator& s) { return stats_dict(s.total_stats()); })
+        .def("elastic_forces", &Simulator::elastic_forces, py::arg("x"))
+        .def("elastic_energy", &Simulator::elastic_energy, py::arg("x"))
+        .def("stiffness", &Simulator::stiffness, py::arg("x"))
+        .def("system", [](Simulator& s) {
+                 BlockSymMatrix<double> A;
+                 VecX b;
+                 s.system(A, b);
+                 return py::make_tuple(std::move(A), std::move(b));
+             }, "The (A, b) of the next step's linear system.")
+        .def_property_readonly("free_mask", [](const Simulator& s) {
+                 const auto& mask = s.model().free_mask();
+                 return std::vector<bool>(mask.begin(), mask.end());
+             });
+}
+
+}  // namespace muslin::bindings

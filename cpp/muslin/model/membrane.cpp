@@ -1,0 +1,130 @@
+#include "muslin/model/membrane.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace muslin {
+
+void polar_decomposition_3x2(const Mat32& F, Mat32& R, Mat2& S) {
+    const Mat2 C = F.transpose() * F;
+    const double det = C.determinant();
+    const double trace = C.trace();
+    if (det > 1e-24 * trace * trace && trace > 0.0) {
+        // Closed-form square root of a 2x2 SPD matrix: sqrt(C) = (C + sqrt(det) I) / sqrt(tr C + 2 sqrt(det)).
+        const double s = std::sqrt(det);
+        S = (C + s * Mat2::Identity()) / std::sqrt(trace + 2.0 * s);
+        R = F * S.inverse();
+        return;
+    }
+    // Collapsed triangle: orthonormalise the columns (Gram-Schmidt), with a fallback axis.
+    Vec3 r0 = F.col(0);
+    if (r0.norm() < 1e-300) r0 = F.col(1);
+    if (r0.norm() < 1e-300) r0 = Vec3::UnitX();
+    r0.normalize();
+    Vec3 r1 = F.col(1) - F.col(1).dot(r0) * r0;
+    if (r1.norm() < 1e-12 * (F.col(1).norm() + 1e-300)) {
+        r1 = r0.unitOrthogonal();
+    }
+    r1.normalize();
+    R.col(0) = r0;
+    R.col(1) = r1;
+    S = R.transpose() * F;
+}
+
+MembraneEnergy::MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
+                               const std::vector<Index>& triangle_material)
+    : m_topology(topology) {
+    const Index nf = topology.num_triangles();
+    const MatX3i& T = topology.triangles();
+    m_rest_inverse.resize(nf);
+    m_rest_area.resize(nf);
+    m_mu_volume.resize(nf);
+    m_lambda_volume.resize(nf);
+    for (Index f = 0; f < nf; ++f) {
+        const Vec3 x0 = rest.row(T(f, 0)), x1 = rest.row(T(f, 1)), x2 = rest.row(T(f, 2));
+        const Vec3 e1 = x1 - x0, e2 = x2 - x0;
+        const Vec3 n = e1.cross(e2);
+        const double area = 0.5 * n.norm();
+        const double scale = std::max({e1.squaredNorm(), e2.squaredNorm(), (x2 - x1).squaredNorm()});
+        if (!(area > 1e-10 * scale) || !(area > 0.0))
+            throw std::invalid_argument("triangle " + std::to_string(f) + " (" + std::to_string(T(f, 0)) + ", " +
+                                        std::to_string(T(f, 1)) + ", " + std::to_string(T(f, 2)) +
+                                        ") has zero area in the rest shape (degenerate): remove or fix it");
+        const Vec3 u = e1.normalized();
+        const Vec3 v = n.cross(e1).normalized();
+        Mat2 Dm;
+        Dm << e1.norm(), e2.dot(u), 0.0, e2.dot(v);
+        m_rest_inverse[f] = Dm.inverse();
+        m_rest_area[f] = area;
+        const Material& mat = materials.at(triangle_material.at(f));
+        m_mu_volume[f] = mat.lame_mu() * area * mat.thickness_m;
+        m_lambda_volume[f] = mat.lame_lambda() * area * mat.thickness_m;
+    }
+}
+
+namespace {
+
+struct TriangleKinematics {
+    Mat32 R;
+    Mat2 S;
+    Vec2 g[3];  ///< gradients of the linear shape functions in the rest frame
+};
+
+inline TriangleKinematics kinematics(const MatX3& x, const MatX3i& T, Index f, const Mat2& Dm_inv) {
+    TriangleKinematics k;
+    const Vec3 x0 = x.row(T(f, 0));
+    Mat32 Ds;
+    Ds.col(0) = x.row(T(f, 1)).transpose() - x0;
+    Ds.col(1) = x.row(T(f, 2)).transpose() - x0;
+    const Mat32 F = Ds * Dm_inv;
+    polar_decomposition_3x2(F, k.R, k.S);
+    k.g[1] = Dm_inv.row(0).transpose();
+    k.g[2] = Dm_inv.row(1).transpose();
+    k.g[0] = -(k.g[1] + k.g[2]);
+    return k;
+}
+
+}  // namespace
+
+double MembraneEnergy::energy(const MatX3& x) const {
+    const MatX3i& T = m_topology.triangles();
+    double total = 0.0;
+    for (Index f = 0; f < num_triangles(); ++f) {
+        const TriangleKinematics k = kinematics(x, T, f, m_rest_inverse[f]);
+        const Mat2 strain = k.S - Mat2::Identity();
+        const double tr = strain.trace();
+        total += m_mu_volume[f] * strain.squaredNorm() + 0.5 * m_lambda_volume[f] * tr * tr;
+    }
+    return total;
+}
+
+void MembraneEnergy::compute(const MatX3& x, std::vector<Vec3>& forces, std::vector<Mat3>* blocks,
+                             const std::vector<double>& block_scale, const Parallelism& par) const {
+    const MatX3i& T = m_topology.triangles();
+    const Index nf = num_triangles();
+    forces.resize(3 * static_cast<size_t>(nf));
+    if (blocks) blocks->resize(kBlocksPerTriangle * static_cast<size_t>(nf));
+    static constexpr int kPairs[kBlocksPerTriangle][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+    parallel_for(nf, par, [&](Index f0, Index f1) {
+        for (Index f = f0; f < f1; ++f) {
+            const TriangleKinematics k = kinematics(x, T, f, m_rest_inverse[f]);
+            const double mu = m_mu_volume[f], lambda = m_lambda_volume[f];
+            const Mat2 strain = k.S - Mat2::Identity();
+            // First Piola stress times volume: A h R (2 mu eps + lambda tr(eps) I).
+            const Mat32 P = k.R * (2.0 * mu * strain + lambda * strain.trace() * Mat2::Identity());
+            for (int a = 0; a < 3; ++a) forces[3 * f + a] = -P * k.g[a];
+            if (!blocks) continue;
+            // Warped linear stiffness: R [mu (g_a.g_b) I + mu g_b g_a^T + lambda g_a g_b^T] R^T.
+            const double s = block_scale[f];
+            for (int p = 0; p < kBlocksPerTriangle; ++p) {
+                const Vec2& ga = k.g[kPairs[p][0]];
+                const Vec2& gb = k.g[kPairs[p][1]];
+                const Mat2 K2 = mu * ga.dot(gb) * Mat2::Identity() + mu * gb * ga.transpose() + lambda * ga * gb.transpose();
+                (*blocks)[kBlocksPerTriangle * f + p] = s * (k.R * K2 * k.R.transpose());
+            }
+        }
+    });
+}
+
+}  // namespace muslin

@@ -1,0 +1,51 @@
+#pragma once
+#include <vector>
+
+#include "muslin/common/parallel.hpp"
+#include "muslin/mesh/topology.hpp"
+#include "muslin/model/material.hpp"
+
+namespace muslin {
+
+/// Co-rotated linear FEM membrane on triangles (Etzmuss, Keckeisen, Strasser 2003; paper sec. 3.1).
+///
+/// Per triangle, F = [x1-x0, x2-x0] Dm^-1 (3x2) is polar-decomposed, F = R S (R: orthonormal 3x2
+/// columns, S: 2x2 SPD), and the plane-stress linear energy acts on the rotated strain S - I:
+///     E = A h ( mu |S - I|^2 + lambda/2 tr(S - I)^2 ),   P = dE/dF / (A h) = R (2 mu (S-I) + lambda tr(S-I) I).
+/// The force -dE/dx is exact; rigid rotations give none.  The stiffness used by the linearized
+/// implicit step is the co-rotated ("warped") linear stiffness R K0 R^T, i.e. the Hessian with R
+/// frozen: symmetric positive semi-definite in every configuration, as the paper's single SPD
+/// solve per step needs, and equal to the exact Hessian at any rigidly moved rest state.
+class MembraneEnergy final {
+public:
+    /// rest: #V x 3 rest positions (m); triangle_material[f] indexes `materials`.
+    /// Throws std::invalid_argument for triangles with (near-)zero rest area.
+    MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
+                   const std::vector<Index>& triangle_material);
+
+    Index num_triangles() const { return static_cast<Index>(m_rest_area.size()); }
+    const std::vector<double>& rest_areas() const { return m_rest_area; }
+
+    double energy(const MatX3& x) const;
+
+    /// Local block order of a triangle's stiffness: (0,0) (1,1) (2,2) (0,1) (0,2) (1,2).
+    static constexpr int kBlocksPerTriangle = 6;
+
+    /// Per-triangle forces (3 per triangle, triangle-major) and, if `blocks` is not null, the six
+    /// 3x3 stiffness blocks (upper local triangle, order above) of each triangle scaled by
+    /// `block_scale[f]` (the integrator's per-element factor).  Parallel over triangles.
+    void compute(const MatX3& x, std::vector<Vec3>& forces, std::vector<Mat3>* blocks,
+                 const std::vector<double>& block_scale, const Parallelism& par) const;
+
+private:
+    const Topology& m_topology;
+    std::vector<Mat2> m_rest_inverse;   ///< Dm^-1 per triangle (rest edge matrix in its own 2-D frame)
+    std::vector<double> m_rest_area;    ///< A per triangle
+    std::vector<double> m_mu_volume;    ///< mu * A * h
+    std::vector<double> m_lambda_volume;///< lambda * A * h
+};
+
+/// Polar decomposition of a 3x2 deformation gradient, F = R S; robust for collapsed F.
+void polar_decomposition_3x2(const Mat32& F, Mat32& R, Mat2& S);
+
+}  // namespace muslin

@@ -1,0 +1,68 @@
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "muslin/mesh/topology.hpp"
+#include "muslin/model/bending.hpp"
+#include "muslin/model/material.hpp"
+#include "muslin/model/membrane.hpp"
+
+namespace muslin {
+
+/// One cloth as the user gives it: rest mesh, material and pinned vertex indices (user order).
+struct ClothDesc {
+    MatX3 rest;             ///< #V x 3, metres
+    MatX3i triangles;       ///< #F x 3
+    Material material;
+    std::vector<Index> pinned;
+    std::string name = "cloth";
+};
+
+/// Static description of every cloth in a scene, concatenated in the given order (warp.sim's
+/// Model): topology, rest shape, lumped masses, materials, pins and the energies built on them.
+/// Vertex i of cloth c is global vertex offset(c) + i, so user order is preserved.
+class SceneModel final {
+public:
+    /// Validates everything and throws std::invalid_argument with a message naming the cloth.
+    explicit SceneModel(const std::vector<ClothDesc>& cloths);
+    SceneModel(const SceneModel&) = delete;
+    SceneModel& operator=(const SceneModel&) = delete;
+
+    Index num_vertices() const { return m_topology->num_vertices(); }
+    Index num_cloths() const { return static_cast<Index>(m_offsets.size()) - 1; }
+    Index offset(Index cloth) const { return m_offsets.at(cloth); }
+    Index num_cloth_vertices(Index cloth) const { return m_offsets.at(cloth + 1) - m_offsets.at(cloth); }
+    const std::string& name(Index cloth) const { return m_names.at(cloth); }
+
+    const Topology& topology() const { return *m_topology; }
+    const MatX3& rest() const { return m_rest; }
+    const VecX& vertex_mass() const { return m_vertex_mass; }  ///< kg, lumped (A rho / 3 per corner)
+    const VecX& vertex_area() const { return m_vertex_area; }  ///< m^2, lumped (A / 3 per corner)
+    const std::vector<Material>& materials() const { return m_materials; }  ///< one per cloth
+    const std::vector<Index>& triangle_material() const { return m_triangle_material; }
+    /// Global indices of pinned vertices, cloth by cloth in each cloth's given order.
+    const std::vector<Index>& pinned() const { return m_pinned; }
+    Index num_pins_of(Index cloth) const { return m_pin_offsets.at(cloth + 1) - m_pin_offsets.at(cloth); }
+    Index pin_offset(Index cloth) const { return m_pin_offsets.at(cloth); }
+    /// 1 for free vertices, 0 for pinned ones (the CG filter).
+    const std::vector<char>& free_mask() const { return m_free_mask; }
+
+    const MembraneEnergy& membrane() const { return *m_membrane; }
+    const BendingEnergy& bending() const { return *m_bending; }
+
+private:
+    std::vector<Index> m_offsets, m_pin_offsets;
+    std::vector<std::string> m_names;
+    std::unique_ptr<Topology> m_topology;
+    MatX3 m_rest;
+    VecX m_vertex_mass, m_vertex_area;
+    std::vector<Material> m_materials;
+    std::vector<Index> m_triangle_material;
+    std::vector<Index> m_pinned;
+    std::vector<char> m_free_mask;
+    std::unique_ptr<MembraneEnergy> m_membrane;
+    std::unique_ptr<BendingEnergy> m_bending;
+};
+
+}  // namespace muslin

@@ -1,0 +1,161 @@
+#include "muslin/sim/simulator.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace muslin {
+
+void SimulatorParams::validate() const {
+    auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+    if (!(std::isfinite(dt) && dt > 0.0)) fail("dt must be a positive number of seconds (e.g. 1/240); got " + std::to_string(dt));
+    if (dt > 0.1) fail("dt = " + std::to_string(dt) + " s is too large for cloth: use at most 0.1 s (typically 1/240 s)");
+    if (substeps < 1 || substeps > 10000) fail("substeps must be between 1 and 10000; got " + std::to_string(substeps));
+    if (!gravity.allFinite() || gravity.norm() > 1e4) fail("gravity must be a finite vector of at most 1e4 m/s^2");
+    if (threads < 1 || threads > 4096) fail("threads must be at least 1; got " + std::to_string(threads));
+    if (!(std::isfinite(air_drag) && air_drag >= 0.0 && air_drag <= 1e4))
+        fail("air_drag must be in [0, 1e4] N*s/m^3; got " + std::to_string(air_drag));
+    if (!(std::isfinite(cg.tolerance) && cg.tolerance > 0.0 && cg.tolerance < 1.0))
+        fail("cg_tolerance must be in (0, 1), e.g. 1e-5; got " + std::to_string(cg.tolerance));
+    if (cg.max_iterations < 1) fail("cg_max_iterations must be at least 1; got " + std::to_string(cg.max_iterations));
+}
+
+Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params) : m_params(params) {
+    m_params.validate();
+    m_model = std::make_unique<SceneModel>(cloths);
+    m_par.threads = m_params.threads;
+    m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag);
+    m_A = BlockSymMatrix<double>(m_system->pattern());
+    m_x = m_model->rest();
+    m_v = MatX3::Zero(m_x.rows(), 3);
+    m_dv = VecX::Zero(3 * m_x.rows());
+}
+
+void Simulator::set_threads(int threads) {
+    if (threads < 1) throw std::invalid_argument("threads must be at least 1; got " + std::to_string(threads));
+    m_params.threads = threads;
+    m_par.threads = threads;
+}
+
+MatX3 Simulator::pin_positions() const {
+    const auto& pins = m_model->pinned();
+    MatX3 p(pins.size(), 3);
+    for (size_t k = 0; k < pins.size(); ++k) p.row(k) = m_x.row(pins[k]);
+    return p;
+}
+
+double Simulator::kinetic_energy() const {
+    const VecX& m = m_model->vertex_mass();
+    double e = 0.0;
+    for (Index i = 0; i < m_v.rows(); ++i) e += 0.5 * m[i] * m_v.row(i).squaredNorm();
+    return e;
+}
+
+void Simulator::system(BlockSymMatrix<double>& A, VecX& b) {
+    AssemblyTimers timers;
+    A = BlockSymMatrix<double>(m_system->pattern());
+    m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
+}
+
+void Simulator::check_finite(const MatX3& x, const MatX3& v) const {
+    for (Index i = 0; i < x.rows(); ++i) {
+        if (x.row(i).allFinite() && v.row(i).allFinite()) continue;
+        Index cloth = 0;
+        while (cloth + 1 < m_model->num_cloths() && i >= m_model->offset(cloth + 1)) ++cloth;
+        const long step = m_step_count + 1;
+        std::ostringstream msg;
+        msg << "simulation became unstable at frame " << (m_step_count / m_params.substeps + 1) << ", step " << step
+            << " (substep " << (m_step_count % m_params.substeps + 1) << " of " << m_params.substeps
+            << "): cloth '" << m_model->name(cloth) << "' vertex " << (i - m_model->offset(cloth))
+            << " has a non-finite position or velocity. The state was left at the last good step; "
+               "try more substeps (smaller dt), a tighter cg_tolerance or a less extreme material.";
+        throw SimulationError(msg.str());
+    }
+}
+
+void Simulator::step(const MatX3* pin_targets) {
+    const auto& pins = m_model->pinned();
+    const double h = m_params.dt;
+    if (pin_targets && pin_targets->rows() != static_cast<Index>(pins.size()))
+        throw std::invalid_argument("pin targets have " + std::to_string(pin_targets->rows()) + " rows but the scene has " +
+                                    std::to_string(pins.size()) + " pinned vertices: pass one target per pin");
+    if (pin_targets && !pin_targets->allFinite())
+        throw std::invalid_argument("pin targets contain NaN or infinite values: pass finite positions");
+    StepStats stats;
+    {
+        ScopedTimer step_timer(stats.step);
+        AssemblyTimers assembly;
+        m_system->assemble(m_x, m_v, m_params.gravity, m_A, m_b, m_par, assembly);
+        stats.forces = assembly.forces;
+        stats.assembly = assembly.assembly;
+        {
+            ScopedTimer t(stats.pc_setup);
+            m_preconditioner.setup(m_A, m_par);
+        }
+        // Warm start from the previous step's dv on free vertices; pinned vertices get the exact
+        // velocity change that lands them on their targets (the constraint-filtered unknowns).
+        for (size_t k = 0; k < pins.size(); ++k) {
+            const Index i = pins[k];
+            const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+            m_dv.segment<3>(3 * i) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+        }
+        PcgTimers pcg_timers;
+        PcgResult result;
+        {
+            ScopedTimer t(stats.solve);
+            result = pcg(m_A, m_preconditioner, m_b, m_dv, m_model->free_mask(), m_params.cg, m_par, pcg_timers);
+        }
+        stats.pc_apply = pcg_timers.pc_apply;
+        stats.spmv = pcg_timers.spmv;
+        stats.vector_ops = pcg_timers.vector_ops;
+        stats.cg_iterations = result.iterations;
+        stats.cg_residual = result.relative_residual;
+        stats.cg_converged = result.converged;
+
+        MatX3 v1 = m_v;
+        flat(v1) += m_dv;
+        MatX3 x1 = m_x + h * v1;
+        for (size_t k = 0; k < pins.size(); ++k) {
+            const Index i = pins[k];
+            const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+            v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
+            x1.row(i) = target.transpose();  // exactly on target, no round-off drift
+        }
+        check_finite(x1, v1);
+        // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
+        m_x = x1;
+        m_v = v1;
+    }
+    ++m_step_count;
+    m_last = stats;
+    m_total.forces += stats.forces;
+    m_total.assembly += stats.assembly;
+    m_total.pc_setup += stats.pc_setup;
+    m_total.pc_apply += stats.pc_apply;
+    m_total.spmv += stats.spmv;
+    m_total.vector_ops += stats.vector_ops;
+    m_total.solve += stats.solve;
+    m_total.step += stats.step;
+    m_total.cg_iterations += stats.cg_iterations;
+    m_total.cg_converged = m_total.cg_converged && stats.cg_converged;
+}
+
+void Simulator::advance_frame(const MatX3* pin_targets) {
+    const int n = m_params.substeps;
+    if (!pin_targets) {
+        for (int s = 0; s < n; ++s) step(nullptr);
+    } else {
+        if (pin_targets->rows() != static_cast<Index>(m_model->pinned().size()))
+            throw std::invalid_argument("pin targets have " + std::to_string(pin_targets->rows()) +
+                                        " rows but the scene has " + std::to_string(m_model->pinned().size()) +
+                                        " pinned vertices: pass one target per pin");
+        const MatX3 start = pin_positions();
+        for (int s = 0; s < n; ++s) {
+            const double w = static_cast<double>(s + 1) / n;
+            const MatX3 target = (s + 1 == n) ? *pin_targets : MatX3((1.0 - w) * start + w * (*pin_targets));
+            step(&target);
+        }
+    }
+    ++m_frame_count;
+}
+
+}  // namespace muslin

@@ -1,0 +1,92 @@
+#pragma once
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "muslin/linalg/block_jacobi.hpp"
+#include "muslin/linalg/pcg.hpp"
+#include "muslin/sim/implicit_euler.hpp"
+
+namespace muslin {
+
+/// A step whose state turned non-finite; the simulator keeps its last good state.
+class SimulationError final : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+struct SimulatorParams {
+    double dt = 1.0 / 240.0;       ///< seconds per substep
+    int substeps = 10;             ///< substeps per frame; frame duration = dt * substeps
+    Vec3 gravity{0.0, 0.0, -9.81}; ///< m/s^2
+    int threads = 1;
+    double air_drag = 0.5;         ///< linear drag, N*s/m^3 (force per area per velocity)
+    PcgSettings cg;
+
+    /// Throws std::invalid_argument naming the parameter and a sensible range.
+    void validate() const;
+};
+
+/// Per-step statistics: phase seconds with the paper's names (sec. 6.2) and the CG outcome.
+struct StepStats {
+    double forces = 0.0, assembly = 0.0, pc_setup = 0.0, pc_apply = 0.0, spmv = 0.0, vector_ops = 0.0;
+    double solve = 0.0, step = 0.0;
+    int cg_iterations = 0;
+    double cg_residual = 0.0;
+    bool cg_converged = true;
+};
+
+/// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
+/// Static data lives in SceneModel, the physics in ImplicitEulerSystem, the solver in pcg().
+class Simulator final {
+public:
+    Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params);
+
+    const SceneModel& model() const { return *m_model; }
+    const SimulatorParams& params() const { return m_params; }
+    void set_threads(int threads);
+
+    /// One substep.  `pin_targets` (#pins x 3, all cloths' pins in model order) are the pinned
+    /// vertices' positions at the end of the step; null keeps them where they are.
+    void step(const MatX3* pin_targets = nullptr);
+    /// `substeps` steps; pin targets (end of frame) are interpolated linearly across them.
+    void advance_frame(const MatX3* pin_targets = nullptr);
+
+    const MatX3& positions() const { return m_x; }
+    const MatX3& velocities() const { return m_v; }
+    MatX3& positions_mutable() { return m_x; }
+    MatX3& velocities_mutable() { return m_v; }
+    MatX3 pin_positions() const;
+
+    long step_count() const { return m_step_count; }
+    long frame_count() const { return m_frame_count; }
+    double time() const { return m_step_count * m_params.dt; }
+    double kinetic_energy() const;
+
+    const StepStats& last_stats() const { return m_last; }
+    const StepStats& total_stats() const { return m_total; }
+
+    /// Elastic forces / stiffness / energy of the model at x (tests and diagnostics).
+    MatX3 elastic_forces(const MatX3& x) { return m_system->elastic_forces(x, m_par); }
+    BlockSymMatrix<double> stiffness(const MatX3& x) { return m_system->stiffness(x, m_par); }
+    double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
+    /// The system matrix and right-hand side the next step would solve (tests).
+    void system(BlockSymMatrix<double>& A, VecX& b);
+
+private:
+    void check_finite(const MatX3& x, const MatX3& v) const;
+
+    std::unique_ptr<SceneModel> m_model;
+    SimulatorParams m_params;
+    Parallelism m_par;
+    std::unique_ptr<ImplicitEulerSystem> m_system;
+    BlockSymMatrix<double> m_A;
+    BlockJacobi m_preconditioner;
+    MatX3 m_x, m_v;
+    VecX m_b, m_dv;
+    long m_step_count = 0, m_frame_count = 0;
+    StepStats m_last, m_total;
+};
+
+}  // namespace muslin
