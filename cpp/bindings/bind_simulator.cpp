@@ -35,7 +35,7 @@ py::dict stats_dict(const StepStats& s) {
 }  // namespace
 
 void define_simulator(py::module_& m) {
-    static py::exception<SimulationError> simulation_error(m, "SimulationError", PyExc_RuntimeError);
+    py::register_exception<SimulationError>(m, "SimulationError", PyExc_RuntimeError);
 
     py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
         .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name) {

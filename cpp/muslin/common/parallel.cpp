@@ -7,9 +7,13 @@
 
 namespace muslin {
 
-void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body) {
+void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body, Index grain) {
     if (n <= 0) return;
-    const int threads = std::max(1, std::min<int>(par.threads, n));
+    // Never more threads than processors: an oversubscribed OpenMP team spins at every barrier
+    // while one of its threads waits to be scheduled (measured: 100x slower with 3 threads on 2
+    // cores).  Results do not depend on the count, so capping changes only the speed.
+    static const int processors = omp_get_num_procs();
+    const int threads = std::max(1, std::min({par.threads, processors, static_cast<int>(n / std::max<Index>(grain, 1))}));
     if (threads == 1) {
         body(0, n);
         return;
@@ -29,9 +33,12 @@ double parallel_sum(Index n, const Parallelism& par, const std::function<double(
     if (n <= 0) return 0.0;
     const Index blocks = (n + block - 1) / block;
     std::vector<double> partial(blocks, 0.0);
-    parallel_for(blocks, par, [&](Index b0, Index b1) {
-        for (Index b = b0; b < b1; ++b) partial[b] = body(b * block, std::min(n, (b + 1) * block));
-    });
+    parallel_for(
+        blocks, par,
+        [&](Index b0, Index b1) {
+            for (Index b = b0; b < b1; ++b) partial[b] = body(b * block, std::min(n, (b + 1) * block));
+        },
+        1);
     double sum = 0.0;
     for (double p : partial) sum += p;
     return sum;

@@ -11,8 +11,10 @@ struct Parallelism {
 };
 
 /// Calls body(begin, end) over contiguous chunks of [0, n).  Chunks are disjoint, so a body that
-/// writes only to its own range is race-free.
-void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body);
+/// writes only to its own range is race-free.  Each thread gets at least `grain` items: below
+/// that a loop runs on the calling thread, because waking a team costs more than it saves.
+void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body,
+                  Index grain = 256);
 
 /// Deterministic parallel sum: [0, n) is cut into fixed blocks of `block` items *independent of
 /// the thread count*; each block's partial sum is computed by body(begin, end) and the partials

@@ -33,7 +33,7 @@ BendingEnergy::BendingEnergy(const Topology& topology, const MatX3& rest, const 
         const double area_sum = 0.5 * edge_length * (h2 + h3);
         const double B = 0.5 * (materials.at(triangle_material.at(hinges[e].faces[0])).bending_stiffness_nm +
                                 materials.at(triangle_material.at(hinges[e].faces[1])).bending_stiffness_nm);
-        m_weights[e] = B * edge_length * edge_length / area_sum;
+        m_weights[e] = 0.5 * B * edge_length * edge_length / area_sum;
     }
 }
 

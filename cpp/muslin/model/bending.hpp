@@ -13,8 +13,11 @@ namespace muslin {
 ///     L(x) = sum_i k_i x_i = d2/h2 + d3/h3,   d_j = x_j - ((1 - s_j) x0 + s_j x1),
 /// with s_j, h_j the foot parameter and height of x_j over the edge at rest.  L vanishes on any
 /// in-plane (affine) deformation of the flat rest state and |L| = 2 sin(theta/2) for an isometric
-/// fold by theta.  Energy E = sum_e w_e |L_e(x)|^2 with w_e = B |e|^2 / (A0 + A1), which recovers
-/// the plate energy (B/2) kappa^2 per area on an isotropic mesh.  Rest shapes are treated as flat.
+/// fold by theta.  Energy E = sum_e w_e |L_e(x)|^2 with w_e = (B/2) |e|^2 / (A0 + A1): a sheet
+/// rolled onto a cylinder of curvature kappa then stores the plate energy (B/2) kappa^2 per area
+/// (checked in tests on near-equilateral meshes; hinge energies are known to vary with mesh
+/// orientation, up to ~1.5x on diagonal-split grids bent along a diagonal).  Rest shapes are
+/// treated as flat.
 class BendingEnergy final {
 public:
     BendingEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,

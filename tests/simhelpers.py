@@ -1,0 +1,45 @@
+"""Shared helpers for the engine tests: small meshes and finite-difference references."""
+import numpy as np
+
+import muslin
+from muslin.scenes import grid_sheet
+
+
+def small_sheet(n=5, size=0.3, plane="xy"):
+    """A small flat sheet (n x n vertices) for derivative and solver checks."""
+    return grid_sheet(size, size, n, n, plane=plane)
+
+
+def make_sim(vertices, triangles, material="cotton", pinned=None, **kwargs):
+    return muslin.Simulator(muslin.Cloth(vertices, triangles, material, pinned=pinned), **kwargs)
+
+
+def deformed(rest, rng, scale=0.02):
+    return rest + scale * rng.normal(size=rest.shape)
+
+
+def random_rotation(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def fd_gradient(energy, x, eps=1e-7):
+    """Central differences of a scalar function of an (n, 3) array."""
+    g = np.zeros_like(x)
+    for k in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp.flat[k] += eps
+        xm.flat[k] -= eps
+        g.flat[k] = (energy(xp) - energy(xm)) / (2 * eps)
+    return g
+
+
+def fd_jacobian(force, x, eps=1e-7):
+    """Central differences of an (n, 3)-valued function: (3n, 3n) Jacobian."""
+    J = np.zeros((x.size, x.size))
+    for k in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp.flat[k] += eps
+        xm.flat[k] -= eps
+        J[:, k] = (force(xp) - force(xm)).ravel() / (2 * eps)
+    return J

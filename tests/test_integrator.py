@@ -1,0 +1,155 @@
+"""Linearized implicit Euler: analytic free fall, settling, mesh convergence, pins, determinism."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin.scenes import grid_sheet
+from simhelpers import make_sim, small_sheet
+
+G = -9.81
+
+
+def test_free_fall_follows_discrete_implicit_euler_and_half_g_t_squared():
+    V, T = small_sheet(6)
+    heights = {}
+    for dt in (1 / 100, 1 / 200):
+        sim = make_sim(V, T, "cotton", dt=dt, air_drag=0.0, cg_tolerance=1e-13)
+        steps = int(round(0.5 / dt))
+        for _ in range(steps):
+            sim.step()
+        n = steps
+        # Implicit Euler: v_n = n h g, x_n = x_0 + h^2 g n (n + 1) / 2, exactly, for every vertex.
+        expected = V[:, 2] + dt * dt * G * n * (n + 1) / 2
+        np.testing.assert_allclose(sim.positions()[:, 2], expected, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sim.positions()[:, :2], V[:, :2], rtol=0, atol=1e-9)
+        heights[dt] = sim.positions()[0, 2] - V[0, 2]
+    t = 0.5
+    errors = {dt: abs(h - 0.5 * G * t * t) for dt, h in heights.items()}
+    for dt, err in errors.items():
+        assert err == pytest.approx(0.5 * abs(G) * dt * t, rel=1e-6)  # the O(dt) term
+    assert errors[1 / 200] == pytest.approx(errors[1 / 100] / 2, rel=1e-6)
+
+
+def corner_pins(V, n, radius=0.07):
+    c1, c2 = V[n * (n - 1)], V[n * n - 1]
+    return np.where((np.linalg.norm(V - c1, axis=1) < radius) | (np.linalg.norm(V - c2, axis=1) < radius))[0]
+
+
+def hang(material, n, frames=240):
+    V, T = grid_sheet(0.5, 0.5, n, n, plane="xy")
+    sim = make_sim(V, T, material, pinned=corner_pins(V, n), dt=1 / 120, substeps=4)
+    energies = []
+    for _ in range(frames):
+        sim.advance_frame()
+        energies.append(sim.kinetic_energy())
+    return sim, np.array(energies)
+
+
+def test_sheet_pinned_at_two_corners_comes_to_rest():
+    sim, energies = hang("cotton", 9)
+    assert np.isfinite(sim.positions()).all()
+    assert energies.max() > 1e-2  # it really swung
+    assert energies[-1] < 1e-8 * energies.max()
+    assert sim.positions()[:, 2].min() < -0.4  # and hangs below its pins
+
+
+@pytest.mark.parametrize("material", ["cotton", "jersey"])
+def test_sag_converges_under_refinement(material):
+    """Drop of the lowest point below the pins, for a mesh and its 4x refinement (same pinned
+    regions): within 5%.  Jersey stretches visibly under its weight, so this checks that the
+    membrane stiffness is mesh independent, not only the geometry."""
+    coarse, _ = hang(material, 9)
+    fine, _ = hang(material, 17)
+    sag_coarse = -coarse.positions()[:, 2].min()
+    sag_fine = -fine.positions()[:, 2].min()
+    assert sag_fine == pytest.approx(sag_coarse, rel=0.05)
+
+
+def test_animated_pins_land_exactly_on_their_targets():
+    V, T = small_sheet(7)
+    pins = np.array([0, 6])
+    sim = make_sim(V, T, "silk", pinned=pins, substeps=5)
+    for step in range(20):
+        offset = np.array([0.1 * np.sin(0.3 * step), 0.05 * step / 20, 0.02 * np.cos(0.2 * step)])
+        target = V[pins] + offset
+        sim.step(pin_targets=target)
+        np.testing.assert_array_equal(sim.positions()[pins], target)
+    frame_target = V[pins] + [0.0, 0.0, 0.3]
+    sim.advance_frame(pin_targets=frame_target)
+    np.testing.assert_array_equal(sim.positions()[pins], frame_target)
+    free = np.setdiff1d(np.arange(len(V)), pins)
+    assert np.abs(sim.positions()[free] - V[free]).max() > 1e-3  # the rest of the cloth moved
+
+
+def test_static_pins_do_not_move():
+    V, T = small_sheet(7)
+    pins = [0, 3, 6]
+    sim = make_sim(V, T, "cotton", pinned=pins)
+    for _ in range(3):
+        sim.advance_frame()
+    np.testing.assert_array_equal(sim.positions()[pins], V[pins])
+
+
+def test_results_are_bit_identical_for_any_thread_count():
+    V, T = grid_sheet(0.6, 0.6, 30, 30, plane="xy")
+    runs = []
+    for threads in (1, 2, 3):
+        sim = make_sim(V, T, "cotton", pinned=[0, 29], threads=threads)
+        for _ in range(3):
+            sim.advance_frame()
+        runs.append(sim.positions().copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+
+
+def test_two_cloths_in_one_scene_match_separate_runs():
+    V, T = small_sheet(6)
+    a = muslin.Cloth(V, T, "cotton", pinned=[0], name="a")
+    b = muslin.Cloth(V + [1.0, 0.0, 0.0], T, "denim", pinned=[5], name="b")
+    both = muslin.Simulator([a, b])
+    alone = [muslin.Simulator(a), muslin.Simulator(b)]
+    for sim in [both, *alone]:
+        sim.advance_frame()
+    np.testing.assert_allclose(both.positions(0), alone[0].positions(), atol=1e-7)
+    np.testing.assert_allclose(both.positions(1), alone[1].positions(), atol=1e-7)
+    targets = {1: np.array([[1.3, 0.3, 0.1]])}
+    both.advance_frame(pin_targets=targets)
+    np.testing.assert_array_equal(both.positions(1)[5], targets[1][0])
+
+
+def test_positions_view_tracks_the_simulation_without_copies():
+    V, T = small_sheet(5)
+    sim = make_sim(V, T)
+    view = sim.positions()
+    before = view.copy()
+    assert not view.flags.writeable
+    sim.step()
+    assert np.shares_memory(view, sim.positions())
+    assert not np.array_equal(view, before)
+
+
+def test_unstable_state_raises_simulation_error_naming_frame_and_step():
+    V, T = small_sheet(5)
+    sim = make_sim(V, T, substeps=4)
+    sim.advance_frame()
+    sim.step()
+    good = sim.positions().copy()
+    velocities = np.zeros((len(V), 3))
+    velocities[3] = np.nan
+    sim._engine.set_state(good, velocities)
+    with pytest.raises(muslin.SimulationError, match=r"frame 2, step 6 \(substep 2 of 4\).*vertex 3"):
+        sim.step()
+    np.testing.assert_array_equal(sim.positions(), good)  # last good state kept
+    assert sim.step_count == 5
+
+
+def test_stats_report_phases_and_cg():
+    V, T = small_sheet(8)
+    sim = make_sim(V, T, pinned=[0])
+    sim.advance_frame()
+    s = sim.stats()
+    for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step"):
+        assert s[key] >= 0.0
+    assert s["solve"] <= s["step"]
+    assert s["cg_iterations"] >= 1 and s["cg_converged"] and s["cg_residual"] <= 1e-5
+    assert s["total_steps"] == sim.substeps and s["total_seconds"] >= s["step"]
