@@ -1,0 +1,200 @@
+"""The only module of the add-on that reads or writes Blender data.
+
+Thin: it copies Blender data into numpy arrays (and back, as a Mesh Cache modifier); what the
+arrays mean is decided in :mod:`muslin.blender_mapping`, which never imports bpy.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+
+import bpy
+import numpy as np
+
+#: Name of the Mesh Cache modifier a bake adds; Free Bake removes the modifier with this name.
+CACHE_MODIFIER_NAME = "Muslin Cache"
+
+
+@dataclasses.dataclass
+class MeshArrays:
+    """An evaluated mesh copied out of Blender.
+
+    positions               #V x 3 float64, object-local Blender units, the mesh's vertex order
+    loop_triangle_vertices  #F x 3 int32 vertex indices of ``mesh.loop_triangles``
+    matrix_world            4 x 4 float64 object-to-world matrix
+    group_weights           #V float64 weights of the requested vertex group (None if not asked)
+    """
+
+    positions: np.ndarray
+    loop_triangle_vertices: np.ndarray
+    matrix_world: np.ndarray
+    group_weights: np.ndarray | None = None
+
+
+def _positions(mesh: bpy.types.Mesh) -> np.ndarray:
+    n = len(mesh.vertices)
+    # float32 is Blender's storage type: a float32 buffer is a straight copy (see BUILD-NOTES).
+    buf = np.empty(n * 3, dtype=np.float32)
+    position = mesh.attributes.get("position")
+    if position is not None and position.data_type == "FLOAT_VECTOR":
+        position.data.foreach_get("vector", buf)
+    else:
+        mesh.vertices.foreach_get("co", buf)
+    return buf.reshape(n, 3).astype(np.float64)
+
+
+def _loop_triangles(mesh: bpy.types.Mesh) -> np.ndarray:
+    mesh.calc_loop_triangles()
+    m = len(mesh.loop_triangles)
+    buf = np.empty(m * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", buf)
+    return buf.reshape(m, 3)
+
+
+def _group_weights(mesh: bpy.types.Mesh, group_index: int) -> np.ndarray:
+    from muslin.blender_mapping import vertex_group_weights
+
+    # Vertex groups are not attributes: a loop over vertices, fine once per bake.
+    return vertex_group_weights(
+        (((g.group, g.weight) for g in v.groups) for v in mesh.vertices), group_index, len(mesh.vertices)
+    )
+
+
+def read_evaluated_mesh(
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, group_name: str = "", *, triangles: bool = True
+) -> MeshArrays:
+    """Copy ``obj``'s evaluated mesh (modifiers, shape keys, animation applied) out of Blender.
+
+    ``group_name``: also read that vertex group's weights (it must exist on ``obj``).
+    ``triangles=False`` skips the loop triangles (for per-frame pin positions).
+    """
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        group_weights = None
+        if group_name:
+            group_weights = _group_weights(mesh, obj.vertex_groups[group_name].index)
+        return MeshArrays(
+            positions=_positions(mesh),
+            loop_triangle_vertices=_loop_triangles(mesh) if triangles else np.zeros((0, 3), np.int32),
+            matrix_world=np.array(evaluated.matrix_world, dtype=np.float64),
+            group_weights=group_weights,
+        )
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def object_matrix(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> np.ndarray:
+    """The evaluated object-to-world matrix, 4 x 4 float64."""
+    return np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
+
+
+def has_vertex_group(obj: bpy.types.Object, group_name: str) -> bool:
+    return obj.vertex_groups.get(group_name) is not None
+
+
+# --------------------------------------------------------------------------------------------------
+# Scene
+
+
+def scene_frame_rate(scene: bpy.types.Scene) -> float:
+    return scene.render.fps / scene.render.fps_base
+
+
+def scene_gravity(scene: bpy.types.Scene) -> tuple[float, float, float]:
+    """Scene gravity in m/s^2 (zero when the scene's gravity is switched off)."""
+    return tuple(scene.gravity) if scene.use_gravity else (0.0, 0.0, 0.0)
+
+
+def scene_unit_scale(scene: bpy.types.Scene) -> float:
+    """Metres per Blender unit."""
+    return float(scene.unit_settings.scale_length) or 1.0
+
+
+def blend_filepath() -> str:
+    """Path of the saved .blend, or "" for an unsaved file."""
+    return bpy.data.filepath
+
+
+def set_frame(scene: bpy.types.Scene, frame: int) -> None:
+    """Go to ``frame`` and re-evaluate (setting ``frame_current`` alone leaves evaluated data stale)."""
+    scene.frame_set(int(frame))
+
+
+# --------------------------------------------------------------------------------------------------
+# The Mesh Cache modifier
+
+
+def find_cache_modifier(obj: bpy.types.Object) -> bpy.types.Modifier | None:
+    modifier = obj.modifiers.get(CACHE_MODIFIER_NAME)
+    if modifier is not None and modifier.type == "MESH_CACHE":
+        return modifier
+    return None
+
+
+def add_cache_modifier(obj: bpy.types.Object, filepath: str, frame_start: int) -> bpy.types.Modifier:
+    """Add (or replace) the Mesh Cache modifier that plays a PC2 bake on the timeline.
+
+    The modifier shows sample ``scene frame - frame_start``, so ``frame_start`` is the bake's first
+    frame; it stays last in the stack so it overrides what the modifiers before it produce.
+    """
+    remove_cache_modifier(obj)
+    modifier = obj.modifiers.new(CACHE_MODIFIER_NAME, "MESH_CACHE")
+    modifier.cache_format = "PC2"
+    modifier.filepath = filepath
+    modifier.time_mode = "FRAME"
+    modifier.play_mode = "SCENE"
+    modifier.deform_mode = "OVERWRITE"
+    modifier.interpolation = "LINEAR"
+    modifier.frame_start = float(frame_start)
+    modifier.frame_scale = 1.0
+    modifier.factor = 1.0
+    # The identity axis mapping: the cache is written in the object's own axes.
+    modifier.forward_axis = "POS_Y"
+    modifier.up_axis = "POS_Z"
+    modifier.flip_axis = (False, False, False)
+    if hasattr(modifier, "use_pin_to_last"):
+        modifier.use_pin_to_last = True
+    return modifier
+
+
+@contextlib.contextmanager
+def cache_modifier_muted(obj: bpy.types.Object):
+    """Evaluate ``obj`` without its current bake (the modifier is kept, and restored on exit)."""
+    modifier = find_cache_modifier(obj)
+    if modifier is None:
+        yield
+        return
+    shown = modifier.show_viewport, modifier.show_render
+    modifier.show_viewport = modifier.show_render = False
+    try:
+        yield
+    finally:
+        modifier = find_cache_modifier(obj)  # a successful bake has replaced it
+        if modifier is not None:
+            modifier.show_viewport, modifier.show_render = shown
+
+
+def remove_cache_modifier(obj: bpy.types.Object) -> bool:
+    """Remove the add-on's Mesh Cache modifier; True if there was one."""
+    modifier = find_cache_modifier(obj)
+    if modifier is None:
+        return False
+    obj.modifiers.remove(modifier)
+    return True
+
+
+def absolute_path(path: str) -> str:
+    """``path`` with Blender's ``//`` expanded against the saved .blend."""
+    return os.path.normpath(bpy.path.abspath(path)) if path else ""
+
+
+def delete_file(path: str) -> bool:
+    """Delete a cache file; True if it existed. Leaves folders alone."""
+    full = absolute_path(path)
+    if full and os.path.isfile(full):
+        os.remove(full)
+        return True
+    return False

@@ -1,0 +1,73 @@
+"""The Muslin panel in Properties > Physics."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.types import Panel
+
+
+# Text-field placeholders are recent; older Blenders just show an empty field.
+_PLACEHOLDER = ({"placeholder": "Automatic"}
+                if "placeholder" in bpy.types.UILayout.bl_rna.functions["prop"].parameters else {})
+
+
+class MUSLIN_PT_cloth(Panel):
+    bl_idname = "MUSLIN_PT_cloth"
+    bl_label = "Muslin Cloth"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "physics"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and obj.type == "MESH"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        settings = obj.muslin
+        if not settings.enabled:
+            layout.operator("muslin.enable", icon="MOD_CLOTH")
+            return
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.operator("muslin.disable", icon="X")
+
+        col = layout.column()
+        col.prop(settings, "material")
+        col.prop_search(settings, "pin_group", obj, "vertex_groups", text="Pin Group")
+        sub = col.column()
+        sub.active = bool(settings.pin_group)
+        sub.prop(settings, "pin_threshold")
+
+        col = layout.column(heading="Timing")
+        col.prop(settings, "use_scene_frame_rate")
+        sub = col.column()
+        sub.active = not settings.use_scene_frame_rate
+        sub.prop(settings, "frame_rate")
+        col.prop(settings, "substeps")
+        col.prop(settings, "quality")
+        col.prop(settings, "threads")
+
+        col = layout.column()
+        col.prop(settings, "cache_path", **_PLACEHOLDER)
+        row = layout.row(align=True)
+        row.operator("muslin.bake", icon="PHYSICS")
+        row.operator("muslin.free_bake", icon="TRASH")
+        if settings.is_baked:
+            layout.label(text=f"Baked frames {settings.baked_frame_start}-{settings.baked_frame_end}",
+                         icon="CHECKMARK")
+
+
+classes = (MUSLIN_PT_cloth,)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
