@@ -1,0 +1,230 @@
+"""The `muslin` command line.
+
+    muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S]
+                [--material NAME]
+
+`demo` simulates the built-in pinned sheet (`muslin.scenes.pinned_sheet`) at 24 frames per second
+and writes, into DIR:
+
+    rest.obj    the rest mesh, in the cache's vertex order
+    cloth.pc2   one sample per frame: the rest positions at frame 1, then one per simulated frame
+                (load it on rest.obj with Blender's Mesh Cache modifier, format PC2)
+    final.obj   the mesh at the last frame
+
+The cache is flushed after every frame, so a run that fails or is interrupted keeps every finished
+frame. Exit status: 0 on success, 1 when the simulation fails, 2 for bad arguments, 130 when
+interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import obj_io, scenes
+from .cache import PC2Writer
+from .progress import ProgressBar
+
+__all__ = ["main", "build_parser", "advance_frames"]
+
+FRAMES_PER_SECOND = 24
+# sim.stats() phases as (name, nesting depth): "step" holds the others, "solve" holds the CG parts.
+STEP_PHASES = (
+    ("step", 0),
+    ("forces", 1),
+    ("assembly", 1),
+    ("pc_setup", 1),
+    ("solve", 1),
+    ("pc_apply", 2),
+    ("spmv", 2),
+    ("vector_ops", 2),
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with `argv` (default sys.argv[1:]); returns the exit status."""
+    args = build_parser().parse_args(argv)
+    return args.run(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="muslin",
+        description="Muslin cloth engine: simulate cloth and write Blender-ready caches.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_demo_command(commands)
+    return parser
+
+
+def _add_demo_command(commands) -> None:
+    demo = commands.add_parser(
+        "demo",
+        help="simulate a sheet pinned at two corners; write rest.obj, cloth.pc2 and final.obj",
+        description=(
+            "Simulate a 1 m square sheet that starts flat at 1 m height, pinned at two corners, "
+            f"and swings down under gravity ({FRAMES_PER_SECOND} frames per second). Writes "
+            "DIR/rest.obj, DIR/cloth.pc2 (one sample per frame, for Blender's Mesh Cache "
+            "modifier) and DIR/final.obj."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    demo.add_argument(
+        "--out", type=Path, default=Path("muslin_demo"), metavar="DIR", help="output folder"
+    )
+    demo.add_argument(
+        "--threads", type=_positive_int, default=1, metavar="N", help="worker threads"
+    )
+    demo.add_argument(
+        "--frames", type=_positive_int, default=48, metavar="F", help="frames to simulate"
+    )
+    demo.add_argument(
+        "--resolution",
+        type=_at_least(2),
+        default=67,
+        metavar="R",
+        help="vertices per side of the sheet",
+    )
+    demo.add_argument(
+        "--substeps", type=_positive_int, default=10, metavar="S", help="time steps per frame"
+    )
+    demo.add_argument(
+        "--material",
+        default="cotton",
+        metavar="NAME",
+        help="material preset (see muslin.material_presets())",
+    )
+    demo.set_defaults(run=_run_demo)
+
+
+def advance_frames(
+    sim, cache: PC2Writer, num_frames: int, progress: ProgressBar | None = None
+) -> None:
+    """Advance `sim` (cloth 0) `num_frames` frames, appending each frame's positions to `cache`.
+
+    Raises muslin.SimulationError from the engine unchanged; the cache then holds every frame
+    finished before it.
+    """
+    for _ in range(num_frames):
+        sim.advance_frame()
+        cache.write_frame(sim.positions(0))
+        if progress is not None:
+            progress.advance()
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    import muslin  # engine names looked up on the package at run time
+
+    presets = muslin.material_presets()
+    if args.material not in presets:
+        print(
+            f"muslin demo: unknown material {args.material!r}; choose one of: {', '.join(presets)}",
+            file=sys.stderr,
+        )
+        return 2
+
+    setup_start = time.perf_counter()
+    scene = scenes.pinned_sheet(resolution=args.resolution)
+    vertices, triangles = scene["vertices"], scene["triangles"]
+    cloth = muslin.Cloth(
+        vertices, triangles, material=args.material, pinned=scene["pinned"], name=scene["name"]
+    )
+    sim = muslin.Simulator(
+        cloth,
+        dt=1.0 / (FRAMES_PER_SECOND * args.substeps),
+        substeps=args.substeps,
+        threads=args.threads,
+    )
+    setup_seconds = time.perf_counter() - setup_start
+    print(
+        f"muslin demo: {len(vertices)} vertices, {len(triangles)} triangles, {args.material}, "
+        f"{args.frames} frames x {args.substeps} substeps (dt {sim.dt * 1e3:.3g} ms), "
+        f"{args.threads} thread{'s' if args.threads > 1 else ''}"
+    )
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    rest_path, cache_path, final_path = (
+        args.out / name for name in ("rest.obj", "cloth.pc2", "final.obj")
+    )
+    obj_io.write_obj(rest_path, vertices, triangles)
+
+    bake_start = time.perf_counter()
+    with PC2Writer(cache_path, num_points=len(vertices), start_frame=1.0, sample_rate=1.0) as cache:
+        cache.write_frame(sim.positions(0))
+        progress = ProgressBar(args.frames, label="frames")
+        try:
+            advance_frames(sim, cache, args.frames, progress)
+        except (muslin.SimulationError, KeyboardInterrupt) as error:
+            failed = isinstance(error, muslin.SimulationError)
+            progress.finish("failed" if failed else "interrupted")
+            if failed:
+                print(f"muslin demo: simulation failed: {error}", file=sys.stderr)
+            print(
+                f"muslin demo: {cache_path} keeps the {cache.frames_written} samples (frames "
+                f"1-{cache.frames_written}) written before the "
+                + ("failure; try more --substeps or another --material" if failed else "interrupt"),
+                file=sys.stderr,
+            )
+            return 1 if failed else 130
+        progress.finish()
+        samples_written = cache.frames_written
+    bake_seconds = time.perf_counter() - bake_start
+
+    obj_io.write_obj(final_path, sim.positions(0), triangles)
+    print(f"wrote {rest_path}  (rest mesh, {len(vertices)} vertices)")
+    print(
+        f"wrote {cache_path}  ({samples_written} samples, frames 1-{samples_written}; "
+        "Blender: Mesh Cache modifier, PC2)"
+    )
+    print(f"wrote {final_path}  (mesh at frame {samples_written})")
+    _print_timings(sim.stats(), setup_seconds, bake_seconds)
+    return 0
+
+
+def _print_timings(stats: dict, setup_seconds: float, bake_seconds: float) -> None:
+    """Print the engine's per-phase running totals (`sim.stats()["total_<phase>"]`) as a tree."""
+    steps, step_seconds = stats["total_steps"], stats["total_seconds"]
+    print(f"engine time over {steps} steps, by phase (seconds, share of step time):")
+    for phase, depth in STEP_PHASES:
+        seconds = stats[f"total_{phase}"]
+        share = f"{seconds / step_seconds:6.1%}" if step_seconds > 0 else ""
+        print(f"  {'  ' * depth + phase:<14} {seconds:9.4f} s {share}")
+    per_step_ms = 1e3 * step_seconds / steps if steps else 0.0
+    print(
+        f"total_seconds {step_seconds:.3f} s ({per_step_ms:.3g} ms/step); "
+        f"bake wall time {bake_seconds:.3f} s (with cache writes), setup {setup_seconds:.3f} s"
+    )
+    mean_iterations = stats["total_cg_iterations"] / steps if steps else 0.0
+    print(f"mean CG iterations per step {mean_iterations:.1f}")
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("muslin")
+    except PackageNotFoundError:  # running from a source tree
+        return getattr(sys.modules[__package__], "__version__", "(version unknown: not installed)")
+
+
+def _at_least(minimum: int):
+    """An argparse `type` accepting integers >= minimum."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+_positive_int = _at_least(1)
