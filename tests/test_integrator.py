@@ -9,25 +9,28 @@ from simhelpers import make_sim, small_sheet
 G = -9.81
 
 
-def test_free_fall_follows_discrete_implicit_euler_and_half_g_t_squared():
+@pytest.mark.parametrize("precision, atol", [("float64", 1e-9), ("float32", 2e-6)])
+def test_free_fall_follows_discrete_implicit_euler_and_half_g_t_squared(precision, atol):
+    """Float32 matrix storage rounds the mass and breaks the exact translation null space of the
+    stiffness at the 1e-7 level, hence the looser tolerance there."""
     V, T = small_sheet(6)
     heights = {}
     for dt in (1 / 100, 1 / 200):
-        sim = make_sim(V, T, "cotton", dt=dt, air_drag=0.0, cg_tolerance=1e-13)
+        sim = make_sim(V, T, "cotton", dt=dt, air_drag=0.0, cg_tolerance=1e-13, precision=precision)
         steps = int(round(0.5 / dt))
         for _ in range(steps):
             sim.step()
         n = steps
         # Implicit Euler: v_n = n h g, x_n = x_0 + h^2 g n (n + 1) / 2, exactly, for every vertex.
         expected = V[:, 2] + dt * dt * G * n * (n + 1) / 2
-        np.testing.assert_allclose(sim.positions()[:, 2], expected, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(sim.positions()[:, :2], V[:, :2], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sim.positions()[:, 2], expected, rtol=0, atol=atol)
+        np.testing.assert_allclose(sim.positions()[:, :2], V[:, :2], rtol=0, atol=atol)
         heights[dt] = sim.positions()[0, 2] - V[0, 2]
     t = 0.5
     errors = {dt: abs(h - 0.5 * G * t * t) for dt, h in heights.items()}
     for dt, err in errors.items():
-        assert err == pytest.approx(0.5 * abs(G) * dt * t, rel=1e-6)  # the O(dt) term
-    assert errors[1 / 200] == pytest.approx(errors[1 / 100] / 2, rel=1e-6)
+        assert err == pytest.approx(0.5 * abs(G) * dt * t, abs=2 * atol)  # the O(dt) term
+    assert errors[1 / 200] == pytest.approx(errors[1 / 100] / 2, abs=2 * atol)
 
 
 def corner_pins(V, n, radius=0.07):

@@ -45,7 +45,7 @@ def test_stiffness_is_exact_hessian_at_rotated_rest(rng):
     V, T = small_sheet(4)
     sim = make_sim(V, T, MEMBRANE_ONLY)
     x = V @ random_rotation(rng).T
-    K = sim._engine.stiffness(x).to_dense()
+    K = sim._engine.stiffness(x)
     J = fd_jacobian(sim._engine.elastic_forces, x)
     np.testing.assert_allclose(-J, K, atol=1e-5 * np.abs(K).max())
 
@@ -101,7 +101,7 @@ def test_stiffness_is_jacobian_of_corotated_linear_force(rng):
     x = deformed(V @ random_rotation(rng).T, rng, 0.03)
     force = frozen_rotation_force(V, T, MEMBRANE_ONLY, polar_rotations(V, T, x))
     np.testing.assert_allclose(force(x), sim._engine.elastic_forces(x), rtol=1e-7, atol=1e-9)
-    K = sim._engine.stiffness(x).to_dense()
+    K = sim._engine.stiffness(x)
     J = fd_jacobian(force, x)
     np.testing.assert_allclose(-J, K, atol=1e-6 * np.abs(K).max())
 
@@ -109,6 +109,6 @@ def test_stiffness_is_jacobian_of_corotated_linear_force(rng):
 def test_stiffness_symmetric_positive_semidefinite(rng):
     V, T = small_sheet(5)
     sim = make_sim(V, T, "cotton")
-    K = sim._engine.stiffness(deformed(V, rng, 0.05)).to_dense()
+    K = sim._engine.stiffness(deformed(V, rng, 0.05))
     np.testing.assert_allclose(K, K.T, atol=1e-12 * np.abs(K).max())
     assert np.linalg.eigvalsh(K).min() > -1e-9 * np.abs(K).max()

@@ -88,11 +88,17 @@ class Simulator:
     dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps);
     gravity: m/s^2; threads: engine threads (results are identical for any count);
     air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
+    partitions: domains of the parallel solver (0: automatic, 16 for scenes of 4,096+ vertices);
+    results are bit-identical for any thread count at a given partition count.
+    preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "block_jacobi" or
+    "global_ssor" (serial, for comparison); ssor_omega: SSOR relaxation in (0, 2);
+    precision: matrix storage, "float32" (default) or "float64" (vectors are always float64).
     """
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
                  gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
-                 cg_max_iterations: int = 1000):
+                 cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
+                 ssor_omega: float = 1.0, precision: str = "float32"):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -102,15 +108,19 @@ class Simulator:
         gravity = np.asarray(gravity, dtype=np.float64)
         if gravity.shape != (3,):
             raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
-        for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance)):
+        for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance),
+                             ("ssor_omega", ssor_omega)):
             if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be a number; got {type(value).__name__}")
-        for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations)):
+        for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations),
+                             ("partitions", partitions)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be an integer; got {type(value).__name__}")
         params = _engine.SimulatorParams(dt=float(dt), substeps=int(substeps), gravity=gravity, threads=int(threads),
                                          air_drag=float(air_drag), cg_tolerance=float(cg_tolerance),
-                                         cg_max_iterations=int(cg_max_iterations))
+                                         cg_max_iterations=int(cg_max_iterations), partitions=int(partitions),
+                                         preconditioner=str(preconditioner), ssor_omega=float(ssor_omega),
+                                         precision=str(precision))
         self._engine = _engine.Simulator([c._desc() for c in self.cloths], params)
 
     # --- stepping -----------------------------------------------------------------------------
@@ -160,6 +170,10 @@ class Simulator:
 
     def set_threads(self, threads: int) -> None:
         self._engine.set_threads(int(threads))
+
+    @property
+    def num_partitions(self) -> int:
+        return self._engine.num_partitions
 
     @property
     def num_cloths(self) -> int:

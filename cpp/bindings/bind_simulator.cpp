@@ -50,7 +50,8 @@ void define_simulator(py::module_& m) {
 
     py::class_<SimulatorParams>(m, "SimulatorParams")
         .def(py::init([](double dt, int substeps, Vec3 gravity, int threads, double air_drag, double cg_tolerance,
-                         int cg_max_iterations) {
+                         int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
+                         const std::string& precision) {
                  SimulatorParams p;
                  p.dt = dt;
                  p.substeps = substeps;
@@ -59,20 +60,33 @@ void define_simulator(py::module_& m) {
                  p.air_drag = air_drag;
                  p.cg.tolerance = cg_tolerance;
                  p.cg.max_iterations = cg_max_iterations;
+                 p.partitions = partitions;
+                 p.preconditioner = preconditioner_from_name(preconditioner);
+                 p.ssor_omega = ssor_omega;
+                 if (precision != "float32" && precision != "float64")
+                     throw std::invalid_argument("precision must be 'float32' or 'float64'; got '" + precision + "'");
+                 p.single_precision = precision == "float32";
                  p.validate();
                  return p;
              }),
              py::arg("dt") = SimulatorParams{}.dt, py::arg("substeps") = SimulatorParams{}.substeps,
              py::arg("gravity") = SimulatorParams{}.gravity, py::arg("threads") = SimulatorParams{}.threads,
              py::arg("air_drag") = SimulatorParams{}.air_drag, py::arg("cg_tolerance") = SimulatorParams{}.cg.tolerance,
-             py::arg("cg_max_iterations") = SimulatorParams{}.cg.max_iterations)
+             py::arg("cg_max_iterations") = SimulatorParams{}.cg.max_iterations,
+             py::arg("partitions") = SimulatorParams{}.partitions,
+             py::arg("preconditioner") = preconditioner_name(SimulatorParams{}.preconditioner),
+             py::arg("ssor_omega") = SimulatorParams{}.ssor_omega, py::arg("precision") = "float32")
         .def_readonly("dt", &SimulatorParams::dt)
         .def_readonly("substeps", &SimulatorParams::substeps)
         .def_readonly("gravity", &SimulatorParams::gravity)
         .def_readonly("threads", &SimulatorParams::threads)
         .def_readonly("air_drag", &SimulatorParams::air_drag)
         .def_property_readonly("cg_tolerance", [](const SimulatorParams& p) { return p.cg.tolerance; })
-        .def_property_readonly("cg_max_iterations", [](const SimulatorParams& p) { return p.cg.max_iterations; });
+        .def_property_readonly("cg_max_iterations", [](const SimulatorParams& p) { return p.cg.max_iterations; })
+        .def_readonly("partitions", &SimulatorParams::partitions)
+        .def_property_readonly("preconditioner", [](const SimulatorParams& p) { return preconditioner_name(p.preconditioner); })
+        .def_readonly("ssor_omega", &SimulatorParams::ssor_omega)
+        .def_property_readonly("precision", [](const SimulatorParams& p) { return p.single_precision ? "float32" : "float64"; });
 
     py::class_<Simulator>(m, "Simulator")
         .def(py::init<const std::vector<ClothDesc>&, const SimulatorParams&>(), py::arg("cloths"), py::arg("params"),
@@ -117,17 +131,16 @@ void define_simulator(py::module_& m) {
         .def("total_stats", [](const Simulator& s) { return stats_dict(s.total_stats()); })
         .def("elastic_forces", &Simulator::elastic_forces, py::arg("x"))
         .def("elastic_energy", &Simulator::elastic_energy, py::arg("x"))
-        .def("stiffness", &Simulator::stiffness, py::arg("x"))
+        .def("stiffness", &Simulator::stiffness_dense, py::arg("x"), "Dense stiffness in user order.")
         .def("system", [](Simulator& s) {
-                 BlockSymMatrix<double> A;
+                 PartitionedMatrix<double> A;
                  VecX b;
-                 s.system(A, b);
-                 return py::make_tuple(std::move(A), std::move(b));
-             }, "The (A, b) of the next step's linear system.")
-        .def_property_readonly("free_mask", [](const Simulator& s) {
-                 const auto& mask = s.model().free_mask();
-                 return std::vector<bool>(mask.begin(), mask.end());
-             });
+                 std::vector<char> mask;
+                 s.system(A, b, mask);
+                 return py::make_tuple(std::move(A), std::move(b), std::vector<bool>(mask.begin(), mask.end()));
+             }, "(A, b, free_mask) of the next step's linear system, solver order, double precision.")
+        .def_property_readonly("num_partitions", [](const Simulator& s) { return s.decomposition().num_parts(); })
+        .def_property_readonly("edge_cut", [](const Simulator& s) { return s.decomposition().edge_cut(); });
 }
 
 }  // namespace muslin::bindings

@@ -7,13 +7,38 @@
 
 namespace muslin {
 
+namespace {
+
+int processor_count() {
+    static const int processors = omp_get_num_procs();
+    return processors;
+}
+
+}  // namespace
+
+void Team::barrier() const {
+    if (m_size > 1) {
+#pragma omp barrier
+    }
+}
+
+void run_team(const Parallelism& par, Index max_useful, const std::function<void(const Team&)>& body) {
+    const int threads = std::max(1, std::min({par.threads, processor_count(), static_cast<int>(max_useful)}));
+    if (threads == 1) {
+        body(Team(0, 1));
+        return;
+    }
+#pragma omp parallel num_threads(threads)
+    body(Team(omp_get_thread_num(), omp_get_num_threads()));
+}
+
 void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body, Index grain) {
     if (n <= 0) return;
     // Never more threads than processors: an oversubscribed OpenMP team spins at every barrier
     // while one of its threads waits to be scheduled (measured: 100x slower with 3 threads on 2
     // cores).  Results do not depend on the count, so capping changes only the speed.
-    static const int processors = omp_get_num_procs();
-    const int threads = std::max(1, std::min({par.threads, processors, static_cast<int>(n / std::max<Index>(grain, 1))}));
+    const int threads =
+        std::max(1, std::min({par.threads, processor_count(), static_cast<int>(n / std::max<Index>(grain, 1))}));
     if (threads == 1) {
         body(0, n);
         return;

@@ -1,5 +1,6 @@
 #pragma once
 #include <functional>
+#include <utility>
 #include "muslin/common/types.hpp"
 
 namespace muslin {
@@ -21,6 +22,28 @@ void parallel_for(Index n, const Parallelism& par, const std::function<void(Inde
 /// are added in block order.  The result is therefore bit-identical for any number of threads.
 double parallel_sum(Index n, const Parallelism& par, const std::function<double(Index, Index)>& body,
                     Index block = 2048);
+
+/// A team of threads running one body (a single parallel region), for kernels that need several
+/// phases separated by barriers without paying a fork/join for each (the partitioned PCG).
+class Team final {
+public:
+    Team(int thread, int size) : m_thread(thread), m_size(size) {}
+    int thread() const { return m_thread; }
+    int size() const { return m_size; }
+    /// This thread's contiguous share [begin, end) of [0, n); the same split on every call.
+    std::pair<Index, Index> share(Index n) const {
+        return {static_cast<Index>(static_cast<std::int64_t>(n) * m_thread / m_size),
+                static_cast<Index>(static_cast<std::int64_t>(n) * (m_thread + 1) / m_size)};
+    }
+    /// Waits for every thread of the team.
+    void barrier() const;
+
+private:
+    int m_thread, m_size;
+};
+
+/// Runs body(team) on min(par.threads, processors, max_useful) threads.
+void run_team(const Parallelism& par, Index max_useful, const std::function<void(const Team&)>& body);
 
 /// Number of hardware threads OpenMP would use by default.
 int hardware_threads();

@@ -5,7 +5,8 @@
 
 namespace muslin {
 
-VecX solve_direct(const BlockSymMatrix<double>& A, const VecX& b, const VecX& x_constrained,
+template <typename Real>
+VecX solve_direct(const PartitionedMatrix<Real>& A, const VecX& b, const VecX& x_constrained,
                   const std::vector<char>& free_mask) {
     const auto& P = A.pattern();
     const Index n = 3 * P.num_rows();
@@ -16,16 +17,18 @@ VecX solve_direct(const BlockSymMatrix<double>& A, const VecX& b, const VecX& x_
         if (is_free(r) && is_free(c)) triplets.emplace_back(r, c, value);
         else if (is_free(r)) rhs[r] -= value * x_constrained[c];
     };
-    for (Index i = 0; i < P.num_rows(); ++i)
-        for (Index s = P.row_begin()[i]; s < P.row_begin()[i + 1]; ++s) {
+    for (Index i = 0; i < P.num_rows(); ++i) {
+        for (Index s = P.loc_begin(i); s < P.ext_end(i); ++s) {
             const Index j = P.cols()[s];
-            const auto blk = A.block(s);
+            const Eigen::Matrix3d blk = A.block(s).template cast<double>();
+            const bool mirrored = s > P.loc_begin(i) && s < P.loc_end(i);  // Aloc upper: also the lower block
             for (int a = 0; a < 3; ++a)
                 for (int c = 0; c < 3; ++c) {
                     add(3 * i + a, 3 * j + c, blk(a, c));
-                    if (i != j) add(3 * j + c, 3 * i + a, blk(a, c));
+                    if (mirrored) add(3 * j + c, 3 * i + a, blk(a, c));
                 }
         }
+    }
     for (Index r = 0; r < n; ++r)
         if (!is_free(r)) {
             triplets.emplace_back(r, r, 1.0);
@@ -37,5 +40,8 @@ VecX solve_direct(const BlockSymMatrix<double>& A, const VecX& b, const VecX& x_
     if (ldlt.info() != Eigen::Success) throw std::runtime_error("solve_direct: factorization failed");
     return ldlt.solve(rhs);
 }
+
+template VecX solve_direct<float>(const PartitionedMatrix<float>&, const VecX&, const VecX&, const std::vector<char>&);
+template VecX solve_direct<double>(const PartitionedMatrix<double>&, const VecX&, const VecX&, const std::vector<char>&);
 
 }  // namespace muslin

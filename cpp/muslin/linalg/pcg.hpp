@@ -1,9 +1,8 @@
 #pragma once
-#include <cmath>
 #include <vector>
 
-#include "muslin/common/timer.hpp"
-#include "muslin/linalg/vector_ops.hpp"
+#include "muslin/common/parallel.hpp"
+#include "muslin/linalg/preconditioners.hpp"
 
 namespace muslin {
 
@@ -19,94 +18,24 @@ struct PcgResult {
     bool converged = false;
 };
 
-/// Per-phase seconds accumulated by pcg() (names of the paper, sec. 6.2).
+/// Per-phase seconds accumulated by pcg() (the paper's names, sec. 6.2).
 struct PcgTimers {
     double spmv = 0.0, pc_apply = 0.0, vector_ops = 0.0;
 };
 
-/// Preconditioned conjugate gradients with constraint filtering (Baraff & Witkin 1998, sec. 5.3):
-/// solves A x = b on the free vertices while every constrained vertex (free_mask[i] == 0) keeps
-/// the value x has on entry.  `x` is also the initial guess on the free vertices.
-/// Matrix needs multiply(x, y, par); Preconditioner needs apply(r, z, par).
-template <typename Matrix, typename Preconditioner>
-PcgResult pcg(const Matrix& A, const Preconditioner& M, const VecX& b, VecX& x, const std::vector<char>& free_mask,
-              const PcgSettings& settings, const Parallelism& par, PcgTimers& timers) {
-    const Index n = static_cast<Index>(b.size());
-    VecX r(n), z(n), p(n), q(n);
-    PcgResult result;
-    double b_norm = 0.0;
-    {
-        ScopedTimer t(timers.spmv);
-        A.multiply(x, q, par);
-    }
-    double rz = 0.0;
-    {
-        ScopedTimer t(timers.vector_ops);
-        r = b;
-        filter(free_mask, r, par);
-        b_norm = std::sqrt(dot(r, r, par));
-        axpy(-1.0, q, r, par);
-        filter(free_mask, r, par);
-    }
-    if (b_norm == 0.0) b_norm = 1.0;
-    double r_norm = 0.0;
-    {
-        ScopedTimer t(timers.vector_ops);
-        r_norm = std::sqrt(dot(r, r, par));
-    }
-    if (r_norm <= settings.tolerance * b_norm) {
-        result.relative_residual = r_norm / b_norm;
-        result.converged = true;
-        return result;
-    }
-    {
-        ScopedTimer t(timers.pc_apply);
-        M.apply(r, z, par);
-    }
-    {
-        ScopedTimer t(timers.vector_ops);
-        filter(free_mask, z, par);
-        p = z;
-        rz = dot(r, z, par);
-    }
-    for (int k = 1; k <= settings.max_iterations; ++k) {
-        {
-            ScopedTimer t(timers.spmv);
-            A.multiply(p, q, par);
-        }
-        {
-            ScopedTimer t(timers.vector_ops);
-            filter(free_mask, q, par);
-            const double pq = dot(p, q, par);
-            if (!(pq > 0.0)) {  // not SPD on the free subspace, or breakdown: report, do not throw
-                result.iterations = k;
-                result.relative_residual = r_norm / b_norm;
-                return result;
-            }
-            const double alpha = rz / pq;
-            axpy(alpha, p, x, par);
-            axpy(-alpha, q, r, par);
-            r_norm = std::sqrt(dot(r, r, par));
-        }
-        result.iterations = k;
-        if (r_norm <= settings.tolerance * b_norm) {
-            result.converged = true;
-            break;
-        }
-        {
-            ScopedTimer t(timers.pc_apply);
-            M.apply(r, z, par);
-        }
-        {
-            ScopedTimer t(timers.vector_ops);
-            filter(free_mask, z, par);
-            const double rz_new = dot(r, z, par);
-            xpby(z, rz_new / rz, p, par);
-            rz = rz_new;
-        }
-    }
-    result.relative_residual = r_norm / b_norm;
-    return result;
-}
+/// Inverts the preconditioner's diagonal blocks, in parallel over parts.
+template <typename Real>
+void setup_preconditioner(Preconditioner<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par);
+
+/// Preconditioned conjugate gradients over a domain decomposition (paper sec. 4), with
+/// Baraff-Witkin constraint filtering: solves A x = b on the free vertices (free_mask[i] != 0,
+/// solver order) while constrained vertices keep the value x has on entry; x is also the initial
+/// guess.  One parallel region for the whole solve: each thread owns a contiguous range of parts
+/// and does SpMV, preconditioner and vector updates on their rows; dot products are summed per part
+/// and then over parts in part order, so the iterates are bit-identical for any thread count.
+template <typename Real>
+PcgResult pcg(const PartitionedMatrix<Real>& A, const Preconditioner<Real>& M, const VecX& b, VecX& x,
+              const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
+              PcgTimers& timers);
 
 }  // namespace muslin

@@ -6,7 +6,8 @@ namespace muslin {
 
 namespace {
 
-constexpr int kTrianglePairs[MembraneEnergy::kBlocksPerTriangle][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+constexpr int kBlocks = MembraneEnergy::kBlocksPerTriangle;
+constexpr int kTrianglePairs[kBlocks][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
 
 std::vector<std::array<Index, 2>> coupled_pairs(const Topology& topology) {
     std::vector<std::array<Index, 2>> pairs = topology.edges();
@@ -14,169 +15,213 @@ std::vector<std::array<Index, 2>> coupled_pairs(const Topology& topology) {
     return pairs;
 }
 
+using RowBlock = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
 }  // namespace
 
-ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag)
-    : m_model(model),
-      m_dt(dt),
-      m_air_drag(air_drag),
-      m_pattern(std::make_shared<BlockSymPattern>(model.num_vertices(), coupled_pairs(model.topology()))),
-      m_bending(m_pattern),
-      m_K(m_pattern) {
+ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts)
+    : m_model(model), m_dt(dt), m_air_drag(air_drag) {
     const Topology& topo = model.topology();
     const MatX3i& T = topo.triangles();
     const Index nf = topo.num_triangles(), nv = topo.num_vertices();
-    const Index nslots = m_pattern->num_blocks();
+    const auto pairs = coupled_pairs(topo);
+    auto decomposition = std::make_shared<DomainDecomposition>(nv, pairs, num_parts);
+    m_pattern = std::make_shared<PartitionedPattern>(decomposition, pairs);
+    m_K = PartitionedMatrix<double>(m_pattern);
+    const auto& new_of_old = decomposition->new_of_old();
+    const Index nblocks = m_pattern->num_blocks();
 
-    // Membrane block -> slot gather lists (counting sort keeps element order within a slot).
-    std::vector<Index> slot_of(MembraneEnergy::kBlocksPerTriangle * static_cast<size_t>(nf));
-    std::vector<char> transposed_of(slot_of.size());
-    m_slot_begin.assign(nslots + 1, 0);
+    // Membrane element blocks -> matrix blocks (a counting sort keeps element order per block).
+    std::vector<std::array<Index, 2>> slot_of(kBlocks * size_t(nf));
+    std::vector<std::array<bool, 2>> transposed_of(slot_of.size());
+    std::vector<int> count_of(slot_of.size());
+    m_slot_begin.assign(nblocks + 1, 0);
     for (Index f = 0; f < nf; ++f)
-        for (int p = 0; p < MembraneEnergy::kBlocksPerTriangle; ++p) {
-            const Index i = T(f, kTrianglePairs[p][0]), j = T(f, kTrianglePairs[p][1]);
-            const Index s = m_pattern->slot(i, j);
-            slot_of[MembraneEnergy::kBlocksPerTriangle * f + p] = s;
-            transposed_of[MembraneEnergy::kBlocksPerTriangle * f + p] = i > j;
-            ++m_slot_begin[s + 1];
+        for (int p = 0; p < kBlocks; ++p) {
+            const size_t k = kBlocks * size_t(f) + p;
+            const Index i = new_of_old[T(f, kTrianglePairs[p][0])], j = new_of_old[T(f, kTrianglePairs[p][1])];
+            count_of[k] = m_pattern->slots(i, j, slot_of[k], transposed_of[k]);
+            for (int c = 0; c < count_of[k]; ++c) ++m_slot_begin[slot_of[k][c] + 1];
         }
-    for (Index s = 0; s < nslots; ++s) m_slot_begin[s + 1] += m_slot_begin[s];
-    m_contributions.resize(m_slot_begin[nslots]);
+    for (Index s = 0; s < nblocks; ++s) m_slot_begin[s + 1] += m_slot_begin[s];
+    m_contributions.resize(m_slot_begin[nblocks]);
     {
         std::vector<Index> fill(m_slot_begin.begin(), m_slot_begin.end() - 1);
         for (size_t k = 0; k < slot_of.size(); ++k)
-            m_contributions[fill[slot_of[k]]++] = {static_cast<Index>(k), transposed_of[k] != 0};
+            for (int c = 0; c < count_of[k]; ++c)
+                m_contributions[fill[slot_of[k][c]]++] = {static_cast<Index>(k), transposed_of[k][c]};
     }
 
-    // Vertex <- triangle corner force gather lists.
+    // Vertex <- element force entries (triangle corners, then hinge vertices).
+    const auto& hinges = topo.hinges();
+    const Index nh = static_cast<Index>(hinges.size());
     m_vertex_begin.assign(nv + 1, 0);
     for (Index f = 0; f < nf; ++f)
         for (int a = 0; a < 3; ++a) ++m_vertex_begin[T(f, a) + 1];
+    for (const Hinge& h : hinges)
+        for (int a = 0; a < 4; ++a) ++m_vertex_begin[h.v[a] + 1];
     for (Index v = 0; v < nv; ++v) m_vertex_begin[v + 1] += m_vertex_begin[v];
-    m_vertex_force_entries.resize(m_vertex_begin[nv]);
+    m_vertex_entries.resize(m_vertex_begin[nv]);
     {
         std::vector<Index> fill(m_vertex_begin.begin(), m_vertex_begin.end() - 1);
         for (Index f = 0; f < nf; ++f)
-            for (int a = 0; a < 3; ++a) m_vertex_force_entries[fill[T(f, a)]++] = 3 * f + a;
+            for (int a = 0; a < 3; ++a) m_vertex_entries[fill[T(f, a)]++] = 3 * f + a;
+        for (Index e = 0; e < nh; ++e)
+            for (int a = 0; a < 4; ++a) m_vertex_entries[fill[hinges[e].v[a]]++] = 3 * nf + 4 * e + a;
     }
+    m_element_forces.resize(3 * size_t(nf) + 4 * size_t(nh));
 
-    // Constant bending Hessian, unscaled (for forces) and scaled by (h + beta) (for the system).
+    // Constant bending Hessian q I3 per block, unscaled and scaled by (h + beta).
     const BendingEnergy& bending = model.bending();
-    const auto& hinges = topo.hinges();
-    m_bending_values.assign(9 * static_cast<size_t>(nslots), 0.0);
+    m_bending_values.assign(9 * size_t(nblocks), 0.0);
     m_bending_values_scaled.assign(m_bending_values.size(), 0.0);
-    for (size_t e = 0; e < hinges.size(); ++e) {
+    std::array<Index, 2> slot;
+    std::array<bool, 2> transposed;
+    for (Index e = 0; e < nh; ++e) {
         const double beta = model.materials()[model.triangle_material()[hinges[e].faces[0]]].damping_s;
         for (int a = 0; a < 4; ++a)
             for (int c = a; c < 4; ++c) {
-                const Index i = hinges[e].v[a], j = hinges[e].v[c];
-                const Index s = m_pattern->slot(i, j);
-                const double q = bending.hessian_coefficient(static_cast<Index>(e), a, c);
-                for (int d = 0; d < 3; ++d) {  // q * I3: symmetric, so orientation does not matter
-                    m_bending_values[9 * s + 4 * d] += q;
-                    m_bending_values_scaled[9 * s + 4 * d] += (dt + beta) * q;
-                }
+                const double q = bending.hessian_coefficient(e, a, c);
+                const int count = m_pattern->slots(new_of_old[hinges[e].v[a]], new_of_old[hinges[e].v[c]], slot, transposed);
+                for (int k = 0; k < count; ++k)
+                    for (int d = 0; d < 3; ++d) {  // q I3 is symmetric: orientation does not matter
+                        m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
+                        m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += (dt + beta) * q;
+                    }
             }
     }
-    m_bending.values() = m_bending_values;
 
     m_triangle_scale.resize(nf);
     m_unit_scale.assign(nf, 1.0);
     for (Index f = 0; f < nf; ++f) m_triangle_scale[f] = dt + model.materials()[model.triangle_material()[f]].damping_s;
 }
 
-void ImplicitEulerSystem::gather_stiffness(const std::vector<double>& bending_values, BlockSymMatrix<double>& K,
-                                           const Parallelism& par) const {
-    auto& values = K.values();
-    parallel_for(m_pattern->num_blocks(), par, [&](Index s0, Index s1) {
-        for (Index s = s0; s < s1; ++s) {
-            Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> out(values.data() + 9 * static_cast<size_t>(s));
-            out = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(bending_values.data() + 9 * static_cast<size_t>(s));
-            for (Index k = m_slot_begin[s]; k < m_slot_begin[s + 1]; ++k) {
-                const Mat3& blk = m_element_blocks[m_contributions[k].block];
-                if (m_contributions[k].transposed) out += blk.transpose();
-                else out += blk;
-            }
+void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& scale,
+                                                 const Parallelism& par) {
+    m_model.membrane().compute(x, m_element_forces, with_blocks ? &m_element_blocks : nullptr, scale, par);
+    const BendingEnergy& bending = m_model.bending();
+    const auto& hinges = bending.hinges();
+    const size_t offset = 3 * size_t(m_model.topology().num_triangles());
+    m_element_forces.resize(offset + 4 * hinges.size());
+    parallel_for(static_cast<Index>(hinges.size()), par, [&](Index e0, Index e1) {
+        for (Index e = e0; e < e1; ++e) {
+            const auto& k = bending.coefficients()[e];
+            Vec3 L = Vec3::Zero();
+            for (int a = 0; a < 4; ++a) L += k[a] * x.row(hinges[e].v[a]).transpose();
+            const double w2 = 2.0 * bending.weights()[e];
+            for (int a = 0; a < 4; ++a) m_element_forces[offset + 4 * size_t(e) + a] = -w2 * k[a] * L;
         }
     });
 }
 
 void ImplicitEulerSystem::gather_forces(MatX3& f, const Parallelism& par) const {
+    f.resize(m_model.num_vertices(), 3);
     parallel_for(m_model.num_vertices(), par, [&](Index v0, Index v1) {
         for (Index v = v0; v < v1; ++v) {
             Vec3 acc = Vec3::Zero();
-            for (Index k = m_vertex_begin[v]; k < m_vertex_begin[v + 1]; ++k) acc += m_element_forces[m_vertex_force_entries[k]];
-            f.row(v) += acc.transpose();
+            for (Index k = m_vertex_begin[v]; k < m_vertex_begin[v + 1]; ++k) acc += m_element_forces[m_vertex_entries[k]];
+            f.row(v) = acc.transpose();
         }
     });
 }
 
+void ImplicitEulerSystem::gather_stiffness(const std::vector<double>& bending_values, PartitionedMatrix<double>& K,
+                                           const Parallelism& par) const {
+    double* values = K.data();
+    parallel_for(
+        m_pattern->num_parts(), par,
+        [&](Index p0, Index p1) {
+            for (Index s = m_pattern->part_block_begin(p0); s < m_pattern->part_block_begin(p1); ++s) {
+                Eigen::Map<RowBlock> out(values + 9 * size_t(s));
+                out = Eigen::Map<const RowBlock>(bending_values.data() + 9 * size_t(s));
+                for (Index k = m_slot_begin[s]; k < m_slot_begin[s + 1]; ++k) {
+                    const Mat3& blk = m_element_blocks[m_contributions[k].block];
+                    if (m_contributions[k].transposed) out += blk.transpose();
+                    else out += blk;
+                }
+            }
+        },
+        1);
+}
+
 template <typename Real>
-void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3& gravity, BlockSymMatrix<Real>& A,
+void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3& gravity, PartitionedMatrix<Real>& A,
                                    VecX& b, const Parallelism& par, AssemblyTimers& timers) {
     const Index nv = m_model.num_vertices();
     const double h = m_dt;
+    const auto& old_of_new = decomposition().old_of_new();
     {
         ScopedTimer t(timers.forces);
-        m_model.membrane().compute(x0, m_element_forces, &m_element_blocks, m_triangle_scale, par);
-        // f_el = -Q x (bending) + membrane element forces
-        m_force.resize(nv, 3);
-        VecX bend(3 * nv);
-        m_bending.multiply(flat(x0), bend, par);
-        flat(m_force) = -bend;
+        compute_element_forces(x0, true, m_triangle_scale, par);
         gather_forces(m_force, par);
     }
     ScopedTimer t(timers.assembly);
     gather_stiffness(m_bending_values_scaled, m_K, par);
-    m_K.multiply(flat(v0), m_Kv, par);
+    m_v_solver.resize(3 * nv);
+    m_Kv.resize(3 * nv);
+    parallel_for(nv, par, [&](Index i0, Index i1) {
+        for (Index i = i0; i < i1; ++i) m_v_solver.segment<3>(3 * i) = v0.row(old_of_new[i]).transpose();
+    });
+    const Index num_parts = m_pattern->num_parts();
     const VecX& mass = m_model.vertex_mass();
     const VecX& area = m_model.vertex_area();
     b.resize(3 * nv);
-    parallel_for(nv, par, [&](Index i0, Index i1) {
-        for (Index i = i0; i < i1; ++i) {
-            const double drag = m_air_drag * area[i];
-            b.segment<3>(3 * i) = h * (m_force.row(i).transpose() + mass[i] * gravity - drag * v0.row(i).transpose() -
-                                       m_Kv.segment<3>(3 * i));
-        }
-    });
-    // A = h K~ + diag(M + h D), written into the storage precision of A.
-    const auto& rb = m_pattern->row_begin();
-    auto& out = A.values();
-    const auto& in = m_K.values();
-    parallel_for(nv, par, [&](Index i0, Index i1) {
-        for (Index i = i0; i < i1; ++i) {
-            for (Index s = rb[i]; s < rb[i + 1]; ++s)
-                for (int k = 0; k < 9; ++k) out[9 * s + k] = static_cast<Real>(h * in[9 * s + k]);
-            const double diag = mass[i] + h * m_air_drag * area[i];
-            for (int d = 0; d < 3; ++d) out[9 * rb[i] + 4 * d] += static_cast<Real>(diag);
-        }
-    });
+    Real* out = A.data();
+    const double* in = m_K.data();
+    parallel_for(
+        num_parts, par,
+        [&](Index p0, Index p1) {
+            for (Index p = p0; p < p1; ++p) {
+                m_K.multiply_part(p, m_v_solver, m_Kv);
+                const auto& dd = decomposition();
+                for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i) {
+                    const Index u = old_of_new[i];
+                    const double drag = m_air_drag * area[u];
+                    b.segment<3>(3 * i) = h * (m_force.row(u).transpose() + mass[u] * gravity -
+                                               drag * v0.row(u).transpose() - m_Kv.segment<3>(3 * i));
+                }
+                // A = h K~ + diag(M + h D), in the storage precision of A.
+                for (Index s = m_pattern->part_block_begin(p); s < m_pattern->part_block_begin(p + 1); ++s)
+                    for (int k = 0; k < 9; ++k) out[9 * size_t(s) + k] = static_cast<Real>(h * in[9 * size_t(s) + k]);
+                for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i) {
+                    const Index u = old_of_new[i];
+                    const double diag = mass[u] + h * m_air_drag * area[u];
+                    for (int d = 0; d < 3; ++d)
+                        out[9 * size_t(m_pattern->loc_begin(i)) + 4 * d] += static_cast<Real>(diag);
+                }
+            }
+        },
+        1);
 }
 
 MatX3 ImplicitEulerSystem::elastic_forces(const MatX3& x, const Parallelism& par) {
-    m_model.membrane().compute(x, m_element_forces, nullptr, m_unit_scale, par);
-    MatX3 f(m_model.num_vertices(), 3);
-    VecX bend(3 * m_model.num_vertices());
-    m_bending.multiply(flat(x), bend, par);
-    flat(f) = -bend;
+    compute_element_forces(x, false, m_unit_scale, par);
+    MatX3 f;
     gather_forces(f, par);
     return f;
 }
 
-BlockSymMatrix<double> ImplicitEulerSystem::stiffness(const MatX3& x, const Parallelism& par) {
-    m_model.membrane().compute(x, m_element_forces, &m_element_blocks, m_unit_scale, par);
-    BlockSymMatrix<double> K(m_pattern);
+Eigen::MatrixXd ImplicitEulerSystem::stiffness_dense(const MatX3& x, const Parallelism& par) {
+    compute_element_forces(x, true, m_unit_scale, par);
+    PartitionedMatrix<double> K(m_pattern);
     gather_stiffness(m_bending_values, K, par);
-    return K;
+    const Eigen::MatrixXd solver_order = K.to_dense();
+    const auto& new_of_old = decomposition().new_of_old();
+    const Index nv = m_model.num_vertices();
+    Eigen::MatrixXd user(3 * nv, 3 * nv);
+    for (Index a = 0; a < nv; ++a)
+        for (Index c = 0; c < nv; ++c)
+            user.block<3, 3>(3 * a, 3 * c) = solver_order.block<3, 3>(3 * new_of_old[a], 3 * new_of_old[c]);
+    return user;
 }
 
 double ImplicitEulerSystem::elastic_energy(const MatX3& x) const {
     return m_model.membrane().energy(x) + m_model.bending().energy(x);
 }
 
-template void ImplicitEulerSystem::assemble<float>(const MatX3&, const MatX3&, const Vec3&, BlockSymMatrix<float>&, VecX&,
-                                                   const Parallelism&, AssemblyTimers&);
-template void ImplicitEulerSystem::assemble<double>(const MatX3&, const MatX3&, const Vec3&, BlockSymMatrix<double>&,
+template void ImplicitEulerSystem::assemble<float>(const MatX3&, const MatX3&, const Vec3&, PartitionedMatrix<float>&,
+                                                   VecX&, const Parallelism&, AssemblyTimers&);
+template void ImplicitEulerSystem::assemble<double>(const MatX3&, const MatX3&, const Vec3&, PartitionedMatrix<double>&,
                                                     VecX&, const Parallelism&, AssemblyTimers&);
 
 }  // namespace muslin

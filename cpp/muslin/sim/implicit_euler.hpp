@@ -2,12 +2,13 @@
 #include <memory>
 #include <vector>
 
-#include "muslin/linalg/block_sym_matrix.hpp"
+#include "muslin/common/parallel.hpp"
+#include "muslin/linalg/partitioned_matrix.hpp"
 #include "muslin/sim/scene_model.hpp"
 
 namespace muslin {
 
-/// Seconds spent in the phases of building one step's linear system.
+/// Seconds spent building one step's linear system.
 struct AssemblyTimers {
     double forces = 0.0, assembly = 0.0;
 };
@@ -20,53 +21,54 @@ struct AssemblyTimers {
 /// beta_e the material's stiffness-proportional damping, D = c_drag * diag(vertex area) linear air
 /// drag and M the lumped mass.  Then v1 = v0 + dv, x1 = x0 + h v1.
 ///
-/// The system is assembled straight into 3x3-block upper-triangle storage whose pattern is built
-/// once here.  Every element writes to its own buffer and each block / vertex gathers its
-/// contributions in a fixed order, so assembly is race-free and independent of the thread count.
+/// The system lives in solver order over a domain decomposition (paper sec. 4) and is assembled
+/// straight into each part's Aloc / Aext blocks, whose pattern is built once here: every element
+/// writes its own buffer, then each part gathers the contributions to its blocks in a fixed
+/// order, in parallel over parts — race-free and independent of the thread count.
 class ImplicitEulerSystem final {
 public:
-    ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag);
+    ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts);
 
-    std::shared_ptr<const BlockSymPattern> pattern() const { return m_pattern; }
+    std::shared_ptr<const PartitionedPattern> pattern() const { return m_pattern; }
+    const DomainDecomposition& decomposition() const { return m_pattern->decomposition(); }
 
-    /// Fills A (system matrix) and b (right-hand side) for state (x0, v0).
+    /// Fills A and b (solver order) for the state (x0, v0) (user order).
     template <typename Real>
-    void assemble(const MatX3& x0, const MatX3& v0, const Vec3& gravity, BlockSymMatrix<Real>& A, VecX& b,
+    void assemble(const MatX3& x0, const MatX3& v0, const Vec3& gravity, PartitionedMatrix<Real>& A, VecX& b,
                   const Parallelism& par, AssemblyTimers& timers);
 
-    /// Elastic forces only (membrane + bending), #V x 3; for tests and diagnostics.
+    /// Elastic forces (membrane + bending), #V x 3, user order.
     MatX3 elastic_forces(const MatX3& x, const Parallelism& par);
-    /// The stiffness K = sum_e H_e (no time-step scaling), for tests and diagnostics.
-    BlockSymMatrix<double> stiffness(const MatX3& x, const Parallelism& par);
-    /// Total elastic energy (J).
+    /// Dense stiffness K = sum_e H_e in user order (no time-step scaling); tests and diagnostics.
+    Eigen::MatrixXd stiffness_dense(const MatX3& x, const Parallelism& par);
     double elastic_energy(const MatX3& x) const;
 
 private:
     struct Contribution {
-        Index block;     ///< index into the membrane element-block buffer
-        bool transposed; ///< element pair (a, b) lands in slot (j, i)
+        Index block;      ///< index into the membrane element-block buffer
+        bool transposed;  ///< the element's (a, b) block lands in its slot as (b, a)
     };
-    void gather_stiffness(const std::vector<double>& bending_values, BlockSymMatrix<double>& K,
-                          const Parallelism& par) const;
+    void compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& block_scale,
+                                const Parallelism& par);
     void gather_forces(MatX3& f, const Parallelism& par) const;
+    void gather_stiffness(const std::vector<double>& bending_values, PartitionedMatrix<double>& K,
+                          const Parallelism& par) const;
 
     const SceneModel& m_model;
     double m_dt, m_air_drag;
-    std::shared_ptr<const BlockSymPattern> m_pattern;
-    std::vector<Index> m_slot_begin;          ///< CRS over slots into m_contributions
+    std::shared_ptr<const PartitionedPattern> m_pattern;
+    std::vector<Index> m_slot_begin;  ///< CRS over matrix blocks into m_contributions
     std::vector<Contribution> m_contributions;
-    std::vector<Index> m_vertex_begin;        ///< CRS over vertices into m_vertex_force_entries
-    std::vector<Index> m_vertex_force_entries;
-    std::vector<double> m_bending_values;         ///< constant bending Hessian Q (block values)
-    std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) Q_e
-    std::vector<double> m_triangle_scale;         ///< h + beta_f per triangle
-    std::vector<double> m_unit_scale;             ///< 1 per triangle
-    BlockSymMatrix<double> m_bending;             ///< Q as a matrix, for f_bend = -Q x
-    BlockSymMatrix<double> m_K;                   ///< K~ of the current step
+    std::vector<Index> m_vertex_begin;  ///< CRS over vertices (user order) into m_vertex_entries
+    std::vector<Index> m_vertex_entries;  ///< entries of m_element_forces: 3 per triangle, then 4 per hinge
+    std::vector<double> m_bending_values;         ///< constant bending Hessian per block (9 per block)
+    std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) Q_e per block
+    std::vector<double> m_triangle_scale, m_unit_scale;
     std::vector<Vec3> m_element_forces;
     std::vector<Mat3> m_element_blocks;
+    PartitionedMatrix<double> m_K;  ///< K~ of the current step
     MatX3 m_force;
-    VecX m_Kv;
+    VecX m_v_solver, m_Kv;
 };
 
 }  // namespace muslin

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "muslin/common/timer.hpp"
+
 namespace muslin {
 
 void SimulatorParams::validate() const {
@@ -17,14 +19,34 @@ void SimulatorParams::validate() const {
     if (!(std::isfinite(cg.tolerance) && cg.tolerance > 0.0 && cg.tolerance < 1.0))
         fail("cg_tolerance must be in (0, 1), e.g. 1e-5; got " + std::to_string(cg.tolerance));
     if (cg.max_iterations < 1) fail("cg_max_iterations must be at least 1; got " + std::to_string(cg.max_iterations));
+    if (partitions < 0 || partitions > 65536)
+        fail("partitions must be 0 (automatic) or a positive count up to 65536; got " + std::to_string(partitions));
+    if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
+}
+
+Index SimulatorParams::resolved_partitions(Index num_vertices) const {
+    // Default: 16 parts (an even split for 1, 2, 4, 8 and 16 threads), fewer for small scenes so a
+    // part keeps at least ~256 vertices and its interior dominates its interface.
+    if (partitions > 0) return std::min<Index>(partitions, num_vertices);
+    return std::max<Index>(1, std::min<Index>(16, num_vertices / 256));
 }
 
 Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params) : m_params(params) {
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
     m_par.threads = m_params.threads;
-    m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag);
-    m_A = BlockSymMatrix<double>(m_system->pattern());
+    m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
+                                                     m_params.resolved_partitions(m_model->num_vertices()));
+    if (m_params.single_precision) {
+        m_A_float = PartitionedMatrix<float>(m_system->pattern());
+        m_M_float = Preconditioner<float>::make(m_params.preconditioner, m_params.ssor_omega);
+    } else {
+        m_A_double = PartitionedMatrix<double>(m_system->pattern());
+        m_M_double = Preconditioner<double>::make(m_params.preconditioner, m_params.ssor_omega);
+    }
+    const auto& old_of_new = m_system->decomposition().old_of_new();
+    m_free_mask.resize(old_of_new.size());
+    for (size_t i = 0; i < old_of_new.size(); ++i) m_free_mask[i] = m_model->free_mask()[old_of_new[i]];
     m_x = m_model->rest();
     m_v = MatX3::Zero(m_x.rows(), 3);
     m_dv = VecX::Zero(3 * m_x.rows());
@@ -50,10 +72,33 @@ double Simulator::kinetic_energy() const {
     return e;
 }
 
-void Simulator::system(BlockSymMatrix<double>& A, VecX& b) {
+void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask) {
     AssemblyTimers timers;
-    A = BlockSymMatrix<double>(m_system->pattern());
+    A = PartitionedMatrix<double>(m_system->pattern());
     m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
+    free_mask = m_free_mask;
+}
+
+template <typename Real>
+PcgResult Simulator::solve(PartitionedMatrix<Real>& A, Preconditioner<Real>& M, StepStats& stats) {
+    AssemblyTimers assembly;
+    m_system->assemble(m_x, m_v, m_params.gravity, A, m_b, m_par, assembly);
+    stats.forces = assembly.forces;
+    stats.assembly = assembly.assembly;
+    {
+        ScopedTimer t(stats.pc_setup);
+        setup_preconditioner(M, A, m_par);
+    }
+    PcgTimers pcg_timers;
+    PcgResult result;
+    {
+        ScopedTimer t(stats.solve);
+        result = pcg(A, M, m_b, m_dv, m_free_mask, m_params.cg, m_par, pcg_timers);
+    }
+    stats.pc_apply = pcg_timers.pc_apply;
+    stats.spmv = pcg_timers.spmv;
+    stats.vector_ops = pcg_timers.vector_ops;
+    return result;
 }
 
 void Simulator::check_finite(const MatX3& x, const MatX3& v) const {
@@ -83,36 +128,23 @@ void Simulator::step(const MatX3* pin_targets) {
     StepStats stats;
     {
         ScopedTimer step_timer(stats.step);
-        AssemblyTimers assembly;
-        m_system->assemble(m_x, m_v, m_params.gravity, m_A, m_b, m_par, assembly);
-        stats.forces = assembly.forces;
-        stats.assembly = assembly.assembly;
-        {
-            ScopedTimer t(stats.pc_setup);
-            m_preconditioner.setup(m_A, m_par);
-        }
         // Warm start from the previous step's dv on free vertices; pinned vertices get the exact
         // velocity change that lands them on their targets (the constraint-filtered unknowns).
+        const auto& new_of_old = m_system->decomposition().new_of_old();
         for (size_t k = 0; k < pins.size(); ++k) {
             const Index i = pins[k];
             const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
-            m_dv.segment<3>(3 * i) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
         }
-        PcgTimers pcg_timers;
-        PcgResult result;
-        {
-            ScopedTimer t(stats.solve);
-            result = pcg(m_A, m_preconditioner, m_b, m_dv, m_model->free_mask(), m_params.cg, m_par, pcg_timers);
-        }
-        stats.pc_apply = pcg_timers.pc_apply;
-        stats.spmv = pcg_timers.spmv;
-        stats.vector_ops = pcg_timers.vector_ops;
+        const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, stats)
+                                                           : solve(m_A_double, *m_M_double, stats);
         stats.cg_iterations = result.iterations;
         stats.cg_residual = result.relative_residual;
         stats.cg_converged = result.converged;
 
+        const auto& old_of_new = m_system->decomposition().old_of_new();
         MatX3 v1 = m_v;
-        flat(v1) += m_dv;
+        for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
         MatX3 x1 = m_x + h * v1;
         for (size_t k = 0; k < pins.size(); ++k) {
             const Index i = pins[k];

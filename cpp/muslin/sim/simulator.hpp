@@ -4,7 +4,6 @@
 #include <string>
 #include <vector>
 
-#include "muslin/linalg/block_jacobi.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -23,9 +22,17 @@ struct SimulatorParams {
     int threads = 1;
     double air_drag = 0.5;         ///< linear drag, N*s/m^3 (force per area per velocity)
     PcgSettings cg;
+    /// Domains of the solver's decomposition (paper sec. 4.1); 0 picks a default.  Results are
+    /// bit-identical for any thread count at a given partition count.
+    int partitions = 0;
+    PreconditionerKind preconditioner = PreconditionerKind::partitioned_ssor;
+    double ssor_omega = 1.0;       ///< SSOR relaxation, in (0, 2)
+    bool single_precision = true;  ///< matrix storage float32 (vectors and reductions stay double)
 
     /// Throws std::invalid_argument naming the parameter and a sensible range.
     void validate() const;
+    /// The partition count used for `num_vertices` vertices (resolves partitions == 0).
+    Index resolved_partitions(Index num_vertices) const;
 };
 
 /// Per-step statistics: phase seconds with the paper's names (sec. 6.2) and the CG outcome.
@@ -69,22 +76,29 @@ public:
 
     /// Elastic forces / stiffness / energy of the model at x (tests and diagnostics).
     MatX3 elastic_forces(const MatX3& x) { return m_system->elastic_forces(x, m_par); }
-    BlockSymMatrix<double> stiffness(const MatX3& x) { return m_system->stiffness(x, m_par); }
+    Eigen::MatrixXd stiffness_dense(const MatX3& x) { return m_system->stiffness_dense(x, m_par); }
     double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
-    /// The system matrix and right-hand side the next step would solve (tests).
-    void system(BlockSymMatrix<double>& A, VecX& b);
+    const DomainDecomposition& decomposition() const { return m_system->decomposition(); }
+    /// The double-precision system matrix and right-hand side (solver order) the next step would
+    /// solve, and the free mask in solver order (tests).
+    void system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask);
 
 private:
+    template <typename Real>
+    PcgResult solve(PartitionedMatrix<Real>& A, Preconditioner<Real>& M, StepStats& stats);
     void check_finite(const MatX3& x, const MatX3& v) const;
 
     std::unique_ptr<SceneModel> m_model;
     SimulatorParams m_params;
     Parallelism m_par;
     std::unique_ptr<ImplicitEulerSystem> m_system;
-    BlockSymMatrix<double> m_A;
-    BlockJacobi m_preconditioner;
+    std::vector<char> m_free_mask;  ///< solver order
+    PartitionedMatrix<float> m_A_float;
+    PartitionedMatrix<double> m_A_double;
+    std::unique_ptr<Preconditioner<float>> m_M_float;
+    std::unique_ptr<Preconditioner<double>> m_M_double;
     MatX3 m_x, m_v;
-    VecX m_b, m_dv;
+    VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
     StepStats m_last, m_total;
 };
