@@ -140,7 +140,9 @@ void define_simulator(py::module_& m) {
                  return py::make_tuple(std::move(A), std::move(b), std::vector<bool>(mask.begin(), mask.end()));
              }, "(A, b, free_mask) of the next step's linear system, solver order, double precision.")
         .def_property_readonly("num_partitions", [](const Simulator& s) { return s.decomposition().num_parts(); })
-        .def_property_readonly("edge_cut", [](const Simulator& s) { return s.decomposition().edge_cut(); });
+        .def_property_readonly("edge_cut", [](const Simulator& s) { return s.decomposition().edge_cut(); })
+        .def_property_readonly("matrix_blocks", &Simulator::matrix_blocks,
+                               "Stored 3x3 blocks of the system matrix (Aloc upper triangles + Aext).");
 }
 
 }  // namespace muslin::bindings

@@ -1,6 +1,7 @@
 #include "bindings.hpp"
 
 #include "muslin/common/parallel.hpp"
+#include "muslin/common/stream_triad.hpp"
 
 PYBIND11_MODULE(_engine, m) {
     m.doc() = "Muslin cloth engine (C++). Use the `muslin` package rather than this module directly.";
@@ -9,4 +10,9 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_linalg(m);
     mb::define_simulator(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
+    m.def("stream_triad_gbps", [](muslin::Index n, int repeats, int threads) {
+              pybind11::gil_scoped_release release;
+              return muslin::stream_triad_gbps(n, repeats, muslin::Parallelism{threads});
+          }, pybind11::arg("n"), pybind11::arg("repeats") = 10, pybind11::arg("threads") = 1,
+          "STREAM triad bandwidth (GB/s) over n doubles per array, best of `repeats`.");
 }

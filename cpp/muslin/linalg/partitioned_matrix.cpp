@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "muslin/linalg/block_kernels.hpp"
+
 namespace muslin {
 
 PartitionedPattern::PartitionedPattern(std::shared_ptr<const DomainDecomposition> decomposition,
@@ -78,22 +80,27 @@ template <typename Real>
 void PartitionedMatrix<Real>::multiply_part(Index p, const VecX& x, VecX& y) const {
     const PartitionedPattern& P = *m_pattern;
     const DomainDecomposition& dd = P.decomposition();
-    const auto& cols = P.cols();
+    const Index* cols = P.cols().data();
+    const Real* values = m_values.data();
+    const double* xd = x.data();
+    double* yd = y.data();
     const Index begin = dd.part_begin(p), end = dd.part_end(p);
-    for (Index i = begin; i < end; ++i) y.segment<3>(3 * i).setZero();
+    std::fill(yd + 3 * size_t(begin), yd + 3 * size_t(end), 0.0);
     for (Index i = begin; i < end; ++i) {
-        const Vec3 xi = x.segment<3>(3 * i);
-        const Index s0 = P.loc_begin(i);
-        Vec3 yi = block(s0).template cast<double>() * xi;
-        for (Index s = s0 + 1; s < P.loc_end(i); ++s) {
-            const Index j = cols[s];
-            const Eigen::Matrix3d B = block(s).template cast<double>();
-            yi.noalias() += B * x.segment<3>(3 * j);
-            y.segment<3>(3 * j).noalias() += B.transpose() * xi;
+        const double* xi = xd + 3 * size_t(i);
+        const Index s0 = P.loc_begin(i), s1 = P.loc_end(i), s2 = P.ext_end(i);
+        double yi[3] = {0.0, 0.0, 0.0};
+        detail::block_mul_add(values + 9 * size_t(s0), xi, yi);
+        for (Index s = s0 + 1; s < s1; ++s) {
+            const Real* B = values + 9 * size_t(s);
+            const size_t j = 3 * size_t(cols[s]);
+            detail::block_mul_add(B, xd + j, yi);
+            detail::block_tmul_add(B, xi, yd + j);  // the lower block, inside the part
         }
-        for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-            yi.noalias() += block(s).template cast<double>() * x.segment<3>(3 * cols[s]);
-        y.segment<3>(3 * i) += yi;
+        for (Index s = s1; s < s2; ++s) detail::block_mul_add(values + 9 * size_t(s), xd + 3 * size_t(cols[s]), yi);
+        yd[3 * size_t(i)] += yi[0];
+        yd[3 * size_t(i) + 1] += yi[1];
+        yd[3 * size_t(i) + 2] += yi[2];
     }
 }
 

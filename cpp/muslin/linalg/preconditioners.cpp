@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "muslin/linalg/block_kernels.hpp"
+
 namespace muslin {
 
 PreconditionerKind preconditioner_from_name(const std::string& name) {
@@ -56,39 +58,46 @@ void BlockJacobiPreconditioner<Real>::apply_part(const PartitionedMatrix<Real>& 
                                                  VecX& z) const {
     const auto& dd = A.pattern().decomposition();
     for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i)
-        z.segment<3>(3 * i).noalias() = this->m_inverse_diagonal[i] * r.segment<3>(3 * i);
+        z.template segment<3>(3 * i).noalias() = this->m_inverse_diagonal[i] * r.template segment<3>(3 * i);
 }
 
 template <typename Real>
 void SsorPreconditioner<Real>::sweep(const PartitionedMatrix<Real>& A, Index begin, Index end, bool use_ext,
                                      const VecX& r, VecX& z) const {
     const auto& P = A.pattern();
-    const auto& cols = P.cols();
-    const double w = m_omega;
-    const auto& Dinv = this->m_inverse_diagonal;
-    // Forward: u_i = D_i^-1 (w(2-w) r_i - w sum_{k<i} A_ik u_k).  Lower blocks of the part are
-    // the transposed upper blocks of earlier rows (scattered into z as the running sum); lower
-    // Aext blocks (columns k < i, already final) are gathered.
-    for (Index i = begin; i < end; ++i) z.segment<3>(3 * i) = w * (2.0 - w) * r.segment<3>(3 * i);
+    const Index* cols = P.cols().data();
+    const Real* values = A.data();
+    const double w = m_omega, scale = m_omega * (2.0 - m_omega);
+    const Mat3* Dinv = this->m_inverse_diagonal.data();
+    const double* rd = r.data();
+    double* zd = z.data();
+    // Forward: u_i = D_i^-1 (w(2-w) r_i - w sum_{k<i} A_ik u_k).  Lower blocks of the part are the
+    // transposed upper blocks of earlier rows, scattered into z as a running sum; lower Aext blocks
+    // (columns k < i, already final) are gathered.
+    for (Index i = begin; i < end; ++i)
+        for (int d = 0; d < 3; ++d) zd[3 * size_t(i) + d] = scale * rd[3 * size_t(i) + d];
     for (Index i = begin; i < end; ++i) {
-        Vec3 t = z.segment<3>(3 * i);
+        double* zi = zd + 3 * size_t(i);
         if (use_ext)
             for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-                if (cols[s] < i) t.noalias() -= w * (A.block(s).template cast<double>() * z.segment<3>(3 * cols[s]));
-        const Vec3 u = Dinv[i] * t;
-        z.segment<3>(3 * i) = u;
+                if (cols[s] < i) detail::block_mul_sub(w, values + 9 * size_t(s), zd + 3 * size_t(cols[s]), zi);
+        Eigen::Map<Vec3> zi_vec(zi);
+        zi_vec = (Dinv[i] * zi_vec).eval();
         for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
-            z.segment<3>(3 * cols[s]).noalias() -= w * (A.block(s).template cast<double>().transpose() * u);
+            detail::block_tmul_sub(w, values + 9 * size_t(s), zi, zd + 3 * size_t(cols[s]));
     }
     // Backward: z_i = D_i^-1 (D_i u_i - w sum_{j>i} A_ij z_j), rows descending.
     for (Index i = end - 1; i >= begin; --i) {
-        Vec3 t = A.block(P.loc_begin(i)).template cast<double>() * z.segment<3>(3 * i);
+        double* zi = zd + 3 * size_t(i);
+        double t[3];
+        detail::block_mul(values + 9 * size_t(P.loc_begin(i)), zi, t);
         for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
-            t.noalias() -= w * (A.block(s).template cast<double>() * z.segment<3>(3 * cols[s]));
+            detail::block_mul_sub(w, values + 9 * size_t(s), zd + 3 * size_t(cols[s]), t);
         if (use_ext)
             for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-                if (cols[s] > i) t.noalias() -= w * (A.block(s).template cast<double>() * z.segment<3>(3 * cols[s]));
-        z.segment<3>(3 * i) = Dinv[i] * t;
+                if (cols[s] > i) detail::block_mul_sub(w, values + 9 * size_t(s), zd + 3 * size_t(cols[s]), t);
+        Eigen::Map<Vec3> zi_vec(zi);
+        zi_vec = Dinv[i] * Eigen::Map<const Vec3>(t);
     }
 }
 

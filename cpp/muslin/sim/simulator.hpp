@@ -79,6 +79,7 @@ public:
     Eigen::MatrixXd stiffness_dense(const MatX3& x) { return m_system->stiffness_dense(x, m_par); }
     double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
     const DomainDecomposition& decomposition() const { return m_system->decomposition(); }
+    Index matrix_blocks() const { return m_system->pattern()->num_blocks(); }
     /// The double-precision system matrix and right-hand side (solver order) the next step would
     /// solve, and the free mask in solver order (tests).
     void system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask);
