@@ -109,12 +109,14 @@ def test_two_cloths_in_one_scene_match_separate_runs():
     V, T = small_sheet(6)
     a = muslin.Cloth(V, T, "cotton", pinned=[0], name="a")
     b = muslin.Cloth(V + [1.0, 0.0, 0.0], T, "denim", pinned=[5], name="b")
-    both = muslin.Simulator([a, b])
-    alone = [muslin.Simulator(a), muslin.Simulator(b)]
+    # A tight solve in double precision, so the comparison sees the model, not CG's stopping point.
+    exact = dict(cg_tolerance=1e-11, precision="float64")
+    both = muslin.Simulator([a, b], **exact)
+    alone = [muslin.Simulator(a, **exact), muslin.Simulator(b, **exact)]
     for sim in [both, *alone]:
         sim.advance_frame()
-    np.testing.assert_allclose(both.positions(0), alone[0].positions(), atol=1e-7)
-    np.testing.assert_allclose(both.positions(1), alone[1].positions(), atol=1e-7)
+    np.testing.assert_allclose(both.positions(0), alone[0].positions(), atol=1e-10)
+    np.testing.assert_allclose(both.positions(1), alone[1].positions(), atol=1e-10)
     targets = {1: np.array([[1.3, 0.3, 0.1]])}
     both.advance_frame(pin_targets=targets)
     np.testing.assert_array_equal(both.positions(1)[5], targets[1][0])

@@ -10,13 +10,13 @@ template <typename Real>
 py::tuple run_pcg(const PartitionedMatrix<Real>& A, const VecX& b, VecX x, const std::vector<char>& mask,
                   PreconditionerKind kind, double omega, double tolerance, int max_iterations, int threads) {
     const Parallelism par{threads};
-    auto M = Preconditioner<Real>::make(kind, omega);
+    SsorSplitting<Real> M(kind, omega);
     PcgTimers timers;
     PcgResult r;
     {
         py::gil_scoped_release release;
-        setup_preconditioner(*M, A, par);
-        r = pcg(A, *M, b, x, mask, PcgSettings{tolerance, max_iterations}, par, timers);
+        setup_preconditioner(M, A, par);
+        r = pcg(A, M, b, x, mask, PcgSettings{tolerance, max_iterations}, par, timers);
     }
     return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
 }

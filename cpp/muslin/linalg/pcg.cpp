@@ -34,7 +34,8 @@ double sum_in_part_order(const std::vector<double>& partial) {
 }  // namespace
 
 template <typename Real>
-void setup_preconditioner(Preconditioner<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par) {
+void setup_preconditioner(SsorSplitting<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par) {
+    M.prepare(A);
     parallel_for(
         A.pattern().num_parts(), par,
         [&](Index p0, Index p1) {
@@ -44,143 +45,162 @@ void setup_preconditioner(Preconditioner<Real>& M, const PartitionedMatrix<Real>
 }
 
 template <typename Real>
-PcgResult pcg(const PartitionedMatrix<Real>& A, const Preconditioner<Real>& M, const VecX& b, VecX& x,
+PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, const VecX& b, VecX& x,
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
               PcgTimers& timers) {
     const DomainDecomposition& dd = A.pattern().decomposition();
     const Index num_parts = dd.num_parts();
     const Index n = static_cast<Index>(b.size());
-    VecX r(n), z(n), p(n), q(n);
+    // r: true residual; rh, z, p: residual, preconditioned residual and direction of the split
+    // system; t = (D~ + U)^-1 p; w, v: work vectors.
+    VecX r(n), rh(n), z(n), p(n), t(n), w(n), v(n), sb(n), bh(n);
     // One array per reduced quantity: a thread may start writing the next quantity while another
-    // is still summing the previous one, so arrays are never shared between two reductions that
-    // are not separated by a barrier (sharing one was a race that could split the team's decisions).
-    std::vector<double> partial_bb(num_parts), partial_rr(num_parts), partial_rz(num_parts), partial_pq(num_parts);
+    // is still summing the previous one, so no array is reused by two reductions that are not
+    // separated by a barrier (that race split the team's decisions and deadlocked it).
+    std::vector<double> partial_bb(num_parts), partial_rr(num_parts), partial_rz(num_parts), partial_pq(num_parts),
+        partial_b_m(num_parts);
     PcgResult result;
     const double tol2 = settings.tolerance * settings.tolerance;
 
     run_team(par, num_parts, [&](const Team& team) {
         const auto [part_first, part_last] = team.share(num_parts);
         PhaseClock clock(team.thread() == 0);
-        auto for_rows = [&](auto&& body) {
+        auto for_parts = [&](auto&& body) {
             for (Index part = part_first; part < part_last; ++part) body(part, dd.part_begin(part), dd.part_end(part));
         };
-        auto filter_rows = [&](VecX& v, Index begin, Index end) {
-            for (Index i = begin; i < end; ++i)
-                if (!free_mask[i]) v.segment<3>(3 * i).setZero();
-        };
-        auto apply_preconditioner = [&]() {
+        // Triangular solves: per part, or (global SSOR) all rows on thread 0 between barriers.
+        auto solve = [&](bool backward, const VecX& in, VecX& out) {
             if (M.part_local()) {
-                for_rows([&](Index part, Index, Index) { M.apply_part(A, part, r, z); });
-            } else {  // global SSOR: one thread sweeps everything (r must be complete first)
-                team.barrier();
-                if (team.thread() == 0) M.apply_all(A, r, z);
-                team.barrier();
+                for_parts([&](Index, Index begin, Index end) {
+                    if (backward) M.backward_solve(A, begin, end, in, out, free_mask);
+                    else M.forward_solve(A, begin, end, in, out, free_mask);
+                });
+                return;
             }
+            team.barrier();
+            if (team.thread() == 0) {
+                if (backward) M.backward_solve(A, 0, A.num_rows(), in, out, free_mask);
+                else M.forward_solve(A, 0, A.num_rows(), in, out, free_mask);
+            }
+            team.barrier();
+        };
+        auto true_residual = [&](double& rr_out) {  // r = S (b - A x); needs x complete
+            for_parts([&](Index part, Index begin, Index end) {
+                A.multiply_part(part, x, w);
+                double rr = 0.0;
+                for (Index i = begin; i < end; ++i) {
+                    if (!free_mask[i]) {
+                        r.segment<3>(3 * i).setZero();
+                        continue;
+                    }
+                    r.segment<3>(3 * i) = b.segment<3>(3 * i) - w.segment<3>(3 * i);
+                    rr += r.segment<3>(3 * i).squaredNorm();
+                }
+                partial_rr[part] = rr;
+            });
+            team.barrier();
+            rr_out = sum_in_part_order(partial_rr);
         };
 
-        // r = S (b - A x), ||S b||
-        for_rows([&](Index part, Index, Index) { A.multiply_part(part, x, q); });
-        clock.lap(timers.spmv);
-        for_rows([&](Index part, Index begin, Index end) {
-            double bb = 0.0, rr = 0.0;
+        double rr = 0.0;
+        for_parts([&](Index part, Index begin, Index end) {
+            double bb = 0.0;
             for (Index i = begin; i < end; ++i) {
-                if (!free_mask[i]) {
-                    r.segment<3>(3 * i).setZero();
-                    continue;
-                }
-                const Vec3 bi = b.segment<3>(3 * i);
-                r.segment<3>(3 * i) = bi - q.segment<3>(3 * i);
-                bb += bi.squaredNorm();
-                rr += r.segment<3>(3 * i).squaredNorm();
+                if (free_mask[i]) sb.segment<3>(3 * i) = b.segment<3>(3 * i);
+                else sb.segment<3>(3 * i).setZero();
+                bb += sb.segment<3>(3 * i).squaredNorm();
             }
             partial_bb[part] = bb;
-            partial_rr[part] = rr;
         });
-        team.barrier();
+        true_residual(rr);
         const double bb = sum_in_part_order(partial_bb);
-        double rr = sum_in_part_order(partial_rr);
         const double b_norm2 = bb > 0.0 ? bb : 1.0;
-        clock.lap(timers.vector_ops);
-        if (rr <= tol2 * b_norm2) {
-            if (team.thread() == 0) result = {0, std::sqrt(rr / b_norm2), true};
-            return;
-        }
-        apply_preconditioner();
+        clock.lap(timers.spmv);
+
+        // rh = (D~ + L)^-1 r, z = D~ rh, p = z; the same transform of S b gives the stopping scale.
+        solve(false, r, rh);
+        solve(false, sb, bh);
         clock.lap(timers.pc_apply);
-        for_rows([&](Index part, Index begin, Index end) {
-            filter_rows(z, begin, end);
-            double rz = 0.0;
+        for_parts([&](Index part, Index begin, Index end) {
+            M.scale_by_dtilde(A, begin, end, rh, z);
+            M.scale_by_dtilde(A, begin, end, bh, w);
+            double rz = 0.0, bmb = 0.0;
             for (Index i = begin; i < end; ++i) {
                 p.segment<3>(3 * i) = z.segment<3>(3 * i);
-                rz += r.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                rz += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                bmb += bh.segment<3>(3 * i).dot(w.segment<3>(3 * i));
             }
             partial_rz[part] = rz;
+            partial_b_m[part] = bmb;
         });
         team.barrier();
         double rz = sum_in_part_order(partial_rz);
+        const double b_m = sum_in_part_order(partial_b_m);
+        const double stop = tol2 * (b_m > 0.0 ? b_m : 1.0);
         clock.lap(timers.vector_ops);
 
         int k = 0;
-        bool converged = false;
-        while (k < settings.max_iterations) {
+        bool converged = rz <= stop;
+        while (!converged && k < settings.max_iterations) {
             ++k;
-            // q = S A p, p.q
-            for_rows([&](Index part, Index begin, Index end) {
-                A.multiply_part(part, p, q);
-                filter_rows(q, begin, end);
+            // q = A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t),  t = (D~ + U)^-1 p
+            solve(true, p, t);
+            team.barrier();  // the explicit product reads t on neighbouring parts
+            clock.lap(timers.pc_apply);
+            for_parts([&](Index part, Index, Index) { M.add_explicit_part(A, part, p, t, w); });
+            clock.lap(timers.spmv);
+            solve(false, w, v);
+            clock.lap(timers.pc_apply);
+            for_parts([&](Index part, Index begin, Index end) {
                 double pq = 0.0;
-                for (Index i = begin; i < end; ++i) pq += p.segment<3>(3 * i).dot(q.segment<3>(3 * i));
+                for (Index i = begin; i < end; ++i) {
+                    v.segment<3>(3 * i) += t.segment<3>(3 * i);  // v <- q
+                    pq += p.segment<3>(3 * i).dot(v.segment<3>(3 * i));
+                }
                 partial_pq[part] = pq;
             });
             team.barrier();
             const double pq = sum_in_part_order(partial_pq);
-            clock.lap(timers.spmv);
             if (!(pq > 0.0)) break;  // not SPD on the free subspace, or breakdown: report as status
             const double alpha = rz / pq;
-            for_rows([&](Index part, Index begin, Index end) {
-                double rr_part = 0.0;
+            for_parts([&](Index part, Index begin, Index end) {
                 for (Index i = begin; i < end; ++i) {
-                    x.segment<3>(3 * i) += alpha * p.segment<3>(3 * i);
-                    r.segment<3>(3 * i) -= alpha * q.segment<3>(3 * i);
-                    rr_part += r.segment<3>(3 * i).squaredNorm();
+                    x.segment<3>(3 * i) += alpha * t.segment<3>(3 * i);  // x = (D~ + U)^-1 x^
+                    rh.segment<3>(3 * i) -= alpha * v.segment<3>(3 * i);
                 }
-                partial_rr[part] = rr_part;
-            });
-            clock.lap(timers.vector_ops);
-            apply_preconditioner();
-            clock.lap(timers.pc_apply);
-            for_rows([&](Index part, Index begin, Index end) {
-                filter_rows(z, begin, end);
+                M.scale_by_dtilde(A, begin, end, rh, z);
                 double rz_part = 0.0;
-                for (Index i = begin; i < end; ++i) rz_part += r.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                for (Index i = begin; i < end; ++i) rz_part += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
                 partial_rz[part] = rz_part;
             });
             team.barrier();
-            rr = sum_in_part_order(partial_rr);
             const double rz_new = sum_in_part_order(partial_rz);
-            if (rr <= tol2 * b_norm2) {
+            if (rz_new <= stop) {
                 converged = true;
                 clock.lap(timers.vector_ops);
                 break;
             }
             const double beta = rz_new / rz;
             rz = rz_new;
-            for_rows([&](Index, Index begin, Index end) {
+            // p is read next by this part's own backward solve only (global SSOR synchronises first).
+            for_parts([&](Index, Index begin, Index end) {
                 for (Index i = begin; i < end; ++i) p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i);
             });
-            team.barrier();  // the next SpMV reads p on neighbouring parts
             clock.lap(timers.vector_ops);
         }
+        team.barrier();  // x complete
+        true_residual(rr);
+        clock.lap(timers.spmv);
         if (team.thread() == 0) result = {k, std::sqrt(rr / b_norm2), converged};
     });
     return result;
 }
 
-template void setup_preconditioner<float>(Preconditioner<float>&, const PartitionedMatrix<float>&, const Parallelism&);
-template void setup_preconditioner<double>(Preconditioner<double>&, const PartitionedMatrix<double>&, const Parallelism&);
-template PcgResult pcg<float>(const PartitionedMatrix<float>&, const Preconditioner<float>&, const VecX&, VecX&,
+template void setup_preconditioner<float>(SsorSplitting<float>&, const PartitionedMatrix<float>&, const Parallelism&);
+template void setup_preconditioner<double>(SsorSplitting<double>&, const PartitionedMatrix<double>&, const Parallelism&);
+template PcgResult pcg<float>(const PartitionedMatrix<float>&, const SsorSplitting<float>&, const VecX&, VecX&,
                               const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
-template PcgResult pcg<double>(const PartitionedMatrix<double>&, const Preconditioner<double>&, const VecX&, VecX&,
+template PcgResult pcg<double>(const PartitionedMatrix<double>&, const SsorSplitting<double>&, const VecX&, VecX&,
                                const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
 
 }  // namespace muslin

@@ -25,16 +25,20 @@ struct PcgTimers {
 
 /// Inverts the preconditioner's diagonal blocks, in parallel over parts.
 template <typename Real>
-void setup_preconditioner(Preconditioner<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par);
+void setup_preconditioner(SsorSplitting<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par);
 
-/// Preconditioned conjugate gradients over a domain decomposition (paper sec. 4), with
-/// Baraff-Witkin constraint filtering: solves A x = b on the free vertices (free_mask[i] != 0,
-/// solver order) while constrained vertices keep the value x has on entry; x is also the initial
-/// guess.  One parallel region for the whole solve: each thread owns a contiguous range of parts
-/// and does SpMV, preconditioner and vector updates on their rows; dot products are summed per part
-/// and then over parts in part order, so the iterates are bit-identical for any thread count.
+/// Preconditioned conjugate gradients over a domain decomposition (paper sec. 4) with Baraff-Witkin
+/// constraint filtering: solves A x = b on the free vertices (free_mask[i] != 0, solver order)
+/// while constrained vertices keep the value x has on entry; x is also the initial guess.  The
+/// preconditioner is applied in split form (Eisenstat's trick, see SsorSplitting), and the solve
+/// stops when r^T M^-1 r <= tolerance^2 (S b)^T M^-1 (S b) (Baraff & Witkin's criterion); the
+/// reported residual is the true ||S (b - A x)|| / ||S b||.
+///
+/// One parallel region for the whole solve: each thread owns a contiguous range of parts and does
+/// the solves, products and vector updates on their rows; dot products are summed per part and then
+/// over parts in part order, so the iterates are bit-identical for any thread count.
 template <typename Real>
-PcgResult pcg(const PartitionedMatrix<Real>& A, const Preconditioner<Real>& M, const VecX& b, VecX& x,
+PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, const VecX& b, VecX& x,
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
               PcgTimers& timers);
 

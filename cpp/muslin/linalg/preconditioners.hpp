@@ -1,5 +1,4 @@
 #pragma once
-#include <memory>
 #include <string>
 #include <vector>
 
@@ -8,7 +7,7 @@
 namespace muslin {
 
 enum class PreconditionerKind {
-    block_jacobi,     ///< z_i = A_ii^-1 r_i
+    block_jacobi,     ///< M = D (3x3 diagonal blocks)
     partitioned_ssor, ///< block SSOR on each part's Aloc, Aext dropped (paper sec. 4.3): parallel
     global_ssor,      ///< block SSOR on the whole matrix: serial, for comparison
 };
@@ -16,47 +15,50 @@ enum class PreconditionerKind {
 PreconditionerKind preconditioner_from_name(const std::string& name);
 std::string preconditioner_name(PreconditionerKind kind);
 
-/// Preconditioner over a PartitionedMatrix.  setup() runs per part (parallel); apply_part()
-/// computes z = M^-1 r on one part's rows when the preconditioner is part-local, otherwise
-/// apply_all() runs once on one thread.
+/// Symmetric block SSOR preconditioners in split form, for PCG with Eisenstat's trick (1981).
+///
+/// With D~ = D / w the matrix is split as A = (D~ + L) + (D~ + U) + (D - 2 D~) + E, where L, U are
+/// the strictly lower / upper blocks handled by triangular solves and E the blocks handled by an
+/// explicit product:
+///   partitioned SSOR: L, U inside each part's Aloc;  E = Aext               (parts in parallel)
+///   global SSOR:      L, U over the whole matrix;    E = 0                  (serial sweeps)
+///   block Jacobi:     L = U = 0;                     E = every off-diagonal block (w = 1)
+/// and M = (D~ + L) D~^-1 (D~ + U) (up to a scalar that does not change the iterates).  CG runs on
+/// A^ = (D~ + L)^-1 A (D~ + U)^-1 with inner preconditioner D~^-1, and
+///     A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t),    t = (D~ + U)^-1 p,
+/// so an iteration costs one backward and one forward solve plus the E product: about one SpMV,
+/// instead of an SpMV plus two triangular sweeps.  Constrained (pinned) vertices are kept at zero
+/// in every solve, which is SSOR of the constrained system's free block.
 template <typename Real>
-class Preconditioner {
+class SsorSplitting final {
 public:
-    virtual ~Preconditioner() = default;
-    /// Inverts the 3x3 diagonal blocks of part p (all kinds need them).
+    SsorSplitting(PreconditionerKind kind, double omega);
+
+    PreconditionerKind kind() const { return m_kind; }
+    double omega() const { return m_omega; }
+    /// Triangular solves run per part (true) or over the whole matrix on one thread (false).
+    bool part_local() const { return m_kind != PreconditionerKind::global_ssor; }
+
+    /// Sizes the storage for A (serial; before the parallel setup_part calls).
+    void prepare(const PartitionedMatrix<Real>& A) { m_dtilde_inverse.resize(A.num_rows()); }
+    /// Inverts part p's diagonal blocks: D~^-1 = w D^-1.
     void setup_part(const PartitionedMatrix<Real>& A, Index p);
-    virtual bool part_local() const { return true; }
-    virtual void apply_part(const PartitionedMatrix<Real>& A, Index p, const VecX& r, VecX& z) const = 0;
-    virtual void apply_all(const PartitionedMatrix<Real>& A, const VecX& r, VecX& z) const;
 
-    static std::unique_ptr<Preconditioner> make(PreconditionerKind kind, double omega);
-
-protected:
-    std::vector<Mat3> m_inverse_diagonal;
-};
-
-template <typename Real>
-class BlockJacobiPreconditioner final : public Preconditioner<Real> {
-public:
-    void apply_part(const PartitionedMatrix<Real>& A, Index p, const VecX& r, VecX& z) const override;
-};
-
-/// Symmetric block SSOR, M = (D + wL) D^-1 (D + wU) / (w (2 - w)): a forward sweep
-/// (D + wL) u = w (2 - w) r, then a backward sweep (D + wU) z = D u.  On Aloc alone per part
-/// (partitioned) or over every block including Aext (global).
-template <typename Real>
-class SsorPreconditioner final : public Preconditioner<Real> {
-public:
-    SsorPreconditioner(double omega, bool global) : m_omega(omega), m_global(global) {}
-    bool part_local() const override { return !m_global; }
-    void apply_part(const PartitionedMatrix<Real>& A, Index p, const VecX& r, VecX& z) const override;
-    void apply_all(const PartitionedMatrix<Real>& A, const VecX& r, VecX& z) const override;
+    /// out = (D~ + U)^-1 in on rows [begin, end), zero on constrained rows.
+    void backward_solve(const PartitionedMatrix<Real>& A, Index begin, Index end, const VecX& in, VecX& out,
+                        const std::vector<char>& free_mask) const;
+    /// out = (D~ + L)^-1 in on rows [begin, end), zero on constrained rows.
+    void forward_solve(const PartitionedMatrix<Real>& A, Index begin, Index end, const VecX& in, VecX& out,
+                       const std::vector<char>& free_mask) const;
+    /// y_i = p_i + (D - 2 D~) t_i + (E t)_i on part p's rows.
+    void add_explicit_part(const PartitionedMatrix<Real>& A, Index p, const VecX& p_hat, const VecX& t, VecX& y) const;
+    /// y_i = D~ x_i
+    void scale_by_dtilde(const PartitionedMatrix<Real>& A, Index begin, Index end, const VecX& x, VecX& y) const;
 
 private:
-    void sweep(const PartitionedMatrix<Real>& A, Index row_begin, Index row_end, bool use_ext, const VecX& r,
-               VecX& z) const;
+    PreconditionerKind m_kind;
     double m_omega;
-    bool m_global;
+    std::vector<Mat3> m_dtilde_inverse;
 };
 
 }  // namespace muslin

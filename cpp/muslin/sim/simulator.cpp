@@ -39,10 +39,10 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
                                                      m_params.resolved_partitions(m_model->num_vertices()));
     if (m_params.single_precision) {
         m_A_float = PartitionedMatrix<float>(m_system->pattern());
-        m_M_float = Preconditioner<float>::make(m_params.preconditioner, m_params.ssor_omega);
+        m_M_float = std::make_unique<SsorSplitting<float>>(m_params.preconditioner, m_params.ssor_omega);
     } else {
         m_A_double = PartitionedMatrix<double>(m_system->pattern());
-        m_M_double = Preconditioner<double>::make(m_params.preconditioner, m_params.ssor_omega);
+        m_M_double = std::make_unique<SsorSplitting<double>>(m_params.preconditioner, m_params.ssor_omega);
     }
     const auto& old_of_new = m_system->decomposition().old_of_new();
     m_free_mask.resize(old_of_new.size());
@@ -80,7 +80,7 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
 }
 
 template <typename Real>
-PcgResult Simulator::solve(PartitionedMatrix<Real>& A, Preconditioner<Real>& M, StepStats& stats) {
+PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, StepStats& stats) {
     AssemblyTimers assembly;
     m_system->assemble(m_x, m_v, m_params.gravity, A, m_b, m_par, assembly);
     stats.forces = assembly.forces;

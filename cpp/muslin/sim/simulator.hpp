@@ -86,7 +86,7 @@ public:
 
 private:
     template <typename Real>
-    PcgResult solve(PartitionedMatrix<Real>& A, Preconditioner<Real>& M, StepStats& stats);
+    PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, StepStats& stats);
     void check_finite(const MatX3& x, const MatX3& v) const;
 
     std::unique_ptr<SceneModel> m_model;
@@ -96,8 +96,8 @@ private:
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;
     PartitionedMatrix<double> m_A_double;
-    std::unique_ptr<Preconditioner<float>> m_M_float;
-    std::unique_ptr<Preconditioner<double>> m_M_double;
+    std::unique_ptr<SsorSplitting<float>> m_M_float;
+    std::unique_ptr<SsorSplitting<double>> m_M_double;
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
