@@ -140,8 +140,8 @@ def test_single_and_double_precision_simulations_agree(precision):
 
 
 def test_partition_count_is_a_setting_independent_of_threads():
-    V, T = small_sheet(40, size=1.0)
-    assert make_sim(V, T).num_partitions == 6  # 1600 vertices / 256
+    V, T = small_sheet(80, size=1.0)
+    assert make_sim(V, T).num_partitions == 6  # 6400 vertices / 1024
     assert make_sim(V, T, partitions=3, threads=2).num_partitions == 3
     assert make_sim(V, T, partitions=1).num_partitions == 1  # METIS is not called for one part
     with pytest.raises(ValueError, match="partitions"):

@@ -88,7 +88,7 @@ class Simulator:
     dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps);
     gravity: m/s^2; threads: engine threads (results are identical for any count);
     air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
-    partitions: domains of the parallel solver (0: automatic, 16 for scenes of 4,096+ vertices);
+    partitions: domains of the parallel solver (0: automatic, one per ~1,024 vertices, at most 16);
     results are bit-identical for any thread count at a given partition count.
     preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "block_jacobi" or
     "global_ssor" (serial, for comparison); ssor_omega: SSOR relaxation in (0, 2);

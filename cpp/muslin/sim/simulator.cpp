@@ -25,10 +25,11 @@ void SimulatorParams::validate() const {
 }
 
 Index SimulatorParams::resolved_partitions(Index num_vertices) const {
-    // Default: 16 parts (an even split for 1, 2, 4, 8 and 16 threads), fewer for small scenes so a
-    // part keeps at least ~256 vertices and its interior dominates its interface.
+    // Default: one part per ~1,024 vertices, at most 16 (an even split for 1, 2, 4, 8 and 16
+    // threads).  Smaller parts cost SSOR iterations: on the 4,489-vertex sheet 4 parts need 1.20x
+    // the iterations of global SSOR, 8 or 16 parts 1.31x.
     if (partitions > 0) return std::min<Index>(partitions, num_vertices);
-    return std::max<Index>(1, std::min<Index>(16, num_vertices / 256));
+    return std::max<Index>(1, std::min<Index>(16, num_vertices / 1024));
 }
 
 Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params) : m_params(params) {
