@@ -11,5 +11,6 @@ namespace py = pybind11;
 void define_material(py::module_& m);
 void define_linalg(py::module_& m);
 void define_simulator(py::module_& m);
+void define_collision(py::module_& m);
 
 }  // namespace muslin::bindings

@@ -8,5 +8,6 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_material(m);
     mb::define_linalg(m);
     mb::define_simulator(m);
+    mb::define_collision(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
 }

@@ -1,0 +1,319 @@
+#include <optional>
+#include <string>
+
+#include "bindings.hpp"
+#include "muslin/collision/bvh.hpp"
+#include "muslin/collision/ccd.hpp"
+#include "muslin/collision/detector.hpp"
+#include "muslin/collision/mesh_primitives.hpp"
+#include "muslin/collision/proximity.hpp"
+#include "muslin/collision/traversal.hpp"
+
+namespace muslin::bindings {
+
+namespace {
+
+using PairArray = py::array_t<Index>;
+
+py::dict stats_dict(const TraversalStats& s) {
+    py::dict d;
+    d["bv_tests"] = s.bv_tests;
+    d["leaf_tests"] = s.leaf_tests;
+    d["culled_adjacent"] = s.culled_adjacent;
+    d["tasks"] = s.tasks;
+    d["actual_work"] = s.actual_work;
+    d["estimated_work"] = s.estimated_work;
+    d["estimate_error"] = s.estimate_error;
+    d["node_estimate_error"] = s.node_estimate_error;
+    d["traversal_seconds"] = s.seconds;
+    return d;
+}
+
+PairArray pair_array(const std::vector<TrianglePair>& pairs) {
+    PairArray out({static_cast<py::ssize_t>(pairs.size()), py::ssize_t(2)});
+    auto o = out.mutable_unchecked<2>();
+    for (size_t i = 0; i < pairs.size(); ++i) {
+        o(i, 0) = pairs[i][0];
+        o(i, 1) = pairs[i][1];
+    }
+    return out;
+}
+
+py::dict vt_dict(const std::vector<VertexTriangleContact>& c) {
+    const auto n = static_cast<Index>(c.size());
+    VecXi vertex(n), triangle(n);
+    VecX distance(n), toi(n);
+    MatX3 weights(n, 3), normal(n, 3);
+    for (Index i = 0; i < n; ++i) {
+        vertex[i] = c[i].vertex;
+        triangle[i] = c[i].triangle;
+        distance[i] = c[i].distance;
+        toi[i] = c[i].toi;
+        weights.row(i) = c[i].weights.transpose();
+        normal.row(i) = c[i].normal.transpose();
+    }
+    py::dict d;
+    d["vertex"] = vertex;
+    d["triangle"] = triangle;
+    d["distance"] = distance;
+    d["toi"] = toi;
+    d["weights"] = weights;
+    d["normal"] = normal;
+    return d;
+}
+
+py::dict ee_dict(const std::vector<EdgeEdgeContact>& c) {
+    const auto n = static_cast<Index>(c.size());
+    VecXi ea(n), eb(n);
+    VecX distance(n), toi(n);
+    Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor> weights(n, 2);
+    MatX3 normal(n, 3);
+    for (Index i = 0; i < n; ++i) {
+        ea[i] = c[i].edge_a;
+        eb[i] = c[i].edge_b;
+        distance[i] = c[i].distance;
+        toi[i] = c[i].toi;
+        weights.row(i) = c[i].weights.transpose();
+        normal.row(i) = c[i].normal.transpose();
+    }
+    py::dict d;
+    d["edge_a"] = ea;
+    d["edge_b"] = eb;
+    d["distance"] = distance;
+    d["toi"] = toi;
+    d["weights"] = weights;
+    d["normal"] = normal;
+    return d;
+}
+
+TraversalSettings traversal_settings(SplitStrategy strategy, int threads, std::uint64_t seed, std::int64_t work_threshold) {
+    if (threads < 1) throw py::value_error("threads must be >= 1.");
+    TraversalSettings t;
+    t.strategy = strategy;
+    t.threads = threads;
+    t.seed = seed;
+    t.work_threshold = work_threshold;
+    return t;
+}
+
+DetectionMode parse_mode(const std::string& mode) {
+    if (mode == "proximity") return DetectionMode::proximity;
+    if (mode == "continuous") return DetectionMode::continuous;
+    throw py::value_error("mode must be 'proximity' or 'continuous', got '" + mode + "'.");
+}
+
+Vec3 point(const Eigen::Ref<const MatX3>& x, Index i) { return x.row(i).transpose(); }
+
+void check_rows(const Eigen::Ref<const MatX3>& x, Index rows, const char* what) {
+    if (x.rows() != rows) throw py::value_error(std::string(what) + " must be a " + std::to_string(rows) + " x 3 array.");
+}
+
+template <int K>
+void define_bvh(py::module_& m, const char* name) {
+    using Bvh = KDopBvh<K>;
+    const TraversalSettings defaults;
+    py::class_<Bvh>(m, name,
+                    "k-DOP hierarchy over a mesh's triangles: tree built once, volumes refitted every step (swept when "
+                    "vertices_end is given), each leaf grown by margin_m.")
+        .def(py::init<ConstRefX3, const MatX3i&>(), py::arg("vertices"), py::arg("triangles"))
+        .def("refit",
+             [](Bvh& b, const MatX3& x0, std::optional<MatX3> x1, double margin_m, int threads) {
+                 py::gil_scoped_release release;
+                 b.refit(x0, x1 ? *x1 : x0, margin_m, Parallelism{threads});
+             },
+             py::arg("vertices"), py::arg("vertices_end") = py::none(), py::arg("margin_m") = 0.0, py::arg("threads") = 1)
+        .def_property_readonly_static("k", [](py::object) { return K; })
+        .def_property_readonly("num_nodes", &Bvh::num_nodes)
+        .def_property_readonly("num_triangles", &Bvh::num_triangles)
+        .def_property_readonly("margin_m", &Bvh::margin)
+        .def_property_readonly("last_refit_seconds", &Bvh::last_refit_seconds)
+        .def("leaf_volumes",
+             [](const Bvh& b) {
+                 // #F x K: columns [lo_0 .. lo_{K/2-1}, hi_0 .. hi_{K/2-1}] of each triangle's leaf.
+                 Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> out(b.num_triangles(), K);
+                 for (Index f = 0; f < b.num_triangles(); ++f) {
+                     const auto& v = b.volume(b.leaf_of(f));
+                     for (int a = 0; a < K / 2; ++a) {
+                         out(f, a) = v.lo[a];
+                         out(f, K / 2 + a) = v.hi[a];
+                     }
+                 }
+                 return out;
+             },
+             "Leaf k-DOPs, #F x K: the K/2 lower bounds then the K/2 upper bounds.");
+
+    m.def("candidate_pairs",
+          [](const Bvh& a, const Bvh& b, WorkEstimate& estimate, SplitStrategy strategy, int threads, std::uint64_t seed,
+             std::int64_t work_threshold) {
+              const TraversalSettings s = traversal_settings(strategy, threads, seed, work_threshold);
+              TraversalStats stats;
+              std::vector<TrianglePair> pairs;
+              {
+                  py::gil_scoped_release release;
+                  pairs = candidate_pairs(a, b, s, estimate, &stats);
+              }
+              return py::make_tuple(pair_array(pairs), stats_dict(stats));
+          },
+          py::arg("bvh_a"), py::arg("bvh_b"), py::arg("estimate"), py::arg("strategy") = defaults.strategy,
+          py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
+          py::arg("work_threshold") = defaults.work_threshold,
+          "Overlapping leaf pairs (triangle of a, triangle of b), sorted; returns (pairs #P x 2, stats).");
+    m.def("candidate_pairs_self",
+          [](const Bvh& a, WorkEstimate& estimate, SplitStrategy strategy, int threads, std::uint64_t seed,
+             std::int64_t work_threshold) {
+              const TraversalSettings s = traversal_settings(strategy, threads, seed, work_threshold);
+              TraversalStats stats;
+              std::vector<TrianglePair> pairs;
+              {
+                  py::gil_scoped_release release;
+                  pairs = candidate_pairs_self(a, s, estimate, &stats);
+              }
+              return py::make_tuple(pair_array(pairs), stats_dict(stats));
+          },
+          py::arg("bvh"), py::arg("estimate"), py::arg("strategy") = defaults.strategy, py::arg("threads") = defaults.threads,
+          py::arg("seed") = defaults.seed, py::arg("work_threshold") = defaults.work_threshold,
+          "Overlapping leaf pairs (f, g), f < g, of triangles sharing no vertex, sorted; returns (pairs, stats).");
+
+    auto detect = [](const MeshPrimitives* pa, const Bvh* ba, const MatX3& xa0, std::optional<MatX3> xa1,
+                     const MeshPrimitives* pb, const Bvh* bb, const MatX3* xb0, std::optional<MatX3> xb1,
+                     double thickness_m, const std::string& mode, WorkEstimate& estimate, SplitStrategy strategy, int threads,
+                     std::uint64_t seed, std::int64_t work_threshold) {
+        DetectionSettings s;
+        s.mode = parse_mode(mode);
+        s.thickness_m = thickness_m;
+        s.traversal = traversal_settings(strategy, threads, seed, work_threshold);
+        if (s.mode == DetectionMode::continuous && (!xa1 || (pb && !xb1)))
+            throw py::value_error("mode='continuous' needs the end-of-step positions (vertices_end) of every mesh.");
+        const MatX3& a1 = xa1 ? *xa1 : xa0;
+        const CollisionMeshView<K> va{*pa, *ba, xa0, a1};
+        DetectionStats stats;
+        ContactSet c;
+        if (pb) {
+            const MatX3& b1 = xb1 ? *xb1 : *xb0;
+            const CollisionMeshView<K> vb{*pb, *bb, *xb0, b1};
+            py::gil_scoped_release release;
+            c = detect_contacts(va, vb, s, estimate, &stats);
+        } else {
+            py::gil_scoped_release release;
+            c = detect_self_contacts(va, s, estimate, &stats);
+        }
+        py::dict st = stats_dict(stats.traversal);
+        st["vertex_triangle_tests"] = stats.vertex_triangle_tests;
+        st["edge_edge_tests"] = stats.edge_edge_tests;
+        st["sort_seconds"] = stats.sort_seconds;
+        py::dict out;
+        out["vt"] = vt_dict(c.vt);
+        out["tv"] = vt_dict(c.tv);
+        out["ee"] = ee_dict(c.ee);
+        out["stats"] = st;
+        return out;
+    };
+    m.def("detect_contacts",
+          [detect](const MeshPrimitives& pa, const Bvh& ba, const MatX3& xa, const MeshPrimitives& pb, const Bvh& bb,
+                   const MatX3& xb, double thickness_m, const std::string& mode, WorkEstimate& estimate,
+                   std::optional<MatX3> xa_end, std::optional<MatX3> xb_end, SplitStrategy strategy, int threads,
+                   std::uint64_t seed, std::int64_t work_threshold) {
+              return detect(&pa, &ba, xa, xa_end, &pb, &bb, &xb, xb_end, thickness_m, mode, estimate, strategy, threads,
+                            seed, work_threshold);
+          },
+          py::arg("primitives_a"), py::arg("bvh_a"), py::arg("vertices_a"), py::arg("primitives_b"), py::arg("bvh_b"),
+          py::arg("vertices_b"), py::arg("thickness_m"), py::arg("mode"), py::arg("estimate"),
+          py::arg("vertices_a_end") = py::none(), py::arg("vertices_b_end") = py::none(), py::arg("strategy") = defaults.strategy,
+          py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
+          py::arg("work_threshold") = defaults.work_threshold,
+          "Contacts between two meshes: dict with 'vt' (vertex of a, triangle of b), 'tv', 'ee' and 'stats'.");
+    m.def("detect_self_contacts",
+          [detect](const MeshPrimitives& pa, const Bvh& ba, const MatX3& xa, double thickness_m, const std::string& mode,
+                   WorkEstimate& estimate, std::optional<MatX3> xa_end, SplitStrategy strategy, int threads,
+                   std::uint64_t seed, std::int64_t work_threshold) {
+              return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode, estimate,
+                            strategy, threads, seed, work_threshold);
+          },
+          py::arg("primitives"), py::arg("bvh"), py::arg("vertices"), py::arg("thickness_m"), py::arg("mode"),
+          py::arg("estimate"), py::arg("vertices_end") = py::none(), py::arg("strategy") = defaults.strategy,
+          py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
+          py::arg("work_threshold") = defaults.work_threshold,
+          "Self contacts of one mesh: dict with 'vt', 'ee' and 'stats'.");
+}
+
+}  // namespace
+
+void define_collision(py::module_& m) {
+    py::enum_<SplitStrategy>(m, "SplitStrategy", "How a traversal turns stack entries into tasks (paper sec. 5.2).")
+        .value("leftmost", SplitStrategy::leftmost)
+        .value("randomized", SplitStrategy::randomized)
+        .value("work_estimate", SplitStrategy::work_estimate);
+
+    py::class_<WorkEstimate>(m, "WorkEstimate", "Per node pair test counts of the last traversal; one per pair of hierarchies.")
+        .def(py::init<>())
+        .def_property_readonly("size", &WorkEstimate::size)
+        .def_property_readonly("total", &WorkEstimate::total)
+        .def("lookup", &WorkEstimate::lookup, py::arg("node_a"), py::arg("node_b"))
+        .def("clear", &WorkEstimate::clear);
+
+    py::class_<MeshPrimitives>(m, "MeshPrimitives", "Unique edges and per-triangle edge ids of a triangle list.")
+        .def(py::init<const MatX3i&>(), py::arg("triangles"))
+        .def_property_readonly("edges",
+                               [](const MeshPrimitives& p) {
+                                   Eigen::Matrix<Index, Eigen::Dynamic, 2, Eigen::RowMajor> out(p.edges().size(), 2);
+                                   for (size_t i = 0; i < p.edges().size(); ++i) {
+                                       out(i, 0) = p.edges()[i][0];
+                                       out(i, 1) = p.edges()[i][1];
+                                   }
+                                   return out;
+                               })
+        .def_property_readonly("triangle_edges", [](const MeshPrimitives& p) {
+            MatX3i out(p.num_triangles(), 3);
+            for (Index f = 0; f < p.num_triangles(); ++f)
+                for (int k = 0; k < 3; ++k) out(f, k) = p.triangle_edges(f)[k];
+            return out;
+        });
+
+    define_bvh<18>(m, "KDopBvh");
+    define_bvh<26>(m, "KDopBvh26");
+
+    m.def("point_triangle_proximity",
+          [](const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+              const PointTriangleProximity r = point_triangle_proximity(p, a, b, c);
+              return py::make_tuple(r.distance, r.weights, r.normal);
+          },
+          py::arg("p"), py::arg("a"), py::arg("b"), py::arg("c"), "Returns (distance, weights of a, b, c, unit normal).");
+    m.def("edge_edge_proximity",
+          [](const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1) {
+              const EdgeEdgeProximity r = edge_edge_proximity(p0, p1, q0, q1);
+              return py::make_tuple(r.distance, r.weights, r.normal, r.parallel);
+          },
+          py::arg("p0"), py::arg("p1"), py::arg("q0"), py::arg("q1"), "Returns (distance, (s, t), unit normal, parallel).");
+    m.def("vertex_triangle_ccd",
+          [](const MatX3& x0, const MatX3& x1, double thickness_m) -> py::object {
+              check_rows(x0, 4, "x0 (rows p, a, b, c)");
+              check_rows(x1, 4, "x1 (rows p, a, b, c)");
+              const auto r = vertex_triangle_ccd(point(x0, 0), point(x0, 1), point(x0, 2), point(x0, 3), point(x1, 0),
+                                                 point(x1, 1), point(x1, 2), point(x1, 3), thickness_m);
+              if (!r) return py::none();
+              return py::make_tuple(r->toi, r->weights, r->normal, r->distance);
+          },
+          py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
+          "x0, x1: 4 x 3 rows p, a, b, c at the step's start and end.  Returns None or (toi, weights, normal, distance).");
+    m.def("edge_edge_ccd",
+          [](const MatX3& x0, const MatX3& x1, double thickness_m) -> py::object {
+              check_rows(x0, 4, "x0 (rows p0, p1, q0, q1)");
+              check_rows(x1, 4, "x1 (rows p0, p1, q0, q1)");
+              const auto r = edge_edge_ccd(point(x0, 0), point(x0, 1), point(x0, 2), point(x0, 3), point(x1, 0),
+                                           point(x1, 1), point(x1, 2), point(x1, 3), thickness_m);
+              if (!r) return py::none();
+              return py::make_tuple(r->toi, r->weights, r->normal, r->distance);
+          },
+          py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
+          "x0, x1: 4 x 3 rows p0, p1, q0, q1 at the step's start and end.  Returns None or (toi, (s, t), normal, distance).");
+    m.def("cubic_roots_in_unit_interval",
+          [](const std::array<double, 4>& c, double tangent_tolerance) {
+              std::array<double, 5> roots;
+              const int n = cubic_roots_in_unit_interval(c, tangent_tolerance, roots);
+              return std::vector<double>(roots.begin(), roots.begin() + n);
+          },
+          py::arg("coefficients"), py::arg("tangent_tolerance") = 0.0,
+          "Roots in [0, 1] of c0 + c1 t + c2 t^2 + c3 t^3, ascending.");
+}
+
+}  // namespace muslin::bindings

@@ -1,0 +1,150 @@
+#include "muslin/collision/bvh.hpp"
+
+#include "muslin/common/timer.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace muslin {
+
+namespace {
+
+template <int K>
+struct Builder {
+    using Node = typename KDopBvh<K>::Node;
+    const std::vector<std::array<double, K / 2>>& centroid_proj;
+    std::vector<Node>& nodes;
+    std::vector<std::vector<Index>>& inner_by_depth;
+    std::vector<Index>& leaf_of;
+
+    // Preorder: a node is appended before its subtrees, so children always follow parents and
+    // the bottom-up refit can sweep depth groups from deepest to shallowest.
+    Index build(Index* begin, Index* end, int depth) {
+        const Index id = static_cast<Index>(nodes.size());
+        nodes.emplace_back();
+        nodes[id].num_leaves = static_cast<Index>(end - begin);
+        if (end - begin == 1) {
+            nodes[id].triangle = *begin;
+            leaf_of[*begin] = id;
+            return id;
+        }
+        if (static_cast<int>(inner_by_depth.size()) <= depth) inner_by_depth.resize(depth + 1);
+        inner_by_depth[depth].push_back(id);
+
+        constexpr auto len = KDop<K>::axis_lengths();
+        int axis = 0;
+        double widest = -1.0;
+        for (int a = 0; a < K / 2; ++a) {
+            double lo = centroid_proj[*begin][a], hi = lo;
+            for (const Index* f = begin; f != end; ++f) {
+                lo = std::min(lo, centroid_proj[*f][a]);
+                hi = std::max(hi, centroid_proj[*f][a]);
+            }
+            const double extent = (hi - lo) / len[a];
+            if (extent > widest) {
+                widest = extent;
+                axis = a;
+            }
+        }
+        Index* mid = begin + (end - begin) / 2;
+        // Ties broken by triangle index so the tree is a function of the input alone.
+        std::nth_element(begin, mid, end, [&](Index f, Index g) {
+            const double pf = centroid_proj[f][axis], pg = centroid_proj[g][axis];
+            return pf < pg || (pf == pg && f < g);
+        });
+        const Index left = build(begin, mid, depth + 1);
+        const Index right = build(mid, end, depth + 1);
+        nodes[id].left = left;
+        nodes[id].right = right;
+        return id;
+    }
+};
+
+}  // namespace
+
+template <int K>
+KDopBvh<K>::KDopBvh(ConstRefX3 x, const MatX3i& triangles) : m_num_vertices(static_cast<Index>(x.rows())), m_triangles(triangles) {
+    const Index nf = static_cast<Index>(triangles.rows());
+    if (nf == 0) throw std::invalid_argument("KDopBvh: the mesh has no triangles; pass a #F x 3 array with #F >= 1.");
+    if (m_num_vertices == 0) throw std::invalid_argument("KDopBvh: no vertices; pass a #V x 3 position array.");
+    for (Index f = 0; f < nf; ++f)
+        for (int c = 0; c < 3; ++c)
+            if (triangles(f, c) < 0 || triangles(f, c) >= m_num_vertices)
+                throw std::invalid_argument("KDopBvh: triangle " + std::to_string(f) + " refers to vertex " +
+                                            std::to_string(triangles(f, c)) + " but there are only " +
+                                            std::to_string(m_num_vertices) + " vertices.");
+
+    std::vector<std::array<double, K / 2>> centroid_proj(nf);
+    for (Index f = 0; f < nf; ++f) {
+        const Vec3 c = (x.row(triangles(f, 0)) + x.row(triangles(f, 1)) + x.row(triangles(f, 2))).transpose() / 3.0;
+        centroid_proj[f] = KDop<K>::project(c);
+    }
+    std::vector<Index> order(nf);
+    for (Index f = 0; f < nf; ++f) order[f] = f;
+    m_nodes.reserve(2 * static_cast<size_t>(nf) - 1);
+    m_leaf_of.assign(nf, -1);
+    Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of};
+    builder.build(order.data(), order.data() + nf, 0);
+    m_volumes.resize(m_nodes.size());
+    refit(x, x, 0.0);
+}
+
+template <int K>
+void KDopBvh<K>::check_positions(ConstRefX3 x, const char* name) const {
+    if (x.rows() != m_num_vertices)
+        throw std::invalid_argument(std::string("KDopBvh::refit: ") + name + " has " + std::to_string(x.rows()) +
+                                    " rows but the hierarchy was built for " + std::to_string(m_num_vertices) +
+                                    " vertices; build a new KDopBvh when the topology changes.");
+}
+
+template <int K>
+void KDopBvh<K>::refit(ConstRefX3 x, double margin_m, const Parallelism& par) {
+    refit(x, x, margin_m, par);
+}
+
+template <int K>
+void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Parallelism& par) {
+    m_refit_seconds = 0.0;
+    ScopedTimer timer(m_refit_seconds);
+    check_positions(x0, "x0");
+    check_positions(x1, "x1");
+    if (!(margin_m >= 0.0)) throw std::invalid_argument("KDopBvh::refit: margin_m must be >= 0.");
+    m_margin = margin_m;
+    // One product per axis, stored: every leaf subtracts the same rounded value (and the numpy
+    // reference in the tests can reproduce it bit for bit).
+    std::array<double, K / 2> grow;
+    constexpr auto len = KDop<K>::axis_lengths();
+    for (int a = 0; a < K / 2; ++a) grow[a] = margin_m * len[a];
+
+    const Index nf = num_triangles();
+    parallel_for(nf, par, [&](Index f0, Index f1) {
+        for (Index f = f0; f < f1; ++f) {
+            Volume& v = m_volumes[m_leaf_of[f]];
+            v.clear();
+            for (int c = 0; c < 3; ++c) {
+                const Index i = m_triangles(f, c);
+                v.extend(Vec3(x0.row(i).transpose()));
+                v.extend(Vec3(x1.row(i).transpose()));
+            }
+            v.inflate(grow);
+        }
+    }, 1024);
+    for (auto depth = m_inner_by_depth.rbegin(); depth != m_inner_by_depth.rend(); ++depth) {
+        const std::vector<Index>& group = *depth;
+        parallel_for(static_cast<Index>(group.size()), par, [&](Index i0, Index i1) {
+            for (Index i = i0; i < i1; ++i) {
+                const Node& n = m_nodes[group[i]];
+                Volume v = m_volumes[n.left];
+                v.extend(m_volumes[n.right]);
+                m_volumes[group[i]] = v;
+            }
+        }, 2048);
+    }
+}
+
+template class KDopBvh<6>;
+template class KDopBvh<18>;
+template class KDopBvh<26>;
+
+}  // namespace muslin

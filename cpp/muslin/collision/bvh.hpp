@@ -1,0 +1,79 @@
+#pragma once
+#include <vector>
+
+#include "muslin/collision/kdop.hpp"
+#include "muslin/common/parallel.hpp"
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+/// Bounding volume hierarchy of k-DOPs over the triangles of one mesh (paper sec. 3.2).
+///
+/// The tree (which triangles sit under which node) is built top-down once per topology, by median
+/// splits of triangle centroids along the widest of the K/2 directions.  The bounding volumes are
+/// refitted bottom-up every step, swept over the step's linear motion x0 -> x1: a leaf holds the
+/// k-DOP of its triangle's six corner positions (three at x0, three at x1), which contains the
+/// whole moving triangle, grown by `margin_m` in every direction.  Two leaves of hierarchies with
+/// margins m_a and m_b can then only fail to overlap if their triangles stay farther apart than
+/// m_a + m_b throughout the step.
+///
+/// Layout: nodes in depth-first preorder, root 0, every child after its parent; binary, one triangle
+/// per leaf, 2 #F - 1 nodes.
+///
+/// Choice of K: measured, see the note on `Bvh` below.
+template <int K>
+class KDopBvh final {
+public:
+    static constexpr int k = K;
+    using Volume = KDop<K>;
+
+    struct Node {
+        Index left = -1;       ///< first child, -1 for a leaf
+        Index right = -1;      ///< second child, -1 for a leaf
+        Index triangle = -1;   ///< the leaf's triangle, -1 for an inner node
+        Index num_leaves = 0;  ///< triangles below this node
+        bool is_leaf() const { return left < 0; }
+    };
+
+    /// Builds the tree for `triangles` (#F x 3 indices into x, #F >= 1) using positions x (#V x 3)
+    /// for the split, then refits statically at x with margin 0.
+    /// Throws std::invalid_argument for an empty mesh or out-of-range indices.
+    KDopBvh(ConstRefX3 x, const MatX3i& triangles);
+
+    /// Static refit: every leaf bounds its triangle at x, grown by margin_m.
+    void refit(ConstRefX3 x, double margin_m, const Parallelism& par = {});
+    /// Swept refit over the step x0 -> x1 (both #V x 3), grown by margin_m.
+    void refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Parallelism& par = {});
+
+    Index num_nodes() const { return static_cast<Index>(m_nodes.size()); }
+    Index num_triangles() const { return static_cast<Index>(m_triangles.rows()); }
+    Index num_vertices() const { return m_num_vertices; }
+    const Node& node(Index i) const { return m_nodes[i]; }
+    const Volume& volume(Index i) const { return m_volumes[i]; }
+    const std::vector<Node>& nodes() const { return m_nodes; }
+    const std::vector<Volume>& volumes() const { return m_volumes; }
+    const MatX3i& triangles() const { return m_triangles; }
+    /// The leaf node holding triangle f.
+    Index leaf_of(Index f) const { return m_leaf_of[f]; }
+    double margin() const { return m_margin; }
+    /// Wall time of the last refit (paper sec. 6.2: the refit part of coll_handling).
+    double last_refit_seconds() const { return m_refit_seconds; }
+
+private:
+    void check_positions(ConstRefX3 x, const char* name) const;
+
+    Index m_num_vertices;
+    MatX3i m_triangles;
+    std::vector<Node> m_nodes;
+    std::vector<Volume> m_volumes;
+    std::vector<Index> m_leaf_of;
+    /// Inner nodes grouped by depth, deepest group last: a group only reads volumes of the next.
+    std::vector<std::vector<Index>> m_inner_by_depth;
+    double m_margin = 0.0;
+    double m_refit_seconds = 0.0;
+};
+
+/// The hierarchy the engine uses (K chosen by measurement; see bvh.cpp).
+using Bvh = KDopBvh<18>;
+
+}  // namespace muslin

@@ -1,0 +1,169 @@
+#include "muslin/collision/detector.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <stdexcept>
+
+#include "muslin/collision/ccd.hpp"
+#include "muslin/collision/proximity.hpp"
+
+namespace muslin {
+
+namespace {
+
+struct alignas(64) SlotOutput {
+    ContactSet contacts;
+    std::int64_t vt_tests = 0, ee_tests = 0;
+};
+
+inline Vec3 row(ConstRefX3 x, Index i) { return x.row(i).transpose(); }
+
+template <int K>
+class NarrowPhase {
+public:
+    NarrowPhase(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, bool self, const DetectionSettings& s)
+        : m_a(a), m_b(b), m_self(self), m_settings(s) {}
+
+    // Vertex v of mesh `pv` against triangle f of mesh `pt`.
+    static bool vertex_triangle(const CollisionMeshView<K>& pv, Index v, const CollisionMeshView<K>& pt, Index f,
+                                const DetectionSettings& s, VertexTriangleContact& out) {
+        const auto& t = pt.primitives.triangles();
+        const Index i = t(f, 0), j = t(f, 1), k = t(f, 2);
+        if (s.mode == DetectionMode::proximity) {
+            const PointTriangleProximity r = point_triangle_proximity(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k));
+            if (!(r.distance <= s.thickness_m)) return false;
+            out = {v, f, r.distance, 0.0, r.weights, r.normal};
+            return true;
+        }
+        const auto r = vertex_triangle_ccd(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k), row(pv.x1, v),
+                                           row(pt.x1, i), row(pt.x1, j), row(pt.x1, k), s.thickness_m);
+        if (!r) return false;
+        out = {v, f, r->distance, r->toi, r->weights, r->normal};
+        return true;
+    }
+
+    static bool edge_edge(const CollisionMeshView<K>& ma, Index ea, const CollisionMeshView<K>& mb, Index eb,
+                          const DetectionSettings& s, EdgeEdgeContact& out) {
+        const auto& A = ma.primitives.edges()[ea];
+        const auto& B = mb.primitives.edges()[eb];
+        if (s.mode == DetectionMode::proximity) {
+            const EdgeEdgeProximity r = edge_edge_proximity(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]));
+            if (!(r.distance <= s.thickness_m)) return false;
+            out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
+            return true;
+        }
+        const auto r = edge_edge_ccd(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]),
+                                     row(ma.x1, A[0]), row(ma.x1, A[1]), row(mb.x1, B[0]), row(mb.x1, B[1]), s.thickness_m);
+        if (!r) return false;
+        out = {ea, eb, r->distance, r->toi, r->weights, r->normal};
+        return true;
+    }
+
+    void operator()(SlotOutput& o, Index f, Index g) const {
+        const MatX3i& ta = m_a.primitives.triangles();
+        const MatX3i& tb = m_b.primitives.triangles();
+        VertexTriangleContact vt;
+        for (int c = 0; c < 3; ++c) {
+            const Index v = ta(f, c);
+            if (!(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v))) {
+                ++o.vt_tests;
+                if (vertex_triangle(m_a, v, m_b, g, m_settings, vt)) o.contacts.vt.push_back(vt);
+            }
+            const Index w = tb(g, c);
+            if (!(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w))) {
+                ++o.vt_tests;
+                if (vertex_triangle(m_b, w, m_a, f, m_settings, vt)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
+            }
+        }
+        EdgeEdgeContact ee;
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) {
+                Index ea = m_a.primitives.triangle_edges(f)[i], eb = m_b.primitives.triangle_edges(g)[j];
+                if (m_self) {
+                    const auto& A = m_a.primitives.edges()[ea];
+                    const auto& B = m_a.primitives.edges()[eb];
+                    if (A[0] == B[0] || A[0] == B[1] || A[1] == B[0] || A[1] == B[1]) continue;
+                    if (ea > eb) std::swap(ea, eb);  // one order per pair: duplicates compute identical values
+                }
+                ++o.ee_tests;
+                if (edge_edge(m_a, ea, m_b, eb, m_settings, ee)) o.contacts.ee.push_back(ee);
+            }
+    }
+
+private:
+    const CollisionMeshView<K>& m_a;
+    const CollisionMeshView<K>& m_b;
+    bool m_self;
+    const DetectionSettings& m_settings;
+};
+
+template <class C, class Key>
+void sort_unique(std::vector<C>& v, Key key) {
+    std::sort(v.begin(), v.end(), [&](const C& x, const C& y) { return key(x) < key(y); });
+    v.erase(std::unique(v.begin(), v.end(), [&](const C& x, const C& y) { return key(x) == key(y); }), v.end());
+}
+
+template <int K>
+void check_view(const CollisionMeshView<K>& v, const DetectionSettings& s, const char* which) {
+    if (v.x0.rows() != v.bvh.num_vertices() || (s.mode == DetectionMode::continuous && v.x1.rows() != v.bvh.num_vertices()))
+        throw std::invalid_argument(std::string("detect_contacts: positions of the ") + which +
+                                    " mesh do not match its hierarchy's vertex count; pass #V x 3 arrays for the mesh the BVH was built on.");
+    if (v.primitives.num_triangles() != v.bvh.num_triangles())
+        throw std::invalid_argument(std::string("detect_contacts: the ") + which +
+                                    " mesh's primitives and hierarchy were built from different triangle lists.");
+    if (!(s.thickness_m >= 0.0)) throw std::invalid_argument("detect_contacts: thickness_m must be >= 0.");
+}
+
+template <int K>
+ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, bool self, const DetectionSettings& settings,
+               WorkEstimate& estimate, DetectionStats* stats) {
+    check_view(a, settings, "first");
+    if (!self) check_view(b, settings, "second");
+    std::vector<SlotOutput> slots(std::max(1, settings.traversal.threads));
+    const NarrowPhase<K> narrow(a, b, self, settings);
+    const LeafVisitor visit = [&](int slot, Index f, Index g) { narrow(slots[slot], f, g); };
+    DetectionStats s;
+    s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit)
+                       : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
+
+    const auto start = std::chrono::steady_clock::now();
+    ContactSet out;
+    for (SlotOutput& o : slots) {
+        out.vt.insert(out.vt.end(), o.contacts.vt.begin(), o.contacts.vt.end());
+        out.tv.insert(out.tv.end(), o.contacts.tv.begin(), o.contacts.tv.end());
+        out.ee.insert(out.ee.end(), o.contacts.ee.begin(), o.contacts.ee.end());
+        s.vertex_triangle_tests += o.vt_tests;
+        s.edge_edge_tests += o.ee_tests;
+    }
+    auto vt_key = [](const VertexTriangleContact& c) { return std::make_pair(c.vertex, c.triangle); };
+    auto ee_key = [](const EdgeEdgeContact& c) { return std::make_pair(c.edge_a, c.edge_b); };
+    sort_unique(out.vt, vt_key);
+    sort_unique(out.tv, vt_key);
+    sort_unique(out.ee, ee_key);
+    s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (stats) *stats = s;
+    return out;
+}
+
+}  // namespace
+
+template <int K>
+ContactSet detect_contacts(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, const DetectionSettings& settings,
+                           WorkEstimate& estimate, DetectionStats* stats) {
+    return run<K>(a, b, false, settings, estimate, stats);
+}
+
+template <int K>
+ContactSet detect_self_contacts(const CollisionMeshView<K>& a, const DetectionSettings& settings, WorkEstimate& estimate,
+                                DetectionStats* stats) {
+    return run<K>(a, a, true, settings, estimate, stats);
+}
+
+template ContactSet detect_contacts<18>(const CollisionMeshView<18>&, const CollisionMeshView<18>&, const DetectionSettings&,
+                                        WorkEstimate&, DetectionStats*);
+template ContactSet detect_self_contacts<18>(const CollisionMeshView<18>&, const DetectionSettings&, WorkEstimate&, DetectionStats*);
+template ContactSet detect_contacts<26>(const CollisionMeshView<26>&, const CollisionMeshView<26>&, const DetectionSettings&,
+                                        WorkEstimate&, DetectionStats*);
+template ContactSet detect_self_contacts<26>(const CollisionMeshView<26>&, const DetectionSettings&, WorkEstimate&, DetectionStats*);
+
+}  // namespace muslin

@@ -1,0 +1,96 @@
+#pragma once
+#include <array>
+#include <limits>
+
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+/// Discrete oriented polytope with K faces (K/2 fixed slab directions; Klosowski et al. 1998,
+/// paper sec. 3.2).  Directions are the integer vectors below, deliberately *not* normalised, so a
+/// projection is a plain sum of coordinates (exact to rounding of one or two additions):
+///   K = 6:  x, y, z
+///   K = 18: + x+y, x-y, x+z, x-z, y+z, y-z
+///   K = 26: + (x+y)+z, (x+y)-z, (x-y)+z, (x-y)-z
+/// An empty KDop (lo = +inf, hi = -inf) overlaps nothing.  Units: metres along each direction
+/// times the direction's length.
+template <int K>
+struct KDop {
+    static_assert(K == 6 || K == 18 || K == 26, "KDop supports K = 6, 18 or 26");
+    static constexpr int num_axes = K / 2;
+
+    std::array<double, num_axes> lo;
+    std::array<double, num_axes> hi;
+
+    KDop() { clear(); }
+
+    void clear() {
+        lo.fill(std::numeric_limits<double>::infinity());
+        hi.fill(-std::numeric_limits<double>::infinity());
+    }
+
+    /// Projections of p onto the K/2 directions, in the order listed above.
+    static std::array<double, num_axes> project(const Vec3& p) {
+        std::array<double, num_axes> d;
+        const double x = p[0], y = p[1], z = p[2];
+        d[0] = x;
+        d[1] = y;
+        d[2] = z;
+        if constexpr (K >= 18) {
+            d[3] = x + y;
+            d[4] = x - y;
+            d[5] = x + z;
+            d[6] = x - z;
+            d[7] = y + z;
+            d[8] = y - z;
+        }
+        if constexpr (K == 26) {
+            d[9] = (x + y) + z;
+            d[10] = (x + y) - z;
+            d[11] = (x - y) + z;
+            d[12] = (x - y) - z;
+        }
+        return d;
+    }
+
+    /// Length of each direction vector: a ball of radius r spans r * length along it.
+    static constexpr std::array<double, num_axes> axis_lengths() {
+        std::array<double, num_axes> l{};
+        constexpr double s2 = 1.4142135623730951;  // sqrt(2), correctly rounded
+        constexpr double s3 = 1.7320508075688772;  // sqrt(3), correctly rounded
+        for (int i = 0; i < num_axes; ++i) l[i] = i < 3 ? 1.0 : (i < 9 ? s2 : s3);
+        return l;
+    }
+
+    void extend(const Vec3& p) {
+        const auto d = project(p);
+        for (int i = 0; i < num_axes; ++i) {
+            lo[i] = d[i] < lo[i] ? d[i] : lo[i];
+            hi[i] = d[i] > hi[i] ? d[i] : hi[i];
+        }
+    }
+
+    void extend(const KDop& o) {
+        for (int i = 0; i < num_axes; ++i) {
+            lo[i] = o.lo[i] < lo[i] ? o.lo[i] : lo[i];
+            hi[i] = o.hi[i] > hi[i] ? o.hi[i] : hi[i];
+        }
+    }
+
+    /// Grows every slab by the precomputed per-axis amounts (margin * axis length).
+    void inflate(const std::array<double, num_axes>& amount) {
+        for (int i = 0; i < num_axes; ++i) {
+            lo[i] -= amount[i];
+            hi[i] += amount[i];
+        }
+    }
+
+    /// Closed-interval overlap on every slab (touching counts as overlapping).
+    bool overlaps(const KDop& o) const {
+        for (int i = 0; i < num_axes; ++i)
+            if (lo[i] > o.hi[i] || o.lo[i] > hi[i]) return false;
+        return true;
+    }
+};
+
+}  // namespace muslin
