@@ -156,10 +156,12 @@ std::optional<VertexTriangleImpact> vertex_triangle_ccd(const Vec3& p_0, const V
         if (auto t = advance_to_contact(pts, thickness_m, [&](double s) { return proximity_at(s).distance; })) hit = make(*t);
         return hit;
     }
+    // The proximity test at a root allows rounding (1e-12 of the scene scale), so a vertex that
+    // ends exactly on a face is a contact even with zero thickness.
     std::array<double, 5> roots;
     const int n = cubic_roots_in_unit_interval(f, 1e-12 * L3, roots);
     for (int i = 0; i < n && !hit; ++i)
-        if (proximity_at(roots[i]).distance <= thickness_m) hit = make(roots[i]);
+        if (proximity_at(roots[i]).distance <= thickness_m + 1e-12 * L) hit = make(roots[i]);
     return hit;
 }
 
@@ -200,7 +202,7 @@ std::optional<EdgeEdgeImpact> edge_edge_ccd(const Vec3& p0_0, const Vec3& p1_0, 
     std::array<double, 5> roots;
     const int n = cubic_roots_in_unit_interval(f, 1e-12 * L3, roots);
     for (int i = 0; i < n && !hit; ++i)
-        if (proximity_at(roots[i]).distance <= thickness_m) hit = make(roots[i]);
+        if (proximity_at(roots[i]).distance <= thickness_m + 1e-12 * L) hit = make(roots[i]);
     return hit;
 }
 
