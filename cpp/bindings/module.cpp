@@ -9,6 +9,7 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_material(m);
     mb::define_linalg(m);
     mb::define_simulator(m);
+    mb::define_collision(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
     m.def("stream_triad_gbps", [](muslin::Index n, int repeats, int threads) {
               pybind11::gil_scoped_release release;
