@@ -57,6 +57,7 @@ def test_bench_solver_quick_json(tmp_path):
             assert set(scene["precision"][precision]) == ends
             for row in scene["precision"][precision].values():
                 assert positive(row["spmv_seconds_per_spmv"]) and positive(row["ms_per_step"]["solve"])
+                assert row["iterations_per_step"] > 0
             for t, entry in scene["bandwidth"][precision].items():
                 for key in ("spmv_bytes", "spmv_gbps", "triad_dram_gbps", "triad_in_cache_gbps",
                             "fraction_of_triad_dram", "fraction_of_triad_in_cache"):

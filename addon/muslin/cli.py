@@ -14,6 +14,17 @@ and writes, into DIR:
 The cache is flushed after every frame, so a run that fails or is interrupted keeps every finished
 frame. Exit status: 0 on success, 1 when the simulation fails, 2 for bad arguments, 130 when
 interrupted (Ctrl-C).
+
+    muslin bench TARGET ...
+
+Benchmarks, one TARGET each:
+
+    muslin bench solver [--quick] [--json PATH] [--threads N [N ...]]
+
+        per-phase solver times and thread speedups, CG iterations per preconditioner, float32 vs
+        float64 and SpMV bandwidth beside a STREAM triad, on the ribbon, a garment-sized sheet and
+        a large sheet (see `muslin.bench_solver`). Tables on stdout; every number as JSON with
+        --json. Exit status: 0 on success, 2 for bad arguments, 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -24,7 +35,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import obj_io, scenes
+from . import bench_solver, obj_io, scenes
 from .cache import PC2Writer
 from .progress import ProgressBar
 
@@ -58,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_demo_command(commands)
+    _add_bench_command(commands)
     return parser
 
 
@@ -99,6 +111,32 @@ def _add_demo_command(commands) -> None:
         help="material preset (see muslin.material_presets())",
     )
     demo.set_defaults(run=_run_demo)
+
+
+def _add_bench_command(commands) -> None:
+    bench = commands.add_parser(
+        "bench",
+        help="benchmarks (targets: solver)",
+        description="Run one of Muslin's benchmarks; `muslin bench TARGET --help` for its options.",
+    )
+    targets = bench.add_subparsers(dest="target", metavar="TARGET", required=True)
+    _add_bench_solver(targets)
+
+
+def _add_bench_solver(targets) -> None:
+    solver = targets.add_parser(
+        "solver",
+        help="linear-solver phases, thread scaling, preconditioners, precision, SpMV bandwidth",
+        description=(
+            "Time the implicit solver's phases for 1..N threads on the ribbon (0.05 m x 2.00 m), "
+            "the ~4,500-vertex garment sheet and a large sheet (251,001 vertices); compare "
+            "preconditioners (block_jacobi, ssor, global_ssor) and float32 vs float64 matrices; "
+            "report SpMV bandwidth beside a STREAM triad measured in the same run. Tables on "
+            "stdout, JSON with --json."
+        ),
+    )
+    bench_solver.add_arguments(solver)
+    solver.set_defaults(run=bench_solver.run)
 
 
 def advance_frames(

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["grid_sheet", "pinned_sheet"]
+__all__ = ["grid_sheet", "pinned_sheet", "ribbon", "large_sheet"]
 
 # Plane name -> (axis along the width, axis along the height).
 _PLANE_AXES = {"xy": (0, 1), "xz": (0, 2)}
@@ -83,3 +83,54 @@ def pinned_sheet(resolution: int = 67, size_m: float = 1.0) -> dict:
     )
     pinned = np.array([0, resolution - 1], dtype=np.int64)  # both corners of the j = 0 (y = 0) edge
     return {"vertices": vertices, "triangles": triangles, "pinned": pinned, "name": "pinned_sheet"}
+
+
+def ribbon(
+    nx: int = 11,
+    ny: int = 377,
+    width_m: float = 0.05,
+    length_m: float = 2.0,
+    tilt_deg: float = 30.0,
+    top_m: float = 2.2,
+) -> dict:
+    """The paper's ribbon: a 0.05 m x 2.00 m strip hanging from its top short edge, released tilted.
+
+    nx x ny vertices (default 11 x 377 = 4,147, cells 5.0 mm x 5.3 mm, near square), nx across the
+    width (along x, centred on x = 0) and ny along the length. The top short edge lies on the
+    x axis at height top_m (y = 0) and is pinned (its nx vertices); the strip hangs down from it,
+    tilted by tilt_deg out of the vertical towards +y (rotated about the x axis), so under gravity
+    it swings like a pendulum through the vertical XZ plane. The strip must fit above z = 0:
+    top_m > length_m * cos(tilt).
+
+    Vertex (i, j), i < nx across and j < ny down from the top, has index j * nx + i; the pinned
+    top row is indices 0 .. nx - 1.
+
+    Returns dict(vertices (n, 3) float64, triangles (m, 3) int32, pinned (nx,) int64 vertex
+    indices, name str).
+    """
+    if not (0.0 <= tilt_deg < 90.0):
+        raise ValueError(f"tilt_deg must be in [0, 90) degrees from the vertical, got {tilt_deg!r}")
+    # Lay the strip out in the XY plane (x across, y along its length from the top edge), then
+    # turn "along the length" into a tilted downward direction.
+    vertices, triangles = grid_sheet(width_m, length_m, nx, ny, origin=(-0.5 * width_m, 0.0, 0.0),
+                                     plane="xy")
+    tilt = np.radians(tilt_deg)
+    along = vertices[:, 1].copy()
+    vertices[:, 1] = along * np.sin(tilt)
+    vertices[:, 2] = top_m - along * np.cos(tilt)
+    pinned = np.arange(int(nx), dtype=np.int64)  # the j = 0 (top) row
+    return {"vertices": vertices, "triangles": triangles, "pinned": pinned, "name": "ribbon"}
+
+
+def large_sheet(resolution: int = 501, size_m: float = 1.0) -> dict:
+    """A large square sheet for scaling benchmarks: `pinned_sheet`'s set-up at many vertices.
+
+    resolution**2 vertices (501 gives 251,001), size_m on a side, starting flat at 1.0 m height
+    and pinned at the two corners of its y = 0 edge, like :func:`pinned_sheet`.
+
+    Returns dict(vertices (n, 3) float64, triangles (m, 3) int32, pinned (2,) int64 vertex
+    indices, name str).
+    """
+    scene = pinned_sheet(resolution=resolution, size_m=size_m)
+    scene["name"] = "large_sheet"
+    return scene
