@@ -30,6 +30,7 @@ Benchmarks, one TARGET each:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -89,7 +90,11 @@ def _add_demo_command(commands) -> None:
         "--out", type=Path, default=Path("muslin_demo"), metavar="DIR", help="output folder"
     )
     demo.add_argument(
-        "--threads", type=_positive_int, default=1, metavar="N", help="worker threads"
+        "--threads",
+        type=_positive_int,
+        default=max(1, os.cpu_count() or 1),
+        metavar="N",
+        help="worker threads, all cores by default; the cache is identical for any N",
     )
     demo.add_argument(
         "--frames", type=_positive_int, default=48, metavar="F", help="frames to simulate"
