@@ -1,6 +1,7 @@
 #include "muslin/linalg/partitioned_matrix.hpp"
 
 #include <algorithm>
+#include <type_traits>
 
 #include "muslin/linalg/block_kernels.hpp"
 
@@ -78,29 +79,35 @@ PartitionedMatrix<Real>::PartitionedMatrix(std::shared_ptr<const PartitionedPatt
 
 template <typename Real>
 void PartitionedMatrix<Real>::multiply_part(Index p, const VecX& x, VecX& y) const {
+    const DomainDecomposition& dd = m_pattern->decomposition();
+    const Index begin = dd.part_begin(p), end = dd.part_end(p);
+    std::fill(y.data() + 3 * size_t(begin), y.data() + 3 * size_t(end), 0.0);
+    multiply_add_rows(begin, end, true, true, x, y);
+}
+
+template <typename Real>
+void PartitionedMatrix<Real>::multiply_add_rows(Index begin, Index end, bool diagonal, bool local, const VecX& x,
+                                                VecX& y) const {
     const PartitionedPattern& P = *m_pattern;
-    const DomainDecomposition& dd = P.decomposition();
     const Index* cols = P.cols().data();
     const Real* values = m_values.data();
     const double* xd = x.data();
     double* yd = y.data();
-    const Index begin = dd.part_begin(p), end = dd.part_end(p);
-    std::fill(yd + 3 * size_t(begin), yd + 3 * size_t(end), 0.0);
     for (Index i = begin; i < end; ++i) {
         const double* xi = xd + 3 * size_t(i);
         const Index s0 = P.loc_begin(i), s1 = P.loc_end(i), s2 = P.ext_end(i);
-        double yi[3] = {0.0, 0.0, 0.0};
-        detail::block_mul_add(values + 9 * size_t(s0), xi, yi);
-        for (Index s = s0 + 1; s < s1; ++s) {
-            const Real* B = values + 9 * size_t(s);
-            const size_t j = 3 * size_t(cols[s]);
-            detail::block_mul_add(B, xd + j, yi);
-            detail::block_tmul_add(B, xi, yd + j);  // the lower block, inside the part
-        }
-        for (Index s = s1; s < s2; ++s) detail::block_mul_add(values + 9 * size_t(s), xd + 3 * size_t(cols[s]), yi);
-        yd[3 * size_t(i)] += yi[0];
-        yd[3 * size_t(i) + 1] += yi[1];
-        yd[3 * size_t(i) + 2] += yi[2];
+        detail::RowAccumulator<Real> acc;
+        if (diagonal) acc.add(values + 9 * size_t(s0), xi);
+        if (local)
+            for (Index s = s0 + 1; s < s1; ++s) {
+                const Real* B = values + 9 * size_t(s);
+                double* yj = yd + 3 * size_t(cols[s]);
+                acc.add(B, xd + 3 * size_t(cols[s]));
+                detail::store3(yj, detail::load3(yj) + detail::transpose_product(B, xi));  // lower block, same part
+            }
+        for (Index s = s1; s < s2; ++s) acc.add(values + 9 * size_t(s), xd + 3 * size_t(cols[s]));
+        double* yi = yd + 3 * size_t(i);
+        detail::store3(yi, detail::load3(yi) + acc.result());
     }
 }
 

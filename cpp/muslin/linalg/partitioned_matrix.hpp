@@ -73,6 +73,10 @@ public:
     /// stored block once and scatters its transpose inside the part, then y_bnd += Aext x_ext.
     /// Writes only part p's rows of y, so parts run in parallel without synchronisation.
     void multiply_part(Index p, const VecX& x, VecX& y) const;
+    /// y += (selected blocks of A) x on rows [begin, end) of one part: the diagonal block if
+    /// `diagonal`, the Aloc off-diagonal blocks (and their transposes, scattered inside the part)
+    /// if `local`, and always the Aext blocks.
+    void multiply_add_rows(Index begin, Index end, bool diagonal, bool local, const VecX& x, VecX& y) const;
 
     /// Fills the blocks from a dense symmetric matrix given in *user* order (tests, diagnostics).
     void set_from_dense_user_order(const Eigen::MatrixXd& dense);

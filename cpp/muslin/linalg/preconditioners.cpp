@@ -1,5 +1,6 @@
 #include "muslin/linalg/preconditioners.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "muslin/linalg/block_kernels.hpp"
@@ -43,13 +44,24 @@ void SsorSplitting<Real>::setup_part(const PartitionedMatrix<Real>& A, Index p) 
     }
 }
 
+namespace {
+
+/// out_i = Dinv * in (3-vectors).
+inline void apply_inverse(const Mat3& Dinv, detail::Lanes3 in, double* out) {
+    double tmp[3];
+    detail::store3(tmp, in);
+    Eigen::Map<Vec3> result(out);
+    result = Dinv * Eigen::Map<const Vec3>(tmp);
+}
+
+}  // namespace
+
 template <typename Real>
 void SsorSplitting<Real>::backward_solve(const PartitionedMatrix<Real>& A, Index begin, Index end, const VecX& in,
                                          VecX& out, const std::vector<char>& free_mask) const {
     const auto& P = A.pattern();
     const Index* cols = P.cols().data();
     const Real* values = A.data();
-    const double* src = in.data();
     double* dst = out.data();
     const bool triangular = m_kind != PreconditionerKind::block_jacobi;
     const bool global = m_kind == PreconditionerKind::global_ssor;
@@ -60,16 +72,14 @@ void SsorSplitting<Real>::backward_solve(const PartitionedMatrix<Real>& A, Index
             ti[0] = ti[1] = ti[2] = 0.0;
             continue;
         }
-        double acc[3] = {src[3 * size_t(i)], src[3 * size_t(i) + 1], src[3 * size_t(i) + 2]};
+        detail::RowAccumulator<Real> acc;
         if (triangular) {
-            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
-                detail::block_mul_sub(1.0, values + 9 * size_t(s), dst + 3 * size_t(cols[s]), acc);
+            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) acc.add(values + 9 * size_t(s), dst + 3 * size_t(cols[s]));
             if (global)
                 for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-                    if (cols[s] > i) detail::block_mul_sub(1.0, values + 9 * size_t(s), dst + 3 * size_t(cols[s]), acc);
+                    if (cols[s] > i) acc.add(values + 9 * size_t(s), dst + 3 * size_t(cols[s]));
         }
-        Eigen::Map<Vec3> t_vec(ti);
-        t_vec = m_dtilde_inverse[i] * Eigen::Map<const Vec3>(acc);
+        apply_inverse(m_dtilde_inverse[i], detail::load3(in.data() + 3 * size_t(i)) - acc.result(), ti);
     }
 }
 
@@ -79,29 +89,29 @@ void SsorSplitting<Real>::forward_solve(const PartitionedMatrix<Real>& A, Index 
     const auto& P = A.pattern();
     const Index* cols = P.cols().data();
     const Real* values = A.data();
-    const double* src = in.data();
     double* dst = out.data();
     const bool triangular = m_kind != PreconditionerKind::block_jacobi;
     const bool global = m_kind == PreconditionerKind::global_ssor;
     // v_i = D~_i^-1 (w_i - sum_{k<i} L_ik v_k).  Lower blocks of a part are the transposed upper
     // blocks of earlier rows, scattered into `out` as a running sum; in the global sweep the lower
     // Aext blocks (columns k < i, final already) are gathered.
-    for (Index i = begin; i < end; ++i)
-        for (int d = 0; d < 3; ++d) dst[3 * size_t(i) + d] = src[3 * size_t(i) + d];
+    std::copy(in.data() + 3 * size_t(begin), in.data() + 3 * size_t(end), dst + 3 * size_t(begin));
     for (Index i = begin; i < end; ++i) {
         double* vi = dst + 3 * size_t(i);
         if (!free_mask[i]) {
             vi[0] = vi[1] = vi[2] = 0.0;
             continue;
         }
+        detail::RowAccumulator<Real> acc;
         if (global)
             for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-                if (cols[s] < i) detail::block_mul_sub(1.0, values + 9 * size_t(s), dst + 3 * size_t(cols[s]), vi);
-        Eigen::Map<Vec3> v(vi);
-        v = (m_dtilde_inverse[i] * v).eval();
+                if (cols[s] < i) acc.add(values + 9 * size_t(s), dst + 3 * size_t(cols[s]));
+        apply_inverse(m_dtilde_inverse[i], detail::load3(vi) - acc.result(), vi);
         if (triangular)
-            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
-                detail::block_tmul_sub(1.0, values + 9 * size_t(s), vi, dst + 3 * size_t(cols[s]));
+            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) {
+                double* vj = dst + 3 * size_t(cols[s]);
+                detail::store3(vj, detail::load3(vj) - detail::transpose_product(values + 9 * size_t(s), vi));
+            }
     }
 }
 
@@ -110,32 +120,17 @@ void SsorSplitting<Real>::add_explicit_part(const PartitionedMatrix<Real>& A, In
                                             const VecX& t, VecX& y) const {
     const auto& P = A.pattern();
     const auto& dd = P.decomposition();
-    const Index* cols = P.cols().data();
-    const Real* values = A.data();
-    const double* td = t.data();
-    double* yd = y.data();
     const double diagonal_factor = 1.0 - 2.0 / m_omega;  // D - 2 D~ = (1 - 2/w) D
     const Index begin = dd.part_begin(p), end = dd.part_end(p);
     for (Index i = begin; i < end; ++i) {
-        double* yi = yd + 3 * size_t(i);
-        for (int d = 0; d < 3; ++d) yi[d] = p_hat[3 * size_t(i) + d];
         double dt[3];
-        detail::block_mul(values + 9 * size_t(P.loc_begin(i)), td + 3 * size_t(i), dt);
-        for (int d = 0; d < 3; ++d) yi[d] += diagonal_factor * dt[d];
+        detail::block_mul(A.data() + 9 * size_t(P.loc_begin(i)), t.data() + 3 * size_t(i), dt);
+        detail::store3(y.data() + 3 * size_t(i),
+                       detail::load3(p_hat.data() + 3 * size_t(i)) + diagonal_factor * detail::load3(dt));
     }
-    if (m_kind == PreconditionerKind::global_ssor) return;  // E = 0
-    for (Index i = begin; i < end; ++i) {
-        double* yi = yd + 3 * size_t(i);
-        if (m_kind == PreconditionerKind::block_jacobi)  // E holds the Aloc off-diagonal blocks too
-            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) {
-                const Real* B = values + 9 * size_t(s);
-                const size_t j = 3 * size_t(cols[s]);
-                detail::block_mul_add(B, td + j, yi);
-                detail::block_tmul_add(B, td + 3 * size_t(i), yd + j);
-            }
-        for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
-            detail::block_mul_add(values + 9 * size_t(s), td + 3 * size_t(cols[s]), yi);
-    }
+    // E: Aext (partitioned SSOR), every off-diagonal block (block Jacobi), nothing (global SSOR).
+    if (m_kind != PreconditionerKind::global_ssor)
+        A.multiply_add_rows(begin, end, false, m_kind == PreconditionerKind::block_jacobi, t, y);
 }
 
 template <typename Real>
@@ -146,7 +141,7 @@ void SsorSplitting<Real>::scale_by_dtilde(const PartitionedMatrix<Real>& A, Inde
     for (Index i = begin; i < end; ++i) {
         double d[3];
         detail::block_mul(A.data() + 9 * size_t(P.loc_begin(i)), x.data() + 3 * size_t(i), d);
-        for (int k = 0; k < 3; ++k) y[3 * size_t(i) + k] = inv_omega * d[k];
+        detail::store3(y.data() + 3 * size_t(i), inv_omega * detail::load3(d));
     }
 }
 
