@@ -4,24 +4,21 @@
 // measured here: 17% faster in the SpMV gather but 1.6x slower in the SSOR sweeps, where masked
 // stores and loads of just-written rows defeat store forwarding; the scalar code, which GCC
 // compiles to FMAs, stayed.
-#include <type_traits>
-
-
-
 namespace muslin::detail {
 
-struct Lanes3 {
+/// A 3-vector of doubles passed by value between the kernels.
+struct Triple {
     double x, y, z;
 };
-inline Lanes3 load3(const double* p) { return {p[0], p[1], p[2]}; }
-inline void store3(double* p, Lanes3 a) {
+inline Triple load3(const double* p) { return {p[0], p[1], p[2]}; }
+inline void store3(double* p, Triple a) {
     p[0] = a.x;
     p[1] = a.y;
     p[2] = a.z;
 }
-inline Lanes3 operator+(Lanes3 a, Lanes3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-inline Lanes3 operator-(Lanes3 a, Lanes3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-inline Lanes3 operator*(double s, Lanes3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline Triple operator+(Triple a, Triple b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline Triple operator-(Triple a, Triple b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline Triple operator*(double s, Triple a) { return {s * a.x, s * a.y, s * a.z}; }
 
 /// Accumulates sum_k B_k x_k over the blocks of a row (row-major 3x3 blocks, storage Real).
 template <typename Real>
@@ -33,12 +30,12 @@ struct RowAccumulator {
         acc[1] += double(B[3]) * x0 + double(B[4]) * x1 + double(B[5]) * x2;
         acc[2] += double(B[6]) * x0 + double(B[7]) * x1 + double(B[8]) * x2;
     }
-    inline Lanes3 result() const { return load3(acc); }
+    inline Triple result() const { return load3(acc); }
 };
 
 /// B^T x for one block.
 template <typename Real>
-inline Lanes3 transpose_product(const Real* B, const double* x) {
+inline Triple transpose_product(const Real* B, const double* x) {
     const double x0 = x[0], x1 = x[1], x2 = x[2];
     const double r[3] = {double(B[0]) * x0 + double(B[3]) * x1 + double(B[6]) * x2,
                          double(B[1]) * x0 + double(B[4]) * x1 + double(B[7]) * x2,

@@ -47,7 +47,7 @@ void SsorSplitting<Real>::setup_part(const PartitionedMatrix<Real>& A, Index p) 
 namespace {
 
 /// out_i = Dinv * in (3-vectors).
-inline void apply_inverse(const Mat3& Dinv, detail::Lanes3 in, double* out) {
+inline void apply_inverse(const Mat3& Dinv, detail::Triple in, double* out) {
     double tmp[3];
     detail::store3(tmp, in);
     Eigen::Map<Vec3> result(out);
