@@ -65,16 +65,18 @@ public:
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (!(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v))) {
+            if (m_settings.vertex_triangle && !(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v))) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
-            if (!(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w))) {
+            if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
+                !(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w))) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
         }
+        if (!m_settings.edge_edge) return;
         EdgeEdgeContact ee;
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j) {

@@ -49,6 +49,10 @@ struct DetectionSettings {
     DetectionMode mode = DetectionMode::proximity;
     double thickness_m = 1e-3;
     TraversalSettings traversal;
+    /// Which leaf tests run: vertices of the first mesh vs triangles of the second (vt), vertices
+    /// of the second vs triangles of the first (tv; self passes fold these into vt) and edge pairs
+    /// (ee).  A response that uses only some lists skips the cost of the others.
+    bool vertex_triangle = true, triangle_vertex = true, edge_edge = true;
 };
 
 /// Cost of a detection pass (paper sec. 6.2: coll_handling and its parts; refit is timed by the
