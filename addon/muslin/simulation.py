@@ -82,6 +82,36 @@ class Cloth:
                 f"pinned={len(self.pinned)})")
 
 
+class Collider:
+    """A static (or scripted, see :meth:`Simulator.set_collider_positions`) obstacle for the cloth.
+
+    vertices: (n, 3) positions in metres; triangles: (m, 3) vertex indices (any triangle soup);
+    thickness_m: distance kept between cloth vertices and the surface (> 0);
+    friction: Coulomb coefficient between cloth and this collider (>= 0).
+    """
+
+    def __init__(self, vertices, triangles, thickness_m: float = 0.005, friction: float = 0.3,
+                 name: str = "collider"):
+        self.name = str(name)
+        self.vertices = _as_float_array(f"collider '{self.name}' vertices", vertices, 3)
+        self.triangles = _as_index_array(f"collider '{self.name}' triangles", triangles, "of shape (m, 3)")
+        if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
+            raise ValueError(f"collider '{self.name}' triangles must have shape (m, 3); got shape {self.triangles.shape}")
+        for label, value in (("thickness_m", thickness_m), ("friction", friction)):
+            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
+                raise TypeError(f"collider '{self.name}' {label} must be a number; got {type(value).__name__}")
+        self.thickness_m = float(thickness_m)
+        self.friction = float(friction)
+        self._desc()  # the engine validates ranges, indices and emptiness
+
+    def _desc(self) -> _engine.ColliderDesc:
+        return _engine.ColliderDesc(self.vertices, self.triangles, self.thickness_m, self.friction, self.name)
+
+    def __repr__(self) -> str:
+        return (f"Collider(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
+                f"thickness_m={self.thickness_m}, friction={self.friction})")
+
+
 class Simulator:
     """Implicit-Euler cloth simulation of one or more :class:`Cloth` objects.
 
@@ -93,35 +123,47 @@ class Simulator:
     preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "block_jacobi" or
     "global_ssor" (serial, for comparison); ssor_omega: SSOR relaxation in (0, 2);
     precision: matrix storage, "float32" (default) or "float64" (vectors are always float64).
+    colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the
+    implicit step, then CCD stopping impulses with friction and a fail-safe; see docs).
+    contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
+    vertex under its own weight sinks g dt^2 / contact_stiffness into the collider's thickness);
+    impulse_iterations: CCD passes of stopping impulses before the fail-safe.
     """
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
                  gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
                  cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
-                 ssor_omega: float = 1.0, precision: str = "float32"):
+                 ssor_omega: float = 1.0, precision: str = "float32", colliders: Sequence[Collider] = (),
+                 contact_stiffness: float = 10.0, impulse_iterations: int = 4):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
         for c in self.cloths:
             if not isinstance(c, Cloth):
                 raise TypeError(f"Simulator takes muslin.Cloth objects; got {type(c).__name__}")
+        self.colliders = [colliders] if isinstance(colliders, Collider) else list(colliders)
+        for c in self.colliders:
+            if not isinstance(c, Collider):
+                raise TypeError(f"colliders must be muslin.Collider objects; got {type(c).__name__}")
         gravity = np.asarray(gravity, dtype=np.float64)
         if gravity.shape != (3,):
             raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
         for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance),
-                             ("ssor_omega", ssor_omega)):
+                             ("ssor_omega", ssor_omega), ("contact_stiffness", contact_stiffness)):
             if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be a number; got {type(value).__name__}")
         for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations),
-                             ("partitions", partitions)):
+                             ("partitions", partitions), ("impulse_iterations", impulse_iterations)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be an integer; got {type(value).__name__}")
         params = _engine.SimulatorParams(dt=float(dt), substeps=int(substeps), gravity=gravity, threads=int(threads),
                                          air_drag=float(air_drag), cg_tolerance=float(cg_tolerance),
                                          cg_max_iterations=int(cg_max_iterations), partitions=int(partitions),
                                          preconditioner=str(preconditioner), ssor_omega=float(ssor_omega),
-                                         precision=str(precision))
-        self._engine = _engine.Simulator([c._desc() for c in self.cloths], params)
+                                         precision=str(precision), contact_stiffness=float(contact_stiffness),
+                                         impulse_iterations=int(impulse_iterations))
+        self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
+                                         [c._desc() for c in self.colliders])
 
     # --- stepping -----------------------------------------------------------------------------
     def _pin_targets(self, pin_targets) -> np.ndarray | None:
@@ -151,6 +193,16 @@ class Simulator:
     def advance_frame(self, pin_targets=None) -> None:
         """Advance one frame (``substeps`` steps), pin targets interpolated linearly within it."""
         self._engine.advance_frame(self._pin_targets(pin_targets))
+
+    def set_collider_positions(self, index: int, positions) -> None:
+        """Collider ``index``'s positions at the end of the next frame; its substeps interpolate linearly."""
+        if not 0 <= int(index) < len(self.colliders):
+            raise IndexError(f"collider index {index} out of range: the simulator has {len(self.colliders)} colliders")
+        c = self.colliders[int(index)]
+        array = _as_float_array(f"collider '{c.name}' positions", positions, 3)
+        if len(array) != len(c.vertices):
+            raise ValueError(f"collider '{c.name}' positions have {len(array)} rows but it has {len(c.vertices)} vertices")
+        self._engine.set_collider_positions(int(index), array)
 
     # --- state ----------------------------------------------------------------------------------
     def _check_index(self, i: int) -> int:
@@ -210,6 +262,7 @@ class Simulator:
         stats["total_steps"] = self.step_count
         stats["total_seconds"] = totals["step"]
         for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step",
-                    "cg_iterations"):
+                    "cg_iterations", "coll_handling", "coll_refit", "coll_traversal", "coll_response", "contacts",
+                    "ccd_impacts", "failsafe_projected", "failsafe_frozen"):
             stats[f"total_{key}"] = totals[key]
         return stats

@@ -29,6 +29,14 @@ py::dict stats_dict(const StepStats& s) {
     d["cg_iterations"] = s.cg_iterations;
     d["cg_residual"] = s.cg_residual;
     d["cg_converged"] = s.cg_converged;
+    d["coll_handling"] = s.coll_handling;
+    d["coll_refit"] = s.coll_refit;
+    d["coll_traversal"] = s.coll_traversal;
+    d["coll_response"] = s.coll_response;
+    d["contacts"] = s.contacts;
+    d["ccd_impacts"] = s.ccd_impacts;
+    d["failsafe_projected"] = s.failsafe_projected;
+    d["failsafe_frozen"] = s.failsafe_frozen;
     return d;
 }
 
@@ -48,11 +56,30 @@ void define_simulator(py::module_& m) {
         .def_readonly("pinned", &ClothDesc::pinned)
         .def_readonly("name", &ClothDesc::name);
 
+    py::class_<ColliderDesc>(m, "ColliderDesc", "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3).")
+        .def(py::init([](MatX3 vertices, MatX3i triangles, double thickness_m, double friction, std::string name) {
+                 ColliderDesc d{std::move(vertices), std::move(triangles), thickness_m, friction, std::move(name)};
+                 d.validate(0);
+                 return d;
+             }),
+             py::arg("vertices"), py::arg("triangles"), py::arg("thickness_m") = ColliderDesc{}.thickness_m,
+             py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = "collider")
+        .def_readonly("vertices", &ColliderDesc::vertices)
+        .def_readonly("triangles", &ColliderDesc::triangles)
+        .def_readonly("thickness_m", &ColliderDesc::thickness_m)
+        .def_readonly("friction", &ColliderDesc::friction)
+        .def_readonly("name", &ColliderDesc::name);
+
     py::class_<SimulatorParams>(m, "SimulatorParams")
         .def(py::init([](double dt, int substeps, Vec3 gravity, int threads, double air_drag, double cg_tolerance,
                          int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
-                         const std::string& precision) {
+                         const std::string& precision, double contact_stiffness, double contact_stick_damping,
+                         double ccd_thickness_fraction, int impulse_iterations) {
                  SimulatorParams p;
+                 p.collision.penalty_stiffness = contact_stiffness;
+                 p.collision.stick_damping = contact_stick_damping;
+                 p.collision.ccd_thickness_fraction = ccd_thickness_fraction;
+                 p.collision.impulse_iterations = impulse_iterations;
                  p.dt = dt;
                  p.substeps = substeps;
                  p.gravity = gravity;
@@ -75,7 +102,11 @@ void define_simulator(py::module_& m) {
              py::arg("cg_max_iterations") = SimulatorParams{}.cg.max_iterations,
              py::arg("partitions") = SimulatorParams{}.partitions,
              py::arg("preconditioner") = preconditioner_name(SimulatorParams{}.preconditioner),
-             py::arg("ssor_omega") = SimulatorParams{}.ssor_omega, py::arg("precision") = "float32")
+             py::arg("ssor_omega") = SimulatorParams{}.ssor_omega, py::arg("precision") = "float32",
+             py::arg("contact_stiffness") = CollisionSettings{}.penalty_stiffness,
+             py::arg("contact_stick_damping") = CollisionSettings{}.stick_damping,
+             py::arg("ccd_thickness_fraction") = CollisionSettings{}.ccd_thickness_fraction,
+             py::arg("impulse_iterations") = CollisionSettings{}.impulse_iterations)
         .def_readonly("dt", &SimulatorParams::dt)
         .def_readonly("substeps", &SimulatorParams::substeps)
         .def_readonly("gravity", &SimulatorParams::gravity)
@@ -86,11 +117,20 @@ void define_simulator(py::module_& m) {
         .def_readonly("partitions", &SimulatorParams::partitions)
         .def_property_readonly("preconditioner", [](const SimulatorParams& p) { return preconditioner_name(p.preconditioner); })
         .def_readonly("ssor_omega", &SimulatorParams::ssor_omega)
+        .def_property_readonly("contact_stiffness", [](const SimulatorParams& p) { return p.collision.penalty_stiffness; })
+        .def_property_readonly("contact_stick_damping", [](const SimulatorParams& p) { return p.collision.stick_damping; })
+        .def_property_readonly("ccd_thickness_fraction", [](const SimulatorParams& p) { return p.collision.ccd_thickness_fraction; })
+        .def_property_readonly("impulse_iterations", [](const SimulatorParams& p) { return p.collision.impulse_iterations; })
         .def_property_readonly("precision", [](const SimulatorParams& p) { return p.single_precision ? "float32" : "float64"; });
 
     py::class_<Simulator>(m, "Simulator")
-        .def(py::init<const std::vector<ClothDesc>&, const SimulatorParams&>(), py::arg("cloths"), py::arg("params"),
+        .def(py::init<const std::vector<ClothDesc>&, const SimulatorParams&, const std::vector<ColliderDesc>&>(),
+             py::arg("cloths"), py::arg("params"), py::arg("colliders") = std::vector<ColliderDesc>{},
              py::call_guard<py::gil_scoped_release>())
+        .def_property_readonly("num_colliders", &Simulator::num_colliders)
+        .def("set_collider_positions", &Simulator::set_collider_positions, py::arg("index"), py::arg("positions"),
+             "Collider `index`'s positions at the end of the next frame (interpolated across its substeps).")
+        .def("collider_positions", [](const Simulator& s, Index i) { return s.collider(i).x1(); }, py::arg("index"))
         .def("step", [](Simulator& s, std::optional<MatX3> targets) {
                  py::gil_scoped_release release;
                  s.step(targets ? &*targets : nullptr);

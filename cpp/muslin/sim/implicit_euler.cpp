@@ -194,6 +194,20 @@ void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3&
         1);
 }
 
+template <typename Real>
+void ImplicitEulerSystem::add_diagonal_terms(const std::vector<DiagonalTerm>& terms, PartitionedMatrix<Real>& A,
+                                             VecX& b) const {
+    const auto& new_of_old = decomposition().new_of_old();
+    Real* out = A.data();
+    for (const DiagonalTerm& t : terms) {
+        const Index i = new_of_old[t.vertex];
+        Real* blk = out + 9 * size_t(m_pattern->loc_begin(i));
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) blk[3 * r + c] += static_cast<Real>(t.block(r, c));
+        b.segment<3>(3 * i) += t.rhs;
+    }
+}
+
 MatX3 ImplicitEulerSystem::elastic_forces(const MatX3& x, const Parallelism& par) {
     compute_element_forces(x, false, m_unit_scale, par);
     MatX3 f;
@@ -223,5 +237,10 @@ template void ImplicitEulerSystem::assemble<float>(const MatX3&, const MatX3&, c
                                                    VecX&, const Parallelism&, AssemblyTimers&);
 template void ImplicitEulerSystem::assemble<double>(const MatX3&, const MatX3&, const Vec3&, PartitionedMatrix<double>&,
                                                     VecX&, const Parallelism&, AssemblyTimers&);
+
+template void ImplicitEulerSystem::add_diagonal_terms<float>(const std::vector<DiagonalTerm>&, PartitionedMatrix<float>&,
+                                                             VecX&) const;
+template void ImplicitEulerSystem::add_diagonal_terms<double>(const std::vector<DiagonalTerm>&,
+                                                              PartitionedMatrix<double>&, VecX&) const;
 
 }  // namespace muslin

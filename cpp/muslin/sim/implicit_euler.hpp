@@ -13,6 +13,14 @@ struct AssemblyTimers {
     double forces = 0.0, assembly = 0.0;
 };
 
+/// A term on one vertex's diagonal block: A_ii += block, b_i += rhs (vertex in user order).  Used
+/// for contact springs and dampers, which keep the pattern fixed and the matrix SPD.
+struct DiagonalTerm {
+    Index vertex = -1;
+    Mat3 block = Mat3::Zero();
+    Vec3 rhs = Vec3::Zero();
+};
+
 /// Linearized implicit Euler (Baraff & Witkin 1998; paper sec. 3.1, eq. 1), one linear solve:
 ///
 ///     [ M + h D + h K~ ] dv = h ( f_el(x0) + M g - D v0 - K~ v0 ),     K~ = sum_e (h + beta_e) H_e
@@ -36,6 +44,10 @@ public:
     template <typename Real>
     void assemble(const MatX3& x0, const MatX3& v0, const Vec3& gravity, PartitionedMatrix<Real>& A, VecX& b,
                   const Parallelism& par, AssemblyTimers& timers);
+
+    /// Adds per-vertex terms to A's diagonal blocks and to b (after assemble()).
+    template <typename Real>
+    void add_diagonal_terms(const std::vector<DiagonalTerm>& terms, PartitionedMatrix<Real>& A, VecX& b) const;
 
     /// Elastic forces (membrane + bending), #V x 3, user order.
     MatX3 elastic_forces(const MatX3& x, const Parallelism& par);

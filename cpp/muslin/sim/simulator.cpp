@@ -22,6 +22,7 @@ void SimulatorParams::validate() const {
     if (partitions < 0 || partitions > 65536)
         fail("partitions must be 0 (automatic) or a positive count up to 65536; got " + std::to_string(partitions));
     if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
+    collision.validate();
 }
 
 Index SimulatorParams::resolved_partitions(Index num_vertices) const {
@@ -32,9 +33,12 @@ Index SimulatorParams::resolved_partitions(Index num_vertices) const {
     return std::max<Index>(1, std::min<Index>(16, num_vertices / 1024));
 }
 
-Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params) : m_params(params) {
+Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params,
+                     const std::vector<ColliderDesc>& colliders)
+    : m_params(params) {
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
+    if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
     m_par.threads = m_params.threads;
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()));
@@ -57,6 +61,20 @@ void Simulator::set_threads(int threads) {
     if (threads < 1) throw std::invalid_argument("threads must be at least 1; got " + std::to_string(threads));
     m_params.threads = threads;
     m_par.threads = threads;
+}
+
+const Collider& Simulator::collider(Index i) const {
+    if (i < 0 || i >= num_colliders())
+        throw std::invalid_argument("collider index " + std::to_string(i) + " out of range: the scene has " +
+                                    std::to_string(num_colliders()) + " colliders");
+    return m_contacts->collider(i);
+}
+
+void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
+    if (!m_contacts || index < 0 || index >= m_contacts->num_colliders())
+        throw std::invalid_argument("collider index " + std::to_string(index) + " out of range: the scene has " +
+                                    std::to_string(num_colliders()) + " colliders");
+    m_contacts->collider(index).set_frame_target(end_of_frame);
 }
 
 MatX3 Simulator::pin_positions() const {
@@ -84,6 +102,10 @@ template <typename Real>
 PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, StepStats& stats) {
     AssemblyTimers assembly;
     m_system->assemble(m_x, m_v, m_params.gravity, A, m_b, m_par, assembly);
+    if (!m_contact_terms.empty()) {
+        ScopedTimer t(assembly.assembly);
+        m_system->add_diagonal_terms(m_contact_terms, A, m_b);
+    }
     stats.forces = assembly.forces;
     stats.assembly = assembly.assembly;
     {
@@ -127,8 +149,16 @@ void Simulator::step(const MatX3* pin_targets) {
     if (pin_targets && !pin_targets->allFinite())
         throw std::invalid_argument("pin targets contain NaN or infinite values: pass finite positions");
     StepStats stats;
+    CollisionStats coll;
     {
         ScopedTimer step_timer(stats.step);
+        m_contact_terms.clear();
+        if (m_contacts) {
+            // Proximity at x0 -> penalty and friction terms in this step's implicit system.
+            const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
+            m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);
+            m_contacts->penalty_terms(m_x, m_v, m_params.gravity, h, m_par, m_contact_terms, coll);
+        }
         // Warm start from the previous step's dv on free vertices; pinned vertices get the exact
         // velocity change that lands them on their targets (the constraint-filtered unknowns).
         const auto& new_of_old = m_system->decomposition().new_of_old();
@@ -153,13 +183,32 @@ void Simulator::step(const MatX3* pin_targets) {
             v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
             x1.row(i) = target.transpose();  // exactly on target, no round-off drift
         }
+        // CCD over x0 -> x1: stopping impulses, then the fail-safe (pinned vertices are never moved).
+        if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
         check_finite(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
         m_v = v1;
     }
     ++m_step_count;
+    if (m_contacts && m_step_count % m_params.substeps == 0) m_contacts->end_frame();
+    stats.coll_refit = coll.refit;
+    stats.coll_traversal = coll.traversal;
+    stats.coll_response = coll.response;
+    stats.coll_handling = coll.total();
+    stats.contacts = coll.contacts;
+    stats.ccd_impacts = coll.impacts;
+    stats.failsafe_projected = coll.projected;
+    stats.failsafe_frozen = coll.frozen;
     m_last = stats;
+    m_total.coll_handling += stats.coll_handling;
+    m_total.coll_refit += stats.coll_refit;
+    m_total.coll_traversal += stats.coll_traversal;
+    m_total.coll_response += stats.coll_response;
+    m_total.contacts += stats.contacts;
+    m_total.ccd_impacts += stats.ccd_impacts;
+    m_total.failsafe_projected += stats.failsafe_projected;
+    m_total.failsafe_frozen += stats.failsafe_frozen;
     m_total.forces += stats.forces;
     m_total.assembly += stats.assembly;
     m_total.pc_setup += stats.pc_setup;

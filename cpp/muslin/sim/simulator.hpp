@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "muslin/collision/response.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -28,6 +29,7 @@ struct SimulatorParams {
     PreconditionerKind preconditioner = PreconditionerKind::partitioned_ssor;
     double ssor_omega = 1.0;       ///< SSOR relaxation, in (0, 2)
     bool single_precision = true;  ///< matrix storage float32 (vectors and reductions stay double)
+    CollisionSettings collision;   ///< cloth-vs-collider response (used only with colliders)
 
     /// Throws std::invalid_argument naming the parameter and a sensible range.
     void validate() const;
@@ -42,13 +44,21 @@ struct StepStats {
     int cg_iterations = 0;
     double cg_residual = 0.0;
     bool cg_converged = true;
+    /// Collision handling (paper sec. 6.2): coll_handling = coll_refit + coll_traversal + coll_response.
+    double coll_handling = 0.0, coll_refit = 0.0, coll_traversal = 0.0, coll_response = 0.0;
+    int contacts = 0;            ///< proximity contacts in the implicit step
+    int ccd_impacts = 0;         ///< CCD impacts after the solve (first pass)
+    int failsafe_projected = 0;  ///< vertices the fail-safe projected out of a collider face
+    int failsafe_frozen = 0;     ///< vertices the fail-safe held at their start position
 };
 
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
 /// Static data lives in SceneModel, the physics in ImplicitEulerSystem, the solver in pcg().
 class Simulator final {
 public:
-    Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params);
+    /// `colliders`: kinematic obstacles (static unless moved by set_collider_positions).
+    Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params,
+              const std::vector<ColliderDesc>& colliders = {});
 
     const SceneModel& model() const { return *m_model; }
     const SimulatorParams& params() const { return m_params; }
@@ -59,6 +69,12 @@ public:
     void step(const MatX3* pin_targets = nullptr);
     /// `substeps` steps; pin targets (end of frame) are interpolated linearly across them.
     void advance_frame(const MatX3* pin_targets = nullptr);
+
+    Index num_colliders() const { return m_contacts ? m_contacts->num_colliders() : 0; }
+    const Collider& collider(Index i) const;
+    /// Collider `index`'s positions (#V x 3) at the end of the current frame: the frame's steps move
+    /// it linearly from where it is now.  Call between frames; without a call it stays put.
+    void set_collider_positions(Index index, const MatX3& end_of_frame);
 
     const MatX3& positions() const { return m_x; }
     const MatX3& velocities() const { return m_v; }
@@ -93,6 +109,8 @@ private:
     SimulatorParams m_params;
     Parallelism m_par;
     std::unique_ptr<ImplicitEulerSystem> m_system;
+    std::unique_ptr<ContactResponse> m_contacts;  ///< null without colliders
+    std::vector<DiagonalTerm> m_contact_terms;
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;
     PartitionedMatrix<double> m_A_double;

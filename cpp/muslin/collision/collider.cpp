@@ -1,0 +1,82 @@
+#include "muslin/collision/collider.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace muslin {
+
+void ColliderDesc::validate(Index index) const {
+    const std::string who = "collider " + std::to_string(index) + " ('" + name + "')";
+    auto fail = [&](const std::string& what) { throw std::invalid_argument(who + ": " + what); };
+    if (vertices.rows() == 0 || triangles.rows() == 0)
+        fail("is empty (" + std::to_string(vertices.rows()) + " vertices, " + std::to_string(triangles.rows()) +
+             " triangles): pass at least one triangle");
+    for (Index i = 0; i < vertices.rows(); ++i)
+        if (!vertices.row(i).allFinite())
+            fail("vertex " + std::to_string(i) + " has a NaN or infinite coordinate: pass finite positions in metres");
+    for (Index f = 0; f < triangles.rows(); ++f)
+        for (int c = 0; c < 3; ++c)
+            if (triangles(f, c) < 0 || triangles(f, c) >= vertices.rows())
+                fail("triangle " + std::to_string(f) + " uses vertex " + std::to_string(triangles(f, c)) +
+                     ", out of range for " + std::to_string(vertices.rows()) + " vertices: indices must be 0-based");
+    if (!(std::isfinite(thickness_m) && thickness_m > 0.0 && thickness_m <= 1.0))
+        fail("thickness_m must be in (0, 1] metres (e.g. 0.005); got " + std::to_string(thickness_m));
+    if (!(std::isfinite(friction) && friction >= 0.0 && friction <= 100.0))
+        fail("friction must be a Coulomb coefficient in [0, 100] (e.g. 0.3); got " + std::to_string(friction));
+}
+
+Collider::Collider(const ColliderDesc& desc, Index index)
+    : m_name(desc.name),
+      m_thickness(desc.thickness_m),
+      m_friction(desc.friction),
+      m_primitives((desc.validate(index), desc.triangles)),
+      m_bvh(desc.vertices, desc.triangles),
+      m_frame_start(desc.vertices),
+      m_frame_end(desc.vertices),
+      m_x0(desc.vertices),
+      m_x1(desc.vertices) {}
+
+void Collider::set_frame_target(const MatX3& x_end) {
+    if (x_end.rows() != m_frame_start.rows())
+        throw std::invalid_argument("collider '" + m_name + "': new positions have " + std::to_string(x_end.rows()) +
+                                    " rows but the collider has " + std::to_string(m_frame_start.rows()) +
+                                    " vertices: pass #V x 3 positions in the order it was created with");
+    if (!x_end.allFinite())
+        throw std::invalid_argument("collider '" + m_name + "': new positions contain NaN or infinite values");
+    m_frame_end = x_end;
+    m_moving = true;
+}
+
+bool Collider::begin_step(double w0, double w1, double margin_m, const Parallelism& par) {
+    if (!m_moving && margin_m == m_refit_margin) return false;
+    if (m_moving) {
+        m_x0 = (w0 == 0.0) ? m_frame_start : MatX3((1.0 - w0) * m_frame_start + w0 * m_frame_end);
+        m_x1 = (w1 == 1.0) ? m_frame_end : MatX3((1.0 - w1) * m_frame_start + w1 * m_frame_end);
+    }
+    m_bvh.refit(m_x0, m_x1, margin_m, par);
+    m_refit_margin = margin_m;
+    return true;
+}
+
+void Collider::end_frame() {
+    if (!m_moving) return;
+    m_frame_start = m_frame_end;
+    m_x0 = m_x1 = m_frame_end;
+    m_moving = false;
+    m_refit_margin = -1.0;  // refit once more at rest
+}
+
+Vec3 Collider::velocity(Index f, const Vec3& weights, double h) const {
+    if (!m_moving) return Vec3::Zero();
+    const MatX3i& t = m_primitives.triangles();
+    Vec3 d = Vec3::Zero();
+    for (int c = 0; c < 3; ++c) d += weights[c] * (m_x1.row(t(f, c)) - m_x0.row(t(f, c))).transpose();
+    return d / h;
+}
+
+Vec3 Collider::velocity_of_vertex(Index v, double h) const {
+    if (!m_moving) return Vec3::Zero();
+    return (m_x1.row(v) - m_x0.row(v)).transpose() / h;
+}
+
+}  // namespace muslin

@@ -1,0 +1,67 @@
+#pragma once
+#include <string>
+#include <vector>
+
+#include "muslin/collision/bvh.hpp"
+#include "muslin/collision/mesh_primitives.hpp"
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+/// A kinematic obstacle the cloth collides with (paper sec. 3.2; response after Bridson, Fedkiw,
+/// Anderson 2002).  vertices: #V x 3 metres; triangles: #F x 3 indices into vertices (any soup, no
+/// manifoldness needed).  thickness_m: contact distance kept between cloth vertices and the
+/// collider's surface; friction: Coulomb coefficient mu between cloth and collider.
+struct ColliderDesc {
+    MatX3 vertices;
+    MatX3i triangles;
+    double thickness_m = 0.005;
+    double friction = 0.3;
+    std::string name = "collider";
+
+    /// Throws std::invalid_argument naming the collider (`index` in the scene) and the fix.
+    void validate(Index index) const;
+};
+
+/// One collider at run time: its primitives and hierarchy (built once) and its positions at the
+/// start (x0) and end (x1) of the current step.  Static colliders keep x0 == x1 and are refitted
+/// once; moving ones get new end positions through set_target() and are refitted per step.
+class Collider final {
+public:
+    Collider(const ColliderDesc& desc, Index index);
+
+    const std::string& name() const { return m_name; }
+    double thickness() const { return m_thickness; }
+    double friction() const { return m_friction; }
+    const MeshPrimitives& primitives() const { return m_primitives; }
+    const Bvh& bvh() const { return m_bvh; }
+    const MatX3& x0() const { return m_x0; }
+    const MatX3& x1() const { return m_x1; }
+    Index num_vertices() const { return static_cast<Index>(m_x0.rows()); }
+
+    /// Positions at the end of the current frame (#V x 3); steps interpolate towards them linearly.
+    void set_frame_target(const MatX3& x_end);
+    /// Moves the step window to [frame start + w0, frame start + w1] of the frame's motion (w in
+    /// [0, 1]) and refits the swept hierarchy with margin `margin_m` if anything moved or the margin
+    /// changed.  Returns true if it refitted.
+    bool begin_step(double w0, double w1, double margin_m, const Parallelism& par);
+    /// Makes the end of the frame the new start (call after the frame's last step).
+    void end_frame();
+    /// Velocity of the surface point with barycentric `weights` on triangle f over the step of
+    /// length h (zero for a static collider).
+    Vec3 velocity(Index f, const Vec3& weights, double h) const;
+    /// Velocity of collider vertex v over the step of length h.
+    Vec3 velocity_of_vertex(Index v, double h) const;
+
+private:
+    std::string m_name;
+    double m_thickness, m_friction;
+    MeshPrimitives m_primitives;
+    Bvh m_bvh;
+    MatX3 m_frame_start, m_frame_end;  ///< positions at the start and end of the current frame
+    MatX3 m_x0, m_x1;                  ///< positions at the start and end of the current step
+    bool m_moving = false;
+    double m_refit_margin = -1.0;
+};
+
+}  // namespace muslin

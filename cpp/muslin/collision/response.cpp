@@ -1,0 +1,280 @@
+#include "muslin/collision/response.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <tuple>
+
+#include "muslin/collision/detector.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+namespace {
+
+// One proximity contact as seen from the cloth vertex it acts on.  Collider-vertex-vs-cloth-triangle
+// contacts are spread over the triangle's corners with their barycentric weights (lumped: each
+// corner gets weight w of a vertex contact on its own diagonal block, so no off-diagonal blocks).
+struct VertexContact {
+    Index vertex;
+    double distance;
+    Index collider;
+    int kind;     // 0: cloth vertex vs collider triangle, 1: collider vertex vs cloth triangle
+    Index other;  // the collider triangle (kind 0) or collider vertex (kind 1)
+    double weight;
+    Vec3 normal;  // unit, from the collider towards the cloth vertex
+    Vec3 collider_velocity;
+    auto key() const { return std::make_tuple(vertex, distance, collider, kind, other); }
+};
+
+// Normals closer than this (cos ~8 degrees) are the same contact seen through neighbouring
+// triangles of one surface (a vertex above an edge or a corner of a tessellated sphere): only the
+// closest counts, or the force would double wherever two faces meet.
+constexpr double kSameNormal = 0.99;
+
+}  // namespace
+
+void CollisionSettings::validate() const {
+    auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+    if (!(std::isfinite(penalty_stiffness) && penalty_stiffness > 0.0 && penalty_stiffness <= 1e6))
+        fail("collision penalty_stiffness must be in (0, 1e6] (units of m / h^2, e.g. 1); got " + std::to_string(penalty_stiffness));
+    if (!(std::isfinite(stick_damping) && stick_damping > 0.0 && stick_damping <= 1e9))
+        fail("collision stick_damping must be in (0, 1e9] (units of m / h, e.g. 1000); got " + std::to_string(stick_damping));
+    if (!(ccd_thickness_fraction > 0.0 && ccd_thickness_fraction <= 1.0))
+        fail("collision ccd_thickness_fraction must be in (0, 1] (e.g. 0.1); got " + std::to_string(ccd_thickness_fraction));
+    if (impulse_iterations < 1 || impulse_iterations > 1000)
+        fail("collision impulse_iterations must be in [1, 1000] (e.g. 4); got " + std::to_string(impulse_iterations));
+}
+
+ContactResponse::ContactResponse(const SceneModel& model, const std::vector<ColliderDesc>& colliders,
+                                 const CollisionSettings& settings)
+    : m_model(model),
+      m_settings(settings),
+      m_cloth_primitives(model.topology().triangles()),
+      m_cloth_bvh(model.rest(), model.topology().triangles()) {
+    m_settings.validate();
+    for (size_t c = 0; c < colliders.size(); ++c)
+        m_colliders.push_back(std::make_unique<Collider>(colliders[c], static_cast<Index>(c)));
+    m_proximity_estimate.resize(colliders.size());
+    m_ccd_estimate.resize(colliders.size());
+}
+
+Collider& ContactResponse::collider(Index i) {
+    if (i < 0 || i >= num_colliders())
+        throw std::invalid_argument("collider index " + std::to_string(i) + " out of range: the scene has " +
+                                    std::to_string(num_colliders()) + " colliders");
+    return *m_colliders[i];
+}
+
+void ContactResponse::begin_step(double w0, double w1, const Parallelism& par, CollisionStats& stats) {
+    ScopedTimer t(stats.refit);
+    // Margin = the collider's thickness: covers proximity at x0 (cloth refitted with margin 0) and
+    // the thinner CCD pass over the swept step with one refit.
+    for (auto& c : m_colliders) c->begin_step(w0, w1, c->thickness(), par);
+}
+
+void ContactResponse::end_frame() {
+    for (auto& c : m_colliders) c->end_frame();
+}
+
+void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3& gravity, double h, const Parallelism& par,
+                                    std::vector<DiagonalTerm>& terms, CollisionStats& stats) {
+    terms.clear();
+    {
+        ScopedTimer t(stats.refit);
+        m_cloth_bvh.refit(x0, 0.0, par);
+    }
+    std::vector<VertexContact> contacts;
+    const MatX3i& cloth_tris = m_cloth_primitives.triangles();
+    for (Index c = 0; c < num_colliders(); ++c) {
+        const Collider& col = *m_colliders[c];
+        DetectionSettings ds;
+        ds.mode = DetectionMode::proximity;
+        ds.thickness_m = col.thickness();
+        ds.edge_edge = false;  // no edge-edge response yet
+        ds.traversal.threads = par.threads;
+        DetectionStats dstats;
+        const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x0},
+                                                       {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
+                                                       m_proximity_estimate[c], &dstats);
+        stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+        ScopedTimer t(stats.response);
+        for (const VertexTriangleContact& k : cs.vt)
+            contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
+        for (const VertexTriangleContact& k : cs.tv) {
+            // k.vertex: collider vertex; k.normal points from the cloth triangle to it.
+            const Vec3 vel = col.velocity_of_vertex(k.vertex, h);
+            for (int corner = 0; corner < 3; ++corner)
+                if (k.weights[corner] > 1e-6)
+                    contacts.push_back({cloth_tris(k.triangle, corner), k.distance, c, 1, k.vertex, k.weights[corner],
+                                        -k.normal, vel});
+        }
+    }
+
+    ScopedTimer t(stats.response);
+    std::sort(contacts.begin(), contacts.end(), [](const VertexContact& a, const VertexContact& b) { return a.key() < b.key(); });
+    const VecX& mass = m_model.vertex_mass();
+    const auto& free = m_model.free_mask();
+    const Mat3 I = Mat3::Identity();
+    std::vector<Vec3> kept;
+    for (size_t begin = 0; begin < contacts.size();) {
+        const Index i = contacts[begin].vertex;
+        size_t end = begin;
+        while (end < contacts.size() && contacts[end].vertex == i) ++end;
+        if (!free[i]) {
+            begin = end;
+            continue;
+        }
+        DiagonalTerm term;
+        term.vertex = i;
+        kept.clear();
+        const double m = mass[i];
+        for (size_t q = begin; q < end; ++q) {
+            const VertexContact& k = contacts[q];
+            const Vec3& n = k.normal;
+            bool duplicate = false;
+            for (const Vec3& other : kept) duplicate = duplicate || n.dot(other) > kSameNormal;
+            if (duplicate) continue;
+            kept.push_back(n);
+            const Collider& col = *m_colliders[k.collider];
+            const double overlap = std::max(0.0, col.thickness() - k.distance);
+            const Mat3 nn = n * n.transpose();
+            const Vec3 v_rel = v0.row(i).transpose() - k.collider_velocity;
+            const double vn = n.dot(v_rel);
+            // Spring f = k (thickness - d) n, linearized implicitly: A += h^2 k nn^T, b += h (f - h k nn^T v).
+            const double stiffness = k.weight * m_settings.penalty_stiffness * m / (h * h);
+            term.block += (h * h * stiffness) * nn;
+            term.rhs += h * (stiffness * overlap - h * stiffness * vn) * n;
+            double normal_force = stiffness * overlap;
+            if (vn < 0.0) {
+                // Inelastic approach: a normal damper c = m / h takes out about half the approach
+                // velocity in this step (the CCD pass stops whatever still reaches the surface).
+                const double damping = k.weight * m / h;
+                term.block += (h * damping) * nn;
+                term.rhs -= h * damping * vn * n;
+                normal_force -= damping * vn;
+            }
+            // Coulomb friction as tangential damping c_t (I - nn^T) (BFA02 sec. 7.2, taken into the
+            // implicit step).  With u the trial tangential velocity (v0 plus a step of gravity), a
+            // lone vertex of mass m ends the step at v_t = m u / (m + h c_t).  Sticking (stopping it
+            // needs at most mu Fn): c_t = stick_damping m / h.  Sliding: c_t such that the friction
+            // force c_t |v_t| is exactly mu Fn, i.e. v_t = u - h mu Fn / m.
+            if (col.friction() > 0.0 && normal_force > 0.0) {
+                const Vec3 vt = v_rel - vn * n;
+                const Vec3 trial = vt + h * (gravity - gravity.dot(n) * n);
+                const double mw = k.weight * m, limit = col.friction() * normal_force;
+                const double cap = k.weight * m_settings.stick_damping * m / h;
+                const double excess = mw * trial.norm() - h * limit;
+                const double ct = excess <= 0.0 ? cap : std::min(cap, mw * limit / excess);
+                term.block += (h * ct) * (I - nn);
+                term.rhs -= h * ct * vt;
+            }
+            ++stats.contacts;
+        }
+        terms.push_back(term);
+        begin = end;
+    }
+}
+
+void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Parallelism& par, std::vector<Impact>& out,
+                                     CollisionStats& stats) {
+    out.clear();
+    {
+        ScopedTimer t(stats.refit);
+        m_cloth_bvh.refit(x0, x1, 0.0, par);
+    }
+    const auto& free = m_model.free_mask();
+    for (Index c = 0; c < num_colliders(); ++c) {
+        const Collider& col = *m_colliders[c];
+        DetectionSettings ds;
+        ds.mode = DetectionMode::continuous;
+        ds.thickness_m = m_settings.ccd_thickness_fraction * col.thickness();
+        ds.triangle_vertex = ds.edge_edge = false;  // impulses act on cloth vertices vs collider faces only
+        ds.traversal.threads = par.threads;
+        DetectionStats dstats;
+        const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
+                                                       {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
+                                                       m_ccd_estimate[c], &dstats);
+        stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+        for (const VertexTriangleContact& k : cs.vt)
+            if (free[k.vertex]) out.push_back({k.vertex, c, k.triangle, k.weights, k.normal});
+    }
+    // Per collider the list is sorted by (vertex, triangle); order all by (vertex, collider, triangle).
+    std::sort(out.begin(), out.end(), [](const Impact& a, const Impact& b) {
+        return std::tie(a.vertex, a.collider, a.triangle) < std::tie(b.vertex, b.collider, b.triangle);
+    });
+}
+
+void ContactResponse::resolve_impacts(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
+                                      CollisionStats& stats) {
+    std::vector<Impact> impacts;
+    for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
+        detect_impacts(x0, x1, par, impacts, stats);
+        if (pass == 0) stats.impacts = static_cast<int>(impacts.size());
+        if (impacts.empty()) return;
+        ++stats.impulse_passes;
+        ScopedTimer t(stats.response);
+        // Stopping impulses (BFA02 sec. 7.1, infinite-mass collider): remove the approaching normal
+        // velocity relative to the collider; friction takes min(1, mu |dv_n| / |v_t|) of the
+        // tangential velocity.  Vertices are independent (colliders are kinematic), and each vertex's
+        // impacts are applied in sorted order, so the result is fixed whatever the threads.
+        for (const Impact& k : impacts) {
+            const Collider& col = *m_colliders[k.collider];
+            const Vec3 vc = col.velocity(k.triangle, k.weights, h);
+            const Vec3 v_rel = v1.row(k.vertex).transpose() - vc;
+            const double vn = k.normal.dot(v_rel);
+            if (!(vn < 0.0)) continue;
+            Vec3 dv = -vn * k.normal;
+            const Vec3 vt = v_rel - vn * k.normal;
+            const double speed = vt.norm();
+            if (speed > 0.0) dv -= std::min(1.0, col.friction() * (-vn) / speed) * vt;
+            v1.row(k.vertex) += dv.transpose();
+            x1.row(k.vertex) = x0.row(k.vertex) + h * v1.row(k.vertex);
+        }
+    }
+
+    // Fail-safe, part 1: vertices that still cross after the impulse passes (e.g. sliding across
+    // neighbouring faces of a curved surface, or numerically grazing the plane) are projected along
+    // the face normal (at the end of the step) to the CCD thickness in front of the face they
+    // crossed, and lose any normal velocity towards it.
+    detect_impacts(x0, x1, par, impacts, stats);
+    if (impacts.empty()) return;
+    {
+        ScopedTimer t(stats.response);
+        Index last = -1;
+        for (const Impact& k : impacts) {
+            const Collider& col = *m_colliders[k.collider];
+            const MatX3i& tri = col.primitives().triangles();
+            const Vec3 a = col.x1().row(tri(k.triangle, 0)).transpose();
+            const Vec3 b = col.x1().row(tri(k.triangle, 1)).transpose();
+            const Vec3 c = col.x1().row(tri(k.triangle, 2)).transpose();
+            Vec3 n = (b - a).cross(c - a);
+            if (n.squaredNorm() == 0.0) n = k.normal;
+            n.normalize();
+            if (n.dot(k.normal) < 0.0) n = -n;
+            const double target = m_settings.ccd_thickness_fraction * col.thickness();
+            const double s = n.dot(x1.row(k.vertex).transpose() - a);
+            if (s < target) x1.row(k.vertex) += (target - s) * n.transpose();
+            const Vec3 vc = col.velocity(k.triangle, k.weights, h);
+            const double vn = n.dot(v1.row(k.vertex).transpose() - vc);
+            if (vn < 0.0) v1.row(k.vertex) -= vn * n.transpose();
+            if (k.vertex != last) ++stats.projected;
+            last = k.vertex;
+        }
+    }
+    // Fail-safe, part 2: whatever still crosses is held where it started, carried by the collider's
+    // motion (for static colliders exactly at x0, which was collision-free).
+    detect_impacts(x0, x1, par, impacts, stats);
+    ScopedTimer t(stats.response);
+    Index last = -1;
+    for (const Impact& k : impacts) {
+        if (k.vertex == last) continue;
+        last = k.vertex;
+        const Vec3 vc = m_colliders[k.collider]->velocity(k.triangle, k.weights, h);
+        x1.row(k.vertex) = x0.row(k.vertex) + h * vc.transpose();
+        v1.row(k.vertex) = vc.transpose();
+        ++stats.frozen;
+    }
+}
+
+}  // namespace muslin

@@ -1,0 +1,146 @@
+"""Cloth-vs-collider response: sheets on a sphere, a box edge and an incline, checked against
+analytic references (sphere radius, exact inside tests, Coulomb sliding), thread independence and
+input validation."""
+import numpy as np
+import pytest
+
+import muslin
+from collider_meshes import box, icosphere, inside_closed_mesh
+from muslin.scenes import grid_sheet
+
+THICKNESS = 0.005
+
+
+def drop_on_sphere(threads=1, frames=30, partitions=0, radius=0.2):
+    SV, SF = icosphere(radius, 3)
+    V, F = grid_sheet(0.5, 0.5, 12, 12, origin=(-0.25, -0.25, radius + 0.03), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads, partitions=partitions,
+                           colliders=[muslin.Collider(SV, SF, thickness_m=THICKNESS, friction=0.3, name="sphere")])
+    return sim, SV, SF
+
+
+def test_sheet_dropped_on_a_sphere_rests_outside_it():
+    radius = 0.2
+    sim, SV, SF = drop_on_sphere(radius=radius)
+    # Faces of the icosphere lie inside the sphere by at most their sagitta; the contact layer is 5 mm.
+    sagitta = radius - np.linalg.norm(SV[SF].mean(axis=1), axis=1).min()
+    assert sagitta < 1e-3
+    touched = False
+    for _ in range(30):
+        sim.advance_frame()
+        x = sim.positions()
+        d = np.linalg.norm(x, axis=1)
+        assert d.min() >= radius - sagitta, "a cloth vertex is inside the sphere"
+        assert not inside_closed_mesh(x, SV, SF).any(), "a cloth vertex is inside the collider mesh"
+        touched |= sim.stats()["contacts"] > 0
+    assert touched
+    # It rests on the sphere, within the contact layer, and has draped over it (not bounced away).
+    assert d.min() < radius + 1.5 * THICKNESS
+    assert d.min() > radius - sagitta + 0.5 * THICKNESS
+    assert sim.positions()[:, 2].min() < radius - 0.1
+    assert sim.kinetic_energy() < 1e-3
+    stats = sim.stats()
+    for key in ("coll_handling", "coll_refit", "coll_traversal", "coll_response"):
+        assert stats[key] >= 0.0 and stats[f"total_{key}"] > 0.0
+    assert stats["coll_handling"] == pytest.approx(stats["coll_refit"] + stats["coll_traversal"] + stats["coll_response"])
+    assert stats["contacts"] > 0 and stats["total_contacts"] > 0
+
+
+def test_sheet_dropped_on_a_box_edge_rests_outside_the_box():
+    lo, hi = np.array([-0.2, -0.2, -0.3]), np.array([0.2, 0.2, 0.0])
+    BV, BF = box(lo, hi)
+    V, F = grid_sheet(0.4, 0.2, 17, 9, origin=(-0.1, -0.1, 0.02), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"),
+                           colliders=[muslin.Collider(BV, BF, thickness_m=THICKNESS, friction=0.6, name="box")])
+    for _ in range(30):
+        sim.advance_frame()
+        x = sim.positions()
+        strictly_inside = np.all((x > lo) & (x < hi), axis=1)
+        assert not strictly_inside.any(), "a cloth vertex is inside the box"
+        assert not inside_closed_mesh(x, BV, BF).any()
+    on_top = (x[:, 0] < hi[0]) & (x[:, 2] > hi[2])
+    assert on_top.any() and x[on_top, 2].min() > hi[2] + 0.5 * THICKNESS
+    assert x[on_top, 2].max() < hi[2] + 3 * THICKNESS  # resting on the top face, not floating
+    hanging = x[:, 0] > hi[0]
+    assert x[hanging, 2].min() < hi[2] - 0.05  # the overhang folds down over the edge
+    assert x[hanging, 0].min() > hi[0]  # ...and stays off the side face
+
+
+def incline(angle_deg, friction, frames, n=6, size=0.1):
+    """A sheet lying on a plane tilted by `angle_deg` about y; returns down-slope displacements of
+    the sheet's centre per frame and the frame duration."""
+    a = np.radians(angle_deg)
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])  # +x tilts downwards
+    PV = np.array([[-2.0, -1.0, 0.0], [2.0, -1.0, 0.0], [2.0, 1.0, 0.0], [-2.0, 1.0, 0.0]]) @ R.T
+    PF = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    V, F = grid_sheet(size, size, n, n, origin=(-size / 2, -size / 2, THICKNESS - 2e-5), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V @ R.T, F, "cotton"), air_drag=0.0,
+                           colliders=[muslin.Collider(PV, PF, thickness_m=THICKNESS, friction=friction)])
+    down = R @ np.array([1.0, 0.0, 0.0])
+    start = sim.positions().mean(axis=0)
+    s = []
+    for _ in range(frames):
+        sim.advance_frame()
+        s.append((sim.positions().mean(axis=0) - start) @ down)
+    return np.array(s), sim.frame_duration
+
+
+def test_sheet_on_an_incline_sticks_with_friction_above_tan_angle():
+    angle = 20.0
+    mu = 1.2 * np.tan(np.radians(angle))
+    s, _ = incline(angle, mu, frames=24)
+    assert abs(s[-1]) < 1e-3, f"sheet slid {s[-1]:.4g} m with mu = {mu:.3f} > tan(angle)"
+
+
+def test_frictionless_incline_slides_with_g_sin_angle_and_kinetic_friction_slows_it():
+    angle, g = 20.0, 9.81
+    frames = 18
+    s, T = incline(angle, 0.0, frames)
+    t = T * np.arange(1, frames + 1)
+    a_fit = 2 * s[-1] / t[-1] ** 2
+    assert a_fit == pytest.approx(g * np.sin(np.radians(angle)), rel=0.02)
+    # Coulomb sliding: a = g (sin - mu cos) for mu below tan(angle).
+    mu = 0.2
+    s, _ = incline(angle, mu, frames)
+    a_fit = 2 * s[-1] / t[-1] ** 2
+    a_ref = g * (np.sin(np.radians(angle)) - mu * np.cos(np.radians(angle)))
+    assert a_fit == pytest.approx(a_ref, rel=0.03)
+
+
+def test_one_and_two_threads_give_bit_identical_positions():
+    runs = []
+    for threads in (1, 2):
+        sim, _, _ = drop_on_sphere(threads=threads, partitions=2)
+        for _ in range(12):
+            sim.advance_frame()
+        assert sim.stats()["total_contacts"] > 0
+        runs.append(np.array(sim.positions()))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_bad_collider_input_raises_with_clear_messages():
+    V, F = box([0, 0, 0], [1, 1, 1])
+    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+        muslin.Collider(V[:, :2], F)
+    bad = V.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="row 3 has a NaN"):
+        muslin.Collider(bad, F)
+    with pytest.raises(ValueError, match="uses vertex 8, out of range for 8 vertices"):
+        muslin.Collider(V, np.vstack([F, [[0, 1, 8]]]))
+    with pytest.raises(ValueError, match="thickness_m must be in"):
+        muslin.Collider(V, F, thickness_m=0.0)
+    with pytest.raises(ValueError, match="friction must be"):
+        muslin.Collider(V, F, friction=-0.1)
+    with pytest.raises(ValueError, match="is empty"):
+        muslin.Collider(np.zeros((0, 3)), np.zeros((0, 3), np.int32))
+    with pytest.raises(TypeError, match="muslin.Collider"):
+        sim, _, _ = drop_on_sphere()
+        muslin.Simulator(sim.cloths, colliders=["sphere"])
+    with pytest.raises(ValueError, match="thickness_m"):  # the engine checks too, naming the collider
+        muslin._engine.ColliderDesc(V, F, -1.0, 0.3, "floor")
+    sim, SV, _ = drop_on_sphere()
+    with pytest.raises(ValueError, match="rows but it has"):
+        sim.set_collider_positions(0, SV[:-1])
+    with pytest.raises(IndexError, match="out of range"):
+        sim.set_collider_positions(1, SV)
