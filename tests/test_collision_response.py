@@ -144,3 +144,20 @@ def test_bad_collider_input_raises_with_clear_messages():
         sim.set_collider_positions(0, SV[:-1])
     with pytest.raises(IndexError, match="out of range"):
         sim.set_collider_positions(1, SV)
+
+
+def test_scripted_collider_lifts_the_sheet_resting_on_it():
+    PV = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    PF = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    V, F = grid_sheet(0.2, 0.2, 8, 8, origin=(-0.1, -0.1, THICKNESS - 2e-5), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[muslin.Collider(PV, PF, thickness_m=THICKNESS)])
+    lift = 0.004  # per frame: 0.96 m/s, several times the thickness per frame
+    for frame in range(1, 13):
+        sim.set_collider_positions(0, PV + [0.0, 0.0, lift * frame])
+        sim.advance_frame()
+        z = sim.positions()[:, 2]
+        assert z.min() > lift * frame, "a cloth vertex is below the moving floor"
+    assert z.min() < lift * 12 + 2 * THICKNESS  # carried along, not thrown off
+    for _ in range(3):  # no new target: the floor stays where it is
+        sim.advance_frame()
+    assert sim.positions()[:, 2].min() > lift * 12
