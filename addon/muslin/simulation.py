@@ -128,13 +128,18 @@ class Simulator:
     contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
     vertex under its own weight sinks g dt^2 / contact_stiffness into the collider's thickness);
     impulse_iterations: CCD passes of stopping impulses before the fail-safe.
+    self_collision: cloth-cloth response (self contact and contact between the scene's cloths):
+    repulsion impulses within ``self_thickness_m`` (metres, default 3 mm) before each step, CCD
+    stopping impulses after it, then rigid impact zones and a freeze to the step's start as the
+    fail-safe, so no cloth-cloth crossing survives a step.  Off by default (see docs).
     """
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
                  gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
                  cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
                  ssor_omega: float = 1.0, precision: str = "float32", colliders: Sequence[Collider] = (),
-                 contact_stiffness: float = 10.0, impulse_iterations: int = 4):
+                 contact_stiffness: float = 10.0, impulse_iterations: int = 4, self_collision: bool = False,
+                 self_thickness_m: float = 0.003):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -149,7 +154,8 @@ class Simulator:
         if gravity.shape != (3,):
             raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
         for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance),
-                             ("ssor_omega", ssor_omega), ("contact_stiffness", contact_stiffness)):
+                             ("ssor_omega", ssor_omega), ("contact_stiffness", contact_stiffness),
+                             ("self_thickness_m", self_thickness_m)):
             if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be a number; got {type(value).__name__}")
         for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations),
@@ -161,7 +167,9 @@ class Simulator:
                                          cg_max_iterations=int(cg_max_iterations), partitions=int(partitions),
                                          preconditioner=str(preconditioner), ssor_omega=float(ssor_omega),
                                          precision=str(precision), contact_stiffness=float(contact_stiffness),
-                                         impulse_iterations=int(impulse_iterations))
+                                         impulse_iterations=int(impulse_iterations),
+                                         self_collision=bool(self_collision),
+                                         self_thickness_m=float(self_thickness_m))
         self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
                                          [c._desc() for c in self.colliders])
 
@@ -263,6 +271,7 @@ class Simulator:
         stats["total_seconds"] = totals["step"]
         for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step",
                     "cg_iterations", "coll_handling", "coll_refit", "coll_traversal", "coll_response", "contacts",
-                    "ccd_impacts", "failsafe_projected", "failsafe_frozen"):
+                    "ccd_impacts", "failsafe_projected", "failsafe_frozen", "self_contacts", "self_impacts",
+                    "impact_zones", "self_frozen"):
             stats[f"total_{key}"] = totals[key]
         return stats

@@ -37,6 +37,10 @@ py::dict stats_dict(const StepStats& s) {
     d["ccd_impacts"] = s.ccd_impacts;
     d["failsafe_projected"] = s.failsafe_projected;
     d["failsafe_frozen"] = s.failsafe_frozen;
+    d["self_contacts"] = s.self_contacts;
+    d["self_impacts"] = s.self_impacts;
+    d["impact_zones"] = s.impact_zones;
+    d["self_frozen"] = s.self_frozen;
     return d;
 }
 
@@ -74,8 +78,11 @@ void define_simulator(py::module_& m) {
         .def(py::init([](double dt, int substeps, Vec3 gravity, int threads, double air_drag, double cg_tolerance,
                          int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
                          const std::string& precision, double contact_stiffness, double contact_stick_damping,
-                         double ccd_thickness_fraction, int impulse_iterations) {
+                         double ccd_thickness_fraction, int impulse_iterations, bool self_collision,
+                         double self_thickness_m) {
                  SimulatorParams p;
+                 p.self_collision.enabled = self_collision;
+                 p.self_collision.thickness_m = self_thickness_m;
                  p.collision.penalty_stiffness = contact_stiffness;
                  p.collision.stick_damping = contact_stick_damping;
                  p.collision.ccd_thickness_fraction = ccd_thickness_fraction;
@@ -106,7 +113,9 @@ void define_simulator(py::module_& m) {
              py::arg("contact_stiffness") = CollisionSettings{}.penalty_stiffness,
              py::arg("contact_stick_damping") = CollisionSettings{}.stick_damping,
              py::arg("ccd_thickness_fraction") = CollisionSettings{}.ccd_thickness_fraction,
-             py::arg("impulse_iterations") = CollisionSettings{}.impulse_iterations)
+             py::arg("impulse_iterations") = CollisionSettings{}.impulse_iterations,
+             py::arg("self_collision") = SelfCollisionSettings{}.enabled,
+             py::arg("self_thickness_m") = SelfCollisionSettings{}.thickness_m)
         .def_readonly("dt", &SimulatorParams::dt)
         .def_readonly("substeps", &SimulatorParams::substeps)
         .def_readonly("gravity", &SimulatorParams::gravity)
@@ -121,6 +130,8 @@ void define_simulator(py::module_& m) {
         .def_property_readonly("contact_stick_damping", [](const SimulatorParams& p) { return p.collision.stick_damping; })
         .def_property_readonly("ccd_thickness_fraction", [](const SimulatorParams& p) { return p.collision.ccd_thickness_fraction; })
         .def_property_readonly("impulse_iterations", [](const SimulatorParams& p) { return p.collision.impulse_iterations; })
+        .def_property_readonly("self_collision", [](const SimulatorParams& p) { return p.self_collision.enabled; })
+        .def_property_readonly("self_thickness_m", [](const SimulatorParams& p) { return p.self_collision.thickness_m; })
         .def_property_readonly("precision", [](const SimulatorParams& p) { return p.single_precision ? "float32" : "float64"; });
 
     py::class_<Simulator>(m, "Simulator")

@@ -37,6 +37,10 @@ struct CollisionStats {
     int impulse_passes = 0;     ///< CCD passes that found impacts and applied impulses
     int projected = 0;          ///< fail-safe: vertices projected back in front of a collider face
     int frozen = 0;             ///< fail-safe: vertices held at their start position (moved with the collider)
+    int self_contacts = 0;      ///< cloth-cloth proximity pairs repelled before the solve
+    int self_impacts = 0;       ///< cloth-cloth CCD impacts after the solve (first pass)
+    int impact_zones = 0;       ///< rigid impact zones of the fail-safe (last zone pass)
+    int self_frozen = 0;        ///< cloth-cloth fail-safe: vertices held at x0
     double total() const { return refit + traversal + response; }
 };
 

@@ -23,6 +23,7 @@ void SimulatorParams::validate() const {
         fail("partitions must be 0 (automatic) or a positive count up to 65536; got " + std::to_string(partitions));
     if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
     collision.validate();
+    self_collision.validate();
 }
 
 Index SimulatorParams::resolved_partitions(Index num_vertices) const {
@@ -39,6 +40,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
     if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
+    if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
     m_par.threads = m_params.threads;
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()));
@@ -99,9 +101,9 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
 }
 
 template <typename Real>
-PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, StepStats& stats) {
+PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats) {
     AssemblyTimers assembly;
-    m_system->assemble(m_x, m_v, m_params.gravity, A, m_b, m_par, assembly);
+    m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
     if (!m_contact_terms.empty()) {
         ScopedTimer t(assembly.assembly);
         m_system->add_diagonal_terms(m_contact_terms, A, m_b);
@@ -153,11 +155,14 @@ void Simulator::step(const MatX3* pin_targets) {
     {
         ScopedTimer step_timer(stats.step);
         m_contact_terms.clear();
+        // Cloth-cloth repulsion impulses change the start velocity the step solves from (BFA02 sec. 7.2).
+        MatX3 v0 = m_v;
+        if (m_self) m_self->repel(m_x, v0, h, m_par, coll);
         if (m_contacts) {
             // Proximity at x0 -> penalty and friction terms in this step's implicit system.
             const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
             m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);
-            m_contacts->penalty_terms(m_x, m_v, m_params.gravity, h, m_par, m_contact_terms, coll);
+            m_contacts->penalty_terms(m_x, v0, m_params.gravity, h, m_par, m_contact_terms, coll);
         }
         // Warm start from the previous step's dv on free vertices; pinned vertices get the exact
         // velocity change that lands them on their targets (the constraint-filtered unknowns).
@@ -165,16 +170,16 @@ void Simulator::step(const MatX3* pin_targets) {
         for (size_t k = 0; k < pins.size(); ++k) {
             const Index i = pins[k];
             const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
-            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - v0.row(i).transpose();
         }
-        const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, stats)
-                                                           : solve(m_A_double, *m_M_double, stats);
+        const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, v0, stats)
+                                                           : solve(m_A_double, *m_M_double, v0, stats);
         stats.cg_iterations = result.iterations;
         stats.cg_residual = result.relative_residual;
         stats.cg_converged = result.converged;
 
         const auto& old_of_new = m_system->decomposition().old_of_new();
-        MatX3 v1 = m_v;
+        MatX3 v1 = v0;
         for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
         MatX3 x1 = m_x + h * v1;
         for (size_t k = 0; k < pins.size(); ++k) {
@@ -184,7 +189,11 @@ void Simulator::step(const MatX3* pin_targets) {
             x1.row(i) = target.transpose();  // exactly on target, no round-off drift
         }
         // CCD over x0 -> x1: stopping impulses, then the fail-safe (pinned vertices are never moved).
+        // Cloth-cloth stopping impulses first, then the collider response (infinite-mass obstacles),
+        // then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth crossing survives.
+        if (m_self) m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
         if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
+        if (m_self) m_self->enforce(m_x, x1, v1, h, m_par, coll);
         check_finite(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
@@ -200,6 +209,10 @@ void Simulator::step(const MatX3* pin_targets) {
     stats.ccd_impacts = coll.impacts;
     stats.failsafe_projected = coll.projected;
     stats.failsafe_frozen = coll.frozen;
+    stats.self_contacts = coll.self_contacts;
+    stats.self_impacts = coll.self_impacts;
+    stats.impact_zones = coll.impact_zones;
+    stats.self_frozen = coll.self_frozen;
     m_last = stats;
     m_total.coll_handling += stats.coll_handling;
     m_total.coll_refit += stats.coll_refit;
@@ -209,6 +222,10 @@ void Simulator::step(const MatX3* pin_targets) {
     m_total.ccd_impacts += stats.ccd_impacts;
     m_total.failsafe_projected += stats.failsafe_projected;
     m_total.failsafe_frozen += stats.failsafe_frozen;
+    m_total.self_contacts += stats.self_contacts;
+    m_total.self_impacts += stats.self_impacts;
+    m_total.impact_zones += stats.impact_zones;
+    m_total.self_frozen += stats.self_frozen;
     m_total.forces += stats.forces;
     m_total.assembly += stats.assembly;
     m_total.pc_setup += stats.pc_setup;

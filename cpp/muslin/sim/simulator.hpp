@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "muslin/collision/response.hpp"
+#include "muslin/collision/self_response.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -30,6 +31,7 @@ struct SimulatorParams {
     double ssor_omega = 1.0;       ///< SSOR relaxation, in (0, 2)
     bool single_precision = true;  ///< matrix storage float32 (vectors and reductions stay double)
     CollisionSettings collision;   ///< cloth-vs-collider response (used only with colliders)
+    SelfCollisionSettings self_collision;  ///< cloth-cloth response (off unless enabled)
 
     /// Throws std::invalid_argument naming the parameter and a sensible range.
     void validate() const;
@@ -50,6 +52,10 @@ struct StepStats {
     int ccd_impacts = 0;         ///< CCD impacts after the solve (first pass)
     int failsafe_projected = 0;  ///< vertices the fail-safe projected out of a collider face
     int failsafe_frozen = 0;     ///< vertices the fail-safe held at their start position
+    int self_contacts = 0;       ///< cloth-cloth proximity pairs repelled before the solve
+    int self_impacts = 0;        ///< cloth-cloth CCD impacts after the solve (first pass)
+    int impact_zones = 0;        ///< rigid impact zones of the cloth-cloth fail-safe
+    int self_frozen = 0;         ///< vertices the cloth-cloth fail-safe held at x0
 };
 
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
@@ -102,7 +108,7 @@ public:
 
 private:
     template <typename Real>
-    PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, StepStats& stats);
+    PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats);
     void check_finite(const MatX3& x, const MatX3& v) const;
 
     std::unique_ptr<SceneModel> m_model;
@@ -110,6 +116,7 @@ private:
     Parallelism m_par;
     std::unique_ptr<ImplicitEulerSystem> m_system;
     std::unique_ptr<ContactResponse> m_contacts;  ///< null without colliders
+    std::unique_ptr<SelfContactResponse> m_self;  ///< null unless self_collision.enabled
     std::vector<DiagonalTerm> m_contact_terms;
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;

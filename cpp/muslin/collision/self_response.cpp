@@ -1,0 +1,252 @@
+#include "muslin/collision/self_response.hpp"
+
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include "muslin/collision/detector.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+namespace {
+
+Index find_root(std::vector<Index>& parent, Index i) {
+    while (parent[i] != i) {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    return i;
+}
+
+// Smaller root wins, so the zone structure depends only on the (sorted) impact list.
+void unite(std::vector<Index>& parent, Index a, Index b) {
+    a = find_root(parent, a);
+    b = find_root(parent, b);
+    if (a == b) return;
+    if (a < b) parent[b] = a;
+    else parent[a] = b;
+}
+
+// Rotation by the vector theta (axis * angle), Rodrigues' formula.
+Mat3 rotation(const Vec3& theta) {
+    const double angle = theta.norm();
+    if (angle < 1e-300) return Mat3::Identity();
+    const Vec3 k = theta / angle;
+    Mat3 K;
+    K << 0.0, -k.z(), k.y(), k.z(), 0.0, -k.x(), -k.y(), k.x(), 0.0;
+    return Mat3::Identity() + std::sin(angle) * K + (1.0 - std::cos(angle)) * K * K;
+}
+
+}  // namespace
+
+void SelfCollisionSettings::validate() const {
+    auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+    if (!(std::isfinite(thickness_m) && thickness_m > 0.0 && thickness_m <= 1.0))
+        fail("self_thickness_m must be in (0, 1] metres (e.g. 0.003); got " + std::to_string(thickness_m));
+    if (!(ccd_thickness_fraction > 0.0 && ccd_thickness_fraction <= 1.0))
+        fail("self ccd_thickness_fraction must be in (0, 1] (e.g. 0.1); got " + std::to_string(ccd_thickness_fraction));
+    if (!(repulsion_rate >= 0.0 && repulsion_rate <= 1.0))
+        fail("self repulsion_rate must be in [0, 1] (e.g. 0.1); got " + std::to_string(repulsion_rate));
+    if (impulse_iterations < 0 || impulse_iterations > 1000)
+        fail("self impulse_iterations must be in [0, 1000] (e.g. 4); got " + std::to_string(impulse_iterations));
+    if (zone_iterations < 0 || zone_iterations > 1000)
+        fail("self zone_iterations must be in [0, 1000] (e.g. 16); got " + std::to_string(zone_iterations));
+}
+
+SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings)
+    : m_model(model),
+      m_settings(settings),
+      m_primitives(model.topology().triangles()),
+      m_bvh(model.rest(), model.topology().triangles()) {
+    m_settings.validate();
+    const VecX& mass = model.vertex_mass();
+    m_inverse_mass.resize(mass.size());
+    for (Index i = 0; i < mass.size(); ++i)
+        m_inverse_mass[i] = (model.free_mask()[i] && mass[i] > 0.0) ? 1.0 / mass[i] : 0.0;
+}
+
+void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par,
+                                 std::vector<Stencil>& out, CollisionStats& stats) {
+    out.clear();
+    const double thickness = continuous ? m_settings.ccd_thickness_fraction * m_settings.thickness_m : m_settings.thickness_m;
+    {
+        ScopedTimer t(stats.refit);
+        if (continuous) m_bvh.refit(x0, x1, 0.5 * thickness, par);
+        else m_bvh.refit(x0, 0.5 * thickness, par);
+    }
+    DetectionSettings ds;
+    ds.mode = continuous ? DetectionMode::continuous : DetectionMode::proximity;
+    ds.thickness_m = thickness;
+    ds.traversal.threads = par.threads;
+    DetectionStats dstats;
+    const ContactSet cs = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, x0, x1}, ds,
+                                                        continuous ? m_ccd_estimate : m_proximity_estimate, &dstats);
+    stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+    ScopedTimer t(stats.response);
+    const MatX3i& tris = m_primitives.triangles();
+    const auto& edges = m_primitives.edges();
+    out.reserve(cs.vt.size() + cs.ee.size());
+    for (const VertexTriangleContact& k : cs.vt)
+        out.push_back({{k.vertex, tris(k.triangle, 0), tris(k.triangle, 1), tris(k.triangle, 2)},
+                       {1.0, -k.weights[0], -k.weights[1], -k.weights[2]},
+                       k.normal,
+                       k.distance});
+    for (const EdgeEdgeContact& k : cs.ee) {
+        const auto& a = edges[k.edge_a];
+        const auto& b = edges[k.edge_b];
+        const double s = k.weights[0], u = k.weights[1];
+        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
+    }
+}
+
+bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const {
+    double inverse = 0.0;
+    Vec3 relative = Vec3::Zero();
+    for (int q = 0; q < 4; ++q) {
+        inverse += s.weight[q] * s.weight[q] * m_inverse_mass[s.vertex[q]];
+        relative += s.weight[q] * u.row(s.vertex[q]).transpose();
+    }
+    const double vn = s.normal.dot(relative);
+    if (!(vn < target) || !(inverse > 0.0)) return false;
+    const double j = (target - vn) / inverse;
+    for (int q = 0; q < 4; ++q) {
+        const Index i = s.vertex[q];
+        const Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
+        u.row(i) += dv.transpose();
+        if (x) x->row(i) += h * dv.transpose();
+    }
+    return true;
+}
+
+void SelfContactResponse::repel(const MatX3& x0, MatX3& v0, double h, const Parallelism& par, CollisionStats& stats) {
+    std::vector<Stencil> contacts;
+    detect(x0, x0, false, par, contacts, stats);
+    ScopedTimer t(stats.response);
+    stats.self_contacts = static_cast<int>(contacts.size());
+    for (const Stencil& s : contacts) {
+        const double overlap = std::max(0.0, m_settings.thickness_m - s.distance);
+        push(s, m_settings.repulsion_rate * overlap / h, v0, nullptr, h);
+    }
+}
+
+void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
+                                         CollisionStats& stats) {
+    std::vector<Stencil> impacts;
+    for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
+        detect(x0, x1, true, par, impacts, stats);
+        if (pass == 0) stats.self_impacts = static_cast<int>(impacts.size());
+        if (impacts.empty()) return;
+        ScopedTimer t(stats.response);
+        // Impulses act on the step's motion u = (x1 - x0) / h (what the CCD saw); the same velocity
+        // change goes into v1.
+        MatX3 u = (x1 - x0) / h;
+        const MatX3 before = u;
+        for (const Stencil& s : impacts) push(s, 0.0, u, nullptr, h);
+        for (Index i = 0; i < u.rows(); ++i) {
+            if (m_inverse_mass[i] == 0.0) continue;
+            const Vec3 dv = (u.row(i) - before.row(i)).transpose();
+            if (dv.isZero(0.0)) continue;
+            v1.row(i) += dv.transpose();
+            x1.row(i) = x0.row(i) + h * u.row(i);
+        }
+    }
+}
+
+void SelfContactResponse::enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
+                                  CollisionStats& stats) {
+    std::vector<Stencil> impacts;
+    const Index n = x0.rows();
+    const VecX& mass = m_model.vertex_mass();
+    std::vector<Index> parent(n);
+    std::iota(parent.begin(), parent.end(), Index(0));
+    std::vector<char> in_zone(n, 0);
+    for (int pass = 0; pass < m_settings.zone_iterations; ++pass) {
+        detect(x0, x1, true, par, impacts, stats);
+        if (impacts.empty()) return;
+        ScopedTimer t(stats.response);
+        for (const Stencil& s : impacts)
+            for (int q = 0; q < 4; ++q) {
+                in_zone[s.vertex[q]] = 1;
+                unite(parent, s.vertex[0], s.vertex[q]);
+            }
+        // Members of each zone in vertex order (root = smallest member, so roots come first).
+        std::vector<std::vector<Index>> zones;
+        std::vector<Index> zone_of(n, -1);
+        for (Index i = 0; i < n; ++i) {
+            if (!in_zone[i]) continue;
+            const Index r = find_root(parent, i);
+            if (zone_of[r] < 0) {
+                zone_of[r] = static_cast<Index>(zones.size());
+                zones.emplace_back();
+            }
+            zones[zone_of[r]].push_back(i);
+        }
+        stats.impact_zones = static_cast<int>(zones.size());
+        for (const auto& zone : zones) {
+            bool anchored = false;
+            for (Index i : zone) anchored = anchored || m_inverse_mass[i] == 0.0;
+            if (anchored) {
+                // A pinned vertex is infinite mass: the zone's free vertices stay where they were.
+                for (Index i : zone)
+                    if (m_inverse_mass[i] != 0.0) {
+                        x1.row(i) = x0.row(i);
+                        v1.row(i).setZero();
+                    }
+                continue;
+            }
+            // Rigid motion with the zone's linear and angular momentum (BFA02 sec. 7.4), about its
+            // centre of mass at x0; positions rotate exactly, so the zone moves without deforming.
+            double M = 0.0;
+            Vec3 xc = Vec3::Zero(), vc = Vec3::Zero();
+            for (Index i : zone) {
+                const Vec3 u = (x1.row(i) - x0.row(i)).transpose() / h;
+                M += mass[i];
+                xc += mass[i] * x0.row(i).transpose();
+                vc += mass[i] * u;
+            }
+            xc /= M;
+            vc /= M;
+            Vec3 L = Vec3::Zero();
+            Mat3 I = Mat3::Zero();
+            for (Index i : zone) {
+                const Vec3 r = x0.row(i).transpose() - xc;
+                const Vec3 u = (x1.row(i) - x0.row(i)).transpose() / h;
+                L += mass[i] * r.cross(u - vc);
+                I += mass[i] * (r.squaredNorm() * Mat3::Identity() - r * r.transpose());
+            }
+            // Collinear zones have a singular inertia tensor: a tiny isotropic term keeps it solvable.
+            I += (1e-12 * std::max(I.trace(), 1e-30)) * Mat3::Identity();
+            const Vec3 omega = I.ldlt().solve(L);
+            const Mat3 R = rotation(h * omega);
+            for (Index i : zone) {
+                const Vec3 r = x0.row(i).transpose() - xc;
+                const Vec3 p = xc + h * vc + R * r;
+                x1.row(i) = p.transpose();
+                v1.row(i) = (p - x0.row(i).transpose()).transpose() / h;
+            }
+        }
+    }
+    // Final fail-safe: free vertices of any remaining impact are held at x0 (at rest), repeated
+    // until CCD finds nothing; capped, as a pair already within the CCD thickness at x0 could
+    // keep reporting.
+    for (int pass = 0; pass < 64; ++pass) {
+        detect(x0, x1, true, par, impacts, stats);
+        if (impacts.empty()) return;
+        ScopedTimer t(stats.response);
+        bool changed = false;
+        for (const Stencil& s : impacts)
+            for (int q = 0; q < 4; ++q) {
+                const Index i = s.vertex[q];
+                if (m_inverse_mass[i] == 0.0 || (x1.row(i) == x0.row(i) && v1.row(i).isZero(0.0))) continue;
+                x1.row(i) = x0.row(i);
+                v1.row(i).setZero();
+                ++stats.self_frozen;
+                changed = true;
+            }
+        if (!changed) return;
+    }
+}
+
+}  // namespace muslin

@@ -1,0 +1,83 @@
+#pragma once
+#include <array>
+#include <vector>
+
+#include "muslin/collision/bvh.hpp"
+#include "muslin/collision/mesh_primitives.hpp"
+#include "muslin/collision/response.hpp"
+#include "muslin/collision/traversal.hpp"
+#include "muslin/sim/scene_model.hpp"
+
+namespace muslin {
+
+/// Controls of the cloth-cloth (self and cloth-vs-cloth) response, after Bridson, Fedkiw, Anderson
+/// 2002 (BFA02) sec. 7.2-7.4.  Off by default: it is robust in the tested scenes (folded sheets,
+/// a ribbon piling up on a floor) but the fail-safe can freeze or rigidify parts of the cloth in
+/// a step, which is visible in heavily crumpled scenes; turn it on per scene.
+struct SelfCollisionSettings {
+    bool enabled = false;
+    /// Cloth-cloth contact thickness: proximity within this distance is repelled before the solve.
+    double thickness_m = 0.003;
+    /// CCD thickness as a fraction of thickness_m (impacts are crossings within this distance).
+    double ccd_thickness_fraction = 0.1;
+    /// Spring-like push (BFA02 sec. 7.2): a pair inside the thickness gets at least the separating
+    /// normal velocity repulsion_rate * overlap / h, i.e. closes that fraction of the overlap per step.
+    double repulsion_rate = 0.1;
+    /// CCD passes of stopping impulses (each re-detecting) before the rigid impact zones.
+    int impulse_iterations = 4;
+    /// Rigid impact zone passes (each re-detecting) before the final freeze to x0.
+    int zone_iterations = 16;
+
+    void validate() const;
+};
+
+/// Cloth-cloth response for all cloths of a scene (one hierarchy over all their triangles, so
+/// contacts between different cloths are handled like self contacts).  Three phases per step:
+///   1. repel (before the solve): proximity at x0 (vertex-triangle and edge-edge, triangles sharing
+///      a vertex culled) within thickness_m -> velocity impulses on v0 (BFA02 sec. 7.2): each pair's
+///      relative normal velocity is raised to repulsion_rate * overlap / h (this both stops the
+///      approach inelastically and pushes apart like a capped spring).
+///   2. apply_impulses (after the solve): CCD x0 -> x1, inelastic stopping impulses, re-detected
+///      impulse_iterations times.
+///   3. enforce (fail-safe): rigid impact zones (BFA02 sec. 7.4) iterated until CCD finds nothing
+///      or zone_iterations pass, then every free vertex of a remaining impact is frozen at x0,
+///      repeated until nothing is left (x0 was intersection-free, so the limit is too).
+/// Why impulses and not penalty terms inside the implicit step: a spring between a vertex and a
+/// triangle couples four vertices (off-diagonal blocks outside the fixed pattern), and the
+/// diagonal-only approximation of it lets both sides be pushed by k n n^T on their own block
+/// without the reaction, which over-stiffens thin layers; a velocity impulse conserves momentum
+/// exactly, needs no matrix changes, and is what BFA02 do.
+/// Impulses are applied one contact at a time (Gauss-Seidel) in the detector's sorted order, and
+/// zones are built and averaged in vertex order, so results do not depend on threads or task order.
+/// An impulse j on a pair with weights w (relative velocity sum_i w_i v_i) changes v_i by
+/// w_i j / m_i n; pinned vertices have 1 / m = 0 and are never moved.
+class SelfContactResponse final {
+public:
+    SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings);
+
+    void repel(const MatX3& x0, MatX3& v0, double h, const Parallelism& par, CollisionStats& stats);
+    void apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
+    void enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
+
+private:
+    struct Stencil {
+        std::array<Index, 4> vertex;
+        std::array<double, 4> weight;
+        Vec3 normal;    ///< unit; positive relative normal velocity separates
+        double distance;
+    };
+    void detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par, std::vector<Stencil>& out,
+                CollisionStats& stats);
+    /// Raises the stencil's relative normal velocity (of `u`) to at least `target`; returns the
+    /// velocity change applied to each participant (added to u and, where given, mirrored into x).
+    bool push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const;
+
+    const SceneModel& m_model;
+    SelfCollisionSettings m_settings;
+    MeshPrimitives m_primitives;
+    Bvh m_bvh;
+    std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
+    WorkEstimate m_proximity_estimate, m_ccd_estimate;
+};
+
+}  // namespace muslin

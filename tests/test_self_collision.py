@@ -1,0 +1,112 @@
+"""Cloth self-collision response: a folded sheet dropped on a floor and a ribbon piling up on it stay
+free of intersections at every frame (checked by an exact brute-force test apart from the engine,
+tri_tri.py); without self collision the same scenes do intersect; results are thread-independent."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin.scenes import grid_sheet
+from tri_tri import intersecting_triangle_pairs
+
+FLOOR_THICKNESS = 0.005
+
+
+def floor(size=2.0):
+    V = np.array([[-size, -size, 0.0], [size, -size, 0.0], [size, size, 0.0], [-size, size, 0.0]])
+    return muslin.Collider(V, np.array([[0, 1, 2], [0, 2, 3]], np.int32), thickness_m=FLOOR_THICKNESS, friction=0.3,
+                           name="floor")
+
+
+def folded_strip(length=0.2, width=0.08, columns=11, rows=5, gap=0.004, height=0.05):
+    """A strip folded in half about x = length: the lower layer at z = height, the upper one `gap`
+    above it, joined by a vertical band at the fold.  Column k < columns is the lower layer,
+    column columns + k the upper one, both running along the strip."""
+    dx = length / (columns - 1)
+    cols = [(k * dx, height) for k in range(columns)] + [(length - k * dx, height + gap) for k in range(columns)]
+    ys = np.linspace(0.0, width, rows)
+    V = np.array([[x, y, z] for x, z in cols for y in ys])
+    F = []
+    for c in range(len(cols) - 1):
+        for r in range(rows - 1):
+            a, b, d, e = c * rows + r, (c + 1) * rows + r, (c + 1) * rows + r + 1, c * rows + r + 1
+            F += [(a, b, d), (a, d, e)] if (c + r) % 2 == 0 else [(a, b, e), (b, d, e)]
+    return V, np.array(F, np.int32)
+
+
+def ribbon(width=0.05, length=0.5, nx=3, ny=26, tilt_deg=8.0):
+    """A vertical ribbon, its lower end 1 cm above the floor, tilted so it folds over as it piles up."""
+    V, F = grid_sheet(width, length, nx, ny, origin=(0.0, 0.0, 0.0), plane="xz")
+    a = np.radians(tilt_deg)
+    R = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    return V @ R.T + np.array([0.0, 0.0, 0.01]), F
+
+
+def run(V, F, frames, self_collision=True, threads=1, record=None):
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], threads=threads,
+                           self_collision=self_collision)
+    worst = 0
+    for _ in range(frames):
+        sim.advance_frame()
+        x = sim.positions()
+        assert np.isfinite(x).all()
+        worst = max(worst, len(intersecting_triangle_pairs(x, F)))
+        if record is not None:
+            record.append(x.copy())
+    return sim, worst
+
+
+def test_reference_detects_a_crossing_and_ignores_adjacent_triangles():
+    # Two triangles piercing each other, and a fan of adjacent triangles (never counted).
+    X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -0.5], [0.3, 0.2, 0.5], [0.2, 0.3, 0.5], [1, 1, 0]], float)
+    F = np.array([[0, 1, 2], [3, 4, 5], [1, 6, 2]])
+    assert intersecting_triangle_pairs(X, F).tolist() == [[0, 1]]
+    X[3:6, 2] += 1.0  # lifted clear of the plane
+    assert len(intersecting_triangle_pairs(X, F)) == 0
+
+
+def test_folded_sheet_dropped_on_the_floor_never_intersects_itself():
+    V, F = folded_strip()
+    assert len(intersecting_triangle_pairs(V, F)) == 0
+    sim, worst = run(V, F, frames=20)
+    assert worst == 0, f"{worst} intersecting triangle pairs"
+    x = sim.positions()
+    # Both layers landed; every vertex of the upper layer lies above its partner in the lower one.
+    half = len(V) // 2
+    lower, upper = x[:half].reshape(11, 5, 3), x[half:].reshape(11, 5, 3)[::-1]
+    assert x[:, 2].max() < 0.02
+    assert (upper[..., 2] > lower[..., 2]).all()
+    stats = sim.stats()
+    for key in ("self_contacts", "self_impacts", "impact_zones"):
+        assert key in stats and f"total_{key}" in stats
+    assert stats["total_self_contacts"] > 0
+
+
+def test_ribbon_piling_up_on_the_floor_never_intersects_itself():
+    V, F = ribbon()
+    sim, worst = run(V, F, frames=30)
+    assert worst == 0, f"{worst} intersecting triangle pairs"
+    x = sim.positions()
+    assert x[:, 2].max() < 0.1, "the ribbon has piled up on the floor"
+    assert x[:, 2].min() > 0.0
+    assert sim.stats()["total_self_contacts"] > 0
+
+
+def test_self_collision_is_thread_independent():
+    V, F = ribbon()
+    one, two = [], []
+    run(V, F, frames=15, threads=1, record=one)
+    run(V, F, frames=15, threads=2, record=two)
+    for a, b in zip(one, two):
+        assert np.array_equal(a, b)
+
+
+def test_without_self_collision_the_folded_sheet_intersects():
+    V, F = folded_strip()
+    _, worst = run(V, F, frames=20, self_collision=False)
+    assert worst > 0
+
+
+def test_self_thickness_is_validated():
+    V, F = folded_strip()
+    with pytest.raises(ValueError, match="self_thickness_m"):
+        muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True, self_thickness_m=-1.0)
