@@ -120,15 +120,30 @@ bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3*
     return true;
 }
 
-void SelfContactResponse::repel(const MatX3& x0, MatX3& v0, double h, const Parallelism& par, CollisionStats& stats) {
-    std::vector<Stencil> contacts;
-    detect(x0, x0, false, par, contacts, stats);
-    ScopedTimer t(stats.response);
-    stats.self_contacts = static_cast<int>(contacts.size());
-    for (const Stencil& s : contacts) {
-        const double overlap = std::max(0.0, m_settings.thickness_m - s.distance);
-        push(s, m_settings.repulsion_rate * overlap / h, v0, nullptr, h);
+void SelfContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
+    detect(x0, x0, false, par, m_proximity, stats);
+    stats.self_contacts = static_cast<int>(m_proximity.size());
+}
+
+void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const {
+    for (Index i = 0; i < u.rows(); ++i) {
+        if (m_inverse_mass[i] == 0.0) continue;
+        const Vec3 dv = u.row(i).transpose() - (x1.row(i) - x0.row(i)).transpose() / h;
+        if (dv.isZero(0.0)) continue;
+        v1.row(i) += dv.transpose();
+        x1.row(i) = x0.row(i) + h * u.row(i);
     }
+}
+
+void SelfContactResponse::repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats) {
+    if (m_proximity.empty()) return;
+    ScopedTimer t(stats.response);
+    MatX3 u = (x1 - x0) / h;
+    for (const Stencil& s : m_proximity) {
+        const double overlap = std::max(0.0, m_settings.thickness_m - s.distance);
+        push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
+    }
+    commit(x0, u, x1, v1, h);
 }
 
 void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
@@ -142,15 +157,8 @@ void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, 
         // Impulses act on the step's motion u = (x1 - x0) / h (what the CCD saw); the same velocity
         // change goes into v1.
         MatX3 u = (x1 - x0) / h;
-        const MatX3 before = u;
         for (const Stencil& s : impacts) push(s, 0.0, u, nullptr, h);
-        for (Index i = 0; i < u.rows(); ++i) {
-            if (m_inverse_mass[i] == 0.0) continue;
-            const Vec3 dv = (u.row(i) - before.row(i)).transpose();
-            if (dv.isZero(0.0)) continue;
-            v1.row(i) += dv.transpose();
-            x1.row(i) = x0.row(i) + h * u.row(i);
-        }
+        commit(x0, u, x1, v1, h);
     }
 }
 

@@ -33,10 +33,15 @@ struct SelfCollisionSettings {
 
 /// Cloth-cloth response for all cloths of a scene (one hierarchy over all their triangles, so
 /// contacts between different cloths are handled like self contacts).  Three phases per step:
-///   1. repel (before the solve): proximity at x0 (vertex-triangle and edge-edge, triangles sharing
-///      a vertex culled) within thickness_m -> velocity impulses on v0 (BFA02 sec. 7.2): each pair's
-///      relative normal velocity is raised to repulsion_rate * overlap / h (this both stops the
-///      approach inelastically and pushes apart like a capped spring).
+///   1. detect_proximity (before the solve): proximity at x0 (vertex-triangle and edge-edge,
+///      triangles sharing a vertex culled) within thickness_m; repel (after the solve, before CCD):
+///      velocity impulses on the candidate motion (BFA02 sec. 7.2): each pair's relative normal
+///      velocity is raised to repulsion_rate * overlap / h (this both stops the approach
+///      inelastically and pushes apart like a spring).  As in BFA02 they act on the candidate
+///      velocities, not on v0: applied to v0, gravity and the collider penalty inside the solve
+///      undid about half of the push (the floor holds the lower layer), and a folded sheet resting on
+///      a floor sank to 0.26 mm between its layers, inside the CCD thickness, where the rigid
+///      impact zones then had to act every step.
 ///   2. apply_impulses (after the solve): CCD x0 -> x1, inelastic stopping impulses, re-detected
 ///      impulse_iterations times.
 ///   3. enforce (fail-safe): rigid impact zones (BFA02 sec. 7.4) iterated until CCD finds nothing
@@ -55,7 +60,10 @@ class SelfContactResponse final {
 public:
     SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings);
 
-    void repel(const MatX3& x0, MatX3& v0, double h, const Parallelism& par, CollisionStats& stats);
+    /// Proximity at x0 (before the solve); the pairs are kept for repel().
+    void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
+    /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
+    void repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
     void apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
     void enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
 
@@ -68,6 +76,8 @@ private:
     };
     void detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par, std::vector<Stencil>& out,
                 CollisionStats& stats);
+    /// Applies the velocity changes `u` - (x1 - x0) / h to the free vertices' x1 and v1.
+    void commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const;
     /// Raises the stencil's relative normal velocity (of `u`) to at least `target`; returns the
     /// velocity change applied to each participant (added to u and, where given, mirrored into x).
     bool push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const;
@@ -77,6 +87,7 @@ private:
     MeshPrimitives m_primitives;
     Bvh m_bvh;
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
+    std::vector<Stencil> m_proximity;    ///< this step's pairs within thickness_m at x0
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
 };
 

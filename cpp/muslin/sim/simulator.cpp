@@ -155,9 +155,9 @@ void Simulator::step(const MatX3* pin_targets) {
     {
         ScopedTimer step_timer(stats.step);
         m_contact_terms.clear();
-        // Cloth-cloth repulsion impulses change the start velocity the step solves from (BFA02 sec. 7.2).
-        MatX3 v0 = m_v;
-        if (m_self) m_self->repel(m_x, v0, h, m_par, coll);
+        // Cloth-cloth proximity at x0; its repulsion impulses act on the solved motion (BFA02 sec. 7.2).
+        const MatX3& v0 = m_v;
+        if (m_self) m_self->detect_proximity(m_x, m_par, coll);
         if (m_contacts) {
             // Proximity at x0 -> penalty and friction terms in this step's implicit system.
             const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
@@ -191,7 +191,10 @@ void Simulator::step(const MatX3* pin_targets) {
         // CCD over x0 -> x1: stopping impulses, then the fail-safe (pinned vertices are never moved).
         // Cloth-cloth stopping impulses first, then the collider response (infinite-mass obstacles),
         // then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth crossing survives.
-        if (m_self) m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
+        if (m_self) {
+            m_self->repel(m_x, x1, v1, h, coll);
+            m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
+        }
         if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
         if (m_self) m_self->enforce(m_x, x1, v1, h, m_par, coll);
         check_finite(x1, v1);
