@@ -41,9 +41,9 @@ def ribbon(width=0.05, length=0.5, nx=3, ny=26, tilt_deg=8.0):
     return V @ R.T + np.array([0.0, 0.0, 0.01]), F
 
 
-def run(V, F, frames, self_collision=True, threads=1, record=None):
+def run(V, F, frames, self_collision=True, threads=1, record=None, **kwargs):
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], threads=threads,
-                           self_collision=self_collision)
+                           self_collision=self_collision, **kwargs)
     worst = 0
     for _ in range(frames):
         sim.advance_frame()
@@ -94,10 +94,25 @@ def test_ribbon_piling_up_on_the_floor_never_intersects_itself():
 def test_self_collision_is_thread_independent():
     V, F = ribbon()
     one, two = [], []
-    run(V, F, frames=15, threads=1, record=one)
-    run(V, F, frames=15, threads=2, record=two)
+    sim, _ = run(V, F, frames=8, threads=1, record=one)
+    assert sim.stats()["total_self_contacts"] > 0 and sim.stats()["total_self_impacts"] > 0
+    run(V, F, frames=8, threads=2, record=two)
     for a, b in zip(one, two):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("impulses, zones", [(0, 16), (0, 0)])
+def test_fail_safe_alone_keeps_the_ribbon_free_of_intersections(impulses, zones):
+    # No stopping impulses: the rigid impact zones (then the freeze), or the freeze alone, must
+    # still leave every frame intersection-free.
+    V, F = ribbon()
+    sim, worst = run(V, F, frames=20, self_impulse_iterations=impulses, self_zone_iterations=zones)
+    assert worst == 0, f"{worst} intersecting triangle pairs"
+    stats = sim.stats()
+    if zones:
+        assert stats["total_impact_zones"] > 0
+    else:
+        assert stats["total_self_frozen"] > 0
 
 
 def test_without_self_collision_the_folded_sheet_intersects():

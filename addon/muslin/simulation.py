@@ -132,6 +132,8 @@ class Simulator:
     repulsion impulses within ``self_thickness_m`` (metres, default 3 mm) before each step, CCD
     stopping impulses after it, then rigid impact zones and a freeze to the step's start as the
     fail-safe, so no cloth-cloth crossing survives a step.  Off by default (see docs).
+    self_impulse_iterations / self_zone_iterations: CCD passes of stopping impulses, then of rigid
+    impact zones, before the final freeze (0 skips a stage; the freeze always runs).
     """
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
@@ -139,7 +141,7 @@ class Simulator:
                  cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
                  ssor_omega: float = 1.0, precision: str = "float32", colliders: Sequence[Collider] = (),
                  contact_stiffness: float = 10.0, impulse_iterations: int = 4, self_collision: bool = False,
-                 self_thickness_m: float = 0.003):
+                 self_thickness_m: float = 0.003, self_impulse_iterations: int = 4, self_zone_iterations: int = 16):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -159,7 +161,9 @@ class Simulator:
             if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be a number; got {type(value).__name__}")
         for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations),
-                             ("partitions", partitions), ("impulse_iterations", impulse_iterations)):
+                             ("partitions", partitions), ("impulse_iterations", impulse_iterations),
+                             ("self_impulse_iterations", self_impulse_iterations),
+                             ("self_zone_iterations", self_zone_iterations)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"{label} must be an integer; got {type(value).__name__}")
         params = _engine.SimulatorParams(dt=float(dt), substeps=int(substeps), gravity=gravity, threads=int(threads),
@@ -169,7 +173,9 @@ class Simulator:
                                          precision=str(precision), contact_stiffness=float(contact_stiffness),
                                          impulse_iterations=int(impulse_iterations),
                                          self_collision=bool(self_collision),
-                                         self_thickness_m=float(self_thickness_m))
+                                         self_thickness_m=float(self_thickness_m),
+                                         self_impulse_iterations=int(self_impulse_iterations),
+                                         self_zone_iterations=int(self_zone_iterations))
         self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
                                          [c._desc() for c in self.colliders])
 

@@ -79,10 +79,12 @@ void define_simulator(py::module_& m) {
                          int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
                          const std::string& precision, double contact_stiffness, double contact_stick_damping,
                          double ccd_thickness_fraction, int impulse_iterations, bool self_collision,
-                         double self_thickness_m) {
+                         double self_thickness_m, int self_impulse_iterations, int self_zone_iterations) {
                  SimulatorParams p;
                  p.self_collision.enabled = self_collision;
                  p.self_collision.thickness_m = self_thickness_m;
+                 p.self_collision.impulse_iterations = self_impulse_iterations;
+                 p.self_collision.zone_iterations = self_zone_iterations;
                  p.collision.penalty_stiffness = contact_stiffness;
                  p.collision.stick_damping = contact_stick_damping;
                  p.collision.ccd_thickness_fraction = ccd_thickness_fraction;
@@ -115,7 +117,9 @@ void define_simulator(py::module_& m) {
              py::arg("ccd_thickness_fraction") = CollisionSettings{}.ccd_thickness_fraction,
              py::arg("impulse_iterations") = CollisionSettings{}.impulse_iterations,
              py::arg("self_collision") = SelfCollisionSettings{}.enabled,
-             py::arg("self_thickness_m") = SelfCollisionSettings{}.thickness_m)
+             py::arg("self_thickness_m") = SelfCollisionSettings{}.thickness_m,
+             py::arg("self_impulse_iterations") = SelfCollisionSettings{}.impulse_iterations,
+             py::arg("self_zone_iterations") = SelfCollisionSettings{}.zone_iterations)
         .def_readonly("dt", &SimulatorParams::dt)
         .def_readonly("substeps", &SimulatorParams::substeps)
         .def_readonly("gravity", &SimulatorParams::gravity)
