@@ -49,6 +49,7 @@ def run(V, F, frames, self_collision=True, threads=1, record=None, **kwargs):
         sim.advance_frame()
         x = sim.positions()
         assert np.isfinite(x).all()
+        assert x[:, 2].min() > 0.0, "a vertex went through the floor"
         worst = max(worst, len(intersecting_triangle_pairs(x, F)))
         if record is not None:
             record.append(x.copy())
@@ -125,3 +126,29 @@ def test_self_thickness_is_validated():
     V, F = folded_strip()
     with pytest.raises(ValueError, match="self_thickness_m"):
         muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True, self_thickness_m=-1.0)
+
+
+def napkin_in_hammock(self_collision):
+    """A small sheet dropped into a larger one pinned at its four corners (contact between two cloths)."""
+    A, FA = grid_sheet(0.3, 0.3, 9, 9, origin=(-0.15, -0.15, 0.0), plane="xy")
+    pins = [0, 8, 72, 80]
+    B, FB = grid_sheet(0.15, 0.15, 6, 6, origin=(-0.07, -0.08, 0.03), plane="xy")
+    sim = muslin.Simulator([muslin.Cloth(A, FA, "cotton", pinned=pins, name="hammock"),
+                            muslin.Cloth(B, FB, "cotton", name="napkin")], self_collision=self_collision)
+    return sim, A, np.concatenate([FA, FB + len(A)]), pins
+
+
+@pytest.mark.parametrize("self_collision", [True, False])
+def test_napkin_caught_by_a_pinned_hammock(self_collision):
+    sim, A, F, pins = napkin_in_hammock(self_collision)
+    for _ in range(20):
+        sim.advance_frame()
+        x = np.concatenate([sim.positions(0), sim.positions(1)])
+        assert len(intersecting_triangle_pairs(x, F)) == 0
+        assert np.array_equal(sim.positions(0)[pins], A[pins]), "pinned vertices (infinite mass) never move"
+    if self_collision:
+        # Caught: it rests in the sagging hammock, above its lowest point.
+        assert sim.positions(1)[:, 2].min() > sim.positions(0)[:, 2].min() - 0.001
+        assert sim.positions(1)[:, 2].min() > -0.05
+    else:
+        assert sim.positions(1)[:, 2].max() < -0.5, "without self collision the napkin falls through"
