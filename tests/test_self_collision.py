@@ -152,3 +152,18 @@ def test_napkin_caught_by_a_pinned_hammock(self_collision):
         assert sim.positions(1)[:, 2].min() > -0.05
     else:
         assert sim.positions(1)[:, 2].max() < -0.5, "without self collision the napkin falls through"
+
+
+def test_sheet_draped_over_a_sphere_never_intersects_itself():
+    # Coarse drape whose folds close within a 2-ring of the mesh: vertex-triangle and edge-edge pairs
+    # there are never tested by the traversal (every triangle pair holding them shares a vertex) and
+    # slipped through before they were tested separately (14 of 40 frames intersected).
+    from collider_meshes import icosphere
+    SV, SF = icosphere(0.2, 3)
+    V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True,
+                           colliders=[muslin.Collider(SV, SF, thickness_m=0.005, friction=0.3)])
+    for _ in range(16):
+        sim.advance_frame()
+        assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0
+    assert sim.stats()["total_self_impacts"] > 0

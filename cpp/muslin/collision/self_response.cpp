@@ -1,11 +1,14 @@
 #include "muslin/collision/self_response.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
 #include <string>
 
+#include "muslin/collision/ccd.hpp"
 #include "muslin/collision/detector.hpp"
+#include "muslin/collision/proximity.hpp"
 #include "muslin/common/timer.hpp"
 
 namespace muslin {
@@ -65,6 +68,52 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
     m_inverse_mass.resize(mass.size());
     for (Index i = 0; i < mass.size(); ++i)
         m_inverse_mass[i] = (model.free_mask()[i] && mass[i] > 0.0) ? 1.0 / mass[i] : 0.0;
+
+    const MatX3i& tris = m_primitives.triangles();
+    const Index nv = model.num_vertices(), nt = m_primitives.num_triangles();
+    std::vector<std::vector<Index>> tris_of(nv);
+    for (Index f = 0; f < nt; ++f)
+        for (int c = 0; c < 3; ++c) tris_of[tris(f, c)].push_back(f);
+    auto has = [&](Index f, Index v) { return tris(f, 0) == v || tris(f, 1) == v || tris(f, 2) == v; };
+    auto disjoint = [&](Index f, Index g) { return !has(g, tris(f, 0)) && !has(g, tris(f, 1)) && !has(g, tris(f, 2)); };
+    // Triangles within one triangle of f's vertices (sorted, unique).
+    auto near = [&](const std::vector<Index>& faces) {
+        std::vector<Index> out;
+        for (Index f : faces)
+            for (int c = 0; c < 3; ++c) out.insert(out.end(), tris_of[tris(f, c)].begin(), tris_of[tris(f, c)].end());
+        std::sort(out.begin(), out.end());
+        out.erase(std::unique(out.begin(), out.end()), out.end());
+        return out;
+    };
+    for (Index v = 0; v < nv; ++v) {
+        for (Index t : near(tris_of[v])) {
+            if (has(t, v)) continue;
+            bool tested = false;
+            for (Index f : tris_of[v]) tested = tested || disjoint(f, t);
+            if (!tested) m_culled_vt.push_back({v, t});
+        }
+    }
+    const auto& edges = m_primitives.edges();
+    std::vector<std::vector<Index>> tris_of_edge(edges.size());
+    for (Index f = 0; f < nt; ++f)
+        for (int k = 0; k < 3; ++k) tris_of_edge[m_primitives.triangle_edges(f)[k]].push_back(f);
+    for (Index e = 0; e < static_cast<Index>(edges.size()); ++e) {
+        std::vector<Index> others;
+        for (Index t : near(tris_of_edge[e]))
+            for (int k = 0; k < 3; ++k) others.push_back(m_primitives.triangle_edges(t)[k]);
+        std::sort(others.begin(), others.end());
+        others.erase(std::unique(others.begin(), others.end()), others.end());
+        for (Index o : others) {
+            if (o <= e) continue;
+            const auto& A = edges[e];
+            const auto& B = edges[o];
+            if (A[0] == B[0] || A[0] == B[1] || A[1] == B[0] || A[1] == B[1]) continue;
+            bool tested = false;
+            for (Index f : tris_of_edge[e])
+                for (Index g : tris_of_edge[o]) tested = tested || disjoint(f, g);
+            if (!tested) m_culled_ee.push_back({e, o});
+        }
+    }
 }
 
 void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par,
@@ -98,6 +147,36 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         const auto& b = edges[k.edge_b];
         const double s = k.weights[0], u = k.weights[1];
         out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
+    }
+    // The pairs the traversal's adjacent-triangle culling skips, in their fixed order.
+    auto p0 = [&](Index i) { return Vec3(x0.row(i).transpose()); };
+    auto p1 = [&](Index i) { return Vec3(x1.row(i).transpose()); };
+    for (const auto& [v, f] : m_culled_vt) {
+        const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
+        if (continuous) {
+            const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
+            if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
+        } else {
+            const PointTriangleProximity r = point_triangle_proximity(p0(v), p0(a), p0(b), p0(c));
+            if (r.distance <= thickness)
+                out.push_back({{v, a, b, c}, {1.0, -r.weights[0], -r.weights[1], -r.weights[2]}, r.normal, r.distance});
+        }
+    }
+    for (const auto& [ea, eb] : m_culled_ee) {
+        const auto& a = edges[ea];
+        const auto& b = edges[eb];
+        double dist = 0.0, s = 0.0, u = 0.0;
+        Vec3 n;
+        if (continuous) {
+            const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
+            if (!r) continue;
+            dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;
+        } else {
+            const EdgeEdgeProximity r = edge_edge_proximity(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]));
+            if (!(r.distance <= thickness)) continue;
+            dist = r.distance, s = r.weights[0], u = r.weights[1], n = r.normal;
+        }
+        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});
     }
 }
 

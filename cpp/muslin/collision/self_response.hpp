@@ -88,6 +88,11 @@ private:
     Bvh m_bvh;
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
     std::vector<Stencil> m_proximity;    ///< this step's pairs within thickness_m at x0
+    /// Vertex-triangle (vertex, triangle) and edge-edge (edge, edge) pairs that share no vertex but
+    /// that the traversal never tests: every triangle pair holding them shares a vertex (e.g. a
+    /// boundary vertex whose triangles all contain the neighbour a 2-ring triangle also holds).
+    /// A fold within a 2-ring crosses exactly such pairs, so they are tested here, every pass.
+    std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
 };
 
