@@ -167,3 +167,12 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0
     assert sim.stats()["total_self_impacts"] > 0
+
+
+def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected():
+    # Impact zones form against the floor here; a zone touching a collider is held at its start
+    # (colliders are infinite mass), where moving it rigidly once carried a vertex through the floor.
+    V, F = grid_sheet(0.6, 0.6, 20, 20, origin=(-0.3, -0.3, 0.01), plane="xz")
+    sim, worst = run(V, F, frames=15)
+    assert worst == 0, f"{worst} intersecting triangle pairs"
+    assert sim.stats()["total_self_impacts"] > 0

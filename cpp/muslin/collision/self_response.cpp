@@ -242,7 +242,7 @@ void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, 
 }
 
 void SelfContactResponse::enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
-                                  CollisionStats& stats) {
+                                  CollisionStats& stats, const std::vector<char>* on_collider) {
     std::vector<Stencil> impacts;
     const Index n = x0.rows();
     const VecX& mass = m_model.vertex_mass();
@@ -273,9 +273,10 @@ void SelfContactResponse::enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double 
         stats.impact_zones = static_cast<int>(zones.size());
         for (const auto& zone : zones) {
             bool anchored = false;
-            for (Index i : zone) anchored = anchored || m_inverse_mass[i] == 0.0;
+            for (Index i : zone) anchored = anchored || m_inverse_mass[i] == 0.0 || (on_collider && (*on_collider)[i]);
             if (anchored) {
-                // A pinned vertex is infinite mass: the zone's free vertices stay where they were.
+                // A pinned vertex (or collider contact) is infinite mass: the zone's free vertices stay
+                // where they were.
                 for (Index i : zone)
                     if (m_inverse_mass[i] != 0.0) {
                         x1.row(i) = x0.row(i);

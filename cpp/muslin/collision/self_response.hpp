@@ -65,7 +65,11 @@ public:
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
     void repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
     void apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
-    void enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
+    /// `on_collider` (#V, may be null): vertices in contact with a collider this step.  A zone holding
+    /// one is anchored like a zone holding a pinned vertex (colliders are infinite mass too): its
+    /// free vertices stay at x0, since a rigid motion of the zone could carry them into the collider.
+    void enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats,
+                 const std::vector<char>* on_collider = nullptr);
 
 private:
     struct Stencil {

@@ -196,7 +196,11 @@ void Simulator::step(const MatX3* pin_targets) {
             m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
         }
         if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
-        if (m_self) m_self->enforce(m_x, x1, v1, h, m_par, coll);
+        if (m_self) {
+            std::vector<char> on_collider(m_x.rows(), 0);
+            for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
+            m_self->enforce(m_x, x1, v1, h, m_par, coll, &on_collider);
+        }
         check_finite(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
