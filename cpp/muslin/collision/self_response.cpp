@@ -225,13 +225,13 @@ void SelfContactResponse::repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h,
     commit(x0, u, x1, v1, h);
 }
 
-void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
+bool SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
                                          CollisionStats& stats) {
     std::vector<Stencil> impacts;
     for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
         detect(x0, x1, true, par, impacts, stats);
         if (pass == 0) stats.self_impacts = static_cast<int>(impacts.size());
-        if (impacts.empty()) return;
+        if (impacts.empty()) return true;
         ScopedTimer t(stats.response);
         // Impulses act on the step's motion u = (x1 - x0) / h (what the CCD saw); the same velocity
         // change goes into v1.
@@ -239,6 +239,7 @@ void SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, 
         for (const Stencil& s : impacts) push(s, 0.0, u, nullptr, h);
         commit(x0, u, x1, v1, h);
     }
+    return false;
 }
 
 void SelfContactResponse::enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,

@@ -64,7 +64,8 @@ public:
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
     void repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
-    void apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
+    /// Returns true when its last CCD pass found nothing (x1 is then known to be crossing-free).
+    bool apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
     /// `on_collider` (#V, may be null): vertices in contact with a collider this step.  A zone holding
     /// one is anchored like a zone holding a pinned vertex (colliders are infinite mass too): its
     /// free vertices stay at x0, since a rigid motion of the zone could carry them into the collider.

@@ -191,12 +191,15 @@ void Simulator::step(const MatX3* pin_targets) {
         // CCD over x0 -> x1: stopping impulses, then the fail-safe (pinned vertices are never moved).
         // Cloth-cloth stopping impulses first, then the collider response (infinite-mass obstacles),
         // then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth crossing survives.
+        bool self_clean = false;
         if (m_self) {
             m_self->repel(m_x, x1, v1, h, coll);
-            m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
+            self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
         }
         if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
-        if (m_self) {
+        // The fail-safe's CCD is skipped when the impulses left no impact and the collider response
+        // moved nothing since (it found no impact), saving one self traversal in most steps.
+        if (m_self && !(self_clean && coll.impulse_passes == 0 && coll.projected == 0 && coll.frozen == 0)) {
             std::vector<char> on_collider(m_x.rows(), 0);
             for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
             m_self->enforce(m_x, x1, v1, h, m_par, coll, &on_collider);
