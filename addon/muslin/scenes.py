@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["grid_sheet", "pinned_sheet", "ribbon", "large_sheet"]
+__all__ = ["grid_sheet", "pinned_sheet", "ribbon", "large_sheet", "mannequin", "dress", "ribbon_planes",
+           "rectangle"]
 
 # Plane name -> (axis along the width, axis along the height).
 _PLANE_AXES = {"xy": (0, 1), "xz": (0, 2)}
@@ -134,3 +135,231 @@ def large_sheet(resolution: int = 501, size_m: float = 1.0) -> dict:
     scene = pinned_sheet(resolution=resolution, size_m=size_m)
     scene["name"] = "large_sheet"
     return scene
+
+
+# --- the paper's test scenes (sec. 6.1) -------------------------------------------------------------
+# Body stand-in profile: (height z, half-width rx across the shoulders along x, half-depth ry front to
+# back along y), metres.  Below the hips the legs are one closed column ("skirt-like"); arms are left
+# out (a dress scene needs hips, waist, bust and shoulders).  The head is an ellipsoid (below).
+_BODY_PROFILE = np.array([
+    # z      rx     ry
+    [0.00, 0.150, 0.110],   # feet / base of the leg column
+    [0.10, 0.140, 0.100],
+    [0.30, 0.135, 0.095],
+    [0.48, 0.140, 0.095],   # knees
+    [0.65, 0.160, 0.105],
+    [0.80, 0.175, 0.115],   # upper thighs
+    [0.92, 0.180, 0.120],   # hips
+    [1.04, 0.135, 0.095],   # waist
+    [1.14, 0.145, 0.105],
+    [1.24, 0.160, 0.120],   # bust
+    [1.33, 0.185, 0.105],   # shoulders (widest)
+    [1.38, 0.175, 0.095],
+    [1.42, 0.130, 0.080],   # shoulder tops
+    [1.45, 0.075, 0.065],   # base of the neck
+    [1.50, 0.055, 0.058],   # neck
+])
+_HEAD_CENTRE_Z, _HEAD_SEMI_Z, _HEAD_RX, _HEAD_RY = 1.605, 0.095, 0.075, 0.092  # top of the head 1.70 m
+MANNEQUIN_HEIGHT_M = _HEAD_CENTRE_Z + _HEAD_SEMI_Z
+
+
+def _pchip(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    """Monotone piecewise-cubic (Fritsch-Carlson) interpolation of y(x) at xq: smooth, no overshoot."""
+    h = np.diff(x)
+    delta = np.diff(y) / h
+    slope = np.zeros_like(y)
+    same_sign = delta[:-1] * delta[1:] > 0
+    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        harmonic = (w1 + w2) / (w1 / delta[1:] + w2 / delta[:-1])
+    slope[1:-1] = np.where(same_sign, harmonic, 0.0)
+    slope[0], slope[-1] = delta[0], delta[-1]
+    k = np.clip(np.searchsorted(x, xq, side="right") - 1, 0, len(x) - 2)
+    t = (xq - x[k]) / h[k]
+    h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+    return h00 * y[k] + h10 * h[k] * slope[k] + h01 * y[k + 1] + h11 * h[k] * slope[k + 1]
+
+
+def _body_radii(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mannequin's cross-section half-axes (rx, ry) at heights z (0 above the head)."""
+    z = np.asarray(z, dtype=np.float64)
+    zp = _BODY_PROFILE[:, 0]
+    zb = np.clip(z, zp[0], zp[-1])
+    rx, ry = _pchip(zp, _BODY_PROFILE[:, 1], zb), _pchip(zp, _BODY_PROFILE[:, 2], zb)
+    rx = np.where(z > _HEAD_CENTRE_Z, 0.0, rx)  # the neck column runs on into the head
+    ry = np.where(z > _HEAD_CENTRE_Z, 0.0, ry)
+    u = np.clip(1.0 - ((z - _HEAD_CENTRE_Z) / _HEAD_SEMI_Z) ** 2, 0.0, None)
+    return np.maximum(rx, _HEAD_RX * np.sqrt(u)), np.maximum(ry, _HEAD_RY * np.sqrt(u))
+
+
+def _revolve(z: np.ndarray, rx: np.ndarray, ry: np.ndarray, segments: int,
+             close_bottom: bool, close_top: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Rings of elliptical sections (z[i], rx[i], ry[i]) joined into a quad-strip tube, triangulated.
+
+    A ring of zero radius at an end becomes one pole vertex when that end is closed.  Triangles face
+    outwards (counter-clockwise seen from outside) for rings ordered bottom to top.
+    """
+    phi = 2 * np.pi * np.arange(segments) / segments
+    c, s = np.cos(phi), np.sin(phi)
+    rings = len(z)
+    first = 1 if close_bottom else 0
+    last = rings - 1 if close_top else rings
+    body = np.stack([np.outer(rx[first:last], c), np.outer(ry[first:last], s),
+                     np.repeat(z[first:last, None], segments, axis=1)], axis=-1).reshape(-1, 3)
+    parts, offset = [], 0
+    if close_bottom:
+        parts.append(np.array([[0.0, 0.0, z[0]]]))
+        offset = 1
+    parts.append(body)
+    if close_top:
+        parts.append(np.array([[0.0, 0.0, z[-1]]]))
+    vertices = np.concatenate(parts)
+    n_rings = last - first
+    j = np.arange(segments)
+    jn = (j + 1) % segments
+    tris = []
+    for i in range(n_rings - 1):
+        a, b = offset + i * segments + j, offset + i * segments + jn
+        c_, d = b + segments, a + segments
+        tris.append(np.stack([a, b, c_], axis=1))
+        tris.append(np.stack([a, c_, d], axis=1))
+    if close_bottom:  # fan from the bottom pole (vertex 0), facing down
+        tris.append(np.stack([np.zeros(segments, dtype=np.int64), offset + jn, offset + j], axis=1))
+    if close_top:
+        pole = len(vertices) - 1
+        top = offset + (n_rings - 1) * segments
+        tris.append(np.stack([top + j, top + jn, np.full(segments, pole)], axis=1))
+    return vertices, np.concatenate(tris).astype(np.int32)
+
+
+def _resample_by_arc_length(curve: np.ndarray, count: int, metric_columns=(0, 1)) -> np.ndarray:
+    """`count` points spaced evenly by arc length along the polyline `curve` (rows)."""
+    step = np.linalg.norm(np.diff(curve[:, list(metric_columns)], axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    sq = np.linspace(0.0, s[-1], count)
+    return np.stack([np.interp(sq, s, curve[:, k]) for k in range(curve.shape[1])], axis=1)
+
+
+def mannequin(target_vertices: int = 27000) -> dict:
+    """A procedural body stand-in for the paper's dress scene: one closed, outward-facing triangle mesh.
+
+    A surface of swept ellipses (a surface of revolution with elliptical sections) standing on the
+    origin, Z up, MANNEQUIN_HEIGHT_M (1.70 m) tall, facing -y: a closed leg column (legs as one
+    skirt-like body down to a flat base at z = 0), hips 0.36 m wide at z = 0.92, waist at 1.04, bust at
+    1.24, shoulders 0.37 m wide at 1.33, neck and an ellipsoidal head; no arms. Rings are spaced
+    evenly along the profile (flat base, sides, head) so triangles are near uniform; both ends close
+    at a pole vertex. target_vertices: about how many vertices (27,000 gives ~27,000).
+
+    Returns dict(vertices (n, 3) float64, triangles (m, 3) int32, name str).
+    """
+    if int(target_vertices) != target_vertices or target_vertices < 50:
+        raise ValueError(f"target_vertices must be an integer >= 50, got {target_vertices!r}")
+    # Profile in (radius-like, z): the base disk from the centre out, then up the side to the crown.
+    r0x, r0y = _BODY_PROFILE[0, 1], _BODY_PROFILE[0, 2]
+    t = np.linspace(0.0, 1.0, 60)
+    base = np.stack([t * r0x, np.zeros_like(t), t * r0x, t * r0y], axis=1)
+    z = np.linspace(0.0, MANNEQUIN_HEIGHT_M, 4000)
+    rx, ry = _body_radii(z)
+    rx[-1] = ry[-1] = 0.0
+    side = np.stack([rx, z, rx, ry], axis=1)
+    curve = np.concatenate([base, side[1:]])  # columns: metric r, z, rx, ry
+    length = np.linalg.norm(np.diff(curve[:, :2], axis=0), axis=1).sum()
+    mean_circumference = 2 * np.pi * 0.11
+    segments = max(8, int(round(np.sqrt(target_vertices * mean_circumference / length))))
+    rings = max(4, int(round((target_vertices - 2) / segments)) + 2)
+    samples = _resample_by_arc_length(curve, rings)
+    vertices, triangles = _revolve(samples[:, 1], samples[:, 2], samples[:, 3], segments,
+                                   close_bottom=True, close_top=True)
+    return {"vertices": vertices, "triangles": triangles, "name": "mannequin"}
+
+
+def dress(body: dict | None = None, target_vertices: int = 4500, clearance_m: float = 0.03,
+          top_z: float = 1.40, hem_z: float = 0.40, flare: float = 0.12) -> dict:
+    """A tube-and-cone dress pre-positioned around :func:`mannequin` (the paper's scene 1 garment).
+
+    An open tube of elliptical rings from the shoulder tops (top_z) down to below the knees (hem_z),
+    kept at least clearance_m from the body: each ring's half-axes are the body's, dilated in the
+    profile plane by a disk of radius clearance_m (so the sloped shoulders keep the clearance too);
+    below the hips the skirt flares out as a cone, `flare` metres of radius per metre of drop.
+    Released under gravity its top edge settles onto the shoulders. No pins are suggested
+    (pinned is empty); the top ring's vertices are returned as `top_ring` should a caller want straps.
+
+    body: the mannequin dict the dress is fitted to (only its profile is used; its shape must be the
+    built-in one); target_vertices: about how many vertices (4,500 gives ~4,500).
+    Vertex index = ring * segments + k, rings from the hem (ring 0) up to the top.
+
+    Returns dict(vertices, triangles, pinned (0,) int64, top_ring (segments,) int64, name,
+    segments, rings).
+    """
+    if body is not None and body.get("name") != "mannequin":
+        raise ValueError("dress() fits the built-in mannequin(); pass muslin.scenes.mannequin() or None")
+    if int(target_vertices) != target_vertices or target_vertices < 16:
+        raise ValueError(f"target_vertices must be an integer >= 16, got {target_vertices!r}")
+    if not (0.0 < hem_z < top_z < _BODY_PROFILE[-1, 0]):
+        raise ValueError(f"need 0 < hem_z < top_z < {_BODY_PROFILE[-1, 0]} m, got {hem_z!r} and {top_z!r}")
+    # Dilate the body's rx(z), ry(z) profiles by a disk of radius clearance_m.
+    zb = np.linspace(0.0, MANNEQUIN_HEIGHT_M, 3401)
+    bx, by = _body_radii(zb)
+    zd = np.linspace(hem_z, top_z, 600)
+    dz = zd[:, None] - zb[None, :]
+    reach = np.sqrt(np.clip(clearance_m**2 - dz**2, 0.0, None))
+    inside = np.abs(dz) <= clearance_m
+    dx = np.where(inside, bx[None, :] + reach, 0.0).max(axis=1)
+    dy = np.where(inside, by[None, :] + reach, 0.0).max(axis=1)
+    hip_z = _BODY_PROFILE[6, 0]
+    below = np.clip(hip_z - zd, 0.0, None)
+    hip_x, hip_y = np.interp(hip_z, zd, dx), np.interp(hip_z, zd, dy)
+    dx = np.maximum(dx, np.where(zd < hip_z, hip_x + flare * below, 0.0))
+    dy = np.maximum(dy, np.where(zd < hip_z, hip_y + flare * below, 0.0))
+    curve = np.stack([zd, 0.5 * (dx + dy), dx, dy], axis=1)
+    length = np.linalg.norm(np.diff(curve[:, :2], axis=0), axis=1).sum()
+    circumference = np.pi * (dx + dy).mean()
+    segments = max(6, int(round(np.sqrt(target_vertices * circumference / length))))
+    rings = max(2, int(round(target_vertices / segments)))
+    samples = _resample_by_arc_length(curve, rings, metric_columns=(0, 1))
+    vertices, triangles = _revolve(samples[:, 0], samples[:, 2], samples[:, 3], segments,
+                                   close_bottom=False, close_top=False)
+    top_ring = np.arange((rings - 1) * segments, rings * segments, dtype=np.int64)
+    return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
+            "top_ring": top_ring, "name": "dress", "segments": segments, "rings": rings}
+
+
+def rectangle(centre, size_m, tilt_deg: float = 0.0, subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """A flat rectangle (a collider plane): size_m = (along x, along y) metres, centred on `centre`,
+    tilted by tilt_deg about the x axis (positive: the +y side goes down), (subdivisions + 1)**2
+    vertices. Triangles face +z before the tilt."""
+    n = int(subdivisions) + 1
+    sx, sy = size_m
+    vertices, triangles = grid_sheet(sx, sy, n, n, origin=(-0.5 * sx, -0.5 * sy, 0.0), plane="xy")
+    a = np.radians(tilt_deg)
+    y = vertices[:, 1].copy()
+    vertices[:, 1] = y * np.cos(a)
+    vertices[:, 2] = -y * np.sin(a)
+    return vertices + np.asarray(centre, dtype=np.float64), triangles
+
+
+def ribbon_planes(nx: int = 11, ny: int = 377, bottom_m: float = 1.25) -> dict:
+    """The paper's scene 2: a 0.05 m x 2.00 m ribbon held vertically above two inclined planes and a floor.
+
+    The ribbon (nx x ny vertices, default 11 x 377 = 4,147, the paper's 4,141 within a row) hangs
+    straight down in the XZ plane (width along x, centred on x = 0, length along z from bottom_m to
+    bottom_m + 2.0) and is released free (no pins): it falls onto plane 1 (0.5 m x 0.7 m, tilted 35
+    degrees, sloping down towards +y, centre (0, 0.12, 0.95)), slides off its lower edge onto plane 2
+    (0.5 m x 0.8 m, tilted -20 degrees, sloping back towards -y, centre (0, 0.55, 0.45)), and from
+    there onto the floor (4 m x 4 m at z = 0). Ribbon vertex (i, j) has index j * nx + i, j = 0 at
+    the bottom end.
+
+    Returns dict(vertices, triangles, pinned (0,) int64, name, colliders: list of dict(vertices,
+    triangles, name)).
+    """
+    if int(nx) != nx or int(ny) != ny or nx < 2 or ny < 2:
+        raise ValueError(f"nx and ny must be integers >= 2, got {nx!r} and {ny!r}")
+    vertices, triangles = grid_sheet(0.05, 2.0, int(nx), int(ny), origin=(-0.025, 0.0, bottom_m), plane="xz")
+    planes = [
+        ("plane_1", rectangle((0.0, 0.12, 0.95), (0.5, 0.7), tilt_deg=35.0, subdivisions=8)),
+        ("plane_2", rectangle((0.0, 0.55, 0.45), (0.5, 0.8), tilt_deg=-20.0, subdivisions=8)),
+        ("floor", rectangle((0.0, 0.3, 0.0), (4.0, 4.0), subdivisions=8)),
+    ]
+    colliders = [{"vertices": v, "triangles": t, "name": name} for name, (v, t) in planes]
+    return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
+            "name": "ribbon_planes", "colliders": colliders}
