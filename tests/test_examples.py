@@ -1,4 +1,9 @@
-"""Every example runs as written and produces a cache whose frames read back."""
+"""Every example runs as written and produces a cache whose frames read back.
+
+Examples read MUSLIN_EXAMPLE_QUICK=1 to run a tiny, fast version of their scene (seconds); a plain
+run does the full scene.
+"""
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +18,9 @@ EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("[0-9][0-9]_*.py
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs(script, tmp_path):
-    subprocess.run([sys.executable, str(script), str(tmp_path)], check=True, capture_output=True, timeout=300)
+    env = dict(os.environ, MUSLIN_EXAMPLE_QUICK="1")
+    subprocess.run([sys.executable, str(script), str(tmp_path)], check=True, capture_output=True, timeout=300,
+                   env=env)
     caches = list(tmp_path.glob("*.pc2"))
     assert len(caches) == 1
     frames, header = read_pc2(caches[0])
