@@ -25,6 +25,13 @@ Benchmarks, one TARGET each:
         float64 and SpMV bandwidth beside a STREAM triad, on the ribbon, a garment-sized sheet and
         a large sheet (see `muslin.bench_solver`). Tables on stdout; every number as JSON with
         --json. Exit status: 0 on success, 2 for bad arguments, 130 when interrupted.
+
+    muslin bench collisions [--quick] [--json PATH] [--threads N [N ...]] [--frames F]
+
+        collision-handling time (coll_handling = refit + traversal + response) and thread speedups
+        on the paper's two scenes (dress on a mannequin, ribbon onto inclined planes), the
+        traversal split strategies measured on the detection layer, and contacts and the
+        work-estimate error over time (see `muslin.bench_collisions`).
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import bench_solver, obj_io, scenes
+from . import bench_collisions, bench_solver, obj_io, scenes
 from .cache import PC2Writer
 from .progress import ProgressBar
 
@@ -121,11 +128,12 @@ def _add_demo_command(commands) -> None:
 def _add_bench_command(commands) -> None:
     bench = commands.add_parser(
         "bench",
-        help="benchmarks (targets: solver)",
+        help="benchmarks (targets: solver, collisions)",
         description="Run one of Muslin's benchmarks; `muslin bench TARGET --help` for its options.",
     )
     targets = bench.add_subparsers(dest="target", metavar="TARGET", required=True)
     _add_bench_solver(targets)
+    _add_bench_collisions(targets)
 
 
 def _add_bench_solver(targets) -> None:
@@ -142,6 +150,22 @@ def _add_bench_solver(targets) -> None:
     )
     bench_solver.add_arguments(solver)
     solver.set_defaults(run=bench_solver.run)
+
+
+def _add_bench_collisions(targets) -> None:
+    collisions = targets.add_parser(
+        "collisions",
+        help="collision handling time and thread scaling on the paper's dress and ribbon scenes",
+        description=(
+            "Time coll_handling (refit, traversal, response) for 1..N threads on the dress draping "
+            "on the mannequin (1 s) and the ribbon falling onto two inclined planes (5.5 s); "
+            "compare the traversal split strategies (leftmost, randomized, work_estimate) on the "
+            "detection layer and report the work-estimate error over time (paper Fig. 2). "
+            "Tables on stdout, JSON with --json."
+        ),
+    )
+    bench_collisions.add_arguments(collisions)
+    collisions.set_defaults(run=bench_collisions.run)
 
 
 def advance_frames(

@@ -1,0 +1,36 @@
+"""`muslin bench collisions`: a smoke test at a tiny scale (no timing assertions)."""
+import json
+import math
+
+from muslin import bench_collisions
+from test_bench import run_muslin
+
+
+def finite(value):
+    return isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+
+
+def test_bench_collisions_quick_json(tmp_path):
+    out = tmp_path / "bench.json"
+    result = run_muslin("bench", "collisions", "--quick", "--scale", "0.05", "--frames", "3", "--threads", "2",
+                        "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "simulator thread scaling" in result.stdout and "split strategies" in result.stdout
+    data = json.loads(out.read_text())
+    assert data["meta"]["threads"] == [1, 2]
+    assert set(data["scenes"]) == {"dress", "ribbon"}
+    for name, scene in data["scenes"].items():
+        assert scene["cloth_vertices"] > 0 and scene["collider_vertices"] > 0 and scene["steps"] == 30
+        for t in ("1", "2"):
+            row = scene["threads"][t]
+            for phase in bench_collisions.COLL_PHASES:
+                assert finite(row["ms_per_step"][phase]) and finite(row["speedup_vs_1_thread"][phase]), (name, t, phase)
+            assert row["ms_per_step"]["step"] > 0
+        assert set(scene["strategies"]) == set(bench_collisions.STRATEGIES)
+        for rows in scene["strategies"].values():
+            assert set(rows) == {"1", "2"}
+            for row in rows.values():
+                assert finite(row["traversal_ms_per_pass"]) and finite(row["mean_abs_estimate_error"])
+        ot = scene["over_time"]
+        assert len(ot["time_s"]) == 3 and len(ot["estimate_error"]) == 3
+        assert all(finite(x) for key in ot for x in ot[key])
