@@ -100,7 +100,8 @@ def build_scene(key: str, scale: float) -> dict:
                 "colliders": [(body["vertices"], body["triangles"], "mannequin")], "friction": 0.5}
     s = scenes.ribbon_planes(nx=max(3, round(11 * min(1.0, scale ** 0.5))), ny=max(10, round(377 * scale ** 0.5)))
     return {"cloth": (s["vertices"], s["triangles"], s["pinned"]),
-            "colliders": [(c["vertices"], c["triangles"], c["name"]) for c in s["colliders"]], "friction": 0.3}
+            "colliders": [(c["vertices"], c["triangles"], c["name"]) for c in s["colliders"]],
+            "friction": s["colliders"][0]["friction"]}
 
 
 def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) -> dict:

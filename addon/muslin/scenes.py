@@ -343,23 +343,24 @@ def ribbon_planes(nx: int = 11, ny: int = 377, bottom_m: float = 1.25) -> dict:
 
     The ribbon (nx x ny vertices, default 11 x 377 = 4,147, the paper's 4,141 within a row) hangs
     straight down in the XZ plane (width along x, centred on x = 0, length along z from bottom_m to
-    bottom_m + 2.0) and is released free (no pins): it falls onto plane 1 (0.5 m x 0.7 m, tilted 35
+    bottom_m + 2.0) and is released free (no pins): it falls onto plane 1 (0.5 m x 0.7 m, tilted 55
     degrees, sloping down towards +y, centre (0, 0.12, 0.95)), slides off its lower edge onto plane 2
-    (0.5 m x 0.8 m, tilted -20 degrees, sloping back towards -y, centre (0, 0.55, 0.45)), and from
-    there onto the floor (4 m x 4 m at z = 0). Ribbon vertex (i, j) has index j * nx + i, j = 0 at
-    the bottom end.
+    (0.5 m x 0.8 m, tilted -40 degrees, sloping back towards -y, centre (0, 0.55, 0.45)), and from
+    there onto the floor (4 m x 4 m at z = 0), where it comes to rest after about 3 s (with the
+    suggested friction 0.15; at 0.3 on a 35-degree plane 1 it stays on plane 1). Ribbon vertex (i, j)
+    has index j * nx + i, j = 0 at the bottom end.
 
     Returns dict(vertices, triangles, pinned (0,) int64, name, colliders: list of dict(vertices,
-    triangles, name)).
+    triangles, name, friction)).
     """
     if int(nx) != nx or int(ny) != ny or nx < 2 or ny < 2:
         raise ValueError(f"nx and ny must be integers >= 2, got {nx!r} and {ny!r}")
     vertices, triangles = grid_sheet(0.05, 2.0, int(nx), int(ny), origin=(-0.025, 0.0, bottom_m), plane="xz")
     planes = [
-        ("plane_1", rectangle((0.0, 0.12, 0.95), (0.5, 0.7), tilt_deg=35.0, subdivisions=8)),
-        ("plane_2", rectangle((0.0, 0.55, 0.45), (0.5, 0.8), tilt_deg=-20.0, subdivisions=8)),
+        ("plane_1", rectangle((0.0, 0.12, 0.95), (0.5, 0.7), tilt_deg=55.0, subdivisions=8)),
+        ("plane_2", rectangle((0.0, 0.55, 0.45), (0.5, 0.8), tilt_deg=-40.0, subdivisions=8)),
         ("floor", rectangle((0.0, 0.3, 0.0), (4.0, 4.0), subdivisions=8)),
     ]
-    colliders = [{"vertices": v, "triangles": t, "name": name} for name, (v, t) in planes]
+    colliders = [{"vertices": v, "triangles": t, "name": name, "friction": 0.15} for name, (v, t) in planes]
     return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
             "name": "ribbon_planes", "colliders": colliders}
