@@ -15,6 +15,7 @@ from pathlib import Path
 import muslin
 from muslin.cache import PC2Writer
 from muslin.obj_io import write_obj
+from muslin.report import phase_summary
 from muslin.scenes import dress, mannequin
 
 quick = os.environ.get("MUSLIN_EXAMPLE_QUICK", "") not in ("", "0")
@@ -49,16 +50,7 @@ with PC2Writer(args.out / "dress.pc2", num_points=len(garment["vertices"]), star
         cache.write_frame(sim.positions())
 bake = time.perf_counter() - bake
 
-s = sim.stats()
-step = s["total_seconds"]
-print(f"setup {setup:.2f} s, bake {bake:.2f} s = {1e3 * bake / args.frames:.1f} ms/frame "
-      f"({1e3 * step / sim.step_count:.2f} ms/step engine)")
-for phase in ("forces", "assembly", "pc_setup", "solve", "coll_handling", "coll_refit", "coll_traversal",
-              "coll_response"):
-    print(f"  {phase:<15} {s['total_' + phase]:8.3f} s  {s['total_' + phase] / step:6.1%} of step time")
-print(f"  contacts {s['total_contacts'] / sim.step_count:.0f} per step, CCD impacts {s['total_ccd_impacts']}, "
-      f"fail-safe projected {s['total_failsafe_projected']} frozen {s['total_failsafe_frozen']}, "
-      f"CG iterations {s['total_cg_iterations'] / sim.step_count:.1f} per step")
+print(phase_summary(sim, setup, bake, args.frames))
 p = sim.positions()
 print(f"after {sim.time:.2f} s: dress z from {p[:, 2].min():.3f} to {p[:, 2].max():.3f} m "
       f"(rest {garment['vertices'][:, 2].min():.3f} to {garment['vertices'][:, 2].max():.3f}); files in {args.out}")

@@ -14,6 +14,7 @@ from pathlib import Path
 import muslin
 from muslin.cache import PC2Writer
 from muslin.obj_io import write_obj
+from muslin.report import phase_summary
 from muslin.scenes import ribbon_planes
 
 quick = os.environ.get("MUSLIN_EXAMPLE_QUICK", "") not in ("", "0")
@@ -52,16 +53,7 @@ with PC2Writer(args.out / "ribbon.pc2", num_points=len(scene["vertices"]), start
         cache.write_frame(sim.positions())
 bake = time.perf_counter() - bake
 
-s = sim.stats()
-step = s["total_seconds"]
-print(f"setup {setup:.2f} s, bake {bake:.2f} s = {1e3 * bake / args.frames:.1f} ms/frame "
-      f"({1e3 * step / sim.step_count:.2f} ms/step engine)")
-for phase in ("forces", "assembly", "pc_setup", "solve", "coll_handling", "coll_refit", "coll_traversal",
-              "coll_response"):
-    print(f"  {phase:<15} {s['total_' + phase]:8.3f} s  {s['total_' + phase] / step:6.1%} of step time")
-print(f"  contacts {s['total_contacts'] / sim.step_count:.0f} per step, CCD impacts {s['total_ccd_impacts']}, "
-      f"fail-safe projected {s['total_failsafe_projected']} frozen {s['total_failsafe_frozen']}, "
-      f"CG iterations {s['total_cg_iterations'] / sim.step_count:.1f} per step")
+print(phase_summary(sim, setup, bake, args.frames))
 every = max(1, len(contacts) // 12)
 print("contacts per step by second: " + ", ".join(f"{k / 24:.1f}s:{contacts[k]:.0f}" for k in range(0, len(contacts), every)))
 p = sim.positions()

@@ -32,15 +32,13 @@ itself; the candidate counts are those of that motion.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from . import scenes
+from .bench_common import make_logger, run_and_report
 
 __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 
@@ -69,26 +67,11 @@ def run(args: argparse.Namespace) -> int:
 
     cores = _engine.hardware_threads()
     threads = sorted({1, *(args.threads or range(1, cores + 1))})
-    start = time.perf_counter()
-    try:
-        result = measure(threads, quick=args.quick, scale=args.scale, frames=args.frames, log=_log)
-    except KeyboardInterrupt:
-        print("muslin bench collisions: interrupted", file=sys.stderr)
-        return 130
-    result["meta"]["wall_seconds"] = time.perf_counter() - start
-    print(format_report(result))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0
+    return run_and_report("collisions", args, format_report=format_report, measure=lambda: measure(
+        threads, quick=args.quick, scale=args.scale, frames=args.frames, log=_log))
 
 
-_LOG_START = time.perf_counter()
-
-
-def _log(message: str) -> None:
-    print(f"[bench collisions {time.perf_counter() - _LOG_START:6.1f} s] {message}", file=sys.stderr, flush=True)
+_log = make_logger("collisions")
 
 
 def build_scene(key: str, scale: float) -> dict:

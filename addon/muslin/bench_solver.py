@@ -54,7 +54,6 @@ The module is bpy-free; `run(args)` is the command, `measure(...)` returns the J
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -66,6 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from . import scenes
+from .bench_common import make_logger, run_and_report
 
 __all__ = ["add_arguments", "run", "measure", "PHASES", "PRECONDITIONERS", "PRECISIONS"]
 
@@ -133,26 +133,11 @@ def run(args: argparse.Namespace) -> int:
             f"threads, so counts above it measure {cores}",
             file=sys.stderr,
         )
-    start = time.perf_counter()
-    try:
-        result = measure(threads, quick=args.quick, scale=args.scale, log=_log)
-    except KeyboardInterrupt:
-        print("muslin bench solver: interrupted", file=sys.stderr)
-        return 130
-    result["meta"]["wall_seconds"] = time.perf_counter() - start
-    print(format_report(result))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0
+    return run_and_report("solver", args, format_report=format_report, measure=lambda: measure(
+        threads, quick=args.quick, scale=args.scale, log=_log))
 
 
-_LOG_START = time.perf_counter()
-
-
-def _log(message: str) -> None:
-    print(f"[bench solver {time.perf_counter() - _LOG_START:6.1f} s] {message}", file=sys.stderr, flush=True)
+_log = make_logger("solver")
 
 
 # --- scenes and configurations --------------------------------------------------------------------
