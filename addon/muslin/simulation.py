@@ -231,6 +231,19 @@ class Simulator:
     def velocities(self, i: int = 0) -> np.ndarray:
         return self._engine.velocities(self._check_index(i))
 
+    def state(self) -> dict:
+        """Everything the simulation carries between frames (positions, velocities, the solver's warm
+        start, step and frame counts, collider positions) as numpy arrays and ints.  Taken at a frame
+        boundary and given to :meth:`restore_state` of a Simulator built with the same cloths,
+        colliders and settings, the run continues bit-identically (see ``muslin.checkpoint``)."""
+        return self._engine.state()
+
+    def restore_state(self, state: Mapping) -> None:
+        """Restores a :meth:`state` (raises ValueError if it does not fit this scene)."""
+        if not isinstance(state, Mapping):
+            raise TypeError(f"restore_state takes the dict from Simulator.state(); got {type(state).__name__}")
+        self._engine.restore_state(dict(state))
+
     def kinetic_energy(self) -> float:
         return self._engine.kinetic_energy()
 

@@ -168,6 +168,33 @@ void define_simulator(py::module_& m) {
                  s.positions_mutable() = x;
                  s.velocities_mutable() = v;
              }, py::arg("positions"), py::arg("velocities"))
+        .def("state", [](const Simulator& s) {
+                 const SimulatorState st = s.state();
+                 py::dict d;
+                 d["positions"] = st.positions;
+                 d["velocities"] = st.velocities;
+                 d["warm_start"] = st.warm_start;
+                 d["step_count"] = st.step_count;
+                 d["frame_count"] = st.frame_count;
+                 d["collider_positions"] = st.collider_positions;
+                 return d;
+             }, "Everything carried between frames, as a dict of arrays (see SimulatorState).")
+        .def("restore_state", [](Simulator& s, const py::dict& d) {
+                 SimulatorState st;
+                 try {
+                     st.positions = d["positions"].cast<MatX3>();
+                     st.velocities = d["velocities"].cast<MatX3>();
+                     st.warm_start = d["warm_start"].cast<VecX>();
+                     st.step_count = d["step_count"].cast<long>();
+                     st.frame_count = d["frame_count"].cast<long>();
+                     st.collider_positions = d["collider_positions"].cast<std::vector<MatX3>>();
+                 } catch (const py::error_already_set&) {
+                     throw std::invalid_argument("restore_state: not a Simulator.state() dict (missing key)");
+                 } catch (const py::cast_error&) {
+                     throw std::invalid_argument("restore_state: a value of the state has the wrong type or shape");
+                 }
+                 s.set_state(st);
+             }, py::arg("state"))
         .def("pin_positions", &Simulator::pin_positions)
         .def("set_threads", &Simulator::set_threads, py::arg("threads"))
         .def_property_readonly("params", &Simulator::params)

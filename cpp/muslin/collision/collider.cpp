@@ -66,6 +66,12 @@ void Collider::end_frame() {
     m_refit_margin = -1.0;  // refit once more at rest
 }
 
+void Collider::restart_at(const MatX3& x) {
+    set_frame_target(x);  // validates
+    m_frame_start = x;
+    end_frame();
+}
+
 Vec3 Collider::velocity(Index f, const Vec3& weights, double h) const {
     if (!m_moving) return Vec3::Zero();
     const MatX3i& t = m_primitives.triangles();

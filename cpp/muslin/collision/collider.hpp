@@ -47,6 +47,9 @@ public:
     bool begin_step(double w0, double w1, double margin_m, const Parallelism& par);
     /// Makes the end of the frame the new start (call after the frame's last step).
     void end_frame();
+    /// Puts the collider at rest at `x` (#V x 3) at a frame boundary, as end_frame() leaves it
+    /// (restoring a checkpoint).
+    void restart_at(const MatX3& x);
     /// Velocity of the surface point with barycentric `weights` on triangle f over the step of
     /// length h (zero for a static collider).
     Vec3 velocity(Index f, const Vec3& weights, double h) const;

@@ -86,6 +86,41 @@ MatX3 Simulator::pin_positions() const {
     return p;
 }
 
+SimulatorState Simulator::state() const {
+    SimulatorState s;
+    s.positions = m_x;
+    s.velocities = m_v;
+    const auto& new_of_old = m_system->decomposition().new_of_old();
+    s.warm_start.resize(m_dv.size());
+    for (size_t i = 0; i < new_of_old.size(); ++i) s.warm_start.segment<3>(3 * i) = m_dv.segment<3>(3 * new_of_old[i]);
+    s.step_count = m_step_count;
+    s.frame_count = m_frame_count;
+    for (Index c = 0; c < num_colliders(); ++c) s.collider_positions.push_back(m_contacts->collider(c).x0());
+    return s;
+}
+
+void Simulator::set_state(const SimulatorState& s) {
+    const Index n = m_x.rows();
+    auto fail = [](const std::string& what) { throw std::invalid_argument("set_state: " + what); };
+    if (s.positions.rows() != n || s.velocities.rows() != n)
+        fail("positions and velocities must be " + std::to_string(n) + " x 3 (all cloths of this scene); got " +
+             std::to_string(s.positions.rows()) + " and " + std::to_string(s.velocities.rows()) + " rows");
+    if (s.warm_start.size() != 3 * n) fail("warm_start must have " + std::to_string(3 * n) + " values");
+    if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite())
+        fail("the state contains NaN or infinite values");
+    if (s.step_count < 0 || s.frame_count < 0) fail("step and frame counts must be non-negative");
+    if (static_cast<Index>(s.collider_positions.size()) != num_colliders())
+        fail("the state has " + std::to_string(s.collider_positions.size()) + " colliders but the scene has " +
+             std::to_string(num_colliders()));
+    for (Index c = 0; c < num_colliders(); ++c) m_contacts->collider(c).restart_at(s.collider_positions[c]);
+    m_x = s.positions;
+    m_v = s.velocities;
+    const auto& new_of_old = m_system->decomposition().new_of_old();
+    for (size_t i = 0; i < new_of_old.size(); ++i) m_dv.segment<3>(3 * new_of_old[i]) = s.warm_start.segment<3>(3 * i);
+    m_step_count = s.step_count;
+    m_frame_count = s.frame_count;
+}
+
 double Simulator::kinetic_energy() const {
     const VecX& m = m_model->vertex_mass();
     double e = 0.0;

@@ -58,6 +58,15 @@ struct StepStats {
     int self_frozen = 0;         ///< vertices the cloth-cloth fail-safe held at x0
 };
 
+/// Everything a simulation carries from one frame to the next, so a run restored from it at a
+/// frame boundary continues bit-identically (resuming a bake from a checkpoint).
+struct SimulatorState {
+    MatX3 positions, velocities;  ///< all cloths, model order
+    VecX warm_start;              ///< the last step's velocity change (PCG's initial guess), model order, 3 per vertex
+    long step_count = 0, frame_count = 0;
+    std::vector<MatX3> collider_positions;  ///< each collider at the frame boundary
+};
+
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
 /// Static data lives in SceneModel, the physics in ImplicitEulerSystem, the solver in pcg().
 class Simulator final {
@@ -87,6 +96,13 @@ public:
     MatX3& positions_mutable() { return m_x; }
     MatX3& velocities_mutable() { return m_v; }
     MatX3 pin_positions() const;
+
+    /// The state at the current step (take it at a frame boundary: colliders are recorded at the
+    /// start of their frame motion).
+    SimulatorState state() const;
+    /// Restores a state taken from a simulator of the same scene and parameters; throws
+    /// std::invalid_argument if its sizes do not match this scene.
+    void set_state(const SimulatorState& state);
 
     long step_count() const { return m_step_count; }
     long frame_count() const { return m_frame_count; }

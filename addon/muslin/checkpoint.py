@@ -1,0 +1,84 @@
+"""Engine checkpoints beside a cache, so an interrupted bake resumes bit-identically.
+
+A checkpoint is one ``.npz`` holding :meth:`muslin.Simulator.state` plus a small header (format
+version, the frame it was taken after, and a fingerprint of the scene: vertex counts per cloth and
+collider).  It is written to a temporary file and renamed over the old one, so a crash while
+writing leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["FORMAT_VERSION", "CheckpointError", "save_checkpoint", "load_checkpoint", "checkpoint_path"]
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, unreadable or from another scene."""
+
+
+def checkpoint_path(cache_path: str | os.PathLike) -> Path:
+    """Where the checkpoint of the cache at ``cache_path`` lives: ``<cache>.state.npz``."""
+    return Path(os.fspath(cache_path) + ".state.npz")
+
+
+def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: int,
+                    fingerprint: Mapping[str, Any] | None = None) -> None:
+    """Writes ``state`` (from Simulator.state()) taken after scene frame ``frame`` to ``path`` atomically."""
+    path = Path(path)
+    colliders = list(state["collider_positions"])
+    arrays = {
+        "format_version": np.int64(FORMAT_VERSION),
+        "frame": np.int64(frame),
+        "positions": np.asarray(state["positions"], dtype=np.float64),
+        "velocities": np.asarray(state["velocities"], dtype=np.float64),
+        "warm_start": np.asarray(state["warm_start"], dtype=np.float64),
+        "step_count": np.int64(state["step_count"]),
+        "frame_count": np.int64(state["frame_count"]),
+        "num_colliders": np.int64(len(colliders)),
+    }
+    for i, c in enumerate(colliders):
+        arrays[f"collider_{i}"] = np.asarray(c, dtype=np.float64)
+    for key, value in (fingerprint or {}).items():
+        arrays[f"fingerprint_{key}"] = np.asarray(value)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez(f, **arrays)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | None = None) -> tuple[dict, int]:
+    """(state for Simulator.restore_state, frame it was taken after).  Raises CheckpointError if the
+    file is missing or unreadable, or its fingerprint differs from ``fingerprint``."""
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(f"no checkpoint at {path}: bake from the start instead of resuming")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if int(data["format_version"]) != FORMAT_VERSION:
+                raise CheckpointError(f"checkpoint {path} has format {int(data['format_version'])}; "
+                                      f"this Muslin reads {FORMAT_VERSION}: bake from the start")
+            for key, value in (fingerprint or {}).items():
+                stored = data.get(f"fingerprint_{key}")
+                if stored is None or not np.array_equal(stored, np.asarray(value)):
+                    raise CheckpointError(f"checkpoint {path} is from another scene ({key} differs: "
+                                          f"{None if stored is None else stored.tolist()} vs "
+                                          f"{np.asarray(value).tolist()}): bake from the start")
+            state = {
+                "positions": data["positions"], "velocities": data["velocities"], "warm_start": data["warm_start"],
+                "step_count": int(data["step_count"]), "frame_count": int(data["frame_count"]),
+                "collider_positions": [data[f"collider_{i}"] for i in range(int(data["num_colliders"]))],
+            }
+            return state, int(data["frame"])
+    except CheckpointError:
+        raise
+    except Exception as exc:  # zip errors, missing keys, truncated files
+        raise CheckpointError(f"checkpoint {path} is unreadable ({exc}): bake from the start") from exc
