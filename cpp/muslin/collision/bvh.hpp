@@ -56,6 +56,25 @@ public:
     /// The leaf node holding triangle f.
     Index leaf_of(Index f) const { return m_leaf_of[f]; }
     double margin() const { return m_margin; }
+    /// Calls visit(triangle) for every leaf whose volume overlaps `box` (a query of one volume
+    /// against the tree, e.g. a leaf's own volume to find its candidate partners).
+    template <class Visit>
+    void for_each_overlap(const Volume& box, Visit&& visit) const {
+        Index stack[128];  // depth of a median-split tree over < 2^64 triangles stays far below
+        int top = 0;
+        stack[top++] = 0;
+        while (top > 0) {
+            const Index n = stack[--top];
+            if (!m_volumes[n].overlaps(box)) continue;
+            const Node& node = m_nodes[n];
+            if (node.is_leaf()) {
+                visit(node.triangle);
+            } else {
+                stack[top++] = node.right;
+                stack[top++] = node.left;
+            }
+        }
+    }
     /// Wall time of the last refit (paper sec. 6.2: the refit part of coll_handling).
     double last_refit_seconds() const { return m_refit_seconds; }
 

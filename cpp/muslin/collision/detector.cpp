@@ -6,6 +6,7 @@
 
 #include "muslin/collision/ccd.hpp"
 #include "muslin/collision/proximity.hpp"
+#include "muslin/common/parallel.hpp"
 
 namespace muslin {
 
@@ -59,19 +60,45 @@ public:
         return true;
     }
 
+    // Each vertex-triangle and edge-edge pair lies in several overlapping triangle pairs (a vertex
+    // in ~6 triangles, an edge in 2); it is tested only in its owner pair, the first triangle pair
+    // (in incidence order) that holds it and that the traversal visits (for self: shares no
+    // vertex).  The owner's bounding volumes contain the primitives, so it overlaps whenever the
+    // pair is within the thickness: skipping the others loses nothing and saves ~4x the tests.
+    // First triangle of vertex v of mesh m that shares no vertex with triangle `other` of the
+    // same mesh (self) or just its first triangle (two meshes); -1 if none.
+    Index vertex_owner(const CollisionMeshView<K>& m, Index v, Index other) const {
+        const auto [begin, end] = m.primitives.triangles_of_vertex(v);
+        if (!m_self) return begin == end ? -1 : *begin;
+        for (const Index* t = begin; t != end; ++t)
+            if (m.primitives.disjoint(*t, other)) return *t;
+        return -1;
+    }
+    // Owner of the self edge pair (e in triangle te, e2 in triangle te2), e < e2: the first
+    // disjoint (T1, T2) of triangles_of_edge(e) x triangles_of_edge(e2).
+    bool owns_self_edges(Index e, Index te, Index e2, Index te2) const {
+        const auto [b1, end1] = m_a.primitives.triangles_of_edge(e);
+        const auto [b2, end2] = m_a.primitives.triangles_of_edge(e2);
+        for (const Index* t1 = b1; t1 != end1; ++t1)
+            for (const Index* t2 = b2; t2 != end2; ++t2)
+                if (m_a.primitives.disjoint(*t1, *t2)) return *t1 == te && *t2 == te2;
+        return false;
+    }
+
     void operator()(SlotOutput& o, Index f, Index g) const {
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (m_settings.vertex_triangle && !(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v))) {
+            if (m_settings.vertex_triangle && !(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v)) &&
+                vertex_owner(m_a, v, g) == f) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
             if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
-                !(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w))) {
+                !(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w)) && vertex_owner(m_b, w, f) == g) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
@@ -85,7 +112,12 @@ public:
                     const auto& A = m_a.primitives.edges()[ea];
                     const auto& B = m_a.primitives.edges()[eb];
                     if (A[0] == B[0] || A[0] == B[1] || A[1] == B[0] || A[1] == B[1]) continue;
-                    if (ea > eb) std::swap(ea, eb);  // one order per pair: duplicates compute identical values
+                    const bool owned = ea < eb ? owns_self_edges(ea, f, eb, g) : owns_self_edges(eb, g, ea, f);
+                    if (!owned) continue;
+                    if (ea > eb) std::swap(ea, eb);
+                } else if (*m_a.primitives.triangles_of_edge(ea).first != f ||
+                           *m_b.primitives.triangles_of_edge(eb).first != g) {
+                    continue;
                 }
                 ++o.ee_tests;
                 if (edge_edge(m_a, ea, m_b, eb, m_settings, ee)) o.contacts.ee.push_back(ee);
@@ -116,18 +148,7 @@ void check_view(const CollisionMeshView<K>& v, const DetectionSettings& s, const
     if (!(s.thickness_m >= 0.0)) throw std::invalid_argument("detect_contacts: thickness_m must be >= 0.");
 }
 
-template <int K>
-ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, bool self, const DetectionSettings& settings,
-               WorkEstimate& estimate, DetectionStats* stats) {
-    check_view(a, settings, "first");
-    if (!self) check_view(b, settings, "second");
-    std::vector<SlotOutput> slots(std::max(1, settings.traversal.threads));
-    const NarrowPhase<K> narrow(a, b, self, settings);
-    const LeafVisitor visit = [&](int slot, Index f, Index g) { narrow(slots[slot], f, g); };
-    DetectionStats s;
-    s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit)
-                       : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
-
+ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s) {
     const auto start = std::chrono::steady_clock::now();
     ContactSet out;
     for (SlotOutput& o : slots) {
@@ -143,6 +164,21 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
     sort_unique(out.tv, vt_key);
     sort_unique(out.ee, ee_key);
     s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return out;
+}
+
+template <int K>
+ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, bool self, const DetectionSettings& settings,
+               WorkEstimate& estimate, DetectionStats* stats) {
+    check_view(a, settings, "first");
+    if (!self) check_view(b, settings, "second");
+    std::vector<SlotOutput> slots(std::max(1, settings.traversal.threads));
+    const NarrowPhase<K> narrow(a, b, self, settings);
+    const LeafVisitor visit = [&](int slot, Index f, Index g) { narrow(slots[slot], f, g); };
+    DetectionStats s;
+    s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit)
+                       : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
+    ContactSet out = merge(slots, s);
     if (stats) *stats = s;
     return out;
 }
@@ -161,6 +197,32 @@ ContactSet detect_self_contacts(const CollisionMeshView<K>& a, const DetectionSe
     return run<K>(a, a, true, settings, estimate, stats);
 }
 
+template <int K>
+ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vector<TrianglePair>& candidates,
+                                   const DetectionSettings& settings, DetectionStats* stats) {
+    check_view(a, settings, "first");
+    const auto start = std::chrono::steady_clock::now();
+    const Parallelism par{std::max(1, settings.traversal.threads)};
+    std::vector<SlotOutput> slots(par.threads);
+    const NarrowPhase<K> narrow(a, a, true, settings);
+    const Index n = static_cast<Index>(candidates.size());
+    // Below ~256 pairs a team costs more than it saves.
+    run_team(par, std::max<Index>(1, n / 256), [&](const Team& team) {
+        const auto [begin, end] = team.share(n);
+        for (Index i = begin; i < end; ++i) narrow(slots[team.thread()], candidates[i][0], candidates[i][1]);
+    });
+    DetectionStats s;
+    s.traversal.leaf_tests = n;
+    s.traversal.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ContactSet out = merge(slots, s);
+    if (stats) *stats = s;
+    return out;
+}
+
+template ContactSet detect_self_contacts_in<18>(const CollisionMeshView<18>&, const std::vector<TrianglePair>&,
+                                                const DetectionSettings&, DetectionStats*);
+template ContactSet detect_self_contacts_in<26>(const CollisionMeshView<26>&, const std::vector<TrianglePair>&,
+                                                const DetectionSettings&, DetectionStats*);
 template ContactSet detect_contacts<18>(const CollisionMeshView<18>&, const CollisionMeshView<18>&, const DetectionSettings&,
                                         WorkEstimate&, DetectionStats*);
 template ContactSet detect_self_contacts<18>(const CollisionMeshView<18>&, const DetectionSettings&, WorkEstimate&, DetectionStats*);

@@ -86,4 +86,11 @@ template <int K>
 ContactSet detect_self_contacts(const CollisionMeshView<K>& a, const DetectionSettings& settings, WorkEstimate& estimate,
                                 DetectionStats* stats = nullptr);
 
+/// The leaf tests of detect_self_contacts on given candidate triangle pairs (f < g sharing no
+/// vertex, e.g. a traversal's candidate_pairs_self), in parallel over the list: for re-testing
+/// a few pairs after a small change of the positions without a traversal.
+template <int K>
+ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vector<TrianglePair>& candidates,
+                                   const DetectionSettings& settings, DetectionStats* stats = nullptr);
+
 }  // namespace muslin

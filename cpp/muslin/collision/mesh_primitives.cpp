@@ -21,6 +21,21 @@ MeshPrimitives::MeshPrimitives(const MatX3i& triangles) : m_triangles(triangles)
         for (int k = 0; k < 3; ++k)
             m_triangle_edges[f][k] = static_cast<Index>(
                 std::lower_bound(m_edges.begin(), m_edges.end(), all[3 * static_cast<size_t>(f) + k]) - m_edges.begin());
+    // Incidence in CSR form, triangles ascending (filled in triangle order).
+    const Index nv = nf ? triangles.maxCoeff() + 1 : 0;
+    auto build = [nf](Index n, auto&& items_of, std::vector<Index>& offsets, std::vector<Index>& values) {
+        offsets.assign(n + 1, 0);
+        for (Index f = 0; f < nf; ++f)
+            for (int k = 0; k < 3; ++k) ++offsets[items_of(f, k) + 1];
+        for (Index i = 0; i < n; ++i) offsets[i + 1] += offsets[i];
+        values.resize(offsets[n]);
+        std::vector<Index> fill(offsets.begin(), offsets.end() - 1);
+        for (Index f = 0; f < nf; ++f)
+            for (int k = 0; k < 3; ++k) values[fill[items_of(f, k)]++] = f;
+    };
+    build(nv, [&](Index f, int k) { return triangles(f, k); }, m_vertex_offsets, m_vertex_triangles);
+    build(static_cast<Index>(m_edges.size()), [&](Index f, int k) { return m_triangle_edges[f][k]; }, m_edge_offsets,
+          m_edge_triangles);
 }
 
 }  // namespace muslin

@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <utility>
 #include <vector>
 
 #include "muslin/common/types.hpp"
@@ -18,10 +19,26 @@ public:
     const std::array<Index, 3>& triangle_edges(Index f) const { return m_triangle_edges[f]; }
     Index num_triangles() const { return static_cast<Index>(m_triangles.rows()); }
 
+    /// Triangles holding vertex v / edge e, ascending (CSR ranges [begin, end)).
+    std::pair<const Index*, const Index*> triangles_of_vertex(Index v) const {
+        return {m_vertex_triangles.data() + m_vertex_offsets[v], m_vertex_triangles.data() + m_vertex_offsets[v + 1]};
+    }
+    std::pair<const Index*, const Index*> triangles_of_edge(Index e) const {
+        return {m_edge_triangles.data() + m_edge_offsets[e], m_edge_triangles.data() + m_edge_offsets[e + 1]};
+    }
+    /// True if triangles f and g share no vertex.
+    bool disjoint(Index f, Index g) const {
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j)
+                if (m_triangles(f, i) == m_triangles(g, j)) return false;
+        return true;
+    }
+
 private:
     MatX3i m_triangles;
     std::vector<std::array<Index, 2>> m_edges;
     std::vector<std::array<Index, 3>> m_triangle_edges;
+    std::vector<Index> m_vertex_offsets, m_vertex_triangles, m_edge_offsets, m_edge_triangles;
 };
 
 }  // namespace muslin

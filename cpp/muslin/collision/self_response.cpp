@@ -1,6 +1,7 @@
 #include "muslin/collision/self_response.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
@@ -116,6 +117,55 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
     }
 }
 
+ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
+                                                   DetectionStats& dstats) const {
+    const auto start = std::chrono::steady_clock::now();
+    const Index n = view.x1.rows();
+    std::vector<char> moved(n, 0);
+    for (Index i = 0; i < n; ++i) moved[i] = view.x1.row(i) != m_ccd_x1.row(i);
+    const MatX3i& tris = m_primitives.triangles();
+    auto touches = [&](Index f) { return moved[tris(f, 0)] || moved[tris(f, 1)] || moved[tris(f, 2)]; };
+    std::vector<TrianglePair> pairs;
+    for (Index f = 0; f < m_primitives.num_triangles(); ++f) {
+        if (!touches(f)) continue;
+        m_bvh.for_each_overlap(m_bvh.volume(m_bvh.leaf_of(f)), [&](Index g) {
+            if (m_primitives.disjoint(f, g)) pairs.push_back({std::min(f, g), std::max(f, g)});
+        });
+    }
+    std::sort(pairs.begin(), pairs.end());
+    pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+    const double query_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ContactSet cs = detect_self_contacts_in<Bvh::k>(view, pairs, ds, &dstats);
+    dstats.traversal.seconds += query_seconds;
+    // Contacts of the previous pass among unchanged vertices still hold; the re-tested pairs may
+    // find some of them again with identical values, which the sort below removes.
+    const auto sort_start = std::chrono::steady_clock::now();
+    const auto& edges = m_primitives.edges();
+    for (const VertexTriangleContact& c : m_ccd_last.vt)
+        if (!moved[c.vertex] && !touches(c.triangle)) cs.vt.push_back(c);
+    for (const EdgeEdgeContact& c : m_ccd_last.ee) {
+        const auto& a = edges[c.edge_a];
+        const auto& b = edges[c.edge_b];
+        if (!moved[a[0]] && !moved[a[1]] && !moved[b[0]] && !moved[b[1]]) cs.ee.push_back(c);
+    }
+    auto vt_less = [](const VertexTriangleContact& x, const VertexTriangleContact& y) {
+        return std::make_pair(x.vertex, x.triangle) < std::make_pair(y.vertex, y.triangle);
+    };
+    auto vt_same = [](const VertexTriangleContact& x, const VertexTriangleContact& y) {
+        return x.vertex == y.vertex && x.triangle == y.triangle;
+    };
+    auto ee_less = [](const EdgeEdgeContact& x, const EdgeEdgeContact& y) {
+        return std::make_pair(x.edge_a, x.edge_b) < std::make_pair(y.edge_a, y.edge_b);
+    };
+    auto ee_same = [](const EdgeEdgeContact& x, const EdgeEdgeContact& y) { return x.edge_a == y.edge_a && x.edge_b == y.edge_b; };
+    std::sort(cs.vt.begin(), cs.vt.end(), vt_less);
+    cs.vt.erase(std::unique(cs.vt.begin(), cs.vt.end(), vt_same), cs.vt.end());
+    std::sort(cs.ee.begin(), cs.ee.end(), ee_less);
+    cs.ee.erase(std::unique(cs.ee.begin(), cs.ee.end(), ee_same), cs.ee.end());
+    dstats.sort_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - sort_start).count();
+    return cs;
+}
+
 void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par,
                                  std::vector<Stencil>& out, CollisionStats& stats) {
     out.clear();
@@ -130,8 +180,20 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     ds.thickness_m = thickness;
     ds.traversal.threads = par.threads;
     DetectionStats dstats;
-    const ContactSet cs = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, x0, x1}, ds,
-                                                        continuous ? m_ccd_estimate : m_proximity_estimate, &dstats);
+    const CollisionMeshView<Bvh::k> view{m_primitives, m_bvh, x0, x1};
+    const bool incremental = continuous && m_ccd_valid && m_ccd_x0.rows() == x0.rows() && m_ccd_x0 == x0;
+    ContactSet cs;
+    if (!incremental) {
+        cs = detect_self_contacts<Bvh::k>(view, ds, continuous ? m_ccd_estimate : m_proximity_estimate, &dstats);
+    } else {
+        cs = detect_incremental(view, ds, dstats);
+    }
+    if (continuous) {
+        m_ccd_valid = true;
+        m_ccd_x0 = x0;
+        m_ccd_x1 = x1;
+        m_ccd_last = cs;
+    }
     stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
     ScopedTimer t(stats.response);
     const MatX3i& tris = m_primitives.triangles();

@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "muslin/collision/bvh.hpp"
+#include "muslin/collision/detector.hpp"
 #include "muslin/collision/mesh_primitives.hpp"
 #include "muslin/collision/response.hpp"
 #include "muslin/collision/traversal.hpp"
@@ -81,6 +82,8 @@ private:
     };
     void detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par, std::vector<Stencil>& out,
                 CollisionStats& stats);
+    ContactSet detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
+                                  DetectionStats& dstats) const;
     /// Applies the velocity changes `u` - (x1 - x0) / h to the free vertices' x1 and v1.
     void commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const;
     /// Raises the stencil's relative normal velocity (of `u`) to at least `target`; returns the
@@ -99,6 +102,14 @@ private:
     /// A fold within a 2-ring crosses exactly such pairs, so they are tested here, every pass.
     std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
+    /// The CCD passes of one step (impulses, zones, freezing) move few vertices each.  A pass
+    /// after the first in a step (same x0) re-tests only triangle pairs with a vertex whose x1
+    /// changed since the previous pass, found by querying those triangles' volumes against the
+    /// refitted tree, and keeps the previous pass's contacts among unchanged vertices (a leaf
+    /// test depends only on its vertices' x0 and x1): the same contacts as a full traversal.
+    bool m_ccd_valid = false;
+    MatX3 m_ccd_x0, m_ccd_x1;  ///< positions the previous CCD pass tested
+    ContactSet m_ccd_last;     ///< its traversal's contacts (culled pairs are re-tested every pass)
 };
 
 }  // namespace muslin
