@@ -5,7 +5,7 @@ Writes OUT_DIR/dress.pc2 (one sample per frame, 24 fps), OUT_DIR/rest.obj (the d
 cache's vertex order) and OUT_DIR/mannequin.obj (the collider). In Blender: import both OBJs, add
 a Mesh Cache modifier (format PC2) to rest.obj pointing at dress.pc2, play the timeline.
 MUSLIN_EXAMPLE_QUICK=1 (set by the test suite) runs a tiny, fast version: 0.1 x the vertices,
-12 frames. Self-collision is not in the engine yet; the dress collides with the body only.
+12 frames. The dress collides with the body and with itself (self-collision is on by default).
 """
 import argparse
 import os
@@ -34,8 +34,7 @@ garment = dress(body, max(100, int(4500 * args.resolution_scale)))
 cloth = muslin.Cloth(garment["vertices"], garment["triangles"], material="cotton",
                      pinned=garment["pinned"], name="dress")
 collider = muslin.Collider(body["vertices"], body["triangles"], thickness_m=0.005, friction=0.5, name="mannequin")
-sim = muslin.Simulator(cloth, colliders=[collider], dt=1 / 240, substeps=10, threads=args.threads,
-                       self_collision=True)
+sim = muslin.Simulator(cloth, colliders=[collider], dt=1 / 240, substeps=10, threads=args.threads)
 setup = time.perf_counter() - setup
 print(f"dress {len(garment['vertices'])} vertices on mannequin {len(body['vertices'])} vertices; "
       f"{args.frames} frames x {sim.substeps} substeps, {args.threads} threads")

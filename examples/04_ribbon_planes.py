@@ -4,7 +4,7 @@ Run:  python examples/04_ribbon_planes.py [OUT_DIR] [--frames N] [--resolution-s
 Writes OUT_DIR/ribbon.pc2 (one sample per frame, 24 fps; 132 frames = 5.5 s), OUT_DIR/rest.obj
 (the ribbon, in the cache's vertex order) and one OBJ per collider (plane_1.obj, plane_2.obj,
 floor.obj). MUSLIN_EXAMPLE_QUICK=1 (set by the test suite) runs a coarse ribbon for 24 frames.
-Self-collision is not in the engine yet: the ribbon can pass through itself where it piles up.
+The ribbon collides with itself where it piles up (self-collision is on by default).
 """
 import argparse
 import os
@@ -32,8 +32,7 @@ scene = ribbon_planes(nx=max(3, round(11 * args.resolution_scale)), ny=max(10, r
 cloth = muslin.Cloth(scene["vertices"], scene["triangles"], material="cotton", name="ribbon")
 colliders = [muslin.Collider(c["vertices"], c["triangles"], thickness_m=0.005, friction=c["friction"], name=c["name"])
              for c in scene["colliders"]]
-sim = muslin.Simulator(cloth, colliders=colliders, dt=1 / 240, substeps=10, threads=args.threads,
-                       self_collision=True)
+sim = muslin.Simulator(cloth, colliders=colliders, dt=1 / 240, substeps=10, threads=args.threads)
 setup = time.perf_counter() - setup
 print(f"ribbon {len(scene['vertices'])} vertices, colliders {[c['name'] for c in scene['colliders']]}; "
       f"{args.frames} frames x {sim.substeps} substeps, {args.threads} threads")

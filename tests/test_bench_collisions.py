@@ -15,22 +15,21 @@ def test_bench_collisions_quick_json(tmp_path):
     result = run_muslin("bench", "collisions", "--quick", "--scale", "0.05", "--frames", "3", "--threads", "2",
                         "--json", str(out))
     assert result.returncode == 0, result.stderr
-    assert "simulator thread scaling" in result.stdout and "split strategies" in result.stdout
+    assert "ms per step" in result.stdout and "work-estimate error" in result.stdout
     data = json.loads(out.read_text())
     assert data["meta"]["threads"] == [1, 2]
     assert set(data["scenes"]) == {"dress", "ribbon"}
     for name, scene in data["scenes"].items():
         assert scene["cloth_vertices"] > 0 and scene["collider_vertices"] > 0 and scene["steps"] == 30
-        for t in ("1", "2"):
-            row = scene["threads"][t]
-            for phase in bench_collisions.COLL_PHASES:
-                assert finite(row["ms_per_step"][phase]) and finite(row["speedup_vs_1_thread"][phase]), (name, t, phase)
-            assert row["ms_per_step"]["step"] > 0
+        assert scene["identical_results"], name  # strategy and thread count never change the result
         assert set(scene["strategies"]) == set(bench_collisions.STRATEGIES)
-        for rows in scene["strategies"].values():
+        for strategy, rows in scene["strategies"].items():
             assert set(rows) == {"1", "2"}
-            for row in rows.values():
-                assert finite(row["traversal_ms_per_pass"]) and finite(row["mean_abs_estimate_error"])
+            for t, row in rows.items():
+                for phase in bench_collisions.COLL_PHASES:
+                    assert finite(row["ms_per_step"][phase]) and finite(row["speedup_vs_1_thread"][phase]), (name, t, phase)
+                assert row["ms_per_step"]["step"] > 0 and finite(row["coll_handling_vs_randomized"])
         ot = scene["over_time"]
         assert len(ot["time_s"]) == 3 and len(ot["estimate_error"]) == 3
-        assert all(finite(x) for key in ot for x in ot[key])
+        assert ot["estimate_error"][0] is None or finite(abs(ot["estimate_error"][0]))
+        assert all(finite(x) for key in ot if key != "estimate_error" for x in ot[key])

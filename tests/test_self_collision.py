@@ -176,3 +176,17 @@ def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected(
     sim, worst = run(V, F, frames=15)
     assert worst == 0, f"{worst} intersecting triangle pairs"
     assert sim.stats()["total_self_impacts"] > 0
+
+
+def test_fine_sheet_is_not_pushed_apart_in_its_own_plane():
+    # 2 mm cells: a vertex is ~1.4 mm from triangles of its 2-ring, inside the 3 mm self thickness.
+    # Those rest-state neighbours are not contacts; repelling them would stretch the falling sheet.
+    V, F = grid_sheet(0.06, 0.06, 30, 30, plane="xy")
+    runs = []
+    for self_collision in (False, True):
+        sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=self_collision)
+        for _ in range(3):
+            sim.advance_frame()
+        runs.append(np.array(sim.positions()))
+    assert sim.stats()["total_self_contacts"] == 0
+    assert np.array_equal(runs[0], runs[1])

@@ -8,23 +8,16 @@ Scenes (paper sec. 6.1, `muslin.scenes`):
     ribbon   `scenes.ribbon_planes`: the 0.05 m x 2.00 m ribbon (4,147 vertices) falling onto two
              inclined planes and the floor, 5.5 s
 
-Part 1, the simulator: one `muslin.Simulator` per thread count, stepped frame by frame in lockstep
-(order rotating each frame so load from other processes hits all alike). Reported per thread count:
-ms per step of "coll_handling" and its parts (refit, traversal, response) and of the whole step,
-and speedups vs 1 thread (same work: results are identical for any thread count). Over time (per
-frame, from the 1-thread run): coll_handling ms/step, proximity contacts and CCD impacts per step.
-
-Part 2, split strategies. The Simulator does not expose the traversal's split strategy (its
-SimulatorParams have none), so the strategies are measured directly on the detection layer, on the
-same states: after every substep of the 1-thread run, a k-DOP hierarchy of the cloth is refitted
-(margin = collider thickness) and traversed with `_engine.candidate_pairs_self` (ribbon:
-self-collision candidates, which the paper's Fig. 2 is about) or `_engine.candidate_pairs`
-(dress vs body) for every strategy (leftmost, randomized, work_estimate) x thread count, each with
-its own WorkEstimate carried from step to step. Reported: traversal ms per pass, speedup vs 1
-thread of the same strategy, tasks per pass, and over time the work-estimate error
-(estimated - actual) / actual of the work_estimate runs (the paper's Fig. 2; the per node pair
-error beside it). Self-collision response is not in the engine yet, so the ribbon passes through
-itself; the candidate counts are those of that motion.
+Every (split strategy x thread count) gets its own `muslin.Simulator` at default settings
+(self-collision on, `collision_strategy=...`), all stepped frame by frame in lockstep (the order
+rotating each frame so load from other processes hits all alike). Reported per strategy and thread
+count: ms per step of "coll_handling" and its parts (refit, traversal, response) and of the whole
+step, speedups vs 1 thread of the same strategy, each strategy's coll_handling time relative to
+"randomized", and OpenMP tasks per step. Results do not depend on the strategy or the thread count;
+the benchmark checks that all runs end with identical positions. Over time (per frame, from the
+work_estimate 1-thread run): coll_handling ms/step, collider contacts, self contacts and CCD impacts
+per step, and the work-estimate error (estimated - actual) / actual of the frame's full traversals
+(the paper's Fig. 2), with its median over the run.
 
 `run(args)` is the command; `measure(...)` returns the JSON document.
 """
@@ -95,111 +88,73 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
     result = {"meta": {"threads": threads, "quick": bool(quick), "scale": scale, "substeps": SUBSTEPS,
                        "dt": 1.0 / (FRAMES_PER_SECOND * SUBSTEPS), "hardware_threads": _engine.hardware_threads(),
                        "machine": platform.machine(), "python": platform.python_version(),
-                       "strategy_in_simulator": False},
+                       "strategies": list(STRATEGIES)},
               "scenes": {}}
+    configs = [(s, th) for s in STRATEGIES for th in threads]
     for key in ("dress", "ribbon"):
         n_frames = frames or (QUICK_FRAMES if quick else SCENE_FRAMES)[key]
         data = build_scene(key, scale)
         v, t, pinned = data["cloth"]
         sims = {}
-        for th in threads:
+        for strategy, th in configs:
             cloth = muslin.Cloth(v, t, material="cotton", pinned=pinned, name=key)
             colliders = [muslin.Collider(cv, ct, thickness_m=THICKNESS_M, friction=data["friction"], name=name)
                          for cv, ct, name in data["colliders"]]
-            sims[th] = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"], substeps=SUBSTEPS,
-                                        threads=th)
+            sims[strategy, th] = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"],
+                                                  substeps=SUBSTEPS, threads=th, collision_strategy=strategy)
         log(f"{key}: cloth {len(v)} vertices, colliders {sum(len(c[0]) for c in data['colliders'])} vertices, "
-            f"{n_frames} frames, threads {threads}")
-        # Detection-layer runs of every strategy x threads on the 1-thread simulator's states.
-        cloth_bvh = _engine.KDopBvh(v, t)
-        body_bvh = None
-        if key == "dress":
-            cv, ct, _ = data["colliders"][0]
-            body_bvh = _engine.KDopBvh(cv, ct)
-            body_bvh.refit(cv, margin_m=0.0)
-        configs = [(s, th) for s in STRATEGIES for th in threads]
-        estimates = {c: _engine.WorkEstimate() for c in configs}
-        strat = {c: {"seconds": [], "tasks": [], "estimate_error": [], "node_estimate_error": [], "pairs": []}
-                 for c in configs}
-        actual_work = []
-        per_frame = {th: {p: [] for p in COLL_PHASES} for th in threads}
-        over_time = {"time_s": [], "contacts_per_step": [], "ccd_impacts_per_step": [], "coll_handling_ms_per_step": [],
-                     "estimate_error": [], "node_estimate_error": [], "candidate_pairs": []}
+            f"{n_frames} frames, strategies {list(STRATEGIES)} x threads {threads}")
+        totals = {c: {p: 0.0 for p in COLL_PHASES + ("traversal_tasks",)} for c in configs}
+        over_time = {"time_s": [], "contacts_per_step": [], "self_contacts_per_step": [], "ccd_impacts_per_step": [],
+                     "self_impacts_per_step": [], "coll_handling_ms_per_step": [], "estimate_error": []}
+        reference = ("work_estimate", 1)
         for frame in range(n_frames):
-            order = threads[frame % len(threads):] + threads[:frame % len(threads)]
-            frame_err, frame_node_err, frame_pairs = [], [], []
-            for th in order:
-                sim = sims[th]
+            shift = frame % len(configs)
+            for c in configs[shift:] + configs[:shift]:
+                sim = sims[c]
                 before = sim.stats()
-                if th != 1:
-                    sim.advance_frame()
-                else:
-                    for _ in range(SUBSTEPS):
-                        sim.step()
-                        x = np.array(sim.positions(0))
-                        cloth_bvh.refit(x, margin_m=THICKNESS_M)
-                        for c in configs:
-                            s_name, s_threads = c
-                            strategy = getattr(_engine.SplitStrategy, s_name)
-                            if body_bvh is None:
-                                pairs, st = _engine.candidate_pairs_self(cloth_bvh, estimates[c], strategy, s_threads)
-                            else:
-                                pairs, st = _engine.candidate_pairs(cloth_bvh, body_bvh, estimates[c], strategy, s_threads)
-                            rec = strat[c]
-                            rec["seconds"].append(st["traversal_seconds"])
-                            rec["tasks"].append(st["tasks"])
-                            rec["estimate_error"].append(st["estimate_error"])
-                            rec["node_estimate_error"].append(st["node_estimate_error"])
-                            if c == ("work_estimate", 1):
-                                frame_err.append(st["estimate_error"])
-                                frame_node_err.append(st["node_estimate_error"])
-                                frame_pairs.append(len(pairs))
-                                actual_work.append(st["actual_work"])
+                sim.advance_frame()
                 after = sim.stats()
-                for p in COLL_PHASES:
-                    per_frame[th][p].append(after[f"total_{p}"] - before[f"total_{p}"])
-                if th == 1:
+                delta = {k: after[f"total_{k}"] - before[f"total_{k}"] for k in
+                         COLL_PHASES + ("traversal_tasks", "contacts", "self_contacts", "ccd_impacts", "self_impacts",
+                                        "estimated_work", "estimated_actual_work")}
+                for p in totals[c]:
+                    totals[c][p] += delta[p]
+                if c == reference:
                     over_time["time_s"].append(sim.time)
-                    over_time["contacts_per_step"].append((after["total_contacts"] - before["total_contacts"]) / SUBSTEPS)
-                    over_time["ccd_impacts_per_step"].append(
-                        (after["total_ccd_impacts"] - before["total_ccd_impacts"]) / SUBSTEPS)
-                    over_time["coll_handling_ms_per_step"].append(
-                        1e3 * (after["total_coll_handling"] - before["total_coll_handling"]) / SUBSTEPS)
-            over_time["estimate_error"].append(float(np.mean(np.abs(frame_err[1:] if frame == 0 else frame_err))))
-            over_time["node_estimate_error"].append(
-                float(np.mean(frame_node_err[1:] if frame == 0 else frame_node_err)))
-            over_time["candidate_pairs"].append(float(np.mean(frame_pairs)))
+                    for name in ("contacts", "self_contacts", "ccd_impacts", "self_impacts"):
+                        over_time[f"{name}_per_step"].append(delta[name] / SUBSTEPS)
+                    over_time["coll_handling_ms_per_step"].append(1e3 * delta["coll_handling"] / SUBSTEPS)
+                    actual = delta["estimated_actual_work"]
+                    over_time["estimate_error"].append(
+                        (delta["estimated_work"] - actual) / actual if actual > 0 else None)
+            if frame % max(1, n_frames // 6) == 0:
+                log(f"{key}: frame {frame + 1}/{n_frames}")
         steps = n_frames * SUBSTEPS
-        sim_rows = {}
-        for th in threads:
-            ms = {p: 1e3 * sum(per_frame[th][p]) / steps for p in COLL_PHASES}
-            sim_rows[str(th)] = {"ms_per_step": ms,
-                                 "speedup_vs_1_thread": {p: _ratio(sum(per_frame[1][p]), sum(per_frame[th][p]))
-                                                         for p in COLL_PHASES},
-                                 "coll_share_of_step": _ratio(ms["coll_handling"], ms["step"])}
-        strat_rows = {}
-        for s_name in STRATEGIES:
-            strat_rows[s_name] = {}
-            base = np.sum(strat[(s_name, 1)]["seconds"][1:])
+        strategy_rows = {}
+        for strategy in STRATEGIES:
+            rows = {}
             for th in threads:
-                rec = strat[(s_name, th)]
-                secs = np.asarray(rec["seconds"][1:])  # the first pass has no estimate
-                errors = np.abs(np.asarray(rec["estimate_error"][1:]))
-                strat_rows[s_name][str(th)] = {
-                    "traversal_ms_per_pass": 1e3 * float(secs.mean()) if len(secs) else 0.0,
-                    "speedup_vs_1_thread": _ratio(base, float(secs.sum())),
-                    "tasks_per_pass": float(np.mean(rec["tasks"])),
-                    "mean_abs_estimate_error": float(errors.mean()) if len(errors) else 0.0,
-                    "max_abs_estimate_error": float(errors.max()) if len(errors) else 0.0,
-                    "mean_node_estimate_error": float(np.mean(rec["node_estimate_error"][1:] or [0.0])),
+                tot = totals[strategy, th]
+                ms = {p: 1e3 * tot[p] / steps for p in COLL_PHASES}
+                rows[str(th)] = {
+                    "ms_per_step": ms,
+                    "speedup_vs_1_thread": {p: _ratio(totals[strategy, 1][p], tot[p]) for p in COLL_PHASES},
+                    "coll_handling_vs_randomized": _ratio(tot["coll_handling"], totals["randomized", th]["coll_handling"]),
+                    "tasks_per_step": tot["traversal_tasks"] / steps,
+                    "coll_share_of_step": _ratio(ms["coll_handling"], ms["step"]),
                 }
+            strategy_rows[strategy] = rows
+        final = {c: np.array(sims[c].positions(0)) for c in configs}
+        identical = all(np.array_equal(final[c], final[reference]) for c in configs)
+        errors = [abs(e) for e in over_time["estimate_error"] if e is not None]
         result["scenes"][key] = {
             "cloth_vertices": int(len(v)),
             "collider_vertices": int(sum(len(c[0]) for c in data["colliders"])),
             "frames": n_frames, "steps": steps,
-            "detection": "cloth self (candidate_pairs_self)" if key == "ribbon" else "cloth vs body (candidate_pairs)",
-            "threads": sim_rows, "strategies": strat_rows, "over_time": over_time,
-            "mean_actual_work_per_pass": float(np.mean(actual_work)) if actual_work else 0.0,
+            "strategies": strategy_rows, "over_time": over_time,
+            "median_abs_estimate_error": float(np.median(errors)) if errors else None,
+            "identical_results": bool(identical),
         }
     return result
 
@@ -213,31 +168,28 @@ def format_report(result: dict) -> str:
     for key, sc in result["scenes"].items():
         lines.append("")
         lines.append(f"== {key}: cloth {sc['cloth_vertices']} vertices, colliders {sc['collider_vertices']} vertices, "
-                     f"{sc['frames']} frames ({sc['steps']} steps)")
-        lines.append("simulator thread scaling (ms per step; speedup vs 1 thread):")
-        lines.append(f"  {'threads':>7} " + " ".join(f"{p:>22}" for p in COLL_PHASES) + "  coll share")
-        for th, row in sc["threads"].items():
-            cells = " ".join(f"{row['ms_per_step'][p]:10.3f} ({row['speedup_vs_1_thread'][p]:5.2f}x)   "
-                             for p in COLL_PHASES)
-            lines.append(f"  {th:>7} {cells} {row['coll_share_of_step']:6.1%}")
-        lines.append(f"split strategies on the detection layer, {sc['detection']}, one pass per step "
-                     f"(~{sc['mean_actual_work_per_pass']:.0f} tests per pass):")
-        lines.append(f"  {'strategy':<14}{'threads':>7} {'ms/pass':>9} {'speedup':>8} {'tasks':>8} "
-                     f"{'|est err| mean':>15} {'max':>8} {'node err':>9}")
-        for s_name, rows in sc["strategies"].items():
+                     f"{sc['frames']} frames ({sc['steps']} steps); all runs identical: "
+                     f"{'yes' if sc['identical_results'] else 'NO'}")
+        lines.append("ms per step (speedup vs 1 thread of the same strategy); coll_handling vs randomized; tasks/step:")
+        lines.append(f"  {'strategy':<14}{'threads':>7} " + " ".join(f"{p:>22}" for p in COLL_PHASES)
+                     + "  vs rand  tasks  coll share")
+        for strategy, rows in sc["strategies"].items():
             for th, row in rows.items():
-                lines.append(f"  {s_name:<14}{th:>7} {row['traversal_ms_per_pass']:9.3f} "
-                             f"{row['speedup_vs_1_thread']:7.2f}x {row['tasks_per_pass']:8.1f} "
-                             f"{row['mean_abs_estimate_error']:14.2%} {row['max_abs_estimate_error']:8.2%} "
-                             f"{row['mean_node_estimate_error']:8.2%}")
+                cells = " ".join(f"{row['ms_per_step'][p]:10.3f} ({row['speedup_vs_1_thread'][p]:5.2f}x)   "
+                                 for p in COLL_PHASES)
+                lines.append(f"  {strategy:<14}{th:>7} {cells} {row['coll_handling_vs_randomized']:6.2f} "
+                             f"{row['tasks_per_step']:6.1f} {row['coll_share_of_step']:6.1%}")
         ot = sc["over_time"]
-        lines.append("over time (1 thread): t, contacts/step, CCD impacts/step, coll_handling ms/step, "
-                     "candidate pairs, work-estimate error (Fig. 2), node error")
+        median = sc["median_abs_estimate_error"]
+        lines.append("over time (work_estimate, 1 thread): t, contacts/step, self contacts/step, CCD impacts/step, "
+                     "self impacts/step, coll_handling ms/step, work-estimate error (Fig. 2); median |error| "
+                     + ("n/a" if median is None else f"{median:.2%}"))
         every = max(1, len(ot["time_s"]) // 12)
         for k in range(0, len(ot["time_s"]), every):
-            lines.append(f"  {ot['time_s'][k]:5.2f} s {ot['contacts_per_step'][k]:8.1f} {ot['ccd_impacts_per_step'][k]:7.1f} "
-                         f"{ot['coll_handling_ms_per_step'][k]:9.3f} {ot['candidate_pairs'][k]:9.0f} "
-                         f"{ot['estimate_error'][k]:8.2%} {ot['node_estimate_error'][k]:8.2%}")
+            err = ot["estimate_error"][k]
+            lines.append(f"  {ot['time_s'][k]:5.2f} s {ot['contacts_per_step'][k]:8.1f} {ot['self_contacts_per_step'][k]:9.1f} "
+                         f"{ot['ccd_impacts_per_step'][k]:7.1f} {ot['self_impacts_per_step'][k]:7.1f} "
+                         f"{ot['coll_handling_ms_per_step'][k]:9.3f} " + ("     n/a" if err is None else f"{err:8.2%}"))
     return "\n".join(lines)
 
 

@@ -328,6 +328,7 @@ def _measure_scene(spec: SceneSpec, threads: list[int], log) -> dict:
             cg_max_iterations=spec.cg_max_iterations,
             preconditioner=config.preconditioner,
             precision=config.precision,
+            self_collision=False,  # this benchmark times the solver; the scenes never touch themselves
         )
         runs.append(Run(config, sim))
 

@@ -131,17 +131,22 @@ class Simulator:
     self_collision: cloth-cloth response (self contact and contact between the scene's cloths):
     repulsion impulses within ``self_thickness_m`` (metres, default 3 mm) before each step, CCD
     stopping impulses after it, then rigid impact zones and a freeze to the step's start as the
-    fail-safe, so no cloth-cloth crossing survives a step.  Off by default (see docs).
+    fail-safe, so no cloth-cloth crossing survives a step.  On by default; turn it off for cloth
+    that cannot touch itself, to save its time.
     self_impulse_iterations / self_zone_iterations: CCD passes of stopping impulses, then of rigid
     impact zones, before the final freeze (0 skips a stage; the freeze always runs).
+    collision_strategy: how the BVH traversals split into parallel tasks (paper sec. 5):
+    "work_estimate" (default: guided by each node pair's work in the previous step),
+    "randomized" or "leftmost".  Results are identical for all three; only the time differs.
     """
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
                  gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
                  cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
                  ssor_omega: float = 1.0, precision: str = "float32", colliders: Sequence[Collider] = (),
-                 contact_stiffness: float = 10.0, impulse_iterations: int = 4, self_collision: bool = False,
-                 self_thickness_m: float = 0.003, self_impulse_iterations: int = 4, self_zone_iterations: int = 16):
+                 contact_stiffness: float = 10.0, impulse_iterations: int = 4, self_collision: bool = True,
+                 self_thickness_m: float = 0.003, self_impulse_iterations: int = 4, self_zone_iterations: int = 16,
+                 collision_strategy: str = "work_estimate"):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -175,7 +180,8 @@ class Simulator:
                                          self_collision=bool(self_collision),
                                          self_thickness_m=float(self_thickness_m),
                                          self_impulse_iterations=int(self_impulse_iterations),
-                                         self_zone_iterations=int(self_zone_iterations))
+                                         self_zone_iterations=int(self_zone_iterations),
+                                         collision_strategy=str(collision_strategy))
         self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
                                          [c._desc() for c in self.colliders])
 
@@ -291,6 +297,8 @@ class Simulator:
         for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step",
                     "cg_iterations", "coll_handling", "coll_refit", "coll_traversal", "coll_response", "contacts",
                     "ccd_impacts", "failsafe_projected", "failsafe_frozen", "self_contacts", "self_impacts",
-                    "impact_zones", "self_frozen"):
+                    "impact_zones", "self_frozen", "bv_tests", "leaf_tests", "traversal_tasks", "estimated_work",
+                    "estimated_actual_work"):
             stats[f"total_{key}"] = totals[key]
+        stats["total_work_estimate_error"] = totals["work_estimate_error"]
         return stats

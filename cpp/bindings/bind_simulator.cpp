@@ -41,6 +41,12 @@ py::dict stats_dict(const StepStats& s) {
     d["self_impacts"] = s.self_impacts;
     d["impact_zones"] = s.impact_zones;
     d["self_frozen"] = s.self_frozen;
+    d["bv_tests"] = s.bv_tests;
+    d["leaf_tests"] = s.leaf_tests;
+    d["traversal_tasks"] = s.traversal_tasks;
+    d["estimated_work"] = s.estimated_work;
+    d["estimated_actual_work"] = s.estimated_actual_work;
+    d["work_estimate_error"] = s.work_estimate_error();
     return d;
 }
 
@@ -79,8 +85,11 @@ void define_simulator(py::module_& m) {
                          int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
                          const std::string& precision, double contact_stiffness, double contact_stick_damping,
                          double ccd_thickness_fraction, int impulse_iterations, bool self_collision,
-                         double self_thickness_m, int self_impulse_iterations, int self_zone_iterations) {
+                         double self_thickness_m, int self_impulse_iterations, int self_zone_iterations,
+                         const std::string& collision_strategy) {
                  SimulatorParams p;
+                 p.collision.traversal.strategy = split_strategy_from_name(collision_strategy);
+                 p.self_collision.traversal.strategy = p.collision.traversal.strategy;
                  p.self_collision.enabled = self_collision;
                  p.self_collision.thickness_m = self_thickness_m;
                  p.self_collision.impulse_iterations = self_impulse_iterations;
@@ -119,7 +128,8 @@ void define_simulator(py::module_& m) {
              py::arg("self_collision") = SelfCollisionSettings{}.enabled,
              py::arg("self_thickness_m") = SelfCollisionSettings{}.thickness_m,
              py::arg("self_impulse_iterations") = SelfCollisionSettings{}.impulse_iterations,
-             py::arg("self_zone_iterations") = SelfCollisionSettings{}.zone_iterations)
+             py::arg("self_zone_iterations") = SelfCollisionSettings{}.zone_iterations,
+             py::arg("collision_strategy") = split_strategy_name(TraversalSettings{}.strategy))
         .def_readonly("dt", &SimulatorParams::dt)
         .def_readonly("substeps", &SimulatorParams::substeps)
         .def_readonly("gravity", &SimulatorParams::gravity)
@@ -136,6 +146,7 @@ void define_simulator(py::module_& m) {
         .def_property_readonly("impulse_iterations", [](const SimulatorParams& p) { return p.collision.impulse_iterations; })
         .def_property_readonly("self_collision", [](const SimulatorParams& p) { return p.self_collision.enabled; })
         .def_property_readonly("self_thickness_m", [](const SimulatorParams& p) { return p.self_collision.thickness_m; })
+        .def_property_readonly("collision_strategy", [](const SimulatorParams& p) { return split_strategy_name(p.collision.traversal.strategy); })
         .def_property_readonly("precision", [](const SimulatorParams& p) { return p.single_precision ? "float32" : "float64"; });
 
     py::class_<Simulator>(m, "Simulator")

@@ -92,12 +92,13 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
         ds.mode = DetectionMode::proximity;
         ds.thickness_m = col.thickness();
         ds.edge_edge = false;  // no edge-edge response yet
+        ds.traversal = m_settings.traversal;
         ds.traversal.threads = par.threads;
         DetectionStats dstats;
         const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x0},
                                                        {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
                                                        m_proximity_estimate[c], &dstats);
-        stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+        stats.add(dstats);
         ScopedTimer t(stats.response);
         for (const VertexTriangleContact& k : cs.vt)
             contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
@@ -190,12 +191,13 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         ds.mode = DetectionMode::continuous;
         ds.thickness_m = m_settings.ccd_thickness_fraction * col.thickness();
         ds.triangle_vertex = ds.edge_edge = false;  // impulses act on cloth vertices vs collider faces only
+        ds.traversal = m_settings.traversal;
         ds.traversal.threads = par.threads;
         DetectionStats dstats;
         const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
                                                        {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
                                                        m_ccd_estimate[c], &dstats);
-        stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+        stats.add(dstats);
         for (const VertexTriangleContact& k : cs.vt)
             if (free[k.vertex]) out.push_back({k.vertex, c, k.triangle, k.weights, k.normal});
     }

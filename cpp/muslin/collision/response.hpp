@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "muslin/collision/collider.hpp"
+#include "muslin/collision/detector.hpp"
 #include "muslin/collision/traversal.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -25,6 +26,9 @@ struct CollisionSettings {
     double ccd_thickness_fraction = 0.1;
     /// Passes of stopping impulses, each re-running CCD on the corrected motion, before the fail-safe.
     int impulse_iterations = 4;
+    /// Split strategy, seed and work threshold of the BVH traversals (paper sec. 5; threads are
+    /// the simulator's).  Results do not depend on them, only the time does.
+    TraversalSettings traversal;
 
     void validate() const;
 };
@@ -41,7 +45,21 @@ struct CollisionStats {
     int self_impacts = 0;       ///< cloth-cloth CCD impacts after the solve (first pass)
     int impact_zones = 0;       ///< rigid impact zones of the fail-safe (last zone pass)
     int self_frozen = 0;        ///< cloth-cloth fail-safe: vertices held at x0
+    /// Traversal work of the step's passes: BV and leaf tests, OpenMP tasks, and for the full
+    /// traversals that had a previous pass's estimate, the estimated and actual work (paper Fig. 2).
+    std::int64_t bv_tests = 0, leaf_tests = 0, tasks = 0, estimated_work = 0, estimated_actual = 0;
     double total() const { return refit + traversal + response; }
+    /// Adds one detection pass's time and work.
+    void add(const DetectionStats& d) {
+        traversal += d.traversal.seconds + d.sort_seconds;
+        bv_tests += d.traversal.bv_tests;
+        leaf_tests += d.traversal.leaf_tests;
+        tasks += d.traversal.tasks;
+        if (d.traversal.estimated_work > 0) {
+            estimated_work += d.traversal.estimated_work;
+            estimated_actual += d.traversal.actual_work;
+        }
+    }
 };
 
 /// Cloth-vs-collider response for one scene: the cloth hierarchy over all cloths' triangles, the

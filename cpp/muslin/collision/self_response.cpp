@@ -115,6 +115,27 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
             if (!tested) m_culled_ee.push_back({e, o});
         }
     }
+    // Pairs already within the thickness in the rest shape (fine meshes: a vertex and a triangle of
+    // its 2-ring can be closer than 3 mm) are neighbours, not contacts: repelling them would push the
+    // cloth apart in its own plane.  They are left out of the repulsion; CCD still keeps them from
+    // crossing.
+    const MatX3& rest = model.rest();
+    m_bvh.refit(rest, 0.5 * m_settings.thickness_m);
+    DetectionSettings ds;
+    ds.thickness_m = m_settings.thickness_m;
+    WorkEstimate scratch;
+    const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
+    for (const VertexTriangleContact& c : close.vt) m_rest_close_vt.push_back({c.vertex, c.triangle});
+    for (const EdgeEdgeContact& c : close.ee) m_rest_close_ee.push_back({c.edge_a, c.edge_b});
+    auto p = [&](Index i) { return Vec3(rest.row(i).transpose()); };
+    for (const auto& [v, f] : m_culled_vt)
+        if (point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2))).distance <= ds.thickness_m)
+            m_rest_close_vt.push_back({v, f});
+    for (const auto& [ea, eb] : m_culled_ee)
+        if (edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1])).distance <= ds.thickness_m)
+            m_rest_close_ee.push_back({ea, eb});
+    std::sort(m_rest_close_vt.begin(), m_rest_close_vt.end());
+    std::sort(m_rest_close_ee.begin(), m_rest_close_ee.end());
 }
 
 ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
@@ -178,6 +199,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     DetectionSettings ds;
     ds.mode = continuous ? DetectionMode::continuous : DetectionMode::proximity;
     ds.thickness_m = thickness;
+    ds.traversal = m_settings.traversal;
     ds.traversal.threads = par.threads;
     DetectionStats dstats;
     const CollisionMeshView<Bvh::k> view{m_primitives, m_bvh, x0, x1};
@@ -188,13 +210,21 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     } else {
         cs = detect_incremental(view, ds, dstats);
     }
+    if (!continuous && !(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
+        cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(),
+                                   [&](const VertexTriangleContact& c) { return rest_close_vt(c.vertex, c.triangle); }),
+                    cs.vt.end());
+        cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(),
+                                   [&](const EdgeEdgeContact& c) { return rest_close_ee(c.edge_a, c.edge_b); }),
+                    cs.ee.end());
+    }
     if (continuous) {
         m_ccd_valid = true;
         m_ccd_x0 = x0;
         m_ccd_x1 = x1;
         m_ccd_last = cs;
     }
-    stats.traversal += dstats.traversal.seconds + dstats.sort_seconds;
+    stats.add(dstats);
     ScopedTimer t(stats.response);
     const MatX3i& tris = m_primitives.triangles();
     const auto& edges = m_primitives.edges();
@@ -220,7 +250,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
             if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
         } else {
             const PointTriangleProximity r = point_triangle_proximity(p0(v), p0(a), p0(b), p0(c));
-            if (r.distance <= thickness)
+            if (r.distance <= thickness && !rest_close_vt(v, f))
                 out.push_back({{v, a, b, c}, {1.0, -r.weights[0], -r.weights[1], -r.weights[2]}, r.normal, r.distance});
         }
     }
@@ -235,7 +265,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
             dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;
         } else {
             const EdgeEdgeProximity r = edge_edge_proximity(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]));
-            if (!(r.distance <= thickness)) continue;
+            if (!(r.distance <= thickness) || rest_close_ee(ea, eb)) continue;
             dist = r.distance, s = r.weights[0], u = r.weights[1], n = r.normal;
         }
         out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});

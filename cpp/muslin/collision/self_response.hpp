@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <array>
 #include <vector>
 
@@ -12,11 +13,12 @@
 namespace muslin {
 
 /// Controls of the cloth-cloth (self and cloth-vs-cloth) response, after Bridson, Fedkiw, Anderson
-/// 2002 (BFA02) sec. 7.2-7.4.  Off by default: it is robust in the tested scenes (folded sheets,
-/// a ribbon piling up on a floor) but the fail-safe can freeze or rigidify parts of the cloth in
-/// a step, which is visible in heavily crumpled scenes; turn it on per scene.
+/// 2002 (BFA02) sec. 7.2-7.4.  On by default, so no cloth-cloth crossing survives a step; the
+/// fail-safe can rigidify or freeze small parts of the cloth for a step in heavily crumpled
+/// scenes (counted in StepStats: impact_zones, self_frozen).  Turn it off for cloth that cannot
+/// touch itself, to save the time.
 struct SelfCollisionSettings {
-    bool enabled = false;
+    bool enabled = true;
     /// Cloth-cloth contact thickness: proximity within this distance is repelled before the solve.
     double thickness_m = 0.003;
     /// CCD thickness as a fraction of thickness_m (impacts are crossings within this distance).
@@ -28,6 +30,8 @@ struct SelfCollisionSettings {
     int impulse_iterations = 4;
     /// Rigid impact zone passes (each re-detecting) before the final freeze to x0.
     int zone_iterations = 16;
+    /// Split strategy, seed and work threshold of the BVH traversals (threads are the simulator's).
+    TraversalSettings traversal;
 
     void validate() const;
 };
@@ -101,6 +105,14 @@ private:
     /// boundary vertex whose triangles all contain the neighbour a 2-ring triangle also holds).
     /// A fold within a 2-ring crosses exactly such pairs, so they are tested here, every pass.
     std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
+    /// Pairs within thickness_m in the rest shape (sorted): neighbours, left out of the repulsion.
+    std::vector<std::array<Index, 2>> m_rest_close_vt, m_rest_close_ee;
+    bool rest_close_vt(Index v, Index f) const {
+        return std::binary_search(m_rest_close_vt.begin(), m_rest_close_vt.end(), std::array<Index, 2>{v, f});
+    }
+    bool rest_close_ee(Index a, Index b) const {
+        return std::binary_search(m_rest_close_ee.begin(), m_rest_close_ee.end(), std::array<Index, 2>{a, b});
+    }
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
     /// The CCD passes of one step (impulses, zones, freezing) move few vertices each.  A pass
     /// after the first in a step (same x0) re-tests only triangle pairs with a vertex whose x1

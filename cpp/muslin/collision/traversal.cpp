@@ -1,4 +1,7 @@
 #include "muslin/collision/traversal.hpp"
+#include "muslin/common/parallel.hpp"
+
+#include <stdexcept>
 
 #include <omp.h>
 
@@ -9,6 +12,23 @@
 #include <deque>
 
 namespace muslin {
+
+SplitStrategy split_strategy_from_name(const std::string& name) {
+    if (name == "leftmost") return SplitStrategy::leftmost;
+    if (name == "randomized") return SplitStrategy::randomized;
+    if (name == "work_estimate") return SplitStrategy::work_estimate;
+    throw std::invalid_argument("collision_strategy must be 'work_estimate', 'randomized' or 'leftmost'; got '" + name + "'");
+}
+
+const char* split_strategy_name(SplitStrategy strategy) {
+    switch (strategy) {
+        case SplitStrategy::leftmost: return "leftmost";
+        case SplitStrategy::randomized: return "randomized";
+        case SplitStrategy::work_estimate: return "work_estimate";
+    }
+    return "?";
+}
+
 
 std::int64_t WorkEstimate::lookup(Index a, Index b) const {
     const std::uint64_t k = key(a, b);
@@ -70,7 +90,11 @@ public:
     std::int64_t run() {
         Frame root;  // sentinel: collects the total, never recorded
         root.pending.store(1);
-        const int threads = static_cast<int>(m_threads.size());
+        // Never more threads than processors (spinning tasks on a shared core stall everyone), and
+        // one thread when the previous pass was too small to be worth a team.
+        int threads = std::min(static_cast<int>(m_threads.size()), hardware_threads());
+        if (!m_previous.empty() && m_previous.total() < 4 * m_threshold) threads = 1;
+        m_parallel = threads > 1;
 #pragma omp parallel num_threads(threads) if (threads > 1)
 #pragma omp single
         run_task(Entry{0, 0, &root});
@@ -225,7 +249,7 @@ private:
                 if (i == now) continue;
                 const Entry c{ch.pair[i][0], ch.pair[i][1], f};
                 const bool spawn = m_use_estimate ? est[i] >= m_threshold : big[i];
-                if (spawn && m_threads.size() > 1) {
+                if (spawn && m_parallel) {
                     ++ts.tasks;
 #pragma omp task firstprivate(c)
                     run_task(c);
@@ -244,6 +268,7 @@ private:
     const WorkEstimate& m_previous;
     const LeafVisitor& m_visit;
     std::vector<ThreadState> m_threads;
+    bool m_parallel = false;
     std::int64_t m_threshold;
     bool m_use_estimate;
 };

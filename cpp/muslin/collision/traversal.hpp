@@ -2,6 +2,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -23,6 +24,10 @@ enum class SplitStrategy {
     /// if its previous-pass work reaches work_threshold.
     work_estimate,
 };
+
+/// "leftmost", "randomized" or "work_estimate"; throws std::invalid_argument naming the choices.
+SplitStrategy split_strategy_from_name(const std::string& name);
+const char* split_strategy_name(SplitStrategy strategy);
 
 struct TraversalSettings {
     SplitStrategy strategy = SplitStrategy::work_estimate;

@@ -258,7 +258,17 @@ void Simulator::step(const MatX3* pin_targets) {
     stats.self_impacts = coll.self_impacts;
     stats.impact_zones = coll.impact_zones;
     stats.self_frozen = coll.self_frozen;
+    stats.bv_tests = coll.bv_tests;
+    stats.leaf_tests = coll.leaf_tests;
+    stats.traversal_tasks = coll.tasks;
+    stats.estimated_work = coll.estimated_work;
+    stats.estimated_actual_work = coll.estimated_actual;
     m_last = stats;
+    m_total.bv_tests += stats.bv_tests;
+    m_total.leaf_tests += stats.leaf_tests;
+    m_total.traversal_tasks += stats.traversal_tasks;
+    m_total.estimated_work += stats.estimated_work;
+    m_total.estimated_actual_work += stats.estimated_actual_work;
     m_total.coll_handling += stats.coll_handling;
     m_total.coll_refit += stats.coll_refit;
     m_total.coll_traversal += stats.coll_traversal;

@@ -56,6 +56,16 @@ struct StepStats {
     int self_impacts = 0;        ///< cloth-cloth CCD impacts after the solve (first pass)
     int impact_zones = 0;        ///< rigid impact zones of the cloth-cloth fail-safe
     int self_frozen = 0;         ///< vertices the cloth-cloth fail-safe held at x0
+    /// Traversal work (paper sec. 5): k-DOP and leaf tests and OpenMP tasks of all passes; and over
+    /// the full traversals that had an estimate from the previous step, the estimated and actual
+    /// work (tests), whose relative difference is the paper's Fig. 2 work-estimate error.
+    std::int64_t bv_tests = 0, leaf_tests = 0, traversal_tasks = 0, estimated_work = 0, estimated_actual_work = 0;
+    /// (estimated_work - estimated_actual_work) / estimated_actual_work; 0 without an estimate.
+    double work_estimate_error() const {
+        return estimated_actual_work > 0
+                   ? static_cast<double>(estimated_work - estimated_actual_work) / static_cast<double>(estimated_actual_work)
+                   : 0.0;
+    }
 };
 
 /// Everything a simulation carries from one frame to the next, so a run restored from it at a
