@@ -161,3 +161,33 @@ def test_scripted_collider_lifts_the_sheet_resting_on_it():
     for _ in range(3):  # no new target: the floor stays where it is
         sim.advance_frame()
     assert sim.positions()[:, 2].min() > lift * 12
+
+
+def ridge(half_width=0.01, height=0.1, length=0.4):
+    """A closed tent-shaped prism along y whose sharp top edge (z = 0) is its only feature."""
+    y0, y1 = -length / 2, length / 2
+    V = np.array([[0, y0, 0], [-half_width, y0, -height], [half_width, y0, -height],
+                  [0, y1, 0], [-half_width, y1, -height], [half_width, y1, -height]], float)
+    F = np.array([[0, 2, 1], [3, 4, 5], [0, 1, 4], [0, 4, 3], [0, 3, 5], [0, 5, 2], [1, 2, 5], [1, 5, 4]], np.int32)
+    return V, F
+
+
+def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it():
+    # 7.5 cm cells and the ridge's edge midway between two vertex columns: no cloth vertex ever
+    # meets a ridge face, so only the edge-edge and ridge-vertex impacts can hold the sheet.
+    from tri_tri import intersecting_triangle_pairs
+
+    RV, RF = ridge()
+    V, F = grid_sheet(0.3, 0.3, 4, 4, origin=(-0.1125, -0.15, 0.02), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
+                           colliders=[muslin.Collider(RV, RF, thickness_m=THICKNESS, friction=0.5, name="ridge")])
+    X_all_F = np.vstack([F, RF + len(V)])
+    for frame in range(24):
+        sim.advance_frame()
+        X = np.vstack([sim.positions(), RV])
+        pairs = intersecting_triangle_pairs(X, X_all_F)
+        crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
+        assert not crossing, f"frame {frame + 1}: cloth crosses the ridge at triangle pairs {crossing[:5]}"
+    stats = sim.stats()
+    assert stats["total_ccd_impacts"] > 0
+    assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"

@@ -91,7 +91,7 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
         DetectionSettings ds;
         ds.mode = DetectionMode::proximity;
         ds.thickness_m = col.thickness();
-        ds.edge_edge = false;  // no edge-edge response yet
+        ds.edge_edge = false;  // edge-edge contacts are stopped by the CCD impulses after the solve
         ds.traversal = m_settings.traversal;
         ds.traversal.threads = par.threads;
         DetectionStats dstats;
@@ -177,6 +177,28 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
     }
 }
 
+Vec3 ContactResponse::collider_point_velocity(const Impact& k, double h) const {
+    const Collider& col = *m_colliders[k.collider];
+    if (k.kind == 0) return col.velocity(k.other, k.collider_weights, h);
+    if (k.kind == 1) return col.velocity_of_vertex(k.other, h);
+    const auto& e = col.primitives().edges()[k.other];
+    const double u = k.collider_weights[0];
+    return (1.0 - u) * col.velocity_of_vertex(e[0], h) + u * col.velocity_of_vertex(e[1], h);
+}
+
+bool ContactResponse::spread_point_change(const Impact& k, const Vec3& target_change, MatX3& values) const {
+    const VecX& mass = m_model.vertex_mass();
+    const auto& free = m_model.free_mask();
+    double inverse = 0.0;
+    for (int q = 0; q < 3; ++q)
+        if (k.cloth[q] >= 0 && free[k.cloth[q]]) inverse += k.weight[q] * k.weight[q] / mass[k.cloth[q]];
+    if (!(inverse > 0.0)) return false;
+    for (int q = 0; q < 3; ++q)
+        if (k.cloth[q] >= 0 && free[k.cloth[q]])
+            values.row(k.cloth[q]) += (k.weight[q] / mass[k.cloth[q]] / inverse) * target_change.transpose();
+    return true;
+}
+
 void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Parallelism& par, std::vector<Impact>& out,
                                      CollisionStats& stats) {
     out.clear();
@@ -185,12 +207,16 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         m_cloth_bvh.refit(x0, x1, 0.0, par);
     }
     const auto& free = m_model.free_mask();
+    const MatX3i& cloth_tris = m_cloth_primitives.triangles();
+    const auto& cloth_edges = m_cloth_primitives.edges();
+    auto any_free = [&](const std::array<Index, 3>& v) {
+        return (v[0] >= 0 && free[v[0]]) || (v[1] >= 0 && free[v[1]]) || (v[2] >= 0 && free[v[2]]);
+    };
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
         DetectionSettings ds;
         ds.mode = DetectionMode::continuous;
         ds.thickness_m = m_settings.ccd_thickness_fraction * col.thickness();
-        ds.triangle_vertex = ds.edge_edge = false;  // impulses act on cloth vertices vs collider faces only
         ds.traversal = m_settings.traversal;
         ds.traversal.threads = par.threads;
         DetectionStats dstats;
@@ -199,83 +225,124 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
                                                        m_ccd_estimate[c], &dstats);
         stats.add(dstats);
         for (const VertexTriangleContact& k : cs.vt)
-            if (free[k.vertex]) out.push_back({k.vertex, c, k.triangle, k.weights, k.normal});
+            if (free[k.vertex]) out.push_back({0, c, k.triangle, {k.vertex, -1, -1}, {1.0, 0.0, 0.0}, k.weights, k.normal});
+        for (const VertexTriangleContact& k : cs.tv) {
+            // k.normal points from the cloth triangle towards the collider vertex: the cloth moves against it.
+            const std::array<Index, 3> v{cloth_tris(k.triangle, 0), cloth_tris(k.triangle, 1), cloth_tris(k.triangle, 2)};
+            if (any_free(v)) out.push_back({1, c, k.vertex, v, {k.weights[0], k.weights[1], k.weights[2]}, Vec3::Zero(), -k.normal});
+        }
+        for (const EdgeEdgeContact& k : cs.ee) {
+            // edge_a: cloth edge, edge_b: collider edge; k.normal points from edge_b towards edge_a.
+            const auto& e = cloth_edges[k.edge_a];
+            const std::array<Index, 3> v{e[0], e[1], -1};
+            const double s = k.weights[0];
+            if (any_free(v)) out.push_back({2, c, k.edge_b, v, {1.0 - s, s, 0.0}, Vec3(k.weights[1], 0.0, 0.0), k.normal});
+        }
     }
-    // Per collider the list is sorted by (vertex, triangle); order all by (vertex, collider, triangle).
+    // Per collider each list is sorted; order all by (cloth vertices, kind, collider, other).
     std::sort(out.begin(), out.end(), [](const Impact& a, const Impact& b) {
-        return std::tie(a.vertex, a.collider, a.triangle) < std::tie(b.vertex, b.collider, b.triangle);
+        return std::tie(a.cloth, a.kind, a.collider, a.other) < std::tie(b.cloth, b.kind, b.collider, b.other);
     });
 }
 
 void ContactResponse::resolve_impacts(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
                                       CollisionStats& stats) {
     std::vector<Impact> impacts;
+    auto point = [](const Impact& k, const MatX3& m) {
+        Vec3 p = Vec3::Zero();
+        for (int q = 0; q < 3; ++q)
+            if (k.cloth[q] >= 0) p += k.weight[q] * m.row(k.cloth[q]).transpose();
+        return p;
+    };
+    auto update_positions = [&](const Impact& k) {
+        for (int q = 0; q < 3; ++q)
+            if (k.cloth[q] >= 0) x1.row(k.cloth[q]) = x0.row(k.cloth[q]) + h * v1.row(k.cloth[q]);
+    };
     for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
         detect_impacts(x0, x1, par, impacts, stats);
         if (pass == 0) stats.impacts = static_cast<int>(impacts.size());
         if (impacts.empty()) return;
         ++stats.impulse_passes;
         ScopedTimer t(stats.response);
-        // Stopping impulses (BFA02 sec. 7.1, infinite-mass collider): remove the approaching normal
-        // velocity relative to the collider; friction takes min(1, mu |dv_n| / |v_t|) of the
-        // tangential velocity.  Vertices are independent (colliders are kinematic), and each vertex's
-        // impacts are applied in sorted order, so the result is fixed whatever the threads.
+        // Stopping impulses (BFA02 sec. 7.1, infinite-mass collider): remove the cloth point's
+        // approaching normal velocity relative to the collider point; friction takes
+        // min(1, mu |dv_n| / |v_t|) of the tangential velocity.  Impacts are applied one at a time
+        // in sorted order (Gauss-Seidel), so the result is fixed whatever the threads.
         for (const Impact& k : impacts) {
             const Collider& col = *m_colliders[k.collider];
-            const Vec3 vc = col.velocity(k.triangle, k.weights, h);
-            const Vec3 v_rel = v1.row(k.vertex).transpose() - vc;
+            const Vec3 v_rel = point(k, v1) - collider_point_velocity(k, h);
             const double vn = k.normal.dot(v_rel);
             if (!(vn < 0.0)) continue;
             Vec3 dv = -vn * k.normal;
             const Vec3 vt = v_rel - vn * k.normal;
             const double speed = vt.norm();
             if (speed > 0.0) dv -= std::min(1.0, col.friction() * (-vn) / speed) * vt;
-            v1.row(k.vertex) += dv.transpose();
-            x1.row(k.vertex) = x0.row(k.vertex) + h * v1.row(k.vertex);
+            if (spread_point_change(k, dv, v1)) update_positions(k);
         }
     }
 
-    // Fail-safe, part 1: vertices that still cross after the impulse passes (e.g. sliding across
-    // neighbouring faces of a curved surface, or numerically grazing the plane) are projected along
-    // the face normal (at the end of the step) to the CCD thickness in front of the face they
-    // crossed, and lose any normal velocity towards it.
+    // Fail-safe, part 1: impacts that remain after the impulse passes (e.g. sliding across
+    // neighbouring faces of a curved surface, or numerically grazing the plane) are moved apart along
+    // the normal (at the end of the step) to the CCD thickness, and lose any approaching normal
+    // velocity.  A cloth vertex goes in front of the collider face's plane.
     detect_impacts(x0, x1, par, impacts, stats);
     if (impacts.empty()) return;
     {
         ScopedTimer t(stats.response);
-        Index last = -1;
+        std::vector<char> counted(x1.rows(), 0);
         for (const Impact& k : impacts) {
             const Collider& col = *m_colliders[k.collider];
-            const MatX3i& tri = col.primitives().triangles();
-            const Vec3 a = col.x1().row(tri(k.triangle, 0)).transpose();
-            const Vec3 b = col.x1().row(tri(k.triangle, 1)).transpose();
-            const Vec3 c = col.x1().row(tri(k.triangle, 2)).transpose();
-            Vec3 n = (b - a).cross(c - a);
-            if (n.squaredNorm() == 0.0) n = k.normal;
-            n.normalize();
-            if (n.dot(k.normal) < 0.0) n = -n;
             const double target = m_settings.ccd_thickness_fraction * col.thickness();
-            const double s = n.dot(x1.row(k.vertex).transpose() - a);
-            if (s < target) x1.row(k.vertex) += (target - s) * n.transpose();
-            const Vec3 vc = col.velocity(k.triangle, k.weights, h);
-            const double vn = n.dot(v1.row(k.vertex).transpose() - vc);
-            if (vn < 0.0) v1.row(k.vertex) -= vn * n.transpose();
-            if (k.vertex != last) ++stats.projected;
-            last = k.vertex;
+            Vec3 n = k.normal, anchor;
+            if (k.kind == 0) {
+                const MatX3i& tri = col.primitives().triangles();
+                const Vec3 a = col.x1().row(tri(k.other, 0)).transpose();
+                const Vec3 b = col.x1().row(tri(k.other, 1)).transpose();
+                const Vec3 c = col.x1().row(tri(k.other, 2)).transpose();
+                Vec3 face = (b - a).cross(c - a);
+                if (face.squaredNorm() > 0.0) n = (face.dot(k.normal) < 0.0 ? -1.0 : 1.0) * face.normalized();
+                anchor = a;
+            } else if (k.kind == 1) {
+                anchor = col.x1().row(k.other).transpose();
+            } else {
+                const auto& e = col.primitives().edges()[k.other];
+                const double u = k.collider_weights[0];
+                anchor = (1.0 - u) * col.x1().row(e[0]).transpose() + u * col.x1().row(e[1]).transpose();
+            }
+            const double s = n.dot(point(k, x1) - anchor);
+            if (s < target) spread_point_change(k, (target - s) * n, x1);
+            const double vn = n.dot(point(k, v1) - collider_point_velocity(k, h));
+            if (vn < 0.0) spread_point_change(k, -vn * n, v1);
+            for (int q = 0; q < 3; ++q)
+                if (k.cloth[q] >= 0 && !counted[k.cloth[q]]) {
+                    counted[k.cloth[q]] = 1;
+                    ++stats.projected;
+                }
         }
     }
-    // Fail-safe, part 2: whatever still crosses is held where it started, carried by the collider's
-    // motion (for static colliders exactly at x0, which was collision-free).
-    detect_impacts(x0, x1, par, impacts, stats);
-    ScopedTimer t(stats.response);
-    Index last = -1;
-    for (const Impact& k : impacts) {
-        if (k.vertex == last) continue;
-        last = k.vertex;
-        const Vec3 vc = m_colliders[k.collider]->velocity(k.triangle, k.weights, h);
-        x1.row(k.vertex) = x0.row(k.vertex) + h * vc.transpose();
-        v1.row(k.vertex) = vc.transpose();
-        ++stats.frozen;
+    // Fail-safe, part 2: the cloth vertices of whatever still crosses are held where they started,
+    // carried by the collider's motion (for static colliders exactly at x0, which was
+    // collision-free), repeated until CCD finds nothing (holding a vertex can expose a neighbour).
+    const auto& free = m_model.free_mask();
+    for (int pass = 0; pass < 16; ++pass) {
+        detect_impacts(x0, x1, par, impacts, stats);
+        if (impacts.empty()) return;
+        ScopedTimer t(stats.response);
+        bool changed = false;
+        for (const Impact& k : impacts) {
+            const Vec3 vc = collider_point_velocity(k, h);
+            for (int q = 0; q < 3; ++q) {
+                const Index i = k.cloth[q];
+                if (i < 0 || !free[i]) continue;
+                const Eigen::RowVector3d held = x0.row(i) + h * vc.transpose();
+                if (x1.row(i) == held) continue;
+                x1.row(i) = held;
+                v1.row(i) = vc.transpose();
+                ++stats.frozen;
+                changed = true;
+            }
+        }
+        if (!changed) return;
     }
 }
 

@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -69,9 +70,9 @@ struct CollisionStats {
 ///      spring along its normal, a damper on approaching normal velocity and a Coulomb-limited
 ///      tangential damper, all on the cloth vertex's diagonal block (k n n^T, c (I - n n^T): the
 ///      matrix stays SPD and its pattern is unchanged).
-///   2. resolve_impacts (after the solve): CCD of x0 -> x1 (cloth vertex vs collider triangle),
-///      inelastic stopping impulses with friction, repeated on the corrected motion; then the
-///      fail-safe (see response.cpp).
+///   2. resolve_impacts (after the solve): CCD of x0 -> x1 (cloth vertex vs collider triangle,
+///      collider vertex vs cloth triangle, cloth edge vs collider edge), inelastic stopping impulses
+///      with friction, repeated on the corrected motion; then the fail-safe (see response.cpp).
 /// Contacts are merged and applied per vertex in sorted order, so results do not depend on the
 /// thread count or on task order.
 class ContactResponse final {
@@ -95,10 +96,25 @@ public:
     void resolve_impacts(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
 
 private:
+    /// A CCD impact of a cloth point with a collider point (BFA02 sec. 7.1, the collider has
+    /// infinite mass).  kind 0: cloth vertex vs collider triangle; 1: collider vertex vs cloth
+    /// triangle; 2: cloth edge vs collider edge.  The cloth point is sum_i weight[i] x[cloth[i]]
+    /// (unused slots: vertex -1, weight 0); normal: unit, the direction the cloth point must move to
+    /// separate.
     struct Impact {
-        Index vertex, collider, triangle;
-        Vec3 weights, normal;
+        int kind;
+        Index collider, other;  ///< the collider triangle / vertex / edge
+        std::array<Index, 3> cloth;
+        std::array<double, 3> weight;
+        Vec3 collider_weights;  ///< kind 0: barycentric on the collider triangle; 2: (u, -, -) along the edge
+        Vec3 normal;
     };
+    /// Velocity of the impact's collider point over the step of length h.
+    Vec3 collider_point_velocity(const Impact& k, double h) const;
+    /// Adds to the rows of `values` (velocities or positions) of the impact's free cloth vertices
+    /// changes d_i = (w_i / m_i) / sum_j (w_j^2 / m_j) * change, so that the cloth point changes by
+    /// sum w_i d_i = change (BFA02's weighting); false if every vertex is pinned.
+    bool spread_point_change(const Impact& k, const Vec3& change, MatX3& values) const;
     void detect_impacts(const MatX3& x0, const MatX3& x1, const Parallelism& par, std::vector<Impact>& out,
                         CollisionStats& stats);
 
