@@ -1,0 +1,420 @@
+"""Scene-level baking, without bpy: many cloths and colliders in one simulator, one PC2 per cloth.
+
+This is the frame loop that the Blender add-on's blocking Bake, its modal (UI) Bake and the
+``muslin bake FILE.blend`` command all drive; they differ only in who calls :meth:`SceneBake.frames`
+and how often. The Blender side reads the evaluated scene into plain arrays (a :class:`SceneFrame`
+per frame, through the ``motion(frame)`` callback) and writes results back; everything here works
+on numpy arrays and files and is tested without Blender.
+
+What a bake does per scene frame f (after the first, which writes the start positions):
+
+1. ``motion(f)`` gives the scene at the end of the frame: each collider's world positions, each
+   cloth object's own evaluated positions (pin targets: pinned vertices ride the rig) and its pin
+   strength, and the map from world metres to the coordinates a cache stores;
+2. the simulator advances one frame (colliders and pins are interpolated within it);
+3. one sample per cloth is appended to its PC2 (flushed), then the engine state is checkpointed
+   beside the first cloth's cache (``<cache>.state.npz``, written atomically).
+
+So a cancelled or crashed bake keeps every finished frame, and :meth:`SceneBake.frames` with
+``resume=True`` continues from the checkpoint's frame, bit-identically to an uninterrupted bake.
+
+Pin strength. A vertex is pinned at frame f while ``weight * strength(f) >= threshold``. The
+engine's pin set is fixed per :class:`muslin.Simulator`, so when the set changes the bake builds a
+new Simulator with the new set and moves the state over with ``state()``/``restore_state()`` at that
+frame boundary (positions and velocities are per vertex, pinned or not, so they carry over as they
+are; a released vertex keeps its velocity and moves freely from then on).
+
+Shapes: positions are #V x 3 float64 world metres; matrices 4 x 4 as in :mod:`.blender_mapping`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from .blender_mapping import BakeSettings, ClothMesh, apply_matrix, pinned_indices
+
+#: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
+#: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
+DRAPE_ENERGY_THRESHOLD = 1e-4
+DRAPE_MAX_FRAMES = 240
+#: Default cloth-cloth (self-collision) thickness, metres.
+DEFAULT_SELF_THICKNESS_M = 0.003
+
+
+class BakeInputError(ValueError):
+    """Input a user can fix (the message names the object and the fix)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ClothSpec:
+    """One cloth object of a scene bake.
+
+    mesh           world-space mesh at the first frame (its ``pinned`` is ignored: pins come from
+                   ``pin_weights``)
+    cache_path     absolute path of the PC2 this cloth is baked to
+    material       preset name or ``muslin.Material``
+    pin_weights    #V weights of the pin vertex group (None: nothing pinned)
+    pin_threshold  a vertex is pinned while weight * strength >= threshold
+    self_collision whether this cloth takes part in cloth-cloth collision
+    thickness_m    cloth-cloth contact distance (metres)
+    """
+
+    mesh: ClothMesh
+    cache_path: str
+    material: Any = "cotton"
+    pin_weights: np.ndarray | None = None
+    pin_threshold: float = 0.5
+    self_collision: bool = True
+    thickness_m: float = DEFAULT_SELF_THICKNESS_M
+
+    @property
+    def name(self) -> str:
+        return self.mesh.name
+
+    def pinned_at(self, strength: float) -> np.ndarray:
+        """Sorted vertex indices pinned at pin ``strength`` (0: none, 1: the group's own weights)."""
+        if self.pin_weights is None or strength <= 0.0:
+            return np.zeros(0, dtype=np.int64)
+        return pinned_indices(np.asarray(self.pin_weights, dtype=np.float64) * float(strength), self.pin_threshold)
+
+
+@dataclasses.dataclass(frozen=True)
+class ColliderSpec:
+    """One collider object: world-space triangles at the first frame."""
+
+    name: str
+    vertices: np.ndarray
+    triangles: np.ndarray
+    thickness_m: float = 0.005
+    friction: float = 0.3
+
+
+@dataclasses.dataclass(frozen=True)
+class ClothFrame:
+    """A cloth object at one frame.
+
+    pin_source         #V x 3 world positions of the object's own evaluated mesh (pinned vertices
+                       go there); None keeps pins where they are
+    pin_strength       multiplies the pin group's weights (keyframable in Blender)
+    output_from_world  4 x 4 map from world metres to the coordinates its cache stores; None: world
+    """
+
+    pin_source: np.ndarray | None = None
+    pin_strength: float = 1.0
+    output_from_world: np.ndarray | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneFrame:
+    """The scene at one frame: one :class:`ClothFrame` per cloth, world positions per collider."""
+
+    cloths: Sequence[ClothFrame]
+    colliders: Sequence[np.ndarray] = ()
+
+
+SceneMotion = Callable[[int], SceneFrame]
+
+
+@dataclasses.dataclass(frozen=True)
+class BakeProgress:
+    """Yielded after each finished frame: every cache holds frames frame_start..frame."""
+
+    frame: int
+    frame_start: int
+    frame_end: int
+    seconds: float
+
+    @property
+    def frames_done(self) -> int:
+        return self.frame - self.frame_start + 1
+
+    @property
+    def frames_total(self) -> int:
+        return self.frame_end - self.frame_start + 1
+
+
+@dataclasses.dataclass
+class SceneBakeResult:
+    frame_start: int
+    frame_end: int        # last frame in the caches
+    resumed_from: int | None  # the checkpoint frame a resumed bake started after
+    cancelled: bool
+    seconds: float
+
+    @property
+    def samples(self) -> int:
+        return self.frame_end - self.frame_start + 1
+
+
+def _fingerprint(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], frame_start: int,
+                 settings: BakeSettings) -> dict[str, Any]:
+    # What must match for a checkpoint to continue this bake: the meshes, where it started, the step.
+    return {
+        "cloth_vertices": [c.mesh.num_vertices for c in cloths] or [0],
+        "collider_vertices": [len(c.vertices) for c in colliders] or [0],
+        "cloth_names": [c.name for c in cloths] or [""],
+        "frame_start": int(frame_start),
+        "substeps": int(settings.substeps),
+        "frame_rate": float(settings.frame_rate),
+    }
+
+
+def _check_shape(array: Any, rows: int, what: str, frame: int) -> np.ndarray:
+    a = np.asarray(array, dtype=np.float64)
+    if a.shape != (rows, 3):
+        raise BakeInputError(
+            f"{what} has {a.shape[0] if a.ndim else 0} vertices at frame {frame} but {rows} at the first frame; "
+            "a bake needs a fixed vertex count, so remove or apply the modifiers that add or remove vertices"
+        )
+    return a
+
+
+def truncate_pc2(path: str | os.PathLike, num_samples: int) -> None:
+    """Cut the PC2 at ``path`` to its first ``num_samples`` samples (for resuming a bake)."""
+    from .cache import _HEADER, PC2Writer, _sample_bytes, read_pc2_header
+
+    header = read_pc2_header(path)
+    if header["num_samples_readable"] < num_samples:
+        raise BakeInputError(
+            f"cache {path} holds {header['num_samples_readable']} frames but its checkpoint is {num_samples} "
+            "frames in; the cache and checkpoint do not belong together: bake from the start"
+        )
+    with open(path, "r+b") as f:
+        f.truncate(_HEADER.size + num_samples * _sample_bytes(header["num_points"]))
+    PC2Writer.append(path).close()  # rewrites the header's sample count to match
+
+
+class SceneBake:
+    """One bake of a scene: all cloths in one :class:`muslin.Simulator` with all colliders.
+
+    ``frames()`` is a generator (one :class:`BakeProgress` per finished frame) for callers that
+    interleave the bake with other work (Blender's modal operator); ``run()`` drives it to the end
+    for blocking callers. Close the generator (or return False from ``run``'s callback) to cancel;
+    the caches then hold every finished frame.
+    """
+
+    def __init__(self, cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], frame_start: int,
+                 frame_end: int, motion: SceneMotion, settings: BakeSettings | None = None, *,
+                 checkpoint: bool = True):
+        if not cloths:
+            raise BakeInputError("nothing to bake: mark at least one mesh as Muslin cloth")
+        if int(frame_end) < int(frame_start):
+            raise BakeInputError(f"frame range {frame_start}..{frame_end} is empty; set the end frame at or after the start")
+        paths = [os.path.normpath(c.cache_path) for c in cloths]
+        if len(set(paths)) != len(paths):
+            dup = next(p for p in paths if paths.count(p) > 1)
+            names = [c.name for c, p in zip(cloths, paths) if p == dup]
+            raise BakeInputError(f"'{names[0]}' and '{names[1]}' would bake to the same cache {dup}; "
+                                 "give one of them another Cache Path")
+        self.cloths = list(cloths)
+        self.colliders = list(colliders)
+        self.frame_start, self.frame_end = int(frame_start), int(frame_end)
+        self.motion = motion
+        self.settings = settings or BakeSettings()
+        self.checkpoint = checkpoint
+        self._sim = None
+        self._pin_sets: list[np.ndarray] | None = None
+
+    # --- where things go ---------------------------------------------------------------------------
+    @property
+    def checkpoint_path(self) -> str:
+        from .checkpoint import checkpoint_path
+
+        return os.fspath(checkpoint_path(self.cloths[0].cache_path))
+
+    @property
+    def fingerprint(self) -> dict[str, Any]:
+        return _fingerprint(self.cloths, self.colliders, self.frame_start, self.settings)
+
+    # --- the simulator -----------------------------------------------------------------------------
+    def _build(self, pin_sets: list[np.ndarray], state: dict | None = None):
+        from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
+
+        engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
+                               pinned=pins if pins.size else None, name=c.name)
+                         for c, pins in zip(self.cloths, pin_sets)]
+        engine_colliders = [Collider(c.vertices, c.triangles, thickness_m=c.thickness_m, friction=c.friction,
+                                     name=c.name) for c in self.colliders]
+        self_colliding = [c for c in self.cloths if c.self_collision]
+        # The engine has one cloth-cloth switch and thickness for the whole simulator: on when any
+        # cloth asks for it, at the largest thickness asked for (see docs/API.md).
+        sim = Simulator(engine_cloths, colliders=engine_colliders, self_collision=bool(self_colliding),
+                        self_thickness_m=max((c.thickness_m for c in self_colliding), default=DEFAULT_SELF_THICKNESS_M),
+                        **self.settings.simulator_kwargs())
+        if state is not None:
+            sim.restore_state(state)
+        self._sim, self._pin_sets = sim, pin_sets
+        return sim
+
+    def _pins_for(self, scene: SceneFrame) -> list[np.ndarray]:
+        return [c.pinned_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]
+
+    def _ensure_pin_sets(self, pin_sets: list[np.ndarray]):
+        """The simulator for ``pin_sets``: the current one, or a rebuilt one carrying its state."""
+        if self._sim is not None and all(np.array_equal(a, b) for a, b in zip(pin_sets, self._pin_sets)):
+            return self._sim
+        return self._build(pin_sets, self._sim.state() if self._sim is not None else None)
+
+    def _scene(self, frame: int) -> SceneFrame:
+        scene = self.motion(frame)
+        if len(scene.cloths) != len(self.cloths):
+            raise ValueError(f"motion({frame}) gave {len(scene.cloths)} cloth frames for {len(self.cloths)} cloths")
+        if len(scene.colliders) not in (0, len(self.colliders)):
+            raise ValueError(f"motion({frame}) gave {len(scene.colliders)} collider frames for "
+                             f"{len(self.colliders)} colliders")
+        return scene
+
+    def _advance(self, frame: int, scene: SceneFrame) -> None:
+        sim = self._ensure_pin_sets(self._pins_for(scene))
+        for i, (collider, positions) in enumerate(zip(self.colliders, scene.colliders)):
+            sim.set_collider_positions(i, _check_shape(positions, len(collider.vertices),
+                                                       f"collider '{collider.name}'", frame))
+        targets = {}
+        for i, (cloth, cloth_frame) in enumerate(zip(self.cloths, scene.cloths)):
+            pins = self._pin_sets[i]
+            if pins.size and cloth_frame.pin_source is not None:
+                source = _check_shape(cloth_frame.pin_source, cloth.mesh.num_vertices, f"'{cloth.name}'", frame)
+                targets[i] = source[pins]
+        sim.advance_frame(pin_targets=targets or None)
+
+    def _write(self, writers, scene: SceneFrame) -> None:
+        for i, (writer, cloth_frame) in enumerate(zip(writers, scene.cloths)):
+            positions = self._sim.positions(i)
+            if cloth_frame.output_from_world is not None:
+                positions = apply_matrix(cloth_frame.output_from_world, positions)
+            writer.write_frame(np.asarray(positions))
+
+    def _save_checkpoint(self, frame: int) -> None:
+        if self.checkpoint:
+            from .checkpoint import save_checkpoint
+
+            save_checkpoint(self.checkpoint_path, self._sim.state(), frame, self.fingerprint)
+
+    # --- the frame loop ----------------------------------------------------------------------------
+    def _load_checkpoint(self) -> tuple[dict, int]:
+        from .checkpoint import CheckpointError, load_checkpoint
+
+        state, frame = load_checkpoint(self.checkpoint_path, self.fingerprint)
+        if not self.frame_start <= frame <= self.frame_end:
+            raise CheckpointError(f"checkpoint {self.checkpoint_path} is at frame {frame}, outside the bake's "
+                                  f"frames {self.frame_start}-{self.frame_end}: bake from the start")
+        return state, frame
+
+    def resume_frame(self) -> int:
+        """The frame a resume continues after (raises CheckpointError when there is none to use)."""
+        return self._load_checkpoint()[1]
+
+    def frames(self, resume: bool = False) -> Iterator[BakeProgress]:
+        """Bake, yielding after each finished frame (first: frame_start, or the checkpoint's frame)."""
+        from .cache import PC2Writer
+
+        t0 = time.perf_counter()
+        writers: list[PC2Writer] = []
+        try:
+            if resume:
+                state, first = self._load_checkpoint()
+                samples = first - self.frame_start + 1
+                for c in self.cloths:
+                    truncate_pc2(c.cache_path, samples)
+                    writers.append(PC2Writer.append(c.cache_path, c.mesh.num_vertices))
+                # The next frame's pin set, so the simulator is the one an uninterrupted bake would use.
+                next_scene = self._scene(first + 1) if first < self.frame_end else None
+                pin_sets = self._pins_for(next_scene) if next_scene else self._pins_for(self._scene(first))
+                self._build(pin_sets, state)
+            else:
+                first = self.frame_start
+                scene = self._scene(first)
+                self._build(self._pins_for(scene))
+                for c in self.cloths:
+                    os.makedirs(os.path.dirname(c.cache_path) or ".", exist_ok=True)
+                    writers.append(PC2Writer(c.cache_path, c.mesh.num_vertices, start_frame=self.frame_start,
+                                             sample_rate=1.0))
+                self._write(writers, scene)
+                self._save_checkpoint(first)
+                next_scene = None
+            yield BakeProgress(first, self.frame_start, self.frame_end, time.perf_counter() - t0)
+            for frame in range(first + 1, self.frame_end + 1):
+                scene = next_scene if next_scene is not None else self._scene(frame)
+                next_scene = None
+                self._advance(frame, scene)
+                self._write(writers, scene)
+                self._save_checkpoint(frame)
+                yield BakeProgress(frame, self.frame_start, self.frame_end, time.perf_counter() - t0)
+        finally:
+            for w in writers:
+                w.close()
+
+    def run(self, on_frame: Callable[[BakeProgress], bool | None] | None = None,
+            resume: bool = False) -> SceneBakeResult:
+        """Bake to the end (blocking). ``on_frame(progress)`` returning False cancels after that frame."""
+        t0 = time.perf_counter()
+        resumed_from = self.resume_frame() if resume else None
+        last, cancelled = None, False
+        frames = self.frames(resume=resume)
+        try:
+            for progress in frames:
+                last = progress.frame
+                if on_frame is not None and on_frame(progress) is False:
+                    cancelled = progress.frame < self.frame_end
+                    break
+        finally:
+            frames.close()
+        return SceneBakeResult(self.frame_start, self.frame_start - 1 if last is None else last, resumed_from,
+                               cancelled, time.perf_counter() - t0)
+
+    @property
+    def simulator(self):
+        """The live simulator (None before the first frame)."""
+        return self._sim
+
+
+def cloth_mass_kg(spec: ClothSpec) -> float:
+    """Mass of a cloth from its area and material density (kg)."""
+    from . import Material
+
+    material = Material.preset(spec.material) if isinstance(spec.material, str) else spec.material
+    v, t = spec.mesh.vertices, spec.mesh.triangles
+    area = 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum()
+    return float(area * material.density_kg_m2)
+
+
+@dataclasses.dataclass
+class DrapeResult:
+    positions: list[np.ndarray]  # per cloth, world metres, in the output coordinates of the scene frame
+    frames: int                  # frames simulated
+    energy_per_kg: float         # kinetic energy per kilogram at the end (J/kg)
+    settled: bool                # below the threshold (False: stopped at the frame cap)
+
+
+def drape(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], scene: SceneFrame,
+          settings: BakeSettings | None = None, *, energy_threshold: float = DRAPE_ENERGY_THRESHOLD,
+          max_frames: int = DRAPE_MAX_FRAMES,
+          on_frame: Callable[[int, float], bool | None] | None = None) -> DrapeResult:
+    """Let the cloths settle in a frozen scene (colliders and pins held where ``scene`` has them).
+
+    Runs whole frames until the kinetic energy per kilogram of cloth is below ``energy_threshold``
+    (J/kg) or ``max_frames`` have run. ``on_frame(frames, energy_per_kg)`` returning False stops early.
+    """
+    if max_frames < 1:
+        raise ValueError(f"max_frames must be >= 1, got {max_frames}")
+    bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
+    sim = bake._build(bake._pins_for(scene))
+    mass = sum(cloth_mass_kg(c) for c in cloths) or 1.0
+    energy, frames = float("inf"), 0
+    while frames < max_frames:
+        bake._advance(frames + 1, scene)
+        frames += 1
+        energy = sim.kinetic_energy() / mass
+        if energy < energy_threshold or (on_frame is not None and on_frame(frames, energy) is False):
+            break
+    positions = []
+    for i, cloth_frame in enumerate(scene.cloths):
+        p = np.array(sim.positions(i), dtype=np.float64)
+        positions.append(apply_matrix(cloth_frame.output_from_world, p) if cloth_frame.output_from_world is not None else p)
+    return DrapeResult(positions, frames, energy, energy < energy_threshold)

@@ -1,0 +1,182 @@
+"""The bpy-free scene bake (muslin.scene_bake): many cloths and colliders, pins with strength,
+checkpoints, cancel and resume. Tested against direct Simulator runs, without Blender."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import muslin
+from muslin import scene_bake as sb
+from muslin.blender_mapping import BakeSettings, ClothMesh
+from muslin.cache import read_pc2
+from muslin.checkpoint import CheckpointError
+from muslin.scenes import grid_sheet
+
+SETTINGS = BakeSettings(substeps=4, threads=1, quality="DRAFT")
+
+
+def sheet(name="sheet", z=0.3, n=7, size=0.3):
+    v, f = grid_sheet(size, size, n, n, origin=(-size / 2, -size / 2, z), plane="xy")
+    return ClothMesh(name=name, vertices=np.asarray(v, float), triangles=np.asarray(f, np.int64))
+
+
+def box_collider():
+    v, f = grid_sheet(0.6, 0.6, 3, 3, origin=(-0.3, -0.3, 0.2), plane="xy")
+    return sb.ColliderSpec("floor", np.asarray(v, float), np.asarray(f, np.int64), thickness_m=0.005, friction=0.3)
+
+
+def corner_weights(mesh):
+    w = np.zeros(mesh.num_vertices)
+    w[[0, 6]] = 1.0  # two corners of the first row
+    return w
+
+
+def make_bake(tmp_path, frame_end=8, strength=lambda f: 1.0, cloth_names=("a",), self_collision=True):
+    cloths = [sb.ClothSpec(sheet(n, z=0.3 + 0.05 * i), str(tmp_path / f"{n}.pc2"), "cotton",
+                           pin_weights=corner_weights(sheet(n)), self_collision=self_collision)
+              for i, n in enumerate(cloth_names)]
+    floor = box_collider()
+
+    def motion(frame):
+        lift = np.array([0.0, 0.0, 0.002 * (frame - 1)])
+        return sb.SceneFrame(
+            cloths=[sb.ClothFrame(pin_source=c.mesh.vertices + lift, pin_strength=strength(frame)) for c in cloths],
+            colliders=[floor.vertices + lift])
+
+    return sb.SceneBake(cloths, [floor], 1, frame_end, motion, SETTINGS)
+
+
+def direct_run(frame_end=8):
+    """The same scene through muslin.Simulator directly."""
+    mesh, floor = sheet("a"), box_collider()
+    cloth = muslin.Cloth(mesh.vertices, mesh.triangles, "cotton", pinned=[0, 6], name="a")
+    sim = muslin.Simulator([cloth], colliders=[muslin.Collider(floor.vertices, floor.triangles, 0.005, 0.3)],
+                           self_collision=True, self_thickness_m=sb.DEFAULT_SELF_THICKNESS_M,
+                           **SETTINGS.simulator_kwargs())
+    frames = [np.array(sim.positions(0))]
+    for frame in range(2, frame_end + 1):
+        lift = np.array([0.0, 0.0, 0.002 * (frame - 1)])
+        sim.set_collider_positions(0, floor.vertices + lift)
+        sim.advance_frame(pin_targets={0: mesh.vertices[[0, 6]] + lift})
+        frames.append(np.array(sim.positions(0)))
+    return np.array(frames)
+
+
+def test_scene_bake_equals_a_direct_simulator_run(tmp_path):
+    result = make_bake(tmp_path).run()
+    assert (result.frame_start, result.frame_end, result.samples, result.cancelled) == (1, 8, 8, False)
+    cached, header = read_pc2(tmp_path / "a.pc2")
+    assert cached.shape == (8, 49, 3) and header["start_frame"] == 1
+    np.testing.assert_array_equal(cached, direct_run().astype(np.float32))
+    # the pinned corners rode the lift
+    np.testing.assert_allclose(cached[-1, [0, 6], 2], 0.3 + 0.014, atol=1e-6)
+
+
+def test_cancel_keeps_finished_frames_and_resume_is_bit_identical(tmp_path):
+    reference = make_bake(tmp_path / "ref").run()
+    assert not reference.cancelled
+    expected, _ = read_pc2(tmp_path / "ref" / "a.pc2")
+
+    result = make_bake(tmp_path / "cut").run(on_frame=lambda p: p.frame < 4)
+    assert result.cancelled and result.frame_end == 4
+    cut, header = read_pc2(tmp_path / "cut" / "a.pc2")
+    assert cut.shape[0] == 4 and header["num_samples"] == 4
+    np.testing.assert_array_equal(cut, expected[:4])
+
+    # a fresh SceneBake (as after a crash) resumes from the checkpoint, not from the start
+    resumed = make_bake(tmp_path / "cut")
+    assert resumed.resume_frame() == 4
+    result = resumed.run(resume=True)
+    assert result.resumed_from == 4 and result.frame_end == 8
+    np.testing.assert_array_equal(read_pc2(tmp_path / "cut" / "a.pc2")[0], expected)
+
+
+def test_resume_discards_samples_written_after_the_last_checkpoint(tmp_path):
+    expected = None
+    make_bake(tmp_path / "ref").run()
+    expected = read_pc2(tmp_path / "ref" / "a.pc2")[0]
+    bake = make_bake(tmp_path / "crash")
+    bake.run(on_frame=lambda p: p.frame < 5)
+    from muslin.cache import PC2Writer  # a crash after writing frame 6 but before its checkpoint
+    with PC2Writer.append(tmp_path / "crash" / "a.pc2") as w:
+        w.write_frame(np.full((49, 3), 9.0))
+    assert read_pc2(tmp_path / "crash" / "a.pc2")[0].shape[0] == 6
+    make_bake(tmp_path / "crash").run(resume=True)
+    np.testing.assert_array_equal(read_pc2(tmp_path / "crash" / "a.pc2")[0], expected)
+
+
+def test_resume_without_or_with_a_foreign_checkpoint_is_refused(tmp_path):
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        make_bake(tmp_path).run(resume=True)
+    make_bake(tmp_path, cloth_names=("a",)).run(on_frame=lambda p: p.frame < 3)
+    other = make_bake(tmp_path, cloth_names=("a", "b"))  # same first cache, another scene
+    with pytest.raises(CheckpointError, match="another scene"):
+        other.run(resume=True)
+
+
+def test_pin_strength_releases_pins_and_resume_across_the_release_is_bit_identical(tmp_path):
+    release = lambda f: 1.0 if f < 5 else 0.2  # noqa: E731  weight 1 x 0.2 < threshold 0.5
+    held = make_bake(tmp_path / "held", frame_end=10)
+    held.run()
+    released = make_bake(tmp_path / "rel", frame_end=10, strength=release)
+    released.run()
+    a, b = read_pc2(tmp_path / "held" / "a.pc2")[0], read_pc2(tmp_path / "rel" / "a.pc2")[0]
+    np.testing.assert_array_equal(a[:4], b[:4])
+    # held corners follow the lift; released ones fall from frame 5 on
+    assert b[-1, 0, 2] < a[-1, 0, 2] - 0.005
+    assert released.simulator._engine.num_pins(0) == 0
+
+    cut = make_bake(tmp_path / "cut", frame_end=10, strength=release)
+    cut.run(on_frame=lambda p: p.frame < 4)  # checkpoint just before the release
+    make_bake(tmp_path / "cut", frame_end=10, strength=release).run(resume=True)
+    np.testing.assert_array_equal(read_pc2(tmp_path / "cut" / "a.pc2")[0], b)
+
+
+def test_two_cloths_share_one_simulator_and_write_output_coordinates(tmp_path):
+    cloths = [sb.ClothSpec(sheet("top", z=0.5), str(tmp_path / "top.pc2")),
+              sb.ClothSpec(sheet("low", z=0.4), str(tmp_path / "low.pc2"))]
+    to_local = np.eye(4)
+    to_local[:3, 3] = (1.0, 2.0, 3.0)
+    motion = lambda f: sb.SceneFrame([sb.ClothFrame(output_from_world=to_local), sb.ClothFrame()])  # noqa: E731
+    bake = sb.SceneBake(cloths, [], 1, 4, motion, SETTINGS)
+    bake.run()
+    assert bake.simulator.num_cloths == 2
+    top, low = read_pc2(tmp_path / "top.pc2")[0], read_pc2(tmp_path / "low.pc2")[0]
+    np.testing.assert_allclose(top[0], cloths[0].mesh.vertices + (1.0, 2.0, 3.0), atol=1e-6)
+    np.testing.assert_allclose(low[0], cloths[1].mesh.vertices, atol=1e-6)
+    t = 3 * SETTINGS.frame_duration  # free fall, both, with the engine's air drag a little under 1/2 g t^2
+    drop = cloths[1].mesh.vertices[:, 2].mean() - low[-1, :, 2].mean()
+    assert 0.8 * 0.5 * 9.81 * t * t < drop <= 0.5 * 9.81 * t * t + 1e-6
+
+
+def test_bad_scene_input_names_the_object(tmp_path):
+    a = sb.ClothSpec(sheet("a"), str(tmp_path / "x.pc2"))
+    b = sb.ClothSpec(sheet("b"), str(tmp_path / "x.pc2"))
+    with pytest.raises(sb.BakeInputError, match="'a' and 'b' would bake to the same cache"):
+        sb.SceneBake([a, b], [], 1, 3, lambda f: None)
+    with pytest.raises(sb.BakeInputError, match="mark at least one mesh"):
+        sb.SceneBake([], [], 1, 3, lambda f: None)
+    floor = box_collider()
+    motion = lambda f: sb.SceneFrame([sb.ClothFrame()], [floor.vertices[:-1]])  # noqa: E731
+    with pytest.raises(sb.BakeInputError, match="collider 'floor' has 8 vertices at frame 2"):
+        sb.SceneBake([a], [floor], 1, 3, motion, SETTINGS).run()
+    assert read_pc2(tmp_path / "x.pc2")[0].shape[0] == 1  # the first frame is kept
+
+
+def test_drape_settles_a_sheet_on_the_floor():
+    cloth = sb.ClothSpec(sheet("a", z=0.22), "unused.pc2")
+    floor = box_collider()
+    scene = sb.SceneFrame([sb.ClothFrame()], [floor.vertices])
+    result = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=1e-5, max_frames=200)
+    assert result.settled and result.energy_per_kg < 1e-5 and result.frames < 200
+    z = result.positions[0][:, 2]
+    assert np.all(z > 0.2) and np.all(z < 0.2 + 0.02)  # resting on the floor, above it
+
+    capped = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=0.0, max_frames=3)
+    assert capped.frames == 3 and not capped.settled
+
+
+def test_cloth_mass_from_area_and_density():
+    spec = sb.ClothSpec(sheet("a", size=0.3), "x.pc2", "cotton")
+    assert sb.cloth_mass_kg(spec) == pytest.approx(0.09 * muslin.Material.preset("cotton").density_kg_m2)
