@@ -198,3 +198,31 @@ def delete_file(path: str) -> bool:
         os.remove(full)
         return True
     return False
+
+
+@contextlib.contextmanager
+def cache_modifiers_muted(objects):
+    """Evaluate ``objects`` without their Muslin Cache modifiers (restored on exit)."""
+    with contextlib.ExitStack() as stack:
+        for obj in objects:
+            stack.enter_context(cache_modifier_muted(obj))
+        yield
+
+
+# --------------------------------------------------------------------------------------------------
+# Shape keys
+
+
+def write_shape_key(obj: bpy.types.Object, name: str, local_positions: np.ndarray) -> bpy.types.ShapeKey:
+    """Set shape key ``name`` (created, with a Basis, if missing) to ``local_positions`` and turn it fully on."""
+    mesh = obj.data
+    positions = np.asarray(local_positions, dtype=np.float32).reshape(-1)
+    if positions.size != 3 * len(mesh.vertices):
+        raise ValueError(f"'{obj.name}': {positions.size // 3} positions for {len(mesh.vertices)} vertices")
+    if mesh.shape_keys is None:
+        obj.shape_key_add(name="Basis", from_mix=False)
+    key = mesh.shape_keys.key_blocks.get(name) or obj.shape_key_add(name=name, from_mix=False)
+    key.data.foreach_set("co", positions)
+    key.value = 1.0
+    mesh.update()
+    return key

@@ -1,16 +1,17 @@
-"""Muslin operators: enable/disable cloth on a mesh, bake to a PC2 point cache, free the bake.
+"""Muslin operators: cloth and collider on/off, Drape, Bake (modal in the UI, blocking in
+background mode), Resume, Free Bake, Export.
 
 Thin: each one checks its input (an operator report naming the object and the fix, never a
-traceback), moves data through :mod:`.bpy_io`, and leaves the work to the bpy-free
-:mod:`muslin.blender_mapping`, imported when an operator runs.
+traceback) and leaves the work to :mod:`.baking` (Blender side) and :mod:`muslin.scene_bake`
+(the bpy-free frame loop), imported when an operator runs.
 """
 
 from __future__ import annotations
 
-import os
 import traceback
 
 import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator
 
 from . import bpy_io
@@ -28,21 +29,6 @@ def mesh_error(obj: bpy.types.Object | None) -> str | None:
     if obj.mode == "EDIT":
         return f"Muslin: '{obj.name}' is in Edit Mode; switch to Object Mode (Tab) and try again"
     return None
-
-
-def _import_engine():
-    """(muslin, blender_mapping, PC2Writer), or raise ImportError with the fix in its message."""
-    try:
-        import muslin
-        from muslin import blender_mapping
-        from muslin.cache import PC2Writer
-    except ImportError as exc:
-        raise ImportError(
-            f"Muslin: the muslin engine could not be imported ({exc}); install the Muslin extension "
-            "built with its bundled wheel (addon/blender/build_extension.py), or install the muslin "
-            "package into Blender's Python"
-        ) from exc
-    return muslin, blender_mapping, PC2Writer
 
 
 class _ObjectOperator:
@@ -68,14 +54,47 @@ class MUSLIN_OT_enable(_ObjectOperator, Operator):
             self.report({"ERROR"}, error)
             return {"CANCELLED"}
         obj.muslin.enabled = True
+        obj.muslin.is_collider = False
+        return {"FINISHED"}
+
+
+class MUSLIN_OT_collider_enable(_ObjectOperator, Operator):
+    bl_idname = "muslin.collider_enable"
+    bl_label = "Enable Muslin Collider"
+    bl_description = "Let Muslin cloth collide with the active mesh (its evaluated, animated shape)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = context.object
+        if (error := mesh_error(obj)) is not None:
+            self.report({"ERROR"}, error)
+            return {"CANCELLED"}
+        if obj.muslin.enabled:
+            _free_bake(obj)
+            obj.muslin.enabled = False
+        obj.muslin.is_collider = True
+        return {"FINISHED"}
+
+
+class MUSLIN_OT_collider_disable(_ObjectOperator, Operator):
+    bl_idname = "muslin.collider_disable"
+    bl_label = "Disable Muslin Collider"
+    bl_description = "Cloth no longer collides with the active mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        context.object.muslin.is_collider = False
         return {"FINISHED"}
 
 
 def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
-    """Remove the bake's modifier and file; (modifier removed, file deleted)."""
+    """Remove the bake's modifier, file and checkpoint; (modifier removed, file deleted)."""
     settings = obj.muslin
     removed = bpy_io.remove_cache_modifier(obj)
-    deleted = bpy_io.delete_file(settings.baked_filepath) if settings.baked_filepath else False
+    deleted = False
+    if settings.baked_filepath:
+        deleted = bpy_io.delete_file(settings.baked_filepath)
+        bpy_io.delete_file(settings.baked_filepath + ".state.npz")  # muslin.checkpoint.checkpoint_path
     settings.is_baked = False
     settings.baked_filepath = ""
     settings.baked_frame_start = settings.baked_frame_end = 0
@@ -116,172 +135,187 @@ class MUSLIN_OT_free_bake(_ObjectOperator, Operator):
         return {"FINISHED"}
 
 
+def _report_error(op, exc: Exception, what: str) -> set[str]:
+    """Report ``exc`` (a UserError's message as is; anything else as unexpected, with the console)."""
+    from .baking import UserError
+
+    if isinstance(exc, UserError):
+        op.report({"ERROR"}, str(exc))
+    else:  # the last line of defence: a report, never a traceback in the UI
+        traceback.print_exc()
+        op.report({"ERROR"}, f"Muslin: {what} failed unexpectedly ({type(exc).__name__}: {exc}); "
+                             "see the system console for details")
+    return {"CANCELLED"}
+
+
 class MUSLIN_OT_bake(_ObjectOperator, Operator):
     bl_idname = "muslin.bake"
     bl_label = "Bake"
-    bl_description = ("Simulate the active mesh over the scene's frame range into a PC2 point cache, "
-                      "played back by a Mesh Cache modifier")
+    bl_description = ("Simulate the scene's Muslin cloths (and the active mesh) over the frame range into PC2 "
+                      "point caches, played back by Mesh Cache modifiers. Esc cancels and keeps the finished frames")
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    resume: BoolProperty(name="Resume", description="Continue a cancelled or interrupted bake from its last "
+                         "finished frame", default=False, options={"SKIP_SAVE"})
+
+    _job = None
+    _frames = None
+    _timer = None
+
+    def _prepare(self, context):
+        from . import baking
+
         obj = context.object
         if (error := mesh_error(obj)) is not None:
-            self.report({"ERROR"}, error)
-            return {"CANCELLED"}
-        try:
-            engine = _import_engine()
-        except ImportError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        scene = context.scene
-        original_frame = scene.frame_current
-        wm = context.window_manager
-        try:
-            return self._bake(context, obj, *engine)
-        except Exception as exc:  # the last line of defence: a report, never a traceback
-            traceback.print_exc()
-            self.report({"ERROR"}, f"Muslin: baking '{obj.name}' failed unexpectedly ({type(exc).__name__}: {exc}); "
-                                   "see the system console for details")
-            return {"CANCELLED"}
-        finally:
-            wm.progress_end()
-            bpy_io.set_frame(scene, original_frame)
+            raise baking.UserError(error)
+        return baking.prepare_bake(context, resume=self.resume)
 
-    def _bake(self, context, obj, muslin, mapping, PC2Writer):  # noqa: N803 (a class)
-        scene = context.scene
-        settings = obj.muslin
-        name = obj.name
-        frame_start, frame_end = scene.frame_start, scene.frame_end
+    def _finished_report(self, job, cancelled: bool) -> None:
+        verb = "cancelled; kept" if cancelled else ("resumed and baked" if self.resume else "baked")
+        hint = " (Resume continues)" if cancelled else ""
+        self.report({"INFO"}, f"Muslin: {verb} {job.summary}{hint}")
 
-        if settings.pin_group and not bpy_io.has_vertex_group(obj, settings.pin_group):
-            self.report({"ERROR"}, f"Muslin: '{name}' has no vertex group '{settings.pin_group}' to pin; pick one "
-                                   "of its vertex groups under Physics > Muslin > Pin Group, or clear the field "
-                                   "to pin nothing")
-            return {"CANCELLED"}
-        blend = bpy_io.blend_filepath()
-        cache_path = settings.cache_path or mapping.default_cache_path(name, blend)
-        try:
-            bake_settings = mapping.BakeSettings(
-                material=settings.material,
-                frame_rate=bpy_io.scene_frame_rate(scene) if settings.use_scene_frame_rate else settings.frame_rate,
-                substeps=settings.substeps,
-                quality=settings.quality,
-                gravity=bpy_io.scene_gravity(scene),
-                threads=settings.threads,
-            )
-            full_path = mapping.resolve_cache_path(cache_path, blend)
-        except ValueError as exc:
-            self.report({"ERROR"}, f"Muslin: cannot bake '{name}': {exc}")
-            return {"CANCELLED"}
-
-        # The previous bake stays until this one succeeds; meanwhile the scene is evaluated without it.
-        with bpy_io.cache_modifier_muted(obj):
-            return self._bake_unmuted(context, obj, muslin, mapping, PC2Writer, bake_settings, cache_path, full_path)
-
-    def _bake_unmuted(self, context, obj, muslin, mapping, PC2Writer, bake_settings, cache_path, full_path):  # noqa: N803
-        scene = context.scene
-        settings = obj.muslin
-        name = obj.name
-        frame_start, frame_end = scene.frame_start, scene.frame_end
-        bpy_io.set_frame(scene, frame_start)
-        unit_scale = bpy_io.scene_unit_scale(scene)
-        arrays = bpy_io.read_evaluated_mesh(obj, context.evaluated_depsgraph_get(), settings.pin_group)
-        try:
-            cloth = mapping.cloth_mesh_from_arrays(arrays.positions, arrays.loop_triangle_vertices,
-                                                   arrays.matrix_world, name=name, unit_scale=unit_scale)
-            if arrays.group_weights is not None:
-                cloth = cloth.with_pinned(mapping.pinned_indices(arrays.group_weights, settings.pin_threshold))
-        except (ValueError, TypeError) as exc:
-            self.report({"ERROR"}, f"Muslin: cannot bake '{name}': {exc}")
-            return {"CANCELLED"}
-        if settings.pin_group and cloth.pinned.size == 0:
-            self.report({"WARNING"}, f"Muslin: no vertex of '{name}' has weight >= {settings.pin_threshold:g} in "
-                                     f"'{settings.pin_group}', so nothing is pinned; assign vertices to the group")
-        num_vertices = cloth.num_vertices
-
-        def motion(frame: int):
-            if frame != scene.frame_current:
-                bpy_io.set_frame(scene, frame)
-            depsgraph = context.evaluated_depsgraph_get()
-            targets = None
-            if cloth.pinned.size:  # pins follow the evaluated (animated) mesh
-                now = bpy_io.read_evaluated_mesh(obj, depsgraph, triangles=False)
-                if now.positions.shape[0] != num_vertices:
-                    raise ValueError(f"'{name}' has {now.positions.shape[0]} vertices at frame {frame} but "
-                                     f"{num_vertices} at frame {frame_start}; a point cache needs a fixed vertex "
-                                     "count, so remove or apply the modifiers that change it")
-                matrix = now.matrix_world
-                targets = mapping.apply_matrix(mapping.world_from_local(matrix, unit_scale, name),
-                                               now.positions[cloth.pinned])
-            else:
-                matrix = bpy_io.object_matrix(obj, depsgraph)
-            return mapping.FrameMotion(pin_targets=targets,
-                                       output_from_world=mapping.local_from_world(matrix, unit_scale, name))
+    # Background mode, scripts and `muslin bake`: one blocking loop.
+    def execute(self, context):
+        from . import baking
 
         wm = context.window_manager
-        wm.progress_begin(0, max(frame_end - frame_start, 1))
-        last_frame = frame_start - 1
-
-        def on_frame(frame, _positions):
-            nonlocal last_frame
-            last_frame = frame
-            wm.progress_update(frame - frame_start)
-
-        old_path = bpy_io.absolute_path(settings.baked_filepath) if settings.is_baked else ""
-        opened = False
-
-        def discard():  # a half-written file is no bake; if it held the previous bake, that is gone too
-            if opened:
-                bpy_io.delete_file(full_path)
-                if os.path.normpath(full_path) == old_path:
-                    _free_bake(obj)
-
         try:
-            os.makedirs(os.path.dirname(full_path), exist_ok=True)
-            with PC2Writer(full_path, num_vertices, start_frame=frame_start, sample_rate=1.0) as writer:
-                opened = True
-                result = mapping.bake_frames(cloth, frame_start, frame_end, writer, settings=bake_settings,
-                                             motion=motion, on_frame=on_frame)
-        except muslin.SimulationError as exc:
-            if last_frame >= frame_start:  # keep what was baked: it shows where the cloth went wrong
-                self._replace_bake(obj, old_path, full_path, cache_path, frame_start, last_frame)
-                kept = f"frames {frame_start}-{last_frame} are kept"
-            else:
-                discard()
-                kept = "nothing was baked"
-            self.report({"ERROR"}, f"Muslin: the simulation of '{name}' failed ({exc}); {kept}. "
-                                   "Try more Substeps or a higher Quality")
-            return {"CANCELLED"}
-        except OSError as exc:
-            discard()
-            self.report({"ERROR"}, f"Muslin: cannot write the cache of '{name}' ({exc}); choose another "
-                                   "Cache Path under Physics > Muslin")
-            return {"CANCELLED"}
-        except (ValueError, TypeError) as exc:
-            discard()
-            self.report({"ERROR"}, f"Muslin: cannot bake '{name}': {exc}")
-            return {"CANCELLED"}
-
-        self._replace_bake(obj, old_path, full_path, cache_path, frame_start, result.frame_end)
-        self.report({"INFO"}, f"Muslin: baked '{name}', frames {frame_start}-{result.frame_end} "
-                              f"({num_vertices} vertices, {result.seconds:.2f} s) to {full_path}")
+            job = self._prepare(context)
+            wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
+            try:
+                baking.run_blocking(job, on_frame=lambda p: wm.progress_update(p.frames_done))
+            finally:
+                wm.progress_end()
+        except Exception as exc:
+            return _report_error(self, exc, "the bake")
+        self._finished_report(job, cancelled=False)
         return {"FINISHED"}
 
-    @staticmethod
-    def _replace_bake(obj, old_path: str, full_path: str, cache_path: str, frame_start: int, frame_end: int) -> None:
-        """Point the object at the new bake; delete the previous bake's file if it was elsewhere."""
-        if old_path and old_path != os.path.normpath(full_path):
-            bpy_io.delete_file(old_path)
-        bpy_io.add_cache_modifier(obj, cache_path, frame_start)
-        settings = obj.muslin
-        settings.enabled = True
-        settings.is_baked = True
-        settings.baked_filepath = cache_path
-        settings.baked_frame_start = frame_start
-        settings.baked_frame_end = frame_end
+    # The UI: the same frame generator, one frame per timer event, so the viewport shows each
+    # finished frame and Esc cancels between frames.
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self._prepare(context)
+        except Exception as exc:
+            return _report_error(self, exc, "the bake")
+        self._frames = self._job.frames()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, self._job.bake.frame_end - self._job.bake.frame_start + 1)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            return self._end(context, cancelled=True)
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            progress = next(self._frames)
+        except StopIteration:
+            return self._end(context, cancelled=False)
+        except Exception as exc:
+            from . import baking
+
+            message = baking.failure_message(self._job, exc)
+            self._end(context, cancelled=True, report=False)
+            return _report_error(self, baking.UserError(message), "the bake")
+        self._job.attach_caches()  # stream: the Mesh Cache modifier plays the frames so far
+        job = self._job
+        context.window_manager.progress_update(progress.frames_done)
+        context.workspace.status_text_set(
+            f"Muslin: baked frame {progress.frame} of {job.bake.frame_start}-{job.bake.frame_end} "
+            f"({progress.seconds:.1f} s); Esc to cancel (finished frames are kept)")
+        for area in context.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context, cancelled: bool, report: bool = True):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        self._frames.close()
+        job = self._job
+        job.attach_caches()
+        job.restore_frame()
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        if report:
+            self._finished_report(job, cancelled)
+        # Kept frames are a result: FINISHED pushes one undo step holding the modifiers.
+        return {"FINISHED"} if job.last_frame is not None else {"CANCELLED"}
 
 
-classes = (MUSLIN_OT_enable, MUSLIN_OT_disable, MUSLIN_OT_bake, MUSLIN_OT_free_bake)
+class MUSLIN_OT_drape(_ObjectOperator, Operator):
+    bl_idname = "muslin.drape"
+    bl_label = "Drape"
+    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame; the result "
+                      "is stored as the shape key 'Muslin Drape'")
+    bl_options = {"REGISTER", "UNDO"}
+
+    energy_threshold: FloatProperty(name="Rest Energy (J/kg)", description="Stop when the kinetic energy per "
+                                    "kilogram of cloth is below this", default=1e-4, min=0.0, precision=6)
+    max_frames: IntProperty(name="Max Frames", description="Stop after this many frames even if not at rest",
+                            default=240, min=1, max=10000)
+
+    def execute(self, context):
+        from . import baking
+
+        try:
+            obj = context.object
+            if (error := mesh_error(obj)) is not None:
+                raise baking.UserError(error)
+            objects, result = baking.drape(context, energy_threshold=self.energy_threshold,
+                                           max_frames=self.max_frames)
+        except Exception as exc:
+            return _report_error(self, exc, "the drape")
+        names = ", ".join(f"'{o.name}'" for o in objects)
+        state = "at rest" if result.settled else f"not yet at rest (raise Max Frames above {self.max_frames})"
+        self.report({"INFO" if result.settled else "WARNING"},
+                    f"Muslin: draped {names} in {result.frames} frames, {state}; shape key '{baking.DRAPE_SHAPE_KEY}'")
+        return {"FINISHED"}
+
+
+class MUSLIN_OT_export(Operator):
+    bl_idname = "muslin.export"
+    bl_label = "Export Bake"
+    bl_description = "Export the baked Muslin cloths, with their caches applied, to Alembic or USD"
+    bl_options = {"REGISTER"}
+
+    filepath: StringProperty(name="File Path", subtype="FILE_PATH", default="")
+    file_format: EnumProperty(name="Format", items=(("ABC", "Alembic", "Alembic (.abc)"), ("USD", "USD", "USD (.usd, .usdc, .usda)")),
+                              default="ABC")
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            self.filepath = bpy.path.abspath("//muslin/bake.abc") if bpy.data.filepath else "bake.abc"
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        from . import baking
+
+        try:
+            objects = [o for o in baking.scene_objects(context.scene, "cloth") if o.muslin.is_baked]
+            if not objects:
+                raise baking.UserError("Muslin: no baked cloth to export; bake first")
+            if not self.filepath:
+                raise baking.UserError("Muslin: choose a file to export to")
+            path = bpy.path.abspath(self.filepath)
+            baking.export_bake(context, path, self.file_format, objects)
+        except Exception as exc:
+            return _report_error(self, exc, "the export")
+        self.report({"INFO"}, f"Muslin: exported {len(objects)} baked cloths to {path}")
+        return {"FINISHED"}
+
+
+classes = (MUSLIN_OT_enable, MUSLIN_OT_disable, MUSLIN_OT_collider_enable, MUSLIN_OT_collider_disable,
+           MUSLIN_OT_bake, MUSLIN_OT_drape, MUSLIN_OT_free_bake, MUSLIN_OT_export)
 
 
 def register() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import bpy
 from bpy.types import Panel
 
@@ -27,19 +29,37 @@ class MUSLIN_PT_cloth(Panel):
         layout = self.layout
         obj = context.object
         settings = obj.muslin
+        if settings.is_collider:
+            layout.use_property_split = True
+            layout.use_property_decorate = False
+            layout.operator("muslin.collider_disable", icon="X")
+            col = layout.column()
+            col.prop(settings, "collider_thickness_m")
+            col.prop(settings, "collider_friction")
+            return
         if not settings.enabled:
-            layout.operator("muslin.enable", icon="MOD_CLOTH")
+            row = layout.row(align=True)
+            row.operator("muslin.enable", icon="MOD_CLOTH")
+            row.operator("muslin.collider_enable", icon="MOD_PHYSICS")
             return
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.operator("muslin.disable", icon="X")
-
         col = layout.column()
-        col.prop(settings, "material")
+        col.prop(settings, "material_source")
+        if settings.material_source == "CUSTOM":
+            for name in ("density_kg_m2", "sheet_thickness_m", "youngs_modulus_pa", "poisson_ratio",
+                         "bending_stiffness_nm", "damping_s"):
+                col.prop(settings, name)
+        else:
+            col.prop(settings, "material")
+        col.prop(settings, "self_collision")
+        col.prop(settings, "thickness_m")
         col.prop_search(settings, "pin_group", obj, "vertex_groups", text="Pin Group")
         sub = col.column()
         sub.active = bool(settings.pin_group)
         sub.prop(settings, "pin_threshold")
+        sub.prop(settings, "pin_strength")
 
         col = layout.column(heading="Timing")
         col.prop(settings, "use_scene_frame_rate")
@@ -49,15 +69,25 @@ class MUSLIN_PT_cloth(Panel):
         col.prop(settings, "substeps")
         col.prop(settings, "quality")
         col.prop(settings, "threads")
-
         col = layout.column()
         col.prop(settings, "cache_path", **_PLACEHOLDER)
+
+        layout.operator("muslin.drape", icon="MOD_CLOTH")
         row = layout.row(align=True)
         row.operator("muslin.bake", icon="PHYSICS")
+        if settings.is_baked and os.path.isfile(bpy.path.abspath(settings.baked_filepath) + ".state.npz"):
+            row.operator("muslin.bake", text="Resume", icon="PLAY").resume = True
         row.operator("muslin.free_bake", icon="TRASH")
         if settings.is_baked:
-            layout.label(text=f"Baked frames {settings.baked_frame_start}-{settings.baked_frame_end}",
-                         icon="CHECKMARK")
+            from .baking import cache_problem
+
+            problem = cache_problem(obj)
+            if problem is not None:
+                layout.label(text=problem.removeprefix("Muslin: "), icon="ERROR")
+            else:
+                layout.label(text=f"Baked frames {settings.baked_frame_start}-{settings.baked_frame_end}",
+                             icon="CHECKMARK")
+            layout.operator("muslin.export", icon="EXPORT")
 
 
 classes = (MUSLIN_PT_cloth,)

@@ -43,10 +43,49 @@ _PATH_OPTIONS = ({"PATH_SUPPORTS_BLEND_RELATIVE"}
                  if "is_path_supports_blend_relative" in bpy.types.Property.bl_rna.properties else set())
 
 
+# Custom-material defaults: the engine's cotton (docs/API.md), repeated here so the panel draws
+# without the engine.
+_CUSTOM_DEFAULTS = {"density_kg_m2": 0.15, "sheet_thickness_m": 3.2e-4, "youngs_modulus_pa": 6.25e6,
+                    "poisson_ratio": 0.24, "bending_stiffness_nm": 1.2e-5, "damping_s": 1e-3}
+
+
 class MuslinObjectSettings(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Muslin Cloth", description="Simulate this mesh as Muslin cloth", default=False)
+    material_source: EnumProperty(
+        name="Material Source", description="Use a fabric preset or your own values",
+        items=(("PRESET", "Preset", "A named fabric preset"), ("CUSTOM", "Custom", "Your own physical values")),
+        default="PRESET")
     material: EnumProperty(name="Material", description="Fabric preset (physical units)",
                            items=_MATERIAL_ITEMS, default=_MATERIAL_DEFAULT)
+    density_kg_m2: FloatProperty(name="Density (kg/m²)", description="Mass per area",
+                                 default=_CUSTOM_DEFAULTS["density_kg_m2"], min=1e-4, max=100.0, precision=4)
+    sheet_thickness_m: FloatProperty(name="Sheet Thickness (m)", description="Fabric thickness (membrane model)",
+                                     default=_CUSTOM_DEFAULTS["sheet_thickness_m"], min=1e-6, max=0.1, precision=5)
+    youngs_modulus_pa: FloatProperty(name="Young's Modulus (Pa)", description="In-plane stiffness",
+                                     default=_CUSTOM_DEFAULTS["youngs_modulus_pa"], min=1.0, max=1e12)
+    poisson_ratio: FloatProperty(name="Poisson Ratio", default=_CUSTOM_DEFAULTS["poisson_ratio"], min=0.0, max=0.49)
+    bending_stiffness_nm: FloatProperty(name="Bending (N·m)", description="Bending stiffness",
+                                        default=_CUSTOM_DEFAULTS["bending_stiffness_nm"], min=0.0, max=10.0,
+                                        precision=7)
+    damping_s: FloatProperty(name="Damping (s)", description="Stiffness-proportional damping",
+                             default=_CUSTOM_DEFAULTS["damping_s"], min=0.0, max=1.0, precision=5)
+    self_collision: BoolProperty(
+        name="Self Collision", description="Keep this cloth from passing through itself and the other cloths "
+        "(the scene's simulator has one switch: on when any cloth has it on)", default=True)
+    thickness_m: FloatProperty(
+        name="Thickness (m)", description="Distance cloth-cloth contacts keep, in metres", default=0.003,
+        min=1e-4, max=0.1, precision=4)
+    pin_strength: FloatProperty(
+        name="Pin Strength", description="Multiplies the pin group's weights; a vertex stays pinned while "
+        "weight x strength >= Pin Weight. Keyframe it down to release pins during a bake",
+        default=1.0, min=0.0, max=1.0, subtype="FACTOR", options={"ANIMATABLE"})
+    is_collider: BoolProperty(name="Muslin Collider", description="Cloth collides with this mesh, read from "
+                              "the evaluated (animated, deformed) mesh every frame", default=False)
+    collider_thickness_m: FloatProperty(name="Collider Thickness (m)", description="Distance cloth keeps "
+                                        "from this surface, in metres", default=0.005, min=1e-4, max=0.1,
+                                        precision=4)
+    collider_friction: FloatProperty(name="Friction", description="Coulomb friction between cloth and this "
+                                     "collider", default=0.3, min=0.0, max=10.0)
     pin_group: StringProperty(
         name="Pin Group",
         description="Vertex group whose vertices are pinned: they follow the mesh's animation instead of "

@@ -131,6 +131,7 @@ class RecordingLayout:
         module, name = idname.split(".")
         assert hasattr(getattr(bpy.ops, module), name), idname
         self.calls.append(("operator", idname))
+        return type("OperatorProperties", (), {})()
 
     def label(self, **kwargs):
         self.calls.append(("label", kwargs.get("text")))
@@ -150,7 +151,7 @@ def draw_panel(obj):
 
 def test_panel_draws_enable_then_the_settings():
     obj, _ = make_grid()
-    assert draw_panel(obj) == [("operator", "muslin.enable")]
+    assert draw_panel(obj) == [("operator", "muslin.enable"), ("operator", "muslin.collider_enable")]
     configure(obj)
     calls = draw_panel(obj)
     assert ("operator", "muslin.bake") in calls and ("operator", "muslin.free_bake") in calls

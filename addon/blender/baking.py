@@ -1,0 +1,443 @@
+"""A scene bake as Blender sees it: which objects, read from the evaluated depsgraph, written back.
+
+Shared by the blocking Bake (background mode, scripts), the modal Bake (the UI) and the
+``muslin bake FILE.blend`` command. The frame loop itself is :class:`muslin.scene_bake.SceneBake`;
+this module only turns Blender objects into its plain inputs (:func:`prepare_bake`), gives it the
+scene at each frame (``motion``), and points the objects at the caches afterwards
+(:meth:`BakeJob.attach_caches`). Errors a user can fix are :class:`UserError`, whose message names
+the object and the fix; operators turn them into reports.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Iterator, Sequence
+
+import bpy
+import numpy as np
+
+from . import bpy_io
+
+#: Name of the shape key a Drape writes.
+DRAPE_SHAPE_KEY = "Muslin Drape"
+
+
+class UserError(Exception):
+    """Something the user can fix; the message names the object and the fix."""
+
+
+def _engine():
+    try:
+        import muslin
+        from muslin import blender_mapping, scene_bake
+    except ImportError as exc:
+        raise UserError(
+            f"Muslin: the muslin engine could not be imported ({exc}); install the Muslin extension "
+            "built with its bundled wheel (addon/blender/build_extension.py), or install the muslin "
+            "package into Blender's Python") from exc
+    return muslin, blender_mapping, scene_bake
+
+
+def object_error(obj: bpy.types.Object, role: str = "cloth") -> str | None:
+    """Why ``obj`` cannot be Muslin cloth (or a collider), or None when it can."""
+    if obj.type != "MESH":
+        kind = obj.type.replace("_", " ").title()
+        article = "an" if kind[0] in "AEIOU" else "a"
+        return (f"Muslin: '{obj.name}' is {article} {kind} object, not a mesh; a Muslin {role} must be a mesh: "
+                f"convert it with Object > Convert > Mesh, or turn Muslin off for it")
+    if obj.mode == "EDIT":
+        return f"Muslin: '{obj.name}' is in Edit Mode; switch to Object Mode (Tab) and try again"
+    return None
+
+
+def scene_objects(scene: bpy.types.Scene, role: str) -> list[bpy.types.Object]:
+    """The scene's Muslin cloth (role 'cloth') or collider (role 'collider') objects, sorted by name."""
+    found = []
+    for obj in scene.objects:
+        s = getattr(obj, "muslin", None)
+        if s is None:
+            continue
+        if (role == "cloth" and s.enabled) or (role == "collider" and s.is_collider and not s.enabled):
+            found.append(obj)
+    return sorted(found, key=lambda o: o.name)
+
+
+def bake_objects(context, names: Sequence[str] | None = None) -> list[bpy.types.Object]:
+    """The cloth objects a bake covers: every Muslin cloth of the scene, plus the active object
+    (a mesh need not be marked to be baked from its panel); ``names`` restricts the cloths."""
+    scene = context.scene
+    cloths = scene_objects(scene, "cloth")
+    active = getattr(context, "object", None)
+    if names is None and active is not None and active not in cloths and not getattr(active.muslin, "is_collider", False):
+        cloths.append(active)
+    if names is not None:
+        by_name = {o.name: o for o in scene.objects}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise UserError(f"Muslin: the scene has no object named {', '.join(repr(n) for n in missing)}; "
+                            "check the names (they are case-sensitive)")
+        cloths = [by_name[n] for n in names]
+    if not cloths:
+        raise UserError("Muslin: nothing to bake: enable Muslin Cloth on a mesh (Properties > Physics > Muslin)")
+    return sorted(cloths, key=lambda o: o.name)
+
+
+def settings_object(cloths: Sequence[bpy.types.Object], active) -> bpy.types.Object:
+    """Whose timing and solver settings the (single) scene simulator uses: the active cloth, else the first."""
+    return active if active in cloths else cloths[0]
+
+
+def bake_settings(scene, obj, mapping):
+    s = obj.muslin
+    return mapping.BakeSettings(
+        material=s.material,
+        frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
+        substeps=s.substeps, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads)
+
+
+def cloth_material(obj, muslin):
+    """The object's engine material: its preset, or its custom values."""
+    s = obj.muslin
+    if s.material_source == "CUSTOM":
+        return muslin.Material(density_kg_m2=s.density_kg_m2, thickness_m=s.sheet_thickness_m,
+                               youngs_modulus_pa=s.youngs_modulus_pa, poisson_ratio=s.poisson_ratio,
+                               bending_stiffness_nm=s.bending_stiffness_nm, damping_s=s.damping_s)
+    return s.material
+
+
+def cache_path_of(obj, mapping) -> tuple[str, str]:
+    """(path as stored, absolute path) of ``obj``'s cache."""
+    blend = bpy_io.blend_filepath()
+    stored = obj.muslin.cache_path or mapping.default_cache_path(obj.name, blend)
+    try:
+        return stored, mapping.resolve_cache_path(stored, blend)
+    except ValueError as exc:
+        raise UserError(f"Muslin: cannot bake '{obj.name}': {exc}") from exc
+
+
+@dataclasses.dataclass
+class BakeJob:
+    """A prepared scene bake: run ``frames()`` to the end (or close it to cancel), then ``attach_caches``."""
+
+    scene: bpy.types.Scene
+    cloth_objects: list
+    collider_objects: list
+    stored_paths: list[str]
+    bake: object            # muslin.scene_bake.SceneBake
+    original_frame: int
+    resume: bool
+    last_frame: int | None = None
+    temporary: bool = False  # caches went to the temp folder (unsaved .blend)
+
+    def frames(self) -> Iterator:
+        for progress in self.bake.frames(resume=self.resume):
+            self.last_frame = progress.frame
+            yield progress
+
+    def attach_caches(self) -> None:
+        """Point every baked object at its cache (Mesh Cache modifier), for the frames finished so far."""
+        if self.last_frame is None:
+            return
+        for obj, stored in zip(self.cloth_objects, self.stored_paths):
+            modifier = bpy_io.find_cache_modifier(obj)
+            if modifier is None or modifier.filepath != stored:
+                bpy_io.add_cache_modifier(obj, stored, self.bake.frame_start)
+            else:
+                modifier.frame_start = float(self.bake.frame_start)
+            s = obj.muslin
+            s.enabled = True
+            s.is_baked = True
+            s.baked_filepath = stored
+            s.baked_frame_start, s.baked_frame_end = self.bake.frame_start, self.last_frame
+
+    def restore_frame(self) -> None:
+        bpy_io.set_frame(self.scene, self.original_frame)
+
+    @property
+    def summary(self) -> str:
+        names = ", ".join(f"'{o.name}'" for o in self.cloth_objects)
+        where = os.path.dirname(self.bake.cloths[0].cache_path)
+        note = " (the .blend is not saved, so the caches are in the temporary folder)" if self.temporary else ""
+        return f"{names}, frames {self.bake.frame_start}-{self.last_frame}, caches in {where}{note}"
+
+
+def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_path):
+    s = obj.muslin
+    if s.pin_group and not bpy_io.has_vertex_group(obj, s.pin_group):
+        raise UserError(f"Muslin: '{obj.name}' has no vertex group '{s.pin_group}' to pin; pick one of its vertex "
+                        "groups under Physics > Muslin > Pin Group, or clear the field to pin nothing")
+    arrays = bpy_io.read_evaluated_mesh(obj, depsgraph, s.pin_group)
+    try:
+        mesh = mapping.cloth_mesh_from_arrays(arrays.positions, arrays.loop_triangle_vertices, arrays.matrix_world,
+                                              name=obj.name, unit_scale=unit_scale)
+        material = cloth_material(obj, muslin)
+        if not isinstance(material, str):
+            material.validate()
+    except (ValueError, TypeError) as exc:
+        raise UserError(f"Muslin: cannot bake '{obj.name}': {exc}") from exc
+    return scene_bake.ClothSpec(mesh, cache_path, material, pin_weights=arrays.group_weights,
+                                pin_threshold=s.pin_threshold, self_collision=s.self_collision,
+                                thickness_m=s.thickness_m)
+
+
+def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
+    if (error := object_error(obj, "collider")) is not None:
+        raise UserError(error)
+    arrays = bpy_io.read_evaluated_mesh(obj, depsgraph)
+    name = obj.name
+    try:
+        if arrays.loop_triangle_vertices.size == 0:
+            raise ValueError(f"'{name}' has no faces: a collider needs a surface; add faces or turn Collider off")
+        world = mapping.apply_matrix(mapping.world_from_local(arrays.matrix_world, unit_scale, name), arrays.positions)
+    except ValueError as exc:
+        raise UserError(f"Muslin: cannot use collider '{name}': {exc}") from exc
+    s = obj.muslin
+    return scene_bake.ColliderSpec(name, world, arrays.loop_triangle_vertices.astype(np.int64),
+                                   thickness_m=s.collider_thickness_m, friction=s.collider_friction)
+
+
+def _world_positions(obj, depsgraph, unit_scale, mapping):
+    now = bpy_io.read_evaluated_mesh(obj, depsgraph, triangles=False)
+    return now, mapping.apply_matrix(mapping.world_from_local(now.matrix_world, unit_scale, obj.name), now.positions)
+
+
+def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake):
+    """``motion(frame)`` for SceneBake: go to the frame, read the evaluated scene into arrays."""
+
+    def motion(frame: int):
+        with bpy_io.cache_modifiers_muted(cloth_objects):  # pins follow the rig, not the previous bake
+            if frame != scene.frame_current:
+                bpy_io.set_frame(scene, frame)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            cloth_frames = []
+            for obj, spec in zip(cloth_objects, specs):
+                evaluated = obj.evaluated_get(depsgraph)
+                strength = float(evaluated.muslin.pin_strength)
+                if spec.pin_weights is not None:
+                    now, source = _world_positions(obj, depsgraph, unit_scale, mapping)
+                    matrix = now.matrix_world
+                else:
+                    source, matrix = None, np.array(evaluated.matrix_world, dtype=np.float64)
+                try:
+                    to_local = mapping.local_from_world(matrix, unit_scale, obj.name)
+                except ValueError as exc:
+                    raise UserError(f"Muslin: at frame {frame}: {exc}") from exc
+                cloth_frames.append(scene_bake.ClothFrame(pin_source=source, pin_strength=strength,
+                                                          output_from_world=to_local))
+            colliders = [_world_positions(obj, depsgraph, unit_scale, mapping)[1] for obj in collider_objects]
+        return scene_bake.SceneFrame(cloth_frames, colliders)
+
+    return motion
+
+
+def prepare_bake(context, names: Sequence[str] | None = None, *, resume: bool = False,
+                 frame_start: int | None = None, frame_end: int | None = None) -> BakeJob:
+    """Read the scene at the first frame into a :class:`BakeJob` (raises UserError).
+
+    On failure the scene is back on the frame it was on and nothing in Blender has changed.
+    """
+    original_frame = context.scene.frame_current
+    try:
+        return _prepare_bake(context, names, resume, frame_start, frame_end)
+    except BaseException:
+        bpy_io.set_frame(context.scene, original_frame)
+        raise
+
+
+def _prepare_bake(context, names, resume, frame_start, frame_end) -> BakeJob:
+    muslin, mapping, scene_bake = _engine()
+    scene = context.scene
+    cloth_objects = bake_objects(context, names)
+    for obj in cloth_objects:
+        if (error := object_error(obj)) is not None:
+            raise UserError(error)
+    collider_objects = [o for o in scene_objects(scene, "collider") if o not in cloth_objects]
+    start = scene.frame_start if frame_start is None else int(frame_start)
+    end = scene.frame_end if frame_end is None else int(frame_end)
+    if end < start:
+        raise UserError(f"Muslin: the frame range {start}-{end} is empty; set End at or after Start")
+    owner = settings_object(cloth_objects, getattr(context, "object", None))
+    try:
+        settings = bake_settings(scene, owner, mapping)
+    except ValueError as exc:
+        raise UserError(f"Muslin: cannot bake '{owner.name}': {exc}") from exc
+    paths = [cache_path_of(o, mapping) for o in cloth_objects]
+    unit_scale = bpy_io.scene_unit_scale(scene)
+    original_frame = scene.frame_current
+    with bpy_io.cache_modifiers_muted(cloth_objects):
+        bpy_io.set_frame(scene, start)
+        depsgraph = context.evaluated_depsgraph_get()
+        specs = [_read_cloth(o, depsgraph, unit_scale, mapping, scene_bake, muslin, full)
+                 for o, (_, full) in zip(cloth_objects, paths)]
+        colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
+    for obj, spec in zip(cloth_objects, specs):
+        if obj.muslin.pin_group and spec.pinned_at(1.0).size == 0:
+            print(f"Muslin: warning: no vertex of '{obj.name}' has weight >= {spec.pin_threshold:g} in "
+                  f"'{obj.muslin.pin_group}', so nothing is pinned")
+    _check_start_intersections(specs, colliders, scene_bake)
+    motion = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake)
+    try:
+        bake = scene_bake.SceneBake(specs, colliders, start, end, motion, settings)
+    except scene_bake.BakeInputError as exc:
+        raise UserError(f"Muslin: {exc}") from exc
+    if resume:
+        for obj, spec in zip(cloth_objects, specs):
+            if (problem := cache_problem_at(spec.cache_path, spec.mesh.num_vertices, obj.name)) is not None:
+                raise UserError(problem + "; bake from the start instead of resuming")
+        try:
+            bake.resume_frame()
+        except ValueError as exc:  # CheckpointError
+            raise UserError(f"Muslin: cannot resume: {exc}") from exc
+    return BakeJob(scene, cloth_objects, collider_objects, [p for p, _ in paths], bake, original_frame, resume,
+                   temporary=not bpy_io.blend_filepath())
+
+
+def _check_start_intersections(specs, colliders, scene_bake) -> None:
+    from muslin.intersections import first_crossing
+
+    for spec in specs:
+        for collider in colliders:
+            hit = first_crossing(spec.mesh.vertices, spec.mesh.triangles, collider.vertices, collider.triangles)
+            if hit is not None:
+                raise UserError(
+                    f"Muslin: '{spec.name}' starts intersecting the collider '{collider.name}' (near "
+                    f"({hit[0]:.3f}, {hit[1]:.3f}, {hit[2]:.3f}) m) at the first frame; move or shrink the cloth "
+                    "so it starts outside the collider (or Drape it first with the collider out of the way)")
+
+
+def cache_problem_at(path: str, num_vertices: int, name: str) -> str | None:
+    """Why the cache at ``path`` cannot play on ``name`` (missing, unreadable, other mesh), or None."""
+    from muslin.cache import read_pc2_header
+
+    if not os.path.isfile(path):
+        return (f"Muslin: the cache of '{name}' is missing ({path}); bake again, or point Cache Path at the file "
+                "if it was moved")
+    try:
+        header = read_pc2_header(path)
+    except (OSError, ValueError) as exc:
+        return f"Muslin: the cache of '{name}' is unreadable ({exc}); bake again"
+    if header["num_points"] != num_vertices:
+        return (f"Muslin: the cache of '{name}' is from another mesh: it has {header['num_points']} vertices, "
+                f"'{name}' has {num_vertices}; bake again (or undo the edit that changed the vertex count)")
+    return None
+
+
+def cache_problem(obj) -> str | None:
+    """Why ``obj``'s current bake cannot play, or None (also None when it has no bake)."""
+    s = obj.muslin
+    if not s.is_baked or obj.type != "MESH":
+        return None
+    return cache_problem_at(bpy_io.absolute_path(s.baked_filepath), len(obj.data.vertices), obj.name)
+
+
+def run_blocking(job: BakeJob, on_frame=None):
+    """Run the bake to the end (or until ``on_frame(progress)`` returns False); returns the last progress.
+
+    Whatever happens, the frames finished so far stay attached to their objects and the scene goes
+    back to the frame it was on. Raises UserError for errors the user can fix, with what was kept.
+    """
+    muslin, _, scene_bake = _engine()
+    last = None
+    frames = job.frames()
+    try:
+        for progress in frames:
+            last = progress
+            if on_frame is not None and on_frame(progress) is False:
+                break
+    except (muslin.SimulationError, scene_bake.BakeInputError, ValueError, OSError) as exc:
+        raise UserError(failure_message(job, exc)) from exc
+    finally:
+        frames.close()
+        job.attach_caches()
+        job.restore_frame()
+    return last
+
+
+def failure_message(job: BakeJob, exc: Exception) -> str:
+    import muslin
+
+    kept = (f"frames {job.bake.frame_start}-{job.last_frame} are kept (Resume continues from there)"
+            if job.last_frame is not None else "nothing was baked")
+    if isinstance(exc, muslin.SimulationError):
+        return f"Muslin: the simulation failed ({exc}); {kept}. Try more Substeps or a higher Quality"
+    if isinstance(exc, OSError):
+        return f"Muslin: cannot write a cache ({exc}); {kept}. Choose another Cache Path under Physics > Muslin"
+    return f"Muslin: {str(exc).removeprefix('Muslin: ')}; {kept}"
+
+
+# --------------------------------------------------------------------------------------------------
+# Drape
+
+
+def drape(context, names: Sequence[str] | None = None, *, energy_threshold: float | None = None,
+          max_frames: int | None = None):
+    """Settle the cloths at the current frame; store the result as the shape key 'Muslin Drape'.
+
+    Returns (cloth objects, DrapeResult). Shape keys are written only after the simulation succeeded.
+    """
+    muslin, mapping, scene_bake = _engine()
+    scene = context.scene
+    cloth_objects = bake_objects(context, names)
+    for obj in cloth_objects:
+        if (error := object_error(obj)) is not None:
+            raise UserError(error)
+    collider_objects = [o for o in scene_objects(scene, "collider") if o not in cloth_objects]
+    owner = settings_object(cloth_objects, getattr(context, "object", None))
+    settings = bake_settings(scene, owner, mapping)
+    unit_scale = bpy_io.scene_unit_scale(scene)
+    frame = scene.frame_current
+    with bpy_io.cache_modifiers_muted(cloth_objects):
+        bpy_io.set_frame(scene, frame)
+        depsgraph = context.evaluated_depsgraph_get()
+        specs = [_read_cloth(o, depsgraph, unit_scale, mapping, scene_bake, muslin, "") for o in cloth_objects]
+        colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
+    _check_start_intersections(specs, colliders, scene_bake)
+    scene_frame = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake)(frame)
+    kwargs = {}
+    if energy_threshold is not None:
+        kwargs["energy_threshold"] = energy_threshold
+    if max_frames is not None:
+        kwargs["max_frames"] = max_frames
+    try:
+        result = scene_bake.drape(specs, colliders, scene_frame, settings, **kwargs)
+    except (muslin.SimulationError, ValueError) as exc:
+        raise UserError(f"Muslin: the drape failed ({exc}); nothing was changed. Try more Substeps") from exc
+    for obj, local in zip(cloth_objects, result.positions):
+        bpy_io.write_shape_key(obj, DRAPE_SHAPE_KEY, local)
+    return cloth_objects, result
+
+
+# --------------------------------------------------------------------------------------------------
+# Export
+
+
+def export_bake(context, filepath: str, file_format: str, objects: Sequence[bpy.types.Object]) -> None:
+    """Export ``objects`` with their caches applied to Alembic ('ABC') or USD ('USD'), over their baked frames."""
+    for obj in objects:
+        if not obj.muslin.is_baked:
+            raise UserError(f"Muslin: '{obj.name}' has no bake to export; bake it first")
+        if (problem := cache_problem(obj)) is not None:
+            raise UserError(problem)
+    start = min(o.muslin.baked_frame_start for o in objects)
+    end = max(o.muslin.baked_frame_end for o in objects)
+    scene = context.scene
+    saved = scene.frame_start, scene.frame_end, [o for o in context.view_layer.objects if o.select_get()]
+    active = context.view_layer.objects.active
+    try:
+        for o in context.view_layer.objects:
+            o.select_set(o in objects)
+        context.view_layer.objects.active = objects[0]
+        scene.frame_start, scene.frame_end = start, end
+        os.makedirs(os.path.dirname(os.path.abspath(filepath)) or ".", exist_ok=True)
+        if file_format == "ABC":
+            bpy.ops.wm.alembic_export(filepath=filepath, selected=True, start=start, end=end)
+        elif file_format == "USD":
+            bpy.ops.wm.usd_export(filepath=filepath, selected_objects_only=True, export_animation=True)
+        else:
+            raise UserError(f"Muslin: unknown export format {file_format!r}; use ABC or USD")
+    finally:
+        scene.frame_start, scene.frame_end = saved[0], saved[1]
+        for o in context.view_layer.objects:
+            o.select_set(o in saved[2])
+        context.view_layer.objects.active = active
