@@ -63,13 +63,14 @@ def scene_objects(scene: bpy.types.Scene, role: str) -> list[bpy.types.Object]:
     return sorted(found, key=lambda o: o.name)
 
 
-def bake_objects(context, names: Sequence[str] | None = None) -> list[bpy.types.Object]:
+def bake_objects(context, names: Sequence[str] | None = None, include_active: bool = True) -> list[bpy.types.Object]:
     """The cloth objects a bake covers: every Muslin cloth of the scene, plus the active object
-    (a mesh need not be marked to be baked from its panel); ``names`` restricts the cloths."""
+    when ``include_active`` (a mesh need not be marked to be baked from its panel); ``names``
+    picks the cloths instead."""
     scene = context.scene
     cloths = scene_objects(scene, "cloth")
     active = getattr(context, "object", None)
-    if names is None and active is not None and active not in cloths and not getattr(active.muslin, "is_collider", False):
+    if names is None and include_active and active is not None and active not in cloths and not getattr(active.muslin, "is_collider", False):
         cloths.append(active)
     if names is not None:
         by_name = {o.name: o for o in scene.objects}
@@ -232,23 +233,24 @@ def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mappi
 
 
 def prepare_bake(context, names: Sequence[str] | None = None, *, resume: bool = False,
-                 frame_start: int | None = None, frame_end: int | None = None) -> BakeJob:
+                 frame_start: int | None = None, frame_end: int | None = None,
+                 include_active: bool = True) -> BakeJob:
     """Read the scene at the first frame into a :class:`BakeJob` (raises UserError).
 
     On failure the scene is back on the frame it was on and nothing in Blender has changed.
     """
     original_frame = context.scene.frame_current
     try:
-        return _prepare_bake(context, names, resume, frame_start, frame_end)
+        return _prepare_bake(context, names, resume, frame_start, frame_end, include_active)
     except BaseException:
         bpy_io.set_frame(context.scene, original_frame)
         raise
 
 
-def _prepare_bake(context, names, resume, frame_start, frame_end) -> BakeJob:
+def _prepare_bake(context, names, resume, frame_start, frame_end, include_active) -> BakeJob:
     muslin, mapping, scene_bake = _engine()
     scene = context.scene
-    cloth_objects = bake_objects(context, names)
+    cloth_objects = bake_objects(context, names, include_active)
     for obj in cloth_objects:
         if (error := object_error(obj)) is not None:
             raise UserError(error)

@@ -32,6 +32,13 @@ Benchmarks, one TARGET each:
         on the paper's two scenes (dress on a mannequin, ribbon onto inclined planes), the
         traversal split strategies measured on the detection layer, and contacts and the
         work-estimate error over time (see `muslin.bench_collisions`).
+
+    muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--resume] [--no-save]
+
+`bake` runs the Blender add-on's bake through the bpy module, without the UI (see
+`muslin.blender_cli`): caches where the file's settings say, the file saved with its Mesh Cache
+modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix it), 2 bad
+arguments or no bpy, 130 interrupted (finished frames are kept; --resume continues).
 """
 
 from __future__ import annotations
@@ -78,7 +85,18 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_demo_command(commands)
     _add_bench_command(commands)
+    _add_bake_command(commands)
     return parser
+
+
+def _add_bake_command(commands) -> None:
+    from . import blender_cli  # bpy itself is imported only when the command runs
+
+    bake = commands.add_parser(
+        "bake", help="bake a .blend's Muslin cloths without the UI (needs the bpy module)",
+        description=blender_cli.__doc__.split("\n\n")[1].replace("\n", " "))
+    blender_cli.add_arguments(bake)
+    bake.set_defaults(run=blender_cli.run)
 
 
 def _add_demo_command(commands) -> None:

@@ -100,3 +100,23 @@ def first_crossing(va, fa, vb, fb) -> np.ndarray | None:
     ea, eb = mesh_edges(fa), mesh_edges(fb)
     hit = _crossing(va, ea, vb, fb, h, origin)
     return hit if hit is not None else _crossing(vb, eb, va, fa, h, origin)
+
+
+def winding_numbers(points, vertices, triangles) -> np.ndarray:
+    """Generalized winding number of a closed, outward-oriented triangle mesh at each point (#P).
+
+    About 1 inside, 0 outside (Jacobson et al. 2013, solid angles by Van Oosterom and Strackee).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(triangles, dtype=np.int64)
+    out = np.zeros(len(p))
+    for k in range(0, len(p), max(1, _CHUNK // max(len(f), 1))):
+        q = p[k:k + max(1, _CHUNK // max(len(f), 1))][:, None, :]
+        a, b, c = v[f[:, 0]] - q, v[f[:, 1]] - q, v[f[:, 2]] - q
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        num = np.einsum("pti,pti->pt", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("pti,pti->pt", a, b) * lc + np.einsum("pti,pti->pt", b, c) * la
+               + np.einsum("pti,pti->pt", c, a) * lb)
+        out[k:k + len(q)] = np.arctan2(num, den).sum(axis=1) / (2 * np.pi)
+    return out

@@ -1,0 +1,418 @@
+"""Production use of the add-on in real Blender (the bpy module): a rigged body with a sleeve, two
+garments on one body, cancel and resume, Drape, exports, `muslin bake`, and bad scene input."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from muslin import blender_mapping as bm  # noqa: E402
+from muslin.cache import read_pc2  # noqa: E402
+from muslin.intersections import first_crossing, winding_numbers  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("addon")
+
+ARM_RADIUS = 0.04
+
+
+def baking():
+    return sys.modules["muslin_blender_addon.baking"]
+
+
+def tube(name, radius, x0, x1, rings, segments=16, caps=False):
+    """A mesh tube along +x (quads; vertex (ring, segment) = ring * segments + segment)."""
+    verts, faces = [], []
+    for r in range(rings):
+        x = x0 + (x1 - x0) * r / (rings - 1)
+        for s in range(segments):
+            a = 2 * math.pi * s / segments
+            verts.append((x, radius * math.cos(a), radius * math.sin(a)))
+    for r in range(rings - 1):
+        for s in range(segments):
+            a, b = r * segments + s, r * segments + (s + 1) % segments
+            faces.append((a, b, b + segments, a + segments))
+    if caps:
+        faces.append(tuple(reversed(range(segments))))
+        faces.append(tuple(range((rings - 1) * segments, rings * segments)))
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def set_active(obj):
+    bpy.context.view_layer.objects.active = obj
+
+
+def run(op, obj, **kwargs):
+    with bpy.context.temp_override(active_object=obj, object=obj):
+        return op(**kwargs)
+
+
+def report_of(op, obj, **kwargs):
+    with pytest.raises(RuntimeError) as info:   # bpy.ops turns an ERROR report into RuntimeError
+        run(op, obj, **kwargs)
+    message = str(info.value)
+    assert message.startswith("Error: Muslin:") and "Traceback" not in message, message
+    return message
+
+
+def evaluated_world(obj):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(depsgraph)
+    mesh = ev.to_mesh()
+    try:
+        n = len(mesh.vertices)
+        buf = np.empty(3 * n, dtype=np.float32)
+        mesh.vertices.foreach_get("co", buf)
+        mesh.calc_loop_triangles()
+        tris = np.empty(3 * len(mesh.loop_triangles), dtype=np.int32)
+        mesh.loop_triangles.foreach_get("vertices", tris)
+        m = np.array(ev.matrix_world)
+        return buf.reshape(n, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3], tris.reshape(-1, 3)
+    finally:
+        ev.to_mesh_clear()
+
+
+def configure_scene(frame_end, substeps=6):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frame_end
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    return scene
+
+
+def make_cloth(obj, pin_group="", substeps=6):
+    assert run(bpy.ops.muslin.enable, obj) == {"FINISHED"}
+    s = obj.muslin
+    s.pin_group, s.substeps, s.threads, s.quality = pin_group, substeps, 1, "DRAFT"
+
+
+def make_collider(obj, thickness=0.005, friction=0.3):
+    assert run(bpy.ops.muslin.collider_enable, obj) == {"FINISHED"}
+    obj.muslin.collider_thickness_m, obj.muslin.collider_friction = thickness, friction
+
+
+def rigged_arm(frame_end):
+    """An armature (upper arm, forearm) bending the elbow 70 degrees over the frames; a skinned arm."""
+    armature = bpy.data.armatures.new("Rig")
+    rig = bpy.data.objects.new("Rig", armature)
+    bpy.context.scene.collection.objects.link(rig)
+    set_active(rig)
+    bpy.ops.object.mode_set(mode="EDIT")
+    upper = armature.edit_bones.new("upper")
+    upper.head, upper.tail = (0.0, 0.0, 0.0), (0.3, 0.0, 0.0)
+    lower = armature.edit_bones.new("lower")
+    lower.head, lower.tail = (0.3, 0.0, 0.0), (0.6, 0.0, 0.0)
+    lower.parent, lower.use_connect = upper, True
+    bpy.ops.object.mode_set(mode="OBJECT")
+
+    arm = tube("Arm", ARM_RADIUS, -0.05, 0.6, rings=14, caps=True)
+    xs = np.array([v.co.x for v in arm.data.vertices])
+    w_lower = np.clip((xs - 0.25) / 0.1, 0.0, 1.0)  # a soft elbow
+    g_up, g_low = arm.vertex_groups.new(name="upper"), arm.vertex_groups.new(name="lower")
+    for i, w in enumerate(w_lower):
+        if w < 1:
+            g_up.add([i], float(1 - w), "REPLACE")
+        if w > 0:
+            g_low.add([i], float(w), "REPLACE")
+    arm.modifiers.new("Armature", "ARMATURE").object = rig
+
+    pose = rig.pose.bones["lower"]
+    pose.rotation_mode = "XYZ"
+    pose.rotation_euler = (0.0, 0.0, 0.0)
+    pose.keyframe_insert("rotation_euler", frame=1)
+    pose.rotation_euler = (0.0, 0.0, math.radians(70.0))
+    pose.keyframe_insert("rotation_euler", frame=frame_end)
+    return rig, arm
+
+
+def bone_chain_distance(rig, points):
+    """Distance from each point to the rig's bone segments (world)."""
+    m = np.array(rig.matrix_world)
+    best = np.full(len(points), np.inf)
+    for bone in rig.pose.bones:
+        a = m[:3, :3] @ np.array(bone.head) + m[:3, 3]
+        b = m[:3, :3] @ np.array(bone.tail) + m[:3, 3]
+        t = np.clip(((points - a) @ (b - a)) / ((b - a) @ (b - a)), 0, 1)
+        best = np.minimum(best, np.linalg.norm(points - (a + t[:, None] * (b - a)), axis=1))
+    return best
+
+
+def test_sleeve_on_an_armature_bent_arm_stays_outside_and_its_pinned_cuff_rides_the_rig():
+    frames = 10
+    scene = configure_scene(frames)
+    rig, arm = rigged_arm(frames)
+    sleeve = tube("Sleeve", 0.065, 0.0, 0.5, rings=12)
+    # the shoulder ring is pinned; the whole sleeve is skinned to the upper bone, which the rig
+    # raises, so the pins must follow the sleeve's own evaluated deformation
+    xs = np.array([v.co.x for v in sleeve.data.vertices])
+    shoulder = np.flatnonzero(np.isclose(xs, 0.0))
+    sleeve.vertex_groups.new(name="pin").add(shoulder.tolist(), 1.0, "REPLACE")
+    sleeve.vertex_groups.new(name="upper").add(list(range(len(xs))), 1.0, "REPLACE")
+    sleeve.modifiers.new("Armature", "ARMATURE").object = rig
+    up = rig.pose.bones["upper"]
+    up.rotation_mode = "XYZ"
+    up.keyframe_insert("rotation_euler", frame=1)
+    up.rotation_euler = (math.radians(15.0), 0.0, 0.0)
+    up.keyframe_insert("rotation_euler", frame=frames)
+    make_collider(arm, thickness=0.004)
+    make_cloth(sleeve, pin_group="pin", substeps=8)
+
+    assert run(bpy.ops.muslin.bake, sleeve) == {"FINISHED"}
+    cached, _ = read_pc2(bm.resolve_cache_path(sleeve.muslin.baked_filepath))
+    assert cached.shape == (frames, len(xs), 3)
+    expected_cuff = []
+    for frame in range(1, frames + 1):
+        scene.frame_set(frame)
+        with bpy.context.temp_override():
+            sleeve.modifiers["Muslin Cache"].show_viewport = False
+            expected_cuff.append(evaluated_world(sleeve)[0][shoulder])
+            sleeve.modifiers["Muslin Cache"].show_viewport = True
+        cloth, cloth_tris = evaluated_world(sleeve)
+        body, body_tris = evaluated_world(arm)
+        inside = winding_numbers(cloth, body, body_tris)
+        assert inside.max() < 0.5, f"sleeve vertex {inside.argmax()} is inside the arm at frame {frame}"
+        # and clear of the bones (the skin is at ARM_RADIUS from them, less at the inside of the
+        # bend, where linear blend skinning pinches it)
+        assert bone_chain_distance(rig, cloth).min() > 0.6 * ARM_RADIUS, frame
+        np.testing.assert_allclose(cloth[shoulder], expected_cuff[-1], atol=1e-5)
+    assert np.ptp(np.array(expected_cuff)[:, :, 2]) > 0.005  # the cuff did move with the rig
+    # the forearm bent: the sleeve's far end followed it sideways
+    assert cached[-1, -16:, 1].mean() - cached[0, -16:, 1].mean() > 0.02
+
+
+def sphere_body(radius=0.2):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=radius, location=(0, 0, 0))
+    body = bpy.context.active_object
+    body.name = "Body"
+    return body
+
+
+def sheet(name, z, size=0.5, subdivisions=8):
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=subdivisions, y_subdivisions=subdivisions, size=size,
+                                    location=(0.0, 0.0, z))
+    obj = bpy.context.active_object
+    obj.name = name
+    return obj
+
+
+def test_two_garments_on_one_body_collide_with_it_and_each_other():
+    scene = configure_scene(12)
+    body = sphere_body()
+    make_collider(body)
+    low, high = sheet("Shawl", 0.22), sheet("Cape", 0.24)
+    for g in (low, high):
+        make_cloth(g)
+    assert run(bpy.ops.muslin.bake, low) == {"FINISHED"}
+    for g in (low, high):
+        assert g.muslin.is_baked and read_pc2(bm.resolve_cache_path(g.muslin.baked_filepath))[0].shape[0] == 12
+    scene.frame_set(12)
+    b, bt = evaluated_world(body)
+    (lv, lt), (hv, ht) = evaluated_world(low), evaluated_world(high)
+    assert lv[:, 2].min() < 0.1 and hv[:, 2].min() < 0.1            # both draped down around the body
+    # no garment vertex inside the body (cloth-collider contact is per cloth vertex), and the two
+    # garments do not pass through each other (cloth-cloth contact catches edges too)
+    assert winding_numbers(lv, b, bt).max() < 0.5 and winding_numbers(hv, b, bt).max() < 0.5
+    assert first_crossing(lv, lt, hv, ht) is None
+    facet = 0.2 * math.cos(math.pi / 16) * math.cos(math.pi / 8)  # nearest point of the UV sphere's faces
+    assert np.linalg.norm(lv, axis=1).min() > facet and np.linalg.norm(hv, axis=1).min() > facet
+
+
+def small_scene(frames=8):
+    configure_scene(frames)
+    body = sphere_body(0.15)
+    make_collider(body)
+    cloth = sheet("Cloth", 0.2, size=0.4, subdivisions=6)
+    make_cloth(cloth)
+    return cloth
+
+
+def test_cancel_at_frame_k_keeps_k_frames_and_resume_equals_an_uninterrupted_bake(tmp_path):
+    cloth = small_scene(8)
+    cloth.muslin.cache_path = str(tmp_path / "full.pc2")
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    full, _ = read_pc2(tmp_path / "full.pc2")
+
+    cloth.muslin.cache_path = str(tmp_path / "cut.pc2")
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        job = baking().prepare_bake(bpy.context)
+        baking().run_blocking(job, on_frame=lambda p: p.frame < 4)   # what Esc does between frames
+    cut, header = read_pc2(tmp_path / "cut.pc2")
+    assert cut.shape[0] == 4 and header["num_samples"] == 4
+    np.testing.assert_array_equal(cut, full[:4])
+    assert cloth.muslin.is_baked and cloth.muslin.baked_frame_end == 4
+    assert cloth.modifiers["Muslin Cache"].filepath == str(tmp_path / "cut.pc2")
+    assert bpy.context.scene.frame_current == 1
+
+    assert run(bpy.ops.muslin.bake, cloth, resume=True) == {"FINISHED"}
+    np.testing.assert_array_equal(read_pc2(tmp_path / "cut.pc2")[0], full)
+    assert cloth.muslin.baked_frame_end == 8
+
+
+def test_resume_without_a_checkpoint_or_with_a_changed_mesh_is_reported(tmp_path):
+    cloth = small_scene(4)
+    cloth.muslin.cache_path = str(tmp_path / "c.pc2")
+    message = report_of(bpy.ops.muslin.bake, cloth, resume=True)
+    assert "the cache of 'Cloth' is missing" in message and "bake from the start" in message
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        bpy.ops.object.mode_set(mode="EDIT")
+        bpy.ops.mesh.subdivide()
+        bpy.ops.object.mode_set(mode="OBJECT")
+    message = report_of(bpy.ops.muslin.bake, cloth, resume=True)
+    assert "'Cloth' is from another mesh" in message and "bake from the start" in message
+    assert read_pc2(tmp_path / "c.pc2")[0].shape[0] == 4            # nothing written so far is lost
+
+
+def test_pin_strength_keyframed_to_zero_releases_the_pins():
+    configure_scene(10)
+    cloth = sheet("Flag", 1.0, size=0.4, subdivisions=4)
+    ys = np.array([v.co.y for v in cloth.data.vertices])
+    top = np.flatnonzero(np.isclose(ys, ys.max()))
+    cloth.vertex_groups.new(name="pin").add(top.tolist(), 1.0, "REPLACE")
+    make_cloth(cloth, pin_group="pin")
+    s = cloth.muslin
+    s.pin_strength = 1.0
+    cloth.keyframe_insert('muslin.pin_strength', frame=5)
+    s.pin_strength = 0.0
+    cloth.keyframe_insert('muslin.pin_strength', frame=6)
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    cached, _ = read_pc2(bm.resolve_cache_path(s.baked_filepath))
+    np.testing.assert_allclose(cached[:5, top], np.broadcast_to(cached[0, top], (5, len(top), 3)), atol=1e-6)
+    assert cached[-1, top, 2].max() < cached[0, top, 2].min() - 0.01  # released at frame 6: they fell
+
+
+def test_deleting_the_pin_group_is_a_report_not_a_traceback():
+    cloth = small_scene(3)
+    group = cloth.vertex_groups.new(name="waist")
+    group.add([0, 1], 1.0, "REPLACE")
+    cloth.muslin.pin_group = "waist"
+    cloth.vertex_groups.remove(group)
+    message = report_of(bpy.ops.muslin.bake, cloth)
+    assert "'Cloth' has no vertex group 'waist'" in message and "Pin Group" in message
+    assert "Muslin Cache" not in cloth.modifiers
+
+
+def test_unsaved_file_bakes_into_the_temp_folder_and_says_where(capfd, tmp_path):
+    cloth = small_scene(2)
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    out = capfd.readouterr().out
+    folder = os.path.join(str(tmp_path), "muslin")
+    assert f"caches in {folder}" in out and "temporary folder" in out
+    assert os.path.isfile(os.path.join(folder, "Cloth.pc2"))
+
+
+def test_drape_settles_the_cloth_into_a_shape_key():
+    configure_scene(1)
+    body = sphere_body(0.15)
+    make_collider(body)
+    cloth = sheet("Cloth", 0.17, size=0.4, subdivisions=6)
+    make_cloth(cloth)
+    before = np.array([v.co for v in cloth.data.vertices])
+    assert run(bpy.ops.muslin.drape, cloth, max_frames=120, energy_threshold=1e-3) == {"FINISHED"}
+    key = cloth.data.shape_keys.key_blocks["Muslin Drape"]
+    assert key.value == 1.0
+    draped = np.array([p.co for p in key.data])
+    assert draped[:, 2].min() < before[:, 2].min() - 0.05          # the corners hang down
+    world, tris = evaluated_world(cloth)
+    b, bt = evaluated_world(body)
+    assert winding_numbers(world, b, bt).max() < 0.5
+    np.testing.assert_array_equal(np.array([v.co for v in cloth.data.vertices]), before)  # Basis kept
+
+
+def test_bad_collider_input_is_reported():
+    cloth = small_scene(3)
+    body = bpy.data.objects["Body"]
+    body.location = (0.0, 0.0, 0.1)                                  # now through the cloth
+    message = report_of(bpy.ops.muslin.bake, cloth)
+    assert "'Cloth' starts intersecting the collider 'Body'" in message and "move" in message
+    body.location = (0.0, 0.0, 0.0)
+    body.scale = (1.0, 0.0, 1.0)
+    message = report_of(bpy.ops.muslin.bake, cloth)
+    assert "'Body' has zero scale" in message
+    body.scale = (1.0, 1.0, 1.0)
+    bpy.ops.curve.primitive_bezier_curve_add()
+    curve = bpy.context.active_object
+    curve.name = "Rope"
+    curve.muslin.is_collider = True                                   # e.g. set from a script
+    message = report_of(bpy.ops.muslin.bake, cloth)
+    assert "'Rope' is a Curve object, not a mesh" in message and "Convert > Mesh" in message
+    assert "Muslin Cache" not in cloth.modifiers
+
+
+def test_missing_or_foreign_cache_is_reported_in_the_panel_and_on_export(tmp_path):
+    cloth = small_scene(2)
+    cloth.muslin.cache_path = str(tmp_path / "c.pc2")
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    assert baking().cache_problem(cloth) is None
+    os.remove(tmp_path / "c.pc2")
+    assert "the cache of 'Cloth' is missing" in baking().cache_problem(cloth)
+    message = report_of(bpy.ops.muslin.export, cloth, filepath=str(tmp_path / "x.abc"))
+    assert "the cache of 'Cloth' is missing" in message and "bake again" in message
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    cloth.data.vertices.add(1)
+    assert "from another mesh: it has 49 vertices, 'Cloth' has 50" in baking().cache_problem(cloth)
+
+
+@pytest.mark.parametrize("file_format,suffix", [("ABC", "abc"), ("USD", "usdc")])
+def test_export_reads_back_equal_to_the_pc2(tmp_path, file_format, suffix):
+    cloth = small_scene(4)
+    cloth.muslin.cache_path = str(tmp_path / "c.pc2")
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    cached, _ = read_pc2(tmp_path / "c.pc2")
+    target = tmp_path / f"bake.{suffix}"
+    assert run(bpy.ops.muslin.export, cloth, filepath=str(target), file_format=file_format) == {"FINISHED"}
+    assert target.stat().st_size > 0
+    matrix = np.array(cloth.matrix_world)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if file_format == "ABC":
+        bpy.ops.wm.alembic_import(filepath=str(target))
+    else:
+        bpy.ops.wm.usd_import(filepath=str(target))
+    (imported,) = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    for frame in (1, 3, 4):
+        bpy.context.scene.frame_set(frame)
+        world, _ = evaluated_world(imported)
+        expected = cached[frame - 1].astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+        np.testing.assert_allclose(world, expected, atol=1e-5)
+
+
+def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):
+    cloth = small_scene(3)
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--frames", "1:4"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "'Cloth', frames 1-4" in proc.stdout and f"saved {blend}" in proc.stdout
+    cache = tmp_path / "muslin" / "shot" / "Cloth.pc2"
+    assert read_pc2(cache)[0].shape == (4, 49, 3)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    cloth = bpy.data.objects["Cloth"]
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Cloth.pc2"
+    assert (cloth.muslin.baked_frame_start, cloth.muslin.baked_frame_end) == (1, 4)
+
+    proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--objects", "Nope"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1 and "no object named 'Nope'" in proc.stderr
+
+
+def test_muslin_bake_without_bpy_says_how_to_install_it(tmp_path):
+    script = textwrap.dedent("""
+        import sys
+        sys.modules["bpy"] = None  # as in a Python without Blender's module
+        from muslin.cli import main
+        sys.exit(main(["bake", "x.blend"]))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "pip install bpy==5.0.1 (Python 3.11)" in proc.stderr
