@@ -64,14 +64,14 @@ def scene_objects(scene: bpy.types.Scene, role: str) -> list[bpy.types.Object]:
 
 
 def bake_objects(context, names: Sequence[str] | None = None, include_active: bool = True) -> list[bpy.types.Object]:
-    """The cloth objects a bake covers: every Muslin cloth of the scene, plus the active object
-    when ``include_active`` (a mesh need not be marked to be baked from its panel); ``names``
+    """The cloth objects a bake covers: every Muslin cloth of the scene; when none is marked and
+    ``include_active``, the active object (so a mesh bakes straight from its panel). ``names``
     picks the cloths instead."""
     scene = context.scene
     cloths = scene_objects(scene, "cloth")
     active = getattr(context, "object", None)
-    if names is None and include_active and active is not None and active not in cloths and not getattr(active.muslin, "is_collider", False):
-        cloths.append(active)
+    if names is None and include_active and not cloths and active is not None and not active.muslin.is_collider:
+        cloths = [active]
     if names is not None:
         by_name = {o.name: o for o in scene.objects}
         missing = [n for n in names if n not in by_name]

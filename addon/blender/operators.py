@@ -148,6 +148,16 @@ def _report_error(op, exc: Exception, what: str) -> set[str]:
     return {"CANCELLED"}
 
 
+def _scene_poll(cls, context) -> bool:
+    """Bake and Drape work on the scene's Muslin cloths, so they run without an active object
+    (blender -b, scripts) when the scene has one."""
+    if context.object is None and not any(getattr(o, "muslin", None) and o.muslin.enabled
+                                          for o in context.scene.objects):
+        cls.poll_message_set("Select a mesh object or enable Muslin Cloth on one")
+        return False
+    return True
+
+
 class MUSLIN_OT_bake(_ObjectOperator, Operator):
     bl_idname = "muslin.bake"
     bl_label = "Bake"
@@ -162,12 +172,11 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
     _frames = None
     _timer = None
 
+    poll = classmethod(_scene_poll)
+
     def _prepare(self, context):
         from . import baking
 
-        obj = context.object
-        if (error := mesh_error(obj)) is not None:
-            raise baking.UserError(error)
         return baking.prepare_bake(context, resume=self.resume)
 
     def _finished_report(self, job, cancelled: bool) -> None:
@@ -263,13 +272,12 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
     max_frames: IntProperty(name="Max Frames", description="Stop after this many frames even if not at rest",
                             default=240, min=1, max=10000)
 
+    poll = classmethod(_scene_poll)
+
     def execute(self, context):
         from . import baking
 
         try:
-            obj = context.object
-            if (error := mesh_error(obj)) is not None:
-                raise baking.UserError(error)
             objects, result = baking.drape(context, energy_threshold=self.energy_threshold,
                                            max_frames=self.max_frames)
         except Exception as exc:

@@ -416,3 +416,12 @@ def test_muslin_bake_without_bpy_says_how_to_install_it(tmp_path):
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "pip install bpy==5.0.1 (Python 3.11)" in proc.stderr
+
+
+def test_background_bake_of_a_file_without_an_active_object(tmp_path):
+    """blender -b shot.blend --python-expr 'bpy.ops.muslin.bake()': marked cloths, no active object."""
+    cloth = small_scene(3)
+    unrelated = sheet("Floor", -0.5, size=2.0, subdivisions=2)     # an unmarked mesh: not baked
+    bpy.context.view_layer.objects.active = None
+    assert bpy.ops.muslin.bake() == {"FINISHED"}
+    assert cloth.muslin.is_baked and not unrelated.muslin.is_baked and "Muslin Cache" not in unrelated.modifiers
