@@ -356,6 +356,42 @@ def run_blocking(job: BakeJob, on_frame=None):
     return last
 
 
+class StepwiseBake:
+    """The modal (UI) bake's driver: one frame per ``step()``, so the operator can return to the
+    event loop between frames (viewport redraws, Esc). The same frame generator as run_blocking."""
+
+    def __init__(self, job: BakeJob):
+        self.job = job
+        self._frames = job.frames()
+        self.done = False
+
+    def step(self):
+        """Bake the next frame and show it (its Mesh Cache modifier plays the frames so far).
+
+        Returns the BakeProgress, or None when the bake is complete. Raises UserError on failure,
+        after keeping the finished frames (call ``finish()`` either way).
+        """
+        muslin, _, scene_bake = _engine()
+        try:
+            progress = next(self._frames)
+        except StopIteration:
+            self.done = True
+            return None
+        except (muslin.SimulationError, scene_bake.BakeInputError, ValueError, OSError) as exc:
+            self.done = True
+            raise UserError(failure_message(self.job, exc)) from exc
+        self.job.attach_caches()
+        return progress
+
+    def finish(self) -> bool:
+        """Stop (cancel, if not done): close the loop, keep the finished frames, go back to the
+        original frame. True when a frame was baked."""
+        self._frames.close()
+        self.job.attach_caches()
+        self.job.restore_frame()
+        return self.job.last_frame is not None
+
+
 def failure_message(job: BakeJob, exc: Exception) -> str:
     import muslin
 

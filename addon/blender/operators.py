@@ -168,8 +168,7 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
     resume: BoolProperty(name="Resume", description="Continue a cancelled or interrupted bake from its last "
                          "finished frame", default=False, options={"SKIP_SAVE"})
 
-    _job = None
-    _frames = None
+    _driver = None
     _timer = None
 
     poll = classmethod(_scene_poll)
@@ -189,6 +188,7 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
         from . import baking
 
         wm = context.window_manager
+        job = None
         try:
             job = self._prepare(context)
             wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
@@ -197,24 +197,28 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
             finally:
                 wm.progress_end()
         except Exception as exc:
-            return _report_error(self, exc, "the bake")
+            _report_error(self, exc, "the bake")
+            # Frames kept from a failed bake are attached: FINISHED records them as one undo step.
+            return {"FINISHED"} if job is not None and job.last_frame is not None else {"CANCELLED"}
         self._finished_report(job, cancelled=False)
         return {"FINISHED"}
 
-    # The UI: the same frame generator, one frame per timer event, so the viewport shows each
-    # finished frame and Esc cancels between frames.
+    # The UI: the same frame generator, one frame per timer event (baking.StepwiseBake), so the
+    # viewport shows each finished frame and Esc cancels between frames.
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
+        from . import baking
+
         try:
-            self._job = self._prepare(context)
+            self._driver = baking.StepwiseBake(self._prepare(context))
         except Exception as exc:
             return _report_error(self, exc, "the bake")
-        self._frames = self._job.frames()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.001, window=context.window)
         wm.modal_handler_add(self)
-        wm.progress_begin(0, self._job.bake.frame_end - self._job.bake.frame_start + 1)
+        job = self._driver.job
+        wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
@@ -223,17 +227,13 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         try:
-            progress = next(self._frames)
-        except StopIteration:
-            return self._end(context, cancelled=False)
+            progress = self._driver.step()
         except Exception as exc:
-            from . import baking
-
-            message = baking.failure_message(self._job, exc)
-            self._end(context, cancelled=True, report=False)
-            return _report_error(self, baking.UserError(message), "the bake")
-        self._job.attach_caches()  # stream: the Mesh Cache modifier plays the frames so far
-        job = self._job
+            _report_error(self, exc, "the bake")
+            return self._end(context, cancelled=True, report=False)
+        if progress is None:
+            return self._end(context, cancelled=False)
+        job = self._driver.job
         context.window_manager.progress_update(progress.frames_done)
         context.workspace.status_text_set(
             f"Muslin: baked frame {progress.frame} of {job.bake.frame_start}-{job.bake.frame_end} "
@@ -248,16 +248,13 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
         if self._timer is not None:
             wm.event_timer_remove(self._timer)
             self._timer = None
-        self._frames.close()
-        job = self._job
-        job.attach_caches()
-        job.restore_frame()
+        baked = self._driver.finish()
         wm.progress_end()
         context.workspace.status_text_set(None)
-        if report:
-            self._finished_report(job, cancelled)
+        if report and baked:
+            self._finished_report(self._driver.job, cancelled)
         # Kept frames are a result: FINISHED pushes one undo step holding the modifiers.
-        return {"FINISHED"} if job.last_frame is not None else {"CANCELLED"}
+        return {"FINISHED"} if baked else {"CANCELLED"}
 
 
 class MUSLIN_OT_drape(_ObjectOperator, Operator):

@@ -425,3 +425,43 @@ def test_background_bake_of_a_file_without_an_active_object(tmp_path):
     bpy.context.view_layer.objects.active = None
     assert bpy.ops.muslin.bake() == {"FINISHED"}
     assert cloth.muslin.is_baked and not unrelated.muslin.is_baked and "Muslin Cache" not in unrelated.modifiers
+
+
+def test_the_modal_bake_driver_streams_frames_and_cancel_keeps_them(tmp_path):
+    """What the UI's modal Bake does per timer event (StepwiseBake.step) and on Esc (finish)."""
+    cloth = small_scene(6)
+    cloth.muslin.cache_path = str(tmp_path / "m.pc2")
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        driver = baking().StepwiseBake(baking().prepare_bake(bpy.context))
+    for expected_frame in (1, 2, 3):
+        progress = driver.step()
+        assert progress.frame == expected_frame
+        # streamed: the modifier already plays the frames so far, from the growing file
+        assert cloth.muslin.baked_frame_end == expected_frame and "Muslin Cache" in cloth.modifiers
+        assert read_pc2(tmp_path / "m.pc2")[0].shape[0] == expected_frame
+    assert driver.finish()                                            # Esc
+    assert read_pc2(tmp_path / "m.pc2")[0].shape[0] == 3 and bpy.context.scene.frame_current == 1
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        driver = baking().StepwiseBake(baking().prepare_bake(bpy.context, resume=True))
+    frames = []
+    while (progress := driver.step()) is not None:
+        frames.append(progress.frame)
+    assert frames == [3, 4, 5, 6] and driver.finish() and cloth.muslin.baked_frame_end == 6
+
+
+def test_pc2_reads_back_with_an_independent_houdini_style_reader(tmp_path):
+    """The PC2 layout other DCCs read: header <12siiffi, then float32 xyz per point per sample."""
+    import struct
+
+    cloth = small_scene(3)
+    cloth.muslin.cache_path = str(tmp_path / "c.pc2")
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    raw = (tmp_path / "c.pc2").read_bytes()
+    magic, version, points, start, rate, samples = struct.unpack_from("<12siiffi", raw)
+    assert (magic, version, points, start, rate, samples) == (b"POINTCACHE2\0", 1, 49, 1.0, 1.0, 3)
+    data = np.frombuffer(raw, dtype="<f4", offset=32).reshape(samples, points, 3)
+    assert len(raw) == 32 + samples * points * 12
+    bpy.context.scene.frame_set(3)
+    world, _ = evaluated_world(cloth)
+    m = np.array(cloth.matrix_world)
+    np.testing.assert_allclose(data[2].astype(np.float64) @ m[:3, :3].T + m[:3, 3], world, atol=1e-6)
