@@ -206,7 +206,7 @@ class SceneBake:
             raise BakeInputError("nothing to bake: mark at least one mesh as Muslin cloth")
         if int(frame_end) < int(frame_start):
             raise BakeInputError(f"frame range {frame_start}..{frame_end} is empty; set the end frame at or after the start")
-        paths = [os.path.normpath(c.cache_path) for c in cloths]
+        paths = [os.path.normpath(c.cache_path) if c.cache_path else f"<no cache {i}>" for i, c in enumerate(cloths)]
         if len(set(paths)) != len(paths):
             dup = next(p for p in paths if paths.count(p) > 1)
             names = [c.name for c, p in zip(cloths, paths) if p == dup]

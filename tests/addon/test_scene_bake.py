@@ -165,13 +165,17 @@ def test_bad_scene_input_names_the_object(tmp_path):
 
 
 def test_drape_settles_a_sheet_on_the_floor():
-    cloth = sb.ClothSpec(sheet("a", z=0.22), "unused.pc2")
+    cloth = sb.ClothSpec(sheet("a", z=0.22), "")
     floor = box_collider()
     scene = sb.SceneFrame([sb.ClothFrame()], [floor.vertices])
     result = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=1e-5, max_frames=200)
     assert result.settled and result.energy_per_kg < 1e-5 and result.frames < 200
     z = result.positions[0][:, 2]
     assert np.all(z > 0.2) and np.all(z < 0.2 + 0.02)  # resting on the floor, above it
+
+    two = sb.drape([cloth, sb.ClothSpec(sheet("b", z=0.25), "")], [floor], sb.SceneFrame([sb.ClothFrame()] * 2,
+                   [floor.vertices]), SETTINGS, max_frames=5)  # drapes have no caches: no path clash
+    assert len(two.positions) == 2 and two.frames == 5
 
     capped = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=0.0, max_frames=3)
     assert capped.frames == 3 and not capped.settled
