@@ -161,7 +161,7 @@ def _scene_poll(cls, context) -> bool:
 class MUSLIN_OT_bake(_ObjectOperator, Operator):
     bl_idname = "muslin.bake"
     bl_label = "Bake"
-    bl_description = ("Simulate the scene's Muslin cloths (and the active mesh) over the frame range into PC2 "
+    bl_description = ("Simulate the scene's Muslin cloths (the active mesh when none is marked) over the frame range into PC2 "
                       "point caches, played back by Mesh Cache modifiers. Esc cancels and keeps the finished frames")
     bl_options = {"REGISTER", "UNDO"}
 

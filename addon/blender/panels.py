@@ -75,7 +75,9 @@ class MUSLIN_PT_cloth(Panel):
         layout.operator("muslin.drape", icon="MOD_CLOTH")
         row = layout.row(align=True)
         row.operator("muslin.bake", icon="PHYSICS")
-        if settings.is_baked and os.path.isfile(bpy.path.abspath(settings.baked_filepath) + ".state.npz"):
+        # Resume: a bake that stopped before the end of the frame range and left its checkpoint.
+        if (settings.is_baked and settings.baked_frame_end < context.scene.frame_end
+                and os.path.isfile(bpy.path.abspath(settings.baked_filepath) + ".state.npz")):
             row.operator("muslin.bake", text="Resume", icon="PLAY").resume = True
         row.operator("muslin.free_bake", icon="TRASH")
         if settings.is_baked:

@@ -142,6 +142,7 @@ def draw_panel(obj):
 
     class Context:
         object = obj
+        scene = bpy.context.scene
 
     panel = type("P", (), {"layout": RecordingLayout(calls)})()
     assert bpy.types.MUSLIN_PT_cloth.poll(Context)
@@ -202,6 +203,17 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
 
     assert run(bpy.ops.muslin.free_bake, obj) == {"FINISHED"}
     assert "Muslin Cache" not in obj.modifiers and not cache.exists() and not obj.muslin.is_baked
+
+
+def test_panel_offers_resume_only_for_an_unfinished_bake():
+    obj, _ = make_grid(subdivisions=2)
+    configure(obj, 1, 3)
+    assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
+    assert draw_panel(obj).count(("operator", "muslin.bake")) == 1     # finished: Bake, no Resume
+    bpy.context.scene.frame_end = 5
+    assert draw_panel(obj).count(("operator", "muslin.bake")) == 2     # Bake and Resume
+    assert run(bpy.ops.muslin.bake, obj, resume=True) == {"FINISHED"}
+    assert obj.muslin.baked_frame_end == 5 and read_pc2(bm.resolve_cache_path(obj.muslin.baked_filepath))[0].shape[0] == 5
 
 
 def test_disable_frees_the_bake():
