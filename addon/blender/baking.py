@@ -446,6 +446,12 @@ def drape(context, names: Sequence[str] | None = None, *, energy_threshold: floa
     return cloth_objects, result
 
 
+def deforming_modifiers(obj) -> list[str]:
+    """Names of ``obj``'s enabled modifiers other than the Muslin cache. A shape key sits before
+    them in the stack, so a draped shape (already deformed) would be deformed by them again."""
+    return [m.name for m in obj.modifiers if m.name != bpy_io.CACHE_MODIFIER_NAME and m.show_viewport]
+
+
 # --------------------------------------------------------------------------------------------------
 # Export
 

@@ -283,6 +283,10 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
         state = "at rest" if result.settled else f"not yet at rest (raise Max Frames above {self.max_frames})"
         self.report({"INFO" if result.settled else "WARNING"},
                     f"Muslin: draped {names} in {result.frames} frames, {state}; shape key '{baking.DRAPE_SHAPE_KEY}'")
+        for obj in objects:
+            if modifiers := baking.deforming_modifiers(obj):
+                self.report({"WARNING"}, f"Muslin: '{obj.name}' has modifiers ({', '.join(modifiers)}) that deform "
+                                         f"the draped shape key again; drape it in its rest pose, or apply them first")
         return {"FINISHED"}
 
 
