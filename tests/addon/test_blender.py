@@ -131,6 +131,7 @@ class RecordingLayout:
         module, name = idname.split(".")
         assert hasattr(getattr(bpy.ops, module), name), idname
         self.calls.append(("operator", idname))
+        return type("OperatorProperties", (), {})()
 
     def label(self, **kwargs):
         self.calls.append(("label", kwargs.get("text")))
@@ -141,6 +142,7 @@ def draw_panel(obj):
 
     class Context:
         object = obj
+        scene = bpy.context.scene
 
     panel = type("P", (), {"layout": RecordingLayout(calls)})()
     assert bpy.types.MUSLIN_PT_cloth.poll(Context)
@@ -150,7 +152,7 @@ def draw_panel(obj):
 
 def test_panel_draws_enable_then_the_settings():
     obj, _ = make_grid()
-    assert draw_panel(obj) == [("operator", "muslin.enable")]
+    assert draw_panel(obj) == [("operator", "muslin.enable"), ("operator", "muslin.collider_enable")]
     configure(obj)
     calls = draw_panel(obj)
     assert ("operator", "muslin.bake") in calls and ("operator", "muslin.free_bake") in calls
@@ -201,6 +203,17 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
 
     assert run(bpy.ops.muslin.free_bake, obj) == {"FINISHED"}
     assert "Muslin Cache" not in obj.modifiers and not cache.exists() and not obj.muslin.is_baked
+
+
+def test_panel_offers_resume_only_for_an_unfinished_bake():
+    obj, _ = make_grid(subdivisions=2)
+    configure(obj, 1, 3)
+    assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
+    assert draw_panel(obj).count(("operator", "muslin.bake")) == 1     # finished: Bake, no Resume
+    bpy.context.scene.frame_end = 5
+    assert draw_panel(obj).count(("operator", "muslin.bake")) == 2     # Bake and Resume
+    assert run(bpy.ops.muslin.bake, obj, resume=True) == {"FINISHED"}
+    assert obj.muslin.baked_frame_end == 5 and read_pc2(bm.resolve_cache_path(obj.muslin.baked_filepath))[0].shape[0] == 5
 
 
 def test_disable_frees_the_bake():
