@@ -234,10 +234,22 @@ void Simulator::step(const MatX3* pin_targets) {
         if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
         // The fail-safe's CCD is skipped when the impulses left no impact and the collider response
         // moved nothing since (it found no impact), saving one self traversal in most steps.
+        // The cloth-cloth fail-safe moves vertices (rigid zones) after the collider response; when it
+        // does, the collider response runs again, and so on until neither changes anything (a few
+        // rounds at most: the cloth-cloth fail-safe ends by holding vertices at x0).
         if (m_self && !(self_clean && coll.impulse_passes == 0 && coll.projected == 0 && coll.frozen == 0)) {
             std::vector<char> on_collider(m_x.rows(), 0);
             for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
-            m_self->enforce(m_x, x1, v1, h, m_par, coll, &on_collider);
+            const int first_impacts = coll.impacts;
+            for (int round = 0; round < 4; ++round) {
+                const MatX3 before_self = x1;
+                m_self->enforce(m_x, x1, v1, h, m_par, coll, &on_collider);
+                if (!m_contacts || x1 == before_self) break;
+                const MatX3 before_collider = x1;
+                m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
+                if (x1 == before_collider) break;
+            }
+            coll.impacts = first_impacts;
         }
         check_finite(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
