@@ -112,7 +112,7 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
     cache_path: StringProperty(
         name="Cache Path",
-        description="PC2 file to bake to (empty: //muslin/<blend name>/<object>.pc2 next to the saved "
+        description="PC2 file to bake to (empty: //muslin/<object>.pc2 next to the saved "
         ".blend, or the system temp folder for unsaved files)",
         default="", subtype="FILE_PATH", options=_PATH_OPTIONS,
     )

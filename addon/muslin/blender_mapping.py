@@ -264,15 +264,16 @@ def safe_filename(name: str) -> str:
 def default_cache_path(object_name: str, blend_filepath: str = "", tempdir: str | None = None) -> str:
     """Where a bake of ``object_name`` goes when the user has not chosen a path.
 
-    Saved file ``/proj/shot.blend``: ``//muslin/shot/<object>.pc2`` (Blender-relative, so the
-    cache moves with the project; one sub-folder per .blend so two files in a folder don't clash).
+    Saved file ``/proj/shot.blend``: ``//muslin/<object>.pc2`` (Blender-relative, so the cache
+    moves with the project).  Two .blend files in one folder baking objects of the same name share
+    that path; give one of them its own cache path (the add-on refuses a bake whose cache holds
+    another mesh, so nothing is silently mixed).
     Unsaved file: ``<tempdir>/muslin/<object>.pc2`` (``tempfile.gettempdir()`` by default; not
     Blender's per-session temp folder, which is deleted on exit).
     """
     filename = safe_filename(object_name) + CACHE_EXTENSION
     if blend_filepath:
-        blend_stem = safe_filename(os.path.splitext(os.path.basename(blend_filepath))[0])
-        return "//" + "/".join((CACHE_DIRNAME, blend_stem, filename))
+        return "//" + "/".join((CACHE_DIRNAME, filename))
     return os.path.join(tempdir or tempfile.gettempdir(), CACHE_DIRNAME, filename)
 
 

@@ -399,7 +399,7 @@ def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):
     assert read_pc2(cache)[0].shape == (4, 49, 3)
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     cloth = bpy.data.objects["Cloth"]
-    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Cloth.pc2"
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/Cloth.pc2"
     assert (cloth.muslin.baked_frame_start, cloth.muslin.baked_frame_end) == (1, 4)
 
     proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--objects", "Nope"],

@@ -141,8 +141,8 @@ def test_pinned_indices_threshold_is_inclusive():
 # --- cache paths ---------------------------------------------------------------------------------
 
 def test_default_cache_path_next_to_saved_blend_or_in_temp():
-    assert bm.default_cache_path("Cloth.001", "/proj/shot 1.blend") == "//muslin/shot_1/Cloth.001.pc2"
-    assert bm.default_cache_path("my cloth/é", "/proj/a.blend") == "//muslin/a/my_cloth.pc2"
+    assert bm.default_cache_path("Cloth.001", "/proj/shot 1.blend") == "//muslin/Cloth.001.pc2"
+    assert bm.default_cache_path("my cloth/é", "/proj/a.blend") == "//muslin/my_cloth.pc2"
     assert bm.default_cache_path("Cloth", "", tempdir="/tmp/x") == os.path.join("/tmp/x", "muslin", "Cloth.pc2")
     assert bm.safe_filename("...") == "object"
 
