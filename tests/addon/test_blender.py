@@ -195,7 +195,7 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
     obj = bpy.data.objects["Sheet"]
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
     assert obj.modifiers["Muslin Cache"].filepath == "//muslin/Sheet.pc2"
-    cache = tmp_path / "muslin" / "shot" / "Sheet.pc2"
+    cache = tmp_path / "muslin" / "Sheet.pc2"
     assert read_pc2(cache)[0].shape[0] == 3
 
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}                # a re-bake replaces, not stacks

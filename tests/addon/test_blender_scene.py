@@ -395,7 +395,7 @@ def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert "'Cloth', frames 1-4" in proc.stdout and f"saved {blend}" in proc.stdout
-    cache = tmp_path / "muslin" / "shot" / "Cloth.pc2"
+    cache = tmp_path / "muslin" / "Cloth.pc2"
     assert read_pc2(cache)[0].shape == (4, 49, 3)
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     cloth = bpy.data.objects["Cloth"]
