@@ -66,7 +66,7 @@ def test_sheet_dropped_on_a_box_edge_rests_outside_the_box():
     assert x[hanging, 0].min() > hi[0]  # ...and stays off the side face
 
 
-def incline(angle_deg, friction, frames, n=6, size=0.1):
+def incline(angle_deg, friction, frames, n=6, size=0.1, cloth_friction=None):
     """A sheet lying on a plane tilted by `angle_deg` about y; returns down-slope displacements of
     the sheet's centre per frame and the frame duration."""
     a = np.radians(angle_deg)
@@ -74,7 +74,7 @@ def incline(angle_deg, friction, frames, n=6, size=0.1):
     PV = np.array([[-2.0, -1.0, 0.0], [2.0, -1.0, 0.0], [2.0, 1.0, 0.0], [-2.0, 1.0, 0.0]]) @ R.T
     PF = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
     V, F = grid_sheet(size, size, n, n, origin=(-size / 2, -size / 2, THICKNESS - 2e-5), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V @ R.T, F, "cotton"), air_drag=0.0,
+    sim = muslin.Simulator(muslin.Cloth(V @ R.T, F, "cotton", friction=cloth_friction), air_drag=0.0,
                            colliders=[muslin.Collider(PV, PF, thickness_m=THICKNESS, friction=friction)])
     down = R @ np.array([1.0, 0.0, 0.0])
     start = sim.positions().mean(axis=0)
@@ -105,6 +105,20 @@ def test_frictionless_incline_slides_with_g_sin_angle_and_kinetic_friction_slows
     a_fit = 2 * s[-1] / t[-1] ** 2
     a_ref = g * (np.sin(np.radians(angle)) - mu * np.cos(np.radians(angle)))
     assert a_fit == pytest.approx(a_ref, rel=0.03)
+
+
+def test_cloth_friction_combines_with_the_colliders_by_geometric_mean():
+    angle, g, frames = 20.0, 9.81, 18
+    t_end = frames / 24.0
+    # cloth 0.1 on a 0.4 collider: sqrt(0.04) = 0.2, Coulomb sliding at g (sin - 0.2 cos)
+    s, _ = incline(angle, 0.4, frames, cloth_friction=0.1)
+    a_ref = g * (np.sin(np.radians(angle)) - 0.2 * np.cos(np.radians(angle)))
+    assert 2 * s[-1] / t_end ** 2 == pytest.approx(a_ref, rel=0.03)
+    # a frictionless cloth slides freely even on a sticky collider
+    s, _ = incline(angle, 1.0, frames, cloth_friction=0.0)
+    assert 2 * s[-1] / t_end ** 2 == pytest.approx(g * np.sin(np.radians(angle)), rel=0.02)
+    with pytest.raises(ValueError, match="friction must be in"):
+        muslin.Cloth(*grid_sheet(0.1, 0.1, 3, 3), friction=-0.5)
 
 
 def test_one_and_two_threads_give_bit_identical_positions():

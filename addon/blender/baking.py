@@ -179,7 +179,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
         raise UserError(f"Muslin: cannot bake '{obj.name}': {exc}") from exc
     return scene_bake.ClothSpec(mesh, cache_path, material, pin_weights=arrays.group_weights,
                                 pin_threshold=s.pin_threshold, self_collision=s.self_collision,
-                                thickness_m=s.thickness_m)
+                                thickness_m=s.thickness_m,
+                                friction=s.cloth_friction if s.use_cloth_friction else None)
 
 
 def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):

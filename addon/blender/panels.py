@@ -55,6 +55,11 @@ class MUSLIN_PT_cloth(Panel):
             col.prop(settings, "material")
         col.prop(settings, "self_collision")
         col.prop(settings, "thickness_m")
+        row = col.row(align=True)
+        row.prop(settings, "use_cloth_friction")
+        sub = row.row()
+        sub.active = settings.use_cloth_friction
+        sub.prop(settings, "cloth_friction")
         col.prop_search(settings, "pin_group", obj, "vertex_groups", text="Pin Group")
         sub = col.column()
         sub.active = bool(settings.pin_group)

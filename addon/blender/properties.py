@@ -75,6 +75,11 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     thickness_m: FloatProperty(
         name="Thickness (m)", description="Distance cloth-cloth contacts keep, in metres", default=0.003,
         min=1e-4, max=0.1, precision=4)
+    use_cloth_friction: BoolProperty(
+        name="Cloth Friction", description="Give this cloth a friction of its own: a contact then uses the "
+        "geometric mean of the cloth's and the collider's friction (off: the collider's alone)", default=False)
+    cloth_friction: FloatProperty(name="Friction", description="Coulomb friction of this cloth against colliders",
+                                  default=0.3, min=0.0, max=10.0)
     pin_strength: FloatProperty(
         name="Pin Strength", description="Multiplies the pin group's weights; a vertex stays pinned while "
         "weight x strength >= Pin Weight. Keyframe it down to release pins during a bake",

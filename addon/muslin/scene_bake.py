@@ -63,6 +63,8 @@ class ClothSpec:
     pin_threshold  a vertex is pinned while weight * strength >= threshold
     self_collision whether this cloth takes part in cloth-cloth collision
     thickness_m    cloth-cloth contact distance (metres)
+    friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
+                   see muslin.Cloth)
     """
 
     mesh: ClothMesh
@@ -72,6 +74,7 @@ class ClothSpec:
     pin_threshold: float = 0.5
     self_collision: bool = True
     thickness_m: float = DEFAULT_SELF_THICKNESS_M
+    friction: float | None = None
 
     @property
     def name(self) -> str:
@@ -237,7 +240,7 @@ class SceneBake:
         from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
 
         engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
-                               pinned=pins if pins.size else None, name=c.name)
+                               pinned=pins if pins.size else None, name=c.name, friction=c.friction)
                          for c, pins in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, thickness_m=c.thickness_m, friction=c.friction,
                                      name=c.name) for c in self.colliders]

@@ -47,9 +47,13 @@ class Cloth:
     vertices: (n, 3) rest positions in metres; triangles: (m, 3) vertex indices;
     material: a preset name (see :func:`material_presets`) or a :class:`Material`;
     pinned: vertex indices held at their targets (default: where they start).
+    friction: this cloth's Coulomb coefficient against colliders; a contact then uses the
+    geometric mean sqrt(cloth * collider) of the two (0 on either side: frictionless). None (the
+    default): each collider's friction alone.
     """
 
-    def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth"):
+    def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
+                 friction: float | None = None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         self.triangles = _as_index_array("triangles", triangles, "of shape (m, 3)")
         if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
@@ -69,13 +73,20 @@ class Cloth:
             raise ValueError(f"pinned must be a 1-D array of vertex indices; got shape {pins.shape}")
         self.pinned = pins
         self.name = str(name)
+        if friction is not None:
+            if not isinstance(friction, (int, float, np.floating, np.integer)) or isinstance(friction, bool):
+                raise TypeError(f"cloth '{self.name}': friction must be a number or None; got {type(friction).__name__}")
+            if not (np.isfinite(friction) and 0.0 <= friction <= 10.0):
+                raise ValueError(f"cloth '{self.name}': friction must be in [0, 10] (e.g. 0.3); got {friction}")
+        self.friction = None if friction is None else float(friction)
 
     @property
     def num_vertices(self) -> int:
         return len(self.vertices)
 
     def _desc(self) -> _engine.ClothDesc:
-        return _engine.ClothDesc(self.vertices, self.triangles, self.material, self.pinned.tolist(), self.name)
+        return _engine.ClothDesc(self.vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
+                                 -1.0 if self.friction is None else self.friction)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "

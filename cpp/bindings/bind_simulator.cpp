@@ -56,13 +56,17 @@ void define_simulator(py::module_& m) {
     py::register_exception<SimulationError>(m, "SimulationError", PyExc_RuntimeError);
 
     py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
-        .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name) {
-                 return ClothDesc{std::move(rest), std::move(triangles), material, std::move(pinned), std::move(name)};
+        .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name,
+                         double friction) {
+                 return ClothDesc{std::move(rest), std::move(triangles), material, std::move(pinned), std::move(name),
+                                  friction};
              }),
-             py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth")
+             py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
+             py::arg("friction") = -1.0)
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("triangles", &ClothDesc::triangles)
         .def_readonly("material", &ClothDesc::material)
+        .def_readonly("friction", &ClothDesc::friction)
         .def_readonly("pinned", &ClothDesc::pinned)
         .def_readonly("name", &ClothDesc::name);
 

@@ -184,3 +184,23 @@ def test_drape_settles_a_sheet_on_the_floor():
 def test_cloth_mass_from_area_and_density():
     spec = sb.ClothSpec(sheet("a", size=0.3), "x.pc2", "cotton")
     assert sb.cloth_mass_kg(spec) == pytest.approx(0.09 * muslin.Material.preset("cotton").density_kg_m2)
+
+
+def test_cloth_friction_reaches_the_engine(tmp_path):
+    # A sheet resting on a sticky (mu = 1) 30-degree incline: held by the collider's friction
+    # alone, and sliding when the cloth's own friction is 0 (frictionless contact).
+    a = np.radians(30.0)
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    plane_v = np.array([[-2.0, -1.0, 0.0], [2.0, -1.0, 0.0], [2.0, 1.0, 0.0], [-2.0, 1.0, 0.0]]) @ R.T
+    plane = sb.ColliderSpec("incline", plane_v, np.array([[0, 1, 2], [0, 2, 3]]), thickness_m=0.005, friction=1.0)
+    slid = {}
+    for friction in (None, 0.0):
+        mesh = sheet(z=0.005 - 2e-5, n=5, size=0.1)
+        mesh = ClothMesh(name="s", vertices=mesh.vertices @ R.T, triangles=mesh.triangles)
+        spec = sb.ClothSpec(mesh, str(tmp_path / f"s{friction}.pc2"), "cotton", friction=friction)
+        motion = lambda frame: sb.SceneFrame(cloths=[sb.ClothFrame()], colliders=[plane_v])  # noqa: E731
+        sb.SceneBake([spec], [plane], 1, 12, motion, SETTINGS).run()
+        cached, _ = read_pc2(spec.cache_path)
+        slid[friction] = float((cached[-1].mean(axis=0) - cached[0].mean(axis=0)) @ (R @ [1.0, 0.0, 0.0]))
+    assert abs(slid[None]) < 2e-3
+    assert slid[0.0] > 0.05  # about g sin(30) t^2 / 2 = 0.1 m after 0.46 s

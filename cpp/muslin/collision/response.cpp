@@ -160,10 +160,11 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
             // lone vertex of mass m ends the step at v_t = m u / (m + h c_t).  Sticking (stopping it
             // needs at most mu Fn): c_t = stick_damping m / h.  Sliding: c_t such that the friction
             // force c_t |v_t| is exactly mu Fn, i.e. v_t = u - h mu Fn / m.
-            if (col.friction() > 0.0 && normal_force > 0.0) {
+            const double mu = m_model.friction_with(i, col.friction());
+            if (mu > 0.0 && normal_force > 0.0) {
                 const Vec3 vt = v_rel - vn * n;
                 const Vec3 trial = vt + h * (gravity - gravity.dot(n) * n);
-                const double mw = k.weight * m, limit = col.friction() * normal_force;
+                const double mw = k.weight * m, limit = mu * normal_force;
                 const double cap = k.weight * m_settings.stick_damping * m / h;
                 const double excess = mw * trial.norm() - h * limit;
                 const double ct = excess <= 0.0 ? cap : std::min(cap, mw * limit / excess);
@@ -276,7 +277,10 @@ void ContactResponse::resolve_impacts(const MatX3& x0, MatX3& x1, MatX3& v1, dou
             Vec3 dv = -vn * k.normal;
             const Vec3 vt = v_rel - vn * k.normal;
             const double speed = vt.norm();
-            if (speed > 0.0) dv -= std::min(1.0, col.friction() * (-vn) / speed) * vt;
+            double mu = 0.0;  // the cloth point's friction: its vertices' by weight
+            for (int q = 0; q < 3; ++q)
+                if (k.cloth[q] >= 0) mu += k.weight[q] * m_model.friction_with(k.cloth[q], col.friction());
+            if (speed > 0.0) dv -= std::min(1.0, mu * (-vn) / speed) * vt;
             if (spread_point_change(k, dv, v1)) update_positions(k);
         }
     }

@@ -48,8 +48,13 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
             seen[p] = 1;
             m_pinned.push_back(nv + p);
         }
+        if (!(cloth.friction < 0.0 || (std::isfinite(cloth.friction) && cloth.friction <= 10.0)))
+            throw std::invalid_argument(label + ": friction must be in [0, 10] (e.g. 0.3), or negative for none; got " +
+                                        std::to_string(cloth.friction));
         m_names.push_back(cloth.name);
         m_materials.push_back(cloth.material);
+        m_cloth_friction.push_back(cloth.friction);
+        m_cloth_of_vertex.insert(m_cloth_of_vertex.end(), cloth.rest.rows(), static_cast<Index>(c));
         nv += static_cast<Index>(cloth.rest.rows());
         nf += static_cast<Index>(cloth.triangles.rows());
         m_offsets.push_back(nv);

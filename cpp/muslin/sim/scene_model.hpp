@@ -1,4 +1,5 @@
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -17,6 +18,9 @@ struct ClothDesc {
     Material material;
     std::vector<Index> pinned;
     std::string name = "cloth";
+    /// Coulomb coefficient of this cloth against colliders; negative: none of its own, each
+    /// collider's friction applies alone (see SceneModel::friction_with).
+    double friction = -1.0;
 };
 
 /// Static description of every cloth in a scene, concatenated in the given order (warp.sim's
@@ -34,6 +38,13 @@ public:
     Index offset(Index cloth) const { return m_offsets.at(cloth); }
     Index num_cloth_vertices(Index cloth) const { return m_offsets.at(cloth + 1) - m_offsets.at(cloth); }
     const std::string& name(Index cloth) const { return m_names.at(cloth); }
+    /// Friction between global vertex i's cloth and a collider of friction mu_collider: the
+    /// geometric mean sqrt(mu_cloth mu_collider) when the cloth has a friction of its own (so either
+    /// side at 0 makes the contact frictionless), else mu_collider.
+    double friction_with(Index vertex, double mu_collider) const {
+        const double mu_cloth = m_cloth_friction[m_cloth_of_vertex[vertex]];
+        return mu_cloth < 0.0 ? mu_collider : std::sqrt(mu_cloth * mu_collider);
+    }
 
     const Topology& topology() const { return *m_topology; }
     const MatX3& rest() const { return m_rest; }
@@ -54,6 +65,8 @@ public:
 private:
     std::vector<Index> m_offsets, m_pin_offsets;
     std::vector<std::string> m_names;
+    std::vector<double> m_cloth_friction;
+    std::vector<Index> m_cloth_of_vertex;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest;
     VecX m_vertex_mass, m_vertex_area;
