@@ -202,6 +202,5 @@ def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it()
         pairs = intersecting_triangle_pairs(X, X_all_F)
         crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
         assert not crossing, f"frame {frame + 1}: cloth crosses the ridge at triangle pairs {crossing[:5]}"
-    stats = sim.stats()
-    assert stats["total_ccd_impacts"] > 0
+    assert sim.stats()["total_contacts"] > 0  # edge-edge springs hold it (CCD impulses stop what they miss)
     assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"

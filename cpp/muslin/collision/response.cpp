@@ -19,8 +19,8 @@ struct VertexContact {
     Index vertex;
     double distance;
     Index collider;
-    int kind;     // 0: cloth vertex vs collider triangle, 1: collider vertex vs cloth triangle
-    Index other;  // the collider triangle (kind 0) or collider vertex (kind 1)
+    int kind;     // 0: cloth vertex vs collider triangle, 1: collider vertex vs cloth triangle, 2: edge vs edge
+    Index other;  // the collider triangle (kind 0), vertex (kind 1) or edge (kind 2)
     double weight;
     Vec3 normal;  // unit, from the collider towards the cloth vertex
     Vec3 collider_velocity;
@@ -31,6 +31,22 @@ struct VertexContact {
 // triangles of one surface (a vertex above an edge or a corner of a tessellated sphere): only the
 // closest counts, or the force would double wherever two faces meet.
 constexpr double kSameNormal = 0.99;
+
+// A collider edge is a feature cloth can hang on when it bounds the surface or its two faces meet
+// at more than ~10 degrees.  Across smoother edges the faces' own contacts keep cloth vertices at the
+// thickness, and an extra edge contact (its normal tilted towards the edge) only adds friction: a
+// sheet on a two-triangle incline stopped sliding on the diagonal.
+bool sharp_edge(const Collider& col, Index edge) {
+    const auto [begin, end] = col.primitives().triangles_of_edge(edge);
+    if (end - begin != 2) return true;
+    const MatX3i& t = col.primitives().triangles();
+    auto normal = [&](Index f) {
+        const Vec3 a = col.x0().row(t(f, 0)).transpose();
+        return Vec3((col.x0().row(t(f, 1)).transpose() - a).cross(col.x0().row(t(f, 2)).transpose() - a));
+    };
+    const Vec3 n0 = normal(begin[0]), n1 = normal(begin[1]);
+    return n0.dot(n1) < 0.985 * n0.norm() * n1.norm();
+}
 
 }  // namespace
 
@@ -91,7 +107,6 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
         DetectionSettings ds;
         ds.mode = DetectionMode::proximity;
         ds.thickness_m = col.thickness();
-        ds.edge_edge = false;  // edge-edge contacts are stopped by the CCD impulses after the solve
         ds.traversal = m_settings.traversal;
         ds.traversal.threads = par.threads;
         DetectionStats dstats;
@@ -109,6 +124,22 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
                 if (k.weights[corner] > 1e-6)
                     contacts.push_back({cloth_tris(k.triangle, corner), k.distance, c, 1, k.vertex, k.weights[corner],
                                         -k.normal, vel});
+        }
+        // Cloth edge vs collider edge (a garment over a sharp collider edge): spread over the cloth
+        // edge's two vertices like the collider-vertex contacts, so cloth edges keep the thickness
+        // from collider edges as vertices do from faces (without it they slid to within the CCD
+        // thickness and the stopping impulses, not the springs, had to hold the cloth up).
+        const auto& cloth_edges = m_cloth_primitives.edges();
+        const auto& collider_edges = col.primitives().edges();
+        for (const EdgeEdgeContact& k : cs.ee) {
+            if (!sharp_edge(col, k.edge_b)) continue;  // a smooth edge's faces hold the cloth already
+            const auto& e = cloth_edges[k.edge_a];
+            const auto& ce = collider_edges[k.edge_b];
+            const double s = k.weights[0], u = k.weights[1];
+            const Vec3 vel = (1.0 - u) * col.velocity_of_vertex(ce[0], h) + u * col.velocity_of_vertex(ce[1], h);
+            const double w[2] = {1.0 - s, s};
+            for (int end = 0; end < 2; ++end)
+                if (w[end] > 1e-6) contacts.push_back({e[end], k.distance, c, 2, k.edge_b, w[end], k.normal, vel});
         }
     }
 

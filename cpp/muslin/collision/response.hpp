@@ -65,8 +65,9 @@ struct CollisionStats {
 
 /// Cloth-vs-collider response for one scene: the cloth hierarchy over all cloths' triangles, the
 /// colliders, and the two per-step phases.
-///   1. penalty_terms (before the solve): proximity at x0, cloth vertex vs collider triangle and
-///      collider vertex vs cloth triangle, within the collider's thickness.  Each contact becomes a
+///   1. penalty_terms (before the solve): proximity at x0, cloth vertex vs collider triangle,
+///      collider vertex vs cloth triangle and cloth edge vs collider edge, within the collider's
+///      thickness.  Each contact becomes a
 ///      spring along its normal, a damper on approaching normal velocity and a Coulomb-limited
 ///      tangential damper, all on the cloth vertex's diagonal block (k n n^T, c (I - n n^T): the
 ///      matrix stays SPD and its pattern is unchanged).
