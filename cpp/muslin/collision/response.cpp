@@ -265,6 +265,10 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         }
         for (const EdgeEdgeContact& k : cs.ee) {
             // edge_a: cloth edge, edge_b: collider edge; k.normal points from edge_b towards edge_a.
+            // Across a smooth collider edge a crossing takes a cloth vertex through a face, which the
+            // vertex-face impacts stop; there, edge impacts only duplicated them with normals tilted
+            // off the surface (the ribbon's fail-safe then held 6,540 vertices).
+            if (!sharp_edge(col, k.edge_b)) continue;
             const auto& e = cloth_edges[k.edge_a];
             const std::array<Index, 3> v{e[0], e[1], -1};
             const double s = k.weights[0];
