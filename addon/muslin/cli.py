@@ -33,6 +33,13 @@ Benchmarks, one TARGET each:
         traversal split strategies measured on the detection layer, and contacts and the
         work-estimate error over time (see `muslin.bench_collisions`).
 
+    muslin bench blender [--quick] [--json PATH] [--scenes SCENE ...] [--frames F] [--threads N]
+
+        Blender's built-in cloth (defaults and a quality setting, self-collision on) against Muslin
+        on the same two scenes: seconds per frame, ratios, and intersecting triangle pairs at the
+        last frame from one exact checker (see `muslin.bench_blender`). Needs bpy; exit status 2
+        without it.
+
     muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--resume] [--no-save]
 
 `bake` runs the Blender add-on's bake through the bpy module, without the UI (see
@@ -50,7 +57,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import bench_collisions, bench_solver, obj_io, scenes
+from . import bench_blender, bench_collisions, bench_solver, obj_io, scenes
 from .cache import PC2Writer
 from .progress import ProgressBar
 
@@ -146,12 +153,13 @@ def _add_demo_command(commands) -> None:
 def _add_bench_command(commands) -> None:
     bench = commands.add_parser(
         "bench",
-        help="benchmarks (targets: solver, collisions)",
+        help="benchmarks (targets: solver, collisions, blender)",
         description="Run one of Muslin's benchmarks; `muslin bench TARGET --help` for its options.",
     )
     targets = bench.add_subparsers(dest="target", metavar="TARGET", required=True)
     _add_bench_solver(targets)
     _add_bench_collisions(targets)
+    _add_bench_blender(targets)
 
 
 def _add_bench_solver(targets) -> None:
@@ -184,6 +192,23 @@ def _add_bench_collisions(targets) -> None:
     )
     bench_collisions.add_arguments(collisions)
     collisions.set_defaults(run=bench_collisions.run)
+
+
+def _add_bench_blender(targets) -> None:
+    blender = targets.add_parser(
+        "blender",
+        help="Blender's built-in cloth vs Muslin on the dress and ribbon scenes (needs bpy)",
+        description=(
+            "Bake the dress on the mannequin (1 s) and the ribbon onto two inclined planes (5.5 s) "
+            "with Blender's Cloth modifier (self-collision on; its defaults, and a higher-quality "
+            "setting) and with Muslin; report seconds per frame, the ratios, and intersecting "
+            "triangle pairs (cloth-cloth and cloth-collider) at the last frame from one exact "
+            "checker. Needs Blender as a Python module (pip install bpy==5.0.1, Python 3.11). "
+            "Tables on stdout, JSON with --json."
+        ),
+    )
+    bench_blender.add_arguments(blender)
+    blender.set_defaults(run=bench_blender.run)
 
 
 def advance_frames(
