@@ -3,11 +3,27 @@ settings on the paper's two scenes, with the intersecting triangle pairs at the 
 `muslin.intersections` (the benchmark's checker) and the time per frame.
 
 Run:  python benchmarks/blender_quality_sweep.py [--frames-dress 24] [--frames-ribbon 72] [--json PATH]
+          [--configs NAME ...]
 
 The ribbon runs 72 frames (3 s) by default: by then it has slid off both planes and piled up on the
-floor, where self-intersections appear. The chosen configuration is the cheapest with the smallest
-distances whose counts are zero (or lowest) on both scenes; the measured table is in the commit that
-sets BLENDER_QUALITY and in docs of the benchmark.
+floor, where self-intersections appear. The chosen configuration is the one with no intersecting pairs on either
+scene, preferring fewer steps and smaller distances among those.
+
+Measured 2026-12-13 (2 shared cores, load average 1-5 from other work; s/frame is noisy, compare
+within a column only roughly; counts are exact and deterministic), Blender 5.0.1:
+
+    config           dress 24 frames                      ribbon 72 frames
+                     s/frame  self  collider  stretch     s/frame  self  collider  stretch
+    defaults          2.089     38     0       164.3%      8.917   2284     0      391.0%
+    q5_d5mm           0.354      0     0        12.3%      1.499     85     0       79.4%
+    q5_d2.5mm         0.406      0     0        12.3%      1.588   2271     0       55.8%
+    q10_c4_d5mm       0.565      0     0         1.4%      6.938     33     0      135.9%
+    q10_c4_d2.5mm     0.352      0     0         0.8%      2.258     32     0       77.5%
+    q10_c4_d1mm       0.592      0     0         0.6%      1.575   1260     0       43.9%
+    q20_c8_d2.5mm     0.733      0     0         0.4%      6.198      0     0       47.8%
+
+(q5_d2.5mm and q10_c4_d1mm ran in a second process, in parallel with the rest: their times are
+not comparable with the others'.) Chosen: q20_c8_d2.5mm, the only one clean on both scenes.
 """
 import argparse
 import json
@@ -24,6 +40,9 @@ CANDIDATES = {
                       "distance_min": 0.0025, "self_distance_min": 0.0025},
     "q20_c8_d2.5mm": {"use_self_collision": True, "quality": 20, "collision_quality": 8,
                       "distance_min": 0.0025, "self_distance_min": 0.0025},
+    "q5_d2.5mm": {"use_self_collision": True, "distance_min": 0.0025, "self_distance_min": 0.0025},
+    "q10_c4_d1mm": {"use_self_collision": True, "quality": 10, "collision_quality": 4,
+                    "distance_min": 0.001, "self_distance_min": 0.001},
 }
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -32,13 +51,14 @@ parser.add_argument("--frames-ribbon", type=int, default=72)
 parser.add_argument("--scenes", nargs="+", default=["dress", "ribbon"])
 parser.add_argument("--scale", type=float, default=1.0)
 parser.add_argument("--json", type=Path, default=None)
+parser.add_argument("--configs", nargs="+", choices=list(CANDIDATES), default=list(CANDIDATES))
 args = parser.parse_args()
 
 log = bench_blender.make_logger("blender-sweep")
 out = {}
 for key in args.scenes:
     frames = args.frames_dress if key == "dress" else args.frames_ribbon
-    r = bench_blender.measure([key], frames=frames, scale=args.scale, configs=CANDIDATES, muslin=False, log=log)
+    r = bench_blender.measure([key], frames=frames, scale=args.scale, configs={k: CANDIDATES[k] for k in args.configs}, muslin=False, log=log)
     out[key] = r["scenes"][key]
     print(f"== {key}: {frames} frames, load {r['meta']['load_average_start']} -> {r['meta']['load_average_end']}")
     print(f"  {'config':<16} {'s/frame':>8} {'self':>6} {'collider':>9} {'stretch':>8}")

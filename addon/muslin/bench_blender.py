@@ -38,8 +38,12 @@ At the last frame, every run's cloth is checked by the same exact checker, `musl
 cloth-cloth triangle pairs sharing no vertex that intersect, and cloth-collider pairs. Reported
 beside them: the largest edge stretch against the rest mesh.
 
-Choosing BLENDER_QUALITY (`benchmarks/blender_quality_sweep.py`, measured on this machine; see the
-numbers there): see the comment on BLENDER_QUALITY.
+Choosing BLENDER_QUALITY (`benchmarks/blender_quality_sweep.py`): Blender's defaults leave
+self-intersections on both scenes (dress after 1 s: 38 pairs; ribbon after 3 s: 2,284) and stretch
+edges by 164% and 391%. Of quality 5/10/20 steps, collision quality 2/4/8 and distances
+5/2.5/1 mm, the only setting with no intersecting pair on either scene was 20 steps, collision
+quality 8, distance_min = self_distance_min = 2.5 mm; every cheaper or tighter one left 32 to 2,284
+self-intersecting pairs on the ribbon (the dress was clean with any non-default setting).
 
 `run(args)` is the command; `measure(...)` returns the JSON document.
 """
@@ -69,8 +73,10 @@ THICKNESS_M = 0.005
 SCENES = ("dress", "ribbon")
 SCENE_FRAMES = {"dress": 24, "ribbon": 132}  # 1 s and 5.5 s
 QUICK_FRAMES = 6
-# Chosen by benchmarks/blender_quality_sweep.py (see its docstring for the measured counts).
-BLENDER_QUALITY = {"quality": 10, "collision_quality": 4, "distance_min": 0.005, "self_distance_min": 0.005}
+# Chosen by benchmarks/blender_quality_sweep.py (measured counts in its docstring): the only setting
+# tried with no intersecting pairs on either scene; smaller distances or fewer steps left 32-2,284
+# self-intersecting pairs on the ribbon after 3 s.
+BLENDER_QUALITY = {"quality": 20, "collision_quality": 8, "distance_min": 0.0025, "self_distance_min": 0.0025}
 # Blender ClothSettings / ClothCollisionSettings overrides per configuration (on top of Blender's defaults).
 BLENDER_CONFIGS = {
     "blender_defaults": {"use_self_collision": True},
