@@ -34,9 +34,9 @@ thickness_outer = Muslin's collider thickness (0.005 m) in both Blender configur
 friction and material are each engine's own defaults (Blender's default cloth; Muslin's cotton and
 the scenes' friction), so the comparison is of each engine as shipped, not of identical materials.
 
-On a shared, loaded machine run it with OMP_WAIT_POLICY=passive: with the OpenMP default, Muslin's
-threads spin while waiting for a descheduled peer (measured here at load 5 on 2 cores: 2 threads 10-21
-s per frame of the dress against 0.7 s on 1 thread; passive: 0.7 s). Blender's threads (TBB) sleep.
+OpenMP waiting: `import muslin` sets GOMP_SPINCOUNT=3000 unless OMP_WAIT_POLICY or GOMP_SPINCOUNT is
+set (with libgomp's default long spinning, measured here at load 5 on 2 cores, Muslin's 2 threads took
+10-21 s per frame of the dress against 0.7 s on 1 thread). Blender's threads (TBB) sleep.
 
 At the last frame, every run's cloth is checked by the same exact checker, `muslin.intersections`:
 cloth-cloth triangle pairs sharing no vertex that intersect, and cloth-collider pairs. Reported
@@ -246,6 +246,7 @@ def measure(scene_keys=SCENES, threads=1, frames=None, quick=False, scale=1.0, c
                        "blender_version": bpy.app.version_string, "machine": platform.machine(),
                        "python": platform.python_version(), "load_average_start": _loadavg(),
                        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+                       "gomp_spincount": os.environ.get("GOMP_SPINCOUNT"),
                        "blender_configs": {k: dict(v) for k, v in configs.items()},
                        "checker": "muslin.intersections (exact predicates; proper crossings only)"},
               "scenes": {}}
@@ -345,9 +346,8 @@ def format_report(result: dict) -> str:
              + (f", SCALE {meta['scale']} (not the benchmark's sizes)" if meta["scale"] != 1.0 else "")
              + (" --quick" if meta["quick"] else "")
              + f"; load average {meta['load_average_start']} -> {meta.get('load_average_end')}"]
-    if meta["threads"] > 1 and not meta.get("omp_wait_policy"):
-        lines.append("  note: OMP_WAIT_POLICY is unset: on a machine loaded by other work, Muslin's spinning threads "
-                     "can run many times slower than 1 thread; OMP_WAIT_POLICY=passive avoids that")
+    lines.append(f"  OpenMP waiting: OMP_WAIT_POLICY={meta.get('omp_wait_policy')}, "
+                 f"GOMP_SPINCOUNT={meta.get('gomp_spincount')}")
     for name, cfg in meta["blender_configs"].items():
         lines.append(f"  {name}: Blender defaults + " + ", ".join(f"{k}={v}" for k, v in cfg.items()))
     for key, sc in result["scenes"].items():
