@@ -67,7 +67,7 @@ from pathlib import Path
 import numpy as np
 
 from .bench_collisions import build_scene
-from .bench_common import make_logger, run_and_report
+from .bench_common import make_logger, run_and_report, positive_int
 from .intersections import count_intersections, mesh_edges
 
 __all__ = ["add_arguments", "run", "measure", "import_bpy", "BLENDER_CONFIGS", "BLENDER_QUALITY", "SCENES"]
@@ -95,9 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH")
     parser.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES), metavar="SCENE",
                         help="scenes to run: dress, ribbon (default: both)")
-    parser.add_argument("--frames", type=_positive_int, default=None, metavar="F",
+    parser.add_argument("--frames", type=positive_int, default=None, metavar="F",
                         help=f"frames per scene (default: 24 for the dress, 132 for the ribbon; {QUICK_FRAMES} with --quick)")
-    parser.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+    parser.add_argument("--threads", type=positive_int, default=None, metavar="N",
                         help="Muslin's threads (default: all cores; a 1-thread run is added when N > 1)")
     # Hidden: scales vertex counts so a smoke test runs in seconds. Not the benchmark's numbers below 1.
     parser.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
@@ -370,12 +370,3 @@ def format_report(result: dict) -> str:
                  "frame, by the same exact checker (muslin.intersections).")
     return "\n".join(lines)
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value

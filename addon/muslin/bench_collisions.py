@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import scenes
-from .bench_common import make_logger, run_and_report
+from .bench_common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 
@@ -47,9 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="a few frames of each scene instead of the paper's 1 s and 5.5 s")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH")
-    parser.add_argument("--threads", type=_positive_int, nargs="+", default=None, metavar="N",
+    parser.add_argument("--threads", type=positive_int, nargs="+", default=None, metavar="N",
                         help="thread counts (1 is always added; default: 1..cores)")
-    parser.add_argument("--frames", type=_positive_int, default=None, metavar="F",
+    parser.add_argument("--frames", type=positive_int, default=None, metavar="F",
                         help="frames per scene (default: 24 for the dress, 132 for the ribbon; fewer with --quick)")
     # Hidden: scales vertex counts so a smoke test runs in seconds. Not the benchmark's numbers below 1.
     parser.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
@@ -196,12 +196,3 @@ def format_report(result: dict) -> str:
 def _ratio(a: float, b: float) -> float:
     return float(a / b) if b > 0 else 0.0
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value

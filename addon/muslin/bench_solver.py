@@ -65,7 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from . import scenes
-from .bench_common import make_logger, run_and_report
+from .bench_common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "PHASES", "PRECONDITIONERS", "PRECISIONS"]
 
@@ -110,7 +110,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--threads",
-        type=_positive_int,
+        type=positive_int,
         nargs="+",
         default=None,
         metavar="N",
@@ -671,15 +671,6 @@ def _version() -> str:
     except Exception:  # running from a source tree
         return "unknown"
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def _positive_float(text: str) -> float:
