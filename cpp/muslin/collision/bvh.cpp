@@ -86,6 +86,21 @@ KDopBvh<K>::KDopBvh(ConstRefX3 x, const MatX3i& triangles) : m_num_vertices(stat
     m_leaf_of.assign(nf, -1);
     Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of};
     builder.build(order.data(), order.data() + nf, 0);
+    // Refit work units: the subtrees at depth kRefitDepth (or shallower leaves), each a contiguous
+    // preorder range, and the few nodes above them.
+    for (Index d = 0; d < static_cast<Index>(m_inner_by_depth.size()) && d < kRefitDepth; ++d)
+        m_refit_top.insert(m_refit_top.end(), m_inner_by_depth[d].begin(), m_inner_by_depth[d].end());
+    std::vector<std::pair<Index, Index>> stack{{0, 0}};  // (node, depth)
+    while (!stack.empty()) {
+        const auto [n, d] = stack.back();
+        stack.pop_back();
+        if (d == kRefitDepth || m_nodes[n].is_leaf()) {
+            m_refit_subtrees.push_back(n);
+        } else {
+            stack.push_back({m_nodes[n].right, d + 1});
+            stack.push_back({m_nodes[n].left, d + 1});
+        }
+    }
     m_volumes.resize(m_nodes.size());
     refit(x, x, 0.0);
 }
@@ -117,30 +132,36 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     constexpr auto len = KDop<K>::axis_lengths();
     for (int a = 0; a < K / 2; ++a) grow[a] = margin_m * len[a];
 
-    const Index nf = num_triangles();
-    parallel_for(nf, par, [&](Index f0, Index f1) {
-        for (Index f = f0; f < f1; ++f) {
-            Volume& v = m_volumes[m_leaf_of[f]];
+    // Each subtree is a contiguous preorder range [root, root + 2 leaves - 1) whose children come
+    // after their parents: walked backwards, every node finds its children done.  Subtrees go to
+    // the threads (one parallel region instead of one per tree level, which did not scale: the
+    // levels near the top are too small to split), then the top levels follow serially.
+    auto refit_node = [&](Index id) {
+        const Node& n = m_nodes[id];
+        Volume& v = m_volumes[id];
+        if (n.is_leaf()) {
             v.clear();
             for (int c = 0; c < 3; ++c) {
-                const Index i = m_triangles(f, c);
+                const Index i = m_triangles(n.triangle, c);
                 v.extend(Vec3(x0.row(i).transpose()));
                 v.extend(Vec3(x1.row(i).transpose()));
             }
             v.inflate(grow);
+        } else {
+            Volume merged = m_volumes[n.left];
+            merged.extend(m_volumes[n.right]);
+            v = merged;
         }
-    }, 1024);
-    for (auto depth = m_inner_by_depth.rbegin(); depth != m_inner_by_depth.rend(); ++depth) {
-        const std::vector<Index>& group = *depth;
-        parallel_for(static_cast<Index>(group.size()), par, [&](Index i0, Index i1) {
-            for (Index i = i0; i < i1; ++i) {
-                const Node& n = m_nodes[group[i]];
-                Volume v = m_volumes[n.left];
-                v.extend(m_volumes[n.right]);
-                m_volumes[group[i]] = v;
-            }
-        }, 2048);
-    }
+    };
+    // Below ~1,000 triangles per thread a team costs more than it saves.
+    const Parallelism team{std::max(1, std::min<int>(par.threads, static_cast<int>(num_triangles() / 1024)))};
+    parallel_for(static_cast<Index>(m_refit_subtrees.size()), team, [&](Index s0, Index s1) {
+        for (Index s = s0; s < s1; ++s) {
+            const Index root = m_refit_subtrees[s];
+            for (Index id = root + 2 * m_nodes[root].num_leaves - 2; id >= root; --id) refit_node(id);
+        }
+    }, 1);
+    for (auto it = m_refit_top.rbegin(); it != m_refit_top.rend(); ++it) refit_node(*it);
 }
 
 template class KDopBvh<6>;

@@ -88,6 +88,10 @@ private:
     std::vector<Index> m_leaf_of;
     /// Inner nodes grouped by depth, deepest group last: a group only reads volumes of the next.
     std::vector<std::vector<Index>> m_inner_by_depth;
+    /// Refit units: roots of the subtrees at depth kRefitDepth (64 for a balanced tree) or of
+    /// shallower leaves, and the inner nodes above them in depth order.
+    static constexpr Index kRefitDepth = 6;
+    std::vector<Index> m_refit_subtrees, m_refit_top;
     double m_margin = 0.0;
     double m_refit_seconds = 0.0;
 };
