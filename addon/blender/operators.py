@@ -89,12 +89,14 @@ class MUSLIN_OT_collider_disable(_ObjectOperator, Operator):
 
 def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
     """Remove the bake's modifier, file and checkpoint; (modifier removed, file deleted)."""
+    from muslin.checkpoint import checkpoint_path
+
     settings = obj.muslin
     removed = bpy_io.remove_cache_modifier(obj)
     deleted = False
     if settings.baked_filepath:
         deleted = bpy_io.delete_file(settings.baked_filepath)
-        bpy_io.delete_file(settings.baked_filepath + ".state.npz")  # muslin.checkpoint.checkpoint_path
+        bpy_io.delete_file(str(checkpoint_path(settings.baked_filepath)))
     settings.is_baked = False
     settings.baked_filepath = ""
     settings.baked_frame_start = settings.baked_frame_end = 0

@@ -81,8 +81,10 @@ class MUSLIN_PT_cloth(Panel):
         row = layout.row(align=True)
         row.operator("muslin.bake", icon="PHYSICS")
         # Resume: a bake that stopped before the end of the frame range and left its checkpoint.
+        from muslin.checkpoint import checkpoint_path  # the engine package, loaded once the add-on is used
+
         if (settings.is_baked and settings.baked_frame_end < context.scene.frame_end
-                and os.path.isfile(bpy.path.abspath(settings.baked_filepath) + ".state.npz")):
+                and os.path.isfile(checkpoint_path(bpy.path.abspath(settings.baked_filepath)))):
             row.operator("muslin.bake", text="Resume", icon="PLAY").resume = True
         row.operator("muslin.free_bake", icon="TRASH")
         if settings.is_baked:

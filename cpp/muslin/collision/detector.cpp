@@ -158,11 +158,7 @@ ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s) {
         s.vertex_triangle_tests += o.vt_tests;
         s.edge_edge_tests += o.ee_tests;
     }
-    auto vt_key = [](const VertexTriangleContact& c) { return std::make_pair(c.vertex, c.triangle); };
-    auto ee_key = [](const EdgeEdgeContact& c) { return std::make_pair(c.edge_a, c.edge_b); };
-    sort_unique(out.vt, vt_key);
-    sort_unique(out.tv, vt_key);
-    sort_unique(out.ee, ee_key);
+    sort_contacts(out);
     s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return out;
 }
@@ -184,6 +180,14 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
 }
 
 }  // namespace
+
+void sort_contacts(ContactSet& contacts) {
+    auto vt_key = [](const VertexTriangleContact& c) { return std::make_pair(c.vertex, c.triangle); };
+    auto ee_key = [](const EdgeEdgeContact& c) { return std::make_pair(c.edge_a, c.edge_b); };
+    sort_unique(contacts.vt, vt_key);
+    sort_unique(contacts.tv, vt_key);
+    sort_unique(contacts.ee, ee_key);
+}
 
 template <int K>
 ContactSet detect_contacts(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, const DetectionSettings& settings,

@@ -64,6 +64,10 @@ struct DetectionStats {
     double sort_seconds = 0.0;             ///< merging and sorting the per-thread contact lists
 };
 
+/// Sorts each list of `contacts` by its index pair and drops repeated pairs (the first of equal
+/// pairs stays: passes that find a pair twice compute identical values for it).
+void sort_contacts(ContactSet& contacts);
+
 /// One mesh as a detection pass sees it: its primitives, its hierarchy (refitted by the caller with
 /// margin >= thickness_m / 2: statically at x0 for proximity, swept x0 -> x1 for continuous) and
 /// positions #V x 3 (x1 is read only in continuous mode).

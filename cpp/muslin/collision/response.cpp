@@ -104,16 +104,7 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
     const MatX3i& cloth_tris = m_cloth_primitives.triangles();
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
-        DetectionSettings ds;
-        ds.mode = DetectionMode::proximity;
-        ds.thickness_m = col.thickness();
-        ds.traversal = m_settings.traversal;
-        ds.traversal.threads = par.threads;
-        DetectionStats dstats;
-        const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x0},
-                                                       {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
-                                                       m_proximity_estimate[c], &dstats);
-        stats.add(dstats);
+        const ContactSet cs = detect(c, x0, x0, DetectionMode::proximity, col.thickness(), m_proximity_estimate[c], par, stats);
         ScopedTimer t(stats.response);
         for (const VertexTriangleContact& k : cs.vt)
             contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
@@ -209,6 +200,21 @@ void ContactResponse::penalty_terms(const MatX3& x0, const MatX3& v0, const Vec3
     }
 }
 
+ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, DetectionMode mode, double thickness,
+                                   WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats) const {
+    const Collider& col = *m_colliders[c];
+    DetectionSettings ds;
+    ds.mode = mode;
+    ds.thickness_m = thickness;
+    ds.traversal = m_settings.traversal;
+    ds.traversal.threads = par.threads;
+    DetectionStats dstats;
+    ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
+                                            {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds, estimate, &dstats);
+    stats.add(dstats);
+    return cs;
+}
+
 Vec3 ContactResponse::collider_point_velocity(const Impact& k, double h) const {
     const Collider& col = *m_colliders[k.collider];
     if (k.kind == 0) return col.velocity(k.other, k.collider_weights, h);
@@ -246,16 +252,8 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
     };
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
-        DetectionSettings ds;
-        ds.mode = DetectionMode::continuous;
-        ds.thickness_m = m_settings.ccd_thickness_fraction * col.thickness();
-        ds.traversal = m_settings.traversal;
-        ds.traversal.threads = par.threads;
-        DetectionStats dstats;
-        const ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
-                                                       {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds,
-                                                       m_ccd_estimate[c], &dstats);
-        stats.add(dstats);
+        const ContactSet cs = detect(c, x0, x1, DetectionMode::continuous,
+                                     m_settings.ccd_thickness_fraction * col.thickness(), m_ccd_estimate[c], par, stats);
         for (const VertexTriangleContact& k : cs.vt)
             if (free[k.vertex]) out.push_back({0, c, k.triangle, {k.vertex, -1, -1}, {1.0, 0.0, 0.0}, k.weights, k.normal});
         for (const VertexTriangleContact& k : cs.tv) {

@@ -110,6 +110,10 @@ private:
         Vec3 collider_weights;  ///< kind 0: barycentric on the collider triangle; 2: (u, -, -) along the edge
         Vec3 normal;
     };
+    /// Cloth (hierarchy as last refitted, positions x0 -> x1) against collider c; adds the pass's
+    /// time and work to stats.
+    ContactSet detect(Index c, const MatX3& x0, const MatX3& x1, DetectionMode mode, double thickness,
+                      WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats) const;
     /// Velocity of the impact's collider point over the step of length h.
     Vec3 collider_point_velocity(const Impact& k, double h) const;
     /// Adds to the rows of `values` (velocities or positions) of the impact's free cloth vertices

@@ -169,20 +169,7 @@ ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::
         const auto& b = edges[c.edge_b];
         if (!moved[a[0]] && !moved[a[1]] && !moved[b[0]] && !moved[b[1]]) cs.ee.push_back(c);
     }
-    auto vt_less = [](const VertexTriangleContact& x, const VertexTriangleContact& y) {
-        return std::make_pair(x.vertex, x.triangle) < std::make_pair(y.vertex, y.triangle);
-    };
-    auto vt_same = [](const VertexTriangleContact& x, const VertexTriangleContact& y) {
-        return x.vertex == y.vertex && x.triangle == y.triangle;
-    };
-    auto ee_less = [](const EdgeEdgeContact& x, const EdgeEdgeContact& y) {
-        return std::make_pair(x.edge_a, x.edge_b) < std::make_pair(y.edge_a, y.edge_b);
-    };
-    auto ee_same = [](const EdgeEdgeContact& x, const EdgeEdgeContact& y) { return x.edge_a == y.edge_a && x.edge_b == y.edge_b; };
-    std::sort(cs.vt.begin(), cs.vt.end(), vt_less);
-    cs.vt.erase(std::unique(cs.vt.begin(), cs.vt.end(), vt_same), cs.vt.end());
-    std::sort(cs.ee.begin(), cs.ee.end(), ee_less);
-    cs.ee.erase(std::unique(cs.ee.begin(), cs.ee.end(), ee_same), cs.ee.end());
+    sort_contacts(cs);
     dstats.sort_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - sort_start).count();
     return cs;
 }

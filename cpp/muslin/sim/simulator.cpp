@@ -34,6 +34,41 @@ Index SimulatorParams::resolved_partitions(Index num_vertices) const {
     return std::max<Index>(1, std::min<Index>(16, num_vertices / 1024));
 }
 
+void StepStats::set_collision(const CollisionStats& c) {
+    coll_refit = c.refit;
+    coll_traversal = c.traversal;
+    coll_response = c.response;
+    coll_handling = c.total();
+    contacts = c.contacts;
+    ccd_impacts = c.impacts;
+    failsafe_projected = c.projected;
+    failsafe_frozen = c.frozen;
+    self_contacts = c.self_contacts;
+    self_impacts = c.self_impacts;
+    impact_zones = c.impact_zones;
+    self_frozen = c.self_frozen;
+    bv_tests = c.bv_tests;
+    leaf_tests = c.leaf_tests;
+    traversal_tasks = c.tasks;
+    estimated_work = c.estimated_work;
+    estimated_actual_work = c.estimated_actual;
+}
+
+void StepStats::accumulate(const StepStats& s) {
+    forces += s.forces, assembly += s.assembly, pc_setup += s.pc_setup, pc_apply += s.pc_apply;
+    spmv += s.spmv, vector_ops += s.vector_ops, solve += s.solve, step += s.step;
+    cg_iterations += s.cg_iterations;
+    cg_converged = cg_converged && s.cg_converged;
+    coll_handling += s.coll_handling, coll_refit += s.coll_refit, coll_traversal += s.coll_traversal;
+    coll_response += s.coll_response;
+    contacts += s.contacts, ccd_impacts += s.ccd_impacts;
+    failsafe_projected += s.failsafe_projected, failsafe_frozen += s.failsafe_frozen;
+    self_contacts += s.self_contacts, self_impacts += s.self_impacts;
+    impact_zones += s.impact_zones, self_frozen += s.self_frozen;
+    bv_tests += s.bv_tests, leaf_tests += s.leaf_tests, traversal_tasks += s.traversal_tasks;
+    estimated_work += s.estimated_work, estimated_actual_work += s.estimated_actual_work;
+}
+
 Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params,
                      const std::vector<ColliderDesc>& colliders)
     : m_params(params) {
@@ -258,51 +293,9 @@ void Simulator::step(const MatX3* pin_targets) {
     }
     ++m_step_count;
     if (m_contacts && m_step_count % m_params.substeps == 0) m_contacts->end_frame();
-    stats.coll_refit = coll.refit;
-    stats.coll_traversal = coll.traversal;
-    stats.coll_response = coll.response;
-    stats.coll_handling = coll.total();
-    stats.contacts = coll.contacts;
-    stats.ccd_impacts = coll.impacts;
-    stats.failsafe_projected = coll.projected;
-    stats.failsafe_frozen = coll.frozen;
-    stats.self_contacts = coll.self_contacts;
-    stats.self_impacts = coll.self_impacts;
-    stats.impact_zones = coll.impact_zones;
-    stats.self_frozen = coll.self_frozen;
-    stats.bv_tests = coll.bv_tests;
-    stats.leaf_tests = coll.leaf_tests;
-    stats.traversal_tasks = coll.tasks;
-    stats.estimated_work = coll.estimated_work;
-    stats.estimated_actual_work = coll.estimated_actual;
+    stats.set_collision(coll);
     m_last = stats;
-    m_total.bv_tests += stats.bv_tests;
-    m_total.leaf_tests += stats.leaf_tests;
-    m_total.traversal_tasks += stats.traversal_tasks;
-    m_total.estimated_work += stats.estimated_work;
-    m_total.estimated_actual_work += stats.estimated_actual_work;
-    m_total.coll_handling += stats.coll_handling;
-    m_total.coll_refit += stats.coll_refit;
-    m_total.coll_traversal += stats.coll_traversal;
-    m_total.coll_response += stats.coll_response;
-    m_total.contacts += stats.contacts;
-    m_total.ccd_impacts += stats.ccd_impacts;
-    m_total.failsafe_projected += stats.failsafe_projected;
-    m_total.failsafe_frozen += stats.failsafe_frozen;
-    m_total.self_contacts += stats.self_contacts;
-    m_total.self_impacts += stats.self_impacts;
-    m_total.impact_zones += stats.impact_zones;
-    m_total.self_frozen += stats.self_frozen;
-    m_total.forces += stats.forces;
-    m_total.assembly += stats.assembly;
-    m_total.pc_setup += stats.pc_setup;
-    m_total.pc_apply += stats.pc_apply;
-    m_total.spmv += stats.spmv;
-    m_total.vector_ops += stats.vector_ops;
-    m_total.solve += stats.solve;
-    m_total.step += stats.step;
-    m_total.cg_iterations += stats.cg_iterations;
-    m_total.cg_converged = m_total.cg_converged && stats.cg_converged;
+    m_total.accumulate(stats);
 }
 
 void Simulator::advance_frame(const MatX3* pin_targets) {

@@ -60,6 +60,11 @@ struct StepStats {
     /// the full traversals that had an estimate from the previous step, the estimated and actual
     /// work (tests), whose relative difference is the paper's Fig. 2 work-estimate error.
     std::int64_t bv_tests = 0, leaf_tests = 0, traversal_tasks = 0, estimated_work = 0, estimated_actual_work = 0;
+    /// Copies a step's collision times and counts.
+    void set_collision(const CollisionStats& c);
+    /// Adds another step to these running totals (times and counts summed, cg_converged and-ed;
+    /// cg_residual is per step and left alone).
+    void accumulate(const StepStats& s);
     /// (estimated_work - estimated_actual_work) / estimated_actual_work; 0 without an estimate.
     double work_estimate_error() const {
         return estimated_actual_work > 0
