@@ -33,7 +33,7 @@ body = mannequin(max(300, int(27000 * args.resolution_scale)))
 garment = dress(body, max(100, int(4500 * args.resolution_scale)))
 cloth = muslin.Cloth(garment["vertices"], garment["triangles"], material="cotton",
                      pinned=garment["pinned"], name="dress")
-collider = muslin.Collider(body["vertices"], body["triangles"], thickness_m=0.005, friction=0.5, name="mannequin")
+collider = muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005, friction=0.5, name="mannequin")
 sim = muslin.Simulator(cloth, colliders=[collider], dt=1 / 240, substeps=10, threads=args.threads)
 setup = time.perf_counter() - setup
 print(f"dress {len(garment['vertices'])} vertices on mannequin {len(body['vertices'])} vertices; "

@@ -30,7 +30,7 @@ args.out.mkdir(parents=True, exist_ok=True)
 setup = time.perf_counter()
 scene = ribbon_planes(nx=max(3, round(11 * args.resolution_scale)), ny=max(10, round(377 * args.resolution_scale)))
 cloth = muslin.Cloth(scene["vertices"], scene["triangles"], material="cotton", name="ribbon")
-colliders = [muslin.Collider(c["vertices"], c["triangles"], thickness_m=0.005, friction=c["friction"], name=c["name"])
+colliders = [muslin.Collider(c["vertices"], c["triangles"], contact_distance_m=0.005, friction=c["friction"], name=c["name"])
              for c in scene["colliders"]]
 sim = muslin.Simulator(cloth, colliders=colliders, dt=1 / 240, substeps=10, threads=args.threads)
 setup = time.perf_counter() - setup

@@ -115,3 +115,12 @@ def test_bad_pin_targets():
     with pytest.raises(IndexError, match="cloth index 1 out of range"):
         sim.positions(1)
     assert sim.step_count == 0
+
+
+def test_a_bad_collider_is_named_by_its_index_in_the_scene():
+    V = np.array([[-1.0, -1.0, -0.1], [1.0, -1.0, -0.1], [1.0, 1.0, -0.1], [-1.0, 1.0, -0.1]])
+    F = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    good = muslin.Collider(V, F, name="floor")
+    bad = muslin.Collider(V, F, friction=-1.0, name="wall")
+    with pytest.raises(ValueError, match=r"collider 2 \('wall'\): friction must be"):
+        muslin.Simulator(cloth(), colliders=[good, good, bad])

@@ -15,7 +15,7 @@ def drop_on_sphere(threads=1, frames=30, partitions=0, radius=0.2):
     SV, SF = icosphere(radius, 3)
     V, F = grid_sheet(0.5, 0.5, 12, 12, origin=(-0.25, -0.25, radius + 0.03), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads, partitions=partitions,
-                           colliders=[muslin.Collider(SV, SF, thickness_m=THICKNESS, friction=0.3, name="sphere")])
+                           colliders=[muslin.Collider(SV, SF, contact_distance_m=THICKNESS, friction=0.3, name="sphere")])
     return sim, SV, SF
 
 
@@ -51,7 +51,7 @@ def test_sheet_dropped_on_a_box_edge_rests_outside_the_box():
     BV, BF = box(lo, hi)
     V, F = grid_sheet(0.4, 0.2, 17, 9, origin=(-0.1, -0.1, 0.02), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"),
-                           colliders=[muslin.Collider(BV, BF, thickness_m=THICKNESS, friction=0.6, name="box")])
+                           colliders=[muslin.Collider(BV, BF, contact_distance_m=THICKNESS, friction=0.6, name="box")])
     for _ in range(30):
         sim.advance_frame()
         x = sim.positions()
@@ -75,7 +75,7 @@ def incline(angle_deg, friction, frames, n=6, size=0.1, cloth_friction=None):
     PF = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
     V, F = grid_sheet(size, size, n, n, origin=(-size / 2, -size / 2, THICKNESS - 2e-5), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V @ R.T, F, "cotton", friction=cloth_friction), air_drag=0.0,
-                           colliders=[muslin.Collider(PV, PF, thickness_m=THICKNESS, friction=friction)])
+                           colliders=[muslin.Collider(PV, PF, contact_distance_m=THICKNESS, friction=friction)])
     down = R @ np.array([1.0, 0.0, 0.0])
     start = sim.positions().mean(axis=0)
     s = []
@@ -140,20 +140,21 @@ def test_bad_collider_input_raises_with_clear_messages():
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="row 3 has a NaN"):
         muslin.Collider(bad, F)
-    with pytest.raises(ValueError, match="uses vertex 8, out of range for 8 vertices"):
-        muslin.Collider(V, np.vstack([F, [[0, 1, 8]]]))
-    with pytest.raises(ValueError, match="thickness_m must be in"):
-        muslin.Collider(V, F, thickness_m=0.0)
-    with pytest.raises(ValueError, match="friction must be"):
-        muslin.Collider(V, F, friction=-0.1)
-    with pytest.raises(ValueError, match="is empty"):
-        muslin.Collider(np.zeros((0, 3)), np.zeros((0, 3), np.int32))
-    with pytest.raises(TypeError, match="muslin.Collider"):
-        sim, _, _ = drop_on_sphere()
-        muslin.Simulator(sim.cloths, colliders=["sphere"])
-    with pytest.raises(ValueError, match="thickness_m"):  # the engine checks too, naming the collider
-        muslin._engine.ColliderDesc(V, F, -1.0, 0.3, "floor")
     sim, SV, _ = drop_on_sphere()
+
+    def build(bad):  # the simulator checks each collider once, naming its index in the scene
+        return muslin.Simulator(sim.cloths, colliders=[muslin.Collider(V, F), bad])
+
+    with pytest.raises(ValueError, match="uses vertex 8, out of range for 8 vertices"):
+        build(muslin.Collider(V, np.vstack([F, [[0, 1, 8]]])))
+    with pytest.raises(ValueError, match=r"collider 1 \('floor'\): contact_distance_m must be in"):
+        build(muslin.Collider(V, F, contact_distance_m=0.0, name="floor"))
+    with pytest.raises(ValueError, match="friction must be"):
+        build(muslin.Collider(V, F, friction=-0.1))
+    with pytest.raises(ValueError, match="is empty"):
+        build(muslin.Collider(np.zeros((0, 3)), np.zeros((0, 3), np.int32)))
+    with pytest.raises(TypeError, match="muslin.Collider"):
+        muslin.Simulator(sim.cloths, colliders=["sphere"])
     with pytest.raises(ValueError, match="rows but it has"):
         sim.set_collider_positions(0, SV[:-1])
     with pytest.raises(IndexError, match="out of range"):
@@ -164,7 +165,7 @@ def test_scripted_collider_lifts_the_sheet_resting_on_it():
     PV = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
     PF = np.array([[0, 1, 2], [0, 2, 3]], np.int32)
     V, F = grid_sheet(0.2, 0.2, 8, 8, origin=(-0.1, -0.1, THICKNESS - 2e-5), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[muslin.Collider(PV, PF, thickness_m=THICKNESS)])
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[muslin.Collider(PV, PF, contact_distance_m=THICKNESS)])
     lift = 0.004  # per frame: 0.96 m/s, several times the thickness per frame
     for frame in range(1, 13):
         sim.set_collider_positions(0, PV + [0.0, 0.0, lift * frame])
@@ -194,7 +195,7 @@ def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it()
     RV, RF = ridge()
     V, F = grid_sheet(0.3, 0.3, 4, 4, origin=(-0.1125, -0.15, 0.02), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
-                           colliders=[muslin.Collider(RV, RF, thickness_m=THICKNESS, friction=0.5, name="ridge")])
+                           colliders=[muslin.Collider(RV, RF, contact_distance_m=THICKNESS, friction=0.5, name="ridge")])
     X_all_F = np.vstack([F, RF + len(V)])
     for frame in range(24):
         sim.advance_frame()

@@ -141,7 +141,7 @@ def test_unstable_state_raises_simulation_error_naming_frame_and_step():
     good = sim.positions().copy()
     velocities = np.zeros((len(V), 3))
     velocities[3] = np.nan
-    sim._engine.set_state(good, velocities)
+    sim._engine.overwrite_positions_velocities_for_tests(good, velocities)
     with pytest.raises(muslin.SimulationError, match=r"frame 2, step 6 \(substep 2 of 4\).*vertex 3"):
         sim.step()
     np.testing.assert_array_equal(sim.positions(), good)  # last good state kept

@@ -13,7 +13,7 @@ FLOOR_THICKNESS = 0.005
 
 def floor(size=2.0):
     V = np.array([[-size, -size, 0.0], [size, -size, 0.0], [size, size, 0.0], [-size, size, 0.0]])
-    return muslin.Collider(V, np.array([[0, 1, 2], [0, 2, 3]], np.int32), thickness_m=FLOOR_THICKNESS, friction=0.3,
+    return muslin.Collider(V, np.array([[0, 1, 2], [0, 2, 3]], np.int32), contact_distance_m=FLOOR_THICKNESS, friction=0.3,
                            name="floor")
 
 
@@ -124,8 +124,8 @@ def test_without_self_collision_the_folded_sheet_intersects():
 
 def test_self_thickness_is_validated():
     V, F = folded_strip()
-    with pytest.raises(ValueError, match="self_thickness_m"):
-        muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True, self_thickness_m=-1.0)
+    with pytest.raises(ValueError, match="self_contact_distance_m"):
+        muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True, self_contact_distance_m=-1.0)
 
 
 def napkin_in_hammock(self_collision):
@@ -162,7 +162,7 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True,
-                           colliders=[muslin.Collider(SV, SF, thickness_m=0.005, friction=0.3)])
+                           colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.3)])
     for _ in range(16):
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0

@@ -14,7 +14,7 @@ def system_of(rng, n=12, pinned=None, partitions=4, material="cotton"):
     V, T = small_sheet(n)
     sim = make_sim(V, T, material, pinned=pinned, partitions=partitions)
     x = deformed(V, rng, 0.01)
-    sim._engine.set_state(x, 0.1 * rng.normal(size=x.shape))
+    sim._engine.overwrite_positions_velocities_for_tests(x, 0.1 * rng.normal(size=x.shape))
     A, b, free = sim._engine.system()
     return sim, A, b, free
 

@@ -218,7 +218,7 @@ class MuslinRun:
 
         self.error = None
         c = muslin.Cloth(cloth[0], cloth[1], material="cotton", pinned=pinned, name="cloth")
-        cols = [muslin.Collider(v, t, thickness_m=THICKNESS_M, friction=friction, name=n) for v, t, n in colliders]
+        cols = [muslin.Collider(v, t, contact_distance_m=THICKNESS_M, friction=friction, name=n) for v, t, n in colliders]
         self.sim = muslin.Simulator(c, colliders=cols, dt=1.0 / (FRAMES_PER_SECOND * SUBSTEPS), substeps=SUBSTEPS,
                                     threads=threads, self_collision=True)
         self.settings = {"threads": threads, "substeps": SUBSTEPS, "dt": self.sim.dt, "material": "cotton",

@@ -98,7 +98,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
         sims = {}
         for strategy, th in configs:
             cloth = muslin.Cloth(v, t, material="cotton", pinned=pinned, name=key)
-            colliders = [muslin.Collider(cv, ct, thickness_m=THICKNESS_M, friction=data["friction"], name=name)
+            colliders = [muslin.Collider(cv, ct, contact_distance_m=THICKNESS_M, friction=data["friction"], name=name)
                          for cv, ct, name in data["colliders"]]
             sims[strategy, th] = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"],
                                                   substeps=SUBSTEPS, threads=th, collision_strategy=strategy)

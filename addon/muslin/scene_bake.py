@@ -43,8 +43,8 @@ from .blender_mapping import BakeSettings, ClothMesh, apply_matrix, pinned_indic
 #: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
 DRAPE_ENERGY_THRESHOLD = 1e-4
 DRAPE_MAX_FRAMES = 240
-#: Default cloth-cloth (self-collision) thickness, metres.
-DEFAULT_SELF_THICKNESS_M = 0.003
+#: Default cloth-cloth contact distance, metres.
+DEFAULT_SELF_CONTACT_DISTANCE_M = 0.003
 
 
 class BakeInputError(ValueError):
@@ -62,7 +62,7 @@ class ClothSpec:
     pin_weights    #V weights of the pin vertex group (None: nothing pinned)
     pin_threshold  a vertex is pinned while weight * strength >= threshold
     self_collision whether this cloth takes part in cloth-cloth collision
-    thickness_m    cloth-cloth contact distance (metres)
+    self_contact_distance_m  cloth-cloth contact distance (metres)
     friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
                    see muslin.Cloth)
     """
@@ -73,7 +73,7 @@ class ClothSpec:
     pin_weights: np.ndarray | None = None
     pin_threshold: float = 0.5
     self_collision: bool = True
-    thickness_m: float = DEFAULT_SELF_THICKNESS_M
+    self_contact_distance_m: float = DEFAULT_SELF_CONTACT_DISTANCE_M
     friction: float | None = None
 
     @property
@@ -94,7 +94,7 @@ class ColliderSpec:
     name: str
     vertices: np.ndarray
     triangles: np.ndarray
-    thickness_m: float = 0.005
+    contact_distance_m: float = 0.005
     friction: float = 0.3
 
 
@@ -242,13 +242,14 @@ class SceneBake:
         engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
                                pinned=pins if pins.size else None, name=c.name, friction=c.friction)
                          for c, pins in zip(self.cloths, pin_sets)]
-        engine_colliders = [Collider(c.vertices, c.triangles, thickness_m=c.thickness_m, friction=c.friction,
+        engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name) for c in self.colliders]
         self_colliding = [c for c in self.cloths if c.self_collision]
-        # The engine has one cloth-cloth switch and thickness for the whole simulator: on when any
-        # cloth asks for it, at the largest thickness asked for (see docs/API.md).
+        # The engine has one cloth-cloth switch and contact distance for the whole simulator: on when
+        # any cloth asks for it, at the largest distance asked for (see docs/API.md).
         sim = Simulator(engine_cloths, colliders=engine_colliders, self_collision=bool(self_colliding),
-                        self_thickness_m=max((c.thickness_m for c in self_colliding), default=DEFAULT_SELF_THICKNESS_M),
+                        self_contact_distance_m=max((c.self_contact_distance_m for c in self_colliding),
+                                                    default=DEFAULT_SELF_CONTACT_DISTANCE_M),
                         **self.settings.simulator_kwargs())
         if state is not None:
             sim.restore_state(state)

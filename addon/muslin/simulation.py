@@ -93,34 +93,80 @@ class Cloth:
                 f"pinned={len(self.pinned)})")
 
 
+_COLLIDER_DEFAULTS = _engine.ColliderDesc()
+_DEFAULTS = _engine.SimulatorParams()
+
+# Public keyword -> (path in the engine's SimulatorParams, Python type).  The engine's field tables
+# hold the defaults and docs; collision_strategy sets both responses' traversal strategy.
+_SETTINGS = {
+    "dt": (("dt",), float),
+    "substeps": (("substeps",), int),
+    "threads": (("threads",), int),
+    "air_drag": (("air_drag",), float),
+    "cg_tolerance": (("cg", "tolerance"), float),
+    "cg_max_iterations": (("cg", "max_iterations"), int),
+    "partitions": (("partitions",), int),
+    "preconditioner": (("preconditioner",), str),
+    "ssor_omega": (("ssor_omega",), float),
+    "contact_stiffness": (("collision", "penalty_stiffness"), float),
+    "impulse_iterations": (("collision", "impulse_iterations"), int),
+    "self_collision": (("self_collision", "enabled"), bool),
+    "self_contact_distance_m": (("self_collision", "contact_distance_m"), float),
+    "self_impulse_iterations": (("self_collision", "impulse_iterations"), int),
+    "self_zone_iterations": (("self_collision", "zone_iterations"), int),
+    "collision_strategy": (("collision", "traversal", "strategy"), str),
+}
+_ALSO_SETS = {"collision_strategy": ("self_collision", "traversal", "strategy")}
+_PRECISIONS = {"float32": True, "float64": False}
+
+
+def _default(keyword: str):
+    value = _DEFAULTS
+    for name in _SETTINGS[keyword][0]:
+        value = getattr(value, name)
+    return value
+
+
+def _set(params, path, value) -> None:
+    for name in path[:-1]:
+        params = getattr(params, name)
+    setattr(params, path[-1], value)
+
+
+def _check_number(label: str, value, kind: type) -> None:
+    if kind in (float, int) and (not isinstance(value, (int, np.integer) if kind is int
+                                                else (int, float, np.floating, np.integer))
+                                 or isinstance(value, bool)):
+        raise TypeError(f"{label} must be {'an integer' if kind is int else 'a number'}; got {type(value).__name__}")
+
+
 class Collider:
     """A static (or scripted, see :meth:`Simulator.set_collider_positions`) obstacle for the cloth.
 
     vertices: (n, 3) positions in metres; triangles: (m, 3) vertex indices (any triangle soup);
-    thickness_m: distance kept between cloth vertices and the surface (> 0);
-    friction: Coulomb coefficient between cloth and this collider (>= 0).
+    contact_distance_m: distance kept between cloth vertices and the surface (> 0);
+    friction: Coulomb coefficient between cloth and this collider (>= 0).  The simulator checks
+    ranges, indices and emptiness when it is built, naming the collider's index.
     """
 
-    def __init__(self, vertices, triangles, thickness_m: float = 0.005, friction: float = 0.3,
-                 name: str = "collider"):
+    def __init__(self, vertices, triangles, contact_distance_m: float = _COLLIDER_DEFAULTS.contact_distance_m,
+                 friction: float = _COLLIDER_DEFAULTS.friction, name: str = _COLLIDER_DEFAULTS.name):
         self.name = str(name)
         self.vertices = _as_float_array(f"collider '{self.name}' vertices", vertices, 3)
         self.triangles = _as_index_array(f"collider '{self.name}' triangles", triangles, "of shape (m, 3)")
         if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
             raise ValueError(f"collider '{self.name}' triangles must have shape (m, 3); got shape {self.triangles.shape}")
-        for label, value in (("thickness_m", thickness_m), ("friction", friction)):
-            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
-                raise TypeError(f"collider '{self.name}' {label} must be a number; got {type(value).__name__}")
-        self.thickness_m = float(thickness_m)
+        for label, value in (("contact_distance_m", contact_distance_m), ("friction", friction)):
+            _check_number(f"collider '{self.name}' {label}", value, float)
+        self.contact_distance_m = float(contact_distance_m)
         self.friction = float(friction)
-        self._desc()  # the engine validates ranges, indices and emptiness
 
     def _desc(self) -> _engine.ColliderDesc:
-        return _engine.ColliderDesc(self.vertices, self.triangles, self.thickness_m, self.friction, self.name)
+        return _engine.ColliderDesc(self.vertices, self.triangles, self.contact_distance_m, self.friction, self.name)
 
     def __repr__(self) -> str:
         return (f"Collider(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
-                f"thickness_m={self.thickness_m}, friction={self.friction})")
+                f"contact_distance_m={self.contact_distance_m}, friction={self.friction})")
 
 
 class Simulator:
@@ -137,10 +183,10 @@ class Simulator:
     colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the
     implicit step, then CCD stopping impulses with friction and a fail-safe; see docs).
     contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
-    vertex under its own weight sinks g dt^2 / contact_stiffness into the collider's thickness);
+    vertex under its own weight sinks g dt^2 / contact_stiffness into the collider's contact distance);
     impulse_iterations: CCD passes of stopping impulses before the fail-safe.
     self_collision: cloth-cloth response (self contact and contact between the scene's cloths):
-    repulsion impulses within ``self_thickness_m`` (metres, default 3 mm) before each step, CCD
+    repulsion impulses within ``self_contact_distance_m`` (metres) before each step, CCD
     stopping impulses after it, then rigid impact zones and a freeze to the step's start as the
     fail-safe, so no cloth-cloth crossing survives a step.  On by default; turn it off for cloth
     that cannot touch itself, to save its time.
@@ -149,15 +195,23 @@ class Simulator:
     collision_strategy: how the BVH traversals split into parallel tasks (paper sec. 5):
     "work_estimate" (default: guided by each node pair's work in the previous step),
     "randomized" or "leftmost".  Results are identical for all three; only the time differs.
+    Defaults are the engine's (``muslin._engine.SimulatorParams()``).
     """
 
-    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = 1.0 / 240.0, substeps: int = 10,
-                 gravity=(0.0, 0.0, -9.81), threads: int = 1, air_drag: float = 0.5, cg_tolerance: float = 1e-5,
-                 cg_max_iterations: int = 1000, partitions: int = 0, preconditioner: str = "ssor",
-                 ssor_omega: float = 1.0, precision: str = "float32", colliders: Sequence[Collider] = (),
-                 contact_stiffness: float = 10.0, impulse_iterations: int = 4, self_collision: bool = True,
-                 self_thickness_m: float = 0.003, self_impulse_iterations: int = 4, self_zone_iterations: int = 16,
-                 collision_strategy: str = "work_estimate"):
+    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = _default("dt"),
+                 substeps: int = _default("substeps"), gravity=tuple(_DEFAULTS.gravity),
+                 threads: int = _default("threads"), air_drag: float = _default("air_drag"),
+                 cg_tolerance: float = _default("cg_tolerance"), cg_max_iterations: int = _default("cg_max_iterations"),
+                 partitions: int = _default("partitions"), preconditioner: str = _default("preconditioner"),
+                 ssor_omega: float = _default("ssor_omega"),
+                 precision: str = "float32" if _DEFAULTS.single_precision else "float64",
+                 colliders: Sequence[Collider] = (), contact_stiffness: float = _default("contact_stiffness"),
+                 impulse_iterations: int = _default("impulse_iterations"),
+                 self_collision: bool = _default("self_collision"),
+                 self_contact_distance_m: float = _default("self_contact_distance_m"),
+                 self_impulse_iterations: int = _default("self_impulse_iterations"),
+                 self_zone_iterations: int = _default("self_zone_iterations"),
+                 collision_strategy: str = _default("collision_strategy")):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -171,28 +225,24 @@ class Simulator:
         gravity = np.asarray(gravity, dtype=np.float64)
         if gravity.shape != (3,):
             raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
-        for label, value in (("dt", dt), ("air_drag", air_drag), ("cg_tolerance", cg_tolerance),
-                             ("ssor_omega", ssor_omega), ("contact_stiffness", contact_stiffness),
-                             ("self_thickness_m", self_thickness_m)):
-            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
-                raise TypeError(f"{label} must be a number; got {type(value).__name__}")
-        for label, value in (("substeps", substeps), ("threads", threads), ("cg_max_iterations", cg_max_iterations),
-                             ("partitions", partitions), ("impulse_iterations", impulse_iterations),
-                             ("self_impulse_iterations", self_impulse_iterations),
-                             ("self_zone_iterations", self_zone_iterations)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
-                raise TypeError(f"{label} must be an integer; got {type(value).__name__}")
-        params = _engine.SimulatorParams(dt=float(dt), substeps=int(substeps), gravity=gravity, threads=int(threads),
-                                         air_drag=float(air_drag), cg_tolerance=float(cg_tolerance),
-                                         cg_max_iterations=int(cg_max_iterations), partitions=int(partitions),
-                                         preconditioner=str(preconditioner), ssor_omega=float(ssor_omega),
-                                         precision=str(precision), contact_stiffness=float(contact_stiffness),
-                                         impulse_iterations=int(impulse_iterations),
-                                         self_collision=bool(self_collision),
-                                         self_thickness_m=float(self_thickness_m),
-                                         self_impulse_iterations=int(self_impulse_iterations),
-                                         self_zone_iterations=int(self_zone_iterations),
-                                         collision_strategy=str(collision_strategy))
+        if precision not in _PRECISIONS:
+            raise ValueError(f"precision must be 'float32' or 'float64'; got '{precision}'")
+        values = dict(dt=dt, substeps=substeps, threads=threads, air_drag=air_drag, cg_tolerance=cg_tolerance,
+                      cg_max_iterations=cg_max_iterations, partitions=partitions, preconditioner=preconditioner,
+                      ssor_omega=ssor_omega, contact_stiffness=contact_stiffness,
+                      impulse_iterations=impulse_iterations, self_collision=self_collision,
+                      self_contact_distance_m=self_contact_distance_m,
+                      self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,
+                      collision_strategy=collision_strategy)
+        params = _engine.SimulatorParams()
+        params.gravity = gravity
+        params.single_precision = _PRECISIONS[precision]
+        for keyword, value in values.items():
+            path, kind = _SETTINGS[keyword]
+            _check_number(keyword, value, kind)
+            _set(params, path, kind(value))
+            if keyword in _ALSO_SETS:
+                _set(params, _ALSO_SETS[keyword], kind(value))
         self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
                                          [c._desc() for c in self.colliders])
 
@@ -305,11 +355,8 @@ class Simulator:
         totals = self._engine.total_stats()
         stats["total_steps"] = self.step_count
         stats["total_seconds"] = totals["step"]
-        for key in ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step",
-                    "cg_iterations", "coll_handling", "coll_refit", "coll_traversal", "coll_response", "contacts",
-                    "ccd_impacts", "failsafe_projected", "failsafe_frozen", "self_contacts", "self_impacts",
-                    "impact_zones", "self_frozen", "bv_tests", "leaf_tests", "traversal_tasks", "estimated_work",
-                    "estimated_actual_work"):
-            stats[f"total_{key}"] = totals[key]
+        for key, combine in _engine.step_stats_fields():
+            if combine == "sum":
+                stats[f"total_{key}"] = totals[key]
         stats["total_work_estimate_error"] = totals["work_estimate_error"]
         return stats

@@ -2,12 +2,12 @@
 #include <string>
 
 #include "bindings.hpp"
-#include "muslin/collision/bvh.hpp"
-#include "muslin/collision/ccd.hpp"
-#include "muslin/collision/detector.hpp"
-#include "muslin/collision/mesh_primitives.hpp"
-#include "muslin/collision/proximity.hpp"
-#include "muslin/collision/traversal.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/detector.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
+#include "muslin/collision/narrow_phase/proximity.hpp"
+#include "muslin/collision/broad_phase/traversal.hpp"
 
 namespace muslin::bindings {
 

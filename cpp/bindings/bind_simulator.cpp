@@ -1,6 +1,9 @@
 #include "bindings.hpp"
 #include "muslin/sim/simulator.hpp"
 
+#include <type_traits>
+#include <utility>
+
 namespace muslin::bindings {
 
 namespace {
@@ -16,36 +19,47 @@ py::array rows_view(const MatX3& m, Index begin, Index count, py::handle owner) 
     return view;
 }
 
+std::string enum_name(PreconditionerKind kind) { return preconditioner_name(kind); }
+std::string enum_name(SplitStrategy strategy) { return split_strategy_name(strategy); }
+PreconditionerKind enum_from_name(const std::string& name, PreconditionerKind) { return preconditioner_from_name(name); }
+SplitStrategy enum_from_name(const std::string& name, SplitStrategy) { return split_strategy_from_name(name); }
+
+/// A settings struct as a Python class with one read-write attribute per entry of its field table
+/// (enums by name, nested settings as nested objects), default-constructible with the engine's
+/// defaults.
+template <class T>
+py::class_<T> bind_settings(py::module_& m, const char* name, const char* doc) {
+    py::class_<T> cls(m, name, doc);
+    cls.def(py::init<>());
+    T::for_each_field([&](const char* field, auto member, const char* field_doc) {
+        using M = std::remove_reference_t<decltype(std::declval<T&>().*member)>;
+        if constexpr (std::is_enum_v<M>) {
+            cls.def_property(
+                field, [member](const T& t) { return enum_name(t.*member); },
+                [member](T& t, const std::string& value) { t.*member = enum_from_name(value, M{}); }, field_doc);
+        } else {
+            cls.def_readwrite(field, member, field_doc);
+        }
+    });
+    return cls;
+}
+
+template <class Stats>
+void add_stats(py::dict& d, const Stats& s) {
+    Stats::for_each_field([&](const char* name, auto member, Combine, const char*) { d[name] = s.*member; });
+}
+
+template <class Stats>
+void add_stat_fields(py::list& out) {
+    Stats::for_each_field([&](const char* name, auto, Combine how, const char*) {
+        out.append(py::make_tuple(name, how == Combine::sum ? "sum" : how == Combine::all ? "all" : "last"));
+    });
+}
+
 py::dict stats_dict(const StepStats& s) {
     py::dict d;
-    d["forces"] = s.forces;
-    d["assembly"] = s.assembly;
-    d["pc_setup"] = s.pc_setup;
-    d["pc_apply"] = s.pc_apply;
-    d["spmv"] = s.spmv;
-    d["vector_ops"] = s.vector_ops;
-    d["solve"] = s.solve;
-    d["step"] = s.step;
-    d["cg_iterations"] = s.cg_iterations;
-    d["cg_residual"] = s.cg_residual;
-    d["cg_converged"] = s.cg_converged;
-    d["coll_handling"] = s.coll_handling;
-    d["coll_refit"] = s.coll_refit;
-    d["coll_traversal"] = s.coll_traversal;
-    d["coll_response"] = s.coll_response;
-    d["contacts"] = s.contacts;
-    d["ccd_impacts"] = s.ccd_impacts;
-    d["failsafe_projected"] = s.failsafe_projected;
-    d["failsafe_frozen"] = s.failsafe_frozen;
-    d["self_contacts"] = s.self_contacts;
-    d["self_impacts"] = s.self_impacts;
-    d["impact_zones"] = s.impact_zones;
-    d["self_frozen"] = s.self_frozen;
-    d["bv_tests"] = s.bv_tests;
-    d["leaf_tests"] = s.leaf_tests;
-    d["traversal_tasks"] = s.traversal_tasks;
-    d["estimated_work"] = s.estimated_work;
-    d["estimated_actual_work"] = s.estimated_actual_work;
+    add_stats(d, s);
+    add_stats(d, s.collision);
     d["work_estimate_error"] = s.work_estimate_error();
     return d;
 }
@@ -70,88 +84,36 @@ void define_simulator(py::module_& m) {
         .def_readonly("pinned", &ClothDesc::pinned)
         .def_readonly("name", &ClothDesc::name);
 
-    py::class_<ColliderDesc>(m, "ColliderDesc", "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3).")
-        .def(py::init([](MatX3 vertices, MatX3i triangles, double thickness_m, double friction, std::string name) {
-                 ColliderDesc d{std::move(vertices), std::move(triangles), thickness_m, friction, std::move(name)};
-                 d.validate(0);
-                 return d;
+    py::class_<ColliderDesc>(m, "ColliderDesc",
+                             "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3). The simulator "
+                             "validates it, naming its index in the scene.")
+        .def(py::init<>(), "The engine's defaults (no geometry).")
+        .def(py::init([](MatX3 vertices, MatX3i triangles, double contact_distance_m, double friction, std::string name) {
+                 return ColliderDesc{std::move(vertices), std::move(triangles), contact_distance_m, friction, std::move(name)};
              }),
-             py::arg("vertices"), py::arg("triangles"), py::arg("thickness_m") = ColliderDesc{}.thickness_m,
-             py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = "collider")
+             py::arg("vertices"), py::arg("triangles"), py::arg("contact_distance_m") = ColliderDesc{}.contact_distance_m,
+             py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = ColliderDesc{}.name)
         .def_readonly("vertices", &ColliderDesc::vertices)
         .def_readonly("triangles", &ColliderDesc::triangles)
-        .def_readonly("thickness_m", &ColliderDesc::thickness_m)
+        .def_readonly("contact_distance_m", &ColliderDesc::contact_distance_m)
         .def_readonly("friction", &ColliderDesc::friction)
         .def_readonly("name", &ColliderDesc::name);
 
-    py::class_<SimulatorParams>(m, "SimulatorParams")
-        .def(py::init([](double dt, int substeps, Vec3 gravity, int threads, double air_drag, double cg_tolerance,
-                         int cg_max_iterations, int partitions, const std::string& preconditioner, double ssor_omega,
-                         const std::string& precision, double contact_stiffness, double contact_stick_damping,
-                         double ccd_thickness_fraction, int impulse_iterations, bool self_collision,
-                         double self_thickness_m, int self_impulse_iterations, int self_zone_iterations,
-                         const std::string& collision_strategy) {
-                 SimulatorParams p;
-                 p.collision.traversal.strategy = split_strategy_from_name(collision_strategy);
-                 p.self_collision.traversal.strategy = p.collision.traversal.strategy;
-                 p.self_collision.enabled = self_collision;
-                 p.self_collision.thickness_m = self_thickness_m;
-                 p.self_collision.impulse_iterations = self_impulse_iterations;
-                 p.self_collision.zone_iterations = self_zone_iterations;
-                 p.collision.penalty_stiffness = contact_stiffness;
-                 p.collision.stick_damping = contact_stick_damping;
-                 p.collision.ccd_thickness_fraction = ccd_thickness_fraction;
-                 p.collision.impulse_iterations = impulse_iterations;
-                 p.dt = dt;
-                 p.substeps = substeps;
-                 p.gravity = gravity;
-                 p.threads = threads;
-                 p.air_drag = air_drag;
-                 p.cg.tolerance = cg_tolerance;
-                 p.cg.max_iterations = cg_max_iterations;
-                 p.partitions = partitions;
-                 p.preconditioner = preconditioner_from_name(preconditioner);
-                 p.ssor_omega = ssor_omega;
-                 if (precision != "float32" && precision != "float64")
-                     throw std::invalid_argument("precision must be 'float32' or 'float64'; got '" + precision + "'");
-                 p.single_precision = precision == "float32";
-                 p.validate();
-                 return p;
-             }),
-             py::arg("dt") = SimulatorParams{}.dt, py::arg("substeps") = SimulatorParams{}.substeps,
-             py::arg("gravity") = SimulatorParams{}.gravity, py::arg("threads") = SimulatorParams{}.threads,
-             py::arg("air_drag") = SimulatorParams{}.air_drag, py::arg("cg_tolerance") = SimulatorParams{}.cg.tolerance,
-             py::arg("cg_max_iterations") = SimulatorParams{}.cg.max_iterations,
-             py::arg("partitions") = SimulatorParams{}.partitions,
-             py::arg("preconditioner") = preconditioner_name(SimulatorParams{}.preconditioner),
-             py::arg("ssor_omega") = SimulatorParams{}.ssor_omega, py::arg("precision") = "float32",
-             py::arg("contact_stiffness") = CollisionSettings{}.penalty_stiffness,
-             py::arg("contact_stick_damping") = CollisionSettings{}.stick_damping,
-             py::arg("ccd_thickness_fraction") = CollisionSettings{}.ccd_thickness_fraction,
-             py::arg("impulse_iterations") = CollisionSettings{}.impulse_iterations,
-             py::arg("self_collision") = SelfCollisionSettings{}.enabled,
-             py::arg("self_thickness_m") = SelfCollisionSettings{}.thickness_m,
-             py::arg("self_impulse_iterations") = SelfCollisionSettings{}.impulse_iterations,
-             py::arg("self_zone_iterations") = SelfCollisionSettings{}.zone_iterations,
-             py::arg("collision_strategy") = split_strategy_name(TraversalSettings{}.strategy))
-        .def_readonly("dt", &SimulatorParams::dt)
-        .def_readonly("substeps", &SimulatorParams::substeps)
-        .def_readonly("gravity", &SimulatorParams::gravity)
-        .def_readonly("threads", &SimulatorParams::threads)
-        .def_readonly("air_drag", &SimulatorParams::air_drag)
-        .def_property_readonly("cg_tolerance", [](const SimulatorParams& p) { return p.cg.tolerance; })
-        .def_property_readonly("cg_max_iterations", [](const SimulatorParams& p) { return p.cg.max_iterations; })
-        .def_readonly("partitions", &SimulatorParams::partitions)
-        .def_property_readonly("preconditioner", [](const SimulatorParams& p) { return preconditioner_name(p.preconditioner); })
-        .def_readonly("ssor_omega", &SimulatorParams::ssor_omega)
-        .def_property_readonly("contact_stiffness", [](const SimulatorParams& p) { return p.collision.penalty_stiffness; })
-        .def_property_readonly("contact_stick_damping", [](const SimulatorParams& p) { return p.collision.stick_damping; })
-        .def_property_readonly("ccd_thickness_fraction", [](const SimulatorParams& p) { return p.collision.ccd_thickness_fraction; })
-        .def_property_readonly("impulse_iterations", [](const SimulatorParams& p) { return p.collision.impulse_iterations; })
-        .def_property_readonly("self_collision", [](const SimulatorParams& p) { return p.self_collision.enabled; })
-        .def_property_readonly("self_thickness_m", [](const SimulatorParams& p) { return p.self_collision.thickness_m; })
-        .def_property_readonly("collision_strategy", [](const SimulatorParams& p) { return split_strategy_name(p.collision.traversal.strategy); })
-        .def_property_readonly("precision", [](const SimulatorParams& p) { return p.single_precision ? "float32" : "float64"; });
+    bind_settings<TraversalSettings>(m, "TraversalSettings", "BVH traversal controls (paper sec. 5); change only the time.");
+    bind_settings<PcgSettings>(m, "PcgSettings", "Linear solver controls.");
+    bind_settings<CollisionSettings>(m, "CollisionSettings", "Cloth-vs-collider response controls.")
+        .def("validate", &CollisionSettings::validate);
+    bind_settings<SelfCollisionSettings>(m, "SelfCollisionSettings", "Cloth-cloth response controls.")
+        .def("validate", &SelfCollisionSettings::validate);
+    bind_settings<SimulatorParams>(m, "SimulatorParams",
+                                   "Simulator settings; a default-constructed one holds the engine's defaults.")
+        .def("validate", &SimulatorParams::validate);
+    m.def("step_stats_fields", [] {
+        py::list out;
+        add_stat_fields<StepStats>(out);
+        add_stat_fields<CollisionStats>(out);
+        return out;
+    }, "(name, how totals combine: 'sum', 'all' or 'last') of every step statistic, in dict order.");
 
     py::class_<Simulator>(m, "Simulator")
         .def(py::init<const std::vector<ClothDesc>&, const SimulatorParams&, const std::vector<ColliderDesc>&>(),
@@ -177,12 +139,15 @@ void define_simulator(py::module_& m) {
                  const Simulator& s = self.cast<const Simulator&>();
                  return rows_view(s.velocities(), s.model().offset(cloth), s.model().num_cloth_vertices(cloth), self);
              }, py::arg("cloth") = 0)
-        .def("set_state", [](Simulator& s, const MatX3& x, const MatX3& v) {
+        .def("overwrite_positions_velocities_for_tests", [](Simulator& s, const MatX3& x, const MatX3& v) {
                  if (x.rows() != s.positions().rows() || v.rows() != s.velocities().rows())
-                     throw std::invalid_argument("set_state: positions and velocities must be #V x 3 for the whole scene");
+                     throw std::invalid_argument("overwrite_positions_velocities_for_tests: positions and velocities "
+                                                 "must be #V x 3 for the whole scene");
                  s.positions_mutable() = x;
                  s.velocities_mutable() = v;
-             }, py::arg("positions"), py::arg("velocities"))
+             }, py::arg("positions"), py::arg("velocities"),
+             "Tests only: replaces positions and velocities, unchecked for finiteness, leaving the warm start, "
+             "counts and colliders as they are (restore_state restores a whole state).")
         .def("state", [](const Simulator& s) {
                  const SimulatorState st = s.state();
                  py::dict d;
@@ -208,7 +173,7 @@ void define_simulator(py::module_& m) {
                  } catch (const py::cast_error&) {
                      throw std::invalid_argument("restore_state: a value of the state has the wrong type or shape");
                  }
-                 s.set_state(st);
+                 s.restore_state(st);
              }, py::arg("state"))
         .def("pin_positions", &Simulator::pin_positions)
         .def("set_threads", &Simulator::set_threads, py::arg("threads"))

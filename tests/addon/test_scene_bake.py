@@ -23,7 +23,7 @@ def sheet(name="sheet", z=0.3, n=7, size=0.3):
 
 def box_collider():
     v, f = grid_sheet(0.6, 0.6, 3, 3, origin=(-0.3, -0.3, 0.2), plane="xy")
-    return sb.ColliderSpec("floor", np.asarray(v, float), np.asarray(f, np.int64), thickness_m=0.005, friction=0.3)
+    return sb.ColliderSpec("floor", np.asarray(v, float), np.asarray(f, np.int64), contact_distance_m=0.005, friction=0.3)
 
 
 def corner_weights(mesh):
@@ -52,7 +52,7 @@ def direct_run(frame_end=8):
     mesh, floor = sheet("a"), box_collider()
     cloth = muslin.Cloth(mesh.vertices, mesh.triangles, "cotton", pinned=[0, 6], name="a")
     sim = muslin.Simulator([cloth], colliders=[muslin.Collider(floor.vertices, floor.triangles, 0.005, 0.3)],
-                           self_collision=True, self_thickness_m=sb.DEFAULT_SELF_THICKNESS_M,
+                           self_collision=True, self_contact_distance_m=sb.DEFAULT_SELF_CONTACT_DISTANCE_M,
                            **SETTINGS.simulator_kwargs())
     frames = [np.array(sim.positions(0))]
     for frame in range(2, frame_end + 1):
@@ -192,7 +192,7 @@ def test_cloth_friction_reaches_the_engine(tmp_path):
     a = np.radians(30.0)
     R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     plane_v = np.array([[-2.0, -1.0, 0.0], [2.0, -1.0, 0.0], [2.0, 1.0, 0.0], [-2.0, 1.0, 0.0]]) @ R.T
-    plane = sb.ColliderSpec("incline", plane_v, np.array([[0, 1, 2], [0, 2, 3]]), thickness_m=0.005, friction=1.0)
+    plane = sb.ColliderSpec("incline", plane_v, np.array([[0, 1, 2], [0, 2, 3]]), contact_distance_m=0.005, friction=1.0)
     slid = {}
     for friction in (None, 0.0):
         mesh = sheet(z=0.005 - 2e-5, n=5, size=0.1)

@@ -19,15 +19,15 @@ void ColliderDesc::validate(Index index) const {
             if (triangles(f, c) < 0 || triangles(f, c) >= vertices.rows())
                 fail("triangle " + std::to_string(f) + " uses vertex " + std::to_string(triangles(f, c)) +
                      ", out of range for " + std::to_string(vertices.rows()) + " vertices: indices must be 0-based");
-    if (!(std::isfinite(thickness_m) && thickness_m > 0.0 && thickness_m <= 1.0))
-        fail("thickness_m must be in (0, 1] metres (e.g. 0.005); got " + std::to_string(thickness_m));
+    if (!(std::isfinite(contact_distance_m) && contact_distance_m > 0.0 && contact_distance_m <= 1.0))
+        fail("contact_distance_m must be in (0, 1] metres (e.g. 0.005); got " + std::to_string(contact_distance_m));
     if (!(std::isfinite(friction) && friction >= 0.0 && friction <= 100.0))
         fail("friction must be a Coulomb coefficient in [0, 100] (e.g. 0.3); got " + std::to_string(friction));
 }
 
 Collider::Collider(const ColliderDesc& desc, Index index)
     : m_name(desc.name),
-      m_thickness(desc.thickness_m),
+      m_contact_distance(desc.contact_distance_m),
       m_friction(desc.friction),
       m_primitives((desc.validate(index), desc.triangles)),
       m_bvh(desc.vertices, desc.triangles),
@@ -83,6 +83,18 @@ Vec3 Collider::velocity(Index f, const Vec3& weights, double h) const {
 Vec3 Collider::velocity_of_vertex(Index v, double h) const {
     if (!m_moving) return Vec3::Zero();
     return (m_x1.row(v) - m_x0.row(v)).transpose() / h;
+}
+
+bool Collider::is_sharp_edge(Index edge) const {
+    const auto [begin, end] = m_primitives.triangles_of_edge(edge);
+    if (end - begin != 2) return true;
+    const MatX3i& t = m_primitives.triangles();
+    auto normal = [&](Index f) {
+        const Vec3 a = m_x0.row(t(f, 0)).transpose();
+        return Vec3((m_x0.row(t(f, 1)).transpose() - a).cross(m_x0.row(t(f, 2)).transpose() - a));
+    };
+    const Vec3 n0 = normal(begin[0]), n1 = normal(begin[1]);
+    return n0.dot(n1) < 0.985 * n0.norm() * n1.norm();
 }
 
 }  // namespace muslin

@@ -2,24 +2,25 @@
 #include <string>
 #include <vector>
 
-#include "muslin/collision/bvh.hpp"
-#include "muslin/collision/mesh_primitives.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {
 
 /// A kinematic obstacle the cloth collides with (paper sec. 3.2; response after Bridson, Fedkiw,
 /// Anderson 2002).  vertices: #V x 3 metres; triangles: #F x 3 indices into vertices (any soup, no
-/// manifoldness needed).  thickness_m: contact distance kept between cloth vertices and the
+/// manifoldness needed).  contact_distance_m: distance kept between cloth vertices and the
 /// collider's surface; friction: Coulomb coefficient mu between cloth and collider.
 struct ColliderDesc {
     MatX3 vertices;
     MatX3i triangles;
-    double thickness_m = 0.005;
+    double contact_distance_m = 0.005;
     double friction = 0.3;
     std::string name = "collider";
 
-    /// Throws std::invalid_argument naming the collider (`index` in the scene) and the fix.
+    /// Throws std::invalid_argument naming the collider (`index` in the scene) and the fix.  The
+    /// one check of a collider: Collider's constructor runs it with the collider's scene index.
     void validate(Index index) const;
 };
 
@@ -31,7 +32,7 @@ public:
     Collider(const ColliderDesc& desc, Index index);
 
     const std::string& name() const { return m_name; }
-    double thickness() const { return m_thickness; }
+    double contact_distance() const { return m_contact_distance; }
     double friction() const { return m_friction; }
     const MeshPrimitives& primitives() const { return m_primitives; }
     const Bvh& bvh() const { return m_bvh; }
@@ -55,10 +56,16 @@ public:
     Vec3 velocity(Index f, const Vec3& weights, double h) const;
     /// Velocity of collider vertex v over the step of length h.
     Vec3 velocity_of_vertex(Index v, double h) const;
+    /// True if edge `edge` (of primitives()) is a feature cloth can hang on, at x0: it bounds the
+    /// surface or its two faces meet at more than ~10 degrees.  Across smoother edges the faces' own
+    /// contacts keep cloth vertices at the contact distance, and an extra edge contact (its normal
+    /// tilted towards the edge) only adds friction: a sheet on a two-triangle incline stopped
+    /// sliding on the diagonal.
+    bool is_sharp_edge(Index edge) const;
 
 private:
     std::string m_name;
-    double m_thickness, m_friction;
+    double m_contact_distance, m_friction;
     MeshPrimitives m_primitives;
     Bvh m_bvh;
     MatX3 m_frame_start, m_frame_end;  ///< positions at the start and end of the current frame

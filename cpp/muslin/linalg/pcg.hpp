@@ -1,14 +1,18 @@
 #pragma once
 #include <vector>
 
+#include "muslin/common/fields.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/linalg/preconditioners.hpp"
 
 namespace muslin {
 
+#define MUSLIN_PCG_SETTINGS_FIELDS(X)                                                    \
+    X(double, tolerance, 1e-5, "stop when ||r|| <= tolerance * ||S b||, in (0, 1)")      \
+    X(int, max_iterations, 1000, "iteration cap of one solve (at least 1)")
+
 struct PcgSettings {
-    double tolerance = 1e-5;   ///< stop when ||r|| <= tolerance * ||S b||
-    int max_iterations = 1000;
+    MUSLIN_FIELDS(PcgSettings, MUSLIN_PCG_SETTINGS_FIELDS)
 };
 
 /// Outcome of a solve, returned as status (not thrown): the caller decides what to do.

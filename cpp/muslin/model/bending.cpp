@@ -48,4 +48,17 @@ double BendingEnergy::energy(const MatX3& x) const {
     return total;
 }
 
+void BendingEnergy::compute(const MatX3& x, Vec3* forces, const Parallelism& par) const {
+    const auto& hinges = m_topology.hinges();
+    parallel_for(static_cast<Index>(hinges.size()), par, [&](Index e0, Index e1) {
+        for (Index e = e0; e < e1; ++e) {
+            const auto& k = m_coefficients[e];
+            Vec3 L = Vec3::Zero();
+            for (int a = 0; a < 4; ++a) L += k[a] * x.row(hinges[e].v[a]).transpose();
+            const double w2 = 2.0 * m_weights[e];
+            for (int a = 0; a < 4; ++a) forces[4 * size_t(e) + a] = -w2 * k[a] * L;
+        }
+    });
+}
+
 }  // namespace muslin

@@ -2,6 +2,7 @@
 #include <array>
 #include <vector>
 
+#include "muslin/common/parallel.hpp"
 #include "muslin/mesh/topology.hpp"
 #include "muslin/model/material.hpp"
 
@@ -30,6 +31,19 @@ public:
     const std::vector<double>& weights() const { return m_weights; }
 
     double energy(const MatX3& x) const;
+    /// Forces -dE/dx of each hinge on its four vertices, written to forces[4 e + a] (hinge-major),
+    /// parallel over hinges.
+    void compute(const MatX3& x, Vec3* forces, const Parallelism& par) const;
+    /// Calls visit(e, v_a, v_c, q) for each hinge e and each of its vertex pairs a <= c, with q the
+    /// constant Hessian coefficient of the block (a, c) (block = q I3): how an integrator assembles
+    /// the constant bending stiffness once.
+    template <class Visit>
+    void for_each_hessian_block(Visit&& visit) const {
+        const auto& hinges = m_topology.hinges();
+        for (Index e = 0; e < static_cast<Index>(hinges.size()); ++e)
+            for (int a = 0; a < 4; ++a)
+                for (int c = a; c < 4; ++c) visit(e, hinges[e].v[a], hinges[e].v[c], hessian_coefficient(e, a, c));
+    }
     /// Constant Hessian block (a, b) of hinge e: 2 w_e k_a k_b I (scalar returned).
     double hessian_coefficient(Index e, int a, int b) const {
         return 2.0 * m_weights[e] * m_coefficients[e][a] * m_coefficients[e][b];

@@ -72,24 +72,19 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
     m_element_forces.resize(3 * size_t(nf) + 4 * size_t(nh));
 
     // Constant bending Hessian q I3 per block, unscaled and scaled by (h + beta).
-    const BendingEnergy& bending = model.bending();
     m_bending_values.assign(9 * size_t(nblocks), 0.0);
     m_bending_values_scaled.assign(m_bending_values.size(), 0.0);
     std::array<Index, 2> slot;
     std::array<bool, 2> transposed;
-    for (Index e = 0; e < nh; ++e) {
+    model.bending().for_each_hessian_block([&](Index e, Index va, Index vc, double q) {
         const double beta = model.materials()[model.triangle_material()[hinges[e].faces[0]]].damping_s;
-        for (int a = 0; a < 4; ++a)
-            for (int c = a; c < 4; ++c) {
-                const double q = bending.hessian_coefficient(e, a, c);
-                const int count = m_pattern->slots(new_of_old[hinges[e].v[a]], new_of_old[hinges[e].v[c]], slot, transposed);
-                for (int k = 0; k < count; ++k)
-                    for (int d = 0; d < 3; ++d) {  // q I3 is symmetric: orientation does not matter
-                        m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
-                        m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += (dt + beta) * q;
-                    }
+        const int count = m_pattern->slots(new_of_old[va], new_of_old[vc], slot, transposed);
+        for (int k = 0; k < count; ++k)
+            for (int d = 0; d < 3; ++d) {  // q I3 is symmetric: orientation does not matter
+                m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
+                m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += (dt + beta) * q;
             }
-    }
+    });
 
     m_triangle_scale.resize(nf);
     m_unit_scale.assign(nf, 1.0);
@@ -100,18 +95,9 @@ void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_block
                                                  const Parallelism& par) {
     m_model.membrane().compute(x, m_element_forces, with_blocks ? &m_element_blocks : nullptr, scale, par);
     const BendingEnergy& bending = m_model.bending();
-    const auto& hinges = bending.hinges();
     const size_t offset = 3 * size_t(m_model.topology().num_triangles());
-    m_element_forces.resize(offset + 4 * hinges.size());
-    parallel_for(static_cast<Index>(hinges.size()), par, [&](Index e0, Index e1) {
-        for (Index e = e0; e < e1; ++e) {
-            const auto& k = bending.coefficients()[e];
-            Vec3 L = Vec3::Zero();
-            for (int a = 0; a < 4; ++a) L += k[a] * x.row(hinges[e].v[a]).transpose();
-            const double w2 = 2.0 * bending.weights()[e];
-            for (int a = 0; a < 4; ++a) m_element_forces[offset + 4 * size_t(e) + a] = -w2 * k[a] * L;
-        }
-    });
+    m_element_forces.resize(offset + 4 * bending.hinges().size());
+    bending.compute(x, m_element_forces.data() + offset, par);
 }
 
 void ImplicitEulerSystem::gather_forces(MatX3& f, const Parallelism& par) const {

@@ -2,23 +2,16 @@
 #include <memory>
 #include <vector>
 
+#include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/linalg/partitioned_matrix.hpp"
-#include "muslin/sim/scene_model.hpp"
+#include "muslin/model/scene_model.hpp"
 
 namespace muslin {
 
 /// Seconds spent building one step's linear system.
 struct AssemblyTimers {
     double forces = 0.0, assembly = 0.0;
-};
-
-/// A term on one vertex's diagonal block: A_ii += block, b_i += rhs (vertex in user order).  Used
-/// for contact springs and dampers, which keep the pattern fixed and the matrix SPD.
-struct DiagonalTerm {
-    Index vertex = -1;
-    Mat3 block = Mat3::Zero();
-    Vec3 rhs = Vec3::Zero();
 };
 
 /// Linearized implicit Euler (Baraff & Witkin 1998; paper sec. 3.1, eq. 1), one linear solve:

@@ -34,41 +34,6 @@ Index SimulatorParams::resolved_partitions(Index num_vertices) const {
     return std::max<Index>(1, std::min<Index>(16, num_vertices / 1024));
 }
 
-void StepStats::set_collision(const CollisionStats& c) {
-    coll_refit = c.refit;
-    coll_traversal = c.traversal;
-    coll_response = c.response;
-    coll_handling = c.total();
-    contacts = c.contacts;
-    ccd_impacts = c.impacts;
-    failsafe_projected = c.projected;
-    failsafe_frozen = c.frozen;
-    self_contacts = c.self_contacts;
-    self_impacts = c.self_impacts;
-    impact_zones = c.impact_zones;
-    self_frozen = c.self_frozen;
-    bv_tests = c.bv_tests;
-    leaf_tests = c.leaf_tests;
-    traversal_tasks = c.tasks;
-    estimated_work = c.estimated_work;
-    estimated_actual_work = c.estimated_actual;
-}
-
-void StepStats::accumulate(const StepStats& s) {
-    forces += s.forces, assembly += s.assembly, pc_setup += s.pc_setup, pc_apply += s.pc_apply;
-    spmv += s.spmv, vector_ops += s.vector_ops, solve += s.solve, step += s.step;
-    cg_iterations += s.cg_iterations;
-    cg_converged = cg_converged && s.cg_converged;
-    coll_handling += s.coll_handling, coll_refit += s.coll_refit, coll_traversal += s.coll_traversal;
-    coll_response += s.coll_response;
-    contacts += s.contacts, ccd_impacts += s.ccd_impacts;
-    failsafe_projected += s.failsafe_projected, failsafe_frozen += s.failsafe_frozen;
-    self_contacts += s.self_contacts, self_impacts += s.self_impacts;
-    impact_zones += s.impact_zones, self_frozen += s.self_frozen;
-    bv_tests += s.bv_tests, leaf_tests += s.leaf_tests, traversal_tasks += s.traversal_tasks;
-    estimated_work += s.estimated_work, estimated_actual_work += s.estimated_actual_work;
-}
-
 Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams& params,
                      const std::vector<ColliderDesc>& colliders)
     : m_params(params) {
@@ -134,9 +99,9 @@ SimulatorState Simulator::state() const {
     return s;
 }
 
-void Simulator::set_state(const SimulatorState& s) {
+void Simulator::restore_state(const SimulatorState& s) {
     const Index n = m_x.rows();
-    auto fail = [](const std::string& what) { throw std::invalid_argument("set_state: " + what); };
+    auto fail = [](const std::string& what) { throw std::invalid_argument("restore_state: " + what); };
     if (s.positions.rows() != n || s.velocities.rows() != n)
         fail("positions and velocities must be " + std::to_string(n) + " x 3 (all cloths of this scene); got " +
              std::to_string(s.positions.rows()) + " and " + std::to_string(s.velocities.rows()) + " rows");
@@ -212,80 +177,108 @@ void Simulator::check_finite(const MatX3& x, const MatX3& v) const {
     }
 }
 
-void Simulator::step(const MatX3* pin_targets) {
-    const auto& pins = m_model->pinned();
-    const double h = m_params.dt;
-    if (pin_targets && pin_targets->rows() != static_cast<Index>(pins.size()))
+void Simulator::check_pin_targets(const MatX3* pin_targets) const {
+    const size_t num_pins = m_model->pinned().size();
+    if (pin_targets && pin_targets->rows() != static_cast<Index>(num_pins))
         throw std::invalid_argument("pin targets have " + std::to_string(pin_targets->rows()) + " rows but the scene has " +
-                                    std::to_string(pins.size()) + " pinned vertices: pass one target per pin");
+                                    std::to_string(num_pins) + " pinned vertices: pass one target per pin");
     if (pin_targets && !pin_targets->allFinite())
         throw std::invalid_argument("pin targets contain NaN or infinite values: pass finite positions");
+}
+
+void Simulator::detect_proximity(CollisionStats& coll) {
+    m_contact_terms.clear();
+    if (m_self) m_self->detect_proximity(m_x, m_par, coll);
+    if (m_contacts) {
+        const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
+        m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);
+        m_contacts->detect_proximity(m_x, m_par, coll);
+        m_contacts->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_contact_terms, coll);
+    }
+}
+
+void Simulator::apply_pins(const MatX3* pin_targets) {
+    const auto& pins = m_model->pinned();
+    const double h = m_params.dt;
+    const auto& new_of_old = m_system->decomposition().new_of_old();
+    for (size_t k = 0; k < pins.size(); ++k) {
+        const Index i = pins[k];
+        const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+        m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+    }
+}
+
+void Simulator::solve_velocity_change(StepStats& stats) {
+    const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, m_v, stats)
+                                                       : solve(m_A_double, *m_M_double, m_v, stats);
+    stats.cg_iterations = result.iterations;
+    stats.cg_residual = result.relative_residual;
+    stats.cg_converged = result.converged;
+}
+
+void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const {
+    const auto& pins = m_model->pinned();
+    const double h = m_params.dt;
+    const auto& old_of_new = m_system->decomposition().old_of_new();
+    v1 = m_v;
+    for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
+    x1 = m_x + h * v1;
+    for (size_t k = 0; k < pins.size(); ++k) {
+        const Index i = pins[k];
+        const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+        v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
+        x1.row(i) = target.transpose();  // exactly on target, no round-off drift
+    }
+}
+
+void Simulator::resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll) {
+    if (!m_contacts->apply_impulses(m_x, x1, v1, m_params.dt, m_par, coll))
+        m_contacts->apply_fail_safe(m_x, x1, v1, m_params.dt, m_par, coll);
+}
+
+void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll) {
+    const double h = m_params.dt;
+    // Cloth-cloth repulsion and stopping impulses first, then the collider response (infinite-mass
+    // obstacles), then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth
+    // crossing survives.  Pinned vertices are never moved.
+    bool self_clean = false;
+    if (m_self) {
+        m_self->apply_repulsion(m_x, x1, v1, h, coll);
+        self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
+    }
+    if (m_contacts) resolve_collider_impacts(x1, v1, coll);
+    // The fail-safe's CCD is skipped when the impulses left no impact and the collider response
+    // moved nothing since (it found no impact), saving one self traversal in most steps.
+    // The cloth-cloth fail-safe moves vertices (rigid zones) after the collider response; when it
+    // does, the collider response runs again, and so on until neither changes anything (a few
+    // rounds at most: the cloth-cloth fail-safe ends by holding vertices at x0).
+    if (!m_self || (self_clean && coll.impulse_passes == 0 && coll.failsafe_projected == 0 && coll.failsafe_frozen == 0))
+        return;
+    std::vector<char> on_collider(m_x.rows(), 0);
+    for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
+    const int first_impacts = coll.ccd_impacts;
+    for (int round = 0; round < 4; ++round) {
+        const MatX3 before_self = x1;
+        m_self->apply_fail_safe(m_x, x1, v1, h, m_par, coll, &on_collider);
+        if (!m_contacts || x1 == before_self) break;
+        const MatX3 before_collider = x1;
+        resolve_collider_impacts(x1, v1, coll);
+        if (x1 == before_collider) break;
+    }
+    coll.ccd_impacts = first_impacts;
+}
+
+void Simulator::step(const MatX3* pin_targets) {
+    check_pin_targets(pin_targets);
     StepStats stats;
-    CollisionStats coll;
     {
         ScopedTimer step_timer(stats.step);
-        m_contact_terms.clear();
-        // Cloth-cloth proximity at x0; its repulsion impulses act on the solved motion (BFA02 sec. 7.2).
-        const MatX3& v0 = m_v;
-        if (m_self) m_self->detect_proximity(m_x, m_par, coll);
-        if (m_contacts) {
-            // Proximity at x0 -> penalty and friction terms in this step's implicit system.
-            const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
-            m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);
-            m_contacts->penalty_terms(m_x, v0, m_params.gravity, h, m_par, m_contact_terms, coll);
-        }
-        // Warm start from the previous step's dv on free vertices; pinned vertices get the exact
-        // velocity change that lands them on their targets (the constraint-filtered unknowns).
-        const auto& new_of_old = m_system->decomposition().new_of_old();
-        for (size_t k = 0; k < pins.size(); ++k) {
-            const Index i = pins[k];
-            const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
-            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - v0.row(i).transpose();
-        }
-        const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, v0, stats)
-                                                           : solve(m_A_double, *m_M_double, v0, stats);
-        stats.cg_iterations = result.iterations;
-        stats.cg_residual = result.relative_residual;
-        stats.cg_converged = result.converged;
-
-        const auto& old_of_new = m_system->decomposition().old_of_new();
-        MatX3 v1 = v0;
-        for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
-        MatX3 x1 = m_x + h * v1;
-        for (size_t k = 0; k < pins.size(); ++k) {
-            const Index i = pins[k];
-            const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
-            v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
-            x1.row(i) = target.transpose();  // exactly on target, no round-off drift
-        }
-        // CCD over x0 -> x1: stopping impulses, then the fail-safe (pinned vertices are never moved).
-        // Cloth-cloth stopping impulses first, then the collider response (infinite-mass obstacles),
-        // then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth crossing survives.
-        bool self_clean = false;
-        if (m_self) {
-            m_self->repel(m_x, x1, v1, h, coll);
-            self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
-        }
-        if (m_contacts) m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
-        // The fail-safe's CCD is skipped when the impulses left no impact and the collider response
-        // moved nothing since (it found no impact), saving one self traversal in most steps.
-        // The cloth-cloth fail-safe moves vertices (rigid zones) after the collider response; when it
-        // does, the collider response runs again, and so on until neither changes anything (a few
-        // rounds at most: the cloth-cloth fail-safe ends by holding vertices at x0).
-        if (m_self && !(self_clean && coll.impulse_passes == 0 && coll.projected == 0 && coll.frozen == 0)) {
-            std::vector<char> on_collider(m_x.rows(), 0);
-            for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
-            const int first_impacts = coll.impacts;
-            for (int round = 0; round < 4; ++round) {
-                const MatX3 before_self = x1;
-                m_self->enforce(m_x, x1, v1, h, m_par, coll, &on_collider);
-                if (!m_contacts || x1 == before_self) break;
-                const MatX3 before_collider = x1;
-                m_contacts->resolve_impacts(m_x, x1, v1, h, m_par, coll);
-                if (x1 == before_collider) break;
-            }
-            coll.impacts = first_impacts;
-        }
+        detect_proximity(stats.collision);
+        apply_pins(pin_targets);
+        solve_velocity_change(stats);
+        MatX3 x1, v1;
+        integrate(pin_targets, x1, v1);
+        resolve_collisions(x1, v1, stats.collision);
         check_finite(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
@@ -293,7 +286,7 @@ void Simulator::step(const MatX3* pin_targets) {
     }
     ++m_step_count;
     if (m_contacts && m_step_count % m_params.substeps == 0) m_contacts->end_frame();
-    stats.set_collision(coll);
+    stats.coll_handling = stats.collision.total();
     m_last = stats;
     m_total.accumulate(stats);
 }

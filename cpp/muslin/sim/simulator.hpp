@@ -4,8 +4,9 @@
 #include <string>
 #include <vector>
 
-#include "muslin/collision/response.hpp"
-#include "muslin/collision/self_response.hpp"
+#include "muslin/collision/response/collider_response.hpp"
+#include "muslin/collision/response/self_response.hpp"
+#include "muslin/common/fields.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -17,21 +18,26 @@ public:
     using std::runtime_error::runtime_error;
 };
 
+/// Defaults and docs of the simulator's settings; bindings expose them by these names.  partitions:
+/// domains of the solver's decomposition (paper sec. 4.1); results are bit-identical for any thread
+/// count at a given partition count.
+#define MUSLIN_SIMULATOR_PARAMS_FIELDS(X)                                                                      \
+    X(double, dt, 1.0 / 240.0, "seconds per substep")                                                          \
+    X(int, substeps, 10, "substeps per frame; frame duration = dt * substeps")                                 \
+    X(Vec3, gravity, Vec3(0.0, 0.0, -9.81), "m/s^2")                                                           \
+    X(int, threads, 1, "engine threads (results are identical for any count)")                                 \
+    X(double, air_drag, 0.5, "linear drag, N*s/m^3 (force per area per velocity)")                             \
+    X(PcgSettings, cg, PcgSettings(), "linear solver controls")                                                \
+    X(int, partitions, 0, "domains of the parallel solver; 0 picks one per ~1,024 vertices, at most 16")       \
+    X(PreconditionerKind, preconditioner, PreconditionerKind::partitioned_ssor,                                \
+      "'ssor' (per-domain block SSOR, paper sec. 4.3), 'block_jacobi' or 'global_ssor'")                       \
+    X(double, ssor_omega, 1.0, "SSOR relaxation, in (0, 2)")                                                   \
+    X(bool, single_precision, true, "matrix storage float32 (vectors and reductions stay double)")             \
+    X(CollisionSettings, collision, CollisionSettings(), "cloth-vs-collider response (used only with colliders)") \
+    X(SelfCollisionSettings, self_collision, SelfCollisionSettings(), "cloth-cloth response")
+
 struct SimulatorParams {
-    double dt = 1.0 / 240.0;       ///< seconds per substep
-    int substeps = 10;             ///< substeps per frame; frame duration = dt * substeps
-    Vec3 gravity{0.0, 0.0, -9.81}; ///< m/s^2
-    int threads = 1;
-    double air_drag = 0.5;         ///< linear drag, N*s/m^3 (force per area per velocity)
-    PcgSettings cg;
-    /// Domains of the solver's decomposition (paper sec. 4.1); 0 picks a default.  Results are
-    /// bit-identical for any thread count at a given partition count.
-    int partitions = 0;
-    PreconditionerKind preconditioner = PreconditionerKind::partitioned_ssor;
-    double ssor_omega = 1.0;       ///< SSOR relaxation, in (0, 2)
-    bool single_precision = true;  ///< matrix storage float32 (vectors and reductions stay double)
-    CollisionSettings collision;   ///< cloth-vs-collider response (used only with colliders)
-    SelfCollisionSettings self_collision;  ///< cloth-cloth response (off unless enabled)
+    MUSLIN_FIELDS(SimulatorParams, MUSLIN_SIMULATOR_PARAMS_FIELDS)
 
     /// Throws std::invalid_argument naming the parameter and a sensible range.
     void validate() const;
@@ -39,36 +45,36 @@ struct SimulatorParams {
     Index resolved_partitions(Index num_vertices) const;
 };
 
-/// Per-step statistics: phase seconds with the paper's names (sec. 6.2) and the CG outcome.
+/// Per-step statistics: phase seconds with the paper's names (sec. 6.2), the CG outcome and the
+/// step's collision handling (CollisionStats).
+#define MUSLIN_STEP_STATS_FIELDS(X)                                                                            \
+    X(double, forces, 0.0, sum, "seconds computing elastic forces")                                            \
+    X(double, assembly, 0.0, sum, "seconds assembling the system")                                             \
+    X(double, pc_setup, 0.0, sum, "seconds setting up the preconditioner")                                     \
+    X(double, pc_apply, 0.0, sum, "seconds applying the preconditioner")                                       \
+    X(double, spmv, 0.0, sum, "seconds in matrix-vector products")                                             \
+    X(double, vector_ops, 0.0, sum, "seconds in CG vector operations")                                         \
+    X(double, solve, 0.0, sum, "seconds in CG")                                                                \
+    X(double, step, 0.0, sum, "seconds of the whole step")                                                     \
+    X(int, cg_iterations, 0, sum, "CG iterations")                                                             \
+    X(double, cg_residual, 0.0, last, "CG's final relative residual (per step)")                               \
+    X(bool, cg_converged, true, all, "CG reached its tolerance")                                               \
+    X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response")
+
 struct StepStats {
-    double forces = 0.0, assembly = 0.0, pc_setup = 0.0, pc_apply = 0.0, spmv = 0.0, vector_ops = 0.0;
-    double solve = 0.0, step = 0.0;
-    int cg_iterations = 0;
-    double cg_residual = 0.0;
-    bool cg_converged = true;
-    /// Collision handling (paper sec. 6.2): coll_handling = coll_refit + coll_traversal + coll_response.
-    double coll_handling = 0.0, coll_refit = 0.0, coll_traversal = 0.0, coll_response = 0.0;
-    int contacts = 0;            ///< proximity contacts in the implicit step
-    int ccd_impacts = 0;         ///< CCD impacts after the solve (first pass)
-    int failsafe_projected = 0;  ///< vertices the fail-safe projected out of a collider face
-    int failsafe_frozen = 0;     ///< vertices the fail-safe held at their start position
-    int self_contacts = 0;       ///< cloth-cloth proximity pairs repelled before the solve
-    int self_impacts = 0;        ///< cloth-cloth CCD impacts after the solve (first pass)
-    int impact_zones = 0;        ///< rigid impact zones of the cloth-cloth fail-safe
-    int self_frozen = 0;         ///< vertices the cloth-cloth fail-safe held at x0
-    /// Traversal work (paper sec. 5): k-DOP and leaf tests and OpenMP tasks of all passes; and over
-    /// the full traversals that had an estimate from the previous step, the estimated and actual
-    /// work (tests), whose relative difference is the paper's Fig. 2 work-estimate error.
-    std::int64_t bv_tests = 0, leaf_tests = 0, traversal_tasks = 0, estimated_work = 0, estimated_actual_work = 0;
-    /// Copies a step's collision times and counts.
-    void set_collision(const CollisionStats& c);
-    /// Adds another step to these running totals (times and counts summed, cg_converged and-ed;
-    /// cg_residual is per step and left alone).
-    void accumulate(const StepStats& s);
+    MUSLIN_STATS(StepStats, MUSLIN_STEP_STATS_FIELDS)
+    CollisionStats collision;
+
+    /// Adds another step to these running totals.
+    void accumulate(const StepStats& s) {
+        accumulate_stats(*this, s);
+        accumulate_stats(collision, s.collision);
+    }
     /// (estimated_work - estimated_actual_work) / estimated_actual_work; 0 without an estimate.
     double work_estimate_error() const {
-        return estimated_actual_work > 0
-                   ? static_cast<double>(estimated_work - estimated_actual_work) / static_cast<double>(estimated_actual_work)
+        return collision.estimated_actual_work > 0
+                   ? static_cast<double>(collision.estimated_work - collision.estimated_actual_work) /
+                         static_cast<double>(collision.estimated_actual_work)
                    : 0.0;
     }
 };
@@ -117,7 +123,7 @@ public:
     SimulatorState state() const;
     /// Restores a state taken from a simulator of the same scene and parameters; throws
     /// std::invalid_argument if its sizes do not match this scene.
-    void set_state(const SimulatorState& state);
+    void restore_state(const SimulatorState& state);
 
     long step_count() const { return m_step_count; }
     long frame_count() const { return m_frame_count; }
@@ -138,9 +144,26 @@ public:
     void system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask);
 
 private:
+    // The stages of step(), in order.
+    void check_pin_targets(const MatX3* pin_targets) const;
+    /// Proximity at x0: cloth-cloth pairs (repelled after the solve, BFA02 sec. 7.2) and collider
+    /// contacts, which become penalty terms of this step's implicit system.
+    void detect_proximity(CollisionStats& coll);
+    /// Pinned vertices get the exact velocity change that lands them on their targets (the
+    /// constraint-filtered unknowns); free ones keep the previous step's as the warm start.
+    void apply_pins(const MatX3* pin_targets);
+    /// Assembles and solves the implicit system for dv (solver order, in m_dv).
+    void solve_velocity_change(StepStats& stats);
+    /// x1 = x0 + h (v0 + dv), pinned vertices exactly on their targets.
+    void integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const;
+    /// CCD over x0 -> x1: stopping impulses, then the fail-safes, so no crossing survives the step.
+    void resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll);
+    /// Collider stopping impulses, then the collider fail-safe if an impact remains.
+    void resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll);
+    void check_finite(const MatX3& x, const MatX3& v) const;
+
     template <typename Real>
     PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats);
-    void check_finite(const MatX3& x, const MatX3& v) const;
 
     std::unique_ptr<SceneModel> m_model;
     SimulatorParams m_params;

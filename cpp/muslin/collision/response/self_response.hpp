@@ -3,55 +3,33 @@
 #include <array>
 #include <vector>
 
-#include "muslin/collision/bvh.hpp"
-#include "muslin/collision/detector.hpp"
-#include "muslin/collision/mesh_primitives.hpp"
-#include "muslin/collision/response.hpp"
-#include "muslin/collision/traversal.hpp"
-#include "muslin/sim/scene_model.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/traversal.hpp"
+#include "muslin/collision/narrow_phase/detector.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
+#include "muslin/collision/response/collision_stats.hpp"
+#include "muslin/collision/response/self_collision_settings.hpp"
+#include "muslin/model/scene_model.hpp"
 
 namespace muslin {
 
-/// Controls of the cloth-cloth (self and cloth-vs-cloth) response, after Bridson, Fedkiw, Anderson
-/// 2002 (BFA02) sec. 7.2-7.4.  On by default, so no cloth-cloth crossing survives a step; the
-/// fail-safe can rigidify or freeze small parts of the cloth for a step in heavily crumpled
-/// scenes (counted in StepStats: impact_zones, self_frozen).  Turn it off for cloth that cannot
-/// touch itself, to save the time.
-struct SelfCollisionSettings {
-    bool enabled = true;
-    /// Cloth-cloth contact thickness: proximity within this distance is repelled before the solve.
-    double thickness_m = 0.003;
-    /// CCD thickness as a fraction of thickness_m (impacts are crossings within this distance).
-    double ccd_thickness_fraction = 0.1;
-    /// Spring-like push (BFA02 sec. 7.2): a pair inside the thickness gets at least the separating
-    /// normal velocity repulsion_rate * overlap / h, i.e. closes that fraction of the overlap per step.
-    double repulsion_rate = 0.1;
-    /// CCD passes of stopping impulses (each re-detecting) before the rigid impact zones.
-    int impulse_iterations = 4;
-    /// Rigid impact zone passes (each re-detecting) before the final freeze to x0.
-    int zone_iterations = 16;
-    /// Split strategy, seed and work threshold of the BVH traversals (threads are the simulator's).
-    TraversalSettings traversal;
-
-    void validate() const;
-};
-
 /// Cloth-cloth response for all cloths of a scene (one hierarchy over all their triangles, so
-/// contacts between different cloths are handled like self contacts).  Three phases per step:
+/// contacts between different cloths are handled like self contacts), after Bridson, Fedkiw,
+/// Anderson 2002 (BFA02) sec. 7.2-7.4.  The stages, with ContactResponse's names and signatures:
 ///   1. detect_proximity (before the solve): proximity at x0 (vertex-triangle and edge-edge,
-///      triangles sharing a vertex culled) within thickness_m; repel (after the solve, before CCD):
+///      triangles sharing a vertex culled) within contact_distance_m, less the pairs already that
+///      close at rest (self_rest_close.cpp).  apply_repulsion (after the solve, before CCD):
 ///      velocity impulses on the candidate motion (BFA02 sec. 7.2): each pair's relative normal
 ///      velocity is raised to repulsion_rate * overlap / h (this both stops the approach
 ///      inelastically and pushes apart like a spring).  As in BFA02 they act on the candidate
 ///      velocities, not on v0: applied to v0, gravity and the collider penalty inside the solve
-///      undid about half of the push (the floor holds the lower layer), and a folded sheet resting on
-///      a floor sank to 0.26 mm between its layers, inside the CCD thickness, where the rigid
-///      impact zones then had to act every step.
-///   2. apply_impulses (after the solve): CCD x0 -> x1, inelastic stopping impulses, re-detected
-///      impulse_iterations times.
-///   3. enforce (fail-safe): rigid impact zones (BFA02 sec. 7.4) iterated until CCD finds nothing
-///      or zone_iterations pass, then every free vertex of a remaining impact is frozen at x0,
-///      repeated until nothing is left (x0 was intersection-free, so the limit is too).
+///      undo about half of the push (the floor holds the lower layer), and a folded sheet resting
+///      on a floor sinks inside the CCD thickness between its layers.
+///   2. apply_impulses (after the solve, self_impulses.cpp): CCD x0 -> x1, inelastic stopping
+///      impulses, re-detected impulse_iterations times.
+///   3. apply_fail_safe (self_impact_zones.cpp): rigid impact zones (BFA02 sec. 7.4) iterated until
+///      CCD finds nothing or zone_iterations pass, then every free vertex of a remaining impact is
+///      frozen at x0, repeated until nothing is left (x0 was intersection-free, so the limit is too).
 /// Why impulses and not penalty terms inside the implicit step: a spring between a vertex and a
 /// triangle couples four vertices (off-diagonal blocks outside the fixed pattern), and the
 /// diagonal-only approximation of it lets both sides be pushed by k n n^T on their own block
@@ -65,17 +43,18 @@ class SelfContactResponse final {
 public:
     SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings);
 
-    /// Proximity at x0 (before the solve); the pairs are kept for repel().
+    /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
-    void repel(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
-    /// Returns true when its last CCD pass found nothing (x1 is then known to be crossing-free).
+    void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
+    /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
+    /// to be crossing-free).
     bool apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
     /// `on_collider` (#V, may be null): vertices in contact with a collider this step.  A zone holding
     /// one is anchored like a zone holding a pinned vertex (colliders are infinite mass too): its
     /// free vertices stay at x0, since a rigid motion of the zone could carry them into the collider.
-    void enforce(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats,
-                 const std::vector<char>* on_collider = nullptr);
+    void apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats,
+                         const std::vector<char>* on_collider = nullptr);
 
 private:
     struct Stencil {
@@ -84,6 +63,11 @@ private:
         Vec3 normal;    ///< unit; positive relative normal velocity separates
         double distance;
     };
+    /// Vertex-triangle and edge-edge pairs sharing no vertex that the traversal never tests (see
+    /// m_culled_vt), in a fixed order.
+    void find_culled_pairs();
+    /// Pairs within contact_distance_m in the rest shape: neighbours, not contacts.
+    void find_rest_close_pairs();
     void detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par, std::vector<Stencil>& out,
                 CollisionStats& stats);
     ContactSet detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
@@ -99,13 +83,13 @@ private:
     MeshPrimitives m_primitives;
     Bvh m_bvh;
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
-    std::vector<Stencil> m_proximity;    ///< this step's pairs within thickness_m at x0
+    std::vector<Stencil> m_proximity;    ///< this step's pairs within contact_distance_m at x0
     /// Vertex-triangle (vertex, triangle) and edge-edge (edge, edge) pairs that share no vertex but
     /// that the traversal never tests: every triangle pair holding them shares a vertex (e.g. a
     /// boundary vertex whose triangles all contain the neighbour a 2-ring triangle also holds).
     /// A fold within a 2-ring crosses exactly such pairs, so they are tested here, every pass.
     std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
-    /// Pairs within thickness_m in the rest shape (sorted): neighbours, left out of the repulsion.
+    /// Pairs within contact_distance_m in the rest shape (sorted): neighbours, left out of the repulsion.
     std::vector<std::array<Index, 2>> m_rest_close_vt, m_rest_close_ee;
     bool rest_close_vt(Index v, Index f) const {
         return std::binary_search(m_rest_close_vt.begin(), m_rest_close_vt.end(), std::array<Index, 2>{v, f});

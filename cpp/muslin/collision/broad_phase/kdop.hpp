@@ -9,14 +9,13 @@ namespace muslin {
 /// Discrete oriented polytope with K faces (K/2 fixed slab directions; Klosowski et al. 1998,
 /// paper sec. 3.2).  Directions are the integer vectors below, deliberately *not* normalised, so a
 /// projection is a plain sum of coordinates (exact to rounding of one or two additions):
-///   K = 6:  x, y, z
-///   K = 18: + x+y, x-y, x+z, x-z, y+z, y-z
+///   K = 18: x, y, z, x+y, x-y, x+z, x-z, y+z, y-z
 ///   K = 26: + (x+y)+z, (x+y)-z, (x-y)+z, (x-y)-z
 /// An empty KDop (lo = +inf, hi = -inf) overlaps nothing.  Units: metres along each direction
 /// times the direction's length.
 template <int K>
 struct KDop {
-    static_assert(K == 6 || K == 18 || K == 26, "KDop supports K = 6, 18 or 26");
+    static_assert(K == 18 || K == 26, "KDop supports K = 18 or 26");
     static constexpr int num_axes = K / 2;
 
     std::array<double, num_axes> lo;
@@ -36,14 +35,12 @@ struct KDop {
         d[0] = x;
         d[1] = y;
         d[2] = z;
-        if constexpr (K >= 18) {
-            d[3] = x + y;
-            d[4] = x - y;
-            d[5] = x + z;
-            d[6] = x - z;
-            d[7] = y + z;
-            d[8] = y - z;
-        }
+        d[3] = x + y;
+        d[4] = x - y;
+        d[5] = x + z;
+        d[6] = x - z;
+        d[7] = y + z;
+        d[8] = y - z;
         if constexpr (K == 26) {
             d[9] = (x + y) + z;
             d[10] = (x + y) - z;

@@ -1,4 +1,4 @@
-#include "muslin/collision/mesh_primitives.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 
 #include <algorithm>
 

@@ -1,11 +1,11 @@
-#include "muslin/collision/detector.hpp"
+#include "muslin/collision/narrow_phase/detector.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <stdexcept>
 
-#include "muslin/collision/ccd.hpp"
-#include "muslin/collision/proximity.hpp"
+#include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
 
 namespace muslin {
@@ -91,14 +91,14 @@ public:
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (m_settings.vertex_triangle && !(m_self && (tb(g, 0) == v || tb(g, 1) == v || tb(g, 2) == v)) &&
+            if (m_settings.vertex_triangle && !(m_self && triangle_has_vertex(tb, g, v)) &&
                 vertex_owner(m_a, v, g) == f) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
             if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
-                !(m_self && (ta(f, 0) == w || ta(f, 1) == w || ta(f, 2) == w)) && vertex_owner(m_b, w, f) == g) {
+                !(m_self && triangle_has_vertex(ta, f, w)) && vertex_owner(m_b, w, f) == g) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
@@ -109,9 +109,7 @@ public:
             for (int j = 0; j < 3; ++j) {
                 Index ea = m_a.primitives.triangle_edges(f)[i], eb = m_b.primitives.triangle_edges(g)[j];
                 if (m_self) {
-                    const auto& A = m_a.primitives.edges()[ea];
-                    const auto& B = m_a.primitives.edges()[eb];
-                    if (A[0] == B[0] || A[0] == B[1] || A[1] == B[0] || A[1] == B[1]) continue;
+                    if (edges_share_vertex(m_a.primitives.edges()[ea], m_a.primitives.edges()[eb])) continue;
                     const bool owned = ea < eb ? owns_self_edges(ea, f, eb, g) : owns_self_edges(eb, g, ea, f);
                     if (!owned) continue;
                     if (ea > eb) std::swap(ea, eb);

@@ -6,7 +6,8 @@
 #include <utility>
 #include <vector>
 
-#include "muslin/collision/bvh.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/common/fields.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {
@@ -29,16 +30,19 @@ enum class SplitStrategy {
 SplitStrategy split_strategy_from_name(const std::string& name);
 const char* split_strategy_name(SplitStrategy strategy);
 
+/// work_threshold's unit is one BV test or one leaf test: node pairs whose subtree can hold fewer
+/// tests (an upper bound from the subtree sizes) are traversed inline and never become tasks.
+#define MUSLIN_TRAVERSAL_SETTINGS_FIELDS(X)                                                                    \
+    X(SplitStrategy, strategy, SplitStrategy::work_estimate,                                                   \
+      "how traversals split into parallel tasks: 'work_estimate', 'randomized' or 'leftmost'")                  \
+    X(int, threads, 1, "worker threads (1 runs the same code on the calling thread)")                          \
+    X(std::uint64_t, seed, 0, "seed of the randomized strategy")                                               \
+    X(std::int64_t, work_threshold, 1024,                                                                      \
+      "tests a node pair's subtree must be able to hold to become a task (work_estimate: also its previous "   \
+      "work); clamped to >= 3")
+
 struct TraversalSettings {
-    SplitStrategy strategy = SplitStrategy::work_estimate;
-    /// Worker threads (1 runs the same code on the calling thread).
-    int threads = 1;
-    /// Seed of the randomized strategy.
-    std::uint64_t seed = 0;
-    /// Work unit: one BV test or one leaf test.  Node pairs whose subtree can hold fewer tests (an
-    /// upper bound from the subtree sizes) are traversed inline and never become tasks; for
-    /// work_estimate, a child also needs this much work in the previous pass.  Clamped to >= 3.
-    std::int64_t work_threshold = 1024;
+    MUSLIN_FIELDS(TraversalSettings, MUSLIN_TRAVERSAL_SETTINGS_FIELDS)
 };
 
 /// Outcome and cost of one traversal.  Counts do not depend on strategy or thread count.

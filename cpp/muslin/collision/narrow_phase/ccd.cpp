@@ -1,9 +1,9 @@
-#include "muslin/collision/ccd.hpp"
+#include "muslin/collision/narrow_phase/ccd.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "muslin/collision/proximity.hpp"
+#include "muslin/collision/narrow_phase/proximity.hpp"
 
 namespace muslin {
 

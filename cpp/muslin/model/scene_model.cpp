@@ -1,4 +1,4 @@
-#include "muslin/sim/scene_model.hpp"
+#include "muslin/model/scene_model.hpp"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,4 +1,4 @@
-#include "muslin/collision/bvh.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
 
 #include "muslin/common/timer.hpp"
 
@@ -164,7 +164,6 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     for (auto it = m_refit_top.rbegin(); it != m_refit_top.rend(); ++it) refit_node(*it);
 }
 
-template class KDopBvh<6>;
 template class KDopBvh<18>;
 template class KDopBvh<26>;
 

@@ -1,9 +1,9 @@
 #pragma once
 #include <vector>
 
-#include "muslin/collision/bvh.hpp"
-#include "muslin/collision/mesh_primitives.hpp"
-#include "muslin/collision/traversal.hpp"
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
+#include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {

@@ -1,7 +1,7 @@
 #pragma once
 #include <vector>
 
-#include "muslin/collision/kdop.hpp"
+#include "muslin/collision/broad_phase/kdop.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/common/types.hpp"
 

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "muslin/common/types.hpp"
+#include "muslin/mesh/adjacency.hpp"
 
 namespace muslin {
 
@@ -27,12 +28,7 @@ public:
         return {m_edge_triangles.data() + m_edge_offsets[e], m_edge_triangles.data() + m_edge_offsets[e + 1]};
     }
     /// True if triangles f and g share no vertex.
-    bool disjoint(Index f, Index g) const {
-        for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j)
-                if (m_triangles(f, i) == m_triangles(g, j)) return false;
-        return true;
-    }
+    bool disjoint(Index f, Index g) const { return !triangles_share_vertex(m_triangles, f, g); }
 
 private:
     MatX3i m_triangles;

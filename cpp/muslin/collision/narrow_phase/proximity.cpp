@@ -1,4 +1,4 @@
-#include "muslin/collision/proximity.hpp"
+#include "muslin/collision/narrow_phase/proximity.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,6 @@
-#include "muslin/collision/traversal.hpp"
+#include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/common/parallel.hpp"
+#include "muslin/mesh/adjacency.hpp"
 
 #include <stdexcept>
 
@@ -117,13 +118,6 @@ private:
         return (2 * na - 1) * (2 * nb - 1) + na * nb >= m_threshold;
     }
 
-    static bool share_vertex(const MatX3i& t, Index f, Index g) {
-        for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j)
-                if (t(f, i) == t(g, j)) return true;
-        return false;
-    }
-
     // The one node kernel, used by inline and tracked traversal alike: tests node pair (a, b),
     // returns its own work and fills the children to descend into.
     std::int64_t visit_pair(Index a, Index b, ThreadState& ts, int slot, Children& ch) const {
@@ -143,7 +137,7 @@ private:
         if (na.is_leaf() && nb.is_leaf()) {
             Index f = na.triangle, g = nb.triangle;
             if (m_self) {
-                if (share_vertex(m_a.triangles(), f, g)) {
+                if (triangles_share_vertex(m_a.triangles(), f, g)) {
                     ++ts.culled;
                     return 1;
                 }
@@ -352,7 +346,6 @@ std::vector<TrianglePair> candidate_pairs_self(const KDopBvh<K>& a, const Traver
                                                           const TraversalSettings&, WorkEstimate&, TraversalStats*); \
     template std::vector<TrianglePair> candidate_pairs_self<K>(const KDopBvh<K>&, const TraversalSettings&,     \
                                                                WorkEstimate&, TraversalStats*);
-MUSLIN_INSTANTIATE_TRAVERSAL(6)
 MUSLIN_INSTANTIATE_TRAVERSAL(18)
 MUSLIN_INSTANTIATE_TRAVERSAL(26)
 #undef MUSLIN_INSTANTIATE_TRAVERSAL

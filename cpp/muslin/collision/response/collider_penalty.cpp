@@ -1,0 +1,148 @@
+// Collider response, stage 1: proximity at the step start -> penalty springs, normal dampers and
+// Coulomb friction dampers on the cloth vertices' diagonal blocks of the implicit step (paper
+// sec. 3.2; friction after BFA02 sec. 7.2, taken into the implicit solve).
+#include <algorithm>
+#include <cmath>
+#include <tuple>
+
+#include "muslin/collision/response/collider_response.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+namespace {
+
+// One proximity contact as seen from the cloth vertex it acts on.  Collider-vertex-vs-cloth-triangle
+// contacts are spread over the triangle's corners with their barycentric weights (lumped: each
+// corner gets weight w of a vertex contact on its own diagonal block, so no off-diagonal blocks).
+struct VertexContact {
+    Index vertex;
+    double distance;
+    Index collider;
+    int kind;     // 0: cloth vertex vs collider triangle, 1: collider vertex vs cloth triangle, 2: edge vs edge
+    Index other;  // the collider triangle (kind 0), vertex (kind 1) or edge (kind 2)
+    double weight;
+    Vec3 normal;  // unit, from the collider towards the cloth vertex
+    Vec3 collider_velocity;
+    auto key() const { return std::make_tuple(vertex, distance, collider, kind, other); }
+};
+
+// Normals closer than this (cos ~8 degrees) are the same contact seen through neighbouring
+// triangles of one surface (a vertex above an edge or a corner of a tessellated sphere): only the
+// closest counts, or the force would double wherever two faces meet.
+constexpr double kSameNormal = 0.99;
+
+}  // namespace
+
+void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
+    {
+        ScopedTimer t(stats.coll_refit);
+        m_cloth_bvh.refit(x0, 0.0, par);
+    }
+    for (Index c = 0; c < num_colliders(); ++c)
+        m_proximity[c] = detect(c, x0, x0, DetectionMode::proximity, m_colliders[c]->contact_distance(),
+                                m_proximity_estimate[c], par, stats);
+}
+
+void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
+                                        CollisionStats& stats) {
+    ScopedTimer t(stats.coll_response);
+    std::vector<VertexContact> contacts;
+    const MatX3i& cloth_tris = m_cloth_primitives.triangles();
+    for (Index c = 0; c < num_colliders(); ++c) {
+        const Collider& col = *m_colliders[c];
+        const ContactSet& cs = m_proximity[c];
+        for (const VertexTriangleContact& k : cs.vt)
+            contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
+        for (const VertexTriangleContact& k : cs.tv) {
+            // k.vertex: collider vertex; k.normal points from the cloth triangle to it.
+            const Vec3 vel = col.velocity_of_vertex(k.vertex, h);
+            for (int corner = 0; corner < 3; ++corner)
+                if (k.weights[corner] > 1e-6)
+                    contacts.push_back({cloth_tris(k.triangle, corner), k.distance, c, 1, k.vertex, k.weights[corner],
+                                        -k.normal, vel});
+        }
+        // Cloth edge vs collider edge (a garment over a sharp collider edge): spread over the cloth
+        // edge's two vertices like the collider-vertex contacts, so cloth edges keep the contact
+        // distance from collider edges as vertices do from faces (without it they slide to within
+        // the CCD thickness and the stopping impulses, not the springs, hold the cloth up).
+        const auto& cloth_edges = m_cloth_primitives.edges();
+        const auto& collider_edges = col.primitives().edges();
+        for (const EdgeEdgeContact& k : cs.ee) {
+            if (!col.is_sharp_edge(k.edge_b)) continue;  // a smooth edge's faces hold the cloth already
+            const auto& e = cloth_edges[k.edge_a];
+            const auto& ce = collider_edges[k.edge_b];
+            const double s = k.weights[0], u = k.weights[1];
+            const Vec3 vel = (1.0 - u) * col.velocity_of_vertex(ce[0], h) + u * col.velocity_of_vertex(ce[1], h);
+            const double w[2] = {1.0 - s, s};
+            for (int end = 0; end < 2; ++end)
+                if (w[end] > 1e-6) contacts.push_back({e[end], k.distance, c, 2, k.edge_b, w[end], k.normal, vel});
+        }
+    }
+
+    std::sort(contacts.begin(), contacts.end(), [](const VertexContact& a, const VertexContact& b) { return a.key() < b.key(); });
+    const VecX& mass = m_model.vertex_mass();
+    const auto& free = m_model.free_mask();
+    const Mat3 I = Mat3::Identity();
+    std::vector<Vec3> kept;
+    for (size_t begin = 0; begin < contacts.size();) {
+        const Index i = contacts[begin].vertex;
+        size_t end = begin;
+        while (end < contacts.size() && contacts[end].vertex == i) ++end;
+        if (!free[i]) {
+            begin = end;
+            continue;
+        }
+        DiagonalTerm term;
+        term.vertex = i;
+        kept.clear();
+        const double m = mass[i];
+        for (size_t q = begin; q < end; ++q) {
+            const VertexContact& k = contacts[q];
+            const Vec3& n = k.normal;
+            bool duplicate = false;
+            for (const Vec3& other : kept) duplicate = duplicate || n.dot(other) > kSameNormal;
+            if (duplicate) continue;
+            kept.push_back(n);
+            const Collider& col = *m_colliders[k.collider];
+            const double overlap = std::max(0.0, col.contact_distance() - k.distance);
+            const Mat3 nn = n * n.transpose();
+            const Vec3 v_rel = v0.row(i).transpose() - k.collider_velocity;
+            const double vn = n.dot(v_rel);
+            // Spring f = k (distance - d) n, linearized implicitly: A += h^2 k nn^T, b += h (f - h k nn^T v).
+            const double stiffness = k.weight * m_settings.penalty_stiffness * m / (h * h);
+            term.block += (h * h * stiffness) * nn;
+            term.rhs += h * (stiffness * overlap - h * stiffness * vn) * n;
+            double normal_force = stiffness * overlap;
+            if (vn < 0.0) {
+                // Inelastic approach: a normal damper c = m / h takes out about half the approach
+                // velocity in this step (the CCD pass stops whatever still reaches the surface).
+                const double damping = k.weight * m / h;
+                term.block += (h * damping) * nn;
+                term.rhs -= h * damping * vn * n;
+                normal_force -= damping * vn;
+            }
+            // Coulomb friction as tangential damping c_t (I - nn^T) (BFA02 sec. 7.2, taken into the
+            // implicit step).  With u the trial tangential velocity (v0 plus a step of gravity), a
+            // lone vertex of mass m ends the step at v_t = m u / (m + h c_t).  Sticking (stopping it
+            // needs at most mu Fn): c_t = stick_damping m / h.  Sliding: c_t such that the friction
+            // force c_t |v_t| is exactly mu Fn, i.e. v_t = u - h mu Fn / m.
+            const double mu = m_model.friction_with(i, col.friction());
+            if (mu > 0.0 && normal_force > 0.0) {
+                const Vec3 vt = v_rel - vn * n;
+                const Vec3 trial = vt + h * (gravity - gravity.dot(n) * n);
+                const double mw = k.weight * m, limit = mu * normal_force;
+                const double cap = k.weight * m_settings.stick_damping * m / h;
+                const double excess = mw * trial.norm() - h * limit;
+                const double ct = excess <= 0.0 ? cap : std::min(cap, mw * limit / excess);
+                term.block += (h * ct) * (I - nn);
+                term.rhs -= h * ct * vt;
+            }
+            ++stats.contacts;
+        }
+        terms.push_back(term);
+        begin = end;
+    }
+}
+
+}  // namespace muslin

@@ -1,0 +1,124 @@
+#include "muslin/collision/response/collider_response.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+ContactResponse::ContactResponse(const SceneModel& model, const std::vector<ColliderDesc>& colliders,
+                                 const CollisionSettings& settings)
+    : m_model(model),
+      m_settings(settings),
+      m_cloth_primitives(model.topology().triangles()),
+      m_cloth_bvh(model.rest(), model.topology().triangles()) {
+    m_settings.validate();
+    for (size_t c = 0; c < colliders.size(); ++c)
+        m_colliders.push_back(std::make_unique<Collider>(colliders[c], static_cast<Index>(c)));
+    m_proximity_estimate.resize(colliders.size());
+    m_ccd_estimate.resize(colliders.size());
+    m_proximity.resize(colliders.size());
+}
+
+Collider& ContactResponse::collider(Index i) {
+    if (i < 0 || i >= num_colliders())
+        throw std::invalid_argument("collider index " + std::to_string(i) + " out of range: the scene has " +
+                                    std::to_string(num_colliders()) + " colliders");
+    return *m_colliders[i];
+}
+
+void ContactResponse::begin_step(double w0, double w1, const Parallelism& par, CollisionStats& stats) {
+    ScopedTimer t(stats.coll_refit);
+    // Margin = the collider's contact distance: covers proximity at x0 (cloth refitted with margin
+    // 0) and the thinner CCD pass over the swept step with one refit.
+    for (auto& c : m_colliders) c->begin_step(w0, w1, c->contact_distance(), par);
+}
+
+void ContactResponse::end_frame() {
+    for (auto& c : m_colliders) c->end_frame();
+}
+
+ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, DetectionMode mode, double thickness,
+                                   WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats) const {
+    const Collider& col = *m_colliders[c];
+    DetectionSettings ds;
+    ds.mode = mode;
+    ds.thickness_m = thickness;
+    ds.traversal = m_settings.traversal;
+    ds.traversal.threads = par.threads;
+    DetectionStats dstats;
+    ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
+                                            {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds, estimate, &dstats);
+    stats.add(dstats);
+    return cs;
+}
+
+Vec3 ContactResponse::collider_point_velocity(const Impact& k, double h) const {
+    const Collider& col = *m_colliders[k.collider];
+    if (k.kind == 0) return col.velocity(k.other, k.collider_weights, h);
+    if (k.kind == 1) return col.velocity_of_vertex(k.other, h);
+    const auto& e = col.primitives().edges()[k.other];
+    const double u = k.collider_weights[0];
+    return (1.0 - u) * col.velocity_of_vertex(e[0], h) + u * col.velocity_of_vertex(e[1], h);
+}
+
+bool ContactResponse::spread_point_change(const Impact& k, const Vec3& target_change, MatX3& values) const {
+    const VecX& mass = m_model.vertex_mass();
+    const auto& free = m_model.free_mask();
+    double inverse = 0.0;
+    for (int q = 0; q < 3; ++q)
+        if (k.cloth[q] >= 0 && free[k.cloth[q]]) inverse += k.weight[q] * k.weight[q] / mass[k.cloth[q]];
+    if (!(inverse > 0.0)) return false;
+    for (int q = 0; q < 3; ++q)
+        if (k.cloth[q] >= 0 && free[k.cloth[q]])
+            values.row(k.cloth[q]) += (k.weight[q] / mass[k.cloth[q]] / inverse) * target_change.transpose();
+    return true;
+}
+
+void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Parallelism& par, std::vector<Impact>& out,
+                                     CollisionStats& stats) {
+    out.clear();
+    {
+        ScopedTimer t(stats.coll_refit);
+        m_cloth_bvh.refit(x0, x1, 0.0, par);
+    }
+    const auto& free = m_model.free_mask();
+    const MatX3i& cloth_tris = m_cloth_primitives.triangles();
+    const auto& cloth_edges = m_cloth_primitives.edges();
+    auto any_free = [&](const std::array<Index, 3>& v) {
+        return (v[0] >= 0 && free[v[0]]) || (v[1] >= 0 && free[v[1]]) || (v[2] >= 0 && free[v[2]]);
+    };
+    for (Index c = 0; c < num_colliders(); ++c) {
+        const Collider& col = *m_colliders[c];
+        const ContactSet cs = detect(c, x0, x1, DetectionMode::continuous,
+                                     m_settings.ccd_thickness_fraction * col.contact_distance(), m_ccd_estimate[c], par,
+                                     stats);
+        for (const VertexTriangleContact& k : cs.vt)
+            if (free[k.vertex]) out.push_back({0, c, k.triangle, {k.vertex, -1, -1}, {1.0, 0.0, 0.0}, k.weights, k.normal});
+        for (const VertexTriangleContact& k : cs.tv) {
+            // k.normal points from the cloth triangle towards the collider vertex: the cloth moves against it.
+            const std::array<Index, 3> v{cloth_tris(k.triangle, 0), cloth_tris(k.triangle, 1), cloth_tris(k.triangle, 2)};
+            if (any_free(v)) out.push_back({1, c, k.vertex, v, {k.weights[0], k.weights[1], k.weights[2]}, Vec3::Zero(), -k.normal});
+        }
+        for (const EdgeEdgeContact& k : cs.ee) {
+            // edge_a: cloth edge, edge_b: collider edge; k.normal points from edge_b towards edge_a.
+            // Across a smooth collider edge a crossing takes a cloth vertex through a face, which the
+            // vertex-face impacts stop; there, edge impacts only duplicate them with normals tilted
+            // off the surface, and the fail-safe then holds far more vertices than cross.
+            if (!col.is_sharp_edge(k.edge_b)) continue;
+            const auto& e = cloth_edges[k.edge_a];
+            const std::array<Index, 3> v{e[0], e[1], -1};
+            const double s = k.weights[0];
+            if (any_free(v)) out.push_back({2, c, k.edge_b, v, {1.0 - s, s, 0.0}, Vec3(k.weights[1], 0.0, 0.0), k.normal});
+        }
+    }
+    // Per collider each list is sorted; order all by (cloth vertices, kind, collider, other).
+    std::sort(out.begin(), out.end(), [](const Impact& a, const Impact& b) {
+        return std::tie(a.cloth, a.kind, a.collider, a.other) < std::tie(b.cloth, b.kind, b.collider, b.other);
+    });
+}
+
+}  // namespace muslin

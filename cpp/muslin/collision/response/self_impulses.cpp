@@ -1,0 +1,67 @@
+// Cloth-cloth response: repulsion of the pairs close at x0 (BFA02 sec. 7.2) and CCD stopping
+// impulses (sec. 7.3), both velocity impulses on the step's motion.
+#include <algorithm>
+
+#include "muslin/collision/response/self_response.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const {
+    double inverse = 0.0;
+    Vec3 relative = Vec3::Zero();
+    for (int q = 0; q < 4; ++q) {
+        inverse += s.weight[q] * s.weight[q] * m_inverse_mass[s.vertex[q]];
+        relative += s.weight[q] * u.row(s.vertex[q]).transpose();
+    }
+    const double vn = s.normal.dot(relative);
+    if (!(vn < target) || !(inverse > 0.0)) return false;
+    const double j = (target - vn) / inverse;
+    for (int q = 0; q < 4; ++q) {
+        const Index i = s.vertex[q];
+        const Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
+        u.row(i) += dv.transpose();
+        if (x) x->row(i) += h * dv.transpose();
+    }
+    return true;
+}
+
+void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const {
+    for (Index i = 0; i < u.rows(); ++i) {
+        if (m_inverse_mass[i] == 0.0) continue;
+        const Vec3 dv = u.row(i).transpose() - (x1.row(i) - x0.row(i)).transpose() / h;
+        if (dv.isZero(0.0)) continue;
+        v1.row(i) += dv.transpose();
+        x1.row(i) = x0.row(i) + h * u.row(i);
+    }
+}
+
+void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats) {
+    if (m_proximity.empty()) return;
+    ScopedTimer t(stats.coll_response);
+    MatX3 u = (x1 - x0) / h;
+    for (const Stencil& s : m_proximity) {
+        const double overlap = std::max(0.0, m_settings.contact_distance_m - s.distance);
+        push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
+    }
+    commit(x0, u, x1, v1, h);
+}
+
+bool SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
+                                         CollisionStats& stats) {
+    std::vector<Stencil> impacts;
+    for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
+        detect(x0, x1, true, par, impacts, stats);
+        if (pass == 0) stats.self_impacts = static_cast<int>(impacts.size());
+        if (impacts.empty()) return true;
+        ScopedTimer t(stats.coll_response);
+        // Impulses act on the step's motion u = (x1 - x0) / h (what the CCD saw); the same velocity
+        // change goes into v1.
+        MatX3 u = (x1 - x0) / h;
+        for (const Stencil& s : impacts) push(s, 0.0, u, nullptr, h);
+        commit(x0, u, x1, v1, h);
+    }
+    return false;
+}
+
+}  // namespace muslin

@@ -1,0 +1,154 @@
+#include "muslin/collision/response/self_response.hpp"
+
+#include <algorithm>
+#include <chrono>
+
+#include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/detector.hpp"
+#include "muslin/collision/narrow_phase/proximity.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings)
+    : m_model(model),
+      m_settings(settings),
+      m_primitives(model.topology().triangles()),
+      m_bvh(model.rest(), model.topology().triangles()) {
+    m_settings.validate();
+    const VecX& mass = model.vertex_mass();
+    m_inverse_mass.resize(mass.size());
+    for (Index i = 0; i < mass.size(); ++i)
+        m_inverse_mass[i] = (model.free_mask()[i] && mass[i] > 0.0) ? 1.0 / mass[i] : 0.0;
+
+    find_culled_pairs();
+    find_rest_close_pairs();
+}
+
+ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
+                                                   DetectionStats& dstats) const {
+    const auto start = std::chrono::steady_clock::now();
+    const Index n = view.x1.rows();
+    std::vector<char> moved(n, 0);
+    for (Index i = 0; i < n; ++i) moved[i] = view.x1.row(i) != m_ccd_x1.row(i);
+    const MatX3i& tris = m_primitives.triangles();
+    auto touches = [&](Index f) { return moved[tris(f, 0)] || moved[tris(f, 1)] || moved[tris(f, 2)]; };
+    std::vector<TrianglePair> pairs;
+    for (Index f = 0; f < m_primitives.num_triangles(); ++f) {
+        if (!touches(f)) continue;
+        m_bvh.for_each_overlap(m_bvh.volume(m_bvh.leaf_of(f)), [&](Index g) {
+            if (m_primitives.disjoint(f, g)) pairs.push_back({std::min(f, g), std::max(f, g)});
+        });
+    }
+    std::sort(pairs.begin(), pairs.end());
+    pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+    const double query_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ContactSet cs = detect_self_contacts_in<Bvh::k>(view, pairs, ds, &dstats);
+    dstats.traversal.seconds += query_seconds;
+    // Contacts of the previous pass among unchanged vertices still hold; the re-tested pairs may
+    // find some of them again with identical values, which the sort below removes.
+    const auto sort_start = std::chrono::steady_clock::now();
+    const auto& edges = m_primitives.edges();
+    for (const VertexTriangleContact& c : m_ccd_last.vt)
+        if (!moved[c.vertex] && !touches(c.triangle)) cs.vt.push_back(c);
+    for (const EdgeEdgeContact& c : m_ccd_last.ee) {
+        const auto& a = edges[c.edge_a];
+        const auto& b = edges[c.edge_b];
+        if (!moved[a[0]] && !moved[a[1]] && !moved[b[0]] && !moved[b[1]]) cs.ee.push_back(c);
+    }
+    sort_contacts(cs);
+    dstats.sort_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - sort_start).count();
+    return cs;
+}
+
+void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par,
+                                 std::vector<Stencil>& out, CollisionStats& stats) {
+    out.clear();
+    const double thickness = continuous ? m_settings.ccd_thickness_fraction * m_settings.contact_distance_m : m_settings.contact_distance_m;
+    {
+        ScopedTimer t(stats.coll_refit);
+        if (continuous) m_bvh.refit(x0, x1, 0.5 * thickness, par);
+        else m_bvh.refit(x0, 0.5 * thickness, par);
+    }
+    DetectionSettings ds;
+    ds.mode = continuous ? DetectionMode::continuous : DetectionMode::proximity;
+    ds.thickness_m = thickness;
+    ds.traversal = m_settings.traversal;
+    ds.traversal.threads = par.threads;
+    DetectionStats dstats;
+    const CollisionMeshView<Bvh::k> view{m_primitives, m_bvh, x0, x1};
+    const bool incremental = continuous && m_ccd_valid && m_ccd_x0.rows() == x0.rows() && m_ccd_x0 == x0;
+    ContactSet cs;
+    if (!incremental) {
+        cs = detect_self_contacts<Bvh::k>(view, ds, continuous ? m_ccd_estimate : m_proximity_estimate, &dstats);
+    } else {
+        cs = detect_incremental(view, ds, dstats);
+    }
+    if (!continuous && !(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
+        cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(),
+                                   [&](const VertexTriangleContact& c) { return rest_close_vt(c.vertex, c.triangle); }),
+                    cs.vt.end());
+        cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(),
+                                   [&](const EdgeEdgeContact& c) { return rest_close_ee(c.edge_a, c.edge_b); }),
+                    cs.ee.end());
+    }
+    if (continuous) {
+        m_ccd_valid = true;
+        m_ccd_x0 = x0;
+        m_ccd_x1 = x1;
+        m_ccd_last = cs;
+    }
+    stats.add(dstats);
+    ScopedTimer t(stats.coll_response);
+    const MatX3i& tris = m_primitives.triangles();
+    const auto& edges = m_primitives.edges();
+    out.reserve(cs.vt.size() + cs.ee.size());
+    for (const VertexTriangleContact& k : cs.vt)
+        out.push_back({{k.vertex, tris(k.triangle, 0), tris(k.triangle, 1), tris(k.triangle, 2)},
+                       {1.0, -k.weights[0], -k.weights[1], -k.weights[2]},
+                       k.normal,
+                       k.distance});
+    for (const EdgeEdgeContact& k : cs.ee) {
+        const auto& a = edges[k.edge_a];
+        const auto& b = edges[k.edge_b];
+        const double s = k.weights[0], u = k.weights[1];
+        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
+    }
+    // The pairs the traversal's adjacent-triangle culling skips, in their fixed order.
+    auto p0 = [&](Index i) { return Vec3(x0.row(i).transpose()); };
+    auto p1 = [&](Index i) { return Vec3(x1.row(i).transpose()); };
+    for (const auto& [v, f] : m_culled_vt) {
+        const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
+        if (continuous) {
+            const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
+            if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
+        } else {
+            const PointTriangleProximity r = point_triangle_proximity(p0(v), p0(a), p0(b), p0(c));
+            if (r.distance <= thickness && !rest_close_vt(v, f))
+                out.push_back({{v, a, b, c}, {1.0, -r.weights[0], -r.weights[1], -r.weights[2]}, r.normal, r.distance});
+        }
+    }
+    for (const auto& [ea, eb] : m_culled_ee) {
+        const auto& a = edges[ea];
+        const auto& b = edges[eb];
+        double dist = 0.0, s = 0.0, u = 0.0;
+        Vec3 n;
+        if (continuous) {
+            const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
+            if (!r) continue;
+            dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;
+        } else {
+            const EdgeEdgeProximity r = edge_edge_proximity(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]));
+            if (!(r.distance <= thickness) || rest_close_ee(ea, eb)) continue;
+            dist = r.distance, s = r.weights[0], u = r.weights[1], n = r.normal;
+        }
+        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});
+    }
+}
+
+void SelfContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
+    detect(x0, x0, false, par, m_proximity, stats);
+    stats.self_contacts = static_cast<int>(m_proximity.size());
+}
+
+}  // namespace muslin

@@ -1,0 +1,88 @@
+// Cloth-cloth response: the pairs the stages treat apart from the traversal's contacts, found once
+// from the topology and the rest shape.
+#include <algorithm>
+
+#include "muslin/collision/narrow_phase/proximity.hpp"
+#include "muslin/collision/response/self_response.hpp"
+#include "muslin/mesh/adjacency.hpp"
+
+namespace muslin {
+
+void SelfContactResponse::find_culled_pairs() {
+    const MatX3i& tris = m_primitives.triangles();
+    const Index nv = m_model.num_vertices();
+    auto triangles_of_vertex = [&](Index v) {
+        const auto [begin, end] = m_primitives.triangles_of_vertex(v);
+        return std::vector<Index>(begin, end);
+    };
+    auto triangles_of_edge = [&](Index e) {
+        const auto [begin, end] = m_primitives.triangles_of_edge(e);
+        return std::vector<Index>(begin, end);
+    };
+    // Triangles within one triangle of the given triangles' vertices (sorted, unique).
+    auto near = [&](const std::vector<Index>& faces) {
+        std::vector<Index> out;
+        for (Index f : faces)
+            for (int c = 0; c < 3; ++c) {
+                const auto [begin, end] = m_primitives.triangles_of_vertex(tris(f, c));
+                out.insert(out.end(), begin, end);
+            }
+        std::sort(out.begin(), out.end());
+        out.erase(std::unique(out.begin(), out.end()), out.end());
+        return out;
+    };
+    for (Index v = 0; v < nv; ++v) {
+        const std::vector<Index> own = triangles_of_vertex(v);
+        for (Index t : near(own)) {
+            if (triangle_has_vertex(tris, t, v)) continue;
+            bool tested = false;
+            for (Index f : own) tested = tested || m_primitives.disjoint(f, t);
+            if (!tested) m_culled_vt.push_back({v, t});
+        }
+    }
+    const auto& edges = m_primitives.edges();
+    for (Index e = 0; e < static_cast<Index>(edges.size()); ++e) {
+        const std::vector<Index> own = triangles_of_edge(e);
+        std::vector<Index> others;
+        for (Index t : near(own))
+            for (int k = 0; k < 3; ++k) others.push_back(m_primitives.triangle_edges(t)[k]);
+        std::sort(others.begin(), others.end());
+        others.erase(std::unique(others.begin(), others.end()), others.end());
+        for (Index o : others) {
+            if (o <= e || edges_share_vertex(edges[e], edges[o])) continue;
+            const std::vector<Index> other_own = triangles_of_edge(o);
+            bool tested = false;
+            for (Index f : own)
+                for (Index g : other_own) tested = tested || m_primitives.disjoint(f, g);
+            if (!tested) m_culled_ee.push_back({e, o});
+        }
+    }
+}
+
+void SelfContactResponse::find_rest_close_pairs() {
+    // Pairs already within the contact distance in the rest shape (fine meshes: a vertex and a
+    // triangle of its 2-ring can be closer than 3 mm) are neighbours, not contacts: repelling them
+    // would push the cloth apart in its own plane.  They are left out of the repulsion; CCD still
+    // keeps them from crossing.
+    const MatX3& rest = m_model.rest();
+    const MatX3i& tris = m_primitives.triangles();
+    const auto& edges = m_primitives.edges();
+    m_bvh.refit(rest, 0.5 * m_settings.contact_distance_m);
+    DetectionSettings ds;
+    ds.thickness_m = m_settings.contact_distance_m;
+    WorkEstimate scratch;
+    const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
+    for (const VertexTriangleContact& c : close.vt) m_rest_close_vt.push_back({c.vertex, c.triangle});
+    for (const EdgeEdgeContact& c : close.ee) m_rest_close_ee.push_back({c.edge_a, c.edge_b});
+    auto p = [&](Index i) { return Vec3(rest.row(i).transpose()); };
+    for (const auto& [v, f] : m_culled_vt)
+        if (point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2))).distance <= ds.thickness_m)
+            m_rest_close_vt.push_back({v, f});
+    for (const auto& [ea, eb] : m_culled_ee)
+        if (edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1])).distance <= ds.thickness_m)
+            m_rest_close_ee.push_back({ea, eb});
+    std::sort(m_rest_close_vt.begin(), m_rest_close_vt.end());
+    std::sort(m_rest_close_ee.begin(), m_rest_close_ee.end());
+}
+
+}  // namespace muslin

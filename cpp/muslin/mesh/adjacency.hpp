@@ -1,0 +1,29 @@
+#pragma once
+#include <array>
+
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+/// The vertex-sharing tests every collision stage culls by (adjacent primitives always touch, so
+/// testing them would report the mesh's own connectivity as contacts).
+
+/// True if triangle f of `triangles` has vertex v as a corner.
+inline bool triangle_has_vertex(const MatX3i& triangles, Index f, Index v) {
+    return triangles(f, 0) == v || triangles(f, 1) == v || triangles(f, 2) == v;
+}
+
+/// True if triangles f and g of `triangles` have a corner in common.
+inline bool triangles_share_vertex(const MatX3i& triangles, Index f, Index g) {
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (triangles(f, i) == triangles(g, j)) return true;
+    return false;
+}
+
+/// True if edges a and b (vertex pairs) have an end in common.
+inline bool edges_share_vertex(const std::array<Index, 2>& a, const std::array<Index, 2>& b) {
+    return a[0] == b[0] || a[0] == b[1] || a[1] == b[0] || a[1] == b[1];
+}
+
+}  // namespace muslin
