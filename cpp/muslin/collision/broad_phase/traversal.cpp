@@ -14,36 +14,6 @@
 
 namespace muslin {
 
-SplitStrategy split_strategy_from_name(const std::string& name) {
-    if (name == "leftmost") return SplitStrategy::leftmost;
-    if (name == "randomized") return SplitStrategy::randomized;
-    if (name == "work_estimate") return SplitStrategy::work_estimate;
-    throw std::invalid_argument("collision_strategy must be 'work_estimate', 'randomized' or 'leftmost'; got '" + name + "'");
-}
-
-const char* split_strategy_name(SplitStrategy strategy) {
-    switch (strategy) {
-        case SplitStrategy::leftmost: return "leftmost";
-        case SplitStrategy::randomized: return "randomized";
-        case SplitStrategy::work_estimate: return "work_estimate";
-    }
-    return "?";
-}
-
-
-std::int64_t WorkEstimate::lookup(Index a, Index b) const {
-    const std::uint64_t k = key(a, b);
-    auto it = std::lower_bound(m_entries.begin(), m_entries.end(), k,
-                               [](const std::pair<std::uint64_t, std::int64_t>& e, std::uint64_t v) { return e.first < v; });
-    return (it != m_entries.end() && it->first == k) ? it->second : 0;
-}
-
-void WorkEstimate::replace(std::vector<std::pair<std::uint64_t, std::int64_t>> entries, std::int64_t total) {
-    std::sort(entries.begin(), entries.end());
-    m_entries = std::move(entries);
-    m_total = total;
-}
-
 namespace {
 
 // A node pair of the collision tree that can hold work_threshold tests.  It collects the work of its

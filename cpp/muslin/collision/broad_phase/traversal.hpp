@@ -7,43 +7,11 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
-#include "muslin/common/fields.hpp"
+#include "muslin/collision/broad_phase/traversal_settings.hpp"
+#include "muslin/collision/broad_phase/work_estimate.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {
-
-/// How a traversal turns entries of its stack into parallel tasks (paper sec. 5.1-5.2).  At each
-/// expanded node pair one child is tested at once by the current task; the strategy picks which one
-/// and which of the others become tasks.  Every other child goes on the task's own stack.
-enum class SplitStrategy {
-    /// The first child at once; every other child big enough (see work_threshold) becomes a task.
-    leftmost,
-    /// A child drawn at random at once (hash of seed and node pair: reproducible, independent of
-    /// thread timing); every other child big enough becomes a task.
-    randomized,
-    /// The child with the most work in the previous pass at once; another child becomes a task only
-    /// if its previous-pass work reaches work_threshold.
-    work_estimate,
-};
-
-/// "leftmost", "randomized" or "work_estimate"; throws std::invalid_argument naming the choices.
-SplitStrategy split_strategy_from_name(const std::string& name);
-const char* split_strategy_name(SplitStrategy strategy);
-
-/// work_threshold's unit is one BV test or one leaf test: node pairs whose subtree can hold fewer
-/// tests (an upper bound from the subtree sizes) are traversed inline and never become tasks.
-#define MUSLIN_TRAVERSAL_SETTINGS_FIELDS(X)                                                                    \
-    X(SplitStrategy, strategy, SplitStrategy::work_estimate,                                                   \
-      "how traversals split into parallel tasks: 'work_estimate', 'randomized' or 'leftmost'")                  \
-    X(int, threads, 1, "worker threads (1 runs the same code on the calling thread)")                          \
-    X(std::uint64_t, seed, 0, "seed of the randomized strategy")                                               \
-    X(std::int64_t, work_threshold, 1024,                                                                      \
-      "tests a node pair's subtree must be able to hold to become a task (work_estimate: also its previous "   \
-      "work); clamped to >= 3")
-
-struct TraversalSettings {
-    MUSLIN_FIELDS(TraversalSettings, MUSLIN_TRAVERSAL_SETTINGS_FIELDS)
-};
 
 /// Outcome and cost of one traversal.  Counts do not depend on strategy or thread count.
 struct TraversalStats {
@@ -59,33 +27,6 @@ struct TraversalStats {
     /// (those that can hold work_threshold tests); 0 on the first pass.
     double node_estimate_error = 0.0;
     double seconds = 0.0;
-};
-
-/// Work per node pair of the collision tree from the previous traversal (paper sec. 5.2): the
-/// number of tests in the pair's subtree, counted and back-propagated during the traversal itself
-/// (the last child to finish adds its parent's total to the grandparent).  Only node pairs that can
-/// hold work_threshold tests are kept: a pair below that has all its descendants below it too, so
-/// no task decision ever needs them.  One WorkEstimate per traversed pair of hierarchies.
-class WorkEstimate final {
-public:
-    /// Previous-pass work of node pair (a, b), 0 if it was not tracked or not reached.
-    std::int64_t lookup(Index a, Index b) const;
-    std::int64_t total() const { return m_total; }
-    Index size() const { return static_cast<Index>(m_entries.size()); }
-    bool empty() const { return m_entries.empty() && m_total == 0; }
-    void clear() {
-        m_entries.clear();
-        m_total = 0;
-    }
-    /// Installs a pass's counts (key(a, b), work), any order; keeps them sorted by key.
-    void replace(std::vector<std::pair<std::uint64_t, std::int64_t>> entries, std::int64_t total);
-    static std::uint64_t key(Index a, Index b) {
-        return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
-    }
-
-private:
-    std::vector<std::pair<std::uint64_t, std::int64_t>> m_entries;
-    std::int64_t m_total = 0;
 };
 
 /// Called for every overlapping leaf pair: slot in [0, settings.threads) names the calling thread

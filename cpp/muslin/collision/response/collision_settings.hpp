@@ -1,5 +1,5 @@
 #pragma once
-#include "muslin/collision/broad_phase/traversal.hpp"
+#include "muslin/collision/broad_phase/traversal_settings.hpp"
 #include "muslin/common/fields.hpp"
 
 namespace muslin {
