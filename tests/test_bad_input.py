@@ -124,3 +124,15 @@ def test_a_bad_collider_is_named_by_its_index_in_the_scene():
     bad = muslin.Collider(V, F, friction=-1.0, name="wall")
     with pytest.raises(ValueError, match=r"collider 2 \('wall'\): friction must be"):
         muslin.Simulator(cloth(), colliders=[good, good, bad])
+
+
+def test_the_python_defaults_are_the_engines():
+    import inspect
+    engine = muslin._engine.SimulatorParams()
+    defaults = {k: p.default for k, p in inspect.signature(muslin.Simulator).parameters.items()}
+    assert defaults["dt"] == engine.dt and defaults["cg_tolerance"] == engine.cg.tolerance
+    assert defaults["contact_stiffness"] == engine.collision.penalty_stiffness
+    assert defaults["self_contact_distance_m"] == engine.self_collision.contact_distance_m
+    assert defaults["collision_strategy"] == engine.collision.traversal.strategy
+    collider = inspect.signature(muslin.Collider).parameters["contact_distance_m"].default
+    assert collider == muslin._engine.ColliderDesc().contact_distance_m
