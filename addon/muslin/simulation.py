@@ -134,9 +134,11 @@ def _set(params, path, value) -> None:
 
 
 def _check_number(label: str, value, kind: type) -> None:
-    if kind in (float, int) and (not isinstance(value, (int, np.integer) if kind is int
-                                                else (int, float, np.floating, np.integer))
-                                 or isinstance(value, bool)):
+    """Numeric settings must be numbers (bools are not); strings and switches convert as given."""
+    if kind not in (int, float):
+        return
+    allowed = (int, np.integer) if kind is int else (int, float, np.integer, np.floating)
+    if not isinstance(value, allowed) or isinstance(value, bool):
         raise TypeError(f"{label} must be {'an integer' if kind is int else 'a number'}; got {type(value).__name__}")
 
 
