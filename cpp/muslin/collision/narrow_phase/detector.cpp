@@ -129,12 +129,6 @@ private:
     const DetectionSettings& m_settings;
 };
 
-template <class C, class Key>
-void sort_unique(std::vector<C>& v, Key key) {
-    std::sort(v.begin(), v.end(), [&](const C& x, const C& y) { return key(x) < key(y); });
-    v.erase(std::unique(v.begin(), v.end(), [&](const C& x, const C& y) { return key(x) == key(y); }), v.end());
-}
-
 template <int K>
 void check_view(const CollisionMeshView<K>& v, const DetectionSettings& s, const char* which) {
     if (v.x0.rows() != v.bvh.num_vertices() || (s.mode == DetectionMode::continuous && v.x1.rows() != v.bvh.num_vertices()))
@@ -178,14 +172,6 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
 }
 
 }  // namespace
-
-void sort_contacts(ContactSet& contacts) {
-    auto vt_key = [](const VertexTriangleContact& c) { return std::make_pair(c.vertex, c.triangle); };
-    auto ee_key = [](const EdgeEdgeContact& c) { return std::make_pair(c.edge_a, c.edge_b); };
-    sort_unique(contacts.vt, vt_key);
-    sort_unique(contacts.tv, vt_key);
-    sort_unique(contacts.ee, ee_key);
-}
 
 template <int K>
 ContactSet detect_contacts(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, const DetectionSettings& settings,

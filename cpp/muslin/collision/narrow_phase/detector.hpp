@@ -2,43 +2,12 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/narrow_phase/contacts.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {
-
-/// Vertex `vertex` of one mesh against triangle `triangle` of the other (or the same) mesh.
-/// Proximity passes fill distance (toi = 0); continuous passes fill toi in [0, 1] and the distance
-/// at toi.  weights: barycentric weights of the triangle's closest point; normal: unit, from the
-/// triangle towards the vertex (for CCD: the side the vertex came from).
-struct VertexTriangleContact {
-    Index vertex = -1;
-    Index triangle = -1;
-    double distance = 0.0;
-    double toi = 0.0;
-    Vec3 weights = Vec3::Zero();
-    Vec3 normal = Vec3::UnitZ();
-};
-
-/// Edge `edge_a` against edge `edge_b` (ids into MeshPrimitives::edges()); weights (s, t) along
-/// each edge from its lower to its higher vertex id; normal from edge_b towards edge_a.
-struct EdgeEdgeContact {
-    Index edge_a = -1;
-    Index edge_b = -1;
-    double distance = 0.0;
-    double toi = 0.0;
-    Vec2 weights = Vec2::Zero();
-    Vec3 normal = Vec3::UnitZ();
-};
-
-/// Contacts of one detection pass, each list sorted by its index pair and free of duplicates, so a
-/// pass's result is independent of thread count, strategy and task order.
-struct ContactSet {
-    std::vector<VertexTriangleContact> vt;  ///< vertex of the first mesh, triangle of the second
-    std::vector<VertexTriangleContact> tv;  ///< vertex of the second mesh, triangle of the first (empty for self)
-    std::vector<EdgeEdgeContact> ee;        ///< edge of the first, edge of the second (self: edge_a < edge_b)
-};
 
 enum class DetectionMode {
     proximity,   ///< distance <= thickness_m at positions x0
@@ -63,10 +32,6 @@ struct DetectionStats {
     std::int64_t edge_edge_tests = 0;
     double sort_seconds = 0.0;             ///< merging and sorting the per-thread contact lists
 };
-
-/// Sorts each list of `contacts` by its index pair and drops repeated pairs (the first of equal
-/// pairs stays: passes that find a pair twice compute identical values for it).
-void sort_contacts(ContactSet& contacts);
 
 /// One mesh as a detection pass sees it: its primitives, its hierarchy (refitted by the caller with
 /// margin >= thickness_m / 2: statically at x0 for proximity, swept x0 -> x1 for continuous) and
