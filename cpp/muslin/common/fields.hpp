@@ -10,19 +10,20 @@
 ///
 /// Foo::for_each_field(visit) calls visit(name, &Foo::member, doc) for every field, in the
 /// order listed.  Defaults with commas must be parenthesised (Vec3(0.0, 0.0, -9.81)).
+#define MUSLIN_FIELD_TABLE(Struct, LIST, DECLARE, VISIT) \
+    LIST(DECLARE)                                        \
+    template <class Visit>                               \
+    static void for_each_field(Visit&& visit) {          \
+        using Self = Struct;                             \
+        LIST(VISIT)                                      \
+    }
 #define MUSLIN_DECLARE_FIELD(type, name, init, doc) type name = init;
 #define MUSLIN_VISIT_FIELD(type, name, init, doc) visit(#name, &Self::name, doc);
-#define MUSLIN_FIELDS(Struct, LIST)                           \
-    LIST(MUSLIN_DECLARE_FIELD)                                \
-    template <class Visit>                                    \
-    static void for_each_field(Visit&& visit) {               \
-        using Self = Struct;                                  \
-        LIST(MUSLIN_VISIT_FIELD)                              \
-    }
+#define MUSLIN_FIELDS(Struct, LIST) MUSLIN_FIELD_TABLE(Struct, LIST, MUSLIN_DECLARE_FIELD, MUSLIN_VISIT_FIELD)
 
 namespace muslin {
 
-/// How a statistic adds up over steps (StepStats::accumulate): summed, and-ed, or per step only.
+/// How a statistic adds up over steps (accumulate_stats): summed, and-ed, or per step only.
 enum class Combine { sum, all, last };
 
 }  // namespace muslin
@@ -31,13 +32,7 @@ enum class Combine { sum, all, last };
 /// muslin::Combine; for_each_field then calls visit(name, &Struct::member, combine, doc).
 #define MUSLIN_DECLARE_STAT(type, name, init, combine, doc) type name = init;
 #define MUSLIN_VISIT_STAT(type, name, init, combine, doc) visit(#name, &Self::name, ::muslin::Combine::combine, doc);
-#define MUSLIN_STATS(Struct, LIST)                            \
-    LIST(MUSLIN_DECLARE_STAT)                                 \
-    template <class Visit>                                    \
-    static void for_each_field(Visit&& visit) {               \
-        using Self = Struct;                                  \
-        LIST(MUSLIN_VISIT_STAT)                               \
-    }
+#define MUSLIN_STATS(Struct, LIST) MUSLIN_FIELD_TABLE(Struct, LIST, MUSLIN_DECLARE_STAT, MUSLIN_VISIT_STAT)
 
 namespace muslin {
 
