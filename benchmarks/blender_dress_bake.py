@@ -38,7 +38,7 @@ def main() -> int:
     import bpy
     import numpy as np
 
-    from muslin.blender_cli import load_addon
+    from muslin.blender.cli import load_addon
     from muslin.scenes import dress, mannequin
 
     load_addon()

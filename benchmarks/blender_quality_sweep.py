@@ -1,4 +1,4 @@
-"""Pick `muslin.bench_blender.BLENDER_QUALITY`: Blender's cloth (self-collision on) at a few quality
+"""Pick `muslin.bench.blender.BLENDER_QUALITY`: Blender's cloth (self-collision on) at a few quality
 settings on the paper's two scenes, with the intersecting triangle pairs at the last frame counted by
 `muslin.intersections` (the benchmark's checker) and the time per frame.
 
@@ -29,7 +29,11 @@ import argparse
 import json
 from pathlib import Path
 
-from muslin import bench_blender
+from muslin.bench.blender import use_temporary_blender_profile
+from muslin.bench.common import make_logger
+
+use_temporary_blender_profile()
+from muslin.blender import bench  # noqa: E402  (imports bpy, after the profile is set)
 
 CANDIDATES = {
     "defaults": {"use_self_collision": True},
@@ -54,11 +58,11 @@ parser.add_argument("--json", type=Path, default=None)
 parser.add_argument("--configs", nargs="+", choices=list(CANDIDATES), default=list(CANDIDATES))
 args = parser.parse_args()
 
-log = bench_blender.make_logger("blender-sweep")
+log = make_logger("blender-sweep")
 out = {}
 for key in args.scenes:
     frames = args.frames_dress if key == "dress" else args.frames_ribbon
-    r = bench_blender.measure([key], frames=frames, scale=args.scale, configs={k: CANDIDATES[k] for k in args.configs}, muslin=False, log=log)
+    r = bench.measure([key], frames=frames, scale=args.scale, configs={k: CANDIDATES[k] for k in args.configs}, muslin=False, log=log)
     out[key] = r["scenes"][key]
     print(f"== {key}: {frames} frames, load {r['meta']['load_average_start']} -> {r['meta']['load_average_end']}")
     print(f"  {'config':<16} {'s/frame':>8} {'self':>6} {'collider':>9} {'stretch':>8}")

@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 import muslin
-from muslin import bench_solver, scenes
+from muslin import scenes
+from muslin.bench import solver as bench_solver
 
 
 def run_muslin(*args):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import muslin
-from muslin import bench_blender
+from muslin.bench import blender as bench_blender
 from test_bench import run_muslin
 
 RUNS = {"blender_defaults", "blender_quality", "muslin", "muslin_1_thread"}

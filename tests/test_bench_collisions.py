@@ -2,7 +2,7 @@
 import json
 import math
 
-from muslin import bench_collisions
+from muslin.bench import collisions as bench_collisions
 from test_bench import run_muslin
 
 

@@ -23,7 +23,7 @@ Benchmarks, one TARGET each:
 
         per-phase solver times and thread speedups, CG iterations per preconditioner, float32 vs
         float64 and SpMV bandwidth beside a STREAM triad, on the ribbon, a garment-sized sheet and
-        a large sheet (see `muslin.bench_solver`). Tables on stdout; every number as JSON with
+        a large sheet (see `muslin.bench.solver`). Tables on stdout; every number as JSON with
         --json. Exit status: 0 on success, 2 for bad arguments, 130 when interrupted.
 
     muslin bench collisions [--quick] [--json PATH] [--threads N [N ...]] [--frames F]
@@ -31,19 +31,19 @@ Benchmarks, one TARGET each:
         collision-handling time (coll_handling = refit + traversal + response) and thread speedups
         on the paper's two scenes (dress on a mannequin, ribbon onto inclined planes), the
         traversal split strategies measured on the detection layer, and contacts and the
-        work-estimate error over time (see `muslin.bench_collisions`).
+        work-estimate error over time (see `muslin.bench.collisions`).
 
     muslin bench blender [--quick] [--json PATH] [--scenes SCENE ...] [--frames F] [--threads N]
 
         Blender's built-in cloth (defaults and a quality setting, self-collision on) against Muslin
         on the same two scenes: seconds per frame, ratios, and intersecting triangle pairs at the
-        last frame from one exact checker (see `muslin.bench_blender`). Needs bpy; exit status 2
+        last frame from one exact checker (see `muslin.bench.blender`). Needs bpy; exit status 2
         without it.
 
     muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--resume] [--no-save]
 
 `bake` runs the Blender add-on's bake through the bpy module, without the UI (see
-`muslin.blender_cli`): caches where the file's settings say, the file saved with its Mesh Cache
+`muslin.blender.cli`): caches where the file's settings say, the file saved with its Mesh Cache
 modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix it), 2 bad
 arguments or no bpy, 130 interrupted (finished frames are kept; --resume continues).
 """
@@ -57,7 +57,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import bench_blender, bench_collisions, bench_solver, obj_io, scenes
+from . import obj_io, scenes
+from .bench import blender as bench_blender, collisions as bench_collisions, solver as bench_solver
 from .cache import PC2Writer
 from .progress import ProgressBar
 
@@ -96,14 +97,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_bake_command(commands) -> None:
-    from . import blender_cli  # bpy itself is imported only when the command runs
+BPY_HINT = "pip install bpy==5.0.1 (Python 3.11)"
 
+
+def _add_bake_command(commands) -> None:
     bake = commands.add_parser(
         "bake", help="bake a .blend's Muslin cloths without the UI (needs the bpy module)",
-        description=blender_cli.__doc__.split("\n\n")[1].replace("\n", " "))
-    blender_cli.add_arguments(bake)
-    bake.set_defaults(run=blender_cli.run)
+        description=(
+            "Runs in any Python that has Blender's module (pip install bpy==5.0.1, Python 3.11). It "
+            "registers the add-on shipped in the muslin wheel (package muslin.blender, the same code as "
+            "the extension), opens the file, bakes its Muslin cloth objects (or --objects) against its "
+            "Muslin colliders over the scene's frame range (or --frames A:B) with a progress bar, writes "
+            "the caches where the file's settings say, and saves the file with the Mesh Cache modifiers "
+            "(unless --no-save). The frame loop is muslin.scene_bake.SceneBake, as in Blender."
+        ),
+    )
+    bake.add_argument("blend", metavar="FILE.blend", help="the .blend to bake")
+    bake.add_argument("--frames", metavar="A:B", type=_frame_range, default=None,
+                      help="first and last frame (default: the scene's frame range)")
+    bake.add_argument("--objects", metavar="NAME", nargs="+", default=None,
+                      help="cloth objects to bake (default: every Muslin cloth in the scene)")
+    bake.add_argument("--resume", action="store_true",
+                      help="continue an interrupted bake from its last finished frame")
+    bake.add_argument("--no-save", action="store_true", help="do not save the .blend after baking")
+    bake.set_defaults(run=_run_bake)
+
+
+def _frame_range(text: str) -> tuple[int, int]:
+    try:
+        a, b = (int(part) for part in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A:B with whole frame numbers, e.g. 1:100; got {text!r}") from None
+    if b < a:
+        raise argparse.ArgumentTypeError(f"frame range {text} is empty: the end must be at or after the start")
+    return a, b
+
+
+def _run_bake(args: argparse.Namespace) -> int:
+    try:
+        from .blender import cli as blender_cli  # the Blender side: imports bpy
+    except ImportError as exc:
+        print(f"muslin bake: Blender's Python module is not installed here ({exc}); {BPY_HINT}", file=sys.stderr)
+        return 2
+    return blender_cli.run(args)
 
 
 def _add_demo_command(commands) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-ADDON_DIR = Path(__file__).resolve().parents[2] / "addon" / "blender"
+ADDON_DIR = Path(__file__).resolve().parents[2] / "addon" / "muslin" / "blender"
 ADDON_MODULE = "muslin_blender_addon"  # the package name the add-on is loaded under in tests
 
 if "bpy" not in sys.modules:
@@ -26,7 +26,7 @@ if "bpy" not in sys.modules:
 
 
 def load_addon():
-    """Import addon/blender as the package ``ADDON_MODULE`` (relative imports work as in Blender)."""
+    """Import addon/muslin/blender as the package ``ADDON_MODULE`` (relative imports work as in Blender)."""
     if ADDON_MODULE in sys.modules:
         return sys.modules[ADDON_MODULE]
     spec = importlib.util.spec_from_file_location(

@@ -20,7 +20,7 @@ from muslin.cache import read_pc2  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 
-ADDON_DIR = Path(__file__).resolve().parents[2] / "addon" / "blender"
+REPO_ROOT = Path(__file__).resolve().parents[2]
 SUBSTEPS = 5
 
 
@@ -328,7 +328,7 @@ def test_poll_without_an_active_object():
 def test_extension_package_installs_and_bakes(tmp_path):
     """build_extension.py's zip installs with Blender's extension installer and its bake runs."""
     out = tmp_path / "dist"
-    subprocess.run([sys.executable, str(ADDON_DIR / "build_extension.py"), "--no-wheels", "--output-dir", str(out)],
+    subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--no-wheels", "--output-dir", str(out)],
                    check=True, capture_output=True, text=True)
     (package,) = out.glob("muslin-*.zip")
     script = textwrap.dedent(f"""

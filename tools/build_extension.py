@@ -1,11 +1,12 @@
 """Package the Muslin Blender extension as an installable .zip, with the engine as a bundled wheel.
 
-    python addon/blender/build_extension.py                      # build the muslin wheel from this checkout
-    python addon/blender/build_extension.py --wheel dist/muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl
-    python addon/blender/build_extension.py --no-wheels          # add-on only: muslin already in Blender's Python
+    python tools/build_extension.py                      # build the muslin wheel from this checkout
+    python tools/build_extension.py --wheel dist/muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl
+    python tools/build_extension.py --no-wheels          # add-on only: muslin already in Blender's Python
 
 What it does:
-1. copies addon/blender (without this script) to a staging folder;
+1. copies the add-on, addon/muslin/blender (without the modules that serve only the wheel's
+   command line, NOT_IN_EXTENSION), to a staging folder;
 2. puts the wheels in its ./wheels/:
    - the muslin wheel: ``--wheel``, or built with ``pip wheel`` into the output folder (kept for
      reuse). A local build is tagged ``linux_x86_64`` and runs on machines like this one; for a
@@ -38,8 +39,10 @@ import sys
 import tempfile
 import zipfile
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-REPO_ROOT = os.path.dirname(os.path.dirname(HERE))
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ADDON_DIR = os.path.join(REPO_ROOT, "addon", "muslin", "blender")
+# The Blender side of `muslin bake` and `muslin bench blender`: used from the muslin wheel, not in Blender.
+NOT_IN_EXTENSION = ("cli.py", "bench.py")
 RUNTIME_DEPENDENCIES = ("cmeel-metis", "cmeel-gklib")
 BLENDER_PYTHON = (3, 11)
 
@@ -162,8 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     os.makedirs(args.output_dir, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="muslin-extension-") as tmp:
         stage = os.path.join(tmp, "muslin")
-        shutil.copytree(HERE, stage, ignore=shutil.ignore_patterns(
-            "__pycache__", "*.pyc", "*.zip", "wheels", os.path.basename(__file__)))
+        shutil.copytree(ADDON_DIR, stage, ignore=shutil.ignore_patterns(
+            "__pycache__", "*.pyc", "*.zip", "wheels", *NOT_IN_EXTENSION))
         wheels: list[str] = []
         if not args.no_wheels:
             download = os.path.join(tmp, "download")

@@ -1,11 +1,7 @@
-"""`muslin bench blender`: Blender's built-in cloth against Muslin on the paper's two scenes.
+"""The Blender side of `muslin bench blender` (:mod:`muslin.bench.blender`): Blender's built-in
+cloth against Muslin on the paper's two scenes.
 
-    muslin bench blender [--quick] [--json PATH] [--scenes dress ribbon] [--frames F] [--threads N]
-
-Needs Blender as a Python module (`pip install bpy==5.0.1`, Python 3.11 only); without it the
-command says so and exits with status 2.
-
-Scenes (paper sec. 6.1, built as in `muslin.bench_collisions.build_scene`):
+Scenes (paper sec. 6.1, built as in `muslin.bench.collisions.build_scene`):
 
     dress    `scenes.dress` (~4,500 vertices) draping on `scenes.mannequin` (~27,000 vertices),
              24 frames = 1 s
@@ -20,8 +16,8 @@ load from other processes hits all alike), each timed per frame:
     blender_defaults   Blender's Cloth modifier with its default settings and self-collision on
                        (quality 5 steps per frame, collision quality 2, distance_min and
                        self_distance_min 0.015 m)
-    blender_quality    the same with BLENDER_QUALITY below: more steps and collision passes, and
-                       the smallest distances that avoided visible penetration in a short sweep
+    blender_quality    the same with BLENDER_QUALITY: more steps and collision passes, and the
+                       smallest distances that avoided visible penetration in a short sweep
     muslin             `muslin.Simulator`, cotton, 10 substeps (dt 1/240 s), self-collision on,
                        `--threads` threads (default: all cores)
     muslin_1_thread    the same on 1 thread (skipped when --threads is 1)
@@ -34,108 +30,42 @@ thickness_outer = Muslin's collider thickness (0.005 m) in both Blender configur
 friction and material are each engine's own defaults (Blender's default cloth; Muslin's cotton and
 the scenes' friction), so the comparison is of each engine as shipped, not of identical materials.
 
-OpenMP waiting: `import muslin` sets GOMP_SPINCOUNT=3000 unless OMP_WAIT_POLICY or GOMP_SPINCOUNT is
-set (with libgomp's default long spinning, measured here at load 5 on 2 cores, Muslin's 2 threads took
-10-21 s per frame of the dress against 0.7 s on 1 thread). Blender's threads (TBB) sleep.
+OpenMP waiting: `import muslin` limits libgomp's spinning (see muslin/__init__.py), which matters
+here because Blender's own threads share the cores. Blender's threads (TBB) sleep.
 
 At the last frame, every run's cloth is checked by the same exact checker, `muslin.intersections`:
 cloth-cloth triangle pairs sharing no vertex that intersect, and cloth-collider pairs. Reported
-beside them: the largest edge stretch against the rest mesh.
+beside them: the largest edge stretch against the rest mesh. How BLENDER_QUALITY was chosen, and
+the measured results: docs/benchmarks.md.
 
-Choosing BLENDER_QUALITY (`benchmarks/blender_quality_sweep.py`): Blender's defaults leave
-self-intersections on both scenes (dress after 1 s: 38 pairs; ribbon after 3 s: 2,284) and stretch
-edges by 164% and 391%. Of quality 5/10/20 steps, collision quality 2/4/8 and distances
-5/2.5/1 mm, the only setting with no intersecting pair on either scene was 20 steps, collision
-quality 8, distance_min = self_distance_min = 2.5 mm; every cheaper or tighter one left 32 to 2,284
-self-intersecting pairs on the ribbon (the dress was clean with any non-default setting).
-
-`run(args)` is the command; `measure(...)` returns the JSON document.
+`measure(...)` returns the JSON document; `format_report(result)` its tables. Import
+:mod:`muslin.bench.blender` first (or set BLENDER_USER_RESOURCES) to keep bpy out of the user's
+Blender profile.
 """
 
 from __future__ import annotations
 
-import argparse
-import atexit
 import os
 import platform
-import shutil
-import sys
-import tempfile
 import time
-from pathlib import Path
 
+import bpy
 import numpy as np
 
-from .bench_collisions import build_scene
-from .bench_common import make_logger, run_and_report, positive_int
-from .intersections import count_intersections, mesh_edges
+from muslin.bench.blender import BLENDER_CONFIGS, SCENE_FRAMES, SCENES
+from muslin.bench.collisions import build_scene
+from muslin.intersections import count_intersections, mesh_edges
 
-__all__ = ["add_arguments", "run", "measure", "import_bpy", "BLENDER_CONFIGS", "BLENDER_QUALITY", "SCENES"]
+__all__ = ["measure", "format_report", "BlenderRun", "MuslinRun"]
 
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
 THICKNESS_M = 0.005
-SCENES = ("dress", "ribbon")
-SCENE_FRAMES = {"dress": 24, "ribbon": 132}  # 1 s and 5.5 s
-QUICK_FRAMES = 6
-# Chosen by benchmarks/blender_quality_sweep.py (measured counts in its docstring): the only setting
-# tried with no intersecting pairs on either scene; smaller distances or fewer steps left 32-2,284
-# self-intersecting pairs on the ribbon after 3 s.
-BLENDER_QUALITY = {"quality": 20, "collision_quality": 8, "distance_min": 0.0025, "self_distance_min": 0.0025}
-# Blender ClothSettings / ClothCollisionSettings overrides per configuration (on top of Blender's defaults).
-BLENDER_CONFIGS = {
-    "blender_defaults": {"use_self_collision": True},
-    "blender_quality": {"use_self_collision": True, **BLENDER_QUALITY},
-}
 _CLOTH_SETTINGS = {"quality"}  # the rest are collision settings
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK_FRAMES} frames of each scene instead of the paper's 1 s and 5.5 s")
-    parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH")
-    parser.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES), metavar="SCENE",
-                        help="scenes to run: dress, ribbon (default: both)")
-    parser.add_argument("--frames", type=positive_int, default=None, metavar="F",
-                        help=f"frames per scene (default: 24 for the dress, 132 for the ribbon; {QUICK_FRAMES} with --quick)")
-    parser.add_argument("--threads", type=positive_int, default=None, metavar="N",
-                        help="Muslin's threads (default: all cores; a 1-thread run is added when N > 1)")
-    # Hidden: scales vertex counts so a smoke test runs in seconds. Not the benchmark's numbers below 1.
-    parser.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
-
-
-_log = make_logger("blender")
-
-
-def import_bpy():
-    """`import bpy`, with BLENDER_USER_RESOURCES pointed at a temporary folder (removed at exit)
-    unless set, so the benchmark never writes into the user's Blender profile. Raises ImportError."""
-    if "bpy" not in sys.modules and not os.environ.get("BLENDER_USER_RESOURCES"):
-        folder = tempfile.mkdtemp(prefix="muslin-bench-blender-")
-        atexit.register(shutil.rmtree, folder, ignore_errors=True)
-        os.environ["BLENDER_USER_RESOURCES"] = folder
-    import bpy
-
-    return bpy
-
-
-def run(args: argparse.Namespace) -> int:
-    try:
-        import_bpy()
-    except ImportError as error:
-        print("muslin bench blender: needs Blender as a Python module (bpy), which is not importable "
-              f"here ({error}). Install it with `pip install bpy==5.0.1` (Python 3.11 only).", file=sys.stderr)
-        return 2
-    from . import _engine
-
-    threads = args.threads or _engine.hardware_threads()
-    frames = args.frames or (QUICK_FRAMES if args.quick else None)
-    return run_and_report("blender", args, format_report=format_report, measure=lambda: measure(
-        args.scenes, threads=threads, frames=frames, quick=args.quick, scale=args.scale, log=_log))
 
 
 # --- the Blender side -------------------------------------------------------------------------------
 
-def _mesh_object(bpy, scene, name, vertices, triangles):
+def _mesh_object(scene, name, vertices, triangles):
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(np.asarray(vertices, float).tolist(), [], np.asarray(triangles, int).tolist())
     mesh.update()
@@ -157,13 +87,12 @@ class BlenderRun:
     """One Blender scene: the cloth with a Cloth modifier (`settings` overrides) and the colliders
     with Collision modifiers; `step()` simulates the next frame."""
 
-    def __init__(self, bpy, name, data, settings, frames):
-        self.bpy = bpy
+    def __init__(self, name, data, settings, frames):
         scene = self.scene = bpy.data.scenes.new(name)
         scene.render.fps, scene.render.fps_base = FRAMES_PER_SECOND, 1.0
         scene.frame_start, scene.frame_end = 1, frames + 1
         v, t, pinned = data["cloth"]
-        self.cloth = _mesh_object(bpy, scene, f"{name}_cloth", v, t)
+        self.cloth = _mesh_object(scene, f"{name}_cloth", v, t)
         mod = self.cloth.modifiers.new("Cloth", "CLOTH")
         for key, value in settings.items():
             setattr(mod.settings if key in _CLOTH_SETTINGS else mod.collision_settings, key, value)
@@ -177,7 +106,7 @@ class BlenderRun:
                              "use_self_collision", "collision_quality", "distance_min", "self_distance_min")}}
         self.colliders = []
         for cv, ct, cname in data["colliders"]:
-            ob = _mesh_object(bpy, scene, f"{name}_{cname}", cv, ct)
+            ob = _mesh_object(scene, f"{name}_{cname}", cv, ct)
             ob.modifiers.new("Collision", "COLLISION")
             ob.collision.thickness_outer = THICKNESS_M
             self.colliders.append((ob, cname))
@@ -203,7 +132,6 @@ class BlenderRun:
         return v @ m[:3, :3].T + m[:3, 3]
 
     def remove(self):
-        bpy = self.bpy
         meshes = [self.cloth.data] + [ob.data for ob, _ in self.colliders]
         for ob in [self.cloth] + [ob for ob, _ in self.colliders]:
             bpy.data.objects.remove(ob)
@@ -237,8 +165,7 @@ def measure(scene_keys=SCENES, threads=1, frames=None, quick=False, scale=1.0, c
             muslin=True, log=lambda m: None) -> dict:
     """Bakes every scene in `scene_keys` with each Blender configuration in `configs` (default
     BLENDER_CONFIGS) and, if `muslin`, with Muslin on `threads` threads (and 1); returns the document."""
-    bpy = import_bpy()
-    from . import _engine
+    from muslin import _engine
 
     configs = BLENDER_CONFIGS if configs is None else configs
     result = {"meta": {"quick": bool(quick), "scale": scale, "fps": FRAMES_PER_SECOND, "substeps": SUBSTEPS,
@@ -254,7 +181,7 @@ def measure(scene_keys=SCENES, threads=1, frames=None, quick=False, scale=1.0, c
     for key in scene_keys:
         n_frames = frames or SCENE_FRAMES[key]
         data = build_scene(key, scale)
-        runs = {name: BlenderRun(bpy, f"{key}_{name}", data, settings, n_frames) for name, settings in configs.items()}
+        runs = {name: BlenderRun(f"{key}_{name}", data, settings, n_frames) for name, settings in configs.items()}
         first = next(iter(runs.values())) if runs else None
         if first is not None:
             (cv, ct), colliders = first.rest_meshes()

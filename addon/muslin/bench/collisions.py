@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenes
-from .bench_common import make_logger, run_and_report, positive_int
+from .. import scenes
+from .common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 
@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import _engine
+    from .. import _engine
 
     cores = _engine.hardware_threads()
     threads = sorted({1, *(args.threads or range(1, cores + 1))})
@@ -82,7 +82,7 @@ def build_scene(key: str, scale: float) -> dict:
 
 def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) -> dict:
     import muslin
-    from . import _engine
+    from .. import _engine
 
     threads = sorted({1, *threads})
     result = {"meta": {"threads": threads, "quick": bool(quick), "scale": scale, "substeps": SUBSTEPS,

@@ -64,8 +64,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenes
-from .bench_common import make_logger, run_and_report, positive_int
+from .. import scenes
+from .common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "PHASES", "PRECONDITIONERS", "PRECISIONS"]
 
@@ -123,7 +123,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """`muslin bench solver`: measure, print the tables, write JSON. Returns the exit status."""
-    from . import _engine
+    from .. import _engine
 
     cores = _engine.hardware_threads()
     threads = sorted({1, *(args.threads or range(1, cores + 1))})
@@ -226,7 +226,7 @@ def configurations(threads: list[int]) -> list[Config]:
 # --- measurement ----------------------------------------------------------------------------------
 def measure(threads: list[int], quick: bool = False, scale: float = 1.0, log=lambda message: None) -> dict:
     """Run the whole benchmark; returns the JSON-ready result."""
-    from . import _engine
+    from .. import _engine
 
     threads = sorted({1, *threads})
     load_before = _load_average()

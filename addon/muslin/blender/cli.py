@@ -1,4 +1,5 @@
-"""``muslin bake FILE.blend``: the add-on's bake without the UI, for render farms and scripts.
+"""The Blender side of ``muslin bake FILE.blend`` (its arguments are in :mod:`muslin.cli`): the
+add-on's bake without the UI, for render farms and scripts.
 
 Runs in any Python that has Blender's module (``pip install bpy==5.0.1``, Python 3.11). It
 registers the add-on shipped in the muslin wheel (package ``muslin.blender``, the same code as the
@@ -18,35 +19,12 @@ import argparse
 import os
 import sys
 
-BPY_HINT = "pip install bpy==5.0.1 (Python 3.11)"
-
-
-def add_arguments(bake: argparse.ArgumentParser) -> None:
-    bake.add_argument("blend", metavar="FILE.blend", help="the .blend to bake")
-    bake.add_argument("--frames", metavar="A:B", type=frame_range, default=None,
-                      help="first and last frame (default: the scene's frame range)")
-    bake.add_argument("--objects", metavar="NAME", nargs="+", default=None,
-                      help="cloth objects to bake (default: every Muslin cloth in the scene)")
-    bake.add_argument("--resume", action="store_true",
-                      help="continue an interrupted bake from its last finished frame")
-    bake.add_argument("--no-save", action="store_true", help="do not save the .blend after baking")
-
-
-def frame_range(text: str) -> tuple[int, int]:
-    try:
-        a, b = (int(part) for part in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected A:B with whole frame numbers, e.g. 1:100; got {text!r}") from None
-    if b < a:
-        raise argparse.ArgumentTypeError(f"frame range {text} is empty: the end must be at or after the start")
-    return a, b
+import bpy
 
 
 def load_addon():
     """The add-on package, registered (once per process)."""
-    import bpy
-
-    from . import blender as addon
+    import muslin.blender as addon
 
     if "muslin" not in bpy.types.Object.bl_rna.properties:
         addon.register()
@@ -54,19 +32,14 @@ def load_addon():
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        import bpy
-    except ImportError as exc:
-        print(f"muslin bake: Blender's Python module is not installed here ({exc}); {BPY_HINT}", file=sys.stderr)
-        return 2
-    from .progress import ProgressBar
+    from muslin.progress import ProgressBar
 
     path = os.path.abspath(args.blend)
     if not os.path.isfile(path):
         print(f"muslin bake: no such file: {path}", file=sys.stderr)
         return 2
     load_addon()
-    from .blender import baking
+    from muslin.blender import baking
 
     bpy.ops.wm.open_mainfile(filepath=path)
     start, end = args.frames if args.frames else (None, None)

@@ -34,7 +34,7 @@ def _engine():
     except ImportError as exc:
         raise UserError(
             f"Muslin: the muslin engine could not be imported ({exc}); install the Muslin extension "
-            "built with its bundled wheel (addon/blender/build_extension.py), or install the muslin "
+            "built with its bundled wheel (tools/build_extension.py), or install the muslin "
             "package into Blender's Python") from exc
     return muslin, blender_mapping, scene_bake
 
