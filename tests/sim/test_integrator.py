@@ -4,7 +4,7 @@ import pytest
 
 import muslin
 from muslin.scenes import grid_sheet
-from simhelpers import make_sim, small_sheet
+from tests.helpers.simhelpers import make_sim, small_sheet
 
 G = -9.81
 

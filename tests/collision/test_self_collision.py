@@ -6,7 +6,7 @@ import pytest
 
 import muslin
 from muslin.scenes import grid_sheet
-from tri_tri import intersecting_triangle_pairs
+from tests.helpers.tri_tri import intersecting_triangle_pairs
 
 FLOOR_THICKNESS = 0.005
 
@@ -158,7 +158,7 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
     # Coarse drape whose folds close within a 2-ring of the mesh: vertex-triangle and edge-edge pairs
     # there are never tested by the traversal (every triangle pair holding them shares a vertex) and
     # slipped through before they were tested separately (14 of 40 frames intersected).
-    from collider_meshes import icosphere
+    from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import muslin
-from collider_meshes import icosphere
+from tests.helpers.collider_meshes import icosphere
 from muslin.checkpoint import CheckpointError, checkpoint_path, load_checkpoint, save_checkpoint
 from muslin.scenes import grid_sheet
 

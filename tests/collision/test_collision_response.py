@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import muslin
-from collider_meshes import box, icosphere, inside_closed_mesh
+from tests.helpers.collider_meshes import box, icosphere, inside_closed_mesh
 from muslin.scenes import grid_sheet
 
 THICKNESS = 0.005
@@ -189,7 +189,7 @@ def ridge(half_width=0.01, height=0.1, length=0.4):
 def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it():
     # 7.5 cm cells and the ridge's edge midway between two vertex columns: no cloth vertex ever
     # meets a ridge face, so only the edge-edge and ridge-vertex impacts can hold the sheet.
-    from tri_tri import intersecting_triangle_pairs
+    from tests.helpers.tri_tri import intersecting_triangle_pairs
 
     RV, RF = ridge()
     V, F = grid_sheet(0.3, 0.3, 4, 4, origin=(-0.1125, -0.15, 0.02), plane="xy")

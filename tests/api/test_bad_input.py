@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import muslin
-from simhelpers import small_sheet
+from tests.helpers.simhelpers import small_sheet
 
 V, T = small_sheet(4)
 

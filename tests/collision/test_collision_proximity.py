@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from collision_reference import (folded_cloth, grid_mesh, point_triangle_distance, segment_segment_distance,
+from tests.helpers.collision_reference import (folded_cloth, grid_mesh, point_triangle_distance, segment_segment_distance,
                                  unique_edges)
 from muslin import _engine as E
 

@@ -3,7 +3,7 @@ import json
 import math
 
 from muslin.bench import collisions as bench_collisions
-from test_bench import run_muslin
+from tests.helpers.commands import run_muslin
 
 
 def finite(value):

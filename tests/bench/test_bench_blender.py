@@ -12,7 +12,7 @@ import pytest
 
 import muslin
 from muslin.bench import blender as bench_blender
-from test_bench import run_muslin
+from tests.helpers.commands import run_muslin
 
 RUNS = {"blender_defaults", "blender_quality", "muslin", "muslin_1_thread"}
 

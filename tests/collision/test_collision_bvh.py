@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from collision_reference import folded_cloth, grid_mesh, leaf_kdops, overlapping_pairs, self_pairs
+from tests.helpers.collision_reference import folded_cloth, grid_mesh, leaf_kdops, overlapping_pairs, self_pairs
 from muslin import _engine as E
 
 STRATEGIES = [E.SplitStrategy.leftmost, E.SplitStrategy.randomized, E.SplitStrategy.work_estimate]

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from collision_reference import grid_mesh, point_triangle_distance, segment_segment_distance
+from tests.helpers.collision_reference import grid_mesh, point_triangle_distance, segment_segment_distance
 from muslin import _engine as E
 
 TRI = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0]])

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import muslin
-from simhelpers import deformed, fd_gradient, fd_jacobian, make_sim, small_sheet
+from tests.helpers.simhelpers import deformed, fd_gradient, fd_jacobian, make_sim, small_sheet
 
 B = 2e-5
 # Membrane made negligible so the checks see bending alone.

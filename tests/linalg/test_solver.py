@@ -5,7 +5,7 @@ import pytest
 
 import muslin
 from muslin import _engine
-from simhelpers import deformed, make_sim, small_sheet
+from tests.helpers.simhelpers import deformed, make_sim, small_sheet
 
 PRECONDITIONERS = ["block_jacobi", "ssor", "global_ssor"]
 

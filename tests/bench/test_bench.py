@@ -2,25 +2,10 @@
 
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
-import muslin
 from muslin import scenes
 from muslin.bench import solver as bench_solver
-
-
-def run_muslin(*args):
-    """`python -m muslin ARGS` with the package under test importable."""
-    package_root = str(Path(list(muslin.__path__)[0]).parent)
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([package_root, os.environ.get("PYTHONPATH", "")])
-    )
-    return subprocess.run(
-        [sys.executable, "-m", "muslin", *args], capture_output=True, text=True, env=env
-    )
+from tests.helpers.commands import run_muslin
 
 
 def positive(value):
