@@ -27,7 +27,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-__all__ = ["PC2_MAGIC", "PC2_VERSION", "PC2Writer", "read_pc2", "read_pc2_header"]
+__all__ = ["PC2_MAGIC", "PC2_VERSION", "PC2Writer", "read_pc2", "read_pc2_header", "truncate_pc2"]
 
 PC2_MAGIC = b"POINTCACHE2\0"
 PC2_VERSION = 1
@@ -99,6 +99,21 @@ def read_pc2(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     )
     frames = data.reshape(num_samples, num_points, 3).astype(np.float32, copy=False)
     return frames, header
+
+
+def truncate_pc2(path: str | os.PathLike, num_samples: int) -> None:
+    """Cut the PC2 at `path` to its first `num_samples` samples and set its header count to match
+    (a bake resumed from an earlier frame continues from there). Raises ValueError when the file
+    holds fewer whole samples than `num_samples`."""
+    header = read_pc2_header(path)
+    if not 0 <= num_samples <= header["num_samples_readable"]:
+        raise ValueError(
+            f"{path}: cannot keep {num_samples} samples of a cache holding "
+            f"{header['num_samples_readable']}"
+        )
+    with open(path, "r+b") as f:
+        f.truncate(_HEADER.size + num_samples * _sample_bytes(header["num_points"]))
+    PC2Writer.append(path).close()  # rewrites the header's sample count to match
 
 
 class PC2Writer:

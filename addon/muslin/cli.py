@@ -3,8 +3,9 @@
     muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S]
                 [--material NAME]
 
-`demo` simulates the built-in pinned sheet (`muslin.scenes.pinned_sheet`) at 24 frames per second
-and writes, into DIR:
+`demo` bakes the built-in pinned sheet (`muslin.scenes.pinned_sheet`) at 24 frames per second with
+the frame loop every bake uses (`muslin.scene_bake.SceneBake`: a static scene, no checkpoint) and
+writes, into DIR:
 
     rest.obj    the rest mesh, in the cache's vertex order
     cloth.pc2   one sample per frame: the rest positions at frame 1, then one per simulated frame
@@ -57,12 +58,13 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from . import obj_io, scenes
 from .bench import blender as bench_blender, collisions as bench_collisions, solver as bench_solver
-from .cache import PC2Writer
 from .progress import ProgressBar
 
-__all__ = ["main", "build_parser", "advance_frames"]
+__all__ = ["main", "build_parser"]
 
 FRAMES_PER_SECOND = 24
 # sim.stats() phases as (name, nesting depth): "step" holds the others, "solve" holds the CG parts.
@@ -247,23 +249,10 @@ def _add_bench_blender(targets) -> None:
     blender.set_defaults(run=bench_blender.run)
 
 
-def advance_frames(
-    sim, cache: PC2Writer, num_frames: int, progress: ProgressBar | None = None
-) -> None:
-    """Advance `sim` (cloth 0) `num_frames` frames, appending each frame's positions to `cache`.
-
-    Raises muslin.SimulationError from the engine unchanged; the cache then holds every frame
-    finished before it.
-    """
-    for _ in range(num_frames):
-        sim.advance_frame()
-        cache.write_frame(sim.positions(0))
-        if progress is not None:
-            progress.advance()
-
-
 def _run_demo(args: argparse.Namespace) -> int:
     import muslin  # engine names looked up on the package at run time
+    from .blender_mapping import ClothMesh
+    from .scene_bake import BakeSettings, ClothFrame, ClothSpec, SceneBake, SceneFrame
 
     presets = muslin.material_presets()
     if args.material not in presets:
@@ -276,50 +265,64 @@ def _run_demo(args: argparse.Namespace) -> int:
     setup_start = time.perf_counter()
     scene = scenes.pinned_sheet(resolution=args.resolution)
     vertices, triangles = scene["vertices"], scene["triangles"]
-    cloth = muslin.Cloth(
-        vertices, triangles, material=args.material, pinned=scene["pinned"], name=scene["name"]
-    )
-    sim = muslin.Simulator(
-        cloth,
-        dt=1.0 / (FRAMES_PER_SECOND * args.substeps),
-        substeps=args.substeps,
-        threads=args.threads,
-    )
-    setup_seconds = time.perf_counter() - setup_start
-    print(
-        f"muslin demo: {len(vertices)} vertices, {len(triangles)} triangles, {args.material}, "
-        f"{args.frames} frames x {args.substeps} substeps (dt {sim.dt * 1e3:.3g} ms), "
-        f"{args.threads} thread{'s' if args.threads > 1 else ''}"
-    )
-
     args.out.mkdir(parents=True, exist_ok=True)
     rest_path, cache_path, final_path = (
         args.out / name for name in ("rest.obj", "cloth.pc2", "final.obj")
     )
+    pin_weights = np.zeros(len(vertices))
+    pin_weights[scene["pinned"]] = 1.0
+    cloth = ClothSpec(
+        ClothMesh(scene["name"], vertices, triangles),
+        str(cache_path),
+        material=args.material,
+        pin_weights=pin_weights,
+    )
+    settings = BakeSettings(
+        frame_rate=FRAMES_PER_SECOND, substeps=args.substeps, threads=args.threads
+    )
+    # Nothing moves but the cloth: pins stay where they start, and there are no colliders.
+    static = SceneFrame(cloths=[ClothFrame()])
+    # Sample 1 is the rest state (frame 1), then one sample per simulated frame.
+    bake = SceneBake(
+        [cloth], [], 1, 1 + args.frames, lambda _frame: static, settings, checkpoint=False
+    )
+    print(
+        f"muslin demo: {len(vertices)} vertices, {len(triangles)} triangles, {args.material}, "
+        f"{args.frames} frames x {args.substeps} substeps "
+        f"(dt {settings.simulator_kwargs()['dt'] * 1e3:.3g} ms), "
+        f"{args.threads} thread{'s' if args.threads > 1 else ''}"
+    )
     obj_io.write_obj(rest_path, vertices, triangles)
 
-    bake_start = time.perf_counter()
-    with PC2Writer(cache_path, num_points=len(vertices), start_frame=1.0, sample_rate=1.0) as cache:
-        cache.write_frame(sim.positions(0))
-        progress = ProgressBar(args.frames, label="frames")
-        try:
-            advance_frames(sim, cache, args.frames, progress)
-        except (muslin.SimulationError, KeyboardInterrupt) as error:
-            failed = isinstance(error, muslin.SimulationError)
-            progress.finish("failed" if failed else "interrupted")
-            if failed:
-                print(f"muslin demo: simulation failed: {error}", file=sys.stderr)
-            print(
-                f"muslin demo: {cache_path} keeps the {cache.frames_written} samples (frames "
-                f"1-{cache.frames_written}) written before the "
-                + ("failure; try more --substeps or another --material" if failed else "interrupt"),
-                file=sys.stderr,
-            )
-            return 1 if failed else 130
-        progress.finish()
-        samples_written = cache.frames_written
+    progress = ProgressBar(args.frames, label="frames")
+    samples_written, setup_seconds, bake_start = 0, 0.0, time.perf_counter()
+    frames = bake.frames()
+    try:
+        for done in frames:
+            samples_written = done.frames_done
+            if done.frame == bake.frame_start:  # the simulator is built and the rest state written
+                bake_start = time.perf_counter()
+                setup_seconds = bake_start - setup_start
+            else:
+                progress.advance()
+    except (muslin.SimulationError, KeyboardInterrupt) as error:
+        failed = isinstance(error, muslin.SimulationError)
+        progress.finish("failed" if failed else "interrupted")
+        if failed:
+            print(f"muslin demo: simulation failed: {error}", file=sys.stderr)
+        print(
+            f"muslin demo: {cache_path} keeps the {samples_written} samples (frames "
+            f"1-{samples_written}) written before the "
+            + ("failure; try more --substeps or another --material" if failed else "interrupt"),
+            file=sys.stderr,
+        )
+        return 1 if failed else 130
+    finally:
+        frames.close()
+    progress.finish()
     bake_seconds = time.perf_counter() - bake_start
 
+    sim = bake.simulator
     obj_io.write_obj(final_path, sim.positions(0), triangles)
     print(f"wrote {rest_path}  (rest mesh, {len(vertices)} vertices)")
     print(

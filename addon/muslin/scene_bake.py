@@ -30,6 +30,7 @@ Shapes: positions are #V x 3 float64 world metres; matrices 4 x 4 as in :mod:`.b
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .blender_mapping import BakeSettings, ClothMesh, apply_matrix, pinned_indices
+from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
 
 #: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
 #: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
@@ -46,17 +47,76 @@ DRAPE_MAX_FRAMES = 240
 #: Default cloth-cloth (self-collision) thickness, metres.
 DEFAULT_SELF_THICKNESS_M = 0.003
 
+#: Solver quality levels: name -> (CG relative tolerance, CG iteration limit).
+QUALITY_LEVELS: dict[str, tuple[float, int]] = {
+    "DRAFT": (1e-3, 200),
+    "STANDARD": (1e-5, 1000),
+    "HIGH": (1e-7, 4000),
+}
+
 
 class BakeInputError(ValueError):
     """Input a user can fix (the message names the object and the fix)."""
 
 
 @dataclasses.dataclass(frozen=True)
+class BakeSettings:
+    """What a bake needs besides the mesh, in the engine's units.
+
+    material     preset name (see ``muslin.material_presets()``) or a ``muslin.Material``
+    frame_rate   scene frames per second; one frame lasts 1/frame_rate s
+    substeps     engine steps per frame (dt = 1 / (frame_rate * substeps))
+    quality      key of :data:`QUALITY_LEVELS` (CG tolerance and iteration limit)
+    gravity      m/s^2, world space
+    threads      engine threads (0: all cores)
+    air_drag     N s/m^3, or None for the engine's default
+    """
+
+    material: Any = "cotton"
+    frame_rate: float = 24.0
+    substeps: int = 10
+    quality: str = "STANDARD"
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    threads: int = 0
+    air_drag: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
+            raise ValueError(f"frame rate must be a positive number of frames per second, got {self.frame_rate}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"substeps must be a whole number >= 1, got {self.substeps}")
+        if self.quality not in QUALITY_LEVELS:
+            raise ValueError(f"quality must be one of {sorted(QUALITY_LEVELS)}, got {self.quality!r}")
+        if len(tuple(self.gravity)) != 3:
+            raise ValueError(f"gravity must be three numbers (m/s^2), got {self.gravity!r}")
+        if int(self.threads) != self.threads or self.threads < 0:
+            raise ValueError(f"threads must be a whole number >= 0 (0: all cores), got {self.threads}")
+
+    @property
+    def frame_duration(self) -> float:
+        return 1.0 / self.frame_rate
+
+    def simulator_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for :class:`muslin.Simulator`."""
+        tolerance, max_iterations = QUALITY_LEVELS[self.quality]
+        kwargs: dict[str, Any] = {
+            "dt": self.frame_duration / self.substeps,
+            "substeps": int(self.substeps),
+            "gravity": tuple(float(g) for g in self.gravity),
+            "threads": int(self.threads) or (os.cpu_count() or 1),
+            "cg_tolerance": tolerance,
+            "cg_max_iterations": max_iterations,
+        }
+        if self.air_drag is not None:
+            kwargs["air_drag"] = float(self.air_drag)
+        return kwargs
+
+
+@dataclasses.dataclass(frozen=True)
 class ClothSpec:
     """One cloth object of a scene bake.
 
-    mesh           world-space mesh at the first frame (its ``pinned`` is ignored: pins come from
-                   ``pin_weights``)
+    mesh           world-space mesh at the first frame
     cache_path     absolute path of the PC2 this cloth is baked to
     material       preset name or ``muslin.Material``
     pin_weights    #V weights of the pin vertex group (None: nothing pinned)
@@ -178,19 +238,17 @@ def _check_shape(array: Any, rows: int, what: str, frame: int) -> np.ndarray:
     return a
 
 
-def truncate_pc2(path: str | os.PathLike, num_samples: int) -> None:
-    """Cut the PC2 at ``path`` to its first ``num_samples`` samples (for resuming a bake)."""
-    from .cache import _HEADER, PC2Writer, _sample_bytes, read_pc2_header
+def _truncate_to_checkpoint(path: str, num_samples: int) -> None:
+    """Cut the cache at ``path`` back to the ``num_samples`` frames its checkpoint holds."""
+    from .cache import read_pc2_header, truncate_pc2
 
-    header = read_pc2_header(path)
-    if header["num_samples_readable"] < num_samples:
+    held = read_pc2_header(path)["num_samples_readable"]
+    if held < num_samples:
         raise BakeInputError(
-            f"cache {path} holds {header['num_samples_readable']} frames but its checkpoint is {num_samples} "
+            f"cache {path} holds {held} frames but its checkpoint is {num_samples} "
             "frames in; the cache and checkpoint do not belong together: bake from the start"
         )
-    with open(path, "r+b") as f:
-        f.truncate(_HEADER.size + num_samples * _sample_bytes(header["num_points"]))
-    PC2Writer.append(path).close()  # rewrites the header's sample count to match
+    truncate_pc2(path, num_samples)
 
 
 class SceneBake:
@@ -324,7 +382,7 @@ class SceneBake:
                 state, first = self._load_checkpoint()
                 samples = first - self.frame_start + 1
                 for c in self.cloths:
-                    truncate_pc2(c.cache_path, samples)
+                    _truncate_to_checkpoint(c.cache_path, samples)
                     writers.append(PC2Writer.append(c.cache_path, c.mesh.num_vertices))
                 # The next frame's pin set, so the simulator is the one an uninterrupted bake would use.
                 next_scene = self._scene(first + 1) if first < self.frame_end else None

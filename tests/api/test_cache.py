@@ -202,3 +202,19 @@ def _package_root() -> str:
     import muslin
 
     return str(Path(list(muslin.__path__)[0]).parent)
+
+
+def test_truncate_pc2_keeps_the_first_samples_and_fixes_the_header(tmp_path):
+    from muslin.cache import truncate_pc2
+
+    path = tmp_path / "c.pc2"
+    frames = np.arange(5 * 2 * 3, dtype=np.float32).reshape(5, 2, 3)
+    with PC2Writer(path, num_points=2, start_frame=3.0) as cache:
+        for frame in frames:
+            cache.write_frame(frame)
+    truncate_pc2(path, 3)
+    kept, header = read_pc2(path)
+    assert header["num_samples"] == 3 and header["start_frame"] == 3.0
+    np.testing.assert_array_equal(kept, frames[:3])
+    with pytest.raises(ValueError, match="cannot keep 4 samples of a cache holding 3"):
+        truncate_pc2(path, 4)

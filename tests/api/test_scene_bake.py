@@ -3,15 +3,20 @@ checkpoints, cancel and resume. Tested against direct Simulator runs, without Bl
 
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 import pytest
 
 import muslin
 from muslin import scene_bake as sb
-from muslin.blender_mapping import BakeSettings, ClothMesh
+from muslin.blender_mapping import ClothMesh, apply_matrix
 from muslin.cache import read_pc2
 from muslin.checkpoint import CheckpointError
+from muslin.scene_bake import BakeSettings
 from muslin.scenes import grid_sheet
+from tests.helpers.simhelpers import flat_grid
 
 SETTINGS = BakeSettings(substeps=4, threads=1, quality="DRAFT")
 
@@ -204,3 +209,130 @@ def test_cloth_friction_reaches_the_engine(tmp_path):
         slid[friction] = float((cached[-1].mean(axis=0) - cached[0].mean(axis=0)) @ (R @ [1.0, 0.0, 0.0]))
     assert abs(slid[None]) < 2e-3
     assert slid[0.0] > 0.05  # about g sin(30) t^2 / 2 = 0.1 m after 0.46 s
+
+
+# --- settings ------------------------------------------------------------------------------------
+
+def test_bake_settings_map_to_simulator_arguments():
+    s = sb.BakeSettings(material="silk", frame_rate=25.0, substeps=8, quality="HIGH", threads=3, air_drag=0.0)
+    kwargs = s.simulator_kwargs()
+    assert kwargs["dt"] == pytest.approx(1.0 / 200.0) and kwargs["substeps"] == 8
+    assert kwargs["dt"] * kwargs["substeps"] == pytest.approx(s.frame_duration)
+    assert (kwargs["cg_tolerance"], kwargs["cg_max_iterations"]) == sb.QUALITY_LEVELS["HIGH"]
+    assert kwargs["threads"] == 3 and kwargs["air_drag"] == 0.0
+    assert sb.BakeSettings(threads=0).simulator_kwargs()["threads"] == (os.cpu_count() or 1)
+    assert "air_drag" not in sb.BakeSettings().simulator_kwargs()
+    for bad in ({"frame_rate": 0}, {"substeps": 0}, {"quality": "ULTRA"}, {"threads": -1}, {"gravity": (0, 0)}):
+        with pytest.raises(ValueError):
+            sb.BakeSettings(**bad)
+
+
+# --- one cloth, no colliders (as `muslin demo` bakes) --------------------------------------------
+
+ONE_CLOTH = BakeSettings(material="cotton", frame_rate=24.0, substeps=5, threads=1)
+
+
+def one_cloth_bake(tmp_path, vertices, tris, frame_start, frame_end, pinned=(), motion=None, settings=ONE_CLOTH,
+                   name="sheet"):
+    """A checkpoint-free bake of one grid to tmp_path/c.pc2; ``motion`` defaults to a static scene."""
+    weights = None
+    if len(pinned):
+        weights = np.zeros(len(vertices))
+        weights[list(pinned)] = 1.0
+    spec = sb.ClothSpec(ClothMesh(name, vertices, tris.astype(np.int64)), str(tmp_path / "c.pc2"), "cotton",
+                        pin_weights=weights)
+    static = sb.SceneFrame([sb.ClothFrame()])
+    return sb.SceneBake([spec], [], frame_start, frame_end, motion or (lambda frame: static), settings,
+                        checkpoint=False)
+
+
+def test_one_cloth_bake_equals_a_direct_simulator_run(tmp_path):
+    vertices, tris = flat_grid(6, 6, 0.5)
+    bake = one_cloth_bake(tmp_path, vertices, tris, 3, 10, pinned=[0, 6])
+    result = bake.run()
+    assert (result.frame_start, result.frame_end, result.samples, result.cancelled) == (3, 10, 8, False)
+    cached, header = read_pc2(tmp_path / "c.pc2")
+    assert cached.shape == (8, len(vertices), 3) and header["start_frame"] == 3
+    np.testing.assert_array_equal(cached[0], vertices.astype(np.float32))  # first sample: initial positions
+    assert not os.path.exists(bake.checkpoint_path)
+
+    sim = muslin.Simulator(muslin.Cloth(vertices, tris, material="cotton", pinned=[0, 6]),
+                           **ONE_CLOTH.simulator_kwargs())
+    for k in range(1, 8):
+        sim.advance_frame()
+        np.testing.assert_array_equal(cached[k], sim.positions(0).astype(np.float32))
+    np.testing.assert_array_equal(bake.simulator.positions(0), sim.positions(0))
+    np.testing.assert_allclose(cached[-1][[0, 6]], vertices[[0, 6]], atol=1e-7)  # pins fixed
+    assert cached[-1][:, 2].min() < -0.05                                       # the rest fell
+
+
+def test_free_fall_follows_half_g_t_squared(tmp_path):
+    vertices, tris = flat_grid(3, 3, 0.3)
+    s = BakeSettings(material="cotton", frame_rate=24.0, substeps=10, threads=1, air_drag=0.0)
+    bake = one_cloth_bake(tmp_path, vertices, tris, 1, 13, settings=s)
+    world = []
+    bake.run(on_frame=lambda progress: world.append(np.array(bake.simulator.positions(0))))
+    assert len(world) == 13
+    g, h = 9.81, s.frame_duration / s.substeps
+    for k, frame in enumerate(world):
+        t = k * s.frame_duration
+        dz = frame[:, 2] - vertices[:, 2]
+        np.testing.assert_allclose(dz, dz.mean(), atol=1e-9)              # rigid drop: no strain
+        # A first-order integrator is within h*g*t of the exact fall.
+        assert abs(dz.mean() + 0.5 * g * t * t) <= h * g * t + 1e-12
+    np.testing.assert_allclose(world[-1][:, :2], vertices[:, :2], atol=1e-9)
+
+
+def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.5, 1.5)) -> np.ndarray:
+    c, s = math.cos(angle_z), math.sin(angle_z)
+    m = np.eye(4)
+    m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
+    m[:3, 3] = translation
+    return m
+
+
+def test_pins_follow_their_targets_progress_counts_frames_and_caches_store_output_coordinates(tmp_path):
+    vertices, tris = flat_grid(4, 4, 0.4)
+    out_matrix = np.linalg.inv(transform())
+    velocity = np.array([0.3, 0.0, 0.1])     # m/s, pins carried along
+    seen = []
+
+    def motion(frame):
+        seen.append(frame)
+        shift = (frame - 1) / 24.0 * velocity
+        return sb.SceneFrame([sb.ClothFrame(pin_source=vertices + shift, output_from_world=out_matrix)])
+
+    bake = one_cloth_bake(tmp_path, vertices, tris, 1, 6, pinned=[0, 4], motion=motion)
+    world, progress = [], []
+
+    def on_frame(p):
+        world.append(np.array(bake.simulator.positions(0)))
+        progress.append((p.frame, p.frames_done, p.frames_total))
+
+    bake.run(on_frame=on_frame)
+    assert seen == [1, 2, 3, 4, 5, 6]                                   # once per frame, in order
+    assert progress == [(f, f, 6) for f in range(1, 7)]
+    written = read_pc2(tmp_path / "c.pc2")[0]
+    assert len(written) == len(world) == 6
+    for k, (cached, positions) in enumerate(zip(written, world)):
+        np.testing.assert_array_equal(cached, apply_matrix(out_matrix, positions).astype(np.float32))
+        np.testing.assert_allclose(positions[[0, 4]], vertices[[0, 4]] + k / 24.0 * velocity, atol=1e-9)
+
+
+def test_bad_frame_ranges_and_pin_source_shapes_are_refused(tmp_path):
+    vertices, tris = flat_grid(2, 2)
+    with pytest.raises(sb.BakeInputError, match="frame range 5..4 is empty"):
+        one_cloth_bake(tmp_path, vertices, tris, 5, 4, pinned=[0])
+    bad = lambda frame: sb.SceneFrame([sb.ClothFrame(pin_source=np.zeros((2, 3)))])  # noqa: E731
+    with pytest.raises(sb.BakeInputError, match="'s' has 2 vertices at frame 2 but 9 at the first frame"):
+        one_cloth_bake(tmp_path, vertices, tris, 1, 3, pinned=[0], motion=bad, name="s").run()
+
+
+def test_one_cloth_bake_into_a_pc2_file_from_frame_7(tmp_path):
+    vertices, tris = flat_grid(3, 3)
+    bake = one_cloth_bake(tmp_path, vertices, tris, 7, 11, pinned=[0, 3])
+    world = []
+    bake.run(on_frame=lambda p: world.append(np.array(bake.simulator.positions(0))))
+    frames, header = read_pc2(tmp_path / "c.pc2")
+    assert frames.shape == (5, len(vertices), 3) and header["start_frame"] == 7
+    np.testing.assert_array_equal(frames, np.array(world).astype(np.float32))   # float32 storage

@@ -17,6 +17,7 @@ bpy = pytest.importorskip("bpy")
 import muslin  # noqa: E402
 from muslin import blender_mapping as bm  # noqa: E402
 from muslin.cache import read_pc2  # noqa: E402
+from muslin.scene_bake import QUALITY_LEVELS  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 
@@ -73,7 +74,7 @@ def world_mesh(obj):
 
 def reference_run(vertices, tris, pinned, frames, gravity=(0.0, 0.0, -9.81), targets=None):
     """The engine on its own: positions after each of `frames` frames (index 0: initial)."""
-    tolerance, iterations = bm.QUALITY_LEVELS["STANDARD"]
+    tolerance, iterations = QUALITY_LEVELS["STANDARD"]
     sim = muslin.Simulator(muslin.Cloth(vertices, tris, material="cotton", pinned=pinned),
                            dt=1.0 / (24 * SUBSTEPS), substeps=SUBSTEPS, gravity=gravity, threads=1,
                            cg_tolerance=tolerance, cg_max_iterations=iterations)

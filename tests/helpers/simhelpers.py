@@ -43,3 +43,16 @@ def fd_jacobian(force, x, eps=1e-7):
         xm.flat[k] -= eps
         J[:, k] = (force(xp) - force(xm)).ravel() / (2 * eps)
     return J
+
+
+def flat_grid(nx: int = 4, ny: int = 4, size: float = 1.0):
+    """(vertices, triangles) of a flat nx x ny quad grid in z = 0, triangulated."""
+    xs, ys = np.meshgrid(np.linspace(0, size, nx + 1), np.linspace(0, size, ny + 1))
+    vertices = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+    tris = []
+    for j in range(ny):
+        for i in range(nx):
+            a = j * (nx + 1) + i
+            b, c, d = a + 1, a + nx + 2, a + nx + 1
+            tris += [(a, b, c), (a, c, d)]
+    return vertices, np.array(tris, dtype=np.int32)

@@ -89,9 +89,9 @@ def settings_object(cloths: Sequence[bpy.types.Object], active) -> bpy.types.Obj
     return active if active in cloths else cloths[0]
 
 
-def bake_settings(scene, obj, mapping):
+def bake_settings(scene, obj, scene_bake):
     s = obj.muslin
-    return mapping.BakeSettings(
+    return scene_bake.BakeSettings(
         material=s.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
         substeps=s.substeps, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads)
@@ -262,7 +262,7 @@ def _prepare_bake(context, names, resume, frame_start, frame_end, include_active
         raise UserError(f"Muslin: the frame range {start}-{end} is empty; set End at or after Start")
     owner = settings_object(cloth_objects, getattr(context, "object", None))
     try:
-        settings = bake_settings(scene, owner, mapping)
+        settings = bake_settings(scene, owner, scene_bake)
     except ValueError as exc:
         raise UserError(f"Muslin: cannot bake '{owner.name}': {exc}") from exc
     paths = [cache_path_of(o, mapping) for o in cloth_objects]
@@ -423,7 +423,7 @@ def drape(context, names: Sequence[str] | None = None, *, energy_threshold: floa
             raise UserError(error)
     collider_objects = [o for o in scene_objects(scene, "collider") if o not in cloth_objects]
     owner = settings_object(cloth_objects, getattr(context, "object", None))
-    settings = bake_settings(scene, owner, mapping)
+    settings = bake_settings(scene, owner, scene_bake)
     unit_scale = bpy_io.scene_unit_scale(scene)
     frame = scene.frame_current
     with bpy_io.cache_modifiers_muted(cloth_objects):
