@@ -9,21 +9,7 @@ The ribbon runs 72 frames (3 s) by default: by then it has slid off both planes 
 floor, where self-intersections appear. The chosen configuration is the one with no intersecting pairs on either
 scene, preferring fewer steps and smaller distances among those.
 
-Measured 2026-12-13 (2 shared cores, load average 1-5 from other work; s/frame is noisy, compare
-within a column only roughly; counts are exact and deterministic), Blender 5.0.1:
-
-    config           dress 24 frames                      ribbon 72 frames
-                     s/frame  self  collider  stretch     s/frame  self  collider  stretch
-    defaults          2.089     38     0       164.3%      8.917   2284     0      391.0%
-    q5_d5mm           0.354      0     0        12.3%      1.499     85     0       79.4%
-    q5_d2.5mm         0.406      0     0        12.3%      1.588   2271     0       55.8%
-    q10_c4_d5mm       0.565      0     0         1.4%      6.938     33     0      135.9%
-    q10_c4_d2.5mm     0.352      0     0         0.8%      2.258     32     0       77.5%
-    q10_c4_d1mm       0.592      0     0         0.6%      1.575   1260     0       43.9%
-    q20_c8_d2.5mm     0.733      0     0         0.4%      6.198      0     0       47.8%
-
-(q5_d2.5mm and q10_c4_d1mm ran in a second process, in parallel with the rest: their times are
-not comparable with the others'.) Chosen: q20_c8_d2.5mm, the only one clean on both scenes.
+The results that chose it are in docs/benchmarks.md.
 """
 import argparse
 import json

@@ -347,10 +347,8 @@ def ribbon_planes(nx: int = 11, ny: int = 377, bottom_m: float = 1.25) -> dict:
     degrees, sloping down towards +y, centre (0, 0.12, 0.95)), slides off its lower edge onto plane 2
     (0.5 m x 0.8 m, tilted -40 degrees, sloping back towards -y, centre (0, 0.55, 0.45)), and from
     there onto the floor (4 m x 4 m at z = 0), which it reaches after about 3 s and piles up on
-    (with the suggested friction 0.1, at the engine's defaults).  With 0.15 the ribbon draped over
-    plane 1's lower edge held it there until 4 s and it was still on plane 2 at 5.5 s (an earlier
-    engine without cloth-edge vs collider-edge response let it cut through that edge instead); at
-    0.3 on a 35-degree plane 1 it stays on plane 1. Ribbon vertex (i, j)
+    (with the suggested friction 0.1, at the engine's defaults): more friction holds the ribbon on
+    plane 1's lower edge for most of the paper's 5.5 s (docs/benchmarks.md). Ribbon vertex (i, j)
     has index j * nx + i, j = 0 at the bottom end.
 
     Returns dict(vertices, triangles, pinned (0,) int64, name, colliders: list of dict(vertices,

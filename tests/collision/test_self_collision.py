@@ -156,8 +156,8 @@ def test_napkin_caught_by_a_pinned_hammock(self_collision):
 
 def test_sheet_draped_over_a_sphere_never_intersects_itself():
     # Coarse drape whose folds close within a 2-ring of the mesh: vertex-triangle and edge-edge pairs
-    # there are never tested by the traversal (every triangle pair holding them shares a vertex) and
-    # slipped through before they were tested separately (14 of 40 frames intersected).
+    # there are never tested by the traversal (every triangle pair holding them shares a vertex), so
+    # this checks that the response tests them separately.
     from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
@@ -171,7 +171,7 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
 
 def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected():
     # Impact zones form against the floor here; a zone touching a collider is held at its start
-    # (colliders are infinite mass), where moving it rigidly once carried a vertex through the floor.
+    # (colliders are infinite mass): moving it rigidly could carry a vertex through the floor.
     V, F = grid_sheet(0.6, 0.6, 20, 20, origin=(-0.3, -0.3, 0.01), plane="xz")
     sim, worst = run(V, F, frames=15)
     assert worst == 0, f"{worst} intersecting triangle pairs"
