@@ -1,11 +1,7 @@
 """The `muslin` command line and its progress bar."""
 
 import io
-import os
-import subprocess
-import sys
 from importlib.metadata import version
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +12,7 @@ from muslin.cli import main
 from muslin.obj_io import read_obj
 from muslin.progress import ProgressBar
 from muslin.scenes import pinned_sheet
+from tests.helpers.commands import run_muslin
 
 GRAVITY_M_S2 = 9.81
 FRAME_S = 1.0 / 24.0
@@ -26,17 +23,6 @@ def engine():
     from muslin import _engine
 
     return _engine
-
-
-def run_muslin(*args):
-    """`python -m muslin ARGS` with the package under test importable."""
-    package_root = str(Path(list(muslin.__path__)[0]).parent)
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([package_root, os.environ.get("PYTHONPATH", "")])
-    )
-    return subprocess.run(
-        [sys.executable, "-m", "muslin", *args], capture_output=True, text=True, env=env
-    )
 
 
 def run_demo(out, *extra):

@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
 import pytest
 
 from muslin import blender_mapping as bm
-from tests.helpers.simhelpers import flat_grid as grid
-
-
-def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.5, 1.5)) -> np.ndarray:
-    c, s = math.cos(angle_z), math.sin(angle_z)
-    m = np.eye(4)
-    m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
-    m[:3, 3] = translation
-    return m
+from tests.helpers.simhelpers import flat_grid as grid, transform
 
 
 # --- meshes and transforms -----------------------------------------------------------------------

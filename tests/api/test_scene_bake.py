@@ -3,7 +3,6 @@ checkpoints, cancel and resume. Tested against direct Simulator runs, without Bl
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
@@ -16,7 +15,7 @@ from muslin.cache import read_pc2
 from muslin.checkpoint import CheckpointError
 from muslin.scene_bake import BakeSettings
 from muslin.scenes import grid_sheet
-from tests.helpers.simhelpers import flat_grid
+from tests.helpers.simhelpers import flat_grid, transform
 
 SETTINGS = BakeSettings(substeps=4, threads=1, quality="DRAFT")
 
@@ -281,14 +280,6 @@ def test_free_fall_follows_half_g_t_squared(tmp_path):
         # A first-order integrator is within h*g*t of the exact fall.
         assert abs(dz.mean() + 0.5 * g * t * t) <= h * g * t + 1e-12
     np.testing.assert_allclose(world[-1][:, :2], vertices[:, :2], atol=1e-9)
-
-
-def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.5, 1.5)) -> np.ndarray:
-    c, s = math.cos(angle_z), math.sin(angle_z)
-    m = np.eye(4)
-    m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
-    m[:3, 3] = translation
-    return m
 
 
 def test_pins_follow_their_targets_progress_counts_frames_and_caches_store_output_coordinates(tmp_path):

@@ -1,4 +1,6 @@
 """Shared helpers for the engine tests: small meshes and finite-difference references."""
+import math
+
 import numpy as np
 
 import muslin
@@ -56,3 +58,12 @@ def flat_grid(nx: int = 4, ny: int = 4, size: float = 1.0):
             b, c, d = a + 1, a + nx + 2, a + nx + 1
             tris += [(a, b, c), (a, c, d)]
     return vertices, np.array(tris, dtype=np.int32)
+
+
+def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.5, 1.5)) -> np.ndarray:
+    """A 4 x 4 affine map: scale, then rotate by angle_z about z, then translate."""
+    c, s = math.cos(angle_z), math.sin(angle_z)
+    m = np.eye(4)
+    m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
+    m[:3, 3] = translation
+    return m
