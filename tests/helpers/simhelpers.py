@@ -1,0 +1,69 @@
+"""Shared helpers for the engine tests: small meshes and finite-difference references."""
+import math
+
+import numpy as np
+
+import muslin
+from muslin.scenes import grid_sheet
+
+
+def small_sheet(n=5, size=0.3, plane="xy"):
+    """A small flat sheet (n x n vertices) for derivative and solver checks."""
+    return grid_sheet(size, size, n, n, plane=plane)
+
+
+def make_sim(vertices, triangles, material="cotton", pinned=None, **kwargs):
+    return muslin.Simulator(muslin.Cloth(vertices, triangles, material, pinned=pinned), **kwargs)
+
+
+def deformed(rest, rng, scale=0.02):
+    return rest + scale * rng.normal(size=rest.shape)
+
+
+def random_rotation(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def fd_gradient(energy, x, eps=1e-7):
+    """Central differences of a scalar function of an (n, 3) array."""
+    g = np.zeros_like(x)
+    for k in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp.flat[k] += eps
+        xm.flat[k] -= eps
+        g.flat[k] = (energy(xp) - energy(xm)) / (2 * eps)
+    return g
+
+
+def fd_jacobian(force, x, eps=1e-7):
+    """Central differences of an (n, 3)-valued function: (3n, 3n) Jacobian."""
+    J = np.zeros((x.size, x.size))
+    for k in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp.flat[k] += eps
+        xm.flat[k] -= eps
+        J[:, k] = (force(xp) - force(xm)).ravel() / (2 * eps)
+    return J
+
+
+def flat_grid(nx: int = 4, ny: int = 4, size: float = 1.0):
+    """(vertices, triangles) of a flat nx x ny quad grid in z = 0, triangulated."""
+    xs, ys = np.meshgrid(np.linspace(0, size, nx + 1), np.linspace(0, size, ny + 1))
+    vertices = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+    tris = []
+    for j in range(ny):
+        for i in range(nx):
+            a = j * (nx + 1) + i
+            b, c, d = a + 1, a + nx + 2, a + nx + 1
+            tris += [(a, b, c), (a, c, d)]
+    return vertices, np.array(tris, dtype=np.int32)
+
+
+def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.5, 1.5)) -> np.ndarray:
+    """A 4 x 4 affine map: scale, then rotate by angle_z about z, then translate."""
+    c, s = math.cos(angle_z), math.sin(angle_z)
+    m = np.eye(4)
+    m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
+    m[:3, 3] = translation
+    return m
