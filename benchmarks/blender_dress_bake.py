@@ -58,7 +58,7 @@ def main() -> int:
         objects[name] = obj
     collider, cloth = objects["Mannequin"], objects["Dress"]
     collider.muslin.is_collider = True
-    collider.muslin.collider_thickness_m, collider.muslin.collider_friction = 0.005, 0.5
+    collider.muslin.collider_contact_distance_m, collider.muslin.collider_friction = 0.005, 0.5
     s = cloth.muslin
     s.enabled, s.material, s.self_collision = True, "cotton", True
     s.substeps, s.threads, s.quality = args.substeps, args.threads, "STANDARD"

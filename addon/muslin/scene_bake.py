@@ -39,13 +39,14 @@ from typing import Any
 import numpy as np
 
 from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
+from .simulation import collider_default, default_setting
 
 #: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
 #: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
 DRAPE_ENERGY_THRESHOLD = 1e-4
 DRAPE_MAX_FRAMES = 240
-#: Default cloth-cloth contact distance, metres.
-DEFAULT_SELF_CONTACT_DISTANCE_M = 0.003
+#: Default cloth-cloth contact distance, metres (the engine's).
+DEFAULT_SELF_CONTACT_DISTANCE_M = default_setting("self_contact_distance_m")
 
 #: Solver quality levels: name -> (CG relative tolerance, CG iteration limit).
 QUALITY_LEVELS: dict[str, tuple[float, int]] = {
@@ -154,8 +155,8 @@ class ColliderSpec:
     name: str
     vertices: np.ndarray
     triangles: np.ndarray
-    contact_distance_m: float = 0.005
-    friction: float = 0.3
+    contact_distance_m: float = collider_default("contact_distance_m")
+    friction: float = collider_default("friction")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -94,6 +94,12 @@ class Cloth:
 
 
 _COLLIDER_DEFAULTS = _engine.ColliderDesc()
+
+
+def collider_default(field: str):
+    """The engine's default for a :class:`Collider` keyword (``"contact_distance_m"``, ``"friction"``)."""
+    return getattr(_COLLIDER_DEFAULTS, field)
+
 _DEFAULTS = _engine.SimulatorParams()
 
 # Public keyword -> (path in the engine's SimulatorParams, Python type).  The engine's field tables
@@ -120,7 +126,8 @@ _ALSO_SETS = {"collision_strategy": ("self_collision", "traversal", "strategy")}
 _PRECISIONS = {"float32": True, "float64": False}
 
 
-def _default(keyword: str):
+def default_setting(keyword: str):
+    """The engine's default for a :class:`Simulator` keyword (e.g. ``"self_contact_distance_m"``)."""
     value = _DEFAULTS
     for name in _SETTINGS[keyword][0]:
         value = getattr(value, name)
@@ -200,20 +207,20 @@ class Simulator:
     Defaults are the engine's (``muslin._engine.SimulatorParams()``).
     """
 
-    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = _default("dt"),
-                 substeps: int = _default("substeps"), gravity=tuple(_DEFAULTS.gravity),
-                 threads: int = _default("threads"), air_drag: float = _default("air_drag"),
-                 cg_tolerance: float = _default("cg_tolerance"), cg_max_iterations: int = _default("cg_max_iterations"),
-                 partitions: int = _default("partitions"), preconditioner: str = _default("preconditioner"),
-                 ssor_omega: float = _default("ssor_omega"),
+    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = default_setting("dt"),
+                 substeps: int = default_setting("substeps"), gravity=tuple(_DEFAULTS.gravity),
+                 threads: int = default_setting("threads"), air_drag: float = default_setting("air_drag"),
+                 cg_tolerance: float = default_setting("cg_tolerance"), cg_max_iterations: int = default_setting("cg_max_iterations"),
+                 partitions: int = default_setting("partitions"), preconditioner: str = default_setting("preconditioner"),
+                 ssor_omega: float = default_setting("ssor_omega"),
                  precision: str = "float32" if _DEFAULTS.single_precision else "float64",
-                 colliders: Sequence[Collider] = (), contact_stiffness: float = _default("contact_stiffness"),
-                 impulse_iterations: int = _default("impulse_iterations"),
-                 self_collision: bool = _default("self_collision"),
-                 self_contact_distance_m: float = _default("self_contact_distance_m"),
-                 self_impulse_iterations: int = _default("self_impulse_iterations"),
-                 self_zone_iterations: int = _default("self_zone_iterations"),
-                 collision_strategy: str = _default("collision_strategy")):
+                 colliders: Sequence[Collider] = (), contact_stiffness: float = default_setting("contact_stiffness"),
+                 impulse_iterations: int = default_setting("impulse_iterations"),
+                 self_collision: bool = default_setting("self_collision"),
+                 self_contact_distance_m: float = default_setting("self_contact_distance_m"),
+                 self_impulse_iterations: int = default_setting("self_impulse_iterations"),
+                 self_zone_iterations: int = default_setting("self_zone_iterations"),
+                 collision_strategy: str = default_setting("collision_strategy")):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")

@@ -98,7 +98,7 @@ def make_cloth(obj, pin_group="", substeps=6):
 
 def make_collider(obj, thickness=0.005, friction=0.3):
     assert run(bpy.ops.muslin.collider_enable, obj) == {"FINISHED"}
-    obj.muslin.collider_thickness_m, obj.muslin.collider_friction = thickness, friction
+    obj.muslin.collider_contact_distance_m, obj.muslin.collider_friction = thickness, friction
 
 
 def rigged_arm(frame_end):

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import scenes
+from ..simulation import collider_default
 from .common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
@@ -38,7 +39,7 @@ __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 STRATEGIES = ("leftmost", "randomized", "work_estimate")
 COLL_PHASES = ("coll_handling", "coll_refit", "coll_traversal", "coll_response", "step")
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
-THICKNESS_M = 0.005
+CONTACT_DISTANCE_M = collider_default("contact_distance_m")
 SCENE_FRAMES = {"dress": 24, "ribbon": 132}  # 1 s and 5.5 s
 QUICK_FRAMES = {"dress": 4, "ribbon": 24}
 
@@ -98,7 +99,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
         sims = {}
         for strategy, th in configs:
             cloth = muslin.Cloth(v, t, material="cotton", pinned=pinned, name=key)
-            colliders = [muslin.Collider(cv, ct, contact_distance_m=THICKNESS_M, friction=data["friction"], name=name)
+            colliders = [muslin.Collider(cv, ct, contact_distance_m=CONTACT_DISTANCE_M, friction=data["friction"], name=name)
                          for cv, ct, name in data["colliders"]]
             sims[strategy, th] = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"],
                                                   substeps=SUBSTEPS, threads=th, collision_strategy=strategy)

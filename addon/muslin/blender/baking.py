@@ -179,7 +179,7 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
         raise UserError(f"Muslin: cannot bake '{obj.name}': {exc}") from exc
     return scene_bake.ClothSpec(mesh, cache_path, material, pin_weights=arrays.group_weights,
                                 pin_threshold=s.pin_threshold, self_collision=s.self_collision,
-                                self_contact_distance_m=s.thickness_m,
+                                self_contact_distance_m=s.self_contact_distance_m,
                                 friction=s.cloth_friction if s.use_cloth_friction else None)
 
 
@@ -196,7 +196,7 @@ def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
         raise UserError(f"Muslin: cannot use collider '{name}': {exc}") from exc
     s = obj.muslin
     return scene_bake.ColliderSpec(name, world, arrays.loop_triangle_vertices.astype(np.int64),
-                                   contact_distance_m=s.collider_thickness_m, friction=s.collider_friction)
+                                   contact_distance_m=s.collider_contact_distance_m, friction=s.collider_friction)
 
 
 def _world_positions(obj, depsgraph, unit_scale, mapping):

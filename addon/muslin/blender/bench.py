@@ -26,7 +26,7 @@ Blender runs one scene per configuration (`Scene.frame_set(f)` for f = 2, 3, ...
 simulates each new frame from the previous one; frame 1 is the rest state), at 24 fps. Its time per
 frame is the wall time of `frame_set`, which also evaluates the colliders' Collision modifiers;
 Muslin's is the wall time of `advance_frame`. Colliders carry a Collision modifier with
-thickness_outer = Muslin's collider thickness (0.005 m) in both Blender configurations; cloth
+thickness_outer = Muslin's collider contact distance (the engine default) in both Blender configurations; cloth
 friction and material are each engine's own defaults (Blender's default cloth; Muslin's cotton and
 the scenes' friction), so the comparison is of each engine as shipped, not of identical materials.
 
@@ -55,11 +55,12 @@ import numpy as np
 from muslin.bench.blender import BLENDER_CONFIGS, SCENE_FRAMES, SCENES
 from muslin.bench.collisions import build_scene
 from muslin.intersections import count_intersections, mesh_edges
+from muslin.simulation import collider_default
 
 __all__ = ["measure", "format_report", "BlenderRun", "MuslinRun"]
 
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
-THICKNESS_M = 0.005
+CONTACT_DISTANCE_M = collider_default("contact_distance_m")
 _CLOTH_SETTINGS = {"quality"}  # the rest are collision settings
 
 
@@ -108,7 +109,7 @@ class BlenderRun:
         for cv, ct, cname in data["colliders"]:
             ob = _mesh_object(scene, f"{name}_{cname}", cv, ct)
             ob.modifiers.new("Collision", "COLLISION")
-            ob.collision.thickness_outer = THICKNESS_M
+            ob.collision.thickness_outer = CONTACT_DISTANCE_M
             self.colliders.append((ob, cname))
         self.settings["collider_thickness_outer"] = self.colliders[0][0].collision.thickness_outer if self.colliders else None
         with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
@@ -146,11 +147,11 @@ class MuslinRun:
 
         self.error = None
         c = muslin.Cloth(cloth[0], cloth[1], material="cotton", pinned=pinned, name="cloth")
-        cols = [muslin.Collider(v, t, contact_distance_m=THICKNESS_M, friction=friction, name=n) for v, t, n in colliders]
+        cols = [muslin.Collider(v, t, contact_distance_m=CONTACT_DISTANCE_M, friction=friction, name=n) for v, t, n in colliders]
         self.sim = muslin.Simulator(c, colliders=cols, dt=1.0 / (FRAMES_PER_SECOND * SUBSTEPS), substeps=SUBSTEPS,
                                     threads=threads, self_collision=True)
         self.settings = {"threads": threads, "substeps": SUBSTEPS, "dt": self.sim.dt, "material": "cotton",
-                         "self_collision": True, "collider_thickness_m": THICKNESS_M, "friction": friction}
+                         "self_collision": True, "collider_contact_distance_m": CONTACT_DISTANCE_M, "friction": friction}
 
     def step(self):
         self.sim.advance_frame()

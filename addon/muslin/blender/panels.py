@@ -34,7 +34,7 @@ class MUSLIN_PT_cloth(Panel):
             layout.use_property_decorate = False
             layout.operator("muslin.collider_disable", icon="X")
             col = layout.column()
-            col.prop(settings, "collider_thickness_m")
+            col.prop(settings, "collider_contact_distance_m")
             col.prop(settings, "collider_friction")
             return
         if not settings.enabled:
@@ -54,7 +54,7 @@ class MUSLIN_PT_cloth(Panel):
         else:
             col.prop(settings, "material")
         col.prop(settings, "self_collision")
-        col.prop(settings, "thickness_m")
+        col.prop(settings, "self_contact_distance_m")
         row = col.row(align=True)
         row.prop(settings, "use_cloth_friction")
         sub = row.row()

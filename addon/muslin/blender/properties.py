@@ -17,6 +17,16 @@ QUALITY_ITEMS = (
 )
 
 
+def _engine_default(read):
+    """A setting's default from the engine (muslin.simulation), so it is stated once; 0 when the
+    engine cannot be imported, where Bake reports that and never reads the value."""
+    try:
+        from muslin import simulation  # the engine's wheel (the extension ships it under ./wheels)
+    except ImportError:
+        return 0.0
+    return read(simulation)
+
+
 def material_preset_names() -> tuple[str, ...]:
     try:
         import muslin
@@ -72,25 +82,28 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     self_collision: BoolProperty(
         name="Self Collision", description="Keep this cloth from passing through itself and the other cloths "
         "(the scene's simulator has one switch: on when any cloth has it on)", default=True)
-    thickness_m: FloatProperty(
-        name="Thickness (m)", description="Distance cloth-cloth contacts keep, in metres", default=0.003,
+    self_contact_distance_m: FloatProperty(
+        name="Self Contact Distance (m)", description="Distance cloth-cloth contacts keep, in metres",
+        default=_engine_default(lambda s: s.default_setting("self_contact_distance_m")),
         min=1e-4, max=0.1, precision=4)
     use_cloth_friction: BoolProperty(
         name="Cloth Friction", description="Give this cloth a friction of its own: a contact then uses the "
         "geometric mean of the cloth's and the collider's friction (off: the collider's alone)", default=False)
     cloth_friction: FloatProperty(name="Friction", description="Coulomb friction of this cloth against colliders",
-                                  default=0.3, min=0.0, max=10.0)
+                                  default=_engine_default(lambda s: s.collider_default("friction")), min=0.0,
+                                  max=10.0)
     pin_strength: FloatProperty(
         name="Pin Strength", description="Multiplies the pin group's weights; a vertex stays pinned while "
         "weight x strength >= Pin Weight. Keyframe it down to release pins during a bake",
         default=1.0, min=0.0, max=1.0, subtype="FACTOR", options={"ANIMATABLE"})
     is_collider: BoolProperty(name="Muslin Collider", description="Cloth collides with this mesh, read from "
                               "the evaluated (animated, deformed) mesh every frame", default=False)
-    collider_thickness_m: FloatProperty(name="Collider Thickness (m)", description="Distance cloth keeps "
-                                        "from this surface, in metres", default=0.005, min=1e-4, max=0.1,
-                                        precision=4)
+    collider_contact_distance_m: FloatProperty(
+        name="Contact Distance (m)", description="Distance cloth keeps from this surface, in metres",
+        default=_engine_default(lambda s: s.collider_default("contact_distance_m")), min=1e-4, max=0.1, precision=4)
     collider_friction: FloatProperty(name="Friction", description="Coulomb friction between cloth and this "
-                                     "collider", default=0.3, min=0.0, max=10.0)
+                                     "collider", default=_engine_default(lambda s: s.collider_default("friction")),
+                                     min=0.0, max=10.0)
     pin_group: StringProperty(
         name="Pin Group",
         description="Vertex group whose vertices are pinned: they follow the mesh's animation instead of "

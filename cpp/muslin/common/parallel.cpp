@@ -35,8 +35,7 @@ void run_team(const Parallelism& par, Index max_useful, const std::function<void
 void parallel_for(Index n, const Parallelism& par, const std::function<void(Index, Index)>& body, Index grain) {
     if (n <= 0) return;
     // Never more threads than processors: an oversubscribed OpenMP team spins at every barrier
-    // while one of its threads waits to be scheduled (measured: 100x slower with 3 threads on 2
-    // cores).  Results do not depend on the count, so capping changes only the speed.
+    // while one of its threads waits to be scheduled (docs/benchmarks.md).  Results do not depend on the count, so capping changes only the speed.
     const int threads =
         std::max(1, std::min({par.threads, processor_count(), static_cast<int>(n / std::max<Index>(grain, 1))}));
     if (threads == 1) {

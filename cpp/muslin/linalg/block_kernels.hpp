@@ -1,9 +1,7 @@
 #pragma once
 // The 3x3-block kernels of the solver (row-major blocks in storage precision Real, double vectors),
-// written once over a small 3-vector type.  An AVX2 version (4 double lanes, masked loads) was
-// measured here: 17% faster in the SpMV gather but 1.6x slower in the SSOR sweeps, where masked
-// stores and loads of just-written rows defeat store forwarding; the scalar code, which GCC
-// compiles to FMAs, stayed.
+// written once over a small 3-vector type.  Scalar code that GCC compiles to FMAs: a masked-load
+// AVX2 version lost in the SSOR sweeps (store forwarding; docs/benchmarks.md).
 namespace muslin::detail {
 
 /// A 3-vector of doubles passed by value between the kernels.

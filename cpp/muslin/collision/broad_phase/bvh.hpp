@@ -96,20 +96,9 @@ private:
     double m_refit_seconds = 0.0;
 };
 
-/// The hierarchy the engine uses: K = 18, chosen by measurement (benchmarks/bench_kdop.py, 1 thread,
-/// x86-64-v3 build, shared 2-core machine; minimum of 15 interleaved repeats, two runs).  Scene: a
-/// 64 x 64 cloth (7938 triangles) in waves over a 4512-triangle sphere, swept over one step,
-/// thickness 1 cm, continuous leaf tests.
-///                         K = 18              K = 26
-///   refit (both meshes)   3.7 / 3.9 ms        4.0 / 5.2 ms
-///   self detection        26.8 / 29.8 ms      25.4 / 28.6 ms   (194k vs 192k BV, 19.5k vs 18.8k leaf tests)
-///   cloth vs sphere       1.1 / 1.3 ms        0.9 / 1.1 ms     (4.0k vs 3.4k BV, 797 vs 666 leaf tests)
-///   total                 31.6 / 34.9 ms      30.3 / 34.9 ms
-/// The totals tie within run-to-run noise: 26 slabs cull ~4% of self leaf tests and ~15% of collider
-/// tests but make every BV test and the per-step refit dearer.  K = 18 wins the tie on memory: 144
-/// instead of 208 bytes per volume (the hierarchy is walked every step, mostly from cache) and a
-/// refit that costs the same whether or not anything collides.  Rerun the benchmark when the leaf
-/// tests or the scenes change; KDopBvh<26> stays instantiated for that.
+/// The hierarchy the engine uses: K = 18 ties K = 26 in time (benchmarks/bench_kdop.py; numbers in
+/// docs/benchmarks.md) and takes 144 instead of 208 bytes per volume.  KDopBvh<26> stays
+/// instantiated for that benchmark.
 using Bvh = KDopBvh<18>;
 
 }  // namespace muslin

@@ -9,10 +9,9 @@ namespace muslin {
 ///
 /// penalty_stiffness: a vertex resting under its own weight sinks g h^2 / penalty_stiffness into the
 /// contact distance (17 um at 10 and h = 1/240 s); draped cloth concentrates the weight of its
-/// hanging parts on a few contacts, which 1 is too soft for (a 0.6 m cotton sheet over a 0.2 m
-/// sphere sank through 5 mm to 0.02 mm from the surface).  stick_damping: a vertex held by static
-/// friction creeps at (tangential acceleration) * h / stick_damping.  The traversal settings change
-/// only the time, never the result (paper sec. 5; threads are the simulator's).
+/// hanging parts on a few contacts, so it must be well above 1 (docs/benchmarks.md).
+/// stick_damping: a vertex held by static friction creeps at (tangential acceleration) * h /
+/// stick_damping.  The traversal settings change only the time, never the result (paper sec. 5; threads are the simulator's).
 #define MUSLIN_COLLISION_SETTINGS_FIELDS(X)                                                                    \
     X(double, penalty_stiffness, 10.0, "penalty spring per proximity contact, in units of m / h^2")            \
     X(double, stick_damping, 1000.0, "cap of the tangential friction damping while sticking, in units of m / h") \
