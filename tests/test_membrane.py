@@ -92,18 +92,73 @@ def polar_rotations(rest, triangles, x):
     return rotations
 
 
-def test_stiffness_is_jacobian_of_corotated_linear_force(rng):
-    """Away from rest the step uses the warped stiffness R K0 R^T: check it against finite
-    differences of a numpy implementation of the frozen-rotation force, and check that this
-    force equals the engine's exact force at the linearisation point."""
+def tension_stiffness(rest, triangles, material, x):
+    """Independent numpy reference for the tension (geometric) stiffness: per triangle
+    T = S^-1 sigma from numpy's eigen-decomposition of F^T F, compressed directions dropped, and
+    blocks (g_a^T T g_b) I assembled densely."""
+    mu, lam, h = material.lame_mu, material.lame_lambda, material.thickness_m
+    K = np.zeros((x.size, x.size))
+    for a, b, c in triangles:
+        e1, e2 = rest[b] - rest[a], rest[c] - rest[a]
+        u = e1 / np.linalg.norm(e1)
+        n = np.cross(e1, e2)
+        area = 0.5 * np.linalg.norm(n)
+        v = np.cross(n, e1)
+        v /= np.linalg.norm(v)
+        Dm_inv = np.linalg.inv(np.array([[e1 @ u, e2 @ u], [0.0, e2 @ v]]))
+        F = np.column_stack([x[b] - x[a], x[c] - x[a]]) @ Dm_inv
+        c2, Q = np.linalg.eigh(F.T @ F)
+        s = np.sqrt(c2)
+        sigma = area * h * (2 * mu * (s - 1) + lam * (s - 1).sum())
+        tension = Q @ np.diag(np.where(sigma > 0, sigma / s, 0.0)) @ Q.T
+        g = [-(Dm_inv[0] + Dm_inv[1]), Dm_inv[0], Dm_inv[1]]
+        for i, vi in enumerate((a, b, c)):
+            for j, vj in enumerate((a, b, c)):
+                K[3 * vi:3 * vi + 3, 3 * vj:3 * vj + 3] += (g[i] @ tension @ g[j]) * np.eye(3)
+    return K
+
+
+def test_stiffness_is_warped_linear_plus_tension_stiffness(rng):
+    """Away from rest the step uses the warped stiffness R K0 R^T plus the PSD-projected tension
+    stiffness: check the first against finite differences of a numpy implementation of the
+    frozen-rotation force (which equals the engine's exact force at the linearisation point), the
+    second against a numpy reference of its own."""
     V, T = small_sheet(4)
     sim = make_sim(V, T, MEMBRANE_ONLY)
     x = deformed(V @ random_rotation(rng).T, rng, 0.03)
     force = frozen_rotation_force(V, T, MEMBRANE_ONLY, polar_rotations(V, T, x))
     np.testing.assert_allclose(force(x), sim._engine.elastic_forces(x), rtol=1e-7, atol=1e-9)
     K = sim._engine.stiffness(x)
+    K_tension = tension_stiffness(V, T, MEMBRANE_ONLY, x)
+    assert np.abs(K_tension).max() > 1e-3 * np.abs(K).max()  # the deformation really stretches it
     J = fd_jacobian(force, x)
-    np.testing.assert_allclose(-J, K, atol=1e-6 * np.abs(K).max())
+    np.testing.assert_allclose(-J + K_tension, K, atol=1e-6 * np.abs(K).max())
+
+
+@pytest.mark.parametrize("stretch", [1.02, 1.2])
+def test_out_of_plane_stiffness_of_a_stretched_sheet_is_the_exact_hessian(stretch):
+    """A taut flat sheet's transverse modes: the exact Jacobian of the force in the out-of-plane
+    coordinates (finite differences of the engine's exact force) is what the step matrix holds,
+    so they are integrated implicitly."""
+    V, T = small_sheet(4)
+    sim = make_sim(V, T, MEMBRANE_ONLY)
+    x = V * np.array([stretch, 0.5 * (1 + stretch), 1.0])
+    z = np.arange(2, x.size, 3)
+    K = sim._engine.stiffness(x)[np.ix_(z, z)]
+    J = fd_jacobian(sim._engine.elastic_forces, x)[np.ix_(z, z)]
+    assert np.abs(K).max() > 0
+    np.testing.assert_allclose(K, -J, atol=1e-6 * np.abs(K).max())
+
+
+def test_compression_adds_no_tension_stiffness():
+    """A compressed sheet would have an indefinite exact Hessian out of plane; the projection
+    drops it, so the out-of-plane stiffness is zero."""
+    V, T = small_sheet(4)
+    sim = make_sim(V, T, MEMBRANE_ONLY)
+    z = np.arange(2, V.size, 3)
+    K = sim._engine.stiffness(V * np.array([0.9, 0.95, 1.0]))
+    assert np.abs(K[np.ix_(z, z)]).max() == 0.0
+    assert np.abs(K).max() > 0
 
 
 def test_stiffness_symmetric_positive_semidefinite(rng):

@@ -152,3 +152,62 @@ def test_partition_count_is_a_setting_independent_of_threads():
         make_sim(V, T, precision="half")
     with pytest.raises(ValueError, match="ssor_omega"):
         make_sim(V, T, ssor_omega=2.0)
+
+
+def random_spd_block(rng, condition):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Q @ np.diag([1.0, condition ** 0.5, condition]) @ Q.T
+
+
+@pytest.mark.parametrize("scale", [1e-20, 1e-12, 1e-4, 1.0, 1e8, 1e20])
+def test_diagonal_block_inverse_is_exact_at_any_scale(rng, scale):
+    """A healthy block inverts to rounding whatever its magnitude; Eigen's absolute 1e-12
+    determinant check used to swap small blocks (light fabric, small dt) for the identity."""
+    for condition in (1.0, 1e3, 1e6):
+        block = scale * random_spd_block(rng, condition)
+        inverse = _engine.invert_spd_block(block)
+        exact = np.linalg.inv(block)
+        np.testing.assert_allclose(inverse, exact, rtol=0, atol=1e-13 * condition * np.abs(exact).max())
+
+
+def test_indefinite_or_singular_block_is_rejected(rng):
+    block = random_spd_block(rng, 10.0)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    for bad in (Q @ np.diag([1.0, 2.0, -1e-3]) @ Q.T, Q @ np.diag([1.0, 2.0, 0.0]) @ Q.T, -block,
+                np.full((3, 3), np.nan)):
+        with pytest.raises(ValueError, match="not symmetric positive definite"):
+            _engine.invert_spd_block(bad)
+
+
+def test_pcg_with_a_non_spd_diagonal_block_raises_naming_the_row(rng):
+    A, dense = random_block_matrix(rng, n=20, extra_pairs=30, parts=3)
+    dense[0:3, 0:3] = -np.eye(3)
+    pairs = [[int(i), int(j)] for i in range(20) for j in range(i + 1, 20)
+             if np.abs(dense[3 * i:3 * i + 3, 3 * j:3 * j + 3]).max() > 0]
+    A = _engine.PartitionedMatrix.from_dense(dense, pairs, 3)
+    b = rng.normal(size=60)
+    with pytest.raises(ValueError, match="solver row"):
+        _engine.pcg(A, b, np.zeros_like(b), [True] * 20, "ssor")
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_converged_means_the_true_residual_meets_the_tolerance(rng, preconditioner, precision):
+    """Rows scaled over 16 orders of magnitude (D A D stays SPD): the preconditioned norm and the
+    true residual disagree widely, and 'converged' must still mean the true residual."""
+    A0, dense = random_block_matrix(rng, n=40, extra_pairs=80, parts=4)
+    s = np.repeat(10.0 ** rng.uniform(-8, 0, size=40), 3)
+    scaled = dense * s[:, None] * s[None, :]
+    pairs = [[int(i), int(j)] for i in range(40) for j in range(i + 1, 40)
+             if np.abs(dense[3 * i:3 * i + 3, 3 * j:3 * j + 3]).max() > 0]
+    A = _engine.PartitionedMatrix.from_dense(scaled, pairs, 4)
+    D = A.to_dense()
+    b = D @ rng.normal(size=120)
+    tolerance = 1e-6
+    x, iterations, residual, converged = _engine.pcg(A, b, np.zeros_like(b), [True] * 40, preconditioner,
+                                                     single_precision=precision == "float32",
+                                                     tolerance=tolerance, max_iterations=5000)
+    stored = D.astype(np.float32).astype(np.float64) if precision == "float32" else D
+    true_residual = np.linalg.norm(b - stored @ x) / np.linalg.norm(b)
+    assert residual == pytest.approx(true_residual, rel=1e-6, abs=1e-12)
+    assert converged and true_residual <= tolerance

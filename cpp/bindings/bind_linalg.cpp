@@ -1,4 +1,5 @@
 #include "bindings.hpp"
+#include "muslin/linalg/block_inverse.hpp"
 #include "muslin/linalg/direct_solve.hpp"
 #include "muslin/linalg/pcg.hpp"
 
@@ -80,6 +81,14 @@ void define_linalg(py::module_& m) {
           py::arg("omega") = 1.0, py::arg("single_precision") = false, py::arg("tolerance") = 1e-8,
           py::arg("max_iterations") = 10000, py::arg("threads") = 1,
           "Partitioned PCG with constraint filtering; returns (x, iterations, relative residual, converged).");
+    m.def("invert_spd_block",
+          [](const Mat3& block) {
+              Mat3 inverse;
+              if (!invert_spd_block(block, inverse))
+                  throw std::invalid_argument("invert_spd_block: the block is not symmetric positive definite");
+              return inverse;
+          },
+          py::arg("block"), "Inverse of an SPD 3x3 block, as the preconditioners compute it (tests).");
     m.def("solve_direct",
           [](const Matrix& A, const VecX& b, const VecX& x_constrained, const std::vector<bool>& free_mask) {
               const std::vector<char> mask(free_mask.begin(), free_mask.end());

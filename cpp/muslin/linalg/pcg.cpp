@@ -41,7 +41,7 @@ void setup_preconditioner(SsorSplitting<Real>& M, const PartitionedMatrix<Real>&
         [&](Index p0, Index p1) {
             for (Index p = p0; p < p1; ++p) M.setup_part(A, p);
         },
-        1);
+        1);    M.throw_if_not_spd();
 }
 
 template <typename Real>
@@ -114,83 +114,108 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
         });
         true_residual(rr);
         const double bb = sum_in_part_order(partial_bb);
+        constexpr int kMaxRestarts = 8;
         const double b_norm2 = bb > 0.0 ? bb : 1.0;
         clock.lap(timers.spmv);
 
-        // rh = (D~ + L)^-1 r, z = D~ rh, p = z; the same transform of S b gives the stopping scale.
-        solve(false, r, rh);
+        // The stopping scale: the M-norm of S b, (S b)^T M^-1 (S b), from bh = (D~ + L)^-1 S b.
         solve(false, sb, bh);
         clock.lap(timers.pc_apply);
         for_parts([&](Index part, Index begin, Index end) {
-            M.scale_by_dtilde(A, begin, end, rh, z);
             M.scale_by_dtilde(A, begin, end, bh, w);
-            double rz = 0.0, bmb = 0.0;
-            for (Index i = begin; i < end; ++i) {
-                p.segment<3>(3 * i) = z.segment<3>(3 * i);
-                rz += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
-                bmb += bh.segment<3>(3 * i).dot(w.segment<3>(3 * i));
-            }
-            partial_rz[part] = rz;
+            double bmb = 0.0;
+            for (Index i = begin; i < end; ++i) bmb += bh.segment<3>(3 * i).dot(w.segment<3>(3 * i));
             partial_b_m[part] = bmb;
         });
         team.barrier();
-        double rz = sum_in_part_order(partial_rz);
         const double b_m = sum_in_part_order(partial_b_m);
-        const double stop = tol2 * (b_m > 0.0 ? b_m : 1.0);
+        double stop = tol2 * (b_m > 0.0 ? b_m : 1.0);
         clock.lap(timers.vector_ops);
 
         int k = 0;
-        bool converged = rz <= stop;
-        while (!converged && k < settings.max_iterations) {
-            ++k;
-            // q = A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t),  t = (D~ + U)^-1 p
-            solve(true, p, t);
-            team.barrier();  // the explicit product reads t on neighbouring parts
-            clock.lap(timers.pc_apply);
-            for_parts([&](Index part, Index, Index) { M.add_explicit_part(A, part, p, t, w); });
-            clock.lap(timers.spmv);
-            solve(false, w, v);
+        bool converged = false;
+        // CG stops on the preconditioned norm (Baraff & Witkin's criterion), but only the true
+        // residual decides "converged": when the two disagree (an ill-conditioned preconditioner),
+        // CG restarts from the true residual with the M-norm target tightened by the miss.
+        for (int attempt = 0;; ++attempt) {
+            // rh = (D~ + L)^-1 r, z = D~ rh, p = z.
+            solve(false, r, rh);
             clock.lap(timers.pc_apply);
             for_parts([&](Index part, Index begin, Index end) {
-                double pq = 0.0;
-                for (Index i = begin; i < end; ++i) {
-                    v.segment<3>(3 * i) += t.segment<3>(3 * i);  // v <- q
-                    pq += p.segment<3>(3 * i).dot(v.segment<3>(3 * i));
-                }
-                partial_pq[part] = pq;
-            });
-            team.barrier();
-            const double pq = sum_in_part_order(partial_pq);
-            if (!(pq > 0.0)) break;  // not SPD on the free subspace, or breakdown: report as status
-            const double alpha = rz / pq;
-            for_parts([&](Index part, Index begin, Index end) {
-                for (Index i = begin; i < end; ++i) {
-                    x.segment<3>(3 * i) += alpha * t.segment<3>(3 * i);  // x = (D~ + U)^-1 x^
-                    rh.segment<3>(3 * i) -= alpha * v.segment<3>(3 * i);
-                }
                 M.scale_by_dtilde(A, begin, end, rh, z);
                 double rz_part = 0.0;
-                for (Index i = begin; i < end; ++i) rz_part += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                for (Index i = begin; i < end; ++i) {
+                    p.segment<3>(3 * i) = z.segment<3>(3 * i);
+                    rz_part += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                }
                 partial_rz[part] = rz_part;
             });
             team.barrier();
-            const double rz_new = sum_in_part_order(partial_rz);
-            if (rz_new <= stop) {
-                converged = true;
+            double rz = sum_in_part_order(partial_rz);
+            clock.lap(timers.vector_ops);
+
+            bool breakdown = false;
+            while (rz > stop && k < settings.max_iterations) {
+                ++k;
+                // q = A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t),  t = (D~ + U)^-1 p
+                solve(true, p, t);
+                team.barrier();  // the explicit product reads t on neighbouring parts
+                clock.lap(timers.pc_apply);
+                for_parts([&](Index part, Index, Index) { M.add_explicit_part(A, part, p, t, w); });
+                clock.lap(timers.spmv);
+                solve(false, w, v);
+                clock.lap(timers.pc_apply);
+                for_parts([&](Index part, Index begin, Index end) {
+                    double pq = 0.0;
+                    for (Index i = begin; i < end; ++i) {
+                        v.segment<3>(3 * i) += t.segment<3>(3 * i);  // v <- q
+                        pq += p.segment<3>(3 * i).dot(v.segment<3>(3 * i));
+                    }
+                    partial_pq[part] = pq;
+                });
+                team.barrier();
+                const double pq = sum_in_part_order(partial_pq);
+                if (!(pq > 0.0)) {  // not SPD on the free subspace, or breakdown: report as status
+                    breakdown = true;
+                    break;
+                }
+                const double alpha = rz / pq;
+                for_parts([&](Index part, Index begin, Index end) {
+                    for (Index i = begin; i < end; ++i) {
+                        x.segment<3>(3 * i) += alpha * t.segment<3>(3 * i);  // x = (D~ + U)^-1 x^
+                        rh.segment<3>(3 * i) -= alpha * v.segment<3>(3 * i);
+                    }
+                    M.scale_by_dtilde(A, begin, end, rh, z);
+                    double rz_part = 0.0;
+                    for (Index i = begin; i < end; ++i) rz_part += rh.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                    partial_rz[part] = rz_part;
+                });
+                team.barrier();
+                const double rz_new = sum_in_part_order(partial_rz);
+                if (rz_new <= stop) {
+                    rz = rz_new;
+                    clock.lap(timers.vector_ops);
+                    break;
+                }
+                const double beta = rz_new / rz;
+                rz = rz_new;
+                // p is read next by this part's own backward solve only (global SSOR synchronises first).
+                for_parts([&](Index, Index begin, Index end) {
+                    for (Index i = begin; i < end; ++i) p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i);
+                });
                 clock.lap(timers.vector_ops);
+            }
+            team.barrier();  // x complete
+            true_residual(rr);
+            clock.lap(timers.spmv);
+            const double relative2 = rr / b_norm2;
+            if (relative2 <= tol2) {
+                converged = true;
                 break;
             }
-            const double beta = rz_new / rz;
-            rz = rz_new;
-            // p is read next by this part's own backward solve only (global SSOR synchronises first).
-            for_parts([&](Index, Index begin, Index end) {
-                for (Index i = begin; i < end; ++i) p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i);
-            });
-            clock.lap(timers.vector_ops);
+            if (breakdown || k >= settings.max_iterations || attempt >= kMaxRestarts) break;
+            stop *= std::max(1e-8, 0.25 * tol2 / relative2);
         }
-        team.barrier();  // x complete
-        true_residual(rr);
-        clock.lap(timers.spmv);
         if (team.thread() == 0) result = {k, std::sqrt(rr / b_norm2), converged};
     });
     return result;

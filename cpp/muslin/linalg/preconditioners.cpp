@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "muslin/linalg/block_inverse.hpp"
 #include "muslin/linalg/block_kernels.hpp"
 
 namespace muslin {
@@ -36,12 +37,25 @@ void SsorSplitting<Real>::setup_part(const PartitionedMatrix<Real>& A, Index p) 
     for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i) {
         const Mat3 d = A.block(P.loc_begin(i)).template cast<double>();
         Mat3 inv;
-        double det = 0.0;
-        bool invertible = false;
-        d.computeInverseAndDetWithCheck(inv, det, invertible);
-        // Only constrained rows of a degenerate system can be singular; they are never used.
-        m_dtilde_inverse[i] = invertible ? Mat3(m_omega * inv) : Mat3::Identity();
+        if (!invert_spd_block(d, inv)) {
+            // Recorded, not thrown: this runs inside a parallel region.  The lowest row wins, so the
+            // reported vertex does not depend on the thread count.
+            Index expected = m_non_spd_row.load();
+            while ((expected < 0 || i < expected) && !m_non_spd_row.compare_exchange_weak(expected, i)) {
+            }
+            m_dtilde_inverse[i] = Mat3::Identity();
+            continue;
+        }
+        m_dtilde_inverse[i] = m_omega * inv;
     }
+}
+
+template <typename Real>
+void SsorSplitting<Real>::throw_if_not_spd() const {
+    const Index row = m_non_spd_row.load();
+    if (row >= 0)
+        throw NonSpdBlockError(row, "the step matrix's 3x3 diagonal block of solver row " + std::to_string(row) +
+                                        " is not symmetric positive definite");
 }
 
 namespace {

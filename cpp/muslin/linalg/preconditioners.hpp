@@ -1,7 +1,9 @@
 #pragma once
+#include <atomic>
 #include <string>
 #include <vector>
 
+#include "muslin/linalg/block_inverse.hpp"
 #include "muslin/linalg/partitioned_matrix.hpp"
 
 namespace muslin {
@@ -40,9 +42,15 @@ public:
     bool part_local() const { return m_kind != PreconditionerKind::global_ssor; }
 
     /// Sizes the storage for A (serial; before the parallel setup_part calls).
-    void prepare(const PartitionedMatrix<Real>& A) { m_dtilde_inverse.resize(A.num_rows()); }
-    /// Inverts part p's diagonal blocks: D~^-1 = w D^-1.
+    void prepare(const PartitionedMatrix<Real>& A) {
+        m_dtilde_inverse.resize(A.num_rows());
+        m_non_spd_row = -1;
+    }
+    /// Inverts part p's diagonal blocks: D~^-1 = w D^-1.  A block that is not SPD (relative to its
+    /// own scale, see invert_spd_block) is recorded, never silently replaced.
     void setup_part(const PartitionedMatrix<Real>& A, Index p);
+    /// After setup: throws NonSpdBlockError naming the lowest solver row whose block was not SPD.
+    void throw_if_not_spd() const;
 
     /// out = (D~ + U)^-1 in on rows [begin, end), zero on constrained rows.
     void backward_solve(const PartitionedMatrix<Real>& A, Index begin, Index end, const VecX& in, VecX& out,
@@ -59,6 +67,7 @@ private:
     PreconditionerKind m_kind;
     double m_omega;
     std::vector<Mat3> m_dtilde_inverse;
+    std::atomic<Index> m_non_spd_row{-1};
 };
 
 }  // namespace muslin

@@ -1,5 +1,6 @@
 #include "muslin/model/membrane.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -87,6 +88,25 @@ inline TriangleKinematics kinematics(const MatX3& x, const MatX3i& T, Index f, c
 
 }  // namespace
 
+Mat2 positive_tension(const Mat2& S, const Mat2& strain, double mu_volume, double lambda_volume) {
+    // S and the rotated stress sigma = 2 mu (S - I) + lambda tr(S - I) I share eigenvectors, so
+    // T = S^-1 sigma is diagonal in S's eigenbasis with entries sigma_i / s_i.
+    const Mat2 S_sym = 0.5 * (S + S.transpose());
+    Eigen::SelfAdjointEigenSolver<Mat2> eigen;
+    eigen.computeDirect(S_sym);
+    const Vec2 s = eigen.eigenvalues();
+    const Mat2& Q = eigen.eigenvectors();
+    const double trace_strain = strain.trace();
+    Vec2 t;
+    for (int i = 0; i < 2; ++i) {
+        const double sigma = 2.0 * mu_volume * (s[i] - 1.0) + lambda_volume * trace_strain;
+        // Compressed directions (sigma < 0) would make the Jacobian indefinite: dropped.  A
+        // collapsed direction (s ~ 0) has no well-defined tension and is dropped too.
+        t[i] = (sigma > 0.0 && s[i] > 1e-6) ? sigma / s[i] : 0.0;
+    }
+    return Q * t.asDiagonal() * Q.transpose();
+}
+
 double MembraneEnergy::energy(const MatX3& x) const {
     const MatX3i& T = m_topology.triangles();
     double total = 0.0;
@@ -115,13 +135,16 @@ void MembraneEnergy::compute(const MatX3& x, std::vector<Vec3>& forces, std::vec
             const Mat32 P = k.R * (2.0 * mu * strain + lambda * strain.trace() * Mat2::Identity());
             for (int a = 0; a < 3; ++a) forces[3 * f + a] = -P * k.g[a];
             if (!blocks) continue;
-            // Warped linear stiffness: R [mu (g_a.g_b) I + mu g_b g_a^T + lambda g_a g_b^T] R^T.
+            // Warped linear stiffness R [mu (g_a.g_b) I + mu g_b g_a^T + lambda g_a g_b^T] R^T, plus
+            // the tension stiffness (g_a^T T+ g_b) I of the stretched directions.
+            const Mat2 tension = positive_tension(k.S, strain, mu, lambda);
             const double s = block_scale[f];
             for (int p = 0; p < kBlocksPerTriangle; ++p) {
                 const Vec2& ga = k.g[kPairs[p][0]];
                 const Vec2& gb = k.g[kPairs[p][1]];
                 const Mat2 K2 = mu * ga.dot(gb) * Mat2::Identity() + mu * gb * ga.transpose() + lambda * ga * gb.transpose();
-                (*blocks)[kBlocksPerTriangle * f + p] = s * (k.R * K2 * k.R.transpose());
+                const double geometric = ga.dot(tension * gb);
+                (*blocks)[kBlocksPerTriangle * f + p] = s * (k.R * K2 * k.R.transpose() + geometric * Mat3::Identity());
             }
         }
     });

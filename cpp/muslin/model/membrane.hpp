@@ -14,8 +14,9 @@ namespace muslin {
 ///     E = A h ( mu |S - I|^2 + lambda/2 tr(S - I)^2 ),   P = dE/dF / (A h) = R (2 mu (S-I) + lambda tr(S-I) I).
 /// The force -dE/dx is exact; rigid rotations give none.  The stiffness used by the linearized
 /// implicit step is the co-rotated ("warped") linear stiffness R K0 R^T, i.e. the Hessian with R
-/// frozen: symmetric positive semi-definite in every configuration, as the paper's single SPD
-/// solve per step needs, and equal to the exact Hessian at any rigidly moved rest state.
+/// frozen, plus the tension stiffness of stretched directions (positive_tension): symmetric positive
+/// semi-definite in every configuration, as the paper's single SPD solve per step needs, equal to
+/// the exact Hessian at any rigidly moved rest state, and to its out-of-plane part when stretched.
 class MembraneEnergy final {
 public:
     /// rest: #V x 3 rest positions (m); triangle_material[f] indexes `materials`.
@@ -44,6 +45,13 @@ private:
     std::vector<double> m_mu_volume;    ///< mu * A * h
     std::vector<double> m_lambda_volume;///< lambda * A * h
 };
+
+/// The tension (geometric) stiffness's 2x2 stress, projected to positive semi-definite: with F = R S
+/// and the rotated stress sigma = 2 mu (S - I) + lambda tr(S - I) I (times volume), T = S^-1 sigma
+/// keeps its stretched eigen-directions and drops the compressed ones.  Out of the sheet's plane the
+/// exact Hessian of a stretched triangle is (g_a^T T g_b) I, so adding it makes a taut sheet's
+/// transverse modes implicit; the projection keeps the step matrix SPD under compression.
+Mat2 positive_tension(const Mat2& S, const Mat2& strain, double mu_volume, double lambda_volume);
 
 /// Polar decomposition of a 3x2 deformation gradient, F = R S; robust for collapsed F.
 void polar_decomposition_3x2(const Mat32& F, Mat32& R, Mat2& S);
