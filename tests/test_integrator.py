@@ -158,3 +158,42 @@ def test_stats_report_phases_and_cg():
     assert s["solve"] <= s["step"]
     assert s["cg_iterations"] >= 1 and s["cg_converged"] and s["cg_residual"] <= 1e-5
     assert s["total_steps"] == sim.substeps and s["total_seconds"] >= s["step"]
+
+
+def max_speed_after(vertices, triangles, pinned, dt, seconds, material="cotton", threads=2):
+    sim = muslin.Simulator(muslin.Cloth(vertices, triangles, material, pinned=pinned), dt=dt,
+                           substeps=int(round(1 / 24 / dt)), threads=threads)
+    for _ in range(int(seconds * 24)):
+        sim.advance_frame()
+    return np.linalg.norm(sim.velocities(), axis=1).max()
+
+
+@pytest.mark.parametrize("n, dt, seconds", [(21, 1 / 240, 7), (41, 1 / 240, 7), (41, 1 / 48, 7), (81, 1 / 48, 7)],
+                         ids=["21x21-240Hz", "41x41-240Hz", "41x41-48Hz", "81x81-48Hz"])
+def test_sheet_hanging_from_two_corners_comes_to_rest(n, dt, seconds):
+    """A 1 m sheet held at two corners is stretched by its own weight; without the tension
+    stiffness in the step's Jacobian its transverse modes were integrated explicitly and it still
+    moved at 2-5 m/s after 20 s.  At rest means below 1 mm/s everywhere."""
+    V, T = grid_sheet(1.0, 1.0, n, n, origin=(0, 0, 1), plane="xy")
+    assert max_speed_after(V, T, [n * (n - 1), n * n - 1], dt, seconds) < 1e-3
+
+
+def test_demo_sheet_comes_to_rest():
+    """`muslin demo`'s 67x67 sheet (it moved at 8.3 m/s after 8 s before the tension stiffness)."""
+    from muslin.scenes import pinned_sheet
+    scene = pinned_sheet()
+    assert max_speed_after(scene["vertices"], scene["triangles"], scene["pinned"], 1 / 48, 7) < 1e-3
+
+
+@pytest.mark.parametrize("material", ["silk", "jersey"])
+def test_light_and_stretchy_fabrics_at_a_small_step_do_not_diverge(material):
+    """Silk and jersey at dt = 1/960: their diagonal blocks are small, which the old absolute
+    determinant check replaced by the identity, and both diverged (jersey to 1e70 m/s)."""
+    n = 41
+    V, T = grid_sheet(1.0, 1.0, n, n, origin=(0, 0, 1), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, T, material, pinned=[n * (n - 1), n * n - 1]), dt=1 / 960, substeps=40,
+                           threads=2)
+    for _ in range(24):
+        sim.advance_frame()
+        assert sim.stats()["cg_converged"]
+    assert np.linalg.norm(sim.velocities(), axis=1).max() < 3.0  # a 1 m sheet swinging, not exploding
