@@ -114,6 +114,7 @@ _SETTINGS = {
     "partitions": (("partitions",), int),
     "preconditioner": (("preconditioner",), str),
     "ssor_omega": (("ssor_omega",), float),
+    "max_speed_m_s": (("max_speed_m_s",), float),
     "contact_stiffness": (("collision", "penalty_stiffness"), float),
     "impulse_iterations": (("collision", "impulse_iterations"), int),
     "self_collision": (("self_collision", "enabled"), bool),
@@ -189,6 +190,10 @@ class Simulator:
     preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "block_jacobi" or
     "global_ssor" (serial, for comparison); ssor_omega: SSOR relaxation in (0, 2);
     precision: matrix storage, "float32" (default) or "float64" (vectors are always float64).
+    max_speed_m_s: a free (unpinned) vertex faster than this (default 1000 m/s, far beyond any
+    cloth motion; a diverging step passes it within a few steps) stops the simulation with
+    :class:`SimulationError`, as does a non-finite state or a linear solve that does not reach
+    cg_tolerance (true residual) even after a retry with four times cg_max_iterations.
     colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the
     implicit step, then CCD stopping impulses with friction and a fail-safe; see docs).
     contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
@@ -213,6 +218,7 @@ class Simulator:
                  cg_tolerance: float = default_setting("cg_tolerance"), cg_max_iterations: int = default_setting("cg_max_iterations"),
                  partitions: int = default_setting("partitions"), preconditioner: str = default_setting("preconditioner"),
                  ssor_omega: float = default_setting("ssor_omega"),
+                 max_speed_m_s: float = default_setting("max_speed_m_s"),
                  precision: str = "float32" if _DEFAULTS.single_precision else "float64",
                  colliders: Sequence[Collider] = (), contact_stiffness: float = default_setting("contact_stiffness"),
                  impulse_iterations: int = default_setting("impulse_iterations"),
@@ -238,7 +244,7 @@ class Simulator:
             raise ValueError(f"precision must be 'float32' or 'float64'; got '{precision}'")
         values = dict(dt=dt, substeps=substeps, threads=threads, air_drag=air_drag, cg_tolerance=cg_tolerance,
                       cg_max_iterations=cg_max_iterations, partitions=partitions, preconditioner=preconditioner,
-                      ssor_omega=ssor_omega, contact_stiffness=contact_stiffness,
+                      ssor_omega=ssor_omega, max_speed_m_s=max_speed_m_s, contact_stiffness=contact_stiffness,
                       impulse_iterations=impulse_iterations, self_collision=self_collision,
                       self_contact_distance_m=self_contact_distance_m,
                       self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,

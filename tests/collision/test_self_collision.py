@@ -95,9 +95,9 @@ def test_ribbon_piling_up_on_the_floor_never_intersects_itself():
 def test_self_collision_is_thread_independent():
     V, F = ribbon()
     one, two = [], []
-    sim, _ = run(V, F, frames=8, threads=1, record=one)
+    sim, _ = run(V, F, frames=12, threads=1, record=one)
     assert sim.stats()["total_self_contacts"] > 0 and sim.stats()["total_self_impacts"] > 0
-    run(V, F, frames=8, threads=2, record=two)
+    run(V, F, frames=12, threads=2, record=two)
     for a, b in zip(one, two):
         assert np.array_equal(a, b)
 
@@ -163,7 +163,7 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=True,
                            colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.3)])
-    for _ in range(16):
+    for _ in range(36):  # the folds close from about frame 28
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0
     assert sim.stats()["total_self_impacts"] > 0

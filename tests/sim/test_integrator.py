@@ -148,6 +148,49 @@ def test_unstable_state_raises_simulation_error_naming_frame_and_step():
     assert sim.step_count == 5
 
 
+def test_runaway_motion_raises_simulation_error_before_it_turns_non_finite():
+    """A free vertex beyond max_speed_m_s is a blown-up step, not a state to keep integrating
+    (jersey once reached 1e70 m/s without an error: only inf/NaN were caught)."""
+    V, T = small_sheet(5)
+    sim = make_sim(V, T, substeps=4, max_speed_m_s=50.0)
+    sim.advance_frame()
+    good = sim.positions().copy()
+    velocities = np.zeros((len(V), 3))
+    velocities[7] = [0.0, 0.0, 1e4]
+    sim._engine.overwrite_positions_velocities_for_tests(good, velocities)
+    with pytest.raises(muslin.SimulationError, match=r"frame 2, step 5 .*vertex 7 moves at .* m/s, beyond max_speed_m_s"):
+        sim.step()
+    np.testing.assert_array_equal(sim.positions(), good)
+
+
+def test_fast_pins_are_not_runaway_motion():
+    """Pinned vertices move as their targets say: a fully pinned sheet carried at 120 m/s is allowed."""
+    V, T = small_sheet(5)
+    everything = np.arange(len(V))
+    sim = make_sim(V, T, pinned=everything, substeps=2, max_speed_m_s=100.0)
+    sim.advance_frame(pin_targets=V + [0.0, 0.0, 1.0])
+    assert np.linalg.norm(sim.velocities(), axis=1).min() > 100.0
+
+
+def test_a_solve_that_does_not_converge_raises_naming_frame_step_and_residual():
+    """cg_max_iterations=1 used to leave the cloth at a wrong step with only a stats flag."""
+    V, T = small_sheet(20)
+    sim = make_sim(V, T, pinned=[0, 19], substeps=2, cg_max_iterations=1, cg_tolerance=1e-10)
+    with pytest.raises(muslin.SimulationError, match=r"did not converge at frame 1, step 1 .*relative residual"):
+        sim.step()
+    np.testing.assert_array_equal(sim.positions(), V)
+    assert sim.step_count == 0
+
+
+def test_a_converged_step_meets_the_tolerance_in_the_true_residual():
+    V, T = small_sheet(12)
+    sim = make_sim(V, T, "silk", pinned=[0, 11], dt=1 / 960, substeps=4, cg_tolerance=1e-6)
+    for _ in range(3):
+        sim.advance_frame()
+        stats = sim.stats()
+        assert stats["cg_converged"] and stats["cg_residual"] <= 1e-6
+
+
 def test_stats_report_phases_and_cg():
     V, T = small_sheet(8)
     sim = make_sim(V, T, pinned=[0])

@@ -22,6 +22,8 @@ void SimulatorParams::validate() const {
     if (partitions < 0 || partitions > 65536)
         fail("partitions must be 0 (automatic) or a positive count up to 65536; got " + std::to_string(partitions));
     if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
+    if (!(std::isfinite(max_speed_m_s) && max_speed_m_s > 0.0))
+        fail("max_speed_m_s must be a positive speed in m/s (default 1000); got " + std::to_string(max_speed_m_s));
     collision.validate();
     self_collision.validate();
 }
@@ -147,13 +149,28 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, c
     stats.assembly = assembly.assembly;
     {
         ScopedTimer t(stats.pc_setup);
-        setup_preconditioner(M, A, m_par);
+        try {
+            setup_preconditioner(M, A, m_par);
+        } catch (const NonSpdBlockError& error) {
+            const Index vertex = m_system->decomposition().old_of_new()[error.row()];
+            throw SimulationError("the step matrix is not positive definite at " + step_label() + ": the 3x3 block of " +
+                                  vertex_label(vertex) + " is not SPD (zero or negative mass, or a broken "
+                                  "contact term); the state was left at the last good step.");
+        }
     }
     PcgTimers pcg_timers;
     PcgResult result;
     {
         ScopedTimer t(stats.solve);
         result = pcg(A, M, m_b, m_dv, m_free_mask, m_params.cg, m_par, pcg_timers);
+        if (!result.converged) {
+            // One retry from where CG stopped, with four times the iterations: a hard step (a new
+            // contact, a fast pin) may need more than the usual budget.  Never a silently wrong step.
+            PcgSettings retry = m_params.cg;
+            retry.max_iterations = 4 * m_params.cg.max_iterations;
+            const PcgResult second = pcg(A, M, m_b, m_dv, m_free_mask, retry, m_par, pcg_timers);
+            result = {result.iterations + second.iterations, second.relative_residual, second.converged};
+        }
     }
     stats.pc_apply = pcg_timers.pc_apply;
     stats.spmv = pcg_timers.spmv;
@@ -161,19 +178,36 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, c
     return result;
 }
 
-void Simulator::check_finite(const MatX3& x, const MatX3& v) const {
+std::string Simulator::step_label() const {
+    std::ostringstream label;
+    label << "frame " << (m_step_count / m_params.substeps + 1) << ", step " << (m_step_count + 1) << " (substep "
+          << (m_step_count % m_params.substeps + 1) << " of " << m_params.substeps << ")";
+    return label.str();
+}
+
+std::string Simulator::vertex_label(Index i) const {
+    Index cloth = 0;
+    while (cloth + 1 < m_model->num_cloths() && i >= m_model->offset(cloth + 1)) ++cloth;
+    return "cloth '" + m_model->name(cloth) + "' vertex " + std::to_string(i - m_model->offset(cloth));
+}
+
+void Simulator::check_state(const MatX3& x, const MatX3& v) const {
+    static const char* kAdvice =
+        " The state was left at the last good step; try more substeps (smaller dt), a tighter cg_tolerance "
+        "or a less extreme material.";
+    const double max_speed2 = m_params.max_speed_m_s * m_params.max_speed_m_s;
+    const auto& free = m_model->free_mask();
     for (Index i = 0; i < x.rows(); ++i) {
-        if (x.row(i).allFinite() && v.row(i).allFinite()) continue;
-        Index cloth = 0;
-        while (cloth + 1 < m_model->num_cloths() && i >= m_model->offset(cloth + 1)) ++cloth;
-        const long step = m_step_count + 1;
-        std::ostringstream msg;
-        msg << "simulation became unstable at frame " << (m_step_count / m_params.substeps + 1) << ", step " << step
-            << " (substep " << (m_step_count % m_params.substeps + 1) << " of " << m_params.substeps
-            << "): cloth '" << m_model->name(cloth) << "' vertex " << (i - m_model->offset(cloth))
-            << " has a non-finite position or velocity. The state was left at the last good step; "
-               "try more substeps (smaller dt), a tighter cg_tolerance or a less extreme material.";
-        throw SimulationError(msg.str());
+        if (!x.row(i).allFinite() || !v.row(i).allFinite())
+            throw SimulationError("simulation became unstable at " + step_label() + ": " + vertex_label(i) +
+                                  " has a non-finite position or velocity." + kAdvice);
+        // Pinned vertices move as their targets say, however fast; a free vertex this fast has blown up.
+        if (free[i] && v.row(i).squaredNorm() > max_speed2) {
+            std::ostringstream msg;
+            msg << "simulation became unstable at " << step_label() << ": " << vertex_label(i) << " moves at "
+                << v.row(i).norm() << " m/s, beyond max_speed_m_s = " << m_params.max_speed_m_s << "." << kAdvice;
+            throw SimulationError(msg.str());
+        }
     }
 }
 
@@ -214,6 +248,16 @@ void Simulator::solve_velocity_change(StepStats& stats) {
     stats.cg_iterations = result.iterations;
     stats.cg_residual = result.relative_residual;
     stats.cg_converged = result.converged;
+    // A non-finite residual comes from a non-finite state, which check_state names by vertex.
+    if (!result.converged && std::isfinite(result.relative_residual)) {
+        std::ostringstream msg;
+        msg << "the linear solve did not converge at " << step_label() << ": relative residual "
+            << result.relative_residual << " after " << result.iterations << " CG iterations (tolerance "
+            << m_params.cg.tolerance << ", limit " << m_params.cg.max_iterations
+            << " plus a retry of 4x). The state was left at the last good step; raise cg_max_iterations, "
+               "use more substeps (smaller dt) or a looser cg_tolerance.";
+        throw SimulationError(msg.str());
+    }
 }
 
 void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const {
@@ -279,7 +323,7 @@ void Simulator::step(const MatX3* pin_targets) {
         MatX3 x1, v1;
         integrate(pin_targets, x1, v1);
         resolve_collisions(x1, v1, stats.collision);
-        check_finite(x1, v1);
+        check_state(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
         m_v = v1;

@@ -33,6 +33,7 @@ public:
       "'ssor' (per-domain block SSOR, paper sec. 4.3), 'block_jacobi' or 'global_ssor'")                       \
     X(double, ssor_omega, 1.0, "SSOR relaxation, in (0, 2)")                                                   \
     X(bool, single_precision, true, "matrix storage float32 (vectors and reductions stay double)")             \
+    X(double, max_speed_m_s, 1000.0, "a free vertex faster than this is a blown-up step (SimulationError)")     \
     X(CollisionSettings, collision, CollisionSettings(), "cloth-vs-collider response (used only with colliders)") \
     X(SelfCollisionSettings, self_collision, SelfCollisionSettings(), "cloth-cloth response")
 
@@ -160,7 +161,12 @@ private:
     void resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll);
     /// Collider stopping impulses, then the collider fail-safe if an impact remains.
     void resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll);
-    void check_finite(const MatX3& x, const MatX3& v) const;
+    /// Throws SimulationError for a non-finite state or a free vertex beyond max_speed_m_s.
+    void check_state(const MatX3& x, const MatX3& v) const;
+    /// "frame F, step S (substep k of n)" of the step being taken, for error messages.
+    std::string step_label() const;
+    /// Cloth name and local index of model vertex i, e.g. "cloth 'skirt' vertex 12".
+    std::string vertex_label(Index i) const;
 
     template <typename Real>
     PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats);
