@@ -120,7 +120,8 @@ double MembraneEnergy::energy(const MatX3& x) const {
 }
 
 void MembraneEnergy::compute(const MatX3& x, std::vector<Vec3>& forces, std::vector<Mat3>* blocks,
-                             const std::vector<double>& block_scale, const Parallelism& par) const {
+                             const std::vector<double>& block_scale, double tension_scale,
+                             const Parallelism& par) const {
     const MatX3i& T = m_topology.triangles();
     const Index nf = num_triangles();
     forces.resize(3 * static_cast<size_t>(nf));
@@ -143,8 +144,8 @@ void MembraneEnergy::compute(const MatX3& x, std::vector<Vec3>& forces, std::vec
                 const Vec2& ga = k.g[kPairs[p][0]];
                 const Vec2& gb = k.g[kPairs[p][1]];
                 const Mat2 K2 = mu * ga.dot(gb) * Mat2::Identity() + mu * gb * ga.transpose() + lambda * ga * gb.transpose();
-                const double geometric = ga.dot(tension * gb);
-                (*blocks)[kBlocksPerTriangle * f + p] = s * (k.R * K2 * k.R.transpose() + geometric * Mat3::Identity());
+                const double geometric = tension_scale * ga.dot(tension * gb);
+                (*blocks)[kBlocksPerTriangle * f + p] = s * (k.R * K2 * k.R.transpose()) + geometric * Mat3::Identity();
             }
         }
     });

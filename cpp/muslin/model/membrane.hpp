@@ -33,10 +33,13 @@ public:
     static constexpr int kBlocksPerTriangle = 6;
 
     /// Per-triangle forces (3 per triangle, triangle-major) and, if `blocks` is not null, the six
-    /// 3x3 stiffness blocks (upper local triangle, order above) of each triangle scaled by
-    /// `block_scale[f]` (the integrator's per-element factor).  Parallel over triangles.
+    /// 3x3 stiffness blocks (upper local triangle, order above) of each triangle: the warped linear
+    /// part scaled by `block_scale[f]` (the integrator's h + beta_e), the tension part by
+    /// `tension_scale` (h alone: stiffness-proportional damping acts on the material's strain rate,
+    /// and the tension stiffness is not zero on rigid rotations, so damping it would brake a
+    /// stretched cloth's rigid swinging).  Parallel over triangles.
     void compute(const MatX3& x, std::vector<Vec3>& forces, std::vector<Mat3>* blocks,
-                 const std::vector<double>& block_scale, const Parallelism& par) const;
+                 const std::vector<double>& block_scale, double tension_scale, const Parallelism& par) const;
 
 private:
     const Topology& m_topology;

@@ -92,8 +92,9 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
 }
 
 void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& scale,
-                                                 const Parallelism& par) {
-    m_model.membrane().compute(x, m_element_forces, with_blocks ? &m_element_blocks : nullptr, scale, par);
+                                                 double tension_scale, const Parallelism& par) {
+    m_model.membrane().compute(x, m_element_forces, with_blocks ? &m_element_blocks : nullptr, scale, tension_scale,
+                               par);
     const BendingEnergy& bending = m_model.bending();
     const size_t offset = 3 * size_t(m_model.topology().num_triangles());
     m_element_forces.resize(offset + 4 * bending.hinges().size());
@@ -138,7 +139,7 @@ void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3&
     const auto& old_of_new = decomposition().old_of_new();
     {
         ScopedTimer t(timers.forces);
-        compute_element_forces(x0, true, m_triangle_scale, par);
+        compute_element_forces(x0, true, m_triangle_scale, m_dt, par);
         gather_forces(m_force, par);
     }
     ScopedTimer t(timers.assembly);
@@ -195,14 +196,14 @@ void ImplicitEulerSystem::add_diagonal_terms(const std::vector<DiagonalTerm>& te
 }
 
 MatX3 ImplicitEulerSystem::elastic_forces(const MatX3& x, const Parallelism& par) {
-    compute_element_forces(x, false, m_unit_scale, par);
+    compute_element_forces(x, false, m_unit_scale, 1.0, par);
     MatX3 f;
     gather_forces(f, par);
     return f;
 }
 
 Eigen::MatrixXd ImplicitEulerSystem::stiffness_dense(const MatX3& x, const Parallelism& par) {
-    compute_element_forces(x, true, m_unit_scale, par);
+    compute_element_forces(x, true, m_unit_scale, 1.0, par);
     PartitionedMatrix<double> K(m_pattern);
     gather_stiffness(m_bending_values, K, par);
     const Eigen::MatrixXd solver_order = K.to_dense();

@@ -16,9 +16,10 @@ struct AssemblyTimers {
 
 /// Linearized implicit Euler (Baraff & Witkin 1998; paper sec. 3.1, eq. 1), one linear solve:
 ///
-///     [ M + h D + h K~ ] dv = h ( f_el(x0) + M g - D v0 - K~ v0 ),     K~ = sum_e (h + beta_e) H_e
+///     [ M + h D + h K~ ] dv = h ( f_el(x0) + M g - D v0 - K~ v0 ),     K~ = sum_e (h + beta_e) H_e + h G
 ///
-/// with H_e the element stiffness (membrane: co-rotated, refilled each step; bending: constant),
+/// with H_e the element stiffness (membrane: co-rotated, refilled each step; bending: constant), G
+/// the membrane's tension stiffness (undamped: see MembraneEnergy::compute),
 /// beta_e the material's stiffness-proportional damping, D = c_drag * diag(vertex area) linear air
 /// drag and M the lumped mass.  Then v1 = v0 + dv, x1 = x0 + h v1.
 ///
@@ -54,7 +55,7 @@ private:
         bool transposed;  ///< the element's (a, b) block lands in its slot as (b, a)
     };
     void compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& block_scale,
-                                const Parallelism& par);
+                                double tension_scale, const Parallelism& par);
     void gather_forces(MatX3& f, const Parallelism& par) const;
     void gather_stiffness(const std::vector<double>& bending_values, PartitionedMatrix<double>& K,
                           const Parallelism& par) const;
