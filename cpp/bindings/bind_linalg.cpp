@@ -1,4 +1,8 @@
 #include "bindings.hpp"
+#include <chrono>
+#include <variant>
+
+#include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/block_inverse.hpp"
 #include "muslin/linalg/direct_solve.hpp"
 #include "muslin/linalg/pcg.hpp"
@@ -20,6 +24,100 @@ py::tuple run_pcg(const PartitionedMatrix<Real>& A, const VecX& b, VecX x, const
         r = pcg(A, M, b, x, mask, PcgSettings{tolerance, max_iterations}, par, timers);
     }
     return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
+}
+
+/// The AMG hierarchy and the matrix it preconditions, in either storage precision (tests, benchmarks).
+class PyAmg {
+public:
+    PyAmg(const PartitionedMatrix<double>& A, const std::vector<bool>& free_mask, const MatX3& positions_user,
+          bool single_precision, const AmgSettings& settings)
+        : m_mask(free_mask.begin(), free_mask.end()) {
+        const Index n = A.num_rows();
+        if (Index(m_mask.size()) != n || positions_user.rows() != n)
+            throw std::invalid_argument("AmgPreconditioner: free_mask and positions need num_rows entries");
+        const auto& old_of_new = A.pattern().decomposition().old_of_new();
+        MatX3 positions(n, 3);
+        for (Index i = 0; i < n; ++i) positions.row(i) = positions_user.row(old_of_new[i]);
+        const auto start = std::chrono::steady_clock::now();
+        py::gil_scoped_release release;
+        if (single_precision) {
+            m_float = std::make_unique<PartitionedMatrix<float>>(A);
+            m_float_amg = std::make_unique<AmgPreconditioner<float>>(*m_float, m_mask, positions, settings);
+        } else {
+            m_double = std::make_unique<PartitionedMatrix<double>>(A);
+            m_double_amg = std::make_unique<AmgPreconditioner<double>>(*m_double, m_mask, positions, settings);
+        }
+        m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+
+    template <typename F>
+    auto visit(F&& f) const {
+        return m_double_amg ? f(*m_double, *m_double_amg) : f(*m_float, *m_float_amg);
+    }
+
+    void refresh(const PartitionedMatrix<double>& A) {
+        const auto start = std::chrono::steady_clock::now();
+        py::gil_scoped_release release;
+        if (m_double_amg) {
+            *m_double = A;
+            m_double_amg->refresh_values(*m_double);
+        } else {
+            *m_float = PartitionedMatrix<float>(A);
+            m_float_amg->refresh_values(*m_float);
+        }
+        m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+
+    VecX apply(const VecX& r, int threads) const {
+        return visit([&](const auto& A, const auto& M) {
+            if (r.size() != 3 * A.num_rows()) throw std::invalid_argument("apply: r needs 3 * num_rows entries");
+            VecX z = VecX::Zero(r.size());
+            py::gil_scoped_release release;
+            run_team(Parallelism{threads}, M.num_parts(), [&](const Team& team) { M.apply(team, r, z); });
+            return z;
+        });
+    }
+
+    py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads) const {
+        return visit([&](const auto& A, const auto& M) {
+            if (b.size() != 3 * A.num_rows() || x.size() != b.size())
+                throw std::invalid_argument("solve: b and x0 need 3 * num_rows entries");
+            PcgTimers timers;
+            PcgResult r;
+            {
+                py::gil_scoped_release release;
+                r = pcg_preconditioned(A, M, b, x, m_mask, PcgSettings{tolerance, max_iterations}, Parallelism{threads},
+                                       timers);
+            }
+            return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
+        });
+    }
+
+    double setup_seconds() const { return m_setup_seconds; }
+
+private:
+    std::vector<char> m_mask;
+    std::unique_ptr<PartitionedMatrix<double>> m_double;
+    std::unique_ptr<PartitionedMatrix<float>> m_float;
+    std::unique_ptr<AmgPreconditioner<double>> m_double_amg;
+    std::unique_ptr<AmgPreconditioner<float>> m_float_amg;
+    double m_setup_seconds = 0.0;
+};
+
+template <typename M>
+int check_level(const M& amg, int l, bool needs_coarser = false) {
+    if (l < 0 || l >= amg.num_levels() - (needs_coarser ? 1 : 0)) throw py::index_error("AMG level out of range");
+    return l;
+}
+
+AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps) {
+    AmgSettings s;
+    s.strength_threshold = strength_threshold;
+    s.max_levels = max_levels;
+    s.coarse_dofs = coarse_dofs;
+    s.sweeps = sweeps;
+    if (sweeps < 1 || max_levels < 1) throw std::invalid_argument("AMG: sweeps and max_levels must be >= 1");
+    return s;
 }
 
 }  // namespace
@@ -81,6 +179,77 @@ void define_linalg(py::module_& m) {
           py::arg("omega") = 1.0, py::arg("single_precision") = false, py::arg("tolerance") = 1e-8,
           py::arg("max_iterations") = 10000, py::arg("threads") = 1,
           "Partitioned PCG with constraint filtering; returns (x, iterations, relative residual, converged).");
+    py::class_<PyAmg>(m, "AmgPreconditioner",
+                      "Smoothed-aggregation AMG V-cycle of the constraint-filtered matrix (tests, benchmarks).")
+        .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
+                         bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
+                         int sweeps) {
+                 return new PyAmg(A, free_mask, positions, single_precision,
+                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps));
+             }),
+             py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
+             py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
+             py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
+             py::arg("sweeps") = AmgSettings{}.sweeps,
+             "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3).")
+        .def("refresh", &PyAmg::refresh, py::arg("A"), "New values for a matrix of the same pattern.")
+        .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
+        .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
+             py::arg("max_iterations") = 1000, py::arg("threads") = 1,
+             "AMG-preconditioned CG on the matrix of the setup: (x, iterations, relative residual, converged).")
+        .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
+        .def_property_readonly("num_levels", [](const PyAmg& h) {
+            return h.visit([](const auto&, const auto& M) { return M.num_levels(); });
+        })
+        .def("level_rows", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
+        }, py::arg("level"), "Block rows (3 dofs each) of level l; a coarse node is two block rows.")
+        .def("level_part_begin", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
+        }, py::arg("level"), "Block-row ranges of the parts on level l.")
+        .def("level_dense", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).to_dense(); });
+        }, py::arg("level"), "Dense operator of level l (level 0: the filtered matrix, solver order).")
+        .def("aggregates", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) {
+                return M.aggregation(check_level(M, l, true)).aggregate_of_node;
+            });
+        }, py::arg("level"), "Aggregate of each node of level l (-1: constrained).")
+        .def("aggregate_part_begin", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.aggregation(check_level(M, l, true)).part_begin; });
+        }, py::arg("level"), "Aggregates of part p: [begin[p], begin[p+1]).")
+        .def("near_nullspace", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.near_nullspace(check_level(M, l)); });
+        }, py::arg("level"), "Near-nullspace B of level l (3 rows x 6).")
+        .def("tentative_prolongator", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) {
+                return Eigen::MatrixXd(M.tentative_prolongator(check_level(M, l, true)));
+            });
+        }, py::arg("level"), "Dense tentative prolongator from level l + 1 to level l (small tests).")
+        .def("prolongator", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return Eigen::MatrixXd(M.prolongator(check_level(M, l, true))); });
+        }, py::arg("level"), "Dense smoothed prolongator from level l + 1 to level l (small tests).")
+        .def("omega", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.omega(check_level(M, l, true)); });
+        }, py::arg("level"), "Prolongator smoothing weight 4 / (3 rho(D^-1 A)) of level l.");
+
+    m.def("amg_pcg",
+          [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask, const MatX3& positions,
+             double tolerance, int max_iterations, bool single_precision, int threads, double strength_threshold,
+             int max_levels, Index coarse_dofs, int sweeps) {
+              if (b.size() != 3 * A.num_rows() || x0.size() != b.size() || Index(free_mask.size()) != A.num_rows())
+                  throw std::invalid_argument("amg_pcg: b and x0 need 3 * num_rows entries and free_mask num_rows");
+              PyAmg amg(A, free_mask, positions, single_precision,
+                        amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps));
+              return amg.solve(b, x0, tolerance, max_iterations, threads);
+          },
+          py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("free_mask"), py::arg("positions"),
+          py::arg("tolerance") = 1e-8, py::arg("max_iterations") = 1000, py::arg("single_precision") = false,
+          py::arg("threads") = 1, py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
+          py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
+          py::arg("sweeps") = AmgSettings{}.sweeps,
+          "PCG preconditioned by the smoothed-aggregation AMG V-cycle, with constraint filtering; returns "
+          "(x, iterations, relative residual, converged).");
     m.def("invert_spd_block",
           [](const Mat3& block) {
               Mat3 inverse;

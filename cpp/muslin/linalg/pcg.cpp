@@ -1,7 +1,9 @@
 #include "muslin/linalg/pcg.hpp"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace muslin {
 
@@ -221,11 +223,155 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
     return result;
 }
 
+template <typename Real>
+PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPreconditioner& M, const VecX& b, VecX& x,
+                             const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
+                             PcgTimers& timers) {
+    const DomainDecomposition& dd = A.pattern().decomposition();
+    const Index num_parts = dd.num_parts();
+    if (M.num_parts() != num_parts) throw std::invalid_argument("pcg_preconditioned: preconditioner has other parts");
+    const Index n = static_cast<Index>(b.size());
+    VecX r(n), z(n), p(n), q(n);
+    // One array per reduced quantity (see pcg()).
+    std::vector<double> partial_bb(num_parts), partial_rr(num_parts), partial_rz(num_parts), partial_pq(num_parts),
+        partial_rr_rec(num_parts);
+    PcgResult result;
+    const double tol2 = settings.tolerance * settings.tolerance;
+
+    run_team(par, num_parts, [&](const Team& team) {
+        const auto [part_first, part_last] = team.share(num_parts);
+        PhaseClock clock(team.thread() == 0);
+        auto for_parts = [&](auto&& body) {
+            for (Index part = part_first; part < part_last; ++part) body(part, dd.part_begin(part), dd.part_end(part));
+        };
+        auto true_residual = [&]() {  // r = S (b - A x); needs x complete
+            for_parts([&](Index part, Index begin, Index end) {
+                A.multiply_part(part, x, q);
+                double rr = 0.0;
+                for (Index i = begin; i < end; ++i) {
+                    if (!free_mask[i]) {
+                        r.segment<3>(3 * i).setZero();
+                        continue;
+                    }
+                    r.segment<3>(3 * i) = b.segment<3>(3 * i) - q.segment<3>(3 * i);
+                    rr += r.segment<3>(3 * i).squaredNorm();
+                }
+                partial_rr[part] = rr;
+            });
+            team.barrier();
+            return sum_in_part_order(partial_rr);
+        };
+        auto precondition = [&]() {  // z = M^-1 r, rz = r^T z
+            M.apply(team, r, z);
+            clock.lap(timers.pc_apply);
+            for_parts([&](Index part, Index begin, Index end) {
+                double rz = 0.0;
+                for (Index i = begin; i < end; ++i) {
+                    if (!free_mask[i]) z.segment<3>(3 * i).setZero();
+                    rz += r.segment<3>(3 * i).dot(z.segment<3>(3 * i));
+                }
+                partial_rz[part] = rz;
+            });
+            team.barrier();
+            return sum_in_part_order(partial_rz);
+        };
+
+        for_parts([&](Index part, Index begin, Index end) {
+            double bb = 0.0;
+            for (Index i = begin; i < end; ++i)
+                if (free_mask[i]) bb += b.segment<3>(3 * i).squaredNorm();
+            partial_bb[part] = bb;
+        });
+        double rr = true_residual();
+        const double bb = sum_in_part_order(partial_bb);
+        const double b_norm2 = bb > 0.0 ? bb : 1.0;
+        constexpr int kMaxRestarts = 8;
+        double stop = tol2 * b_norm2;
+        clock.lap(timers.spmv);
+
+        int k = 0;
+        bool converged = false;
+        for (int attempt = 0;; ++attempt) {
+            bool breakdown = false;
+            double rr_rec = rr;
+            if (rr_rec > stop && k < settings.max_iterations) {
+                double rz = precondition();
+                for_parts([&](Index, Index begin, Index end) {
+                    p.segment(3 * begin, 3 * (end - begin)) = z.segment(3 * begin, 3 * (end - begin));
+                });
+                team.barrier();  // the product reads p on neighbouring parts
+                clock.lap(timers.vector_ops);
+                while (k < settings.max_iterations) {
+                    ++k;
+                    // q = S A p (p is zero on constrained rows)
+                    for_parts([&](Index part, Index begin, Index end) {
+                        A.multiply_part(part, p, q);
+                        double pq = 0.0;
+                        for (Index i = begin; i < end; ++i) {
+                            if (!free_mask[i]) q.segment<3>(3 * i).setZero();
+                            pq += p.segment<3>(3 * i).dot(q.segment<3>(3 * i));
+                        }
+                        partial_pq[part] = pq;
+                    });
+                    team.barrier();
+                    const double pq = sum_in_part_order(partial_pq);
+                    clock.lap(timers.spmv);
+                    if (!(pq > 0.0) || !(rz > 0.0)) {  // not SPD (matrix or preconditioner): a status
+                        breakdown = true;
+                        break;
+                    }
+                    const double alpha = rz / pq;
+                    for_parts([&](Index part, Index begin, Index end) {
+                        double s = 0.0;
+                        for (Index i = begin; i < end; ++i) {
+                            x.segment<3>(3 * i) += alpha * p.segment<3>(3 * i);
+                            r.segment<3>(3 * i) -= alpha * q.segment<3>(3 * i);
+                            s += r.segment<3>(3 * i).squaredNorm();
+                        }
+                        partial_rr_rec[part] = s;
+                    });
+                    team.barrier();
+                    rr_rec = sum_in_part_order(partial_rr_rec);
+                    clock.lap(timers.vector_ops);
+                    if (rr_rec <= stop) break;
+                    const double rz_new = precondition();
+                    const double beta = rz_new / rz;
+                    rz = rz_new;
+                    for_parts([&](Index, Index begin, Index end) {
+                        for (Index i = begin; i < end; ++i)
+                            p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i);
+                    });
+                    team.barrier();
+                    clock.lap(timers.vector_ops);
+                }
+            }
+            team.barrier();  // x complete
+            rr = true_residual();
+            clock.lap(timers.spmv);
+            const double relative2 = rr / b_norm2;
+            if (relative2 <= tol2) {
+                converged = true;
+                break;
+            }
+            if (breakdown || k >= settings.max_iterations || attempt >= kMaxRestarts) break;
+            stop *= std::max(1e-8, 0.25 * tol2 / relative2);
+        }
+        if (team.thread() == 0) result = {k, std::sqrt(rr / b_norm2), converged};
+    });
+    return result;
+}
+
 template void setup_preconditioner<float>(SsorSplitting<float>&, const PartitionedMatrix<float>&, const Parallelism&);
 template void setup_preconditioner<double>(SsorSplitting<double>&, const PartitionedMatrix<double>&, const Parallelism&);
 template PcgResult pcg<float>(const PartitionedMatrix<float>&, const SsorSplitting<float>&, const VecX&, VecX&,
                               const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
 template PcgResult pcg<double>(const PartitionedMatrix<double>&, const SsorSplitting<double>&, const VecX&, VecX&,
                                const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
+template PcgResult pcg_preconditioned<float>(const PartitionedMatrix<float>&, const TeamPreconditioner&, const VecX&,
+                                             VecX&, const std::vector<char>&, const PcgSettings&, const Parallelism&,
+                                             PcgTimers&);
+template PcgResult pcg_preconditioned<double>(const PartitionedMatrix<double>&, const TeamPreconditioner&, const VecX&,
+                                              VecX&, const std::vector<char>&, const PcgSettings&, const Parallelism&,
+                                              PcgTimers&);
 
 }  // namespace muslin

@@ -42,4 +42,27 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
               PcgTimers& timers);
 
+/// A symmetric positive definite preconditioner applied in standard form, z = M^-1 r, by a whole
+/// team (every thread calls apply; it synchronises inside as it needs).  Rows outside a thread's
+/// parts may be read only after a barrier; on return each thread's parts' rows of z are written
+/// and the caller synchronises before reading other parts' rows.
+class TeamPreconditioner {
+public:
+    virtual ~TeamPreconditioner() = default;
+    virtual void apply(const Team& team, const VecX& r, VecX& z) const = 0;
+    /// The parts it splits among the team (the matrix's METIS parts).
+    virtual Index num_parts() const = 0;
+};
+
+/// Preconditioned conjugate gradients with a general SPD preconditioner in standard form
+/// (z = M^-1 r), the same conventions as pcg(): Baraff-Witkin filtering (constrained vertices keep
+/// x's entry value; x is the initial guess), one team for the whole solve, per-part partial sums
+/// reduced in part order (bit-identical for any thread count).  CG stops when the recurrence
+/// residual meets ||r|| <= tolerance ||S b||; "converged" means the true residual ||S (b - A x)||
+/// does, and CG restarts from the true residual (target tightened by the miss) when they disagree.
+template <typename Real>
+PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPreconditioner& M, const VecX& b, VecX& x,
+                             const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
+                             PcgTimers& timers);
+
 }  // namespace muslin

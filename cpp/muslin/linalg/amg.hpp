@@ -1,0 +1,138 @@
+#pragma once
+#include <Eigen/Cholesky>
+#include <Eigen/SparseCore>
+#include <memory>
+#include <vector>
+
+#include "muslin/common/parallel.hpp"
+#include "muslin/linalg/amg_aggregation.hpp"
+#include "muslin/linalg/partitioned_matrix.hpp"
+#include "muslin/linalg/pcg.hpp"
+
+namespace muslin {
+
+using AmgSparse = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+/// One level's operator: symmetric 3x3-block matrix with both triangles stored, rows grouped by the
+/// METIS part (the parts of the fine level; aggregates never cross them).  Row i holds its
+/// in-part blocks [row_begin[i], loc_end[i]) (the diagonal first: Aloc) then its blocks to other
+/// parts [loc_end[i], row_begin[i + 1]) (Aext), columns ascending within each group.
+template <typename Real>
+struct AmgLevelMatrix {
+    Index num_rows = 0;
+    std::vector<Index> part_begin;  ///< block rows of part p: [part_begin[p], part_begin[p + 1])
+    std::vector<Index> row_begin, loc_end, cols;
+    std::vector<Real> values;        ///< 9 per block, row-major
+    Index num_parts() const { return static_cast<Index>(part_begin.size()) - 1; }
+    Index num_blocks() const { return static_cast<Index>(cols.size()); }
+    /// r_i = b_i - (A x)_i on rows [begin, end).
+    void residual_rows(Index begin, Index end, const VecX& b, const VecX& x, VecX& r) const;
+    Eigen::MatrixXd to_dense() const;
+};
+
+/// Block CRS of a prolongator (fine block rows x coarse block rows, 3x3 blocks) or of its transpose.
+template <typename Real>
+struct AmgBlockCsr {
+    std::vector<Index> row_begin, cols;
+    std::vector<Real> values;
+    /// y_i += sum_j B_ij x_j on rows [begin, end).
+    void multiply_add_rows(Index begin, Index end, const VecX& x, VecX& y) const;
+};
+
+struct AmgSettings {
+    double strength_threshold = 0.02;  ///< theta of the symmetric Frobenius-norm strength test
+    int max_levels = 10;
+    Index coarse_dofs = 200;           ///< a level with at most this many dofs is solved directly
+    int sweeps = 1;                    ///< pre- (forward) and post- (backward) Gauss-Seidel sweeps
+    int power_iterations = 20;         ///< for rho(D^-1 A) in omega = 4 / (3 rho)
+};
+
+/// Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996) for the constraint-
+/// filtered cloth system, as a CG preconditioner (Tamstorf, Jones & McCormick 2015):
+///
+/// * prefiltering: the hierarchy is built from A^ = S A S + (I - S) (S zeroes constrained
+///   vertices), so it sees the constrained system; apply() returns z = S M^-1 S r;
+/// * aggregation of 3x3 blocks (fine level) or coarse nodes on the matrix graph with a symmetric
+///   Frobenius-norm strength test, never across a METIS part (see aggregate_nodes);
+/// * near-nullspace: the six rigid modes per vertex (translations, rotations about the aggregate's
+///   centroid scaled by its radius) of the positions given at setup, zero on constrained vertices;
+///   tentative prolongator by a column-pivoted Householder QR per aggregate: B_agg = Q R with only
+///   the numerically independent columns kept (an aggregate of one vertex has 3, of two 5); the
+///   coarse near-nullspace is R, so P_tent B_coarse = B_fine exactly;
+/// * each coarse node (aggregate) carries 6 dofs stored as two 3x3-block rows ("translation" and
+///   "rotation" halves): every level uses the same 3x3-block kernels; the dofs of a rank-deficient
+///   aggregate that have no column are zero in P and identity on the coarse diagonal (decoupled);
+/// * Jacobi-smoothed prolongator P = (I - omega D^-1 A^) P_tent, D the 3x3 block diagonal,
+///   omega = 4 / (3 rho), rho(D^-1 A^) from a fixed number of deterministic power iterations;
+///   Galerkin coarse operator P^T A^ P; Cholesky (dense, Eigen) of the coarsest level;
+/// * V-cycle: `sweeps` forward block Gauss-Seidel sweeps per part before the coarse correction,
+///   the same number of backward sweeps after it (the adjoint), so M^-1 is symmetric.  Blocks to
+///   other parts are not in the sweep (the parts run in parallel); to keep the smoother convergent
+///   whatever their size, an interface row's diagonal block gets sum_j ||A_ij||_F I over its
+///   external blocks (the l1 smoother of Baker, Falgout, Kolev & Yang 2011), which makes
+///   M + M^T - A positive definite and the V-cycle positive definite;
+/// * setup reuse: the constructor (setup_structure) aggregates and fixes every pattern; refresh_values
+///   recomputes prolongator values and coarse operators for a matrix with the same pattern.
+///
+/// Matrices are stored in `Real` on every level; vectors are double, every row is computed in a
+/// fixed order and the coarsest solve runs on one thread, so results do not depend on the thread count.
+template <typename Real>
+class AmgPreconditioner final : public TeamPreconditioner {
+public:
+    /// `positions_solver`: vertex positions in solver order (n x 3).
+    AmgPreconditioner(const PartitionedMatrix<Real>& A, const std::vector<char>& free_mask,
+                      const MatX3& positions_solver, const AmgSettings& settings = {});
+
+    /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
+    void refresh_values(const PartitionedMatrix<Real>& A);
+
+    /// z = S M^-1 S r, by the team (every thread of it must call; barriers inside).  Uses the
+    /// preconditioner's work vectors: one apply at a time.
+    void apply(const Team& team, const VecX& r, VecX& z) const override;
+    Index num_parts() const override { return m_num_parts; }
+
+    int num_levels() const { return static_cast<int>(m_levels.size()); }
+    const AmgLevelMatrix<Real>& level_matrix(int l) const { return m_levels[l].A; }
+    /// Aggregate of each node of level l (< num_levels - 1), -1 for constrained nodes; part ranges.
+    const AmgAggregation& aggregation(int l) const { return m_levels[l].aggregation; }
+    /// Near-nullspace of level l (3 * rows x 6).
+    const Eigen::MatrixXd& near_nullspace(int l) const { return m_levels[l].B; }
+    const AmgSparse& tentative_prolongator(int l) const { return m_levels[l].T; }
+    const AmgSparse& prolongator(int l) const { return m_levels[l].P; }
+    double omega(int l) const { return m_levels[l].omega; }
+    const AmgSettings& settings() const { return m_settings; }
+
+private:
+    struct Level {
+        AmgLevelMatrix<Real> A;
+        AmgSparse scalar;                     ///< A in double, scalar (setup only)
+        Index rows_per_node = 1;
+        AmgAggregation aggregation;
+        Eigen::MatrixXd B;                    ///< near-nullspace, 3 * rows x 6
+        std::vector<char> coarse_dof_active;  ///< per dof of level l + 1: has a column in T
+        AmgSparse T, P;     ///< tentative and smoothed prolongator (setup/tests)
+        AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
+        std::vector<Mat3> smoother_inverse;   ///< (A_ii + l1_i I)^-1
+        double omega = 0.0;
+        mutable VecX x, b, r, d;
+    };
+
+    AmgSparse filtered_scalar(const PartitionedMatrix<Real>& A) const;
+    static void set_level_values(Level& level, const AmgSparse& scalar, bool create_pattern);
+    void build_tentative(int l, const MatX3* positions);
+    void coarsen_values(int l, bool create_pattern);
+    void finish_setup();
+    void vcycle(const Team& team, int l) const;
+
+    AmgSettings m_settings;
+    std::shared_ptr<const PartitionedPattern> m_pattern;
+    Index m_num_parts = 0;
+    std::vector<char> m_free;
+    std::vector<Level> m_levels;
+    Eigen::LLT<Eigen::MatrixXd> m_coarse_solver;
+};
+
+extern template class AmgPreconditioner<float>;
+extern template class AmgPreconditioner<double>;
+
+}  // namespace muslin
