@@ -40,31 +40,30 @@ public:
         for (Index i = 0; i < n; ++i) positions.row(i) = positions_user.row(old_of_new[i]);
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
-        if (single_precision) {
-            m_float = std::make_unique<PartitionedMatrix<float>>(A);
-            m_float_amg = std::make_unique<AmgPreconditioner<float>>(*m_float, m_mask, positions, settings);
-        } else {
-            m_double = std::make_unique<PartitionedMatrix<double>>(A);
-            m_double_amg = std::make_unique<AmgPreconditioner<double>>(*m_double, m_mask, positions, settings);
-        }
+        m_double = std::make_unique<PartitionedMatrix<double>>(A);
+        m_float = std::make_unique<PartitionedMatrix<float>>(A);
+        if (single_precision) m_float_amg = std::make_unique<AmgPreconditioner<float>>(*m_float, m_mask, positions, settings);
+        else m_double_amg = std::make_unique<AmgPreconditioner<double>>(*m_double, m_mask, positions, settings);
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
+    /// f(matrix the hierarchy was built from, hierarchy)
     template <typename F>
     auto visit(F&& f) const {
         return m_double_amg ? f(*m_double, *m_double_amg) : f(*m_float, *m_float_amg);
+    }
+    const TeamPreconditioner& preconditioner() const {
+        if (m_double_amg) return *m_double_amg;
+        return *m_float_amg;
     }
 
     void refresh(const PartitionedMatrix<double>& A) {
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
-        if (m_double_amg) {
-            *m_double = A;
-            m_double_amg->refresh_values(*m_double);
-        } else {
-            *m_float = PartitionedMatrix<float>(A);
-            m_float_amg->refresh_values(*m_float);
-        }
+        *m_double = A;
+        *m_float = PartitionedMatrix<float>(A);
+        if (m_double_amg) m_double_amg->refresh_values(*m_double);
+        else m_float_amg->refresh_values(*m_float);
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
@@ -78,19 +77,21 @@ public:
         });
     }
 
-    py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads) const {
-        return visit([&](const auto& A, const auto& M) {
-            if (b.size() != 3 * A.num_rows() || x.size() != b.size())
-                throw std::invalid_argument("solve: b and x0 need 3 * num_rows entries");
-            PcgTimers timers;
-            PcgResult r;
-            {
-                py::gil_scoped_release release;
-                r = pcg_preconditioned(A, M, b, x, m_mask, PcgSettings{tolerance, max_iterations}, Parallelism{threads},
-                                       timers);
-            }
-            return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
-        });
+    /// PCG on the setup's matrix, stored in double or (float_operator) float; the hierarchy keeps its precision.
+    py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads, bool float_operator) const {
+        if (b.size() != 3 * m_double->num_rows() || x.size() != b.size())
+            throw std::invalid_argument("solve: b and x0 need 3 * num_rows entries");
+        PcgTimers timers;
+        PcgResult r;
+        {
+            py::gil_scoped_release release;
+            const PcgSettings settings{tolerance, max_iterations};
+            if (float_operator)
+                r = pcg_preconditioned(*m_float, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+            else
+                r = pcg_preconditioned(*m_double, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+        }
+        return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
     }
 
     double setup_seconds() const { return m_setup_seconds; }
@@ -195,8 +196,9 @@ void define_linalg(py::module_& m) {
         .def("refresh", &PyAmg::refresh, py::arg("A"), "New values for a matrix of the same pattern.")
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
         .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
-             py::arg("max_iterations") = 1000, py::arg("threads") = 1,
-             "AMG-preconditioned CG on the matrix of the setup: (x, iterations, relative residual, converged).")
+             py::arg("max_iterations") = 1000, py::arg("threads") = 1, py::arg("float_operator") = false,
+             "AMG-preconditioned CG on the setup's matrix (in float storage if float_operator): "
+             "(x, iterations, relative residual, converged).")
         .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
         .def_property_readonly("num_levels", [](const PyAmg& h) {
             return h.visit([](const auto&, const auto& M) { return M.num_levels(); });
@@ -236,20 +238,21 @@ void define_linalg(py::module_& m) {
     m.def("amg_pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask, const MatX3& positions,
              double tolerance, int max_iterations, bool single_precision, int threads, double strength_threshold,
-             int max_levels, Index coarse_dofs, int sweeps) {
+             int max_levels, Index coarse_dofs, int sweeps, bool float_operator) {
               if (b.size() != 3 * A.num_rows() || x0.size() != b.size() || Index(free_mask.size()) != A.num_rows())
                   throw std::invalid_argument("amg_pcg: b and x0 need 3 * num_rows entries and free_mask num_rows");
               PyAmg amg(A, free_mask, positions, single_precision,
                         amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps));
-              return amg.solve(b, x0, tolerance, max_iterations, threads);
+              return amg.solve(b, x0, tolerance, max_iterations, threads, float_operator);
           },
           py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("free_mask"), py::arg("positions"),
           py::arg("tolerance") = 1e-8, py::arg("max_iterations") = 1000, py::arg("single_precision") = false,
           py::arg("threads") = 1, py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
           py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
-          py::arg("sweeps") = AmgSettings{}.sweeps,
-          "PCG preconditioned by the smoothed-aggregation AMG V-cycle, with constraint filtering; returns "
-          "(x, iterations, relative residual, converged).");
+          py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("float_operator") = false,
+          "PCG preconditioned by the smoothed-aggregation AMG V-cycle, with constraint filtering; "
+          "single_precision stores every level of the hierarchy in float32, float_operator also CG's matrix. "
+          "Returns (x, iterations, relative residual, converged).");
     m.def("invert_spd_block",
           [](const Mat3& block) {
               Mat3 inverse;

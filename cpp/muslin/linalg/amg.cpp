@@ -1,5 +1,6 @@
 #include "muslin/linalg/amg.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
@@ -382,14 +383,22 @@ void AmgPreconditioner<Real>::finish_setup() {
             L.scalar = AmgSparse();
             continue;
         }
-        // l1 block Gauss-Seidel: D~_i = A_ii + (sum over blocks to other parts of ||A_ij||_F) I.
+        // Block l1 Gauss-Seidel: D~_i = A_ii + 1/2 sum_j |A_ij| over the blocks to other parts, with
+        // |B| = (B B^T)^(1/2).  The blocks [[|A_ij|, -A_ij], [-A_ji, |A_ji|]] are PSD (polar
+        // decomposition), so M + M^T - A = D + sum |A_ext| - A_ext >= D > 0: the smoother converges and
+        // the V-cycle is SPD.  (A scalar l1 term, sum ||A_ij||_F I, is also safe but damps the
+        // interface rows so much that a 21x21 sheet in 4 parts went from cond 2.6 to 171.)
         L.smoother_inverse.resize(L.A.num_rows);
         for (Index i = 0; i < L.A.num_rows; ++i) {
-            double l1 = 0.0;
-            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s)
-                l1 += Eigen::Map<const Eigen::Matrix<Real, 9, 1>>(L.A.values.data() + 9 * size_t(s)).template cast<double>().norm();
-            const Mat3 d = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(
-                               L.A.values.data() + 9 * size_t(L.A.row_begin[i])).template cast<double>() + l1 * Mat3::Identity();
+            Mat3 d = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(
+                         L.A.values.data() + 9 * size_t(L.A.row_begin[i])).template cast<double>();
+            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
+                const Mat3 B = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(
+                                   L.A.values.data() + 9 * size_t(s)).template cast<double>();
+                const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
+                const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+                d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
+            }
             L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
         }
         L.scalar = AmgSparse();  // setup only: rebuilt from A (fine) or by coarsen_values at each refresh
@@ -429,7 +438,17 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
 
 template <typename Real>
 void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A) {
-    if (A.pattern_ptr() != m_pattern) throw std::invalid_argument("AMG refresh: the matrix has another pattern than at setup");
+    // The same pattern object, or an equal pattern (a copy built for the same mesh and decomposition).
+    const PartitionedPattern& P = A.pattern();
+    const PartitionedPattern& Q = *m_pattern;
+    const bool same = A.pattern_ptr() == m_pattern ||
+                      (P.num_rows() == Q.num_rows() && P.num_parts() == Q.num_parts() && P.cols() == Q.cols() &&
+                       P.decomposition().old_of_new() == Q.decomposition().old_of_new() && [&] {
+                           for (Index i = 0; i < P.num_rows(); ++i)
+                               if (P.loc_begin(i) != Q.loc_begin(i) || P.loc_end(i) != Q.loc_end(i)) return false;
+                           return true;
+                       }());
+    if (!same) throw std::invalid_argument("AMG refresh: the matrix has another pattern than at setup");
     m_levels[0].scalar = filtered_scalar(A);
     set_level_values(m_levels[0], m_levels[0].scalar, false);
     for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, false);

@@ -68,9 +68,9 @@ struct AmgSettings {
 /// * V-cycle: `sweeps` forward block Gauss-Seidel sweeps per part before the coarse correction,
 ///   the same number of backward sweeps after it (the adjoint), so M^-1 is symmetric.  Blocks to
 ///   other parts are not in the sweep (the parts run in parallel); to keep the smoother convergent
-///   whatever their size, an interface row's diagonal block gets sum_j ||A_ij||_F I over its
-///   external blocks (the l1 smoother of Baker, Falgout, Kolev & Yang 2011), which makes
-///   M + M^T - A positive definite and the V-cycle positive definite;
+///   whatever their size, an interface row's diagonal block gets 1/2 sum_j |A_ij| over its
+///   external blocks, |B| = (B B^T)^(1/2) (a block form of the l1 smoother of Baker, Falgout,
+///   Kolev & Yang 2011), which makes M + M^T - A >= D positive definite and the V-cycle SPD;
 /// * setup reuse: the constructor (setup_structure) aggregates and fixes every pattern; refresh_values
 ///   recomputes prolongator values and coarse operators for a matrix with the same pattern.
 ///
