@@ -1,0 +1,267 @@
+"""The smoothed-aggregation AMG preconditioner (linalg only), against independent references: the
+dense V-cycle operator (symmetry, positivity), Eigen's direct solve, numpy's Galerkin product and
+prolongator smoothing, the rigid modes, and partitioned SSOR's growth under refinement."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin import _engine
+from muslin.scenes import grid_sheet
+from simhelpers import deformed, make_sim, small_sheet
+
+
+def random_system(rng, n=12, pinned=None, partitions=4):
+    """A deformed small sheet's step system (solver order) and its positions (user order)."""
+    V, T = small_sheet(n)
+    sim = make_sim(V, T, "cotton", pinned=pinned, partitions=partitions)
+    x = deformed(V, rng, 0.01)
+    sim._engine.set_state(x, 0.1 * rng.normal(size=x.shape))
+    A, b, free = sim._engine.system()
+    return A, b, np.array(free), x
+
+
+_SHEETS = {}
+
+
+def pinned_sheet_system(n, dt=1.0 / 240.0, steps=8):
+    """A 1 m cotton sheet pinned at two corners after `steps` substeps (deformed), solver order."""
+    key = (n, dt, steps)
+    if key not in _SHEETS:
+        V, T = grid_sheet(1.0, 1.0, n, n, plane="xy")
+        sim = muslin.Simulator(muslin.Cloth(V, T, "cotton", pinned=[0, n - 1]), dt=dt, substeps=1)
+        for _ in range(steps):
+            sim.step()
+        A, b, free = sim._engine.system()
+        _SHEETS[key] = (A, b, np.array(free), sim.positions())
+    return _SHEETS[key]
+
+
+def solver_positions(A, x_user):
+    return np.asarray(x_user)[np.asarray(A.old_of_new)]
+
+
+def dense_preconditioner(M, N):
+    return np.column_stack([M.apply(e) for e in np.eye(N)])
+
+
+def rigid_modes(positions):
+    """Three translations and three rotations about the origin, (3n x 6)."""
+    n = len(positions)
+    B = np.zeros((3 * n, 6))
+    for k in range(3):
+        B[k::3, k] = 1.0
+        e = np.zeros(3)
+        e[k] = 1.0
+        B[:, 3 + k] = np.cross(e, positions).ravel()
+    return B
+
+
+@pytest.mark.parametrize("single_precision", [False, True])
+@pytest.mark.parametrize("sweeps", [1, 2])
+def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps):
+    A, _, free, x = random_system(rng, 12, pinned=[0, 11, 70])
+    # coarse_dofs small forces a three-level hierarchy on this small matrix
+    M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, coarse_dofs=40, sweeps=sweeps)
+    assert M.num_levels >= 3
+    N = 3 * A.num_rows
+    Minv = dense_preconditioner(M, N)
+    scale = np.abs(Minv).max()
+    np.testing.assert_allclose(Minv, Minv.T, rtol=0, atol=1e-12 * scale)
+    mask = np.repeat(free, 3)
+    assert np.all(Minv[~mask] == 0) and np.all(Minv[:, ~mask] == 0)  # z = S M^-1 S r
+    assert np.linalg.eigvalsh(0.5 * (Minv + Minv.T)[np.ix_(mask, mask)]).min() > 0
+    for _ in range(5):  # u^T M^-1 v = v^T M^-1 u and r^T M^-1 r > 0 on random vectors, through apply()
+        u, v = rng.normal(size=N), rng.normal(size=N)
+        uMv, vMu = u @ M.apply(v), v @ M.apply(u)
+        assert abs(uMv - vMu) <= 1e-12 * np.linalg.norm(u) * np.linalg.norm(M.apply(v))
+        assert u @ M.apply(u) > 0
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+@pytest.mark.parametrize("pins", ["none", "pinned"])
+def test_amg_pcg_reaches_the_direct_solution(rng, precision, pins):
+    n = 16
+    pinned = [0, n - 1, n * n - 1, 40] if pins == "pinned" else None
+    A, b, free, x = random_system(rng, n, pinned=pinned)
+    x0 = np.zeros_like(b)
+    for i in np.flatnonzero(~free):  # prescribed velocity changes on pinned vertices
+        x0[3 * i:3 * i + 3] = rng.normal(size=3)
+    reference = _engine.solve_direct(A, b, x0, free)
+    single = precision == "float32"
+    xs, iterations, residual, converged = _engine.amg_pcg(A, b, x0.copy(), free, x, tolerance=1e-10,
+                                                          single_precision=single, coarse_dofs=60)
+    assert converged and 1 < iterations < 40 and residual <= 1e-10
+    for i in np.flatnonzero(~free):
+        np.testing.assert_array_equal(xs[3 * i:3 * i + 3], x0[3 * i:3 * i + 3])
+    assert np.linalg.norm(xs - reference) <= 1e-6 * np.linalg.norm(reference)
+    if single:  # also CG's own matrix in float32, as pcg(single_precision=True): the bound of test_solver
+        xf, _, residual, converged = _engine.amg_pcg(A, b, x0.copy(), free, x, tolerance=1e-10, single_precision=True,
+                                                     float_operator=True, coarse_dofs=60)
+        assert converged
+        D = A.to_dense()
+        mask = np.repeat(free, 3)
+        eig = np.linalg.eigvalsh(D[np.ix_(mask, mask)])
+        error = np.linalg.norm(xf - reference) / np.linalg.norm(reference)
+        assert error <= 4 * (eig.max() / eig.min()) * 2.0 ** -24 and error <= 1e-4
+
+
+def test_amg_pcg_reaches_the_direct_solution_on_a_deformed_pinned_sheet():
+    A, b, free, x = pinned_sheet_system(33)
+    x0 = np.zeros_like(b)
+    reference = _engine.solve_direct(A, b, x0, free)
+    for single in (False, True):
+        xs, iterations, residual, converged = _engine.amg_pcg(A, b, x0, free, x, tolerance=1e-9,
+                                                              single_precision=single)
+        assert converged and iterations < 40
+        assert np.linalg.norm(xs - reference) <= 1e-6 * np.linalg.norm(reference)
+
+
+def test_iterations_stay_bounded_under_refinement_while_ssor_grows():
+    amg, ssor = [], []
+    for n in (17, 33, 65):  # 4x refinement: twice 2x per side
+        A, b, free, x = pinned_sheet_system(n)
+        x0 = np.zeros_like(b)
+        _, it, _, converged = _engine.amg_pcg(A, b, x0, free, x, tolerance=1e-6)
+        assert converged
+        amg.append(it)
+        _, it, _, converged = _engine.pcg(A, b, x0, free, "ssor", tolerance=1e-6)
+        assert converged
+        ssor.append(it)
+    # AMG: bounded (at most +50% and a few iterations over 16x the vertices); SSOR: grows by >= 1.8x.
+    assert max(amg) <= 1.5 * amg[0] + 3 and amg[-1] <= 25, (amg, ssor)
+    assert ssor[-1] >= 1.8 * ssor[0] and ssor[-1] >= 3 * amg[-1], (amg, ssor)
+
+
+@pytest.mark.parametrize("theta", [0.02, 0.0, 10.0])
+def test_aggregates_cover_every_free_vertex_once_and_never_cross_parts(rng, theta):
+    n = 20
+    pinned = list(range(n)) + [n * n - 1]  # a pinned row and a corner
+    A, _, free, x = random_system(rng, n, pinned=pinned, partitions=6)
+    M = _engine.AmgPreconditioner(A, free, x, strength_threshold=theta, coarse_dofs=30)
+    assert M.num_levels >= 2
+    for level in range(M.num_levels - 1):
+        agg = np.asarray(M.aggregates(level))
+        rows_per_node = 1 if level == 0 else 2
+        node_part_begin = np.asarray(M.level_part_begin(level)) // rows_per_node
+        agg_part_begin = np.asarray(M.aggregate_part_begin(level))
+        num_aggregates = agg_part_begin[-1]
+        active = free if level == 0 else np.ones(len(agg), bool)
+        assert len(agg) == node_part_begin[-1]
+        assert np.all(agg[~active] == -1) and np.all((agg[active] >= 0) & (agg[active] < num_aggregates))
+        assert np.array_equal(np.unique(agg[active]), np.arange(num_aggregates))  # none empty, ids dense
+        node_part = np.searchsorted(node_part_begin, np.arange(len(agg)), side="right") - 1
+        agg_part = np.searchsorted(agg_part_begin, agg[active], side="right") - 1
+        assert np.array_equal(node_part[active], agg_part)  # an aggregate lies in its nodes' part
+        assert M.level_rows(level + 1) == 2 * num_aggregates  # 6 dofs per aggregate, two 3x3 block rows
+        assert np.array_equal(M.level_part_begin(level + 1), 2 * agg_part_begin)
+
+
+def test_tentative_prolongator_reproduces_the_rigid_modes(rng):
+    A, _, free, x = random_system(rng, 14, pinned=[0, 13, 100], partitions=5)
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40)
+    assert M.num_levels >= 3
+    mask = np.repeat(free, 3)
+    for level in range(M.num_levels - 1):
+        T = M.tentative_prolongator(level)
+        Bf, Bc = M.near_nullspace(level), M.near_nullspace(level + 1)
+        np.testing.assert_allclose(T @ Bc, Bf, rtol=0, atol=1e-12 * np.abs(Bf).max())  # P_tent B_c = B_f
+        active = np.abs(T).sum(axis=0) > 0
+        np.testing.assert_allclose(T[:, active].T @ T[:, active], np.eye(active.sum()), atol=1e-12)
+    # The global rigid modes (rotations about the origin, not about the aggregates' centroids) lie in
+    # the range of P_tent on the free vertices, and the fine near-nullspace is zero on pinned ones.
+    B = rigid_modes(solver_positions(A, x))
+    B[~mask] = 0
+    T0 = M.tentative_prolongator(0)
+    np.testing.assert_allclose(T0 @ (T0.T @ B), B, rtol=0, atol=1e-10 * np.abs(B).max())
+    assert np.all(M.near_nullspace(0)[~mask] == 0)
+    # Aggregates of one or two vertices keep 3 or 5 independent columns; of three or more, 6.
+    agg = np.asarray(M.aggregates(0))
+    for a in range(agg.max() + 1):
+        members = np.flatnonzero(agg == a)
+        columns = np.count_nonzero(np.abs(T0[:, 6 * a:6 * a + 6]).sum(axis=0) > 0)
+        assert columns == {1: 3, 2: 5}.get(len(members), 6)
+
+
+def test_rank_deficient_aggregates_in_tiny_parts_keep_the_cycle_spd(rng):
+    # 12 parts on 36 vertices: aggregates of one and two vertices (3 and 5 modes) appear.
+    A, _, free, x = random_system(rng, 6, pinned=[0], partitions=12)
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=10)
+    agg = np.asarray(M.aggregates(0))
+    sizes = np.bincount(agg[agg >= 0])
+    assert sizes.min() <= 2
+    T0 = M.tentative_prolongator(0)
+    np.testing.assert_allclose(T0 @ M.near_nullspace(1), M.near_nullspace(0), atol=1e-12)
+    assert np.linalg.eigvalsh(M.level_dense(1)).min() > 0
+    Minv = dense_preconditioner(M, 3 * A.num_rows)
+    mask = np.repeat(free, 3)
+    np.testing.assert_allclose(Minv, Minv.T, atol=1e-12 * np.abs(Minv).max())
+    assert np.linalg.eigvalsh(Minv[np.ix_(mask, mask)]).min() > 0
+
+
+def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy(rng):
+    A, _, free, x = random_system(rng, 12, pinned=[0, 11, 50], partitions=3)
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40)
+    # Prefiltering: A^ = S A S + (I - S).
+    pinned = ~np.repeat(free, 3)
+    Ahat = A.to_dense()
+    Ahat[pinned, :] = 0.0
+    Ahat[:, pinned] = 0.0
+    Ahat[pinned, pinned] = 1.0
+    np.testing.assert_array_equal(M.level_dense(0), Ahat)
+    for level in range(M.num_levels - 1):
+        Al = M.level_dense(level)
+        T, P = M.tentative_prolongator(level), M.prolongator(level)
+        Dinv = np.zeros_like(Al)
+        for i in range(0, len(Al), 3):
+            Dinv[i:i + 3, i:i + 3] = np.linalg.inv(Al[i:i + 3, i:i + 3])
+        rho = np.abs(np.linalg.eigvals(Dinv @ Al)).max()
+        omega = M.omega(level)
+        assert 4 / (3 * rho) <= omega <= 1.05 * 4 / (3 * rho)  # power iterations: rho from below
+        np.testing.assert_allclose(P, T - omega * Dinv @ Al @ T, atol=1e-12 * np.abs(P).max())
+        Ac = P.T @ Al @ P
+        inactive = np.abs(T).sum(axis=0) == 0
+        Ac[inactive, inactive] += 1.0  # dofs without a column: identity
+        np.testing.assert_allclose(M.level_dense(level + 1), Ac, rtol=0, atol=1e-12 * np.abs(Ac).max())
+
+
+def test_refresh_values_keeps_aggregates_and_recomputes_the_coarse_operators():
+    V, T = small_sheet(14)
+    sim = make_sim(V, T, "cotton", pinned=[0, 13], partitions=4)
+    A1, b1, free = sim._engine.system()
+    M = _engine.AmgPreconditioner(A1, free, sim.positions(), coarse_dofs=40)
+    aggregates = [M.aggregates(level) for level in range(M.num_levels - 1)]
+    z1 = M.apply(b1)
+    for _ in range(5):
+        sim.step()
+    A2, b2, free2 = sim._engine.system()
+    assert free2 == free and not np.array_equal(A1.to_dense(), A2.to_dense())
+    M.refresh(A2)
+    assert [M.aggregates(level) for level in range(M.num_levels - 1)] == aggregates
+    P, T0 = M.prolongator(0), M.tentative_prolongator(0)
+    Ac = P.T @ M.level_dense(0) @ P + np.diag((np.abs(T0).sum(axis=0) == 0).astype(float))
+    np.testing.assert_allclose(M.level_dense(1), Ac, rtol=0, atol=1e-12 * np.abs(Ac).max())
+    x0 = np.zeros_like(b2)
+    reference = _engine.solve_direct(A2, b2, x0, free)
+    xs, _, _, converged = M.solve(b2, x0, tolerance=1e-10)
+    assert converged and np.linalg.norm(xs - reference) <= 1e-6 * np.linalg.norm(reference)
+    M.refresh(A1)  # back to the first values: the same preconditioner, bit for bit
+    np.testing.assert_array_equal(M.apply(b1), z1)
+    other, _, _, _ = random_system(np.random.default_rng(0), 9)
+    with pytest.raises(ValueError):
+        M.refresh(other)
+
+
+@pytest.mark.parametrize("single_precision", [False, True])
+def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision):
+    A, b, free, x = random_system(rng, 24, pinned=[0, 23], partitions=5)
+    runs = [_engine.amg_pcg(A, b, np.zeros_like(b), free, x, tolerance=1e-9, single_precision=single_precision,
+                            threads=t) for t in (1, 2, 3)]
+    assert runs[0][3]
+    for xs, iterations, residual, _ in runs[1:]:
+        np.testing.assert_array_equal(xs, runs[0][0])
+        assert iterations == runs[0][1] and residual == runs[0][2]
+    M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision)
+    r = rng.normal(size=b.size)
+    z = [M.apply(r, threads=t) for t in (1, 2, 3)]
+    np.testing.assert_array_equal(z[1], z[0])
+    np.testing.assert_array_equal(z[2], z[0])
