@@ -206,6 +206,9 @@ void define_linalg(py::module_& m) {
         .def("level_rows", [](const PyAmg& h, int l) {
             return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
         }, py::arg("level"), "Block rows (3 dofs each) of level l; a coarse node is two block rows.")
+        .def("level_blocks", [](const PyAmg& h, int l) {
+            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_blocks(); });
+        }, py::arg("level"), "Stored 3x3 blocks of level l (both triangles).")
         .def("level_part_begin", [](const PyAmg& h, int l) {
             return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
         }, py::arg("level"), "Block-row ranges of the parts on level l.")

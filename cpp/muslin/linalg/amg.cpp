@@ -3,6 +3,9 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -13,6 +16,18 @@
 namespace muslin {
 
 namespace {
+
+/// MUSLIN_AMG_PROFILE=1 prints the setup phases' seconds to stderr (measurements).
+struct SetupProfile {
+    bool on = std::getenv("MUSLIN_AMG_PROFILE") != nullptr;
+    std::chrono::steady_clock::time_point last = std::chrono::steady_clock::now();
+    void lap(const char* what) {
+        if (!on) return;
+        const auto now = std::chrono::steady_clock::now();
+        std::fprintf(stderr, "  amg %-22s %.4f s\n", what, std::chrono::duration<double>(now - last).count());
+        last = now;
+    }
+};
 
 using Triplet = Eigen::Triplet<double>;
 
@@ -330,6 +345,7 @@ void AmgPreconditioner<Real>::build_tentative(int l, const MatX3* positions) {
 
 template <typename Real>
 void AmgPreconditioner<Real>::coarsen_values(int l, bool create_pattern) {
+    SetupProfile prof;
     Level& L = m_levels[l];
     const AmgSparse& A = L.scalar;
     const Index rows = L.A.num_rows;
@@ -340,6 +356,7 @@ void AmgPreconditioner<Real>::coarsen_values(int l, bool create_pattern) {
     }
     const AmgSparse Dinv_sparse = block_diagonal(Dinv), D_sparse = block_diagonal(D);
     const AmgSparse DA = Dinv_sparse * A;
+    prof.lap("D^-1 A");
     // rho(D^-1 A) by power iterations from a fixed start; Rayleigh quotient in the D inner product.
     VecX v(A.rows());
     for (Index k = 0; k < v.size(); ++k) v[k] = 1.0 + 0.5 * std::sin(0.7 * double(k) + 0.3);
@@ -353,11 +370,17 @@ void AmgPreconditioner<Real>::coarsen_values(int l, bool create_pattern) {
         v = w / norm;
     }
     L.omega = 4.0 / (3.0 * rho);
+    prof.lap("power iterations");
     L.P = L.T - L.omega * AmgSparse(DA * L.T);
+    prof.lap("smoothed P");
     L.P_blocks = to_block_csr<Real>(L.P);
     const AmgSparse Pt = L.P.transpose();
     L.R_blocks = to_block_csr<Real>(Pt);
-    AmgSparse Ac = Pt * AmgSparse(A * L.P);
+    prof.lap("P, R blocks");
+    const AmgSparse AP = A * L.P;
+    prof.lap("A P");
+    AmgSparse Ac = Pt * AP;
+    prof.lap("P^T (A P)");
     Ac = 0.5 * (Ac + AmgSparse(Ac.transpose()));
     // Dofs of rank-deficient aggregates: no column in P, identity on the diagonal (decoupled).
     std::vector<Triplet> id;
@@ -368,6 +391,7 @@ void AmgPreconditioner<Real>::coarsen_values(int l, bool create_pattern) {
     Level& next = m_levels[l + 1];
     next.scalar = Ac + I;
     set_level_values(next, next.scalar, create_pattern);
+    prof.lap("symmetrize, store");
 }
 
 template <typename Real>
@@ -449,10 +473,15 @@ void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A) {
                            return true;
                        }());
     if (!same) throw std::invalid_argument("AMG refresh: the matrix has another pattern than at setup");
+    SetupProfile prof;
     m_levels[0].scalar = filtered_scalar(A);
+    prof.lap("filtered scalar");
     set_level_values(m_levels[0], m_levels[0].scalar, false);
+    prof.lap("fine level values");
     for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, false);
+    prof.last = std::chrono::steady_clock::now();
     finish_setup();
+    prof.lap("smoothers, coarse LLT");
 }
 
 // ---------------------------------------------------------------------------------------------
