@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cmath>
 #include <stdexcept>
+#include <functional>
 #include <string>
 
 #include "muslin/linalg/block_inverse.hpp"
@@ -29,8 +30,6 @@ struct SetupProfile {
     }
 };
 
-using Triplet = Eigen::Triplet<double>;
-
 /// Relative rank threshold of the per-aggregate QR (|R_kk| against the largest pivot).
 constexpr double kRankThreshold = 1e-8;
 
@@ -40,53 +39,6 @@ Mat3 inverse_or_throw(const Mat3& block, Index row, const char* what) {
         throw NonSpdBlockError(row, std::string("AMG: the 3x3 diagonal block of row ") + std::to_string(row) + " of " +
                                         what + " is not symmetric positive definite");
     return inv;
-}
-
-/// 3x3 block (I, J) of a scalar row-major sparse matrix's rows 3I..3I+2 (entries absent are zero).
-Mat3 scalar_block(const AmgSparse& S, Index I, Index J) {
-    Mat3 B = Mat3::Zero();
-    for (int a = 0; a < 3; ++a)
-        for (AmgSparse::InnerIterator it(S, 3 * I + a); it; ++it)
-            if (it.col() / 3 == J) B(a, it.col() % 3) = it.value();
-    return B;
-}
-
-AmgSparse block_diagonal(const std::vector<Mat3>& blocks) {
-    std::vector<Triplet> t;
-    t.reserve(9 * blocks.size());
-    for (size_t i = 0; i < blocks.size(); ++i)
-        for (int a = 0; a < 3; ++a)
-            for (int c = 0; c < 3; ++c) t.emplace_back(3 * Index(i) + a, 3 * Index(i) + c, blocks[i](a, c));
-    AmgSparse D(3 * Index(blocks.size()), 3 * Index(blocks.size()));
-    D.setFromTriplets(t.begin(), t.end());
-    return D;
-}
-
-/// Block CRS (3x3 blocks, Real) of a scalar sparse matrix with 3r rows and 3c columns.
-template <typename Real>
-AmgBlockCsr<Real> to_block_csr(const AmgSparse& S) {
-    AmgBlockCsr<Real> out;
-    const Index rows = static_cast<Index>(S.rows() / 3);
-    out.row_begin.assign(1, 0);
-    std::vector<Index> cols;
-    for (Index I = 0; I < rows; ++I) {
-        cols.clear();
-        for (int a = 0; a < 3; ++a)
-            for (AmgSparse::InnerIterator it(S, 3 * I + a); it; ++it) cols.push_back(static_cast<Index>(it.col() / 3));
-        std::sort(cols.begin(), cols.end());
-        cols.erase(std::unique(cols.begin(), cols.end()), cols.end());
-        const size_t first = out.cols.size();
-        out.cols.insert(out.cols.end(), cols.begin(), cols.end());
-        out.values.resize(9 * out.cols.size(), Real(0));
-        for (int a = 0; a < 3; ++a)
-            for (AmgSparse::InnerIterator it(S, 3 * I + a); it; ++it) {
-                const Index J = static_cast<Index>(it.col() / 3);
-                const size_t k = first + size_t(std::lower_bound(cols.begin(), cols.end(), J) - cols.begin());
-                out.values[9 * k + 3 * a + it.col() % 3] = static_cast<Real>(it.value());
-            }
-        out.row_begin.push_back(static_cast<Index>(out.cols.size()));
-    }
-    return out;
 }
 
 }  // namespace
@@ -109,6 +61,17 @@ template <typename Real>
 Eigen::MatrixXd AmgLevelMatrix<Real>::to_dense() const {
     Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(3 * num_rows, 3 * num_rows);
     for (Index i = 0; i < num_rows; ++i)
+        for (Index s = row_begin[i]; s < row_begin[i + 1]; ++s)
+            dense.block<3, 3>(3 * i, 3 * cols[s]) =
+                Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(values.data() + 9 * size_t(s))
+                    .template cast<double>();
+    return dense;
+}
+
+template <typename Real>
+Eigen::MatrixXd AmgBlockCsr<Real>::to_dense(Index num_cols) const {
+    Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(3 * num_rows(), num_cols);
+    for (Index i = 0; i < num_rows(); ++i)
         for (Index s = row_begin[i]; s < row_begin[i + 1]; ++s)
             dense.block<3, 3>(3 * i, 3 * cols[s]) =
                 Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(values.data() + 9 * size_t(s))
@@ -201,88 +164,121 @@ AmgNodeGraph node_graph(const AmgLevelMatrix<Real>& A, Index rows_per_node) {
 // ---------------------------------------------------------------------------------------------
 // Setup
 
+namespace {
+
+using Block = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
 template <typename Real>
-AmgSparse AmgPreconditioner<Real>::filtered_scalar(const PartitionedMatrix<Real>& A) const {
-    // A^ = S A S + (I - S): constrained rows and columns replaced by the identity.
-    const PartitionedPattern& P = A.pattern();
-    const Index n = P.num_rows();
-    std::vector<Triplet> t;
-    t.reserve(size_t(2 * 9) * P.num_blocks());
-    auto add = [&](Index i, Index j, const Mat3& B) {
-        for (int a = 0; a < 3; ++a)
-            for (int c = 0; c < 3; ++c) t.emplace_back(3 * i + a, 3 * j + c, B(a, c));
-    };
-    for (Index i = 0; i < n; ++i) {
-        for (Index s = P.loc_begin(i); s < P.loc_end(i); ++s) {
-            const Index j = P.cols()[s];
-            const Mat3 B = A.block(s).template cast<double>();
-            if (i == j) add(i, i, m_free[i] ? B : Mat3::Identity());
-            else if (m_free[i] && m_free[j]) add(i, j, B), add(j, i, B.transpose());
-        }
-        for (Index s = P.loc_end(i); s < P.ext_end(i); ++s) {
-            const Index j = P.cols()[s];
-            if (m_free[i] && m_free[j]) add(i, j, A.block(s).template cast<double>());
-        }
-    }
-    AmgSparse S(3 * n, 3 * n);
-    S.setFromTriplets(t.begin(), t.end());
-    return S;
+Block load_block(const std::vector<Real>& values, Index s) {
+    return Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(values.data() + 9 * size_t(s)).template cast<double>();
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::set_level_values(Level& level, const AmgSparse& S, bool create_pattern) {
-    AmgLevelMatrix<Real>& A = level.A;
-    const Index rows = static_cast<Index>(S.rows() / 3);
-    if (create_pattern) {
-        A.num_rows = rows;
-        A.row_begin.assign(1, 0);
-        A.loc_end.assign(rows, 0);
-        A.cols.clear();
-        std::vector<Index> part_of(rows);
-        for (Index p = 0; p < A.num_parts(); ++p)
-            for (Index i = A.part_begin[p]; i < A.part_begin[p + 1]; ++i) part_of[i] = p;
-        std::vector<Index> local, external;
-        for (Index I = 0; I < rows; ++I) {
-            local.assign(1, I);
-            external.clear();
-            for (int a = 0; a < 3; ++a)
-                for (AmgSparse::InnerIterator it(S, 3 * I + a); it; ++it) {
-                    const Index J = static_cast<Index>(it.col() / 3);
-                    if (J == I) continue;
-                    (part_of[J] == part_of[I] ? local : external).push_back(J);
-                }
-            std::sort(local.begin() + 1, local.end());
-            local.erase(std::unique(local.begin() + 1, local.end()), local.end());
-            std::sort(external.begin(), external.end());
-            external.erase(std::unique(external.begin(), external.end()), external.end());
-            A.cols.insert(A.cols.end(), local.begin(), local.end());
-            A.loc_end[I] = static_cast<Index>(A.cols.size());
-            A.cols.insert(A.cols.end(), external.begin(), external.end());
-            A.row_begin.push_back(static_cast<Index>(A.cols.size()));
-        }
-    } else if (rows != A.num_rows) {
-        throw std::invalid_argument("AMG refresh: the matrix has another size than at setup");
+void store_block(std::vector<Real>& values, Index s, const Block& B) {
+    Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(values.data() + 9 * size_t(s)) = B.cast<Real>();
+}
+
+/// Sorted union of the columns of `rows` of a block CSR.
+template <typename Real>
+void union_of_rows(const AmgBlockCsr<Real>& M, const Index* rows, Index count, std::vector<Index>& out) {
+    out.clear();
+    for (Index k = 0; k < count; ++k)
+        out.insert(out.end(), M.cols.begin() + M.row_begin[rows[k]], M.cols.begin() + M.row_begin[rows[k] + 1]);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+/// Position of each column of a block CSR row in a dense marker (reset by the caller).
+struct RowMarker {
+    std::vector<Index> where;
+    explicit RowMarker(Index n) : where(n, -1) {}
+    template <typename Real>
+    void mark(const AmgBlockCsr<Real>& M, Index row) {
+        for (Index s = M.row_begin[row]; s < M.row_begin[row + 1]; ++s) where[M.cols[s]] = s;
     }
-    A.values.assign(9 * A.cols.size(), Real(0));
-    for (Index I = 0; I < rows; ++I)
-        for (int a = 0; a < 3; ++a)
-            for (AmgSparse::InnerIterator it(S, 3 * I + a); it; ++it) {
-                const Index J = static_cast<Index>(it.col() / 3);
-                Index slot = -1;
-                if (J == I) {
-                    slot = A.row_begin[I];
-                } else {
-                    auto find = [&](Index b, Index e) {
-                        const auto f = A.cols.begin() + b, l = A.cols.begin() + e;
-                        const auto pos = std::lower_bound(f, l, J);
-                        return (pos != l && *pos == J) ? static_cast<Index>(pos - A.cols.begin()) : -1;
-                    };
-                    slot = find(A.row_begin[I] + 1, A.loc_end[I]);
-                    if (slot < 0) slot = find(A.loc_end[I], A.row_begin[I + 1]);
+    template <typename Real>
+    void clear(const AmgBlockCsr<Real>& M, Index row) {
+        for (Index s = M.row_begin[row]; s < M.row_begin[row + 1]; ++s) where[M.cols[s]] = -1;
+    }
+};
+
+/// Runs body(begin_row, end_row) over the rows of the parts in [0, num_parts), parts in parallel.
+void for_rows_of_parts(const std::vector<Index>& part_begin, const Parallelism& par,
+                       const std::function<void(Index, Index)>& body) {
+    const Index num_parts = static_cast<Index>(part_begin.size()) - 1;
+    parallel_for(
+        num_parts, par, [&](Index p0, Index p1) { body(part_begin[p0], part_begin[p1]); }, 1);
+}
+
+}  // namespace
+
+template <typename Real>
+void AmgPreconditioner<Real>::build_fine_pattern(const PartitionedMatrix<Real>& A) {
+    // Level 0 = A^ = S A S + (I - S) in full (both triangles) storage: the couplings of constrained
+    // vertices are left out of the pattern, their diagonal blocks are the identity.
+    const PartitionedPattern& P = A.pattern();
+    const Index n = P.num_rows();
+    AmgLevelMatrix<Real>& L = m_levels[0].A;
+    L.num_rows = n;
+    std::vector<std::vector<std::pair<Index, Index>>> lower(n);  // (column, source slot), transposed
+    for (Index i = 0; i < n; ++i)
+        for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) {
+            const Index j = P.cols()[s];
+            if (m_free[i] && m_free[j]) lower[j].emplace_back(i, s);
+        }
+    L.row_begin.assign(1, 0);
+    L.loc_end.assign(n, 0);
+    L.cols.clear();
+    m_fine_source.clear();
+    m_fine_transposed.clear();
+    std::vector<std::pair<Index, std::pair<Index, char>>> row;
+    for (Index i = 0; i < n; ++i) {
+        L.cols.push_back(i);
+        m_fine_source.push_back(m_free[i] ? P.loc_begin(i) : -1);
+        m_fine_transposed.push_back(0);
+        row.clear();
+        if (m_free[i]) {
+            for (const auto& [j, s] : lower[i]) row.push_back({j, {s, 1}});
+            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
+                if (m_free[P.cols()[s]]) row.push_back({P.cols()[s], {s, 0}});
+        }
+        std::sort(row.begin(), row.end());
+        for (const auto& e : row) {
+            L.cols.push_back(e.first);
+            m_fine_source.push_back(e.second.first);
+            m_fine_transposed.push_back(e.second.second);
+        }
+        L.loc_end[i] = static_cast<Index>(L.cols.size());
+        if (m_free[i])
+            for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
+                if (m_free[P.cols()[s]]) {
+                    L.cols.push_back(P.cols()[s]);
+                    m_fine_source.push_back(s);
+                    m_fine_transposed.push_back(0);
                 }
-                if (slot < 0) throw std::invalid_argument("AMG refresh: the matrix pattern changed since setup");
-                A.values[9 * size_t(slot) + 3 * a + it.col() % 3] = static_cast<Real>(it.value());
-            }
+        L.row_begin.push_back(static_cast<Index>(L.cols.size()));
+    }
+}
+
+template <typename Real>
+void AmgPreconditioner<Real>::set_fine_values(const PartitionedMatrix<Real>& A) {
+    AmgLevelMatrix<Real>& L = m_levels[0].A;
+    L.values.assign(9 * L.cols.size(), Real(0));
+    for (size_t s = 0; s < L.cols.size(); ++s) {
+        Real* dst = L.values.data() + 9 * s;
+        const Index src = m_fine_source[s];
+        if (src < 0) {
+            dst[0] = dst[4] = dst[8] = Real(1);
+            continue;
+        }
+        const Real* B = A.data() + 9 * size_t(src);
+        if (m_fine_transposed[s]) {
+            for (int a = 0; a < 3; ++a)
+                for (int c = 0; c < 3; ++c) dst[3 * a + c] = B[3 * c + a];
+        } else {
+            std::copy(B, B + 9, dst);
+        }
+    }
 }
 
 template <typename Real>
@@ -290,8 +286,9 @@ void AmgPreconditioner<Real>::build_tentative(int l, const MatX3* positions) {
     Level& L = m_levels[l];
     const AmgAggregation& agg = L.aggregation;
     const Index m = agg.num_aggregates();
-    const Index nodes = L.A.num_rows / L.rows_per_node;
-    const Index node_dofs = 3 * L.rows_per_node;
+    const Index rpn = L.rows_per_node;
+    const Index nodes = L.A.num_rows / rpn;
+    const Index node_dofs = 3 * rpn;
     std::vector<std::vector<Index>> members(m);
     for (Index i = 0; i < nodes; ++i)
         if (agg.aggregate_of_node[i] >= 0) members[agg.aggregate_of_node[i]].push_back(i);
@@ -316,11 +313,13 @@ void AmgPreconditioner<Real>::build_tentative(int l, const MatX3* positions) {
     }
     Eigen::MatrixXd B_next = Eigen::MatrixXd::Zero(6 * m, 6);
     L.coarse_dof_active.assign(6 * size_t(m), 0);
-    std::vector<Triplet> t;
+    // T: block row r of node i (aggregate a) has the blocks of coarse rows 2a and 2a + 1.
+    Eigen::MatrixXd T_rows = Eigen::MatrixXd::Zero(3 * L.A.num_rows, 6);
     for (Index a = 0; a < m; ++a) {
         const Index k = static_cast<Index>(members[a].size());
         Eigen::MatrixXd local(node_dofs * k, 6);
-        for (Index q = 0; q < k; ++q) local.middleRows(node_dofs * q, node_dofs) = L.B.middleRows(node_dofs * members[a][q], node_dofs);
+        for (Index q = 0; q < k; ++q)
+            local.middleRows(node_dofs * q, node_dofs) = L.B.middleRows(node_dofs * members[a][q], node_dofs);
         Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(local);
         qr.setThreshold(kRankThreshold);
         const Index rank = static_cast<Index>(qr.rank());
@@ -329,73 +328,225 @@ void AmgPreconditioner<Real>::build_tentative(int l, const MatX3* positions) {
         B_next.middleRows(6 * a, rank) = R * qr.colsPermutation().transpose();
         for (Index c = 0; c < rank; ++c) L.coarse_dof_active[6 * a + c] = 1;
         for (Index q = 0; q < k; ++q)
-            for (Index r = 0; r < node_dofs; ++r)
-                for (Index c = 0; c < rank; ++c)
-                    t.emplace_back(node_dofs * members[a][q] + r, 6 * a + c, Q(node_dofs * q + r, c));
+            T_rows.block(node_dofs * members[a][q], 0, node_dofs, rank) = Q.middleRows(node_dofs * q, node_dofs);
     }
-    L.T = AmgSparse(3 * L.A.num_rows, 6 * m);
-    L.T.setFromTriplets(t.begin(), t.end());
+    L.T = AmgBlockCsr<double>();
+    L.T.row_begin.assign(1, 0);
+    for (Index i = 0; i < L.A.num_rows; ++i) {
+        const Index a = agg.aggregate_of_node[i / rpn];
+        if (a >= 0)
+            for (Index h = 0; h < 2; ++h) {
+                L.T.cols.push_back(2 * a + h);
+                Block blk = T_rows.block<3, 3>(3 * i, 3 * h);
+                L.T.values.insert(L.T.values.end(), blk.data(), blk.data() + 9);
+            }
+        L.T.row_begin.push_back(static_cast<Index>(L.T.cols.size()));
+    }
     Level next;
     next.rows_per_node = 2;
     next.B = std::move(B_next);
     next.A.part_begin.resize(agg.part_begin.size());
     for (size_t p = 0; p < agg.part_begin.size(); ++p) next.A.part_begin[p] = 2 * agg.part_begin[p];
+    next.A.num_rows = 2 * m;
     m_levels.push_back(std::move(next));
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::coarsen_values(int l, bool create_pattern) {
+void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
+    // Symbolic products: P = pattern(T) + pattern(A^ T), A^ P, R = P^T, A_c = R (A^ P).
+    Level& L = m_levels[l];
+    Level& C = m_levels[l + 1];
+    const AmgLevelMatrix<Real>& A = L.A;
+    const Index n = A.num_rows, nc = C.A.num_rows;
+    auto build = [&](AmgBlockCsr<double>& out, auto&& row_cols) {
+        out = AmgBlockCsr<double>();
+        out.row_begin.assign(1, 0);
+        std::vector<Index> cols;
+        for (Index i = 0; i < n; ++i) {
+            row_cols(i, cols);
+            out.cols.insert(out.cols.end(), cols.begin(), cols.end());
+            out.row_begin.push_back(static_cast<Index>(out.cols.size()));
+        }
+        out.values.assign(9 * out.cols.size(), 0.0);
+    };
+    // A row's blocks include the diagonal, so pattern(T) is inside pattern(A^ T).
+    build(L.P, [&](Index i, std::vector<Index>& cols) {
+        union_of_rows(L.T, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols);
+    });
+    build(L.AP, [&](Index i, std::vector<Index>& cols) {
+        union_of_rows(L.P, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols);
+    });
+    // R = P^T, rows in fine order within each coarse row.
+    AmgBlockCsr<Real>& R = L.R_blocks;
+    R = AmgBlockCsr<Real>();
+    R.row_begin.assign(nc + 1, 0);
+    for (Index c : L.P.cols) ++R.row_begin[c + 1];
+    for (Index c = 0; c < nc; ++c) R.row_begin[c + 1] += R.row_begin[c];
+    R.cols.assign(L.P.cols.size(), 0);
+    R.values.assign(9 * L.P.cols.size(), Real(0));
+    L.r_slot_of_p.assign(L.P.cols.size(), 0);
+    std::vector<Index> fill(R.row_begin.begin(), R.row_begin.end() - 1);
+    for (Index i = 0; i < n; ++i)
+        for (Index s = L.P.row_begin[i]; s < L.P.row_begin[i + 1]; ++s) {
+            const Index t = fill[L.P.cols[s]]++;
+            R.cols[t] = i;
+            L.r_slot_of_p[s] = t;
+        }
+    L.P_blocks = AmgBlockCsr<Real>();
+    L.P_blocks.row_begin = L.P.row_begin;
+    L.P_blocks.cols = L.P.cols;
+    L.P_blocks.values.assign(9 * L.P.cols.size(), Real(0));
+    // A_c: diagonal first, then in-part columns, then other parts' columns.
+    AmgLevelMatrix<Real>& Ac = C.A;
+    std::vector<Index> part_of(nc);
+    for (Index p = 0; p < Ac.num_parts(); ++p)
+        for (Index i = Ac.part_begin[p]; i < Ac.part_begin[p + 1]; ++i) part_of[i] = p;
+    Ac.row_begin.assign(1, 0);
+    Ac.loc_end.assign(nc, 0);
+    Ac.cols.clear();
+    std::vector<Index> cols, local, external;
+    for (Index I = 0; I < nc; ++I) {
+        union_of_rows(L.AP, R.cols.data() + R.row_begin[I], R.row_begin[I + 1] - R.row_begin[I], cols);
+        local.assign(1, I);
+        external.clear();
+        for (Index J : cols)
+            if (J != I) (part_of[J] == part_of[I] ? local : external).push_back(J);
+        Ac.cols.insert(Ac.cols.end(), local.begin(), local.end());
+        Ac.loc_end[I] = static_cast<Index>(Ac.cols.size());
+        Ac.cols.insert(Ac.cols.end(), external.begin(), external.end());
+        Ac.row_begin.push_back(static_cast<Index>(Ac.cols.size()));
+    }
+    Ac.values.assign(9 * Ac.cols.size(), Real(0));
+    // Transpose slots (the pattern is symmetric: A^ is, and A_c = P^T A^ P).
+    auto find = [&](Index I, Index J) {
+        if (I == J) return Ac.row_begin[I];
+        for (auto [b, e] : {std::pair{Ac.row_begin[I] + 1, Ac.loc_end[I]}, std::pair{Ac.loc_end[I], Ac.row_begin[I + 1]}}) {
+            const auto f = Ac.cols.begin() + b, last = Ac.cols.begin() + e;
+            const auto pos = std::lower_bound(f, last, J);
+            if (pos != last && *pos == J) return static_cast<Index>(pos - Ac.cols.begin());
+        }
+        throw std::logic_error("AMG: coarse pattern is not symmetric");
+    };
+    C.transpose_slot.assign(Ac.cols.size(), 0);
+    for (Index I = 0; I < nc; ++I)
+        for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) C.transpose_slot[s] = find(Ac.cols[s], I);
+}
+
+template <typename Real>
+void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
     SetupProfile prof;
     Level& L = m_levels[l];
-    const AmgSparse& A = L.scalar;
-    const Index rows = L.A.num_rows;
-    std::vector<Mat3> D(rows), Dinv(rows);
-    for (Index i = 0; i < rows; ++i) {
-        D[i] = scalar_block(A, i, i);
-        Dinv[i] = inverse_or_throw(D[i], i, "an AMG level");
-    }
-    const AmgSparse Dinv_sparse = block_diagonal(Dinv), D_sparse = block_diagonal(D);
-    const AmgSparse DA = Dinv_sparse * A;
-    prof.lap("D^-1 A");
-    // rho(D^-1 A) by power iterations from a fixed start; Rayleigh quotient in the D inner product.
-    VecX v(A.rows());
+    Level& C = m_levels[l + 1];
+    const AmgLevelMatrix<Real>& A = L.A;
+    const Index n = A.num_rows, nc = C.A.num_rows;
+    std::vector<Mat3> Dinv(n);
+    for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
+        for (Index i = b; i < e; ++i) Dinv[i] = inverse_or_throw(load_block(A.values, A.row_begin[i]), i, "an AMG level");
+    });
+    // rho(D^-1 A^) by power iterations from a fixed start (serial sums: deterministic);
+    // the Rayleigh quotient v^T A v / v^T D v, which D^-1 A's eigenvalues make a lower bound.
+    VecX v(3 * n), w(3 * n), zero = VecX::Zero(3 * n);
     for (Index k = 0; k < v.size(); ++k) v[k] = 1.0 + 0.5 * std::sin(0.7 * double(k) + 0.3);
     double rho = 1.0;
     for (int it = 0; it < std::max(1, m_settings.power_iterations); ++it) {
-        const VecX w = DA * v;
-        const double vDv = v.dot(D_sparse * v), vAv = v.dot(A * v);
+        for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) { A.residual_rows(b, e, zero, v, w); });  // w = -A v
+        double vAv = 0.0, vDv = 0.0;
+        for (Index i = 0; i < n; ++i) {
+            const Vec3 vi = v.segment<3>(3 * i);
+            vAv -= vi.dot(w.segment<3>(3 * i));
+            vDv += vi.dot(load_block(A.values, A.row_begin[i]) * vi);
+        }
         if (vDv > 0.0) rho = vAv / vDv;
+        for (Index i = 0; i < n; ++i) w.segment<3>(3 * i) = -(Dinv[i] * w.segment<3>(3 * i));
         const double norm = w.norm();
         if (!(norm > 0.0)) break;
         v = w / norm;
     }
     L.omega = 4.0 / (3.0 * rho);
     prof.lap("power iterations");
-    L.P = L.T - L.omega * AmgSparse(DA * L.T);
+    // P = T - omega D^-1 (A^ T), then A^ P, row by row.
+    for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
+        RowMarker mark(nc);
+        std::vector<Block> acc;
+        for (Index i = b; i < e; ++i) {
+            mark.mark(L.P, i);
+            const Index p0 = L.P.row_begin[i];
+            acc.assign(L.P.row_begin[i + 1] - p0, Block::Zero());
+            for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s) {
+                const Block Aij = load_block(A.values, s);
+                const Index j = A.cols[s];
+                for (Index t = L.T.row_begin[j]; t < L.T.row_begin[j + 1]; ++t)
+                    acc[mark.where[L.T.cols[t]] - p0] += Aij * load_block(L.T.values, t);
+            }
+            for (Index s = p0; s < L.P.row_begin[i + 1]; ++s) store_block(L.P.values, s, -L.omega * Dinv[i] * acc[s - p0]);
+            for (Index t = L.T.row_begin[i]; t < L.T.row_begin[i + 1]; ++t) {
+                const Index s = mark.where[L.T.cols[t]];
+                store_block(L.P.values, s, load_block(L.P.values, s) + load_block(L.T.values, t));
+            }
+            mark.clear(L.P, i);
+        }
+    });
     prof.lap("smoothed P");
-    L.P_blocks = to_block_csr<Real>(L.P);
-    const AmgSparse Pt = L.P.transpose();
-    L.R_blocks = to_block_csr<Real>(Pt);
-    prof.lap("P, R blocks");
-    const AmgSparse AP = A * L.P;
+    for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
+        RowMarker mark(nc);
+        std::vector<Block> acc;
+        for (Index i = b; i < e; ++i) {
+            mark.mark(L.AP, i);
+            const Index p0 = L.AP.row_begin[i];
+            acc.assign(L.AP.row_begin[i + 1] - p0, Block::Zero());
+            for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s) {
+                const Block Aij = load_block(A.values, s);
+                const Index j = A.cols[s];
+                for (Index t = L.P.row_begin[j]; t < L.P.row_begin[j + 1]; ++t)
+                    acc[mark.where[L.P.cols[t]] - p0] += Aij * load_block(L.P.values, t);
+            }
+            for (Index s = p0; s < L.AP.row_begin[i + 1]; ++s) store_block(L.AP.values, s, acc[s - p0]);
+            mark.clear(L.AP, i);
+            for (Index s = L.P.row_begin[i]; s < L.P.row_begin[i + 1]; ++s) {
+                store_block(L.P_blocks.values, s, load_block(L.P.values, s));
+                store_block(L.R_blocks.values, L.r_slot_of_p[s], load_block(L.P.values, s).transpose());
+            }
+        }
+    });
     prof.lap("A P");
-    AmgSparse Ac = Pt * AP;
+    // A_c = P^T (A^ P), coarse row by coarse row (R's rows list the fine rows in ascending order).
+    AmgLevelMatrix<Real>& Ac = C.A;
+    std::vector<Block> coarse(Ac.cols.size());
+    for_rows_of_parts(Ac.part_begin, par, [&](Index b, Index e) {
+        std::vector<Index> where(nc, -1);
+        for (Index I = b; I < e; ++I) {
+            for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) where[Ac.cols[s]] = s, coarse[s].setZero();
+            for (Index r = L.R_blocks.row_begin[I]; r < L.R_blocks.row_begin[I + 1]; ++r) {
+                const Index i = L.R_blocks.cols[r];
+                // P_iI^T from the double P (not the Real copy in R)
+                Block PiI_T;
+                for (Index s = L.P.row_begin[i]; s < L.P.row_begin[i + 1]; ++s)
+                    if (L.P.cols[s] == I) PiI_T = load_block(L.P.values, s).transpose();
+                for (Index t = L.AP.row_begin[i]; t < L.AP.row_begin[i + 1]; ++t)
+                    coarse[where[L.AP.cols[t]]] += PiI_T * load_block(L.AP.values, t);
+            }
+            for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) where[Ac.cols[s]] = -1;
+        }
+    });
     prof.lap("P^T (A P)");
-    Ac = 0.5 * (Ac + AmgSparse(Ac.transpose()));
-    // Dofs of rank-deficient aggregates: no column in P, identity on the diagonal (decoupled).
-    std::vector<Triplet> id;
-    for (size_t k = 0; k < L.coarse_dof_active.size(); ++k)
-        if (!L.coarse_dof_active[k]) id.emplace_back(Index(k), Index(k), 1.0);
-    AmgSparse I(Ac.rows(), Ac.cols());
-    I.setFromTriplets(id.begin(), id.end());
-    Level& next = m_levels[l + 1];
-    next.scalar = Ac + I;
-    set_level_values(next, next.scalar, create_pattern);
+    // Exact symmetry (the two triangles were summed in different orders), the identity on dofs
+    // without a column (rank-deficient aggregates), then storage.
+    for_rows_of_parts(Ac.part_begin, par, [&](Index b, Index e) {
+        for (Index I = b; I < e; ++I)
+            for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) {
+                const Index t = C.transpose_slot[s];
+                Block sym = 0.5 * (coarse[s] + coarse[t].transpose());
+                if (s == Ac.row_begin[I])
+                    for (int c = 0; c < 3; ++c)
+                        if (!L.coarse_dof_active[3 * size_t(I) + c]) sym(c, c) = 1.0;
+                store_block(Ac.values, s, sym);
+            }
+    });
     prof.lap("symmetrize, store");
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::finish_setup() {
+void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
     for (size_t l = 0; l < m_levels.size(); ++l) {
         Level& L = m_levels[l];
         const Index n3 = 3 * L.A.num_rows;
@@ -404,7 +555,6 @@ void AmgPreconditioner<Real>::finish_setup() {
             m_coarse_solver.compute(L.A.to_dense());
             if (m_coarse_solver.info() != Eigen::Success)
                 throw std::domain_error("AMG: the coarsest operator is not positive definite");
-            L.scalar = AmgSparse();
             continue;
         }
         // Block l1 Gauss-Seidel: D~_i = A_ii + 1/2 sum_j |A_ij| over the blocks to other parts, with
@@ -413,25 +563,24 @@ void AmgPreconditioner<Real>::finish_setup() {
         // the V-cycle is SPD.  (A scalar l1 term, sum ||A_ij||_F I, is also safe but damps the
         // interface rows so much that a 21x21 sheet in 4 parts went from cond 2.6 to 171.)
         L.smoother_inverse.resize(L.A.num_rows);
-        for (Index i = 0; i < L.A.num_rows; ++i) {
-            Mat3 d = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(
-                         L.A.values.data() + 9 * size_t(L.A.row_begin[i])).template cast<double>();
-            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
-                const Mat3 B = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(
-                                   L.A.values.data() + 9 * size_t(s)).template cast<double>();
-                const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
-                const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
-                d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
+        for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
+            for (Index i = b; i < e; ++i) {
+                Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
+                for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
+                    const Mat3 B = load_block(L.A.values, s);
+                    const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
+                    const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+                    d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
+                }
+                L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
             }
-            L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
-        }
-        L.scalar = AmgSparse();  // setup only: rebuilt from A (fine) or by coarsen_values at each refresh
+        });
     }
 }
 
 template <typename Real>
 AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, const std::vector<char>& free_mask,
-                                           const MatX3& positions, const AmgSettings& settings)
+                                           const MatX3& positions, const AmgSettings& settings, const Parallelism& par)
     : m_settings(settings), m_pattern(A.pattern_ptr()), m_free(free_mask) {
     const Index n = A.num_rows();
     if (Index(free_mask.size()) != n || positions.rows() != n)
@@ -439,12 +588,11 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
     const DomainDecomposition& dd = A.pattern().decomposition();
     m_num_parts = dd.num_parts();
     m_levels.reserve(size_t(std::max(1, m_settings.max_levels)) + 1);
-    Level fine;
-    fine.rows_per_node = 1;
-    for (Index p = 0; p <= m_num_parts; ++p) fine.A.part_begin.push_back(p < m_num_parts ? dd.part_begin(p) : n);
-    fine.scalar = filtered_scalar(A);
-    set_level_values(fine, fine.scalar, true);
-    m_levels.push_back(std::move(fine));
+    m_levels.emplace_back();
+    m_levels[0].rows_per_node = 1;
+    for (Index p = 0; p <= m_num_parts; ++p) m_levels[0].A.part_begin.push_back(p < m_num_parts ? dd.part_begin(p) : n);
+    build_fine_pattern(A);
+    set_fine_values(A);
     for (int l = 0;; ++l) {
         Level& L = m_levels[l];
         if (3 * L.A.num_rows <= m_settings.coarse_dofs || l + 1 >= m_settings.max_levels) break;
@@ -455,13 +603,14 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
         if (m == 0 || 6 * m > 0.8 * 3 * L.A.num_rows) break;  // no coarsening left: this is the coarsest level
         L.aggregation = std::move(agg);
         build_tentative(l, l == 0 ? &positions : nullptr);
-        coarsen_values(l, true);
+        build_coarse_patterns(l);
+        coarsen_values(l, par);
     }
-    finish_setup();
+    finish_setup(par);
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A) {
+void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par) {
     // The same pattern object, or an equal pattern (a copy built for the same mesh and decomposition).
     const PartitionedPattern& P = A.pattern();
     const PartitionedPattern& Q = *m_pattern;
@@ -474,13 +623,11 @@ void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A) {
                        }());
     if (!same) throw std::invalid_argument("AMG refresh: the matrix has another pattern than at setup");
     SetupProfile prof;
-    m_levels[0].scalar = filtered_scalar(A);
-    prof.lap("filtered scalar");
-    set_level_values(m_levels[0], m_levels[0].scalar, false);
+    set_fine_values(A);
     prof.lap("fine level values");
-    for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, false);
+    for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, par);
     prof.last = std::chrono::steady_clock::now();
-    finish_setup();
+    finish_setup(par);
     prof.lap("smoothers, coarse LLT");
 }
 

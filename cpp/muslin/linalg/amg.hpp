@@ -1,6 +1,5 @@
 #pragma once
 #include <Eigen/Cholesky>
-#include <Eigen/SparseCore>
 #include <memory>
 #include <vector>
 
@@ -10,8 +9,6 @@
 #include "muslin/linalg/pcg.hpp"
 
 namespace muslin {
-
-using AmgSparse = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
 /// One level's operator: symmetric 3x3-block matrix with both triangles stored, rows grouped by the
 /// METIS part (the parts of the fine level; aggregates never cross them).  Row i holds its
@@ -30,13 +27,16 @@ struct AmgLevelMatrix {
     Eigen::MatrixXd to_dense() const;
 };
 
-/// Block CRS of a prolongator (fine block rows x coarse block rows, 3x3 blocks) or of its transpose.
+/// Block CRS of a prolongator (fine block rows x coarse block rows, 3x3 blocks) or of its transpose;
+/// columns ascending in each row.
 template <typename Real>
 struct AmgBlockCsr {
     std::vector<Index> row_begin, cols;
     std::vector<Real> values;
+    Index num_rows() const { return static_cast<Index>(row_begin.size()) - 1; }
     /// y_i += sum_j B_ij x_j on rows [begin, end).
     void multiply_add_rows(Index begin, Index end, const VecX& x, VecX& y) const;
+    Eigen::MatrixXd to_dense(Index num_cols) const;
 };
 
 struct AmgSettings {
@@ -81,10 +81,11 @@ class AmgPreconditioner final : public TeamPreconditioner {
 public:
     /// `positions_solver`: vertex positions in solver order (n x 3).
     AmgPreconditioner(const PartitionedMatrix<Real>& A, const std::vector<char>& free_mask,
-                      const MatX3& positions_solver, const AmgSettings& settings = {});
+                      const MatX3& positions_solver, const AmgSettings& settings = {}, const Parallelism& par = {});
 
     /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
-    void refresh_values(const PartitionedMatrix<Real>& A);
+    /// Rows run in parallel over parts, each computed in a fixed order (thread-count independent).
+    void refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
 
     /// z = S M^-1 S r, by the team (every thread of it must call; barriers inside).  Uses the
     /// preconditioner's work vectors: one apply at a time.
@@ -97,33 +98,38 @@ public:
     const AmgAggregation& aggregation(int l) const { return m_levels[l].aggregation; }
     /// Near-nullspace of level l (3 * rows x 6).
     const Eigen::MatrixXd& near_nullspace(int l) const { return m_levels[l].B; }
-    const AmgSparse& tentative_prolongator(int l) const { return m_levels[l].T; }
-    const AmgSparse& prolongator(int l) const { return m_levels[l].P; }
+    /// Dense tentative / smoothed prolongator from level l + 1 to level l (tests).
+    Eigen::MatrixXd tentative_prolongator(int l) const { return m_levels[l].T.to_dense(3 * m_levels[l + 1].A.num_rows); }
+    Eigen::MatrixXd prolongator(int l) const { return m_levels[l].P.to_dense(3 * m_levels[l + 1].A.num_rows); }
     double omega(int l) const { return m_levels[l].omega; }
     const AmgSettings& settings() const { return m_settings; }
 
 private:
     struct Level {
         AmgLevelMatrix<Real> A;
-        AmgSparse scalar;                     ///< A in double, scalar (setup only)
         Index rows_per_node = 1;
         AmgAggregation aggregation;
         Eigen::MatrixXd B;                    ///< near-nullspace, 3 * rows x 6
         std::vector<char> coarse_dof_active;  ///< per dof of level l + 1: has a column in T
-        AmgSparse T, P;     ///< tentative and smoothed prolongator (setup/tests)
+        AmgBlockCsr<double> T, P, AP;         ///< tentative, smoothed prolongator, A^ P (setup)
+        std::vector<Index> r_slot_of_p;       ///< where P's block s lands (transposed) in R
         AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
-        std::vector<Mat3> smoother_inverse;   ///< (A_ii + l1_i I)^-1
+        std::vector<Index> transpose_slot;    ///< slot of block (j, i) for the block (i, j) of A
+        std::vector<Mat3> smoother_inverse;   ///< (A_ii + 1/2 sum_ext |A_ij|)^-1
         double omega = 0.0;
         mutable VecX x, b, r, d;
     };
 
-    AmgSparse filtered_scalar(const PartitionedMatrix<Real>& A) const;
-    static void set_level_values(Level& level, const AmgSparse& scalar, bool create_pattern);
+    void build_fine_pattern(const PartitionedMatrix<Real>& A);
+    void set_fine_values(const PartitionedMatrix<Real>& A);
     void build_tentative(int l, const MatX3* positions);
-    void coarsen_values(int l, bool create_pattern);
-    void finish_setup();
+    void build_coarse_patterns(int l);
+    void coarsen_values(int l, const Parallelism& par);
+    void finish_setup(const Parallelism& par);
     void vcycle(const Team& team, int l) const;
 
+    std::vector<Index> m_fine_source;         ///< level 0 slot -> block of A (-1: identity diagonal)
+    std::vector<char> m_fine_transposed;
     AmgSettings m_settings;
     std::shared_ptr<const PartitionedPattern> m_pattern;
     Index m_num_parts = 0;
