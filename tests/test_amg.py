@@ -260,8 +260,11 @@ def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision):
     for xs, iterations, residual, _ in runs[1:]:
         np.testing.assert_array_equal(xs, runs[0][0])
         assert iterations == runs[0][1] and residual == runs[0][2]
-    M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision)
     r = rng.normal(size=b.size)
-    z = [M.apply(r, threads=t) for t in (1, 2, 3)]
+    z = []
+    for t in (1, 2, 3):  # setup, refresh and apply on t threads
+        M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, threads=t)
+        M.refresh(A, threads=t)
+        z.append(M.apply(r, threads=t))
     np.testing.assert_array_equal(z[1], z[0])
     np.testing.assert_array_equal(z[2], z[0])

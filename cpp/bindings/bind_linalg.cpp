@@ -30,7 +30,7 @@ py::tuple run_pcg(const PartitionedMatrix<Real>& A, const VecX& b, VecX x, const
 class PyAmg {
 public:
     PyAmg(const PartitionedMatrix<double>& A, const std::vector<bool>& free_mask, const MatX3& positions_user,
-          bool single_precision, const AmgSettings& settings)
+          bool single_precision, const AmgSettings& settings, int threads)
         : m_mask(free_mask.begin(), free_mask.end()) {
         const Index n = A.num_rows();
         if (Index(m_mask.size()) != n || positions_user.rows() != n)
@@ -42,8 +42,11 @@ public:
         py::gil_scoped_release release;
         m_double = std::make_unique<PartitionedMatrix<double>>(A);
         m_float = std::make_unique<PartitionedMatrix<float>>(A);
-        if (single_precision) m_float_amg = std::make_unique<AmgPreconditioner<float>>(*m_float, m_mask, positions, settings);
-        else m_double_amg = std::make_unique<AmgPreconditioner<double>>(*m_double, m_mask, positions, settings);
+        const Parallelism par{threads};
+        if (single_precision)
+            m_float_amg = std::make_unique<AmgPreconditioner<float>>(*m_float, m_mask, positions, settings, par);
+        else
+            m_double_amg = std::make_unique<AmgPreconditioner<double>>(*m_double, m_mask, positions, settings, par);
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
@@ -57,13 +60,13 @@ public:
         return *m_float_amg;
     }
 
-    void refresh(const PartitionedMatrix<double>& A) {
+    void refresh(const PartitionedMatrix<double>& A, int threads) {
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
-        if (m_double_amg) m_double_amg->refresh_values(*m_double);
-        else m_float_amg->refresh_values(*m_float);
+        if (m_double_amg) m_double_amg->refresh_values(*m_double, Parallelism{threads});
+        else m_float_amg->refresh_values(*m_float, Parallelism{threads});
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
@@ -184,16 +187,17 @@ void define_linalg(py::module_& m) {
                       "Smoothed-aggregation AMG V-cycle of the constraint-filtered matrix (tests, benchmarks).")
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
                          bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
-                         int sweeps) {
+                         int sweeps, int threads) {
                  return new PyAmg(A, free_mask, positions, single_precision,
-                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps));
+                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps), threads);
              }),
              py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
              py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
              py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
-             py::arg("sweeps") = AmgSettings{}.sweeps,
+             py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("threads") = 1,
              "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3).")
-        .def("refresh", &PyAmg::refresh, py::arg("A"), "New values for a matrix of the same pattern.")
+        .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1,
+             "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern.")
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
         .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
              py::arg("max_iterations") = 1000, py::arg("threads") = 1, py::arg("float_operator") = false,
@@ -245,7 +249,7 @@ void define_linalg(py::module_& m) {
               if (b.size() != 3 * A.num_rows() || x0.size() != b.size() || Index(free_mask.size()) != A.num_rows())
                   throw std::invalid_argument("amg_pcg: b and x0 need 3 * num_rows entries and free_mask num_rows");
               PyAmg amg(A, free_mask, positions, single_precision,
-                        amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps));
+                        amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps), threads);
               return amg.solve(b, x0, tolerance, max_iterations, threads, float_operator);
           },
           py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("free_mask"), py::arg("positions"),
