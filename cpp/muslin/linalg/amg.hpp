@@ -71,8 +71,14 @@ struct AmgSettings {
 ///   whatever their size, an interface row's diagonal block gets 1/2 sum_j |A_ij| over its
 ///   external blocks, |B| = (B B^T)^(1/2) (a block form of the l1 smoother of Baker, Falgout,
 ///   Kolev & Yang 2011), which makes M + M^T - A >= D positive definite and the V-cycle SPD;
-/// * setup reuse: the constructor (setup_structure) aggregates and fixes every pattern; refresh_values
-///   recomputes prolongator values and coarse operators for a matrix with the same pattern.
+/// * setup reuse: the constructor is the structure setup (once per mesh and constraint set):
+///   aggregates on every level (from the first matrix's strengths), P_tent from the positions, and
+///   the block patterns of P, A^ P, R = P^T and every coarse operator, by symbolic products.
+///   refresh_values(A) recomputes only values (A^, rho and omega, P, R, the Galerkin products, the
+///   smoothers, the coarsest Cholesky) for a matrix with the same pattern, row by row over parts in
+///   parallel.  Positions and the free mask stay those of the setup: a new pin set needs a new setup.
+///   Which refresh schedule pays (every step, every k steps, when iterations rise) is the caller's
+///   policy; refresh costs a few CG iterations' worth (see the measurements in the closing note).
 ///
 /// Matrices are stored in `Real` on every level; vectors are double, every row is computed in a
 /// fixed order and the coarsest solve runs on one thread, so results do not depend on the thread count.
