@@ -56,12 +56,17 @@ def rigid_modes(positions):
     return B
 
 
+SMOOTHERS = [("gauss_seidel", 1), ("chebyshev", 2), ("chebyshev", 3)]
+
+
 @pytest.mark.parametrize("single_precision", [False, True])
 @pytest.mark.parametrize("sweeps", [1, 2])
-def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps):
+@pytest.mark.parametrize("smoother,degree", SMOOTHERS)
+def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps, smoother, degree):
     A, _, free, x = random_system(rng, 12, pinned=[0, 11, 70])
     # coarse_dofs small forces a three-level hierarchy on this small matrix
-    M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, coarse_dofs=40, sweeps=sweeps)
+    M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, coarse_dofs=40, sweeps=sweeps,
+                                  smoother=smoother, chebyshev_degree=degree)
     assert M.num_levels >= 3
     N = 3 * A.num_rows
     Minv = dense_preconditioner(M, N)
@@ -79,7 +84,8 @@ def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps
 
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 @pytest.mark.parametrize("pins", ["none", "pinned"])
-def test_amg_pcg_reaches_the_direct_solution(rng, precision, pins):
+@pytest.mark.parametrize("smoother", ["gauss_seidel", "chebyshev"])
+def test_amg_pcg_reaches_the_direct_solution(rng, precision, pins, smoother):
     n = 16
     pinned = [0, n - 1, n * n - 1, 40] if pins == "pinned" else None
     A, b, free, x = random_system(rng, n, pinned=pinned)
@@ -89,7 +95,7 @@ def test_amg_pcg_reaches_the_direct_solution(rng, precision, pins):
     reference = _engine.solve_direct(A, b, x0, free)
     single = precision == "float32"
     xs, iterations, residual, converged = _engine.amg_pcg(A, b, x0.copy(), free, x, tolerance=1e-10,
-                                                          single_precision=single, coarse_dofs=60)
+                                                          single_precision=single, coarse_dofs=60, smoother=smoother)
     assert converged and 1 < iterations < 40 and residual <= 1e-10
     for i in np.flatnonzero(~free):
         np.testing.assert_array_equal(xs[3 * i:3 * i + 3], x0[3 * i:3 * i + 3])
@@ -116,12 +122,13 @@ def test_amg_pcg_reaches_the_direct_solution_on_a_deformed_pinned_sheet():
         assert np.linalg.norm(xs - reference) <= 1e-6 * np.linalg.norm(reference)
 
 
-def test_iterations_stay_bounded_under_refinement_while_ssor_grows():
+@pytest.mark.parametrize("smoother", ["gauss_seidel", "chebyshev"])
+def test_iterations_stay_bounded_under_refinement_while_ssor_grows(smoother):
     amg, ssor = [], []
     for n in (17, 33, 65):  # 4x refinement: twice 2x per side
         A, b, free, x = pinned_sheet_system(n)
         x0 = np.zeros_like(b)
-        _, it, _, converged = _engine.amg_pcg(A, b, x0, free, x, tolerance=1e-6)
+        _, it, _, converged = _engine.amg_pcg(A, b, x0, free, x, tolerance=1e-6, smoother=smoother)
         assert converged
         amg.append(it)
         _, it, _, converged = _engine.pcg(A, b, x0, free, "ssor", tolerance=1e-6)
@@ -252,10 +259,11 @@ def test_refresh_values_keeps_aggregates_and_recomputes_the_coarse_operators():
 
 
 @pytest.mark.parametrize("single_precision", [False, True])
-def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision):
+@pytest.mark.parametrize("smoother", ["gauss_seidel", "chebyshev"])
+def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision, smoother):
     A, b, free, x = random_system(rng, 24, pinned=[0, 23], partitions=5)
     runs = [_engine.amg_pcg(A, b, np.zeros_like(b), free, x, tolerance=1e-9, single_precision=single_precision,
-                            threads=t) for t in (1, 2, 3)]
+                            threads=t, smoother=smoother) for t in (1, 2, 3)]
     assert runs[0][3]
     for xs, iterations, residual, _ in runs[1:]:
         np.testing.assert_array_equal(xs, runs[0][0])
@@ -263,7 +271,7 @@ def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision):
     r = rng.normal(size=b.size)
     z = []
     for t in (1, 2, 3):  # setup, refresh and apply on t threads
-        M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, threads=t)
+        M = _engine.AmgPreconditioner(A, free, x, single_precision=single_precision, threads=t, smoother=smoother)
         M.refresh(A, threads=t)
         z.append(M.apply(r, threads=t))
     np.testing.assert_array_equal(z[1], z[0])

@@ -114,8 +114,14 @@ int check_level(const M& amg, int l, bool needs_coarser = false) {
     return l;
 }
 
-AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps) {
+AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps,
+                         const std::string& smoother, int chebyshev_degree) {
     AmgSettings s;
+    if (smoother == "gauss_seidel") s.smoother = AmgSmoother::gauss_seidel;
+    else if (smoother == "chebyshev") s.smoother = AmgSmoother::chebyshev;
+    else throw std::invalid_argument("AMG smoother must be 'gauss_seidel' or 'chebyshev'");
+    if (chebyshev_degree < 1) throw std::invalid_argument("AMG: chebyshev_degree must be >= 1");
+    s.chebyshev_degree = chebyshev_degree;
     s.strength_threshold = strength_threshold;
     s.max_levels = max_levels;
     s.coarse_dofs = coarse_dofs;
@@ -187,14 +193,15 @@ void define_linalg(py::module_& m) {
                       "Smoothed-aggregation AMG V-cycle of the constraint-filtered matrix (tests, benchmarks).")
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
                          bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
-                         int sweeps, int threads) {
+                         int sweeps, int threads, const std::string& smoother, int chebyshev_degree) {
                  return new PyAmg(A, free_mask, positions, single_precision,
-                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps), threads);
+                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother, chebyshev_degree), threads);
              }),
              py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
              py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
              py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
-             py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("threads") = 1,
+             py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("threads") = 1, py::arg("smoother") = "gauss_seidel",
+             py::arg("chebyshev_degree") = AmgSettings{}.chebyshev_degree,
              "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3).")
         .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1,
              "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern.")
@@ -245,11 +252,12 @@ void define_linalg(py::module_& m) {
     m.def("amg_pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask, const MatX3& positions,
              double tolerance, int max_iterations, bool single_precision, int threads, double strength_threshold,
-             int max_levels, Index coarse_dofs, int sweeps, bool float_operator) {
+             int max_levels, Index coarse_dofs, int sweeps, bool float_operator, const std::string& smoother,
+             int chebyshev_degree) {
               if (b.size() != 3 * A.num_rows() || x0.size() != b.size() || Index(free_mask.size()) != A.num_rows())
                   throw std::invalid_argument("amg_pcg: b and x0 need 3 * num_rows entries and free_mask num_rows");
               PyAmg amg(A, free_mask, positions, single_precision,
-                        amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps), threads);
+                        amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother, chebyshev_degree), threads);
               return amg.solve(b, x0, tolerance, max_iterations, threads, float_operator);
           },
           py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("free_mask"), py::arg("positions"),
@@ -257,6 +265,7 @@ void define_linalg(py::module_& m) {
           py::arg("threads") = 1, py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
           py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
           py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("float_operator") = false,
+          py::arg("smoother") = "gauss_seidel", py::arg("chebyshev_degree") = AmgSettings{}.chebyshev_degree,
           "PCG preconditioned by the smoothed-aggregation AMG V-cycle, with constraint filtering; "
           "single_precision stores every level of the hierarchy in float32, float_operator also CG's matrix. "
           "Returns (x, iterations, relative residual, converged).");

@@ -463,6 +463,8 @@ void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
         v = w / norm;
     }
     L.omega = 4.0 / (3.0 * rho);
+    L.rho = rho;
+    L.diagonal_inverse = Dinv;
     prof.lap("power iterations");
     // P = T - omega D^-1 (A^ T), then A^ P, row by row.
     for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
@@ -650,8 +652,14 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     auto add_correction = [&](Index begin, Index end) {
         L.x.segment(3 * begin, 3 * (end - begin)) += L.d.segment(3 * begin, 3 * (end - begin));
     };
+    const bool cheb = m_settings.smoother == AmgSmoother::chebyshev;
+    if (cheb)
+        for (int s = 0; s < m_settings.sweeps; ++s) {
+            if (s > 0) team.barrier();  // x complete
+            chebyshev(team, L, s == 0);
+        }
     // Pre-smoothing: forward sweeps, x = 0 initially.
-    for (int s = 0; s < m_settings.sweeps; ++s) {
+    for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         if (s == 0) {
             for_parts(L.A, [&](Index b, Index e) { forward_sweep(L.A, L.smoother_inverse, b, e, L.b, L.x); });
             continue;
@@ -675,8 +683,13 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     vcycle(team, l + 1);
     team.barrier();
     for_parts(L.A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
+    if (cheb)
+        for (int s = 0; s < m_settings.sweeps; ++s) {
+            team.barrier();  // x complete
+            chebyshev(team, L, false);
+        }
     // Post-smoothing: backward sweeps (the adjoint of the pre-smoother).
-    for (int s = 0; s < m_settings.sweeps; ++s) {
+    for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         team.barrier();
         for_parts(L.A, [&](Index b, Index e) {
             L.A.residual_rows(b, e, L.b, L.x, L.r);
@@ -684,6 +697,48 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         });
         team.barrier();
         for_parts(L.A, add_correction);
+    }
+}
+
+template <typename Real>
+void AmgPreconditioner<Real>::chebyshev(const Team& team, const Level& L, bool zero_initial) const {
+    // x += p(D^-1 A) D^-1 (b - A x), the Chebyshev iteration on [lo, hi] (Saad, Iterative Methods,
+    // alg. 12.1 with the block Jacobi preconditioner).  Needs x complete on entry (unless zero).
+    const double hi = 1.1 * L.rho, lo = hi / 30.0;
+    const double theta = 0.5 * (hi + lo), delta = 0.5 * (hi - lo), sigma = theta / delta;
+    const auto [part_first, part_last] = team.share(m_num_parts);
+    auto for_parts = [&](auto&& body) {
+        for (Index p = part_first; p < part_last; ++p) body(L.A.part_begin[p], L.A.part_begin[p + 1]);
+    };
+    for_parts([&](Index b, Index e) {
+        if (zero_initial) {
+            L.r.segment(3 * b, 3 * (e - b)) = L.b.segment(3 * b, 3 * (e - b));
+            L.x.segment(3 * b, 3 * (e - b)).setZero();
+        } else {
+            L.A.residual_rows(b, e, L.b, L.x, L.r);
+        }
+    });
+    if (!zero_initial) team.barrier();  // every residual read x before it changes
+    for_parts([&](Index b, Index e) {
+        for (Index i = b; i < e; ++i) {
+            L.d.segment(3 * i, 3) = (1.0 / theta) * (L.diagonal_inverse[i] * L.r.segment(3 * i, 3));
+            L.x.segment(3 * i, 3) += L.d.segment(3 * i, 3);
+        }
+    });
+    double rho_old = 1.0 / sigma;
+    for (int k = 1; k < m_settings.chebyshev_degree; ++k) {
+        team.barrier();  // d complete
+        for_parts([&](Index b, Index e) { L.A.residual_rows(b, e, L.r, L.d, L.r); });  // r -= A d
+        team.barrier();  // every product read d before it changes
+        const double rho_new = 1.0 / (2.0 * sigma - rho_old);
+        for_parts([&](Index b, Index e) {
+            for (Index i = b; i < e; ++i) {
+                L.d.segment(3 * i, 3) = rho_new * rho_old * L.d.segment(3 * i, 3) +
+                                        (2.0 * rho_new / delta) * (L.diagonal_inverse[i] * L.r.segment(3 * i, 3));
+                L.x.segment(3 * i, 3) += L.d.segment(3 * i, 3);
+            }
+        });
+        rho_old = rho_new;
     }
 }
 

@@ -39,8 +39,15 @@ struct AmgBlockCsr {
     Eigen::MatrixXd to_dense(Index num_cols) const;
 };
 
+enum class AmgSmoother {
+    gauss_seidel,  ///< l1 block Gauss-Seidel per part: forward sweeps before, backward after
+    chebyshev,     ///< Chebyshev polynomial in D^-1 A (block Jacobi D), the same before and after
+};
+
 struct AmgSettings {
     double strength_threshold = 0.02;  ///< theta of the symmetric Frobenius-norm strength test
+    AmgSmoother smoother = AmgSmoother::gauss_seidel;
+    int chebyshev_degree = 2;          ///< polynomial degree (matrix products) per smoothing step
     int max_levels = 10;
     Index coarse_dofs = 200;           ///< a level with at most this many dofs is solved directly
     int sweeps = 1;                    ///< pre- (forward) and post- (backward) Gauss-Seidel sweeps
@@ -71,6 +78,10 @@ struct AmgSettings {
 ///   whatever their size, an interface row's diagonal block gets 1/2 sum_j |A_ij| over its
 ///   external blocks, |B| = (B B^T)^(1/2) (a block form of the l1 smoother of Baker, Falgout,
 ///   Kolev & Yang 2011), which makes M + M^T - A >= D positive definite and the V-cycle SPD;
+/// * or (AmgSmoother::chebyshev) a Chebyshev polynomial p in D^-1 A, D the block diagonal, on
+///   [1.1 rho / 30, 1.1 rho] (rho from the power iterations, raised by 10%), the same polynomial
+///   before and after: x += p(D^-1 A) D^-1 (b - A x) is symmetric, so the V-cycle is; it reads
+///   other parts' rows (no part-local sweep), so every product needs a barrier;
 /// * setup reuse: the constructor is the structure setup (once per mesh and constraint set):
 ///   aggregates on every level (from the first matrix's strengths), P_tent from the positions, and
 ///   the block patterns of P, A^ P, R = P^T and every coarse operator, by symbolic products.
@@ -122,7 +133,8 @@ private:
         AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
         std::vector<Index> transpose_slot;    ///< slot of block (j, i) for the block (i, j) of A
         std::vector<Mat3> smoother_inverse;   ///< (A_ii + 1/2 sum_ext |A_ij|)^-1
-        double omega = 0.0;
+        std::vector<Mat3> diagonal_inverse;   ///< A_ii^-1 (Chebyshev)
+        double omega = 0.0, rho = 1.0;        ///< omega = 4 / (3 rho), rho ~ rho(D^-1 A)
         mutable VecX x, b, r, d;
     };
 
@@ -133,6 +145,7 @@ private:
     void coarsen_values(int l, const Parallelism& par);
     void finish_setup(const Parallelism& par);
     void vcycle(const Team& team, int l) const;
+    void chebyshev(const Team& team, const Level& L, bool zero_initial) const;
 
     std::vector<Index> m_fine_source;         ///< level 0 slot -> block of A (-1: identity diagonal)
     std::vector<char> m_fine_transposed;
