@@ -81,9 +81,27 @@ public:
     }
 
     /// PCG on the setup's matrix, stored in double or (float_operator) float; the hierarchy keeps its precision.
-    py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads, bool float_operator) const {
+    /// With `other`, CG runs on that matrix (same pattern) with this hierarchy: a stale preconditioner.
+    py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads, bool float_operator,
+                    const PartitionedMatrix<double>* other = nullptr) const {
         if (b.size() != 3 * m_double->num_rows() || x.size() != b.size())
             throw std::invalid_argument("solve: b and x0 need 3 * num_rows entries");
+        if (other) {
+            if (other->num_rows() != m_double->num_rows() || other->pattern().num_parts() != m_double->pattern().num_parts())
+                throw std::invalid_argument("solve: A must have the setup matrix's size and parts");
+            PcgTimers timers;
+            PcgResult r;
+            {
+                py::gil_scoped_release release;
+                const PcgSettings settings{tolerance, max_iterations};
+                if (float_operator)
+                    r = pcg_preconditioned(PartitionedMatrix<float>(*other), preconditioner(), b, x, m_mask, settings,
+                                           Parallelism{threads}, timers);
+                else
+                    r = pcg_preconditioned(*other, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+            }
+            return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
+        }
         PcgTimers timers;
         PcgResult r;
         {
@@ -208,8 +226,9 @@ void define_linalg(py::module_& m) {
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
         .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
              py::arg("max_iterations") = 1000, py::arg("threads") = 1, py::arg("float_operator") = false,
-             "AMG-preconditioned CG on the setup's matrix (in float storage if float_operator): "
-             "(x, iterations, relative residual, converged).")
+             py::arg("A") = nullptr,
+             "AMG-preconditioned CG on the setup's matrix (in float storage if float_operator), or on A (same "
+             "pattern) with this possibly stale hierarchy: (x, iterations, relative residual, converged).")
         .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
         .def_property_readonly("num_levels", [](const PyAmg& h) {
             return h.visit([](const auto&, const auto& M) { return M.num_levels(); });
