@@ -178,14 +178,20 @@ void store_block(std::vector<Real>& values, Index s, const Block& B) {
     Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(values.data() + 9 * size_t(s)) = B.cast<Real>();
 }
 
-/// Sorted union of the columns of `rows` of a block CSR.
+/// Sorted union of the columns of `rows` of a block CSR; `seen` (one flag per column, all zero) is
+/// left all zero.
 template <typename Real>
-void union_of_rows(const AmgBlockCsr<Real>& M, const Index* rows, Index count, std::vector<Index>& out) {
+void union_of_rows(const AmgBlockCsr<Real>& M, const Index* rows, Index count, std::vector<Index>& out,
+                   std::vector<char>& seen) {
     out.clear();
     for (Index k = 0; k < count; ++k)
-        out.insert(out.end(), M.cols.begin() + M.row_begin[rows[k]], M.cols.begin() + M.row_begin[rows[k] + 1]);
+        for (Index s = M.row_begin[rows[k]]; s < M.row_begin[rows[k] + 1]; ++s)
+            if (!seen[M.cols[s]]) {
+                seen[M.cols[s]] = 1;
+                out.push_back(M.cols[s]);
+            }
+    for (Index c : out) seen[c] = 0;
     std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
 /// Position of each column of a block CSR row in a dense marker (reset by the caller).
@@ -358,6 +364,7 @@ void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
     Level& C = m_levels[l + 1];
     const AmgLevelMatrix<Real>& A = L.A;
     const Index n = A.num_rows, nc = C.A.num_rows;
+    std::vector<char> seen(nc, 0);
     auto build = [&](AmgBlockCsr<double>& out, auto&& row_cols) {
         out = AmgBlockCsr<double>();
         out.row_begin.assign(1, 0);
@@ -371,10 +378,10 @@ void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
     };
     // A row's blocks include the diagonal, so pattern(T) is inside pattern(A^ T).
     build(L.P, [&](Index i, std::vector<Index>& cols) {
-        union_of_rows(L.T, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols);
+        union_of_rows(L.T, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols, seen);
     });
     build(L.AP, [&](Index i, std::vector<Index>& cols) {
-        union_of_rows(L.P, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols);
+        union_of_rows(L.P, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols, seen);
     });
     // R = P^T, rows in fine order within each coarse row.
     AmgBlockCsr<Real>& R = L.R_blocks;
@@ -406,7 +413,7 @@ void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
     Ac.cols.clear();
     std::vector<Index> cols, local, external;
     for (Index I = 0; I < nc; ++I) {
-        union_of_rows(L.AP, R.cols.data() + R.row_begin[I], R.row_begin[I + 1] - R.row_begin[I], cols);
+        union_of_rows(L.AP, R.cols.data() + R.row_begin[I], R.row_begin[I + 1] - R.row_begin[I], cols, seen);
         local.assign(1, I);
         external.clear();
         for (Index J : cols)
@@ -593,22 +600,31 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
     m_levels.emplace_back();
     m_levels[0].rows_per_node = 1;
     for (Index p = 0; p <= m_num_parts; ++p) m_levels[0].A.part_begin.push_back(p < m_num_parts ? dd.part_begin(p) : n);
+    SetupProfile prof;
     build_fine_pattern(A);
     set_fine_values(A);
+    prof.lap("fine pattern, values");
     for (int l = 0;; ++l) {
         Level& L = m_levels[l];
         if (3 * L.A.num_rows <= m_settings.coarse_dofs || l + 1 >= m_settings.max_levels) break;
         std::vector<char> active(L.A.num_rows / L.rows_per_node, 1);
         if (l == 0) active = m_free;
-        AmgAggregation agg = aggregate_nodes(node_graph(L.A, L.rows_per_node), active, m_settings.strength_threshold);
+        const AmgNodeGraph graph = node_graph(L.A, L.rows_per_node);
+        prof.lap("node graph");
+        AmgAggregation agg = aggregate_nodes(graph, active, m_settings.strength_threshold);
+        prof.lap("aggregation");
         const Index m = agg.num_aggregates();
         if (m == 0 || 6 * m > 0.8 * 3 * L.A.num_rows) break;  // no coarsening left: this is the coarsest level
         L.aggregation = std::move(agg);
         build_tentative(l, l == 0 ? &positions : nullptr);
+        prof.lap("tentative (QR)");
         build_coarse_patterns(l);
+        prof.lap("symbolic patterns");
         coarsen_values(l, par);
+        prof.last = std::chrono::steady_clock::now();
     }
     finish_setup(par);
+    prof.lap("smoothers, coarse LLT");
 }
 
 template <typename Real>
