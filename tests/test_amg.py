@@ -276,3 +276,20 @@ def test_amg_pcg_is_bit_identical_for_any_thread_count(rng, single_precision, sm
         z.append(M.apply(r, threads=t))
     np.testing.assert_array_equal(z[1], z[0])
     np.testing.assert_array_equal(z[2], z[0])
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_non_spd_diagonal_block_is_an_error_not_a_crash(rng, threads):
+    n = 80
+    pairs = [(i, (i + 1) % n) for i in range(n)] + [(i, (i + 7) % n) for i in range(n)]
+    dense = np.zeros((3 * n, 3 * n))
+    for i, j in pairs:
+        B = 0.1 * rng.normal(size=(3, 3))
+        dense[3 * i:3 * i + 3, 3 * j:3 * j + 3] += B
+        dense[3 * j:3 * j + 3, 3 * i:3 * i + 3] += B.T
+    dense += np.diag(np.abs(dense).sum(axis=1) + 1.0)
+    dense[3 * 41:3 * 41 + 3, 3 * 41:3 * 41 + 3] *= -1.0  # vertex 41 (user order): not SPD
+    A = _engine.PartitionedMatrix.from_dense(dense, [list(p) for p in pairs], 4)
+    positions = rng.normal(size=(n, 3))
+    with pytest.raises(ValueError, match="not symmetric positive definite"):
+        _engine.AmgPreconditioner(A, [True] * n, positions, coarse_dofs=30, threads=threads)

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <cmath>
 #include <stdexcept>
 #include <functional>
@@ -208,12 +209,27 @@ struct RowMarker {
     }
 };
 
-/// Runs body(begin_row, end_row) over the rows of the parts in [0, num_parts), parts in parallel.
+/// Runs body(begin_row, end_row) once per part, parts in parallel.  An exception (a non-SPD block)
+/// must not leave an OpenMP region: the first one in part order is rethrown afterwards, so the
+/// error does not depend on the thread count either.
 void for_rows_of_parts(const std::vector<Index>& part_begin, const Parallelism& par,
                        const std::function<void(Index, Index)>& body) {
     const Index num_parts = static_cast<Index>(part_begin.size()) - 1;
+    std::vector<std::exception_ptr> errors(num_parts);
     parallel_for(
-        num_parts, par, [&](Index p0, Index p1) { body(part_begin[p0], part_begin[p1]); }, 1);
+        num_parts, par,
+        [&](Index p0, Index p1) {
+            for (Index p = p0; p < p1; ++p) {
+                try {
+                    body(part_begin[p], part_begin[p + 1]);
+                } catch (...) {
+                    errors[p] = std::current_exception();
+                }
+            }
+        },
+        1);
+    for (const auto& e : errors)
+        if (e) std::rethrow_exception(e);
 }
 
 }  // namespace
