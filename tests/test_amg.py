@@ -293,3 +293,28 @@ def test_a_non_spd_diagonal_block_is_an_error_not_a_crash(rng, threads):
     positions = rng.normal(size=(n, 3))
     with pytest.raises(ValueError, match="not symmetric positive definite"):
         _engine.AmgPreconditioner(A, [True] * n, positions, coarse_dofs=30, threads=threads)
+
+
+def test_against_pyamg_smoothed_aggregation_on_a_pinned_sheet():
+    """pyamg (a test reference only) with the same ingredients: block strength with the same theta,
+    standard aggregation, rigid modes, Jacobi-smoothed P, forward/backward block Gauss-Seidel."""
+    pyamg = pytest.importorskip("pyamg")
+    sparse = pytest.importorskip("scipy.sparse")
+    A, b, free, x = pinned_sheet_system(33)
+    M = _engine.AmgPreconditioner(A, free, x)
+    mask = np.repeat(free, 3)
+    B = rigid_modes(solver_positions(A, x) - np.mean(x, axis=0))
+    B[~mask] = 0
+    ml = pyamg.smoothed_aggregation_solver(
+        sparse.bsr_matrix(M.level_dense(0), blocksize=(3, 3)), B=B, BH=B.copy(), symmetry="symmetric",
+        strength=("symmetric", {"theta": 0.02}), smooth=("jacobi", {"omega": 4.0 / 3.0}),
+        presmoother=("block_gauss_seidel", {"sweep": "forward", "blocksize": 3}),
+        postsmoother=("block_gauss_seidel", {"sweep": "backward", "blocksize": 3}), max_coarse=200)
+    residuals = []
+    ml.solve(np.where(mask, b, 0.0), x0=np.zeros_like(b), tol=1e-6, accel="cg", residuals=residuals, maxiter=200)
+    ours = _engine.amg_pcg(A, b, np.zeros_like(b), free, x, tolerance=1e-6)[1]
+    theirs = len(residuals) - 1
+    assert A.num_parts == 1  # one part: the same aggregation problem as pyamg's
+    aggregates = M.aggregate_part_begin(0)[-1]
+    assert abs(6 * aggregates - ml.levels[1].A.shape[0]) <= 0.05 * ml.levels[1].A.shape[0]
+    assert ours <= 1.5 * theirs + 3, (ours, theirs)
