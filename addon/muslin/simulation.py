@@ -187,8 +187,10 @@ class Simulator:
     air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
     partitions: domains of the parallel solver (0: automatic, one per ~1,024 vertices, at most 16);
     results are bit-identical for any thread count at a given partition count.
-    preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "block_jacobi" or
-    "global_ssor" (serial, for comparison); ssor_omega: SSOR relaxation in (0, 2);
+    preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "amg" (smoothed-aggregation
+    multigrid on the same domains: iterations nearly independent of resolution and step, its
+    values refreshed every step), "block_jacobi" or "global_ssor" (serial, for comparison);
+    ssor_omega: SSOR relaxation in (0, 2);
     precision: matrix storage, "float32" (default) or "float64" (vectors are always float64).
     max_speed_m_s: a free (unpinned) vertex faster than this (default 1000 m/s, far beyond any
     cloth motion; a diverging step passes it within a few steps) stops the simulation with

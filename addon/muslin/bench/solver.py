@@ -73,7 +73,7 @@ __all__ = ["add_arguments", "run", "measure", "PHASES", "PRECONDITIONERS", "PREC
 PHASES = ("assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step")
 # Per-step stats summed over a block (engine names).
 _RAW = ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step")
-PRECONDITIONERS = ("block_jacobi", "ssor", "global_ssor")
+PRECONDITIONERS = ("block_jacobi", "ssor", "global_ssor", "amg")
 PRECISIONS = ("float32", "float64")
 DEFAULT_PRECONDITIONER, DEFAULT_PRECISION = "ssor", "float32"
 REAL_BYTES = {"float32": 4, "float64": 8}

@@ -12,7 +12,8 @@ PreconditionerKind preconditioner_from_name(const std::string& name) {
     if (name == "block_jacobi") return PreconditionerKind::block_jacobi;
     if (name == "ssor") return PreconditionerKind::partitioned_ssor;
     if (name == "global_ssor") return PreconditionerKind::global_ssor;
-    throw std::invalid_argument("unknown preconditioner '" + name + "': choose block_jacobi, ssor or global_ssor");
+    if (name == "amg") return PreconditionerKind::amg;
+    throw std::invalid_argument("unknown preconditioner '" + name + "': choose ssor, amg, block_jacobi or global_ssor");
 }
 
 std::string preconditioner_name(PreconditionerKind kind) {
@@ -20,6 +21,7 @@ std::string preconditioner_name(PreconditionerKind kind) {
         case PreconditionerKind::block_jacobi: return "block_jacobi";
         case PreconditionerKind::partitioned_ssor: return "ssor";
         case PreconditionerKind::global_ssor: return "global_ssor";
+        case PreconditionerKind::amg: return "amg";
     }
     return "?";
 }
@@ -28,6 +30,8 @@ template <typename Real>
 SsorSplitting<Real>::SsorSplitting(PreconditionerKind kind, double omega)
     : m_kind(kind), m_omega(kind == PreconditionerKind::block_jacobi ? 1.0 : omega) {
     if (!(omega > 0.0 && omega < 2.0)) throw std::invalid_argument("SSOR omega must be in (0, 2)");
+    if (kind == PreconditionerKind::amg)
+        throw std::invalid_argument("amg is not an SSOR splitting: use AmgPreconditioner with pcg_preconditioned");
 }
 
 template <typename Real>

@@ -12,6 +12,7 @@ enum class PreconditionerKind {
     block_jacobi,     ///< M = D (3x3 diagonal blocks)
     partitioned_ssor, ///< block SSOR on each part's Aloc, Aext dropped (paper sec. 4.3): parallel
     global_ssor,      ///< block SSOR on the whole matrix: serial, for comparison
+    amg,              ///< smoothed-aggregation multigrid V-cycle (amg.hpp), part-local aggregates
 };
 
 PreconditionerKind preconditioner_from_name(const std::string& name);

@@ -48,10 +48,12 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
                                                      m_params.resolved_partitions(m_model->num_vertices()));
     if (m_params.single_precision) {
         m_A_float = PartitionedMatrix<float>(m_system->pattern());
-        m_M_float = std::make_unique<SsorSplitting<float>>(m_params.preconditioner, m_params.ssor_omega);
+        if (m_params.preconditioner != PreconditionerKind::amg)
+            m_M_float = std::make_unique<SsorSplitting<float>>(m_params.preconditioner, m_params.ssor_omega);
     } else {
         m_A_double = PartitionedMatrix<double>(m_system->pattern());
-        m_M_double = std::make_unique<SsorSplitting<double>>(m_params.preconditioner, m_params.ssor_omega);
+        if (m_params.preconditioner != PreconditionerKind::amg)
+            m_M_double = std::make_unique<SsorSplitting<double>>(m_params.preconditioner, m_params.ssor_omega);
     }
     const auto& old_of_new = m_system->decomposition().old_of_new();
     m_free_mask.resize(old_of_new.size());
@@ -59,6 +61,22 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     m_x = m_model->rest();
     m_v = MatX3::Zero(m_x.rows(), 3);
     m_dv = VecX::Zero(3 * m_x.rows());
+    if (m_params.preconditioner == PreconditionerKind::amg) {
+        if (m_params.single_precision) m_amg_float = build_amg(m_A_float);
+        else m_amg_double = build_amg(m_A_double);
+    }
+}
+
+template <typename Real>
+std::unique_ptr<AmgPreconditioner<Real>> Simulator::build_amg(PartitionedMatrix<Real>& A) {
+    // Aggregates and patterns from the rest state's system, so that they depend on the scene alone
+    // and a run resumed from a checkpoint builds the same hierarchy; each step refreshes the values.
+    AssemblyTimers timers;
+    m_system->assemble(m_model->rest(), MatX3::Zero(m_x.rows(), 3), m_params.gravity, A, m_b, m_par, timers);
+    const auto& old_of_new = m_system->decomposition().old_of_new();
+    MatX3 rest_solver(old_of_new.size(), 3);
+    for (size_t i = 0; i < old_of_new.size(); ++i) rest_solver.row(i) = m_model->rest().row(old_of_new[i]);
+    return std::make_unique<AmgPreconditioner<Real>>(A, m_free_mask, rest_solver, AmgSettings{}, m_par);
 }
 
 void Simulator::set_threads(int threads) {
@@ -138,7 +156,15 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
 }
 
 template <typename Real>
-PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats) {
+PcgResult Simulator::run_pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>* ssor,
+                             const AmgPreconditioner<Real>* amg, const PcgSettings& settings, PcgTimers& timers) {
+    if (amg) return pcg_preconditioned(A, *amg, m_b, m_dv, m_free_mask, settings, m_par, timers);
+    return pcg(A, *ssor, m_b, m_dv, m_free_mask, settings, m_par, timers);
+}
+
+template <typename Real>
+PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor,
+                           const std::unique_ptr<AmgPreconditioner<Real>>& amg, const MatX3& v0, StepStats& stats) {
     AssemblyTimers assembly;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
     if (!m_contact_terms.empty()) {
@@ -150,25 +176,29 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, c
     {
         ScopedTimer t(stats.pc_setup);
         try {
-            setup_preconditioner(M, A, m_par);
+            if (ssor) setup_preconditioner(*ssor, A, m_par);
+            else amg->refresh_values(A, m_par);
         } catch (const NonSpdBlockError& error) {
-            const Index vertex = m_system->decomposition().old_of_new()[error.row()];
-            throw SimulationError("the step matrix is not positive definite at " + step_label() + ": the 3x3 block of " +
-                                  vertex_label(vertex) + " is not SPD (zero or negative mass, or a broken "
-                                  "contact term); the state was left at the last good step.");
+            const auto& old_of_new = m_system->decomposition().old_of_new();
+            const std::string where = error.row() < static_cast<Index>(old_of_new.size())
+                                          ? "the 3x3 block of " + vertex_label(old_of_new[error.row()])
+                                          : std::string("a 3x3 diagonal block");
+            throw SimulationError("the step matrix is not positive definite at " + step_label() + ": " + where +
+                                  " is not SPD (zero or negative mass, or a broken contact term); the state was left "
+                                  "at the last good step.");
         }
     }
     PcgTimers pcg_timers;
     PcgResult result;
     {
         ScopedTimer t(stats.solve);
-        result = pcg(A, M, m_b, m_dv, m_free_mask, m_params.cg, m_par, pcg_timers);
+        result = run_pcg(A, ssor, amg.get(), m_params.cg, pcg_timers);
         if (!result.converged) {
             // One retry from where CG stopped, with four times the iterations: a hard step (a new
             // contact, a fast pin) may need more than the usual budget.  Never a silently wrong step.
             PcgSettings retry = m_params.cg;
             retry.max_iterations = 4 * m_params.cg.max_iterations;
-            const PcgResult second = pcg(A, M, m_b, m_dv, m_free_mask, retry, m_par, pcg_timers);
+            const PcgResult second = run_pcg(A, ssor, amg.get(), retry, pcg_timers);
             result = {result.iterations + second.iterations, second.relative_residual, second.converged};
         }
     }
@@ -243,8 +273,8 @@ void Simulator::apply_pins(const MatX3* pin_targets) {
 }
 
 void Simulator::solve_velocity_change(StepStats& stats) {
-    const PcgResult result = m_params.single_precision ? solve(m_A_float, *m_M_float, m_v, stats)
-                                                       : solve(m_A_double, *m_M_double, m_v, stats);
+    const PcgResult result = m_params.single_precision ? solve(m_A_float, m_M_float.get(), m_amg_float, m_v, stats)
+                                                       : solve(m_A_double, m_M_double.get(), m_amg_double, m_v, stats);
     stats.cg_iterations = result.iterations;
     stats.cg_residual = result.relative_residual;
     stats.cg_converged = result.converged;

@@ -7,6 +7,7 @@
 #include "muslin/collision/response/collider_response.hpp"
 #include "muslin/collision/response/self_response.hpp"
 #include "muslin/common/fields.hpp"
+#include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
@@ -169,7 +170,14 @@ private:
     std::string vertex_label(Index i) const;
 
     template <typename Real>
-    PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>& M, const MatX3& v0, StepStats& stats);
+    PcgResult solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor,
+                    const std::unique_ptr<AmgPreconditioner<Real>>& amg, const MatX3& v0, StepStats& stats);
+    template <typename Real>
+    std::unique_ptr<AmgPreconditioner<Real>> build_amg(PartitionedMatrix<Real>& A);
+    /// Runs PCG with the scene's preconditioner (already set up for A).
+    template <typename Real>
+    PcgResult run_pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>* ssor,
+                      const AmgPreconditioner<Real>* amg, const PcgSettings& settings, PcgTimers& timers);
 
     std::unique_ptr<SceneModel> m_model;
     SimulatorParams m_params;
@@ -183,6 +191,10 @@ private:
     PartitionedMatrix<double> m_A_double;
     std::unique_ptr<SsorSplitting<float>> m_M_float;
     std::unique_ptr<SsorSplitting<double>> m_M_double;
+    /// With preconditioner "amg": aggregates and patterns built once per scene (from the rest state),
+    /// values refreshed every step (a hierarchy kept from an earlier step degrades within a few).
+    std::unique_ptr<AmgPreconditioner<float>> m_amg_float;
+    std::unique_ptr<AmgPreconditioner<double>> m_amg_double;
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;

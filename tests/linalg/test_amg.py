@@ -7,7 +7,7 @@ import pytest
 import muslin
 from muslin import _engine
 from muslin.scenes import grid_sheet
-from simhelpers import deformed, make_sim, small_sheet
+from tests.helpers.simhelpers import deformed, make_sim, small_sheet
 
 
 def random_system(rng, n=12, pinned=None, partitions=4):
@@ -15,7 +15,7 @@ def random_system(rng, n=12, pinned=None, partitions=4):
     V, T = small_sheet(n)
     sim = make_sim(V, T, "cotton", pinned=pinned, partitions=partitions)
     x = deformed(V, rng, 0.01)
-    sim._engine.set_state(x, 0.1 * rng.normal(size=x.shape))
+    sim._engine.overwrite_positions_velocities_for_tests(x, 0.1 * rng.normal(size=x.shape))
     A, b, free = sim._engine.system()
     return A, b, np.array(free), x
 
@@ -318,3 +318,45 @@ def test_against_pyamg_smoothed_aggregation_on_a_pinned_sheet():
     aggregates = M.aggregate_part_begin(0)[-1]
     assert abs(6 * aggregates - ml.levels[1].A.shape[0]) <= 0.05 * ml.levels[1].A.shape[0]
     assert ours <= 1.5 * theirs + 3, (ours, theirs)
+
+
+def amg_sheet_sim(threads=1, precision="float32", **kwargs):
+    n = 33
+    V, T = grid_sheet(1.0, 1.0, n, n, origin=(0, 0, 1), plane="xy")
+    return V, muslin.Simulator(muslin.Cloth(V, T, "cotton", pinned=[n * (n - 1), n * n - 1]), dt=1 / 48, substeps=2,
+                               threads=threads, precision=precision, partitions=3, **kwargs)
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_simulator_with_amg_matches_ssor_with_far_fewer_iterations(precision):
+    results = {}
+    for preconditioner in ("ssor", "amg"):
+        _, sim = amg_sheet_sim(precision=precision, preconditioner=preconditioner, cg_tolerance=1e-7)
+        for _ in range(12):
+            sim.advance_frame()
+            assert sim.stats()["cg_converged"]
+        results[preconditioner] = (sim.positions().copy(), sim.stats()["total_cg_iterations"])
+    (x_ssor, it_ssor), (x_amg, it_amg) = results["ssor"], results["amg"]
+    np.testing.assert_allclose(x_amg, x_ssor, atol=1e-5)  # both solve each step to 1e-7
+    assert it_amg < it_ssor / 4
+
+
+def test_simulator_with_amg_is_bit_identical_for_any_thread_count_and_after_a_resume():
+    runs = []
+    for threads in (1, 2, 3):
+        _, sim = amg_sheet_sim(threads=threads, preconditioner="amg")
+        for _ in range(4):
+            sim.advance_frame()
+        runs.append(sim.positions().copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+    # Resume: the hierarchy's structure comes from the rest state, so a simulator restored at frame 2
+    # builds the same one and continues bit-identically.
+    _, first = amg_sheet_sim(preconditioner="amg")
+    for _ in range(2):
+        first.advance_frame()
+    _, resumed = amg_sheet_sim(preconditioner="amg")
+    resumed.restore_state(first.state())
+    for _ in range(2):
+        resumed.advance_frame()
+    np.testing.assert_array_equal(resumed.positions(), runs[0])
