@@ -118,6 +118,7 @@ void define_bvh(py::module_& m, const char* name) {
         .def(py::init<ConstRefX3, const MatX3i&>(), py::arg("vertices"), py::arg("triangles"))
         .def("refit",
              [](Bvh& b, const MatX3& x0, std::optional<MatX3> x1, double margin_m, int threads) {
+                 if (threads < 1) throw py::value_error("threads must be >= 1.");
                  py::gil_scoped_release release;
                  b.refit(x0, x1 ? *x1 : x0, margin_m, Parallelism{threads});
              },

@@ -54,10 +54,12 @@ void define_linalg(py::module_& m) {
                  return y;
              }, py::arg("x"), py::arg("threads") = 1, "y = A x with the partitioned symmetric kernel.")
         .def("part_range", [](const Matrix& A, Index p) {
+                 if (p < 0 || p >= A.pattern().num_parts()) throw py::index_error("part_range: no part " + std::to_string(p));
                  const auto& dd = A.pattern().decomposition();
                  return py::make_tuple(dd.part_begin(p), dd.part_end(p), dd.num_interior(p));
              }, py::arg("part"), "(begin, end, num_interior) of a part, solver order.")
         .def("blocks_of_row", [](const Matrix& A, Index i) {
+                 if (i < 0 || i >= A.num_rows()) throw py::index_error("blocks_of_row: no row " + std::to_string(i));
                  const auto& P = A.pattern();
                  std::vector<Index> loc(P.cols().begin() + P.loc_begin(i), P.cols().begin() + P.loc_end(i));
                  std::vector<Index> ext(P.cols().begin() + P.loc_end(i), P.cols().begin() + P.ext_end(i));

@@ -12,6 +12,8 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_collision(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
     m.def("stream_triad_gbps", [](muslin::Index n, int repeats, int threads) {
+              if (n < 1 || repeats < 1 || threads < 1)
+                  throw pybind11::value_error("stream_triad_gbps: n, repeats and threads must be at least 1");
               pybind11::gil_scoped_release release;
               return muslin::stream_triad_gbps(n, repeats, muslin::Parallelism{threads});
           }, pybind11::arg("n"), pybind11::arg("repeats") = 10, pybind11::arg("threads") = 1,

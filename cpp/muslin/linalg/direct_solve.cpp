@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCholesky>
 #include <stdexcept>
+#include <string>
 
 namespace muslin {
 
@@ -10,6 +11,9 @@ VecX solve_direct(const PartitionedMatrix<Real>& A, const VecX& b, const VecX& x
                   const std::vector<char>& free_mask) {
     const auto& P = A.pattern();
     const Index n = 3 * P.num_rows();
+    if (b.size() != n || x_constrained.size() != n || static_cast<Index>(free_mask.size()) != P.num_rows())
+        throw std::invalid_argument("solve_direct: b and x_constrained need 3 * num_rows = " + std::to_string(n) +
+                                    " entries and free_mask num_rows = " + std::to_string(P.num_rows()));
     std::vector<Eigen::Triplet<double>> triplets;
     VecX rhs = b;
     auto is_free = [&](Index dof) { return free_mask[dof / 3] != 0; };

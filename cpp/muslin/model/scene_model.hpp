@@ -1,6 +1,7 @@
 #pragma once
 #include <cmath>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -35,9 +36,16 @@ public:
 
     Index num_vertices() const { return m_topology->num_vertices(); }
     Index num_cloths() const { return static_cast<Index>(m_offsets.size()) - 1; }
-    Index offset(Index cloth) const { return m_offsets.at(cloth); }
-    Index num_cloth_vertices(Index cloth) const { return m_offsets.at(cloth + 1) - m_offsets.at(cloth); }
-    const std::string& name(Index cloth) const { return m_names.at(cloth); }
+    Index offset(Index cloth) const { return m_offsets[check_cloth(cloth)]; }
+    Index num_cloth_vertices(Index cloth) const { return m_offsets[check_cloth(cloth) + 1] - m_offsets[cloth]; }
+    const std::string& name(Index cloth) const { return m_names[check_cloth(cloth)]; }
+    /// `cloth` if it names a cloth of this scene, else throws std::out_of_range saying the range.
+    Index check_cloth(Index cloth) const {
+        if (cloth < 0 || cloth >= num_cloths())
+            throw std::out_of_range("cloth index " + std::to_string(cloth) + " out of range: the scene has " +
+                                    std::to_string(num_cloths()) + " cloths (0 to " + std::to_string(num_cloths() - 1) + ")");
+        return cloth;
+    }
     /// Friction between global vertex i's cloth and a collider of friction mu_collider: the
     /// geometric mean sqrt(mu_cloth mu_collider) when the cloth has a friction of its own (so either
     /// side at 0 makes the contact frictionless), else mu_collider.
@@ -54,8 +62,8 @@ public:
     const std::vector<Index>& triangle_material() const { return m_triangle_material; }
     /// Global indices of pinned vertices, cloth by cloth in each cloth's given order.
     const std::vector<Index>& pinned() const { return m_pinned; }
-    Index num_pins_of(Index cloth) const { return m_pin_offsets.at(cloth + 1) - m_pin_offsets.at(cloth); }
-    Index pin_offset(Index cloth) const { return m_pin_offsets.at(cloth); }
+    Index num_pins_of(Index cloth) const { return m_pin_offsets[check_cloth(cloth) + 1] - m_pin_offsets[cloth]; }
+    Index pin_offset(Index cloth) const { return m_pin_offsets[check_cloth(cloth)]; }
     /// 1 for free vertices, 0 for pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
 

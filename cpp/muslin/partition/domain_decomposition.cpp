@@ -19,6 +19,9 @@ struct Graph {
 Graph make_graph(Index n, const std::vector<std::array<Index, 2>>& edges) {
     std::vector<std::vector<Index>> adjacency(n);
     for (const auto& e : edges) {
+        if (e[0] < 0 || e[0] >= n || e[1] < 0 || e[1] >= n)
+            throw std::invalid_argument("DomainDecomposition: pair (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+                                        ") names a vertex outside [0, " + std::to_string(n) + ")");
         if (e[0] == e[1]) continue;
         adjacency[e[0]].push_back(e[1]);
         adjacency[e[1]].push_back(e[0]);

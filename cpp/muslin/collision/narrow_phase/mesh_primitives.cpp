@@ -1,11 +1,19 @@
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 namespace muslin {
 
 MeshPrimitives::MeshPrimitives(const MatX3i& triangles) : m_triangles(triangles) {
     const Index nf = static_cast<Index>(triangles.rows());
+    // The incidence tables below are indexed by vertex id: a negative one writes out of bounds.
+    for (Index f = 0; f < nf; ++f)
+        for (int k = 0; k < 3; ++k)
+            if (triangles(f, k) < 0)
+                throw std::invalid_argument("MeshPrimitives: triangle " + std::to_string(f) + " refers to vertex " +
+                                            std::to_string(triangles(f, k)) + ": vertex indices must be 0-based and non-negative");
     std::vector<std::array<Index, 2>> all;
     all.reserve(3 * static_cast<size_t>(nf));
     for (Index f = 0; f < nf; ++f)
