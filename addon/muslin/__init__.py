@@ -11,8 +11,8 @@ import os as _os
 if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ:
     _os.environ["GOMP_SPINCOUNT"] = "3000"
 
-from ._engine import Material, SimulationError  # noqa: E402
+from ._engine import ConcurrentUseError, Material, SimulationError  # noqa: E402
 from .simulation import Cloth, Collider, Simulator, material_presets  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["Cloth", "Collider", "Material", "SimulationError", "Simulator", "material_presets", "__version__"]
+__all__ = ["Cloth", "Collider", "ConcurrentUseError", "Material", "SimulationError", "Simulator", "material_presets", "__version__"]

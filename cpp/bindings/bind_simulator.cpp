@@ -68,6 +68,7 @@ py::dict stats_dict(const StepStats& s) {
 
 void define_simulator(py::module_& m) {
     py::register_exception<SimulationError>(m, "SimulationError", PyExc_RuntimeError);
+    py::register_exception<ConcurrentUseError>(m, "ConcurrentUseError", PyExc_RuntimeError);
 
     py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
         .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name,

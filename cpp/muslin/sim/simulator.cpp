@@ -62,6 +62,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
 }
 
 void Simulator::set_threads(int threads) {
+    const ExclusiveUse::Scope use(m_in_use, "set_threads");
     if (threads < 1) throw std::invalid_argument("threads must be at least 1; got " + std::to_string(threads));
     m_params.threads = threads;
     m_par.threads = threads;
@@ -75,6 +76,7 @@ const Collider& Simulator::collider(Index i) const {
 }
 
 void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
+    const ExclusiveUse::Scope use(m_in_use, "set_collider_positions");
     if (!m_contacts || index < 0 || index >= m_contacts->num_colliders())
         throw std::invalid_argument("collider index " + std::to_string(index) + " out of range: the scene has " +
                                     std::to_string(num_colliders()) + " colliders");
@@ -82,6 +84,7 @@ void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
 }
 
 MatX3 Simulator::pin_positions() const {
+    const ExclusiveUse::Scope use(m_in_use, "pin_positions");
     const auto& pins = m_model->pinned();
     MatX3 p(pins.size(), 3);
     for (size_t k = 0; k < pins.size(); ++k) p.row(k) = m_x.row(pins[k]);
@@ -89,6 +92,7 @@ MatX3 Simulator::pin_positions() const {
 }
 
 SimulatorState Simulator::state() const {
+    const ExclusiveUse::Scope use(m_in_use, "state");
     SimulatorState s;
     s.positions = m_x;
     s.velocities = m_v;
@@ -102,6 +106,7 @@ SimulatorState Simulator::state() const {
 }
 
 void Simulator::restore_state(const SimulatorState& s) {
+    const ExclusiveUse::Scope use(m_in_use, "restore_state");
     const Index n = m_x.rows();
     auto fail = [](const std::string& what) { throw std::invalid_argument("restore_state: " + what); };
     if (s.positions.rows() != n || s.velocities.rows() != n)
@@ -124,6 +129,7 @@ void Simulator::restore_state(const SimulatorState& s) {
 }
 
 double Simulator::kinetic_energy() const {
+    const ExclusiveUse::Scope use(m_in_use, "kinetic_energy");
     const VecX& m = m_model->vertex_mass();
     double e = 0.0;
     for (Index i = 0; i < m_v.rows(); ++i) e += 0.5 * m[i] * m_v.row(i).squaredNorm();
@@ -131,6 +137,7 @@ double Simulator::kinetic_energy() const {
 }
 
 void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask) {
+    const ExclusiveUse::Scope use(m_in_use, "system");
     AssemblyTimers timers;
     A = PartitionedMatrix<double>(m_system->pattern());
     m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
@@ -313,6 +320,7 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll) {
 }
 
 void Simulator::step(const MatX3* pin_targets) {
+    const ExclusiveUse::Scope use(m_in_use, "step");
     check_pin_targets(pin_targets);
     StepStats stats;
     {
@@ -336,6 +344,7 @@ void Simulator::step(const MatX3* pin_targets) {
 }
 
 void Simulator::advance_frame(const MatX3* pin_targets) {
+    const ExclusiveUse::Scope use(m_in_use, "advance_frame");
     const int n = m_params.substeps;
     if (!pin_targets) {
         for (int s = 0; s < n; ++s) step(nullptr);

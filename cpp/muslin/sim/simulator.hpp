@@ -6,6 +6,7 @@
 
 #include "muslin/collision/response/collider_response.hpp"
 #include "muslin/collision/response/self_response.hpp"
+#include "muslin/common/exclusive_use.hpp"
 #include "muslin/common/fields.hpp"
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/sim/implicit_euler.hpp"
@@ -135,8 +136,14 @@ public:
     const StepStats& total_stats() const { return m_total; }
 
     /// Elastic forces / stiffness / energy of the model at x (tests and diagnostics).
-    MatX3 elastic_forces(const MatX3& x) { return m_system->elastic_forces(x, m_par); }
-    Eigen::MatrixXd stiffness_dense(const MatX3& x) { return m_system->stiffness_dense(x, m_par); }
+    MatX3 elastic_forces(const MatX3& x) {
+        const ExclusiveUse::Scope use(m_in_use, "elastic_forces");
+        return m_system->elastic_forces(x, m_par);
+    }
+    Eigen::MatrixXd stiffness_dense(const MatX3& x) {
+        const ExclusiveUse::Scope use(m_in_use, "stiffness");
+        return m_system->stiffness_dense(x, m_par);
+    }
     double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
     const DomainDecomposition& decomposition() const { return m_system->decomposition(); }
     Index matrix_blocks() const { return m_system->pattern()->num_blocks(); }
@@ -187,6 +194,8 @@ private:
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
     StepStats m_last, m_total;
+    /// One thread at a time in any call that reads or writes the state (step releases the GIL).
+    mutable ExclusiveUse m_in_use;
 };
 
 }  // namespace muslin
