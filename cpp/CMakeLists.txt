@@ -33,6 +33,9 @@ add_library(muslin_engine STATIC ${MUSLIN_ENGINE_SOURCES})
 target_include_directories(muslin_engine PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
 target_include_directories(muslin_engine PRIVATE "${METIS_INCLUDE_DIR}")
 target_link_libraries(muslin_engine PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+# Eigen's own OpenMP loops (large products) would be a second way into libgomp, outside
+# parallel_for's thread budget and its fork guard (common/parallel.cpp).
+target_compile_definitions(muslin_engine PUBLIC EIGEN_DONT_PARALLELIZE)
 target_link_libraries(muslin_engine PRIVATE "${METIS_LIBRARY}")
 target_compile_options(muslin_engine PRIVATE -O3 -march=${MUSLIN_MARCH} -Wall -Wextra)
 

@@ -11,6 +11,8 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_simulator(m);
     mb::define_collision(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
+    m.def("serial_after_fork", &muslin::serial_after_fork,
+          "True in a child forked after the parent ran threads: the engine then runs on one thread.");
     m.def("stream_triad_gbps", [](muslin::Index n, int repeats, int threads) {
               if (n < 1 || repeats < 1 || threads < 1)
                   throw pybind11::value_error("stream_triad_gbps: n, repeats and threads must be at least 1");

@@ -48,4 +48,12 @@ void run_team(const Parallelism& par, Index max_useful, const std::function<void
 /// Number of hardware threads OpenMP would use by default.
 int hardware_threads();
 
+/// True in a process forked from one that had run a team of 2+ threads: libgomp cannot start a
+/// team there, so every parallel loop runs on the calling thread.
+bool serial_after_fork();
+
+/// Threads an OpenMP team may have: min(wanted, processors), or 1 in such a forked child.  Every
+/// team outside this file is sized by it, so that the fork guard knows a team ran.
+int team_size(int wanted);
+
 }  // namespace muslin

@@ -63,10 +63,16 @@ public:
         root.pending.store(1);
         // Never more threads than processors (spinning tasks on a shared core stall everyone), and
         // one thread when the previous pass was too small to be worth a team.
-        int threads = std::min(static_cast<int>(m_threads.size()), hardware_threads());
+        int threads = static_cast<int>(m_threads.size());
         if (!m_previous.empty() && m_previous.total() < 4 * m_threshold) threads = 1;
+        threads = team_size(threads);  // also 1 in a forked child, where libgomp cannot start a team
         m_parallel = threads > 1;
-#pragma omp parallel num_threads(threads) if (threads > 1)
+        if (!m_parallel) {
+            // No region at all: even a one-thread region enters libgomp, which hangs in a forked child.
+            run_task(Entry{0, 0, &root});
+            return root.work.load();
+        }
+#pragma omp parallel num_threads(threads)
 #pragma omp single
         run_task(Entry{0, 0, &root});
         return root.work.load();
