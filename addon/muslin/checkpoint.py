@@ -1,8 +1,9 @@
 """Engine checkpoints beside a cache, so an interrupted bake resumes bit-identically.
 
 A checkpoint is one ``.npz`` holding :meth:`muslin.Simulator.state` plus a small header (format
-version, the frame it was taken after, and a fingerprint of the scene: vertex counts per cloth and
-collider).  It is written to a temporary file and renamed over the old one, so a crash while
+version, the frame it was taken after, and a fingerprint of the scene given by the caller, e.g.
+vertex counts and a digest of the geometry, materials and settings).  The state itself carries the
+engine's hash of the scene it was taken from, which ``restore_state`` checks.  It is written to a temporary file and renamed over the old one, so a crash while
 writing leaves the previous checkpoint intact.
 """
 
@@ -16,7 +17,7 @@ import numpy as np
 
 __all__ = ["FORMAT_VERSION", "CheckpointError", "save_checkpoint", "load_checkpoint", "checkpoint_path"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the state carries the engine's scene_hash
 
 
 class CheckpointError(ValueError):
@@ -41,6 +42,7 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
         "warm_start": np.asarray(state["warm_start"], dtype=np.float64),
         "step_count": np.int64(state["step_count"]),
         "frame_count": np.int64(state["frame_count"]),
+        "scene_hash": np.uint64(state["scene_hash"]),
         "num_colliders": np.int64(len(colliders)),
     }
     for i, c in enumerate(colliders):
@@ -75,6 +77,7 @@ def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | No
             state = {
                 "positions": data["positions"], "velocities": data["velocities"], "warm_start": data["warm_start"],
                 "step_count": int(data["step_count"]), "frame_count": int(data["frame_count"]),
+                "scene_hash": int(data["scene_hash"]),
                 "collider_positions": [data[f"collider_{i}"] for i in range(int(data["num_colliders"]))],
             }
             return state, int(data["frame"])

@@ -30,6 +30,7 @@ Shapes: positions are #V x 3 float64 world metres; matrices 4 x 4 as in :mod:`.b
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import os
 import time
@@ -216,9 +217,45 @@ class SceneBakeResult:
         return self.frame_end - self.frame_start + 1
 
 
+def _material_key(material: Any) -> str:
+    if isinstance(material, str):
+        return material
+    return repr(tuple(float(getattr(material, f)) for f in (
+        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_nm", "damping_s")))
+
+
+def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], settings: BakeSettings) -> str:
+    """SHA-256 of everything that shapes the result besides the frame range: rest geometry and
+    topology, materials, pin groups, contact settings and the solver settings (not the thread count,
+    which changes no result)."""
+    h = hashlib.sha256()
+
+    def add(*values: Any) -> None:
+        for value in values:
+            if isinstance(value, np.ndarray):
+                a = np.ascontiguousarray(value)
+                h.update(f"{a.dtype.str}{a.shape}".encode())
+                h.update(a.tobytes())
+            else:
+                h.update(repr(value).encode())
+            h.update(b"|")
+
+    for c in cloths:
+        add("cloth", c.name, np.asarray(c.mesh.vertices, np.float64), np.asarray(c.mesh.triangles, np.int64),
+            _material_key(c.material), None if c.pin_weights is None else np.asarray(c.pin_weights, np.float64),
+            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction)
+    for c in colliders:
+        add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
+            float(c.contact_distance_m), float(c.friction))
+    kwargs = settings.simulator_kwargs()
+    kwargs.pop("threads")
+    add("settings", sorted(kwargs.items()), _material_key(settings.material))
+    return h.hexdigest()
+
+
 def _fingerprint(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], frame_start: int,
                  settings: BakeSettings) -> dict[str, Any]:
-    # What must match for a checkpoint to continue this bake: the meshes, where it started, the step.
+    # What must match for a checkpoint to continue this bake: the scene, where it started, the step.
     return {
         "cloth_vertices": [c.mesh.num_vertices for c in cloths] or [0],
         "collider_vertices": [len(c.vertices) for c in colliders] or [0],
@@ -226,6 +263,7 @@ def _fingerprint(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec],
         "frame_start": int(frame_start),
         "substeps": int(settings.substeps),
         "frame_rate": float(settings.frame_rate),
+        "scene_sha256": _scene_digest(cloths, colliders, settings),
     }
 
 

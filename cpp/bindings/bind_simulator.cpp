@@ -158,6 +158,7 @@ void define_simulator(py::module_& m) {
                  d["step_count"] = st.step_count;
                  d["frame_count"] = st.frame_count;
                  d["collider_positions"] = st.collider_positions;
+                 d["scene_hash"] = st.scene_hash;
                  return d;
              }, "Everything carried between frames, as a dict of arrays (see SimulatorState).")
         .def("restore_state", [](Simulator& s, const py::dict& d) {
@@ -169,6 +170,7 @@ void define_simulator(py::module_& m) {
                      st.step_count = d["step_count"].cast<long>();
                      st.frame_count = d["frame_count"].cast<long>();
                      st.collider_positions = d["collider_positions"].cast<std::vector<MatX3>>();
+                     st.scene_hash = d["scene_hash"].cast<std::uint64_t>();
                  } catch (const py::error_already_set&) {
                      throw std::invalid_argument("restore_state: not a Simulator.state() dict (missing key)");
                  } catch (const py::cast_error&) {

@@ -7,6 +7,49 @@
 
 namespace muslin {
 
+namespace {
+/// 64-bit FNV-1a over the bytes of the scene's static data (Simulator::scene_hash).
+class SceneHasher {
+public:
+    void bytes(const void* data, size_t size) {
+        const auto* p = static_cast<const unsigned char*>(data);
+        for (size_t i = 0; i < size; ++i) m_hash = (m_hash ^ p[i]) * 1099511628211ull;
+    }
+    template <typename T>
+    void value(const T& v) { bytes(&v, sizeof v); }
+    template <typename Derived>
+    void matrix(const Eigen::PlainObjectBase<Derived>& m) {
+        value(static_cast<std::int64_t>(m.rows()));
+        bytes(m.data(), sizeof(typename Derived::Scalar) * static_cast<size_t>(m.size()));
+    }
+    std::uint64_t hash() const { return m_hash; }
+
+private:
+    std::uint64_t m_hash = 14695981039346656037ull;
+};
+
+std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector<ColliderDesc>& colliders) {
+    SceneHasher h;
+    h.value(cloths.size());
+    for (const ClothDesc& c : cloths) {
+        h.matrix(c.rest);
+        h.matrix(c.triangles);
+        const Material& m = c.material;
+        for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_nm,
+                         m.damping_s, c.friction})
+            h.value(x);
+    }
+    h.value(colliders.size());
+    for (const ColliderDesc& c : colliders) {
+        h.matrix(c.vertices);
+        h.matrix(c.triangles);
+        h.value(c.contact_distance_m);
+        h.value(c.friction);
+    }
+    return h.hash();
+}
+}  // namespace
+
 void SimulatorParams::validate() const {
     auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
     if (!(std::isfinite(dt) && dt > 0.0)) fail("dt must be a positive number of seconds (e.g. 1/240); got " + std::to_string(dt));
@@ -41,6 +84,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     : m_params(params) {
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
+    m_scene_hash = hash_scene(cloths, colliders);
     if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
     if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
     m_par.threads = m_params.threads;
@@ -101,6 +145,7 @@ SimulatorState Simulator::state() const {
     for (size_t i = 0; i < new_of_old.size(); ++i) s.warm_start.segment<3>(3 * i) = m_dv.segment<3>(3 * new_of_old[i]);
     s.step_count = m_step_count;
     s.frame_count = m_frame_count;
+    s.scene_hash = m_scene_hash;
     for (Index c = 0; c < num_colliders(); ++c) s.collider_positions.push_back(m_contacts->collider(c).x0());
     return s;
 }
@@ -116,6 +161,10 @@ void Simulator::restore_state(const SimulatorState& s) {
     if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite())
         fail("the state contains NaN or infinite values");
     if (s.step_count < 0 || s.frame_count < 0) fail("step and frame counts must be non-negative");
+    if (s.scene_hash != m_scene_hash)
+        fail("the state was taken from another scene (the rest shape, triangles, materials or colliders differ, "
+             "even if the vertex counts match): restore it only into a Simulator built from the same cloths and "
+             "colliders, or start from the rest shape");
     if (static_cast<Index>(s.collider_positions.size()) != num_colliders())
         fail("the state has " + std::to_string(s.collider_positions.size()) + " colliders but the scene has " +
              std::to_string(num_colliders()));

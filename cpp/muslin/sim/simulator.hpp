@@ -1,4 +1,5 @@
 #pragma once
+#include <cstdint>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -88,6 +89,7 @@ struct SimulatorState {
     VecX warm_start;              ///< the last step's velocity change (PCG's initial guess), model order, 3 per vertex
     long step_count = 0, frame_count = 0;
     std::vector<MatX3> collider_positions;  ///< each collider at the frame boundary
+    std::uint64_t scene_hash = 0;           ///< Simulator::scene_hash() of the scene it was taken from
 };
 
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
@@ -124,8 +126,12 @@ public:
     /// start of their frame motion).
     SimulatorState state() const;
     /// Restores a state taken from a simulator of the same scene and parameters; throws
-    /// std::invalid_argument if its sizes do not match this scene.
+    /// std::invalid_argument if its sizes or its scene_hash do not match this scene.
     void restore_state(const SimulatorState& state);
+    /// Hash of what a state's numbers are relative to: every cloth's rest shape, triangles,
+    /// material and friction, every collider's rest shape, triangles and contact settings.  Pins
+    /// and settings are not in it: a bake moves the state to a simulator rebuilt with new pins.
+    std::uint64_t scene_hash() const { return m_scene_hash; }
 
     long step_count() const { return m_step_count; }
     long frame_count() const { return m_frame_count; }
@@ -193,6 +199,7 @@ private:
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
+    std::uint64_t m_scene_hash = 0;
     StepStats m_last, m_total;
     /// One thread at a time in any call that reads or writes the state (step releases the GIL).
     mutable ExclusiveUse m_in_use;
