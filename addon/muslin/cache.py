@@ -57,6 +57,11 @@ def _parse_header(path: Path, raw: bytes, file_size: int) -> dict:
         raise ValueError(
             f"{path}: corrupt PC2 header (num_points={num_points}, num_samples={num_samples})"
         )
+    if not (math.isfinite(start_frame) and math.isfinite(sample_rate) and sample_rate > 0):
+        raise ValueError(
+            f"{path}: corrupt PC2 header (start_frame={start_frame}, sample_rate={sample_rate}; "
+            "both must be finite and sample_rate positive)"
+        )
     whole_samples = (file_size - _HEADER.size) // _sample_bytes(num_points)
     return {
         "version": version,
@@ -144,16 +149,21 @@ class PC2Writer:
         sample_rate: frames between samples (> 0; 1.0 = one sample per frame).
         """
         num_points = _check_num_points(num_points)
-        if not math.isfinite(start_frame):
-            raise ValueError(f"start_frame must be a finite number, got {start_frame!r}")
-        if not (math.isfinite(sample_rate) and sample_rate > 0):
+        start_frame = _check_float32("start_frame", start_frame)
+        sample_rate = _check_float32("sample_rate", sample_rate)
+        if not sample_rate > 0:
             raise ValueError(
                 f"sample_rate must be a positive number of frames, got {sample_rate!r}"
             )
         path = Path(path)
         header = _HEADER.pack(PC2_MAGIC, PC2_VERSION, num_points, start_frame, sample_rate, 0)
-        file = open(path, "w+b")
-        file.write(header)
+        # Unbuffered: a failed write (a full disk) leaves nothing pending that close() would retry.
+        file = open(path, "w+b", buffering=0)
+        try:
+            _write_all(file, header)
+        except BaseException:
+            file.close()
+            raise
         self._open(path, file, num_points, float(start_frame), float(sample_rate), 0, fsync)
 
     @classmethod
@@ -173,7 +183,7 @@ class PC2Writer:
                 "append only to a cache of the same mesh, or start one with PC2Writer(path, ...)"
             )
         writer = cls.__new__(cls)
-        file = open(path, "r+b")
+        file = open(path, "r+b", buffering=0)
         num_samples = header["num_samples_readable"]
         file.truncate(_HEADER.size + num_samples * _sample_bytes(header["num_points"]))
         writer._open(
@@ -255,17 +265,28 @@ class PC2Writer:
                 f"positions has non-finite values (NaN/inf, or beyond float32 range) first at "
                 f"point {bad}; frame {self._num_samples} was not written"
             )
-        self._file.seek(0, os.SEEK_END)
-        self._file.write(sample.tobytes())
-        self._num_samples += 1
-        self._commit()
+        end = _HEADER.size + self._num_samples * _sample_bytes(self._num_points)
+        try:
+            self._file.seek(end)
+            _write_all(self._file, sample.tobytes())
+            self._num_samples += 1
+            self._commit()
+        except OSError:
+            # Keep the file and frames_written at the last whole frame (a full disk, an I/O error).
+            self._num_samples = (end - _HEADER.size) // _sample_bytes(self._num_points)
+            try:
+                self._file.truncate(end)
+                self._commit()
+            except OSError:
+                pass  # the header may still count the old frames, which are all in the file
+            raise
 
     def _commit(self) -> None:
         """Make the data written so far durable: flush it, then publish the sample count."""
         # Data before count: a crash in between leaves an uncounted sample, never a counted hole.
         self._file.flush()
         self._file.seek(_NUM_SAMPLES_OFFSET)
-        self._file.write(struct.pack("<i", self._num_samples))
+        _write_all(self._file, struct.pack("<i", self._num_samples))
         self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
@@ -297,4 +318,36 @@ def _check_num_points(num_points) -> int:
         or num_points <= 0
     ):
         raise ValueError(f"num_points must be a positive integer, got {num_points!r}")
+    if num_points > _MAX_POINTS:
+        raise ValueError(
+            f"num_points must be at most {_MAX_POINTS} (the PC2 header stores it as int32), "
+            f"got {num_points}"
+        )
     return int(num_points)
+
+
+_MAX_POINTS = 2**31 - 1
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _check_float32(name: str, value) -> float:
+    """A header field stored as float32: a finite number within its range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not (math.isfinite(value) and abs(value) <= _FLOAT32_MAX):
+        raise ValueError(
+            f"{name} must be a finite number within float32 range (|x| <= {_FLOAT32_MAX:.3g}), "
+            f"got {value!r}"
+        )
+    return value
+
+
+def _write_all(file: BinaryIO, data: bytes) -> None:
+    """An unbuffered write may be partial; write until done (or raise OSError)."""
+    view = memoryview(data)
+    while view:
+        written = file.write(view)
+        if not written:
+            raise OSError(f"write returned {written!r}")
+        view = view[written:]

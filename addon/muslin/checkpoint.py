@@ -50,11 +50,15 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
     for key, value in (fingerprint or {}).items():
         arrays[f"fingerprint_{key}"] = np.asarray(value)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # the previous checkpoint, if any, is untouched
+        raise
 
 
 def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | None = None) -> tuple[dict, int]:

@@ -8,6 +8,10 @@
 namespace muslin {
 
 namespace {
+/// More threads than any machine has processors only oversubscribes (parallel_for caps at the
+/// processor count anyway); a larger number is a typo.
+constexpr int kMaxThreads = 4096;
+
 /// 64-bit FNV-1a over the bytes of the scene's static data (Simulator::scene_hash).
 class SceneHasher {
 public:
@@ -56,7 +60,9 @@ void SimulatorParams::validate() const {
     if (dt > 0.1) fail("dt = " + std::to_string(dt) + " s is too large for cloth: use at most 0.1 s (typically 1/240 s)");
     if (substeps < 1 || substeps > 10000) fail("substeps must be between 1 and 10000; got " + std::to_string(substeps));
     if (!gravity.allFinite() || gravity.norm() > 1e4) fail("gravity must be a finite vector of at most 1e4 m/s^2");
-    if (threads < 1 || threads > 4096) fail("threads must be at least 1; got " + std::to_string(threads));
+    if (threads < 1 || threads > kMaxThreads)
+        fail("threads must be between 1 and " + std::to_string(kMaxThreads) + " (this machine has " +
+             std::to_string(hardware_threads()) + " processors); got " + std::to_string(threads));
     if (!(std::isfinite(air_drag) && air_drag >= 0.0 && air_drag <= 1e4))
         fail("air_drag must be in [0, 1e4] N*s/m^3; got " + std::to_string(air_drag));
     if (!(std::isfinite(cg.tolerance) && cg.tolerance > 0.0 && cg.tolerance < 1.0))
@@ -107,7 +113,9 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
 
 void Simulator::set_threads(int threads) {
     const ExclusiveUse::Scope use(m_in_use, "set_threads");
-    if (threads < 1) throw std::invalid_argument("threads must be at least 1; got " + std::to_string(threads));
+    if (threads < 1 || threads > kMaxThreads)
+        throw std::invalid_argument("threads must be between 1 and " + std::to_string(kMaxThreads) + " (this machine has " +
+                                    std::to_string(hardware_threads()) + " processors); got " + std::to_string(threads));
     m_params.threads = threads;
     m_par.threads = threads;
 }
