@@ -9,6 +9,10 @@ namespace muslin {
 
 namespace {
 
+/// Ten times the stiffest woven technical fabric (aramid, ~1e9 Pa): beyond it the step's energy
+/// grows without bound at cloth time steps (1e11 Pa gave 4.7e4 J on a 37 g sheet).
+constexpr double kMaxYoungsModulus = 1e10;
+
 void check_range(const char* name, double value, double lo, double hi, bool lo_open, const char* unit) {
     const bool ok = std::isfinite(value) && (lo_open ? value > lo : value >= lo) && value <= hi;
     if (!ok) {
@@ -53,7 +57,13 @@ const std::map<std::string, Material>& presets() {
 void Material::validate() const {
     check_range("density_kg_m2", density_kg_m2, 0.0, 100.0, true, "kg/m^2");
     check_range("thickness_m", thickness_m, 0.0, 0.1, true, "m");
-    check_range("youngs_modulus_pa", youngs_modulus_pa, 0.0, 1e12, true, "Pa");
+    if (!(std::isfinite(youngs_modulus_pa) && youngs_modulus_pa > 0.0 && youngs_modulus_pa <= kMaxYoungsModulus)) {
+        std::ostringstream msg;
+        msg << "material youngs_modulus_pa = " << youngs_modulus_pa << " Pa is outside (0, " << kMaxYoungsModulus
+            << "]: fabrics are about 1e4-1e8 Pa (the presets: 4e4 jersey to 8e6 satin); a stiffer sheet is not cloth, "
+               "and its implicit step blows up at cloth time steps";
+        throw std::invalid_argument(msg.str());
+    }
     if (!(std::isfinite(poisson_ratio) && poisson_ratio >= 0.0 && poisson_ratio < 0.5)) {
         std::ostringstream msg;
         msg << "material poisson_ratio = " << poisson_ratio

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <sstream>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
@@ -16,6 +17,7 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
       m_primitives(model.topology().triangles()),
       m_bvh(model.rest(), model.topology().triangles()) {
     m_settings.validate();
+    check_edge_lengths();
     const VecX& mass = model.vertex_mass();
     m_inverse_mass.resize(mass.size());
     for (Index i = 0; i < mass.size(); ++i)
@@ -23,6 +25,28 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
 
     find_culled_pairs();
     find_rest_close_pairs();
+}
+
+void SelfContactResponse::check_edge_lengths() const {
+    // Edges far shorter than the contact distance put every vertex in contact with its whole
+    // neighbourhood: tens of thousands of impacts a step and a step that takes minutes.
+    const auto& edges = m_primitives.edges();
+    if (edges.empty()) return;
+    std::vector<double> length(edges.size());
+    for (size_t e = 0; e < edges.size(); ++e)
+        length[e] = (m_model.rest().row(edges[e][0]) - m_model.rest().row(edges[e][1])).norm();
+    std::nth_element(length.begin(), length.begin() + length.size() / 2, length.end());
+    const double median = length[length.size() / 2];
+    const double distance = m_settings.contact_distance_m;
+    if (median * kMaxContactPerEdge < distance) {
+        std::ostringstream msg;
+        msg << "self-collision: the cloth's median edge is " << median * 1e3 << " mm, less than 1/" << kMaxContactPerEdge
+            << " of self_contact_distance_m = " << distance * 1e3
+            << " mm, so every vertex would touch its own neighbourhood: use self_contact_distance_m <= "
+            << median * kMaxContactPerEdge << " m, a coarser mesh (or a mesh in metres, not millimetres), or "
+               "self_collision=False";
+        throw std::invalid_argument(msg.str());
+    }
 }
 
 ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,

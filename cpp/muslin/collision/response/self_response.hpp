@@ -63,6 +63,10 @@ private:
         Vec3 normal;    ///< unit; positive relative normal velocity separates
         double distance;
     };
+    /// A median rest edge shorter than contact_distance_m / kMaxContactPerEdge is refused.
+    static constexpr double kMaxContactPerEdge = 10.0;
+    /// Throws std::invalid_argument when the mesh is far finer than the contact distance.
+    void check_edge_lengths() const;
     /// Vertex-triangle and edge-edge pairs sharing no vertex that the traversal never tests (see
     /// m_culled_vt), in a fixed order.
     void find_culled_pairs();
