@@ -108,12 +108,15 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     } else {
         cs = detect_incremental(view, ds, dstats);
     }
-    if (!continuous && !(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
+    // Proximity skips every rest-close pair, CCD the ones touching at rest (self_rest_close.cpp).
+    auto skip_vt = [&](Index v, Index f) { return continuous ? rest_touching_vt(v, f) : rest_close_vt(v, f); };
+    auto skip_ee = [&](Index a, Index b) { return continuous ? rest_touching_ee(a, b) : rest_close_ee(a, b); };
+    if (!(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
         cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(),
-                                   [&](const VertexTriangleContact& c) { return rest_close_vt(c.vertex, c.triangle); }),
+                                   [&](const VertexTriangleContact& c) { return skip_vt(c.vertex, c.triangle); }),
                     cs.vt.end());
         cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(),
-                                   [&](const EdgeEdgeContact& c) { return rest_close_ee(c.edge_a, c.edge_b); }),
+                                   [&](const EdgeEdgeContact& c) { return skip_ee(c.edge_a, c.edge_b); }),
                     cs.ee.end());
     }
     if (continuous) {
@@ -144,6 +147,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     for (const auto& [v, f] : m_culled_vt) {
         const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
         if (continuous) {
+            if (rest_touching_vt(v, f)) continue;
             const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
             if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
         } else {
@@ -158,6 +162,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         double dist = 0.0, s = 0.0, u = 0.0;
         Vec3 n;
         if (continuous) {
+            if (rest_touching_ee(ea, eb)) continue;
             const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
             if (!r) continue;
             dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;

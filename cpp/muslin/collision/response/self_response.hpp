@@ -101,6 +101,15 @@ private:
     bool rest_close_ee(Index a, Index b) const {
         return std::binary_search(m_rest_close_ee.begin(), m_rest_close_ee.end(), std::array<Index, 2>{a, b});
     }
+    /// The rest-close pairs within the CCD thickness at rest (sorted): touching features (an
+    /// unwelded seam's duplicate vertices), left out of CCD too, so no stage sees them.
+    std::vector<std::array<Index, 2>> m_rest_touching_vt, m_rest_touching_ee;
+    bool rest_touching_vt(Index v, Index f) const {
+        return std::binary_search(m_rest_touching_vt.begin(), m_rest_touching_vt.end(), std::array<Index, 2>{v, f});
+    }
+    bool rest_touching_ee(Index a, Index b) const {
+        return std::binary_search(m_rest_touching_ee.begin(), m_rest_touching_ee.end(), std::array<Index, 2>{a, b});
+    }
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
     /// The CCD passes of one step (impulses, zones, freezing) move few vertices each.  A pass
     /// after the first in a step (same x0) re-tests only triangle pairs with a vertex whose x1

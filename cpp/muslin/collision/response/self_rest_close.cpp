@@ -63,7 +63,11 @@ void SelfContactResponse::find_rest_close_pairs() {
     // Pairs already within the contact distance in the rest shape (fine meshes: a vertex and a
     // triangle of its 2-ring can be closer than 3 mm) are neighbours, not contacts: repelling them
     // would push the cloth apart in its own plane.  They are left out of the repulsion; CCD still
-    // keeps them from crossing.
+    // keeps them from crossing, except for pairs that touch at rest (within the CCD thickness:
+    // unwelded seams, coincident layers, slivers).  CCD would report those as an impact in every
+    // step and the fail-safe would freeze them into a rigid zone, so they are left out of every
+    // stage, and the cloth moves as if the seam were welded.
+    const double touching = m_settings.ccd_thickness_fraction * m_settings.contact_distance_m;
     const MatX3& rest = m_model.rest();
     const MatX3i& tris = m_primitives.triangles();
     const auto& edges = m_primitives.edges();
@@ -72,17 +76,29 @@ void SelfContactResponse::find_rest_close_pairs() {
     ds.thickness_m = m_settings.contact_distance_m;
     WorkEstimate scratch;
     const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
-    for (const VertexTriangleContact& c : close.vt) m_rest_close_vt.push_back({c.vertex, c.triangle});
-    for (const EdgeEdgeContact& c : close.ee) m_rest_close_ee.push_back({c.edge_a, c.edge_b});
+    auto add_vt = [&](Index v, Index f, double distance) {
+        m_rest_close_vt.push_back({v, f});
+        if (distance <= touching) m_rest_touching_vt.push_back({v, f});
+    };
+    auto add_ee = [&](Index a, Index b, double distance) {
+        m_rest_close_ee.push_back({a, b});
+        if (distance <= touching) m_rest_touching_ee.push_back({a, b});
+    };
+    for (const VertexTriangleContact& c : close.vt) add_vt(c.vertex, c.triangle, c.distance);
+    for (const EdgeEdgeContact& c : close.ee) add_ee(c.edge_a, c.edge_b, c.distance);
     auto p = [&](Index i) { return Vec3(rest.row(i).transpose()); };
-    for (const auto& [v, f] : m_culled_vt)
-        if (point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2))).distance <= ds.thickness_m)
-            m_rest_close_vt.push_back({v, f});
-    for (const auto& [ea, eb] : m_culled_ee)
-        if (edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1])).distance <= ds.thickness_m)
-            m_rest_close_ee.push_back({ea, eb});
-    std::sort(m_rest_close_vt.begin(), m_rest_close_vt.end());
-    std::sort(m_rest_close_ee.begin(), m_rest_close_ee.end());
+    for (const auto& [v, f] : m_culled_vt) {
+        const double d = point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2))).distance;
+        if (d <= ds.thickness_m) add_vt(v, f, d);
+    }
+    for (const auto& [ea, eb] : m_culled_ee) {
+        const double d = edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1])).distance;
+        if (d <= ds.thickness_m) add_ee(ea, eb, d);
+    }
+    for (auto* pairs : {&m_rest_close_vt, &m_rest_close_ee, &m_rest_touching_vt, &m_rest_touching_ee}) {
+        std::sort(pairs->begin(), pairs->end());
+        pairs->erase(std::unique(pairs->begin(), pairs->end()), pairs->end());
+    }
 }
 
 }  // namespace muslin
