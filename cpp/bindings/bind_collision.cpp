@@ -115,7 +115,10 @@ void define_bvh(py::module_& m, const char* name) {
     py::class_<Bvh>(m, name,
                     "k-DOP hierarchy over a mesh's triangles: tree built once, volumes refitted every step (swept when "
                     "vertices_end is given), each leaf grown by margin_m.")
-        .def(py::init<ConstRefX3, const MatX3i&>(), py::arg("vertices"), py::arg("triangles"))
+        .def(py::init([](ConstRefX3 vertices, const py::object& triangles) {
+                 return Bvh(vertices, index_rows(triangles, "KDopBvh triangles"));
+             }),
+             py::arg("vertices"), py::arg("triangles"))
         .def("refit",
              [](Bvh& b, const MatX3& x0, std::optional<MatX3> x1, double margin_m, int threads) {
                  if (threads < 1) throw py::value_error("threads must be >= 1.");
@@ -253,7 +256,8 @@ void define_collision(py::module_& m) {
         .def("clear", &WorkEstimate::clear);
 
     py::class_<MeshPrimitives>(m, "MeshPrimitives", "Unique edges and per-triangle edge ids of a triangle list.")
-        .def(py::init<const MatX3i&>(), py::arg("triangles"))
+        .def(py::init([](const py::object& triangles) { return MeshPrimitives(index_rows(triangles, "MeshPrimitives triangles")); }),
+             py::arg("triangles"))
         .def_property_readonly("edges",
                                [](const MeshPrimitives& p) {
                                    Eigen::Matrix<Index, Eigen::Dynamic, 2, Eigen::RowMajor> out(p.edges().size(), 2);

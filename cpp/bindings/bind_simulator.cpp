@@ -71,10 +71,10 @@ void define_simulator(py::module_& m) {
     py::register_exception<ConcurrentUseError>(m, "ConcurrentUseError", PyExc_RuntimeError);
 
     py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
-        .def(py::init([](MatX3 rest, MatX3i triangles, Material material, std::vector<Index> pinned, std::string name,
-                         double friction) {
-                 return ClothDesc{std::move(rest), std::move(triangles), material, std::move(pinned), std::move(name),
-                                  friction};
+        .def(py::init([](MatX3 rest, const py::object& triangles, Material material, std::vector<Index> pinned,
+                         std::string name, double friction) {
+                 return ClothDesc{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
+                                  std::move(name), friction};
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
              py::arg("friction") = -1.0)
@@ -89,8 +89,10 @@ void define_simulator(py::module_& m) {
                              "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3). The simulator "
                              "validates it, naming its index in the scene.")
         .def(py::init<>(), "The engine's defaults (no geometry).")
-        .def(py::init([](MatX3 vertices, MatX3i triangles, double contact_distance_m, double friction, std::string name) {
-                 return ColliderDesc{std::move(vertices), std::move(triangles), contact_distance_m, friction, std::move(name)};
+        .def(py::init([](MatX3 vertices, const py::object& triangles, double contact_distance_m, double friction,
+                         std::string name) {
+                 return ColliderDesc{std::move(vertices), index_rows(triangles, "collider triangles"), contact_distance_m,
+                                     friction, std::move(name)};
              }),
              py::arg("vertices"), py::arg("triangles"), py::arg("contact_distance_m") = ColliderDesc{}.contact_distance_m,
              py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = ColliderDesc{}.name)

@@ -67,3 +67,18 @@ def test_bvh_refit_and_stream_check_counts():
         bvh.refit(V, threads=0)
     with pytest.raises(ValueError, match="at least 1"):
         _engine.stream_triad_gbps(-5)
+
+
+@pytest.mark.parametrize("make", [
+    lambda t: _engine.ClothDesc(V, t, _engine.Material(), []),
+    lambda t: _engine.ColliderDesc(V, t),
+    lambda t: _engine.KDopBvh(V, t),
+    lambda t: _engine.MeshPrimitives(t),
+])
+def test_triangle_indices_beyond_int32_are_not_wrapped(make):
+    # numpy's cast to int32 would turn 2**32 + 2 into 2, a valid-looking index.
+    with pytest.raises(ValueError, match="beyond the 32-bit range"):
+        make(np.vstack([T, [[0, 1, 2**32 + 2]]]).astype(np.int64))
+    with pytest.raises(TypeError, match="integer array"):
+        make(T.astype(np.float64) + 0.5)
+    make(T.astype(np.uint16))
