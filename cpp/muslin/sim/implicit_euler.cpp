@@ -2,9 +2,6 @@
 
 #include "muslin/common/timer.hpp"
 
-#include <stdexcept>
-#include <string>
-
 namespace muslin {
 
 namespace {
@@ -197,18 +194,7 @@ void ImplicitEulerSystem::add_diagonal_terms(const std::vector<DiagonalTerm>& te
     }
 }
 
-void ImplicitEulerSystem::check_positions(const MatX3& x, const char* what) const {
-    // The element kernels index x by the model's vertex ids; any other row count reads out of bounds.
-    if (x.rows() != m_model.num_vertices())
-        throw std::invalid_argument(std::string(what) + ": x has " + std::to_string(x.rows()) +
-                                    " rows but the scene has " + std::to_string(m_model.num_vertices()) +
-                                    " vertices: pass #V x 3 positions of all cloths, in model order");
-    if (!x.allFinite())
-        throw std::invalid_argument(std::string(what) + ": x contains NaN or infinite values: pass finite positions");
-}
-
 MatX3 ImplicitEulerSystem::elastic_forces(const MatX3& x, const Parallelism& par) {
-    check_positions(x, "elastic_forces");
     compute_element_forces(x, false, m_unit_scale, par);
     MatX3 f;
     gather_forces(f, par);
@@ -216,7 +202,6 @@ MatX3 ImplicitEulerSystem::elastic_forces(const MatX3& x, const Parallelism& par
 }
 
 Eigen::MatrixXd ImplicitEulerSystem::stiffness_dense(const MatX3& x, const Parallelism& par) {
-    check_positions(x, "stiffness");
     compute_element_forces(x, true, m_unit_scale, par);
     PartitionedMatrix<double> K(m_pattern);
     gather_stiffness(m_bending_values, K, par);
@@ -231,7 +216,6 @@ Eigen::MatrixXd ImplicitEulerSystem::stiffness_dense(const MatX3& x, const Paral
 }
 
 double ImplicitEulerSystem::elastic_energy(const MatX3& x) const {
-    check_positions(x, "elastic_energy");
     return m_model.membrane().energy(x) + m_model.bending().energy(x);
 }
 

@@ -49,8 +49,6 @@ public:
     double elastic_energy(const MatX3& x) const;
 
 private:
-    /// Throws std::invalid_argument unless x is finite and has one row per model vertex.
-    void check_positions(const MatX3& x, const char* what) const;
     struct Contribution {
         Index block;      ///< index into the membrane element-block buffer
         bool transposed;  ///< the element's (a, b) block lands in its slot as (b, a)

@@ -185,6 +185,32 @@ void Simulator::restore_state(const SimulatorState& s) {
     m_frame_count = s.frame_count;
 }
 
+void Simulator::check_positions(const MatX3& x, const char* what) const {
+    if (x.rows() != m_model->num_vertices())
+        throw std::invalid_argument(std::string(what) + ": x has " + std::to_string(x.rows()) +
+                                    " rows but the scene has " + std::to_string(m_model->num_vertices()) +
+                                    " vertices: pass #V x 3 positions of all cloths, in model order");
+    if (!x.allFinite())
+        throw std::invalid_argument(std::string(what) + ": x contains NaN or infinite values: pass finite positions");
+}
+
+MatX3 Simulator::elastic_forces(const MatX3& x) {
+    const ExclusiveUse::Scope use(m_in_use, "elastic_forces");
+    check_positions(x, "elastic_forces");
+    return m_system->elastic_forces(x, m_par);
+}
+
+Eigen::MatrixXd Simulator::stiffness_dense(const MatX3& x) {
+    const ExclusiveUse::Scope use(m_in_use, "stiffness");
+    check_positions(x, "stiffness");
+    return m_system->stiffness_dense(x, m_par);
+}
+
+double Simulator::elastic_energy(const MatX3& x) const {
+    check_positions(x, "elastic_energy");
+    return m_system->elastic_energy(x);
+}
+
 double Simulator::kinetic_energy() const {
     const ExclusiveUse::Scope use(m_in_use, "kinetic_energy");
     const VecX& m = m_model->vertex_mass();

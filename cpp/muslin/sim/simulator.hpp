@@ -142,15 +142,11 @@ public:
     const StepStats& total_stats() const { return m_total; }
 
     /// Elastic forces / stiffness / energy of the model at x (tests and diagnostics).
-    MatX3 elastic_forces(const MatX3& x) {
-        const ExclusiveUse::Scope use(m_in_use, "elastic_forces");
-        return m_system->elastic_forces(x, m_par);
-    }
-    Eigen::MatrixXd stiffness_dense(const MatX3& x) {
-        const ExclusiveUse::Scope use(m_in_use, "stiffness");
-        return m_system->stiffness_dense(x, m_par);
-    }
-    double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
+    /// Each throws std::invalid_argument unless x is finite and #V x 3 (the element kernels index
+    /// x by the model's vertex ids; another row count reads out of bounds).
+    MatX3 elastic_forces(const MatX3& x);
+    Eigen::MatrixXd stiffness_dense(const MatX3& x);
+    double elastic_energy(const MatX3& x) const;
     const DomainDecomposition& decomposition() const { return m_system->decomposition(); }
     Index matrix_blocks() const { return m_system->pattern()->num_blocks(); }
     /// The double-precision system matrix and right-hand side (solver order) the next step would
@@ -176,6 +172,7 @@ private:
     void resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll);
     /// Throws SimulationError for a non-finite state or a free vertex beyond max_speed_m_s.
     void check_state(const MatX3& x, const MatX3& v) const;
+    void check_positions(const MatX3& x, const char* what) const;
     /// "frame F, step S (substep k of n)" of the step being taken, for error messages.
     std::string step_label() const;
     /// Cloth name and local index of model vertex i, e.g. "cloth 'skirt' vertex 12".
