@@ -7,13 +7,62 @@
 
 namespace muslin {
 
+namespace {
+/// More threads than any machine has processors only oversubscribes (parallel_for caps at the
+/// processor count anyway); a larger number is a typo.
+constexpr int kMaxThreads = 4096;
+
+/// 64-bit FNV-1a over the bytes of the scene's static data (Simulator::scene_hash).
+class SceneHasher {
+public:
+    void bytes(const void* data, size_t size) {
+        const auto* p = static_cast<const unsigned char*>(data);
+        for (size_t i = 0; i < size; ++i) m_hash = (m_hash ^ p[i]) * 1099511628211ull;
+    }
+    template <typename T>
+    void value(const T& v) { bytes(&v, sizeof v); }
+    template <typename Derived>
+    void matrix(const Eigen::PlainObjectBase<Derived>& m) {
+        value(static_cast<std::int64_t>(m.rows()));
+        bytes(m.data(), sizeof(typename Derived::Scalar) * static_cast<size_t>(m.size()));
+    }
+    std::uint64_t hash() const { return m_hash; }
+
+private:
+    std::uint64_t m_hash = 14695981039346656037ull;
+};
+
+std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector<ColliderDesc>& colliders) {
+    SceneHasher h;
+    h.value(cloths.size());
+    for (const ClothDesc& c : cloths) {
+        h.matrix(c.rest);
+        h.matrix(c.triangles);
+        const Material& m = c.material;
+        for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_nm,
+                         m.damping_s, c.friction})
+            h.value(x);
+    }
+    h.value(colliders.size());
+    for (const ColliderDesc& c : colliders) {
+        h.matrix(c.vertices);
+        h.matrix(c.triangles);
+        h.value(c.contact_distance_m);
+        h.value(c.friction);
+    }
+    return h.hash();
+}
+}  // namespace
+
 void SimulatorParams::validate() const {
     auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
     if (!(std::isfinite(dt) && dt > 0.0)) fail("dt must be a positive number of seconds (e.g. 1/240); got " + std::to_string(dt));
     if (dt > 0.1) fail("dt = " + std::to_string(dt) + " s is too large for cloth: use at most 0.1 s (typically 1/240 s)");
     if (substeps < 1 || substeps > 10000) fail("substeps must be between 1 and 10000; got " + std::to_string(substeps));
     if (!gravity.allFinite() || gravity.norm() > 1e4) fail("gravity must be a finite vector of at most 1e4 m/s^2");
-    if (threads < 1 || threads > 4096) fail("threads must be at least 1; got " + std::to_string(threads));
+    if (threads < 1 || threads > kMaxThreads)
+        fail("threads must be between 1 and " + std::to_string(kMaxThreads) + " (this machine has " +
+             std::to_string(hardware_threads()) + " processors); got " + std::to_string(threads));
     if (!(std::isfinite(air_drag) && air_drag >= 0.0 && air_drag <= 1e4))
         fail("air_drag must be in [0, 1e4] N*s/m^3; got " + std::to_string(air_drag));
     if (!(std::isfinite(cg.tolerance) && cg.tolerance > 0.0 && cg.tolerance < 1.0))
@@ -41,6 +90,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     : m_params(params) {
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
+    m_scene_hash = hash_scene(cloths, colliders);
     if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
     if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
     m_par.threads = m_params.threads;
@@ -80,7 +130,10 @@ std::unique_ptr<AmgPreconditioner<Real>> Simulator::build_amg(PartitionedMatrix<
 }
 
 void Simulator::set_threads(int threads) {
-    if (threads < 1) throw std::invalid_argument("threads must be at least 1; got " + std::to_string(threads));
+    const ExclusiveUse::Scope use(m_in_use, "set_threads");
+    if (threads < 1 || threads > kMaxThreads)
+        throw std::invalid_argument("threads must be between 1 and " + std::to_string(kMaxThreads) + " (this machine has " +
+                                    std::to_string(hardware_threads()) + " processors); got " + std::to_string(threads));
     m_params.threads = threads;
     m_par.threads = threads;
 }
@@ -93,6 +146,7 @@ const Collider& Simulator::collider(Index i) const {
 }
 
 void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
+    const ExclusiveUse::Scope use(m_in_use, "set_collider_positions");
     if (!m_contacts || index < 0 || index >= m_contacts->num_colliders())
         throw std::invalid_argument("collider index " + std::to_string(index) + " out of range: the scene has " +
                                     std::to_string(num_colliders()) + " colliders");
@@ -100,6 +154,7 @@ void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
 }
 
 MatX3 Simulator::pin_positions() const {
+    const ExclusiveUse::Scope use(m_in_use, "pin_positions");
     const auto& pins = m_model->pinned();
     MatX3 p(pins.size(), 3);
     for (size_t k = 0; k < pins.size(); ++k) p.row(k) = m_x.row(pins[k]);
@@ -107,6 +162,7 @@ MatX3 Simulator::pin_positions() const {
 }
 
 SimulatorState Simulator::state() const {
+    const ExclusiveUse::Scope use(m_in_use, "state");
     SimulatorState s;
     s.positions = m_x;
     s.velocities = m_v;
@@ -115,11 +171,13 @@ SimulatorState Simulator::state() const {
     for (size_t i = 0; i < new_of_old.size(); ++i) s.warm_start.segment<3>(3 * i) = m_dv.segment<3>(3 * new_of_old[i]);
     s.step_count = m_step_count;
     s.frame_count = m_frame_count;
+    s.scene_hash = m_scene_hash;
     for (Index c = 0; c < num_colliders(); ++c) s.collider_positions.push_back(m_contacts->collider(c).x0());
     return s;
 }
 
 void Simulator::restore_state(const SimulatorState& s) {
+    const ExclusiveUse::Scope use(m_in_use, "restore_state");
     const Index n = m_x.rows();
     auto fail = [](const std::string& what) { throw std::invalid_argument("restore_state: " + what); };
     if (s.positions.rows() != n || s.velocities.rows() != n)
@@ -129,6 +187,10 @@ void Simulator::restore_state(const SimulatorState& s) {
     if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite())
         fail("the state contains NaN or infinite values");
     if (s.step_count < 0 || s.frame_count < 0) fail("step and frame counts must be non-negative");
+    if (s.scene_hash != m_scene_hash)
+        fail("the state was taken from another scene (the rest shape, triangles, materials or colliders differ, "
+             "even if the vertex counts match): restore it only into a Simulator built from the same cloths and "
+             "colliders, or start from the rest shape");
     if (static_cast<Index>(s.collider_positions.size()) != num_colliders())
         fail("the state has " + std::to_string(s.collider_positions.size()) + " colliders but the scene has " +
              std::to_string(num_colliders()));
@@ -141,7 +203,34 @@ void Simulator::restore_state(const SimulatorState& s) {
     m_frame_count = s.frame_count;
 }
 
+void Simulator::check_positions(const MatX3& x, const char* what) const {
+    if (x.rows() != m_model->num_vertices())
+        throw std::invalid_argument(std::string(what) + ": x has " + std::to_string(x.rows()) +
+                                    " rows but the scene has " + std::to_string(m_model->num_vertices()) +
+                                    " vertices: pass #V x 3 positions of all cloths, in model order");
+    if (!x.allFinite())
+        throw std::invalid_argument(std::string(what) + ": x contains NaN or infinite values: pass finite positions");
+}
+
+MatX3 Simulator::elastic_forces(const MatX3& x) {
+    const ExclusiveUse::Scope use(m_in_use, "elastic_forces");
+    check_positions(x, "elastic_forces");
+    return m_system->elastic_forces(x, m_par);
+}
+
+Eigen::MatrixXd Simulator::stiffness_dense(const MatX3& x) {
+    const ExclusiveUse::Scope use(m_in_use, "stiffness");
+    check_positions(x, "stiffness");
+    return m_system->stiffness_dense(x, m_par);
+}
+
+double Simulator::elastic_energy(const MatX3& x) const {
+    check_positions(x, "elastic_energy");
+    return m_system->elastic_energy(x);
+}
+
 double Simulator::kinetic_energy() const {
+    const ExclusiveUse::Scope use(m_in_use, "kinetic_energy");
     const VecX& m = m_model->vertex_mass();
     double e = 0.0;
     for (Index i = 0; i < m_v.rows(); ++i) e += 0.5 * m[i] * m_v.row(i).squaredNorm();
@@ -149,6 +238,7 @@ double Simulator::kinetic_energy() const {
 }
 
 void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>& free_mask) {
+    const ExclusiveUse::Scope use(m_in_use, "system");
     AssemblyTimers timers;
     A = PartitionedMatrix<double>(m_system->pattern());
     m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
@@ -343,6 +433,7 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll) {
 }
 
 void Simulator::step(const MatX3* pin_targets) {
+    const ExclusiveUse::Scope use(m_in_use, "step");
     check_pin_targets(pin_targets);
     StepStats stats;
     {
@@ -366,6 +457,7 @@ void Simulator::step(const MatX3* pin_targets) {
 }
 
 void Simulator::advance_frame(const MatX3* pin_targets) {
+    const ExclusiveUse::Scope use(m_in_use, "advance_frame");
     const int n = m_params.substeps;
     if (!pin_targets) {
         for (int s = 0; s < n; ++s) step(nullptr);

@@ -1,4 +1,5 @@
 #pragma once
+#include <cstdint>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -6,6 +7,7 @@
 
 #include "muslin/collision/response/collider_response.hpp"
 #include "muslin/collision/response/self_response.hpp"
+#include "muslin/common/exclusive_use.hpp"
 #include "muslin/common/fields.hpp"
 #include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/pcg.hpp"
@@ -88,6 +90,7 @@ struct SimulatorState {
     VecX warm_start;              ///< the last step's velocity change (PCG's initial guess), model order, 3 per vertex
     long step_count = 0, frame_count = 0;
     std::vector<MatX3> collider_positions;  ///< each collider at the frame boundary
+    std::uint64_t scene_hash = 0;           ///< Simulator::scene_hash() of the scene it was taken from
 };
 
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
@@ -124,8 +127,12 @@ public:
     /// start of their frame motion).
     SimulatorState state() const;
     /// Restores a state taken from a simulator of the same scene and parameters; throws
-    /// std::invalid_argument if its sizes do not match this scene.
+    /// std::invalid_argument if its sizes or its scene_hash do not match this scene.
     void restore_state(const SimulatorState& state);
+    /// Hash of what a state's numbers are relative to: every cloth's rest shape, triangles,
+    /// material and friction, every collider's rest shape, triangles and contact settings.  Pins
+    /// and settings are not in it: a bake moves the state to a simulator rebuilt with new pins.
+    std::uint64_t scene_hash() const { return m_scene_hash; }
 
     long step_count() const { return m_step_count; }
     long frame_count() const { return m_frame_count; }
@@ -136,9 +143,11 @@ public:
     const StepStats& total_stats() const { return m_total; }
 
     /// Elastic forces / stiffness / energy of the model at x (tests and diagnostics).
-    MatX3 elastic_forces(const MatX3& x) { return m_system->elastic_forces(x, m_par); }
-    Eigen::MatrixXd stiffness_dense(const MatX3& x) { return m_system->stiffness_dense(x, m_par); }
-    double elastic_energy(const MatX3& x) const { return m_system->elastic_energy(x); }
+    /// Each throws std::invalid_argument unless x is finite and #V x 3 (the element kernels index
+    /// x by the model's vertex ids; another row count reads out of bounds).
+    MatX3 elastic_forces(const MatX3& x);
+    Eigen::MatrixXd stiffness_dense(const MatX3& x);
+    double elastic_energy(const MatX3& x) const;
     const DomainDecomposition& decomposition() const { return m_system->decomposition(); }
     Index matrix_blocks() const { return m_system->pattern()->num_blocks(); }
     /// The double-precision system matrix and right-hand side (solver order) the next step would
@@ -164,6 +173,7 @@ private:
     void resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll);
     /// Throws SimulationError for a non-finite state or a free vertex beyond max_speed_m_s.
     void check_state(const MatX3& x, const MatX3& v) const;
+    void check_positions(const MatX3& x, const char* what) const;
     /// "frame F, step S (substep k of n)" of the step being taken, for error messages.
     std::string step_label() const;
     /// Cloth name and local index of model vertex i, e.g. "cloth 'skirt' vertex 12".
@@ -198,7 +208,10 @@ private:
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
+    std::uint64_t m_scene_hash = 0;
     StepStats m_last, m_total;
+    /// One thread at a time in any call that reads or writes the state (step releases the GIL).
+    mutable ExclusiveUse m_in_use;
 };
 
 }  // namespace muslin

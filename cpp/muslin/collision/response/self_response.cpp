@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <sstream>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
@@ -16,6 +17,7 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
       m_primitives(model.topology().triangles()),
       m_bvh(model.rest(), model.topology().triangles()) {
     m_settings.validate();
+    check_edge_lengths();
     const VecX& mass = model.vertex_mass();
     m_inverse_mass.resize(mass.size());
     for (Index i = 0; i < mass.size(); ++i)
@@ -23,6 +25,28 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
 
     find_culled_pairs();
     find_rest_close_pairs();
+}
+
+void SelfContactResponse::check_edge_lengths() const {
+    // Edges far shorter than the contact distance put every vertex in contact with its whole
+    // neighbourhood: tens of thousands of impacts a step and a step that takes minutes.
+    const auto& edges = m_primitives.edges();
+    if (edges.empty()) return;
+    std::vector<double> length(edges.size());
+    for (size_t e = 0; e < edges.size(); ++e)
+        length[e] = (m_model.rest().row(edges[e][0]) - m_model.rest().row(edges[e][1])).norm();
+    std::nth_element(length.begin(), length.begin() + length.size() / 2, length.end());
+    const double median = length[length.size() / 2];
+    const double distance = m_settings.contact_distance_m;
+    if (median * kMaxContactPerEdge < distance) {
+        std::ostringstream msg;
+        msg << "self-collision: the cloth's median edge is " << median * 1e3 << " mm, less than 1/" << kMaxContactPerEdge
+            << " of self_contact_distance_m = " << distance * 1e3
+            << " mm, so every vertex would touch its own neighbourhood: use self_contact_distance_m <= "
+            << median * kMaxContactPerEdge << " m, a coarser mesh (or a mesh in metres, not millimetres), or "
+               "self_collision=False";
+        throw std::invalid_argument(msg.str());
+    }
 }
 
 ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::k>& view, const DetectionSettings& ds,
@@ -84,12 +108,15 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     } else {
         cs = detect_incremental(view, ds, dstats);
     }
-    if (!continuous && !(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
+    // Proximity skips every rest-close pair, CCD the ones touching at rest (self_rest_close.cpp).
+    auto skip_vt = [&](Index v, Index f) { return continuous ? rest_touching_vt(v, f) : rest_close_vt(v, f); };
+    auto skip_ee = [&](Index a, Index b) { return continuous ? rest_touching_ee(a, b) : rest_close_ee(a, b); };
+    if (!(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
         cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(),
-                                   [&](const VertexTriangleContact& c) { return rest_close_vt(c.vertex, c.triangle); }),
+                                   [&](const VertexTriangleContact& c) { return skip_vt(c.vertex, c.triangle); }),
                     cs.vt.end());
         cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(),
-                                   [&](const EdgeEdgeContact& c) { return rest_close_ee(c.edge_a, c.edge_b); }),
+                                   [&](const EdgeEdgeContact& c) { return skip_ee(c.edge_a, c.edge_b); }),
                     cs.ee.end());
     }
     if (continuous) {
@@ -120,6 +147,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     for (const auto& [v, f] : m_culled_vt) {
         const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
         if (continuous) {
+            if (rest_touching_vt(v, f)) continue;
             const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
             if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
         } else {
@@ -134,6 +162,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         double dist = 0.0, s = 0.0, u = 0.0;
         Vec3 n;
         if (continuous) {
+            if (rest_touching_ee(ea, eb)) continue;
             const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
             if (!r) continue;
             dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;

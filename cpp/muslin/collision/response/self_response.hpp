@@ -63,6 +63,10 @@ private:
         Vec3 normal;    ///< unit; positive relative normal velocity separates
         double distance;
     };
+    /// A median rest edge shorter than contact_distance_m / kMaxContactPerEdge is refused.
+    static constexpr double kMaxContactPerEdge = 10.0;
+    /// Throws std::invalid_argument when the mesh is far finer than the contact distance.
+    void check_edge_lengths() const;
     /// Vertex-triangle and edge-edge pairs sharing no vertex that the traversal never tests (see
     /// m_culled_vt), in a fixed order.
     void find_culled_pairs();
@@ -96,6 +100,15 @@ private:
     }
     bool rest_close_ee(Index a, Index b) const {
         return std::binary_search(m_rest_close_ee.begin(), m_rest_close_ee.end(), std::array<Index, 2>{a, b});
+    }
+    /// The rest-close pairs within the CCD thickness at rest (sorted): touching features (an
+    /// unwelded seam's duplicate vertices), left out of CCD too, so no stage sees them.
+    std::vector<std::array<Index, 2>> m_rest_touching_vt, m_rest_touching_ee;
+    bool rest_touching_vt(Index v, Index f) const {
+        return std::binary_search(m_rest_touching_vt.begin(), m_rest_touching_vt.end(), std::array<Index, 2>{v, f});
+    }
+    bool rest_touching_ee(Index a, Index b) const {
+        return std::binary_search(m_rest_touching_ee.begin(), m_rest_touching_ee.end(), std::array<Index, 2>{a, b});
     }
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
     /// The CCD passes of one step (impulses, zones, freezing) move few vertices each.  A pass
