@@ -50,6 +50,16 @@ def test_stiffness_is_exact_hessian_at_rotated_rest(rng):
     np.testing.assert_allclose(-J, K, atol=1e-5 * np.abs(K).max())
 
 
+def rest_frame(rest, a, b, c):
+    """Dm^-1 of triangle (a, b, c) in its own 2-D rest frame (first axis along edge ab), and its area."""
+    e1, e2 = rest[b] - rest[a], rest[c] - rest[a]
+    u = e1 / np.linalg.norm(e1)
+    n = np.cross(e1, e2)
+    v = np.cross(n, e1)
+    v /= np.linalg.norm(v)
+    return np.linalg.inv(np.array([[e1 @ u, e2 @ u], [0.0, e2 @ v]])), 0.5 * np.linalg.norm(n)
+
+
 def frozen_rotation_force(rest, triangles, material, rotations):
     """Independent numpy reference: the co-rotated *linear* membrane force with per-triangle
     rotations held fixed (the model whose Jacobian the implicit step uses)."""
@@ -58,13 +68,7 @@ def frozen_rotation_force(rest, triangles, material, rotations):
     def force(x):
         f = np.zeros_like(x)
         for t, (a, b, c) in enumerate(triangles):
-            e1, e2 = rest[b] - rest[a], rest[c] - rest[a]
-            u = e1 / np.linalg.norm(e1)
-            n = np.cross(e1, e2)
-            area = 0.5 * np.linalg.norm(n)
-            v = np.cross(n, e1)
-            v /= np.linalg.norm(v)
-            Dm_inv = np.linalg.inv(np.array([[e1 @ u, e2 @ u], [0.0, e2 @ v]]))
+            Dm_inv, area = rest_frame(rest, a, b, c)
             F = np.column_stack([x[b] - x[a], x[c] - x[a]]) @ Dm_inv
             R = rotations[t]
             eps = 0.5 * (R.T @ F + F.T @ R) - np.eye(2)
@@ -81,11 +85,7 @@ def frozen_rotation_force(rest, triangles, material, rotations):
 def polar_rotations(rest, triangles, x):
     rotations = []
     for a, b, c in triangles:
-        e1, e2 = rest[b] - rest[a], rest[c] - rest[a]
-        u = e1 / np.linalg.norm(e1)
-        v = np.cross(np.cross(e1, e2), e1)
-        v /= np.linalg.norm(v)
-        Dm_inv = np.linalg.inv(np.array([[e1 @ u, e2 @ u], [0.0, e2 @ v]]))
+        Dm_inv, _ = rest_frame(rest, a, b, c)
         F = np.column_stack([x[b] - x[a], x[c] - x[a]]) @ Dm_inv
         U, _, Wt = np.linalg.svd(F, full_matrices=False)
         rotations.append(U @ Wt)
@@ -99,13 +99,7 @@ def tension_stiffness(rest, triangles, material, x):
     mu, lam, h = material.lame_mu, material.lame_lambda, material.thickness_m
     K = np.zeros((x.size, x.size))
     for a, b, c in triangles:
-        e1, e2 = rest[b] - rest[a], rest[c] - rest[a]
-        u = e1 / np.linalg.norm(e1)
-        n = np.cross(e1, e2)
-        area = 0.5 * np.linalg.norm(n)
-        v = np.cross(n, e1)
-        v /= np.linalg.norm(v)
-        Dm_inv = np.linalg.inv(np.array([[e1 @ u, e2 @ u], [0.0, e2 @ v]]))
+        Dm_inv, area = rest_frame(rest, a, b, c)
         F = np.column_stack([x[b] - x[a], x[c] - x[a]]) @ Dm_inv
         c2, Q = np.linalg.eigh(F.T @ F)
         s = np.sqrt(c2)

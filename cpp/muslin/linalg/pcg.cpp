@@ -27,6 +27,22 @@ private:
     Clock::time_point m_last;
 };
 
+/// The convergence rule both PCGs share: CG stops on the preconditioned norm, but only the true
+/// relative residual (squared: relative2) decides "converged".  When they disagree, CG restarts
+/// from the true residual with the M-norm target `stop` tightened by the miss; returns false to
+/// restart, true to end (converged or out of budget).
+bool finish_or_tighten(double relative2, double tol2, bool breakdown, bool out_of_iterations, int attempt,
+                       double& stop, bool& converged) {
+    constexpr int kMaxRestarts = 8;
+    if (relative2 <= tol2) {
+        converged = true;
+        return true;
+    }
+    if (breakdown || out_of_iterations || attempt >= kMaxRestarts) return true;
+    stop *= std::max(1e-8, 0.25 * tol2 / relative2);
+    return false;
+}
+
 double sum_in_part_order(const std::vector<double>& partial) {
     double s = 0.0;
     for (double v : partial) s += v;
@@ -116,7 +132,6 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
         });
         true_residual(rr);
         const double bb = sum_in_part_order(partial_bb);
-        constexpr int kMaxRestarts = 8;
         const double b_norm2 = bb > 0.0 ? bb : 1.0;
         clock.lap(timers.spmv);
 
@@ -210,13 +225,8 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
             team.barrier();  // x complete
             true_residual(rr);
             clock.lap(timers.spmv);
-            const double relative2 = rr / b_norm2;
-            if (relative2 <= tol2) {
-                converged = true;
+            if (finish_or_tighten(rr / b_norm2, tol2, breakdown, k >= settings.max_iterations, attempt, stop, converged))
                 break;
-            }
-            if (breakdown || k >= settings.max_iterations || attempt >= kMaxRestarts) break;
-            stop *= std::max(1e-8, 0.25 * tol2 / relative2);
         }
         if (team.thread() == 0) result = {k, std::sqrt(rr / b_norm2), converged};
     });
@@ -285,7 +295,6 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
         double rr = true_residual();
         const double bb = sum_in_part_order(partial_bb);
         const double b_norm2 = bb > 0.0 ? bb : 1.0;
-        constexpr int kMaxRestarts = 8;
         double stop = tol2 * b_norm2;
         clock.lap(timers.spmv);
 
@@ -348,13 +357,8 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
             team.barrier();  // x complete
             rr = true_residual();
             clock.lap(timers.spmv);
-            const double relative2 = rr / b_norm2;
-            if (relative2 <= tol2) {
-                converged = true;
+            if (finish_or_tighten(rr / b_norm2, tol2, breakdown, k >= settings.max_iterations, attempt, stop, converged))
                 break;
-            }
-            if (breakdown || k >= settings.max_iterations || attempt >= kMaxRestarts) break;
-            stop *= std::max(1e-8, 0.25 * tol2 / relative2);
         }
         if (team.thread() == 0) result = {k, std::sqrt(rr / b_norm2), converged};
     });
