@@ -70,6 +70,14 @@ public:
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
+    void refresh_fine(const PartitionedMatrix<double>& A, int threads) {
+        py::gil_scoped_release release;
+        *m_double = A;
+        *m_float = PartitionedMatrix<float>(A);
+        if (m_double_amg) m_double_amg->refresh_fine_values(*m_double, Parallelism{threads});
+        else m_float_amg->refresh_fine_values(*m_float, Parallelism{threads});
+    }
+
     VecX apply(const VecX& r, int threads) const {
         return visit([&](const auto& A, const auto& M) {
             if (r.size() != 3 * A.num_rows()) throw std::invalid_argument("apply: r needs 3 * num_rows entries");
@@ -225,6 +233,8 @@ void define_linalg(py::module_& m) {
              "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3).")
         .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1,
              "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern.")
+        .def("refresh_fine", &PyAmg::refresh_fine, py::arg("A"), py::arg("threads") = 1,
+             "New values on the fine level only (operator, smoother); coarse levels kept from the last refresh.")
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
         .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
              py::arg("max_iterations") = 1000, py::arg("threads") = 1, py::arg("float_operator") = false,

@@ -82,6 +82,36 @@ def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps
         assert u @ M.apply(u) > 0
 
 
+@pytest.mark.parametrize("single_precision", [False, True])
+def test_fine_level_refresh_keeps_the_vcycle_spd_and_pcg_exact(rng, single_precision):
+    """The simulator refreshes only the fine level between frames: coarse levels from one step's
+    matrix, the fine operator and smoother from a later one's.  M^-1 must stay symmetric positive
+    definite and CG with it must reach the later system's direct solution."""
+    V, T = small_sheet(12)
+    sim = make_sim(V, T, "cotton", pinned=[0, 11, 70], partitions=4)
+    sim._engine.overwrite_positions_velocities_for_tests(deformed(V, rng, 0.01), 0.1 * rng.normal(size=V.shape))
+    A1, _, free = sim._engine.system()
+    x = sim.positions().copy()
+    sim._engine.overwrite_positions_velocities_for_tests(deformed(V, rng, 0.03), 0.3 * rng.normal(size=V.shape))
+    A2, b2, _ = sim._engine.system()
+    M = _engine.AmgPreconditioner(A1, list(free), x, single_precision=single_precision, coarse_dofs=40)
+    assert M.num_levels >= 3
+    M.refresh_fine(A2)
+    np.testing.assert_array_equal(M.level_dense(0), _engine.AmgPreconditioner(
+        A2, list(free), x, single_precision=single_precision, coarse_dofs=40).level_dense(0))
+    N = 3 * A2.num_rows
+    Minv = dense_preconditioner(M, N)
+    mask = np.repeat(np.array(free), 3)
+    np.testing.assert_allclose(Minv, Minv.T, rtol=0, atol=1e-12 * np.abs(Minv).max())
+    assert np.linalg.eigvalsh(0.5 * (Minv + Minv.T)[np.ix_(mask, mask)]).min() > 0
+    dense = A2.to_dense()[np.ix_(mask, mask)]
+    exact = np.zeros(N)
+    exact[mask] = np.linalg.solve(dense, b2[mask])
+    solution, iterations, residual, converged = M.solve(b2, np.zeros(N), tolerance=1e-10, A=A2)
+    assert converged and residual <= 1e-10
+    np.testing.assert_allclose(solution, exact, atol=1e-7 * np.abs(exact).max())
+
+
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 @pytest.mark.parametrize("pins", ["none", "pinned"])
 @pytest.mark.parametrize("smoother", ["gauss_seidel", "chebyshev"])

@@ -587,6 +587,14 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
         // decomposition), so M + M^T - A = D + sum |A_ext| - A_ext >= D > 0: the smoother converges and
         // the V-cycle is SPD.  (A scalar l1 term, sum ||A_ij||_F I, is also safe but damps the
         // interface rows so much that a 21x21 sheet in 4 parts went from cond 2.6 to 171.)
+        set_smoother(static_cast<int>(l), par);
+    }
+}
+
+template <typename Real>
+void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
+    Level& L = m_levels[l];
+    {
         L.smoother_inverse.resize(L.A.num_rows);
         for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
             for (Index i = b; i < e; ++i) {
@@ -641,6 +649,20 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
     }
     finish_setup(par);
     prof.lap("smoothers, coarse LLT");
+}
+
+template <typename Real>
+void AmgPreconditioner<Real>::refresh_fine_values(const PartitionedMatrix<Real>& A, const Parallelism& par) {
+    if (num_levels() == 1) return refresh_values(A, par);  // the fine level is the direct solve
+    set_fine_values(A);
+    set_smoother(0, par);
+    if (m_settings.smoother == AmgSmoother::chebyshev) {
+        Level& L = m_levels[0];
+        for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
+            for (Index i = b; i < e; ++i)
+                L.diagonal_inverse[i] = inverse_or_throw(load_block(L.A.values, L.A.row_begin[i]), i, "the filtered matrix");
+        });
+    }
 }
 
 template <typename Real>

@@ -103,6 +103,10 @@ public:
     /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
     /// Rows run in parallel over parts, each computed in a fixed order (thread-count independent).
     void refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
+    /// New values on the fine level only (its operator and smoother); the prolongators and coarse
+    /// operators stay those of the last refresh_values.  M^-1 stays symmetric; the coarse correction
+    /// is that of a nearby matrix (same pattern, an earlier step).
+    void refresh_fine_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
 
     /// z = S M^-1 S r, by the team (every thread of it must call; barriers inside).  Uses the
     /// preconditioner's work vectors: one apply at a time.
@@ -144,6 +148,7 @@ private:
     void build_coarse_patterns(int l);
     void coarsen_values(int l, const Parallelism& par);
     void finish_setup(const Parallelism& par);
+    void set_smoother(int l, const Parallelism& par);
     void vcycle(const Team& team, int l) const;
     void chebyshev(const Team& team, const Level& L, bool zero_initial) const;
 

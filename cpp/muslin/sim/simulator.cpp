@@ -200,6 +200,7 @@ void Simulator::restore_state(const SimulatorState& s) {
     const auto& new_of_old = m_system->decomposition().new_of_old();
     for (size_t i = 0; i < new_of_old.size(); ++i) m_dv.segment<3>(3 * new_of_old[i]) = s.warm_start.segment<3>(3 * i);
     m_step_count = s.step_count;
+    m_amg_stale = true;
     m_frame_count = s.frame_count;
 }
 
@@ -256,6 +257,7 @@ template <typename Real>
 PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor,
                            const std::unique_ptr<AmgPreconditioner<Real>>& amg, const MatX3& v0, StepStats& stats) {
     AssemblyTimers assembly;
+    bool amg_refreshed = false;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
     if (!m_contact_terms.empty()) {
         ScopedTimer t(assembly.assembly);
@@ -267,7 +269,13 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
         ScopedTimer t(stats.pc_setup);
         try {
             if (ssor) setup_preconditioner(*ssor, A, m_par);
-            else amg->refresh_values(A, m_par);
+            else if (amg_full_refresh_due()) {
+                amg->refresh_values(A, m_par);
+                amg_refreshed = true;
+                m_amg_stale = false;
+            } else {
+                amg->refresh_fine_values(A, m_par);
+            }
         } catch (const NonSpdBlockError& error) {
             const auto& old_of_new = m_system->decomposition().old_of_new();
             const std::string where = error.row() < static_cast<Index>(old_of_new.size())
@@ -283,6 +291,12 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     {
         ScopedTimer t(stats.solve);
         result = run_pcg(A, ssor, amg.get(), m_params.cg, pcg_timers);
+        if (!result.converged && amg && !amg_refreshed) {
+            // Coarse levels from an earlier step: refresh them all before the retry.
+            ScopedTimer setup(stats.pc_setup);
+            amg->refresh_values(A, m_par);
+            amg_refreshed = true;
+        }
         if (!result.converged) {
             // One retry from where CG stopped, with four times the iterations: a hard step (a new
             // contact, a fast pin) may need more than the usual budget.  Never a silently wrong step.
@@ -296,6 +310,11 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     stats.spmv = pcg_timers.spmv;
     stats.vector_ops = pcg_timers.vector_ops;
     return result;
+}
+
+bool Simulator::amg_full_refresh_due() const {
+    // Frame-aligned, so a run resumed at a frame boundary refreshes exactly where the original did.
+    return m_amg_stale || m_step_count % m_params.substeps == 0;
 }
 
 std::string Simulator::step_label() const {

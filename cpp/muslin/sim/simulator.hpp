@@ -184,6 +184,9 @@ private:
                     const std::unique_ptr<AmgPreconditioner<Real>>& amg, const MatX3& v0, StepStats& stats);
     template <typename Real>
     std::unique_ptr<AmgPreconditioner<Real>> build_amg(PartitionedMatrix<Real>& A);
+    /// The whole AMG hierarchy is refreshed at every frame's first substep (and after a restore);
+    /// the other substeps refresh only the fine level (its operator and smoother).
+    bool amg_full_refresh_due() const;
     /// Runs PCG with the scene's preconditioner (already set up for A).
     template <typename Real>
     PcgResult run_pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>* ssor,
@@ -202,9 +205,12 @@ private:
     std::unique_ptr<SsorSplitting<float>> m_M_float;
     std::unique_ptr<SsorSplitting<double>> m_M_double;
     /// With preconditioner "amg": aggregates and patterns built once per scene (from the rest state),
-    /// values refreshed every step (a hierarchy kept from an earlier step degrades within a few).
+    /// values refreshed whole at each frame's first substep and on the fine level at the others (a
+    /// wholly stale hierarchy degrades within a few steps; stale coarse levels cost ~20% more
+    /// iterations for a quarter of the refresh time: docs/benchmarks.md).
     std::unique_ptr<AmgPreconditioner<float>> m_amg_float;
     std::unique_ptr<AmgPreconditioner<double>> m_amg_double;
+    bool m_amg_stale = true;  ///< the next step refreshes the whole hierarchy
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
