@@ -1,6 +1,6 @@
 """The `muslin` command line.
 
-    muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S]
+    muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S] [--quality Q]
                 [--material NAME]
 
 `demo` bakes the built-in pinned sheet (`muslin.scenes.pinned_sheet`) at 24 frames per second with
@@ -177,7 +177,12 @@ def _add_demo_command(commands) -> None:
         help="vertices per side of the sheet",
     )
     demo.add_argument(
-        "--substeps", type=_positive_int, default=10, metavar="S", help="time steps per frame"
+        "--substeps", type=_positive_int, default=None, metavar="S",
+        help="time steps per frame (default: the quality level's, 5 at default)"
+    )
+    demo.add_argument(
+        "--quality", choices=("draft", "default", "high"), default="default",
+        help="time step, solver tolerance and collision passes (muslin.quality)"
     )
     demo.add_argument(
         "--material",
@@ -252,7 +257,7 @@ def _add_bench_blender(targets) -> None:
 def _run_demo(args: argparse.Namespace) -> int:
     import muslin  # engine names looked up on the package at run time
     from .blender_mapping import ClothMesh
-    from .scene_bake import BakeSettings, ClothFrame, ClothSpec, SceneBake, SceneFrame
+    from .scene_bake import QUALITY_LEVELS, BakeSettings, ClothFrame, ClothSpec, SceneBake, SceneFrame
 
     presets = muslin.material_presets()
     if args.material not in presets:
@@ -277,8 +282,9 @@ def _run_demo(args: argparse.Namespace) -> int:
         material=args.material,
         pin_weights=pin_weights,
     )
+    bake_quality = {name: key for key, name in QUALITY_LEVELS.items()}[args.quality]
     settings = BakeSettings(
-        frame_rate=FRAMES_PER_SECOND, substeps=args.substeps, threads=args.threads
+        frame_rate=FRAMES_PER_SECOND, substeps=args.substeps, quality=bake_quality, threads=args.threads
     )
     # Nothing moves but the cloth: pins stay where they start, and there are no colliders.
     static = SceneFrame(cloths=[ClothFrame()])
@@ -288,7 +294,7 @@ def _run_demo(args: argparse.Namespace) -> int:
     )
     print(
         f"muslin demo: {len(vertices)} vertices, {len(triangles)} triangles, {args.material}, "
-        f"{args.frames} frames x {args.substeps} substeps "
+        f"{args.frames} frames x {settings.substeps} substeps ({args.quality} quality) "
         f"(dt {settings.simulator_kwargs()['dt'] * 1e3:.3g} ms), "
         f"{args.threads} thread{'s' if args.threads > 1 else ''}"
     )

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
+from .quality import level as quality_level
 from .simulation import collider_default, default_setting
 
 #: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
@@ -49,12 +50,9 @@ DRAPE_MAX_FRAMES = 240
 #: Default cloth-cloth contact distance, metres (the engine's).
 DEFAULT_SELF_CONTACT_DISTANCE_M = default_setting("self_contact_distance_m")
 
-#: Solver quality levels: name -> (CG relative tolerance, CG iteration limit).
-QUALITY_LEVELS: dict[str, tuple[float, int]] = {
-    "DRAFT": (1e-3, 200),
-    "STANDARD": (1e-5, 1000),
-    "HIGH": (1e-7, 4000),
-}
+#: Bake quality (the add-on's names) -> the simulator's quality level (muslin.quality): time step,
+#: CG tolerance and collision passes.
+QUALITY_LEVELS: dict[str, str] = {"DRAFT": "draft", "STANDARD": "default", "HIGH": "high"}
 
 
 class BakeInputError(ValueError):
@@ -67,8 +65,9 @@ class BakeSettings:
 
     material     preset name (see ``muslin.material_presets()``) or a ``muslin.Material``
     frame_rate   scene frames per second; one frame lasts 1/frame_rate s
-    substeps     engine steps per frame (dt = 1 / (frame_rate * substeps))
-    quality      key of :data:`QUALITY_LEVELS` (CG tolerance and iteration limit)
+    substeps     engine steps per frame (dt = 1 / (frame_rate * substeps)); None: the quality
+                 level's step (1/120 s at STANDARD), rounded to a whole number per frame
+    quality      key of :data:`QUALITY_LEVELS` (time step, CG tolerance, collision passes)
     gravity      m/s^2, world space
     threads      engine threads (0: all cores)
     air_drag     N s/m^3, or None for the engine's default
@@ -76,7 +75,7 @@ class BakeSettings:
 
     material: Any = "cotton"
     frame_rate: float = 24.0
-    substeps: int = 10
+    substeps: int | None = None
     quality: str = "STANDARD"
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     threads: int = 0
@@ -85,10 +84,13 @@ class BakeSettings:
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
             raise ValueError(f"frame rate must be a positive number of frames per second, got {self.frame_rate}")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ValueError(f"substeps must be a whole number >= 1, got {self.substeps}")
         if self.quality not in QUALITY_LEVELS:
             raise ValueError(f"quality must be one of {sorted(QUALITY_LEVELS)}, got {self.quality!r}")
+        if self.substeps is None:
+            step = quality_level(QUALITY_LEVELS[self.quality]).step_s
+            object.__setattr__(self, "substeps", max(1, round(self.frame_duration / step)))
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f"substeps must be a whole number >= 1, got {self.substeps}")
         if len(tuple(self.gravity)) != 3:
             raise ValueError(f"gravity must be three numbers (m/s^2), got {self.gravity!r}")
         if int(self.threads) != self.threads or self.threads < 0:
@@ -100,14 +102,12 @@ class BakeSettings:
 
     def simulator_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for :class:`muslin.Simulator`."""
-        tolerance, max_iterations = QUALITY_LEVELS[self.quality]
         kwargs: dict[str, Any] = {
+            "quality": QUALITY_LEVELS[self.quality],
             "dt": self.frame_duration / self.substeps,
             "substeps": int(self.substeps),
             "gravity": tuple(float(g) for g in self.gravity),
             "threads": int(self.threads) or (os.cpu_count() or 1),
-            "cg_tolerance": tolerance,
-            "cg_max_iterations": max_iterations,
         }
         if self.air_drag is not None:
             kwargs["air_drag"] = float(self.air_drag)

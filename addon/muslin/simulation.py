@@ -7,6 +7,7 @@ import numpy as np
 
 from . import _engine
 from ._engine import Material
+from .quality import DEFAULT_QUALITY, level as quality_level, resolve_step
 
 MaterialLike = Union[str, Material]
 
@@ -115,6 +116,8 @@ _SETTINGS = {
     "preconditioner": (("preconditioner",), str),
     "ssor_omega": (("ssor_omega",), float),
     "max_speed_m_s": (("max_speed_m_s",), float),
+    "strain_limit": (("strain_limit",), float),
+    "strain_limit_iterations": (("strain_limit_iterations",), int),
     "contact_stiffness": (("collision", "penalty_stiffness"), float),
     "impulse_iterations": (("collision", "impulse_iterations"), int),
     "self_collision": (("self_collision", "enabled"), bool),
@@ -182,20 +185,30 @@ class Collider:
 class Simulator:
     """Implicit-Euler cloth simulation of one or more :class:`Cloth` objects.
 
-    dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps);
+    quality: "draft", "default" or "high" (``muslin.quality.QUALITY_LEVELS``): the time step, CG
+    tolerance and collision passes that dt, substeps, cg_tolerance, impulse_iterations and
+    self_impulse_iterations take when not given ("default": dt 1/120 s, 5 substeps per 1/24 s
+    frame, tolerance 1e-5, 4 passes; "draft": 1/72 s, 1e-4, 2; "high": 1/240 s, 1e-6, 8).
+    dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps); given
+    one of them, the other is chosen so that a frame lasts 1/24 s;
     gravity: m/s^2; threads: engine threads (results are identical for any count);
     air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
     partitions: domains of the parallel solver (0: automatic, one per ~1,024 vertices, at most 16);
     results are bit-identical for any thread count at a given partition count.
-    preconditioner: "ssor" (per-domain block SSOR, paper sec. 4.3), "amg" (smoothed-aggregation
-    multigrid on the same domains: iterations nearly independent of resolution and step, its
-    values refreshed every step), "block_jacobi" or "global_ssor" (serial, for comparison);
+    preconditioner: "amg" (default: smoothed-aggregation multigrid on the solver's domains,
+    iterations nearly independent of resolution and step; the whole hierarchy is refreshed at each
+    frame's first substep, its fine level at the others), "ssor" (per-domain block SSOR, paper
+    sec. 4.3), "block_jacobi" or "global_ssor" (serial, for comparison);
     ssor_omega: SSOR relaxation in (0, 2);
     precision: matrix storage, "float32" (default) or "float64" (vectors are always float64).
     max_speed_m_s: a free (unpinned) vertex faster than this (default 1000 m/s, far beyond any
     cloth motion; a diverging step passes it within a few steps) stops the simulation with
     :class:`SimulationError`, as does a non-finite state or a linear solve that does not reach
     cg_tolerance (true residual) even after a retry with four times cg_max_iterations.
+    strain_limit: after each step's solve, edges stretched beyond (1 + strain_limit) times their rest
+    length are shortened to it by constraint projection (Provot 1995), before collisions (default
+    0.1, 0 turns it off; stats "strain_limited_edges", "max_strain"); strain_limit_iterations: its
+    Gauss-Seidel passes per step, at most.
     colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the
     implicit step, then CCD stopping impulses with friction and a fail-safe; see docs).
     contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
@@ -214,21 +227,23 @@ class Simulator:
     Defaults are the engine's (``muslin._engine.SimulatorParams()``).
     """
 
-    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float = default_setting("dt"),
-                 substeps: int = default_setting("substeps"), gravity=tuple(_DEFAULTS.gravity),
+    def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float | None = None,
+                 substeps: int | None = None, gravity=tuple(_DEFAULTS.gravity),
                  threads: int = default_setting("threads"), air_drag: float = default_setting("air_drag"),
-                 cg_tolerance: float = default_setting("cg_tolerance"), cg_max_iterations: int = default_setting("cg_max_iterations"),
+                 cg_tolerance: float | None = None, cg_max_iterations: int = default_setting("cg_max_iterations"),
                  partitions: int = default_setting("partitions"), preconditioner: str = default_setting("preconditioner"),
                  ssor_omega: float = default_setting("ssor_omega"),
                  max_speed_m_s: float = default_setting("max_speed_m_s"),
+                 strain_limit: float = default_setting("strain_limit"),
+                 strain_limit_iterations: int = default_setting("strain_limit_iterations"),
                  precision: str = "float32" if _DEFAULTS.single_precision else "float64",
                  colliders: Sequence[Collider] = (), contact_stiffness: float = default_setting("contact_stiffness"),
-                 impulse_iterations: int = default_setting("impulse_iterations"),
+                 impulse_iterations: int | None = None,
                  self_collision: bool = default_setting("self_collision"),
                  self_contact_distance_m: float = default_setting("self_contact_distance_m"),
-                 self_impulse_iterations: int = default_setting("self_impulse_iterations"),
+                 self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
-                 collision_strategy: str = default_setting("collision_strategy")):
+                 collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -244,9 +259,17 @@ class Simulator:
             raise ValueError(f"gravity must be 3 numbers (m/s^2); got shape {gravity.shape}")
         if precision not in _PRECISIONS:
             raise ValueError(f"precision must be 'float32' or 'float64'; got '{precision}'")
+        level = quality_level(quality)
+        dt, substeps = resolve_step(level, dt, substeps)
+        cg_tolerance = level.cg_tolerance if cg_tolerance is None else cg_tolerance
+        impulse_iterations = level.impulse_iterations if impulse_iterations is None else impulse_iterations
+        self_impulse_iterations = level.impulse_iterations if self_impulse_iterations is None else self_impulse_iterations
+        self.quality = quality
         values = dict(dt=dt, substeps=substeps, threads=threads, air_drag=air_drag, cg_tolerance=cg_tolerance,
                       cg_max_iterations=cg_max_iterations, partitions=partitions, preconditioner=preconditioner,
-                      ssor_omega=ssor_omega, max_speed_m_s=max_speed_m_s, contact_stiffness=contact_stiffness,
+                      ssor_omega=ssor_omega, max_speed_m_s=max_speed_m_s, strain_limit=strain_limit,
+                      strain_limit_iterations=strain_limit_iterations,
+                      contact_stiffness=contact_stiffness,
                       impulse_iterations=impulse_iterations, self_collision=self_collision,
                       self_contact_distance_m=self_contact_distance_m,
                       self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,

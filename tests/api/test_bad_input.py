@@ -130,7 +130,12 @@ def test_the_python_defaults_are_the_engines():
     import inspect
     engine = muslin._engine.SimulatorParams()
     defaults = {k: p.default for k, p in inspect.signature(muslin.Simulator).parameters.items()}
-    assert defaults["dt"] == engine.dt and defaults["cg_tolerance"] == engine.cg.tolerance
+    # dt, substeps and cg_tolerance come from the quality level, whose "default" is the engine's.
+    assert defaults["quality"] == "default" and defaults["dt"] is None and defaults["cg_tolerance"] is None
+    default = muslin.quality.QUALITY_LEVELS["default"]
+    assert (default.step_s, default.substeps_per_frame, default.cg_tolerance) == (
+        pytest.approx(engine.dt), engine.substeps, engine.cg.tolerance)
+    assert default.impulse_iterations == engine.collision.impulse_iterations == engine.self_collision.impulse_iterations
     assert defaults["contact_stiffness"] == engine.collision.penalty_stiffness
     assert defaults["self_contact_distance_m"] == engine.self_collision.contact_distance_m
     assert defaults["collision_strategy"] == engine.collision.traversal.strategy

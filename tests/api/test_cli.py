@@ -4,6 +4,8 @@ import io
 from importlib.metadata import version
 
 import numpy as np
+
+from muslin.quality import QUALITY_LEVELS
 import pytest
 
 import muslin
@@ -91,7 +93,8 @@ def test_demo_writes_rest_cache_and_final(engine, tmp_path, capsys):
         np.average(frames[0, free, 2] - frame[free, 2], weights=masses[free]) for frame in frames
     ]
     for frame, drop_m in enumerate(drop):
-        steps, dt = 10 * frame, FRAME_S / 10
+        substeps = QUALITY_LEVELS["default"].substeps_per_frame  # the demo's default
+        steps, dt = substeps * frame, FRAME_S / substeps
         free_fall_m = GRAVITY_M_S2 * dt**2 * steps * (steps + 1) / 2
         assert drop_m <= free_fall_m * (1 + 1e-6) + 1e-7
         assert drop_m >= 0.25 * free_fall_m

@@ -74,10 +74,9 @@ def world_mesh(obj):
 
 def reference_run(vertices, tris, pinned, frames, gravity=(0.0, 0.0, -9.81), targets=None):
     """The engine on its own: positions after each of `frames` frames (index 0: initial)."""
-    tolerance, iterations = QUALITY_LEVELS["STANDARD"]
     sim = muslin.Simulator(muslin.Cloth(vertices, tris, material="cotton", pinned=pinned),
                            dt=1.0 / (24 * SUBSTEPS), substeps=SUBSTEPS, gravity=gravity, threads=1,
-                           cg_tolerance=tolerance, cg_max_iterations=iterations)
+                           quality=QUALITY_LEVELS["STANDARD"])
     out = [sim.positions(0).copy()]
     for k in range(1, frames):
         sim.advance_frame(pin_targets=None if targets is None else targets(k))

@@ -152,7 +152,8 @@ def test_runaway_motion_raises_simulation_error_before_it_turns_non_finite():
     """A free vertex beyond max_speed_m_s is a blown-up step, not a state to keep integrating
     (jersey once reached 1e70 m/s without an error: only inf/NaN were caught)."""
     V, T = small_sheet(5)
-    sim = make_sim(V, T, substeps=4, max_speed_m_s=50.0)
+    # No strain limit: it would drag vertex 7's neighbours (vertex 0 first) along beyond the limit too.
+    sim = make_sim(V, T, substeps=4, max_speed_m_s=50.0, strain_limit=0.0)
     sim.advance_frame()
     good = sim.positions().copy()
     velocities = np.zeros((len(V), 3))
@@ -167,7 +168,7 @@ def test_fast_pins_are_not_runaway_motion():
     """Pinned vertices move as their targets say: a fully pinned sheet carried at 120 m/s is allowed."""
     V, T = small_sheet(5)
     everything = np.arange(len(V))
-    sim = make_sim(V, T, pinned=everything, substeps=2, max_speed_m_s=100.0)
+    sim = make_sim(V, T, pinned=everything, dt=1 / 240, substeps=2, max_speed_m_s=100.0)
     sim.advance_frame(pin_targets=V + [0.0, 0.0, 1.0])
     assert np.linalg.norm(sim.velocities(), axis=1).min() > 100.0
 

@@ -110,18 +110,50 @@ void forward_sweep(const AmgLevelMatrix<Real>& A, const std::vector<Mat3>& inver
     }
 }
 
-/// Backward sweep, the adjoint of forward_sweep: d = (D~ + U)^-1 r.
+/// r = b - A x right after a zero-guess forward_sweep produced x: there b_i - (L x)_i = D~_i x_i,
+/// so r_i = (D~_i - A_ii) x_i - (U x)_i - (A_ext x)_i, which reads only the blocks right of the
+/// diagonal (the l1 term D~_i - A_ii is zero on interior rows).
 template <typename Real>
-void backward_sweep(const AmgLevelMatrix<Real>& A, const std::vector<Mat3>& inverse, Index begin, Index end,
-                    const VecX& r, VecX& d) {
+void residual_after_forward_sweep(const AmgLevelMatrix<Real>& A, const std::vector<Mat3>& l1_term, Index begin,
+                                  Index end, const VecX& x, VecX& r) {
+    const Real* v = A.values.data();
+    const double* xd = x.data();
+    for (Index i = begin; i < end; ++i) {
+        detail::RowAccumulator<Real> acc;
+        for (Index s = A.row_begin[i] + 1; s < A.loc_end[i]; ++s)
+            if (A.cols[s] > i) acc.add(v + 9 * size_t(s), xd + 3 * size_t(A.cols[s]));
+        for (Index s = A.loc_end[i]; s < A.row_begin[i + 1]; ++s) acc.add(v + 9 * size_t(s), xd + 3 * size_t(A.cols[s]));
+        Vec3 ri = -Eigen::Map<const Vec3>(acc.acc);
+        if (A.loc_end[i] != A.row_begin[i + 1]) ri += l1_term[i] * Eigen::Map<const Vec3>(xd + 3 * size_t(i));
+        Eigen::Map<Vec3>(r.data() + 3 * size_t(i)) = ri;
+    }
+}
+
+/// ext_i = (A_ext x)_i, the blocks to other parts (zero on interior rows).
+template <typename Real>
+void external_products(const AmgLevelMatrix<Real>& A, Index begin, Index end, const VecX& x, VecX& ext) {
+    const Real* v = A.values.data();
+    for (Index i = begin; i < end; ++i) {
+        detail::RowAccumulator<Real> acc;
+        for (Index s = A.loc_end[i]; s < A.row_begin[i + 1]; ++s) acc.add(v + 9 * size_t(s), x.data() + 3 * size_t(A.cols[s]));
+        detail::store3(ext.data() + 3 * size_t(i), acc.result());
+    }
+}
+
+/// Backward block Gauss-Seidel in place, x += (D~ + U)^-1 (b - A x) with A x's external part `ext`
+/// taken before any part changed x: row i reads the rows below it already updated, so the
+/// correction and the residual are one pass over the part's blocks.
+template <typename Real>
+void backward_sweep_in_place(const AmgLevelMatrix<Real>& A, const std::vector<Mat3>& inverse, Index begin, Index end,
+                             const VecX& b, const VecX& ext, VecX& x) {
     const Real* v = A.values.data();
     for (Index i = end - 1; i >= begin; --i) {
         detail::RowAccumulator<Real> acc;
-        for (Index s = A.row_begin[i] + 1; s < A.loc_end[i]; ++s)
-            if (A.cols[s] > i) acc.add(v + 9 * size_t(s), d.data() + 3 * size_t(A.cols[s]));
+        for (Index s = A.row_begin[i]; s < A.loc_end[i]; ++s) acc.add(v + 9 * size_t(s), x.data() + 3 * size_t(A.cols[s]));
         double rhs[3];
-        detail::store3(rhs, detail::load3(r.data() + 3 * size_t(i)) - acc.result());
-        Eigen::Map<Vec3>(d.data() + 3 * size_t(i)) = inverse[i] * Eigen::Map<const Vec3>(rhs);
+        detail::store3(rhs, detail::load3(b.data() + 3 * size_t(i)) - detail::load3(ext.data() + 3 * size_t(i)) -
+                                acc.result());
+        Eigen::Map<Vec3>(x.data() + 3 * size_t(i)) += inverse[i] * Eigen::Map<const Vec3>(rhs);
     }
 }
 
@@ -596,6 +628,7 @@ void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
     Level& L = m_levels[l];
     {
         L.smoother_inverse.resize(L.A.num_rows);
+        L.l1_term.resize(L.A.num_rows);
         for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
             for (Index i = b; i < e; ++i) {
                 Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
@@ -605,6 +638,7 @@ void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
                     const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
                     d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
                 }
+                L.l1_term[i] = d - load_block(L.A.values, L.A.row_begin[i]);
                 L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
             }
         });
@@ -727,7 +761,10 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         for_parts(L.A, add_correction);
     }
     team.barrier();
-    for_parts(L.A, [&](Index b, Index e) { L.A.residual_rows(b, e, L.b, L.x, L.r); });
+    if (!cheb && m_settings.sweeps == 1)
+        for_parts(L.A, [&](Index b, Index e) { residual_after_forward_sweep(L.A, L.l1_term, b, e, L.x, L.r); });
+    else
+        for_parts(L.A, [&](Index b, Index e) { L.A.residual_rows(b, e, L.b, L.x, L.r); });
     team.barrier();
     const Level& C = m_levels[l + 1];
     for_parts(C.A, [&](Index b, Index e) {
@@ -742,15 +779,12 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
             team.barrier();  // x complete
             chebyshev(team, L, false);
         }
-    // Post-smoothing: backward sweeps (the adjoint of the pre-smoother).
+    // Post-smoothing: backward sweeps (the adjoint of the pre-smoother), in place.
     for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
-        team.barrier();
-        for_parts(L.A, [&](Index b, Index e) {
-            L.A.residual_rows(b, e, L.b, L.x, L.r);
-            backward_sweep(L.A, L.smoother_inverse, b, e, L.r, L.d);
-        });
-        team.barrier();
-        for_parts(L.A, add_correction);
+        team.barrier();  // x complete
+        for_parts(L.A, [&](Index b, Index e) { external_products(L.A, b, e, L.x, L.r); });
+        team.barrier();  // every part read the others' x before any changes it
+        for_parts(L.A, [&](Index b, Index e) { backward_sweep_in_place(L.A, L.smoother_inverse, b, e, L.b, L.r, L.x); });
     }
 }
 

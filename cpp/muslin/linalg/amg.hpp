@@ -137,6 +137,7 @@ private:
         AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
         std::vector<Index> transpose_slot;    ///< slot of block (j, i) for the block (i, j) of A
         std::vector<Mat3> smoother_inverse;   ///< (A_ii + 1/2 sum_ext |A_ij|)^-1
+        std::vector<Mat3> l1_term;            ///< 1/2 sum_ext |A_ij| (zero on interior rows)
         std::vector<Mat3> diagonal_inverse;   ///< A_ii^-1 (Chebyshev)
         double omega = 0.0, rho = 1.0;        ///< omega = 4 / (3 rho), rho ~ rho(D^-1 A)
         mutable VecX x, b, r, d;

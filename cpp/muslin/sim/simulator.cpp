@@ -73,6 +73,11 @@ void SimulatorParams::validate() const {
     if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
     if (!(std::isfinite(max_speed_m_s) && max_speed_m_s > 0.0))
         fail("max_speed_m_s must be a positive speed in m/s (default 1000); got " + std::to_string(max_speed_m_s));
+    if (!(std::isfinite(strain_limit) && strain_limit >= 0.0 && strain_limit <= 10.0))
+        fail("strain_limit must be a stretch fraction in [0, 10] (0.1 keeps edges within 110% of their rest length; "
+             "0 turns the limit off); got " + std::to_string(strain_limit));
+    if (strain_limit_iterations < 1 || strain_limit_iterations > 10000)
+        fail("strain_limit_iterations must be between 1 and 10000; got " + std::to_string(strain_limit_iterations));
     collision.validate();
     self_collision.validate();
 }
@@ -94,6 +99,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
     if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
     m_par.threads = m_params.threads;
+    m_strain_limiter = std::make_unique<StrainLimiter>(*m_model);
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()));
     if (m_params.single_precision) {
@@ -414,6 +420,15 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
     }
 }
 
+void Simulator::limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const {
+    if (m_params.strain_limit <= 0.0) return;
+    const StrainLimitStats s = m_strain_limiter->apply(m_x, x1, v1, m_params.dt, m_params.strain_limit,
+                                                       m_params.strain_limit_iterations, m_par);
+    stats.strain_limited_edges = static_cast<int>(s.limited_edges);
+    stats.strain_limit_passes = s.iterations;
+    stats.max_strain = s.max_strain;
+}
+
 void Simulator::resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll) {
     if (!m_contacts->apply_impulses(m_x, x1, v1, m_params.dt, m_par, coll))
         m_contacts->apply_fail_safe(m_x, x1, v1, m_params.dt, m_par, coll);
@@ -462,6 +477,7 @@ void Simulator::step(const MatX3* pin_targets) {
         solve_velocity_change(stats);
         MatX3 x1, v1;
         integrate(pin_targets, x1, v1);
+        limit_strain(x1, v1, stats);
         resolve_collisions(x1, v1, stats.collision);
         check_state(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.

@@ -11,6 +11,7 @@
 #include "muslin/common/fields.hpp"
 #include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/pcg.hpp"
+#include "muslin/model/strain_limit.hpp"
 #include "muslin/sim/implicit_euler.hpp"
 
 namespace muslin {
@@ -25,18 +26,20 @@ public:
 /// domains of the solver's decomposition (paper sec. 4.1); results are bit-identical for any thread
 /// count at a given partition count.
 #define MUSLIN_SIMULATOR_PARAMS_FIELDS(X)                                                                      \
-    X(double, dt, 1.0 / 240.0, "seconds per substep")                                                          \
-    X(int, substeps, 10, "substeps per frame; frame duration = dt * substeps")                                 \
+    X(double, dt, 1.0 / 120.0, "seconds per substep")                                                          \
+    X(int, substeps, 5, "substeps per frame; frame duration = dt * substeps")                                  \
     X(Vec3, gravity, Vec3(0.0, 0.0, -9.81), "m/s^2")                                                           \
     X(int, threads, 1, "engine threads (results are identical for any count)")                                 \
     X(double, air_drag, 0.5, "linear drag, N*s/m^3 (force per area per velocity)")                             \
     X(PcgSettings, cg, PcgSettings(), "linear solver controls")                                                \
     X(int, partitions, 0, "domains of the parallel solver; 0 picks one per ~1,024 vertices, at most 16")       \
-    X(PreconditionerKind, preconditioner, PreconditionerKind::partitioned_ssor,                                \
-      "'ssor' (per-domain block SSOR, paper sec. 4.3), 'block_jacobi' or 'global_ssor'")                       \
+    X(PreconditionerKind, preconditioner, PreconditionerKind::amg,                                             \
+      "'amg' (smoothed aggregation), 'ssor' (per-domain block SSOR, paper sec. 4.3), 'block_jacobi' or 'global_ssor'") \
     X(double, ssor_omega, 1.0, "SSOR relaxation, in (0, 2)")                                                   \
     X(bool, single_precision, true, "matrix storage float32 (vectors and reductions stay double)")             \
     X(double, max_speed_m_s, 1000.0, "a free vertex faster than this is a blown-up step (SimulationError)")     \
+    X(double, strain_limit, 0.1, "largest edge stretch kept after each step, (length - rest) / rest; 0: off")   \
+    X(int, strain_limit_iterations, 128, "Gauss-Seidel passes of the strain limit per step, at most")                 \
     X(CollisionSettings, collision, CollisionSettings(), "cloth-vs-collider response (used only with colliders)") \
     X(SelfCollisionSettings, self_collision, SelfCollisionSettings(), "cloth-cloth response")
 
@@ -63,7 +66,10 @@ struct SimulatorParams {
     X(int, cg_iterations, 0, sum, "CG iterations")                                                             \
     X(double, cg_residual, 0.0, last, "CG's final relative residual (per step)")                               \
     X(bool, cg_converged, true, all, "CG reached its tolerance")                                               \
-    X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response")
+    X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response") \
+    X(int, strain_limited_edges, 0, sum, "edges beyond strain_limit after the solve (before limiting)")         \
+    X(int, strain_limit_passes, 0, sum, "Gauss-Seidel passes of the strain limit")                                   \
+    X(double, max_strain, 0.0, last, "largest edge strain (length / rest - 1) after the strain limit")
 
 struct StepStats {
     MUSLIN_STATS(StepStats, MUSLIN_STEP_STATS_FIELDS)
@@ -167,6 +173,8 @@ private:
     void solve_velocity_change(StepStats& stats);
     /// x1 = x0 + h (v0 + dv), pinned vertices exactly on their targets.
     void integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const;
+    /// Edges stretched beyond strain_limit are shortened to it (before collisions, so CCD sees the result).
+    void limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const;
     /// CCD over x0 -> x1: stopping impulses, then the fail-safes, so no crossing survives the step.
     void resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll);
     /// Collider stopping impulses, then the collider fail-safe if an impact remains.
@@ -198,6 +206,7 @@ private:
     std::unique_ptr<ImplicitEulerSystem> m_system;
     std::unique_ptr<ContactResponse> m_contacts;  ///< null without colliders
     std::unique_ptr<SelfContactResponse> m_self;  ///< null unless self_collision.enabled
+    std::unique_ptr<StrainLimiter> m_strain_limiter;
     std::vector<DiagonalTerm> m_contact_terms;
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;

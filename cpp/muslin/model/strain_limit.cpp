@@ -1,0 +1,156 @@
+#include "muslin/model/strain_limit.hpp"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <queue>
+#include <tuple>
+
+#include "muslin/model/scene_model.hpp"
+
+namespace muslin {
+
+namespace {
+// Successive over-relaxation of the edge projection: the hanging jersey sheet of
+// tests/model/test_strain_limit.py needed up to 620 passes per step to reach a 5% limit at 1.0,
+// 287 at 1.5 and 120 at 1.8 (mean 248, 107, 44).
+constexpr double kOverRelaxation = 1.8;
+}  // namespace
+
+StrainLimiter::StrainLimiter(const SceneModel& model) {
+    const auto& edges = model.topology().edges();
+    const Index n = model.num_vertices();
+    const MatX3& rest = model.rest();
+    m_inverse_mass.assign(n, 0.0);
+    for (Index i = 0; i < n; ++i)
+        if (model.free_mask()[i] && model.vertex_mass()[i] > 0.0) m_inverse_mass[i] = 1.0 / model.vertex_mass()[i];
+    // Greedy edge colouring in edge order (deterministic): no two edges of a colour share a vertex,
+    // so the edges of one colour are projected in parallel without write conflicts.
+    std::vector<std::vector<int>> colours_at(n);
+    std::vector<int> colour(edges.size());
+    int num_colours = 0;
+    for (size_t e = 0; e < edges.size(); ++e) {
+        const auto& at_a = colours_at[edges[e][0]];
+        const auto& at_b = colours_at[edges[e][1]];
+        int c = 0;
+        while (std::find(at_a.begin(), at_a.end(), c) != at_a.end() || std::find(at_b.begin(), at_b.end(), c) != at_b.end())
+            ++c;
+        colour[e] = c;
+        num_colours = std::max(num_colours, c + 1);
+        colours_at[edges[e][0]].push_back(c);
+        colours_at[edges[e][1]].push_back(c);
+    }
+    compute_attachments(model, edges);
+    m_colour_begin.assign(num_colours + 1, 0);
+    for (int c : colour) ++m_colour_begin[c + 1];
+    for (int c = 0; c < num_colours; ++c) m_colour_begin[c + 1] += m_colour_begin[c];
+    std::vector<Index> fill(m_colour_begin.begin(), m_colour_begin.end() - 1);
+    m_edges.resize(edges.size());
+    m_rest_length.resize(edges.size());
+    for (size_t e = 0; e < edges.size(); ++e) {
+        const Index slot = fill[colour[e]]++;
+        m_edges[slot] = edges[e];
+        m_rest_length[slot] = (rest.row(edges[e][1]) - rest.row(edges[e][0])).norm();
+    }
+}
+
+void StrainLimiter::compute_attachments(const SceneModel& model, const std::vector<std::array<Index, 2>>& edges) {
+    // Multi-source Dijkstra from every pinned vertex over the rest edges; ties go to the smaller pin
+    // index, so the result depends on the mesh alone.
+    const Index n = model.num_vertices();
+    const MatX3& rest = model.rest();
+    std::vector<Index> begin(n + 1, 0), neighbour(2 * edges.size());
+    for (const auto& e : edges) ++begin[e[0] + 1], ++begin[e[1] + 1];
+    for (Index i = 0; i < n; ++i) begin[i + 1] += begin[i];
+    std::vector<Index> fill(begin.begin(), begin.end() - 1);
+    for (const auto& e : edges) neighbour[fill[e[0]]++] = e[1], neighbour[fill[e[1]]++] = e[0];
+    m_attachment.assign(n, -1);
+    m_attachment_distance.assign(n, std::numeric_limits<double>::infinity());
+    using Item = std::tuple<double, Index, Index>;  // distance, pin, vertex
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    for (Index i = 0; i < n; ++i)
+        if (!model.free_mask()[i]) queue.emplace(0.0, i, i);
+    std::vector<char> done(n, 0);
+    while (!queue.empty()) {
+        const auto [d, pin, i] = queue.top();
+        queue.pop();
+        if (done[i]) continue;
+        done[i] = 1;
+        m_attachment[i] = pin;
+        m_attachment_distance[i] = d;
+        for (Index k = begin[i]; k < begin[i + 1]; ++k) {
+            const Index j = neighbour[k];
+            if (!done[j]) queue.emplace(d + (rest.row(j) - rest.row(i)).norm(), pin, j);
+        }
+    }
+    for (Index i = 0; i < n; ++i)
+        if (!model.free_mask()[i]) m_attachment[i] = -1;  // pins hold themselves
+}
+
+StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double limit,
+                                      int max_iterations, const Parallelism& par, double tolerance) const {
+    StrainLimitStats stats;
+    const Index n = static_cast<Index>(m_inverse_mass.size());
+    std::vector<char> moved(n, 0);
+    // Long-range attachments: pinned vertices do not move, so every vertex is projected at once.
+    std::atomic<Index> tethered{0};
+    parallel_for(n, par, [&](Index begin, Index end) {
+        Index count = 0;
+        for (Index i = begin; i < end; ++i) {
+            const Index pin = m_attachment[i];
+            if (pin < 0 || m_inverse_mass[i] == 0.0) continue;
+            const Vec3 d = (x1.row(i) - x1.row(pin)).transpose();
+            const double length = d.norm(), allowed = (1.0 + limit) * m_attachment_distance[i];
+            if (!(length > allowed * (1.0 + tolerance))) continue;
+            x1.row(i) = x1.row(pin) + (allowed / length) * d.transpose();
+            moved[i] = 1;
+            ++count;
+        }
+        tethered += count;
+    });
+    stats.tethered_vertices = tethered;
+    for (int pass = 0; pass < max_iterations; ++pass) {
+        // One Gauss-Seidel pass colour by colour; each edge too long is projected back to
+        // (1 + limit) rest lengths at once.  Counts and maxima are order-independent reductions.
+        std::atomic<Index> violated{0};
+        for (size_t c = 0; c + 1 < m_colour_begin.size(); ++c) {
+            const Index first = m_colour_begin[c];
+            parallel_for(m_colour_begin[c + 1] - first, par, [&](Index begin, Index end) {
+                Index count = 0;
+                for (Index k = first + begin; k < first + end; ++k) {
+                    const auto [a, b] = m_edges[k];
+                    const double wa = m_inverse_mass[a], wb = m_inverse_mass[b];
+                    if (wa + wb == 0.0) continue;
+                    const Vec3 d = (x1.row(b) - x1.row(a)).transpose();
+                    const double length = d.norm(), allowed = (1.0 + limit) * m_rest_length[k];
+                    if (!(length > allowed * (1.0 + tolerance))) continue;
+                    ++count;
+                    const Vec3 shorten = (kOverRelaxation * (length - allowed) / (length * (wa + wb))) * d;
+                    x1.row(a) += wa * shorten.transpose();
+                    x1.row(b) -= wb * shorten.transpose();
+                    moved[a] = moved[b] = 1;  // no other edge of this colour touches a or b
+                }
+                violated += count;
+            }, 512);
+        }
+        if (pass == 0) stats.limited_edges = violated;
+        if (violated == 0) break;
+        ++stats.iterations;
+    }
+    // Velocities follow the limited positions (x1 = x0 + h v1) where the limit moved a vertex; with
+    // nothing beyond the limit, x1 and v1 are untouched.
+    if (stats.iterations > 0 || stats.tethered_vertices > 0)
+        parallel_for(n, par, [&](Index begin, Index end) {
+            for (Index i = begin; i < end; ++i)
+                if (moved[i]) v1.row(i) = (x1.row(i) - x0.row(i)) / h;
+        });
+    double largest = 0.0;
+    for (size_t k = 0; k < m_edges.size(); ++k)
+        largest = std::max(largest, (x1.row(m_edges[k][1]) - x1.row(m_edges[k][0])).norm() / m_rest_length[k] - 1.0);
+    stats.max_strain = largest;
+    return stats;
+}
+
+}  // namespace muslin

@@ -1,0 +1,55 @@
+#pragma once
+#include <array>
+#include <vector>
+
+#include "muslin/common/parallel.hpp"
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+class SceneModel;
+
+/// What one StrainLimiter::apply did.
+struct StrainLimitStats {
+    int iterations = 0;        ///< passes that moved something
+    Index limited_edges = 0;   ///< edges beyond the limit before the first pass
+    Index tethered_vertices = 0;  ///< vertices pulled back towards their attachment
+    double max_strain = 0.0;   ///< largest length / rest length - 1 left after the last pass
+};
+
+/// Strain limiting by iterated constraint projection on the mesh edges (Provot 1995; the velocity
+/// form of Bridson, Fedkiw, Anderson 2002 sec. 6): after the implicit solve, an edge longer than
+/// (1 + limit) times its rest length is shortened to that length, its two vertices moving along it
+/// in inverse proportion to their masses (a pinned vertex does not move), and the velocities
+/// follow the positions (v1 = (x1 - x0) / h).  Only stretch is limited, never compression.
+///
+/// Before the edge passes, long-range attachments (Kim, Chentanez, Mueller 2012) take the global
+/// stretch a hanging cloth builds up, which edge passes alone remove only after hundreds of passes:
+/// each free vertex is kept within (1 + limit) times its geodesic rest distance (shortest path
+/// along rest edges, an upper bound of the true one) from its nearest pinned vertex.
+///
+/// The passes are Gauss-Seidel over a greedy edge colouring (no two edges of a colour share a
+/// vertex): colour by colour, the edges of one colour are projected in parallel, so the result is
+/// bit-identical for any thread count.  Passes run until no edge exceeds the limit by more than
+/// `tolerance` (relative) or `max_iterations`.
+class StrainLimiter final {
+public:
+    explicit StrainLimiter(const SceneModel& model);
+
+    StrainLimitStats apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double limit, int max_iterations,
+                           const Parallelism& par, double tolerance = 1e-3) const;
+
+private:
+    void compute_attachments(const SceneModel& model, const std::vector<std::array<Index, 2>>& edges);
+
+    std::vector<std::array<Index, 2>> m_edges;
+    std::vector<double> m_rest_length;
+    std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
+    /// Edges (and rest lengths) grouped by colour: colour c is [m_colour_begin[c], m_colour_begin[c + 1]).
+    std::vector<Index> m_colour_begin;
+    /// Per vertex: its nearest pinned vertex by rest geodesic distance (-1: none reachable, or pinned).
+    std::vector<Index> m_attachment;
+    std::vector<double> m_attachment_distance;
+};
+
+}  // namespace muslin

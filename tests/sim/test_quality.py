@@ -1,0 +1,87 @@
+"""Quality levels (muslin.quality): what each level sets, explicit settings winning, and the quality
+gates of the default step (1/120 s) against the "high" step (1/240 s) on a short collision scene:
+no intersecting pair at any frame, no worse edge strain, the same drape within millimetres."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin.intersections import count_intersections, mesh_edges
+from muslin.quality import QUALITY_LEVELS
+from muslin.scenes import grid_sheet
+from tests.helpers.collider_meshes import icosphere
+from tests.helpers.simhelpers import small_sheet
+
+
+def _sim(**kwargs):
+    V, T = small_sheet(5)
+    return muslin.Simulator(muslin.Cloth(V, T, "cotton", pinned=[0]), **kwargs)
+
+
+@pytest.mark.parametrize("name", sorted(QUALITY_LEVELS))
+def test_a_level_sets_step_tolerance_and_collision_passes(name):
+    level = QUALITY_LEVELS[name]
+    sim = _sim(quality=name)
+    params = sim._engine.params
+    assert sim.dt == pytest.approx(level.step_s)
+    assert sim.substeps * sim.dt == pytest.approx(1 / 24)
+    assert params.cg.tolerance == level.cg_tolerance
+    assert params.collision.impulse_iterations == level.impulse_iterations
+    assert params.self_collision.impulse_iterations == level.impulse_iterations
+
+
+def test_the_default_level_is_what_a_plain_simulator_runs():
+    plain, default = _sim(), _sim(quality="default")
+    assert (plain.dt, plain.substeps) == (default.dt, default.substeps) == (pytest.approx(1 / 120), 5)
+    assert plain._engine.params.cg.tolerance == default._engine.params.cg.tolerance == 1e-5
+    assert plain._engine.params.preconditioner == "amg"
+
+
+def test_explicit_settings_win_over_the_level_and_one_of_dt_substeps_keeps_24_fps():
+    sim = _sim(quality="draft", dt=1 / 300, substeps=7, cg_tolerance=1e-8, impulse_iterations=6,
+               self_impulse_iterations=5)
+    params = sim._engine.params
+    assert (sim.dt, sim.substeps) == (pytest.approx(1 / 300), 7)
+    assert params.cg.tolerance == 1e-8
+    assert (params.collision.impulse_iterations, params.self_collision.impulse_iterations) == (6, 5)
+    assert _sim(substeps=10).dt == pytest.approx(1 / 240)
+    assert _sim(dt=1 / 240).substeps == 10
+    assert _sim(quality="high", substeps=2).dt == pytest.approx(1 / 48)
+
+
+@pytest.mark.parametrize("bad", ["best", "", None, 3])
+def test_an_unknown_level_is_a_clear_error(bad):
+    with pytest.raises(ValueError, match="quality must be one of 'draft', 'default', 'high'"):
+        _sim(quality=bad)
+
+
+def _drop_on_sphere(quality, frames=30):
+    """A 0.5 m sheet 11 cm above a 15 cm sphere falls, drapes and folds onto itself."""
+    n = 26
+    V, T = grid_sheet(0.5, 0.5, n, n, origin=(-0.25, -0.25, 0.26), plane="xy")
+    S, F = icosphere(0.15, 3)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), quality=quality, threads=2,
+                           colliders=[muslin.Collider(S, F, contact_distance_m=0.005, friction=0.3)])
+    E = mesh_edges(T)
+    rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+    worst_strain, pairs = 1.0, []
+    for _ in range(frames):
+        for _ in range(sim.substeps):  # strain after every step: a landing spike lasts a step or two
+            sim.step()
+            X = np.asarray(sim.positions(), np.float64)
+            worst_strain = max(worst_strain, float((np.linalg.norm(X[E[:, 1]] - X[E[:, 0]], axis=1) / rest).max()))
+        c = count_intersections(X, T, [(S, F)])
+        pairs.append(c["self"] + c["colliders"])
+    return np.asarray(sim.positions()).copy(), worst_strain, pairs
+
+
+def test_the_default_step_keeps_the_quality_gates_of_the_high_step():
+    """docs/benchmarks.md "Large steps" measured the gates on the paper scenes; this is the short
+    version: the default (1/120 s) against high (1/240 s) on a drop onto a sphere."""
+    x_high, strain_high, pairs_high = _drop_on_sphere("high")
+    x_default, strain_default, pairs_default = _drop_on_sphere("default")
+    assert pairs_high == [0] * len(pairs_high) and pairs_default == [0] * len(pairs_default)
+    # Both land with a spike the strain limit (10%) caps; what collisions add after it stays small.
+    limit = muslin.Simulator(muslin.Cloth(*small_sheet(3), "cotton"))._engine.params.strain_limit
+    assert strain_default <= max(strain_high, 1 + limit) + 0.01, (strain_default, strain_high)
+    distance = np.linalg.norm(x_default - x_high, axis=1)
+    assert distance.mean() < 1.5e-2, distance.mean()  # 9 mm measured (30 frames, still settling)
