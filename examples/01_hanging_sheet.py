@@ -19,7 +19,7 @@ out.mkdir(parents=True, exist_ok=True)
 vertices, triangles = grid_sheet(0.8, 0.8, 33, 33, origin=(0.0, 0.0, 1.0), plane="xy")
 pinned = [0, 32]
 cloth = muslin.Cloth(vertices, triangles, material="cotton", pinned=pinned, name="sheet")
-sim = muslin.Simulator(cloth, dt=1 / 240, substeps=10, threads=2)  # 24 frames per second
+sim = muslin.Simulator(cloth, threads=2)  # 24 frames per second, 5 substeps (quality="default")
 
 write_obj(out / "rest.obj", vertices, triangles)
 with PC2Writer(out / "sheet.pc2", num_points=len(vertices), start_frame=1, sample_rate=1) as cache:

@@ -18,7 +18,7 @@ out.mkdir(parents=True, exist_ok=True)
 vertices, triangles = grid_sheet(0.3, 1.0, 9, 28, origin=(0.0, 0.0, 1.5), plane="xz")
 top = np.flatnonzero(np.isclose(vertices[:, 2], vertices[:, 2].max()))
 corners = np.array([top[0], top[-1]])
-sim = muslin.Simulator(muslin.Cloth(vertices, triangles, "silk", pinned=corners), dt=1 / 240, substeps=10)
+sim = muslin.Simulator(muslin.Cloth(vertices, triangles, "silk", pinned=corners))
 
 write_obj(out / "rest.obj", vertices, triangles)
 with PC2Writer(out / "scarf.pc2", num_points=len(vertices)) as cache:

@@ -34,7 +34,7 @@ garment = dress(body, max(100, int(4500 * args.resolution_scale)))
 cloth = muslin.Cloth(garment["vertices"], garment["triangles"], material="cotton",
                      pinned=garment["pinned"], name="dress")
 collider = muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005, friction=0.5, name="mannequin")
-sim = muslin.Simulator(cloth, colliders=[collider], dt=1 / 240, substeps=10, threads=args.threads)
+sim = muslin.Simulator(cloth, colliders=[collider], threads=args.threads)
 setup = time.perf_counter() - setup
 print(f"dress {len(garment['vertices'])} vertices on mannequin {len(body['vertices'])} vertices; "
       f"{args.frames} frames x {sim.substeps} substeps, {args.threads} threads")

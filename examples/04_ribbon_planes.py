@@ -32,7 +32,7 @@ scene = ribbon_planes(nx=max(3, round(11 * args.resolution_scale)), ny=max(10, r
 cloth = muslin.Cloth(scene["vertices"], scene["triangles"], material="cotton", name="ribbon")
 colliders = [muslin.Collider(c["vertices"], c["triangles"], contact_distance_m=0.005, friction=c["friction"], name=c["name"])
              for c in scene["colliders"]]
-sim = muslin.Simulator(cloth, colliders=colliders, dt=1 / 240, substeps=10, threads=args.threads)
+sim = muslin.Simulator(cloth, colliders=colliders, threads=args.threads)
 setup = time.perf_counter() - setup
 print(f"ribbon {len(scene['vertices'])} vertices, colliders {[c['name'] for c in scene['colliders']]}; "
       f"{args.frames} frames x {sim.substeps} substeps, {args.threads} threads")

@@ -1,6 +1,8 @@
 """`muslin bench solver`: a smoke test at a tiny scale (no timing assertions)."""
 
 import json
+
+import pytest
 import math
 
 from muslin import scenes
@@ -24,6 +26,12 @@ def test_bench_solver_quick_json(tmp_path):
     assert threads == [1, 2]
     ends = {"1", str(max(threads))}
     assert set(data["scenes"]) == {"ribbon", "garment", "large_sheet"}
+    scaling = data["scaling"]
+    assert {r["preconditioner"] for r in scaling["rows"]} == {"amg", "ssor"}
+    for row in scaling["rows"]:
+        assert row["vertices"] > 0 and row["cg_iterations_per_step"] > 0 and positive(row["solve_ms_per_step"])
+    assert all(isinstance(e, float) for e in scaling["exponents"].values())
+    assert "solve time ~ vertices^" in result.stdout
     for kind in ("dram", "in_cache"):
         for t in threads:
             assert positive(data["triad"][kind]["gbps"][str(t)])
@@ -89,3 +97,10 @@ def test_large_sheet_scene():
     reference = scenes.pinned_sheet(5)
     assert (small["vertices"] == reference["vertices"]).all()
     assert (small["pinned"] == reference["pinned"]).all()
+
+
+def test_the_scaling_exponent_is_the_log_log_slope():
+    from muslin.bench.solver_scaling import fitted_exponent
+    assert fitted_exponent([1e3, 1e4, 1e5], [2.0, 20.0, 200.0]) == pytest.approx(1.0)
+    assert fitted_exponent([1e3, 4e3], [1.0, 8.0]) == pytest.approx(1.5)
+    assert fitted_exponent([1e3], [1.0]) is None

@@ -48,6 +48,10 @@ once on arrays far larger than the cache (3 x 40 M doubles, 960 MB) and once "in
 arrays as large in all as the large sheet's float32 matrix; both are measured before and after
 the scenes and the better of the two is kept.
 
+Last, the scaling table (`solver_scaling`): the default solver (AMG) and SSOR on pinned sheets of
+4k to 1M vertices (--quick: 1k to 16k) at the default step, CG iterations and solve time per step,
+and the fitted exponent of time against vertex count.
+
 The module is bpy-free; `run(args)` is the command, `measure(...)` returns the JSON document.
 """
 
@@ -65,6 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import scenes
+from . import solver_scaling
 from .common import make_logger, run_and_report, positive_int
 
 __all__ = ["add_arguments", "run", "measure", "PHASES", "PRECONDITIONERS", "PRECISIONS"]
@@ -75,7 +80,7 @@ PHASES = ("assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "st
 _RAW = ("forces", "assembly", "pc_setup", "pc_apply", "spmv", "vector_ops", "solve", "step")
 PRECONDITIONERS = ("block_jacobi", "ssor", "global_ssor", "amg")
 PRECISIONS = ("float32", "float64")
-DEFAULT_PRECONDITIONER, DEFAULT_PRECISION = "ssor", "float32"
+DEFAULT_PRECONDITIONER, DEFAULT_PRECISION = "amg", "float32"
 REAL_BYTES = {"float32": 4, "float64": 8}
 
 LARGE_RESOLUTION = 501  # 251,001 vertices
@@ -305,6 +310,9 @@ def measure(threads: list[int], quick: bool = False, scale: float = 1.0, log=lam
         "triad": triad,
         "scenes": scene_results,
     }
+    resolutions = solver_scaling.QUICK_RESOLUTIONS if quick else solver_scaling.RESOLUTIONS
+    result["scaling"] = solver_scaling.measure_scaling(
+        [max(3, int(round(r * min(scale, 1.0)))) for r in resolutions], max(threads), log)
     result["targets"] = _targets(result)
     return result
 
@@ -641,6 +649,8 @@ def format_report(result: dict) -> str:
             f"  {label:>12}: 3 x {tr['doubles_per_array']:,} doubles ({tr['bytes'] / 1e6:,.0f} MB): "
             + ", ".join(f"{t} thread(s) {g:.2f}" for t, g in tr["gbps"].items())
         )
+    if "scaling" in result:
+        lines += ["", "== " + solver_scaling.format_scaling(result["scaling"])]
     lines += ["", f"== targets (reported, not asserted): {TARGETS_TEXT}"]
     if meta["stand_in"]:
         lines.append("   (this run uses stand-in sizes: the large-sheet targets do not apply to it)")
