@@ -1,9 +1,9 @@
 """`muslin bench solver`: a smoke test at a tiny scale (no timing assertions)."""
 
 import json
+import math
 
 import pytest
-import math
 
 from muslin import scenes
 from muslin.bench import solver as bench_solver
