@@ -47,6 +47,13 @@ Benchmarks, one TARGET each:
 `muslin.blender.cli`): caches where the file's settings say, the file saved with its Mesh Cache
 modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix it), 2 bad
 arguments or no bpy, 130 interrupted (finished frames are kept; --resume continues).
+
+    muslin batch JOBS.toml [--scheduler ADDRESS] [--workers N] [--threads-per-job T] [--resume]
+                           [--only NAME ...]
+
+`batch` bakes the jobs of a job file on Dask distributed (see `muslin.batch` and README "Batch
+bakes"). Exit status: 0 every job finished, 1 a job failed, 2 bad arguments, a bad job file or no
+Dask, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -96,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo_command(commands)
     _add_bench_command(commands)
     _add_bake_command(commands)
+    _add_batch_command(commands)
     return parser
 
 
@@ -123,6 +131,24 @@ def _add_bake_command(commands) -> None:
                       help="continue an interrupted bake from its last finished frame")
     bake.add_argument("--no-save", action="store_true", help="do not save the .blend after baking")
     bake.set_defaults(run=_run_bake)
+
+
+def _add_batch_command(commands) -> None:
+    from .batch import command as batch_command
+
+    batch = commands.add_parser(
+        "batch", help="bake many jobs (a TOML job file) on Dask: a local cluster, or --scheduler ADDRESS",
+        description=(
+            "Checks every job of the file (naming the job and field of each problem, before anything "
+            "runs), then bakes each as an ordinary scene bake (checkpointed every frame) on a Dask "
+            "LocalCluster sized from the cores, or on the cluster at --scheduler. A worker that dies "
+            "has its job retried elsewhere, resuming from the last finished frame; each job's folder "
+            "appears only when the job has finished. Prints progress, the dashboard link and a table "
+            "per job. Needs muslin[batch] (Dask distributed); .blend jobs need bpy on the workers."
+        ),
+    )
+    batch_command.add_arguments(batch)
+    batch.set_defaults(run=batch_command.run)
 
 
 def _frame_range(text: str) -> tuple[int, int]:
