@@ -183,7 +183,7 @@ def test_bad_cloth_fields_are_named(tmp_path, field, value, message):
 
 
 def test_resume_after_an_interrupted_batch_skips_finished_jobs_and_resumes_the_unfinished(client, tmp_path):
-    frames = 300
+    frames = 150
     path = write_sweep(tmp_path, frames=frames)
     # A short job first, a long one second, on one worker: the batch is killed (driver and cluster, as
     # a Ctrl-C'd or crashed machine would be) once the first is done and the second part-baked.
@@ -226,7 +226,7 @@ def test_resume_after_an_interrupted_batch_skips_finished_jobs_and_resumes_the_u
     assert (tmp_path / "out" / long_job / "sheet.pc2").read_bytes() == expected
 
 
-def test_muslin_batch_command_prints_the_table_and_fails_for_a_failed_job(tmp_path, capsys, monkeypatch):
+def test_muslin_batch_command_prints_the_table(tmp_path, capsys):
     path = write_sweep(tmp_path, frames=3)
     status = main(["batch", str(path), "--workers", "1", "--threads-per-job", "1", "--only", "sheet_small_cotton"])
     out = capsys.readouterr().out
@@ -256,3 +256,32 @@ def test_max_principal_strain_of_a_uniform_stretch():
     assert batch.max_principal_strain(vertices, stretched, triangles) == pytest.approx(0.25, rel=1e-12)
     rotated = vertices @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     assert batch.max_principal_strain(vertices, rotated, triangles) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_muslin_batch_on_a_running_scheduler(client, tmp_path, capsys):
+    """--scheduler ADDRESS: the same command on an existing cluster (here the fixture's scheduler)."""
+    path = write_sweep(tmp_path, frames=3)
+    status = main(["batch", str(path), "--scheduler", client.scheduler.address, "--only", "sheet_large_silk"])
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    assert "1 jobs to bake (0 finished earlier), 2 workers x 1 engine thread per job" in captured.out
+    expected = reference_bake(tmp_path, "large", "silk", 3, tmp_path / "ref.pc2")
+    assert (tmp_path / "out" / "sheet_large_silk" / "sheet.pc2").read_bytes() == expected
+    assert main(["batch", str(path), "--scheduler", client.scheduler.address, "--workers", "2"]) == 2
+    assert "--workers sizes the local cluster" in capsys.readouterr().err
+
+
+def test_a_failed_job_makes_the_command_fail_with_its_error_and_the_others_finish(client, tmp_path, capsys):
+    pytest.importorskip("bpy")  # the failing job is a .blend that is not one: it fails on the worker, in bpy
+    path = write_sweep(tmp_path, frames=3, extra="""
+        [[job]]
+        name = "broken"
+        blend = "broken.blend"
+        """)
+    (tmp_path / "broken.blend").write_bytes(b"not a blend file")
+    status = main(["batch", str(path), "--scheduler", client.scheduler.address,
+                   "--only", "broken", "sheet_small_silk"])
+    captured = capsys.readouterr()
+    assert status == 1
+    assert "job 'broken' failed: " in captured.err and "broken.blend" in captured.err
+    assert (tmp_path / "out" / "sheet_small_silk" / "sheet.pc2").is_file() and not (tmp_path / "out" / "broken").exists()

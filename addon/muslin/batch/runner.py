@@ -21,7 +21,7 @@ import uuid
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .job import PROGRESS_TOPIC, JobResult, clear_staging, finished_result, result_of, run_job
+from .job import BPY_HINT, PROGRESS_TOPIC, JobResult, clear_staging, finished_result, result_of, run_job
 from .jobfile import Job, load_jobs, select
 
 __all__ = ["run", "local_cluster_size", "start_local_cluster", "DASK_HINT"]
@@ -78,7 +78,7 @@ def run(jobs: str | os.PathLike | Sequence[Job], client=None, *, workers: int | 
                     from the start
     only            names of the jobs to run (the rest are left alone)
     on_progress     called here with {job, frame, done, total, worker, pid} after each finished frame
-    on_start        called once with {client, workers, threads_per_job, dashboard, jobs, skipped}
+    on_start        called once with {client, local, workers, threads_per_job, dashboard, jobs, skipped}
     on_result       called with each JobResult as it arrives
     timeout_s       give up (TimeoutError, running jobs cancelled) after this long
 
@@ -111,10 +111,10 @@ def run(jobs: str | os.PathLike | Sequence[Job], client=None, *, workers: int | 
         client, cluster = start_local_cluster(n_workers, dashboard)
     else:
         threads = threads_per_job or 1
-        n_workers = len(client.scheduler_info()["workers"]) if client is not None else 0
+        n_workers = len(client.nthreads()) if client is not None else 0
     try:
         if on_start is not None:
-            on_start({"client": client, "workers": n_workers, "threads_per_job": threads,
+            on_start({"client": client, "local": cluster is not None, "workers": n_workers, "threads_per_job": threads,
                       "dashboard": getattr(client, "dashboard_link", None) if dashboard else None,
                       "jobs": [j.name for j in to_run], "skipped": [n for n in results]})
         for name, result in results.items():
@@ -133,8 +133,21 @@ def _run_on(client, jobs: list[Job], threads: int, results: dict, on_progress, o
     events: queue.Queue = queue.Queue()
     client.subscribe_topic(PROGRESS_TOPIC, lambda event: events.put(event[1]))
     batch = uuid.uuid4().hex[:8]
-    futures = {client.submit(run_job, job, threads, key=f"muslin-batch-{job.name}-{batch}", pure=False): job
-               for job in jobs}
+    blender_workers = _workers_with_bpy(client) if any(j.needs_blender for j in jobs) else []
+    futures = {}
+    for job in jobs:
+        placement = {}
+        if job.needs_blender:
+            if not blender_workers:
+                results[job.name] = JobResult(job.name, "failed", digest=job.digest, error=(
+                    f"job '{job.name}' bakes {job.blend}, which needs Blender's Python module (bpy), and no worker of "
+                    f"this cluster has it; {BPY_HINT}"))
+                if on_result is not None:
+                    on_result(results[job.name])
+                continue
+            placement = {"workers": blender_workers, "allow_other_workers": False}
+        futures[client.submit(run_job, job, threads, key=f"muslin-batch-{job.name}-{batch}", pure=False,
+                              **placement)] = job
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     try:
         while futures:
@@ -157,6 +170,17 @@ def _run_on(client, jobs: list[Job], threads: int, results: dict, on_progress, o
             client.unsubscribe_topic(PROGRESS_TOPIC)
         except Exception:  # the client may already be closing
             pass
+
+
+def _has_bpy() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("bpy") is not None
+
+
+def _workers_with_bpy(client) -> list[str]:
+    """Addresses of the workers that can import bpy (where .blend jobs may run)."""
+    return sorted(address for address, has in client.run(_has_bpy).items() if has)
 
 
 def _drain(events: queue.Queue, on_progress) -> None:
