@@ -22,7 +22,6 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-import muslin  # noqa: E402
 from muslin import batch  # noqa: E402
 from muslin.blender_mapping import ClothMesh  # noqa: E402
 from muslin.cache import read_pc2_header  # noqa: E402
@@ -264,7 +263,7 @@ def test_muslin_batch_on_a_running_scheduler(client, tmp_path, capsys):
     status = main(["batch", str(path), "--scheduler", client.scheduler.address, "--only", "sheet_large_silk"])
     captured = capsys.readouterr()
     assert status == 0, captured.err
-    assert "1 jobs to bake (0 finished earlier), 2 workers x 1 engine thread per job" in captured.out
+    assert "1 job to bake (0 finished earlier), 2 workers x 1 engine thread per job" in captured.out
     expected = reference_bake(tmp_path, "large", "silk", 3, tmp_path / "ref.pc2")
     assert (tmp_path / "out" / "sheet_large_silk" / "sheet.pc2").read_bytes() == expected
     assert main(["batch", str(path), "--scheduler", client.scheduler.address, "--workers", "2"]) == 2

@@ -105,7 +105,7 @@ class _Display:
         from ..progress import ProgressBar
 
         where = f"{info['workers']} {'local ' if info['local'] else ''}worker{'s' if info['workers'] != 1 else ''}"
-        print(f"muslin batch: {len(info['jobs'])} jobs to bake ({len(info['skipped'])} finished earlier), "
+        print(f"muslin batch: {len(info['jobs'])} job{'s' if len(info['jobs']) != 1 else ''} to bake ({len(info['skipped'])} finished earlier), "
               f"{where} x {info['threads_per_job']} engine thread{'s' if info['threads_per_job'] != 1 else ''} per job",
               flush=True)
         if info["dashboard"]:

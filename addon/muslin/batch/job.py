@@ -295,7 +295,7 @@ def _run_blend_job(job: Job, staging: Path, progress) -> JobResult:
         for entry in staging.iterdir():
             shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
         shutil.copy2(job.blend, copy)
-    args = argparse.Namespace(blend=str(copy), frames=(job.frame_start, job.frame_end) if job.frame_start else None,
+    args = argparse.Namespace(blend=str(copy), frames=(job.frame_start, job.frame_end) if job.frame_start is not None else None,
                               objects=list(job.objects) if job.objects else None, resume=resume, no_save=False)
     messages = io.StringIO()
     t0 = time.perf_counter()

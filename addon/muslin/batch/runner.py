@@ -19,7 +19,6 @@ import queue
 import time
 import uuid
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 from .job import BPY_HINT, PROGRESS_TOPIC, JobResult, clear_staging, finished_result, result_of, run_job
 from .jobfile import Job, load_jobs, select
@@ -205,7 +204,3 @@ def _collect(future, job: Job) -> JobResult:
         else:
             why = f"{type(exc).__name__}: {exc}"
         return JobResult(job.name, "failed", error=why, digest=job.digest)
-
-
-def default_output_summary(result: JobResult) -> str:
-    return ", ".join(Path(p).name for p in result.outputs)
