@@ -23,6 +23,7 @@ import io
 import json
 import os
 import shutil
+import sys
 import threading
 import time
 from pathlib import Path
@@ -286,6 +287,7 @@ def _run_blend_job(job: Job, staging: Path, progress) -> JobResult:
     if importlib.util.find_spec("bpy") is None:
         raise RuntimeError(f"job '{job.name}' bakes {job.blend} and needs Blender's Python module (bpy), which this "
                            f"worker does not have; {BPY_HINT}")
+    _unshadow_bpy()
     from ..blender import cli as blender_cli  # imports bpy
     from ..cache import read_pc2_header
 
@@ -314,6 +316,16 @@ def _run_blend_job(job: Job, staging: Path, progress) -> JobResult:
     progress(job.frame_end or samples, samples, samples)
     return JobResult(job.name, "done", frames=samples, frames_baked=samples - 1, seconds=seconds,
                      outputs=[str(copy), *map(str, caches)])
+
+
+def _unshadow_bpy() -> None:
+    """Drop inherited sys.path entries holding Blender's Python-side ``bpy`` package (its
+    ``scripts/modules``), which a worker spawned by a process that had imported bpy inherits: found
+    first, that package hides the compiled module (``No module named '_bpy'``). Importing the
+    module adds those folders back."""
+    if "bpy" in sys.modules:
+        return
+    sys.path[:] = [p for p in sys.path if not os.path.isfile(os.path.join(p or ".", "bpy", "__init__.py"))]
 
 
 # --- publishing -------------------------------------------------------------------------------------
