@@ -140,7 +140,7 @@ def test_a_job_that_fails_reports_its_error_and_publishes_nothing(scene):
 
 def test_yaml_job_files_read_as_the_same_jobs(tmp_path):
     yaml = pytest.importorskip("yaml")
-    import tomllib
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
 
     document = tomllib.loads(EXAMPLE.read_text())
     (tmp_path / "jobs.yaml").write_text(yaml.safe_dump(document, sort_keys=False))
