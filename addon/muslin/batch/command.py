@@ -115,8 +115,10 @@ class _Display:
     def progress(self, message: dict) -> None:
         name, pid = message["job"], message["pid"]
         if name in self._pids and self._pids[name] != pid:
-            self._print(f"muslin batch: job '{name}' continues on {message['worker']} after frame "
-                        f"{message['frame'] - 1 if message['done'] > 1 else message['frame']} (its worker was lost)")
+            # A retried job's first message is the frame it resumed after (its checkpoint's).
+            what = (f"continues on {message['worker']} after frame {message['frame']}" if message["done"] > 1
+                    else f"starts again on {message['worker']}")
+            self._print(f"muslin batch: job '{name}' {what} (its worker was lost)")
         self._pids[name] = pid
         self._done[name] = message["done"]
         if self._bar is not None:
