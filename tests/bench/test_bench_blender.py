@@ -14,7 +14,7 @@ import muslin
 from muslin.bench import blender as bench_blender
 from tests.helpers.commands import run_muslin
 
-RUNS = {"blender_defaults", "blender_quality", "muslin", "muslin_1_thread"}
+RUNS = {"blender_defaults", "blender_quality", "blender_matched", "muslin", "muslin_1_thread"}
 
 
 def count(value):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .common import make_logger, positive_int, run_and_report
 
-__all__ = ["add_arguments", "run", "use_temporary_blender_profile", "BLENDER_CONFIGS", "BLENDER_QUALITY",
+__all__ = ["add_arguments", "run", "use_temporary_blender_profile", "BLENDER_CONFIGS", "BLENDER_QUALITY", "BLENDER_MATCHED",
            "SCENES", "SCENE_FRAMES", "QUICK_FRAMES"]
 
 SCENES = ("dress", "ribbon")
@@ -30,9 +30,15 @@ QUICK_FRAMES = 6
 # tried that left no intersecting pairs on either scene.
 BLENDER_QUALITY = {"quality": 20, "collision_quality": 8, "distance_min": 0.0025, "self_distance_min": 0.0025}
 # Blender ClothSettings / ClothCollisionSettings overrides per configuration (on top of Blender's defaults).
+# Blender's cloth at Muslin's physics: the vertex mass of the fabric's areal density (cotton's, spread
+# over the cloth's vertices: MATCHED_MASS), and Muslin's contact distances (cloth-collider 5 mm,
+# cloth-cloth 3 mm); Blender's default quality and collision passes.  The comparison README quotes.
+MATCHED_MASS = "areal_density"
+BLENDER_MATCHED = {"use_self_collision": True, "mass": MATCHED_MASS, "distance_min": 0.005, "self_distance_min": 0.003}
 BLENDER_CONFIGS = {
     "blender_defaults": {"use_self_collision": True},
     "blender_quality": {"use_self_collision": True, **BLENDER_QUALITY},
+    "blender_matched": BLENDER_MATCHED,
 }
 
 

@@ -18,7 +18,10 @@ load from other processes hits all alike), each timed per frame:
                        self_distance_min 0.015 m)
     blender_quality    the same with BLENDER_QUALITY: more steps and collision passes, and the
                        smallest distances that avoided visible penetration in a short sweep
-    muslin             `muslin.Simulator`, cotton, 10 substeps (dt 1/240 s), self-collision on,
+    blender_matched    Blender's defaults at Muslin's physics: vertex mass from cotton's areal
+                       density (0.15 kg/m^2 x cloth area / vertices), distance_min 5 mm (Muslin's
+                       collider contact distance), self_distance_min 3 mm (its cloth-cloth one)
+    muslin             `muslin.Simulator` at quality "default" (5 substeps, dt 1/120 s), cotton, self-collision on,
                        `--threads` threads (default: all cores)
     muslin_1_thread    the same on 1 thread (skipped when --threads is 1)
 
@@ -52,16 +55,18 @@ import time
 import bpy
 import numpy as np
 
-from muslin.bench.blender import BLENDER_CONFIGS, SCENE_FRAMES, SCENES
+from muslin import Material
+from muslin.bench.blender import BLENDER_CONFIGS, MATCHED_MASS, SCENE_FRAMES, SCENES
 from muslin.bench.collisions import build_scene
 from muslin.intersections import count_intersections, mesh_edges
 from muslin.simulation import collider_default
 
 __all__ = ["measure", "format_report", "BlenderRun", "MuslinRun"]
 
-FRAMES_PER_SECOND, SUBSTEPS = 24, 10
+FRAMES_PER_SECOND = 24
 CONTACT_DISTANCE_M = collider_default("contact_distance_m")
-_CLOTH_SETTINGS = {"quality"}  # the rest are collision settings
+MATCHED_DENSITY_KG_M2 = Material.preset("cotton").density_kg_m2  # what Muslin's cotton weighs
+_CLOTH_SETTINGS = {"quality", "mass"}  # the rest are collision settings
 
 
 # --- the Blender side -------------------------------------------------------------------------------
@@ -73,6 +78,11 @@ def _mesh_object(scene, name, vertices, triangles):
     ob = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(ob)
     return ob
+
+
+def _area(vertices, triangles):
+    v, t = np.asarray(vertices, float), np.asarray(triangles, int)
+    return 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum()
 
 
 def _mesh_arrays(mesh):
@@ -96,13 +106,15 @@ class BlenderRun:
         self.cloth = _mesh_object(scene, f"{name}_cloth", v, t)
         mod = self.cloth.modifiers.new("Cloth", "CLOTH")
         for key, value in settings.items():
+            if value == MATCHED_MASS:  # cotton's areal density over the cloth's area, per vertex (kg)
+                value = MATCHED_DENSITY_KG_M2 * _area(v, t) / len(v)
             setattr(mod.settings if key in _CLOTH_SETTINGS else mod.collision_settings, key, value)
         if len(pinned):
             group = self.cloth.vertex_groups.new(name="pin")
             group.add([int(i) for i in pinned], 1.0, "REPLACE")
             mod.settings.vertex_group_mass = "pin"
         mod.point_cache.frame_start, mod.point_cache.frame_end = 1, frames + 1
-        self.settings = {"quality": mod.settings.quality,
+        self.settings = {"quality": mod.settings.quality, "mass": mod.settings.mass,
                          **{k: getattr(mod.collision_settings, k) for k in (
                              "use_self_collision", "collision_quality", "distance_min", "self_distance_min")}}
         self.colliders = []
@@ -148,9 +160,8 @@ class MuslinRun:
         self.error = None
         c = muslin.Cloth(cloth[0], cloth[1], material="cotton", pinned=pinned, name="cloth")
         cols = [muslin.Collider(v, t, contact_distance_m=CONTACT_DISTANCE_M, friction=friction, name=n) for v, t, n in colliders]
-        self.sim = muslin.Simulator(c, colliders=cols, dt=1.0 / (FRAMES_PER_SECOND * SUBSTEPS), substeps=SUBSTEPS,
-                                    threads=threads, self_collision=True)
-        self.settings = {"threads": threads, "substeps": SUBSTEPS, "dt": self.sim.dt, "material": "cotton",
+        self.sim = muslin.Simulator(c, colliders=cols, threads=threads, self_collision=True)  # quality "default"
+        self.settings = {"threads": threads, "substeps": self.sim.substeps, "dt": self.sim.dt, "material": "cotton",
                          "self_collision": True, "collider_contact_distance_m": CONTACT_DISTANCE_M, "friction": friction}
 
     def step(self):
@@ -169,7 +180,7 @@ def measure(scene_keys=SCENES, threads=1, frames=None, quick=False, scale=1.0, c
     from muslin import _engine
 
     configs = BLENDER_CONFIGS if configs is None else configs
-    result = {"meta": {"quick": bool(quick), "scale": scale, "fps": FRAMES_PER_SECOND, "substeps": SUBSTEPS,
+    result = {"meta": {"quick": bool(quick), "scale": scale, "fps": FRAMES_PER_SECOND,
                        "threads": threads, "hardware_threads": _engine.hardware_threads(),
                        "blender_version": bpy.app.version_string, "machine": platform.machine(),
                        "python": platform.python_version(), "load_average_start": _loadavg(),
