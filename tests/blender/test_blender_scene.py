@@ -363,9 +363,15 @@ def test_missing_or_foreign_cache_is_reported_in_the_panel_and_on_export(tmp_pat
     assert "from another mesh: it has 49 vertices, 'Cloth' has 50" in baking().cache_problem(cloth)
 
 
+@pytest.mark.parametrize("with_drape_key", [False, True], ids=["no_shape_keys", "drape_key"])
 @pytest.mark.parametrize("file_format,suffix", [("ABC", "abc"), ("USD", "usdc")])
-def test_export_reads_back_equal_to_the_pc2(tmp_path, file_format, suffix):
+def test_export_reads_back_equal_to_the_pc2_every_frame(tmp_path, file_format, suffix, with_drape_key):
+    """Re-imported Alembic and USD equal the PC2 at every baked frame, also when the cloth carries
+    the 'Muslin Drape' shape key (USD once wrote it as a blend shape and no per-frame points)."""
     cloth = small_scene(4)
+    if with_drape_key:
+        draped = np.array([v.co for v in cloth.data.vertices]) + (0.0, 0.0, -0.01)
+        baking().bpy_io.write_shape_key(cloth, "Muslin Drape", draped)
     cloth.muslin.cache_path = str(tmp_path / "c.pc2")
     assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
     cached, _ = read_pc2(tmp_path / "c.pc2")
@@ -379,11 +385,11 @@ def test_export_reads_back_equal_to_the_pc2(tmp_path, file_format, suffix):
     else:
         bpy.ops.wm.usd_import(filepath=str(target))
     (imported,) = [o for o in bpy.context.scene.objects if o.type == "MESH"]
-    for frame in (1, 3, 4):
+    for frame in range(1, len(cached) + 1):
         bpy.context.scene.frame_set(frame)
         world, _ = evaluated_world(imported)
         expected = cached[frame - 1].astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
-        np.testing.assert_allclose(world, expected, atol=1e-5)
+        np.testing.assert_allclose(world, expected, atol=1e-5, err_msg=f"frame {frame}")
 
 
 def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):

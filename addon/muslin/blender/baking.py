@@ -478,7 +478,11 @@ def export_bake(context, filepath: str, file_format: str, objects: Sequence[bpy.
         if file_format == "ABC":
             bpy.ops.wm.alembic_export(filepath=filepath, selected=True, start=start, end=end)
         elif file_format == "USD":
-            bpy.ops.wm.usd_export(filepath=filepath, selected_objects_only=True, export_animation=True)
+            # Shape keys and armatures would go out as USD blend shapes and skeletons, and the
+            # exporter then writes no per-frame points: the bake (the Mesh Cache modifier's output)
+            # is lost on a cloth that carries the Drape shape key. Evaluated points only.
+            bpy.ops.wm.usd_export(filepath=filepath, selected_objects_only=True, export_animation=True,
+                                  export_shapekeys=False, export_armatures=False)
         else:
             raise UserError(f"Muslin: unknown export format {file_format!r}; use ABC or USD")
     finally:
