@@ -7,7 +7,7 @@ functions on numpy arrays, so it is tested without Blender and shared with the c
 - mesh arrays (local positions, loop-triangle vertex indices, a 4x4 world matrix) -> a validated
   :class:`ClothMesh` in world space, metres, in the mesh's own vertex order;
 - vertex-group memberships -> per-vertex weights -> pinned vertex indices;
-- where a bake's point cache goes (next to the saved .blend, or a temp folder).
+- where a bake's point cache goes (next to the saved .blend, per .blend and scene, or a temp folder).
 
 The frame loop that bakes these meshes is :class:`muslin.scene_bake.SceneBake`.
 
@@ -232,20 +232,30 @@ def safe_filename(name: str) -> str:
     return stem or "object"
 
 
-def default_cache_path(object_name: str, blend_filepath: str = "", tempdir: str | None = None) -> str:
-    """Where a bake of ``object_name`` goes when the user has not chosen a path.
+def default_cache_path(object_name: str, blend_filepath: str = "", tempdir: str | None = None, *,
+                       scene_name: str = "Scene", session: str = "") -> str:
+    """Where a bake of ``object_name`` in scene ``scene_name`` goes when the user has not chosen a path.
 
-    Saved file ``/proj/shot.blend``: ``//muslin/<object>.pc2`` (Blender-relative, so the cache
-    moves with the project).  Two .blend files in one folder baking objects of the same name share
-    that path; give one of them its own cache path (the add-on refuses a bake whose cache holds
-    another mesh, so nothing is silently mixed).
-    Unsaved file: ``<tempdir>/muslin/<object>.pc2`` (``tempfile.gettempdir()`` by default; not
-    Blender's per-session temp folder, which is deleted on exit).
+    Saved file ``/proj/shot010.blend``: ``//muslin/shot010/<scene>/<object>.pc2`` (Blender-relative,
+    so the cache moves with the project). Each .blend and each of its scenes has its own folder, so
+    shot010 and shot020 in one folder, or two scenes of one file, never share a cache.
+    Unsaved file: ``<tempdir>/muslin/unsaved-<session>/<scene>/<object>.pc2`` (``tempfile.gettempdir()``
+    by default; not Blender's per-session temp folder, which is deleted on exit). ``session`` tells
+    apart Blender sessions running side by side (the add-on passes its process id); saving the file
+    moves such caches next to it (see the add-on's save handler).
     """
     filename = safe_filename(object_name) + CACHE_EXTENSION
+    scene = safe_filename(scene_name)
     if blend_filepath:
-        return "//" + "/".join((CACHE_DIRNAME, filename))
-    return os.path.join(tempdir or tempfile.gettempdir(), CACHE_DIRNAME, filename)
+        blend = safe_filename(os.path.splitext(os.path.basename(blend_filepath))[0])
+        return "//" + "/".join((CACHE_DIRNAME, blend, scene, filename))
+    unsaved = f"unsaved-{safe_filename(session)}" if session else "unsaved"
+    return os.path.join(tempdir or tempfile.gettempdir(), CACHE_DIRNAME, unsaved, scene, filename)
+
+
+def temporary_cache_root(tempdir: str | None = None) -> str:
+    """The folder under which :func:`default_cache_path` puts the caches of unsaved files."""
+    return os.path.join(tempdir or tempfile.gettempdir(), CACHE_DIRNAME)
 
 
 def resolve_cache_path(path: str, blend_filepath: str = "") -> str:

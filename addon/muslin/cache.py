@@ -19,15 +19,17 @@ the data (both left by an interrupted writer), are tolerated rather than rejecte
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO, Mapping
 
 import numpy as np
 
-__all__ = ["PC2_MAGIC", "PC2_VERSION", "PC2Writer", "read_pc2", "read_pc2_header", "truncate_pc2"]
+__all__ = ["PC2_MAGIC", "PC2_VERSION", "PC2Writer", "read_pc2", "read_pc2_header", "truncate_pc2",
+           "identity_path", "write_cache_identity", "read_cache_identity"]
 
 PC2_MAGIC = b"POINTCACHE2\0"
 PC2_VERSION = 1
@@ -351,3 +353,51 @@ def _write_all(file: BinaryIO, data: bytes) -> None:
         if not written:
             raise OSError(f"write returned {written!r}")
         view = view[written:]
+
+
+# --------------------------------------------------------------------------------------------------
+# The cache's identity: which bake of which object wrote it
+#
+# A PC2 holds positions only, so a cache overwritten by another file's bake of a mesh with the same
+# vertex count would play silently. A small JSON file beside it, ``<cache>.json``, says who wrote
+# it: a bake id (random, stored on the object too), the .blend, the scene and the object, the vertex
+# count, the first frame and the scene digest. Readers compare it with what they expect and name
+# the foreign writer in the refusal.
+
+IDENTITY_FORMAT = 1
+
+
+def identity_path(cache_path: str | os.PathLike) -> Path:
+    """Where the identity of the cache at ``cache_path`` lives: ``<cache>.json``."""
+    return Path(os.fspath(cache_path) + ".json")
+
+
+def write_cache_identity(cache_path: str | os.PathLike, identity: Mapping[str, Any]) -> None:
+    """Write ``identity`` (JSON-serialisable values) beside the cache, atomically."""
+    path = identity_path(cache_path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps({"format": IDENTITY_FORMAT, **identity}, indent=1, sort_keys=True),
+                       encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def read_cache_identity(cache_path: str | os.PathLike) -> dict | None:
+    """The identity written beside the cache, or None when there is none (a cache from before
+    identities, or written by other software). Raises ValueError when it is unreadable."""
+    path = identity_path(cache_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    try:
+        identity = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f"{path} is not valid JSON ({exc}); delete it and bake again") from exc
+    if not isinstance(identity, dict) or identity.get("format") != IDENTITY_FORMAT:
+        raise ValueError(f"{path} is not a Muslin cache identity of format {IDENTITY_FORMAT}; "
+                         "delete it and bake again")
+    return identity

@@ -15,7 +15,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["FORMAT_VERSION", "CheckpointError", "save_checkpoint", "load_checkpoint", "checkpoint_path"]
+__all__ = ["FORMAT_VERSION", "CheckpointError", "save_checkpoint", "load_checkpoint", "checkpoint_path",
+           "checkpoint_frame"]
 
 FORMAT_VERSION = 2  # 2: the state carries the engine's scene_hash
 
@@ -59,6 +60,15 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
     except BaseException:
         tmp.unlink(missing_ok=True)  # the previous checkpoint, if any, is untouched
         raise
+
+
+def checkpoint_frame(path: str | os.PathLike) -> int:
+    """The frame the checkpoint at ``path`` was taken after (raises CheckpointError when unreadable)."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            return int(data["frame"])
+    except Exception as exc:
+        raise CheckpointError(f"checkpoint {path} is unreadable ({exc}): bake from the start") from exc
 
 
 def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | None = None) -> tuple[dict, int]:

@@ -41,12 +41,14 @@ Benchmarks, one TARGET each:
         last frame from one exact checker (see `muslin.bench.blender`). Needs bpy; exit status 2
         without it.
 
-    muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--resume] [--no-save]
+    muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--scene NAME | --all-scenes]
+                [--resume] [--no-save]
 
 `bake` runs the Blender add-on's bake through the bpy module, without the UI (see
 `muslin.blender.cli`): caches where the file's settings say, the file saved with its Mesh Cache
 modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix it), 2 bad
-arguments or no bpy, 130 interrupted (finished frames are kept; --resume continues).
+arguments or no bpy, 130 interrupted (Ctrl-C) and 143 terminated (SIGTERM, as farm managers send):
+finished frames are kept and saved (unless --no-save); --resume continues.
 """
 
 from __future__ import annotations
@@ -122,6 +124,10 @@ def _add_bake_command(commands) -> None:
     bake.add_argument("--resume", action="store_true",
                       help="continue an interrupted bake from its last finished frame")
     bake.add_argument("--no-save", action="store_true", help="do not save the .blend after baking")
+    where = bake.add_mutually_exclusive_group()
+    where.add_argument("--scene", metavar="NAME", default=None,
+                       help="the scene to bake (default: the scene the file was saved on)")
+    where.add_argument("--all-scenes", action="store_true", help="bake every scene that has Muslin cloth")
     bake.set_defaults(run=_run_bake)
 
 

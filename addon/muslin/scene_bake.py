@@ -301,7 +301,7 @@ class SceneBake:
 
     def __init__(self, cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], frame_start: int,
                  frame_end: int, motion: SceneMotion, settings: BakeSettings | None = None, *,
-                 checkpoint: bool = True):
+                 checkpoint: bool = True, identity: dict[str, Any] | None = None):
         if not cloths:
             raise BakeInputError("nothing to bake: mark at least one mesh as Muslin cloth")
         if int(frame_end) < int(frame_start):
@@ -318,6 +318,9 @@ class SceneBake:
         self.motion = motion
         self.settings = settings or BakeSettings()
         self.checkpoint = checkpoint
+        # Who writes the caches (e.g. bake_id, blend, scene): written beside each cache, with the
+        # cloth's name and size, when a bake starts (muslin.cache.write_cache_identity). None: no sidecar.
+        self.identity = None if identity is None else dict(identity)
         self._sim = None
         self._pin_sets: list[np.ndarray] | None = None
 
@@ -397,6 +400,19 @@ class SceneBake:
 
             save_checkpoint(self.checkpoint_path, self._sim.state(), frame, self.fingerprint)
 
+    def cache_identity(self, cloth: ClothSpec) -> dict[str, Any]:
+        """What the sidecar of ``cloth``'s cache says (see :func:`muslin.cache.write_cache_identity`)."""
+        return {**(self.identity or {}), "object": cloth.name, "num_vertices": cloth.mesh.num_vertices,
+                "frame_start": self.frame_start, "frame_end": self.frame_end,
+                "scene_sha256": self.fingerprint["scene_sha256"]}
+
+    def _write_identities(self) -> None:
+        if self.identity is not None:
+            from .cache import write_cache_identity
+
+            for c in self.cloths:
+                write_cache_identity(c.cache_path, self.cache_identity(c))
+
     # --- the frame loop ----------------------------------------------------------------------------
     def _load_checkpoint(self) -> tuple[dict, int]:
         from .checkpoint import CheckpointError, load_checkpoint
@@ -438,6 +454,7 @@ class SceneBake:
                                              sample_rate=1.0))
                 self._write(writers, scene)
                 self._save_checkpoint(first)
+                self._write_identities()
                 next_scene = None
             yield BakeProgress(first, self.frame_start, self.frame_end, time.perf_counter() - t0)
             for frame in range(first + 1, self.frame_end + 1):

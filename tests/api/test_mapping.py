@@ -99,10 +99,16 @@ def test_pinned_indices_threshold_is_inclusive():
 
 # --- cache paths ---------------------------------------------------------------------------------
 
-def test_default_cache_path_next_to_saved_blend_or_in_temp():
-    assert bm.default_cache_path("Cloth.001", "/proj/shot 1.blend") == "//muslin/Cloth.001.pc2"
-    assert bm.default_cache_path("my cloth/é", "/proj/a.blend") == "//muslin/my_cloth.pc2"
-    assert bm.default_cache_path("Cloth", "", tempdir="/tmp/x") == os.path.join("/tmp/x", "muslin", "Cloth.pc2")
+def test_default_cache_path_is_unique_per_blend_and_scene():
+    assert bm.default_cache_path("Cloth.001", "/proj/shot 1.blend") == "//muslin/shot_1/Scene/Cloth.001.pc2"
+    assert bm.default_cache_path("my cloth/é", "/proj/a.blend", scene_name="Layout 2") == "//muslin/a/Layout_2/my_cloth.pc2"
+    # two shots in one folder, two scenes of one shot: four different caches for one object name
+    paths = {bm.default_cache_path("Skirt", f"/proj/{blend}.blend", scene_name=scene)
+             for blend in ("shot010", "shot020") for scene in ("Scene", "Alt")}
+    assert len(paths) == 4
+    assert bm.default_cache_path("Cloth", "", tempdir="/tmp/x", scene_name="S", session="42") == os.path.join(
+        "/tmp/x", "muslin", "unsaved-42", "S", "Cloth.pc2")
+    assert bm.default_cache_path("Cloth", "", tempdir="/tmp/x").startswith(bm.temporary_cache_root("/tmp/x"))
     assert bm.safe_filename("...") == "object"
 
 

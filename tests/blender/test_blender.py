@@ -173,7 +173,7 @@ def test_bake_10_frames_matches_the_engine_and_keeps_pins_fixed():
     modifier = obj.modifiers[-1]
     assert (modifier.type, modifier.cache_format, modifier.frame_start) == ("MESH_CACHE", "PC2", 1.0)
     path = bm.resolve_cache_path(modifier.filepath)
-    assert path == bm.default_cache_path("Sheet", "")                   # unsaved file: the temp folder
+    assert path == bm.default_cache_path("Sheet", "", scene_name="Scene", session=str(os.getpid()))  # unsaved: temp
     frames, header = read_pc2(path)
     assert frames.shape == (10, len(obj.data.vertices), 3) and header["start_frame"] == 1
 
@@ -195,8 +195,8 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     obj = bpy.data.objects["Sheet"]
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
-    assert obj.modifiers["Muslin Cache"].filepath == "//muslin/Sheet.pc2"
-    cache = tmp_path / "muslin" / "Sheet.pc2"
+    assert obj.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Sheet.pc2"
+    cache = tmp_path / "muslin" / "shot" / "Scene" / "Sheet.pc2"
     assert read_pc2(cache)[0].shape[0] == 3
 
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}                # a re-bake replaces, not stacks
@@ -204,6 +204,7 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
 
     assert run(bpy.ops.muslin.free_bake, obj) == {"FINISHED"}
     assert "Muslin Cache" not in obj.modifiers and not cache.exists() and not obj.muslin.is_baked
+    assert not list(cache.parent.iterdir())                             # checkpoint and identity too
 
 
 def test_panel_offers_resume_only_for_an_unfinished_bake():

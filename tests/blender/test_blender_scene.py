@@ -306,7 +306,7 @@ def test_unsaved_file_bakes_into_the_temp_folder_and_says_where(capfd, tmp_path)
     cloth = small_scene(2)
     assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
     out = capfd.readouterr().out
-    folder = os.path.join(str(tmp_path), "muslin")
+    folder = os.path.join(str(tmp_path), "muslin", f"unsaved-{os.getpid()}", "Scene")
     assert f"caches in {folder}" in out and "temporary folder" in out
     assert os.path.isfile(os.path.join(folder, "Cloth.pc2"))
 
@@ -401,11 +401,11 @@ def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert "'Cloth', frames 1-4" in proc.stdout and f"saved {blend}" in proc.stdout
-    cache = tmp_path / "muslin" / "Cloth.pc2"
+    cache = tmp_path / "muslin" / "shot" / "Scene" / "Cloth.pc2"
     assert read_pc2(cache)[0].shape == (4, 49, 3)
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     cloth = bpy.data.objects["Cloth"]
-    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/Cloth.pc2"
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Cloth.pc2"
     assert (cloth.muslin.baked_frame_start, cloth.muslin.baked_frame_end) == (1, 4)
 
     proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--objects", "Nope"],
@@ -471,3 +471,94 @@ def test_pc2_reads_back_with_an_independent_houdini_style_reader(tmp_path):
     world, _ = evaluated_world(cloth)
     m = np.array(cloth.matrix_world)
     np.testing.assert_allclose(data[2].astype(np.float64) @ m[:3, :3].T + m[:3, 3], world, atol=1e-6)
+
+
+# --- caches per .blend and scene (issue 14, item 2) ----------------------------------------------
+
+def test_two_shots_in_one_folder_bake_apart_and_a_foreign_cache_is_refused_by_name(tmp_path):
+    cloth = small_scene(3)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot010.blend"))
+    assert run(bpy.ops.muslin.bake, bpy.data.objects["Cloth"]) == {"FINISHED"}
+    bpy.ops.wm.save_mainfile()
+    shot010 = tmp_path / "muslin" / "shot010" / "Scene" / "Cloth.pc2"
+    first, _ = read_pc2(shot010)
+
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot020.blend"))     # the next shot, same names
+    cloth = bpy.data.objects["Cloth"]
+    cloth.muslin.material = "silk"
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot020/Scene/Cloth.pc2"
+    np.testing.assert_array_equal(read_pc2(shot010)[0], first)                  # shot010's bake untouched
+    assert not np.array_equal(read_pc2(tmp_path / "muslin" / "shot020" / "Scene" / "Cloth.pc2")[0], first)
+
+    # shot020 pointed at shot010's cache by hand: shot010 refuses it by who wrote it (the vertex
+    # count matches, so that check alone would play shot020's silk on shot010's cloth)
+    cloth.muslin.cache_path = "//muslin/shot010/Scene/Cloth.pc2"
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "shot010.blend"))
+    problem = baking().cache_problem(bpy.data.objects["Cloth"])
+    assert problem is not None and "holds another bake: 'Cloth' of scene 'Scene' in shot020.blend" in problem
+    message = report_of(bpy.ops.muslin.export, bpy.data.objects["Cloth"], filepath=str(tmp_path / "x.abc"))
+    assert "shot020.blend" in message
+
+
+def two_scene_file(tmp_path):
+    """A saved file with a cloth in each of two scenes: 'Scene' (Cloth) and 'Alt' (AltCloth)."""
+    small_scene(2)
+    alt = bpy.data.scenes.new("Alt")
+    alt.frame_start, alt.frame_end = 1, 3
+    mesh = bpy.data.objects["Cloth"].data.copy()
+    other = bpy.data.objects.new("AltCloth", mesh)
+    alt.collection.objects.link(other)
+    other.location = (0.0, 0.0, 1.0)
+    other.muslin.enabled, other.muslin.threads, other.muslin.substeps, other.muslin.quality = True, 1, 4, "DRAFT"
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    return blend
+
+
+def test_bake_all_scenes_or_the_current_one(tmp_path):
+    two_scene_file(tmp_path)
+    cloth, other = bpy.data.objects["Cloth"], bpy.data.objects["AltCloth"]
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}                       # the current scene only
+    assert cloth.muslin.is_baked and not other.muslin.is_baked
+    assert run(bpy.ops.muslin.bake, cloth, all_scenes=True) == {"FINISHED"}
+    assert other.muslin.is_baked and other.modifiers["Muslin Cache"].filepath == "//muslin/shot/Alt/AltCloth.pc2"
+    cached, _ = read_pc2(tmp_path / "muslin" / "shot" / "Alt" / "AltCloth.pc2")
+    assert cached.shape == (3, 49, 3)
+    assert cached[-1, :, 2].mean() < cached[0, :, 2].mean() - 0.005            # it fell, in its own scene
+    assert bpy.context.scene.name == "Scene"
+
+
+def test_muslin_bake_scene_option_bakes_that_scene(tmp_path):
+    blend = two_scene_file(tmp_path)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--scene", "Alt"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "AltCloth of scene 'Alt'" in proc.stdout
+    assert read_pc2(tmp_path / "muslin" / "shot" / "Alt" / "AltCloth.pc2")[0].shape == (3, 49, 3)
+    assert not (tmp_path / "muslin" / "shot" / "Scene").exists()
+    proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--scene", "Nope", "--no-save"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1 and "no scene named 'Nope'" in proc.stderr and "'Alt'" in proc.stderr
+
+
+def test_saving_an_unsaved_file_moves_its_temporary_caches_next_to_it(tmp_path):
+    cloth = small_scene(3)
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    temporary = bm.resolve_cache_path(cloth.muslin.baked_filepath)
+    assert temporary.startswith(bm.temporary_cache_root())
+    expected, _ = read_pc2(temporary)
+    (tmp_path / "proj").mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "proj" / "shot.blend"))
+    cloth = bpy.data.objects["Cloth"]
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Cloth.pc2"   # not //../../tmp/...
+    assert cloth.muslin.baked_filepath == "//muslin/shot/Scene/Cloth.pc2" and not os.path.exists(temporary)
+    moved = tmp_path / "proj" / "muslin" / "shot" / "Scene" / "Cloth.pc2"
+    np.testing.assert_array_equal(read_pc2(moved)[0], expected)
+    assert baking().cache_problem(cloth) is None
+    bpy.context.scene.frame_set(3)
+    world, _ = evaluated_world(cloth)
+    m = np.array(cloth.matrix_world)
+    np.testing.assert_allclose(world, expected[2].astype(np.float64) @ m[:3, :3].T + m[:3, 3], atol=1e-6)

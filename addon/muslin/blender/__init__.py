@@ -5,9 +5,9 @@ bundled as a wheel under ./wheels/ by tools/build_extension.py, or installed in 
 Only properties, operators and panels load at registration; the engine is imported when a bake runs.
 """
 
-from . import operators, panels, properties
+from . import handlers, operators, panels, properties
 
-_modules = (properties, operators, panels)
+_modules = (properties, operators, panels, handlers)
 
 
 def register() -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import uuid
 from collections.abc import Iterator, Sequence
 
 import bpy
@@ -107,10 +108,18 @@ def cloth_material(obj, muslin):
     return s.material
 
 
-def cache_path_of(obj, mapping) -> tuple[str, str]:
-    """(path as stored, absolute path) of ``obj``'s cache."""
+def default_cache_path(obj, scene, mapping=None) -> str:
+    """Where ``obj``'s bake in ``scene`` goes without a Cache Path: per .blend and scene."""
+    if mapping is None:
+        from muslin import blender_mapping as mapping
+    return mapping.default_cache_path(obj.name, bpy_io.blend_filepath(), scene_name=scene.name,
+                                      session=str(os.getpid()))
+
+
+def cache_path_of(obj, mapping, scene) -> tuple[str, str]:
+    """(path as stored, absolute path) of ``obj``'s cache in ``scene``."""
     blend = bpy_io.blend_filepath()
-    stored = obj.muslin.cache_path or mapping.default_cache_path(obj.name, blend)
+    stored = obj.muslin.cache_path or default_cache_path(obj, scene, mapping)
     try:
         return stored, mapping.resolve_cache_path(stored, blend)
     except ValueError as exc:
@@ -130,6 +139,8 @@ class BakeJob:
     resume: bool
     last_frame: int | None = None
     temporary: bool = False  # caches went to the temp folder (unsaved .blend)
+    bake_id: str = ""        # written beside each cache and on each object (cache_problem compares them)
+    warnings: list[str] = dataclasses.field(default_factory=list)  # for the operator's WARNING reports
 
     def frames(self) -> Iterator:
         for progress in self.bake.frames(resume=self.resume):
@@ -150,6 +161,7 @@ class BakeJob:
             s.enabled = True
             s.is_baked = True
             s.baked_filepath = stored
+            s.baked_id = self.bake_id
             s.baked_frame_start, s.baked_frame_end = self.bake.frame_start, self.last_frame
 
     def restore_frame(self) -> None:
@@ -158,6 +170,8 @@ class BakeJob:
     @property
     def summary(self) -> str:
         names = ", ".join(f"'{o.name}'" for o in self.cloth_objects)
+        if len(bpy.data.scenes) > 1:
+            names += f" of scene '{self.scene.name}'"
         where = os.path.dirname(self.bake.cloths[0].cache_path)
         note = " (the .blend is not saved, so the caches are in the temporary folder)" if self.temporary else ""
         return f"{names}, frames {self.bake.frame_start}-{self.last_frame}, caches in {where}{note}"
@@ -204,14 +218,15 @@ def _world_positions(obj, depsgraph, unit_scale, mapping):
     return now, mapping.apply_matrix(mapping.world_from_local(now.matrix_world, unit_scale, obj.name), now.positions)
 
 
-def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake):
+def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake, view_layer=None):
     """``motion(frame)`` for SceneBake: go to the frame, read the evaluated scene into arrays."""
+    view_layer = view_layer or bpy_io.view_layer_of(scene)
 
     def motion(frame: int):
         with bpy_io.cache_modifiers_muted(cloth_objects):  # pins follow the rig, not the previous bake
             if frame != scene.frame_current:
                 bpy_io.set_frame(scene, frame)
-            depsgraph = bpy.context.evaluated_depsgraph_get()
+            depsgraph = bpy_io.evaluated_depsgraph(scene, view_layer)
             cloth_frames = []
             for obj, spec in zip(cloth_objects, specs):
                 evaluated = obj.evaluated_get(depsgraph)
@@ -235,22 +250,30 @@ def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mappi
 
 def prepare_bake(context, names: Sequence[str] | None = None, *, resume: bool = False,
                  frame_start: int | None = None, frame_end: int | None = None,
-                 include_active: bool = True) -> BakeJob:
-    """Read the scene at the first frame into a :class:`BakeJob` (raises UserError).
+                 include_active: bool = True, scene: bpy.types.Scene | None = None) -> BakeJob:
+    """Read the scene (the context's, or ``scene``) at the first frame into a :class:`BakeJob`
+    (raises UserError).
 
     On failure the scene is back on the frame it was on and nothing in Blender has changed.
     """
-    original_frame = context.scene.frame_current
+    scene = scene or context.scene
+    original_frame = scene.frame_current
     try:
-        return _prepare_bake(context, names, resume, frame_start, frame_end, include_active)
+        return _prepare_bake(context, scene, names, resume, frame_start, frame_end, include_active)
     except BaseException:
-        bpy_io.set_frame(context.scene, original_frame)
+        bpy_io.set_frame(scene, original_frame)
         raise
 
 
-def _prepare_bake(context, names, resume, frame_start, frame_end, include_active) -> BakeJob:
+def scenes_with_cloth() -> list[bpy.types.Scene]:
+    """The file's scenes that have Muslin cloth, by name (what Bake All Scenes covers)."""
+    return sorted((s for s in bpy.data.scenes if scene_objects(s, "cloth")), key=lambda s: s.name)
+
+
+def _prepare_bake(context, scene, names, resume, frame_start, frame_end, include_active) -> BakeJob:
     muslin, mapping, scene_bake = _engine()
-    scene = context.scene
+    if scene != context.scene:  # another scene of the file: its own objects, no active object
+        context = _SceneContext(scene)
     cloth_objects = bake_objects(context, names, include_active)
     for obj in cloth_objects:
         if (error := object_error(obj)) is not None:
@@ -265,35 +288,56 @@ def _prepare_bake(context, names, resume, frame_start, frame_end, include_active
         settings = bake_settings(scene, owner, scene_bake)
     except ValueError as exc:
         raise UserError(f"Muslin: cannot bake '{owner.name}': {exc}") from exc
-    paths = [cache_path_of(o, mapping) for o in cloth_objects]
+    paths = [cache_path_of(o, mapping, scene) for o in cloth_objects]
     unit_scale = bpy_io.scene_unit_scale(scene)
     original_frame = scene.frame_current
+    view_layer = bpy_io.view_layer_of(scene)
     with bpy_io.cache_modifiers_muted(cloth_objects):
         bpy_io.set_frame(scene, start)
-        depsgraph = context.evaluated_depsgraph_get()
+        depsgraph = bpy_io.evaluated_depsgraph(scene, view_layer)
         specs = [_read_cloth(o, depsgraph, unit_scale, mapping, scene_bake, muslin, full)
                  for o, (_, full) in zip(cloth_objects, paths)]
         colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
-    for obj, spec in zip(cloth_objects, specs):
-        if obj.muslin.pin_group and spec.pinned_at(1.0).size == 0:
-            print(f"Muslin: warning: no vertex of '{obj.name}' has weight >= {spec.pin_threshold:g} in "
-                  f"'{obj.muslin.pin_group}', so nothing is pinned")
+    warnings = [pin_warning(obj, spec) for obj, spec in zip(cloth_objects, specs)]
     _check_start_intersections(specs, colliders, scene_bake)
-    motion = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake)
+    motion = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake, view_layer)
+    bake_id = uuid.uuid4().hex
+    if resume:
+        for obj, spec in zip(cloth_objects, specs):
+            problem = cache_problem_at(spec.cache_path, spec.mesh.num_vertices, obj.name,
+                                       expected=bake_identity(scene, obj))
+            if problem is not None:
+                raise UserError(problem + "; bake from the start instead of resuming")
+        bake_id = _identity_of(specs[0].cache_path).get("bake_id", bake_id)
     try:
-        bake = scene_bake.SceneBake(specs, colliders, start, end, motion, settings)
+        bake = scene_bake.SceneBake(specs, colliders, start, end, motion, settings,
+                                    identity={"bake_id": bake_id, "blend": bpy_io.blend_filepath(),
+                                              "scene": scene.name})
     except scene_bake.BakeInputError as exc:
         raise UserError(f"Muslin: {exc}") from exc
     if resume:
-        for obj, spec in zip(cloth_objects, specs):
-            if (problem := cache_problem_at(spec.cache_path, spec.mesh.num_vertices, obj.name)) is not None:
-                raise UserError(problem + "; bake from the start instead of resuming")
         try:
             bake.resume_frame()
         except ValueError as exc:  # CheckpointError
             raise UserError(f"Muslin: cannot resume: {exc}") from exc
     return BakeJob(scene, cloth_objects, collider_objects, [p for p, _ in paths], bake, original_frame, resume,
-                   temporary=not bpy_io.blend_filepath())
+                   temporary=not bpy_io.blend_filepath(), bake_id=bake_id, warnings=[w for w in warnings if w])
+
+
+class _SceneContext:
+    """What bake_objects and settings_object read from a context, for a scene other than the context's."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.object = None
+
+
+def pin_warning(obj, spec) -> str | None:
+    """A warning when the pin group pins nothing (a report in the UI, a line on the CLI)."""
+    if obj.muslin.pin_group and spec.pinned_at(1.0).size == 0:
+        return (f"Muslin: no vertex of '{obj.name}' has weight >= {spec.pin_threshold:g} (Pin Weight) in "
+                f"'{obj.muslin.pin_group}', so nothing is pinned; lower Pin Weight or paint the group")
+    return None
 
 
 def _check_start_intersections(specs, colliders, scene_bake) -> None:
@@ -309,9 +353,47 @@ def _check_start_intersections(specs, colliders, scene_bake) -> None:
                     "so it starts outside the collider (or Drape it first with the collider out of the way)")
 
 
-def cache_problem_at(path: str, num_vertices: int, name: str) -> str | None:
-    """Why the cache at ``path`` cannot play on ``name`` (missing, unreadable, other mesh), or None."""
-    from muslin.cache import read_pc2_header
+def bake_identity(scene, obj, bake_id: str = "") -> dict:
+    """Who a cache of ``obj`` in ``scene`` must have been written by (compared with its sidecar)."""
+    return {"bake_id": bake_id, "blend": bpy_io.blend_filepath(), "scene": scene.name, "object": obj.name}
+
+
+def _identity_of(path: str) -> dict:
+    from muslin.cache import read_cache_identity
+
+    try:
+        return read_cache_identity(path) or {}
+    except ValueError:
+        return {}
+
+
+def _blend_name(path: str) -> str:
+    return os.path.basename(path) if path else "an unsaved file"
+
+
+def identity_problem(found: dict | None, expected: dict) -> str | None:
+    """Why a cache whose sidecar says ``found`` is not the bake ``expected`` names, or None.
+
+    Same bake id: ours. Otherwise, where ``expected`` has a bake id (the object's stored bake), any
+    other bake is foreign; without one (a bake the file never saved, e.g. after a crash), the
+    .blend's file name, the scene and the object must match.
+    """
+    if not found:
+        return None  # a cache from before identities: only its vertex count is checked
+    if expected.get("bake_id") and found.get("bake_id") == expected["bake_id"]:
+        return None
+    same_names = (_blend_name(found.get("blend", "")) == _blend_name(expected.get("blend", ""))
+                  and found.get("scene") == expected.get("scene") and found.get("object") == expected.get("object"))
+    if expected.get("bake_id") or not same_names:
+        return (f"holds another bake: '{found.get('object')}' of scene '{found.get('scene')}' in "
+                f"{_blend_name(found.get('blend', ''))}")
+    return None
+
+
+def cache_problem_at(path: str, num_vertices: int, name: str, expected: dict | None = None) -> str | None:
+    """Why the cache at ``path`` cannot play on ``name`` (missing, unreadable, other mesh, another
+    bake's: its sidecar differs from ``expected``, see :func:`identity_problem`), or None."""
+    from muslin.cache import read_cache_identity, read_pc2_header
 
     if not os.path.isfile(path):
         return (f"Muslin: the cache of '{name}' is missing ({path}); bake again, or point Cache Path at the file "
@@ -320,6 +402,14 @@ def cache_problem_at(path: str, num_vertices: int, name: str) -> str | None:
         header = read_pc2_header(path)
     except (OSError, ValueError) as exc:
         return f"Muslin: the cache of '{name}' is unreadable ({exc}); bake again"
+    if expected is not None:
+        try:
+            found = read_cache_identity(path)
+        except ValueError as exc:
+            return f"Muslin: the cache of '{name}' has an unreadable identity ({exc})"
+        if (why := identity_problem(found, expected)) is not None:
+            return (f"Muslin: the cache of '{name}' ({path}) {why}, which overwrote it; bake again, and give "
+                    "one of them its own Cache Path (new bakes get one per .blend and scene)")
     if header["num_points"] != num_vertices:
         return (f"Muslin: the cache of '{name}' is from another mesh: it has {header['num_points']} vertices, "
                 f"'{name}' has {num_vertices}; bake again (or undo the edit that changed the vertex count)")
@@ -331,7 +421,16 @@ def cache_problem(obj) -> str | None:
     s = obj.muslin
     if not s.is_baked or obj.type != "MESH":
         return None
-    return cache_problem_at(bpy_io.absolute_path(s.baked_filepath), len(obj.data.vertices), obj.name)
+    scene = scene_of(obj)
+    expected = bake_identity(scene, obj, s.baked_id) if scene is not None else None
+    return cache_problem_at(bpy_io.absolute_path(s.baked_filepath), len(obj.data.vertices), obj.name, expected)
+
+
+def scene_of(obj):
+    """The scene ``obj`` is baked in: the context's if it holds it, else the first that does."""
+    if obj.name in bpy.context.scene.objects:
+        return bpy.context.scene
+    return next((s for s in bpy.data.scenes if obj.name in s.objects), None)
 
 
 def run_blocking(job: BakeJob, on_frame=None):

@@ -118,6 +118,26 @@ def blend_filepath() -> str:
     return bpy.data.filepath
 
 
+def view_layer_of(scene: bpy.types.Scene) -> bpy.types.ViewLayer:
+    """The view layer a bake of ``scene`` evaluates: the context's for the context's scene, else
+    the scene's first (a file's other scenes, ``muslin bake --scene``)."""
+    if scene == bpy.context.scene and bpy.context.view_layer is not None:
+        return bpy.context.view_layer
+    return scene.view_layers[0]
+
+
+def evaluated_depsgraph(scene: bpy.types.Scene, view_layer: bpy.types.ViewLayer) -> bpy.types.Depsgraph:
+    """The evaluated, up-to-date depsgraph of ``scene``'s ``view_layer`` (which need not be the
+    context's: every scene of a file bakes without switching the window to it)."""
+    if scene == bpy.context.scene and view_layer == bpy.context.view_layer:
+        return bpy.context.evaluated_depsgraph_get()
+    if view_layer.depsgraph is None:  # never evaluated yet: frame_set builds and evaluates it
+        scene.frame_set(scene.frame_current)
+    depsgraph = view_layer.depsgraph
+    depsgraph.update()  # pending edits (a muted cache modifier) are evaluated
+    return depsgraph
+
+
 def set_frame(scene: bpy.types.Scene, frame: int) -> None:
     """Go to ``frame`` and re-evaluate (setting ``frame_current`` alone leaves evaluated data stale)."""
     scene.frame_set(int(frame))

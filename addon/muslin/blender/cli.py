@@ -8,18 +8,52 @@ colliders over the scene's frame range (or ``--frames A:B``) with a progress bar
 where the file's settings say, and saves the file with the Mesh Cache modifiers (unless
 ``--no-save``). The frame loop is :class:`muslin.scene_bake.SceneBake`, as in Blender.
 
+``--scene NAME`` bakes another scene of the file than the one it was saved on, ``--all-scenes``
+every scene that has Muslin cloth (one after another).
+
 Exit status: 0 baked, 1 the bake failed or the file cannot be baked (the message says why and
-how to fix it), 2 bad arguments or no bpy, 130 interrupted (finished frames are kept:
-``--resume`` continues).
+how to fix it), 2 bad arguments or no bpy, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM, what
+render-farm managers send): finished frames are kept, and saved into the file unless
+``--no-save``; ``--resume`` continues.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
 
 import bpy
+
+#: Exit status after SIGTERM (128 + 15, the shell's convention).
+EXIT_TERMINATED = 128 + signal.SIGTERM
+EXIT_INTERRUPTED = 130
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the frame loop like Ctrl-C's KeyboardInterrupt, so it stops the bake the
+    same way: between frames' Python calls, keeping every finished frame."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """While baking, SIGTERM raises :class:`Terminated` (the default action would kill the process
+    before it could report what is kept or save the file)."""
+
+    def on_sigterm(signum, frame):
+        raise Terminated()
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def load_addon():
@@ -31,9 +65,25 @@ def load_addon():
     return addon
 
 
-def run(args: argparse.Namespace) -> int:
-    from muslin.progress import ProgressBar
+def _scenes(args) -> list:
+    from muslin.blender import baking
 
+    if getattr(args, "all_scenes", False):
+        scenes = baking.scenes_with_cloth()
+        if not scenes:
+            raise baking.UserError("Muslin: no scene of this file has Muslin cloth; enable Muslin Cloth on a mesh")
+        return scenes
+    name = getattr(args, "scene", None)
+    if name is None:
+        return [bpy.context.scene]
+    scene = bpy.data.scenes.get(name)
+    if scene is None:
+        names = ", ".join(repr(s.name) for s in bpy.data.scenes)
+        raise baking.UserError(f"Muslin: the file has no scene named {name!r}; its scenes are {names}")
+    return [scene]
+
+
+def run(args: argparse.Namespace) -> int:
     path = os.path.abspath(args.blend)
     if not os.path.isfile(path):
         print(f"muslin bake: no such file: {path}", file=sys.stderr)
@@ -42,34 +92,62 @@ def run(args: argparse.Namespace) -> int:
     from muslin.blender import baking
 
     bpy.ops.wm.open_mainfile(filepath=path)
+    status, kept = 0, False
+    with sigterm_as_interrupt():
+        try:
+            for scene in _scenes(args):
+                status, baked = _bake_scene(args, scene)
+                kept = kept or baked
+                if status:
+                    break
+        except baking.UserError as exc:
+            print(f"muslin bake: {exc}", file=sys.stderr)
+            status = 1
+        except KeyboardInterrupt as exc:  # between scenes
+            status = EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+        if kept and not args.no_save:
+            bpy.ops.wm.save_mainfile()
+            print(f"muslin bake: saved {path}")
+    return status
+
+
+def _bake_scene(args, scene) -> tuple[int, bool]:
+    """Bake one scene: (exit status, whether frames were kept)."""
+    from muslin.progress import ProgressBar
+
+    from muslin.blender import baking
+
     start, end = args.frames if args.frames else (None, None)
     try:
         job = baking.prepare_bake(bpy.context, args.objects, resume=args.resume, frame_start=start,
-                                  frame_end=end, include_active=False)
+                                  frame_end=end, include_active=False, scene=scene)
     except baking.UserError as exc:
         print(f"muslin bake: {exc}", file=sys.stderr)
-        return 1
+        return 1, False
+    for warning in job.warnings:
+        print(f"muslin bake: warning: {warning}", file=sys.stderr)
     bake = job.bake
-    first = bake.resume_frame() if args.resume else bake.frame_start
-    print(f"muslin bake: {', '.join(o.name for o in job.cloth_objects)} against "
+    first = bake.resume_frame() + 1 if args.resume else bake.frame_start
+    where = f" of scene '{scene.name}'" if len(bpy.data.scenes) > 1 else ""
+    print(f"muslin bake: {', '.join(o.name for o in job.cloth_objects)}{where} against "
           f"{len(job.collider_objects)} colliders, frames {first}-{bake.frame_end}", flush=True)
     status = 0
     bar = ProgressBar(total=bake.frame_end - first + 1, label="frames")
     try:
-        baking.run_blocking(job, on_frame=lambda p: bar.update(p.frame - first + 1))
+        baking.run_blocking(job, on_frame=lambda p: bar.update(max(0, p.frame - first + 1)))
         bar.finish()
     except baking.UserError as exc:
         bar.finish("failed")
         print(f"muslin bake: {exc}", file=sys.stderr)
         status = 1
-    except KeyboardInterrupt:
-        bar.finish("interrupted")
-        print(f"muslin bake: interrupted; frames {bake.frame_start}-{job.last_frame} are kept "
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        bar.finish("terminated" if terminated else "interrupted")
+        kept = (f"frames {bake.frame_start}-{job.last_frame} are kept" if job.last_frame is not None
+                else "no frame was finished")
+        print(f"muslin bake: {'terminated (SIGTERM)' if terminated else 'interrupted'}; {kept} "
               "(run again with --resume to continue)", file=sys.stderr)
-        status = 130
+        status = EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     if job.last_frame is not None:
         print(f"muslin bake: {job.summary}")
-        if not args.no_save:
-            bpy.ops.wm.save_mainfile()
-            print(f"muslin bake: saved {path}")
-    return status
+    return status, job.last_frame is not None

@@ -89,6 +89,7 @@ class MUSLIN_OT_collider_disable(_ObjectOperator, Operator):
 
 def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
     """Remove the bake's modifier, file and checkpoint; (modifier removed, file deleted)."""
+    from muslin.cache import identity_path
     from muslin.checkpoint import checkpoint_path
 
     settings = obj.muslin
@@ -97,8 +98,10 @@ def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
     if settings.baked_filepath:
         deleted = bpy_io.delete_file(settings.baked_filepath)
         bpy_io.delete_file(str(checkpoint_path(settings.baked_filepath)))
+        bpy_io.delete_file(str(identity_path(settings.baked_filepath)))
     settings.is_baked = False
     settings.baked_filepath = ""
+    settings.baked_id = ""
     settings.baked_frame_start = settings.baked_frame_end = 0
     return removed, deleted
 
@@ -137,6 +140,12 @@ class MUSLIN_OT_free_bake(_ObjectOperator, Operator):
         return {"FINISHED"}
 
 
+def baking_module():
+    from . import baking
+
+    return baking
+
+
 def _report_error(op, exc: Exception, what: str) -> set[str]:
     """Report ``exc`` (a UserError's message as is; anything else as unexpected, with the console)."""
     from .baking import UserError
@@ -169,51 +178,76 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
 
     resume: BoolProperty(name="Resume", description="Continue a cancelled or interrupted bake from its last "
                          "finished frame", default=False, options={"SKIP_SAVE"})
+    all_scenes: BoolProperty(name="All Scenes", description="Bake the Muslin cloths of every scene of the file, "
+                             "one scene after another (off: the current scene)", default=False, options={"SKIP_SAVE"})
 
     _driver = None
     _timer = None
+    _pending_scenes = ()
+    _baked_any = False
 
     poll = classmethod(_scene_poll)
 
-    def _prepare(self, context):
+    def _scenes(self, context):
         from . import baking
 
-        return baking.prepare_bake(context, resume=self.resume)
+        if not self.all_scenes:
+            return [context.scene]
+        scenes = baking.scenes_with_cloth()
+        if not scenes:
+            raise baking.UserError("Muslin: no scene of this file has Muslin cloth; enable Muslin Cloth on a mesh")
+        return scenes
+
+    def _prepare(self, context, scene=None):
+        from . import baking
+
+        job = baking.prepare_bake(context, resume=self.resume, scene=scene)
+        for warning in job.warnings:
+            self.report({"WARNING"}, warning)
+        return job
 
     def _finished_report(self, job, cancelled: bool) -> None:
         verb = "cancelled; kept" if cancelled else ("resumed and baked" if self.resume else "baked")
         hint = " (Resume continues)" if cancelled else ""
         self.report({"INFO"}, f"Muslin: {verb} {job.summary}{hint}")
 
-    # Background mode, scripts and `muslin bake`: one blocking loop.
+    # Background mode, scripts and `muslin bake`: one blocking loop per scene.
     def execute(self, context):
         from . import baking
 
         wm = context.window_manager
-        job = None
+        kept = False
         try:
-            job = self._prepare(context)
-            wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
-            try:
-                baking.run_blocking(job, on_frame=lambda p: wm.progress_update(p.frames_done))
-            finally:
-                wm.progress_end()
+            for scene in self._scenes(context):
+                job = None
+                try:
+                    job = self._prepare(context, scene)
+                    wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
+                    try:
+                        baking.run_blocking(job, on_frame=lambda p: wm.progress_update(p.frames_done))
+                    finally:
+                        wm.progress_end()
+                finally:
+                    kept = kept or (job is not None and job.last_frame is not None)
+                self._finished_report(job, cancelled=False)
         except Exception as exc:
             _report_error(self, exc, "the bake")
             # Frames kept from a failed bake are attached: FINISHED records them as one undo step.
-            return {"FINISHED"} if job is not None and job.last_frame is not None else {"CANCELLED"}
-        self._finished_report(job, cancelled=False)
+            return {"FINISHED"} if kept else {"CANCELLED"}
         return {"FINISHED"}
 
     # The UI: the same frame generator, one frame per timer event (baking.StepwiseBake), so the
-    # viewport shows each finished frame and Esc cancels between frames.
+    # viewport shows each finished frame and Esc cancels between frames; All Scenes bakes the
+    # scenes one after another.
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
         from . import baking
 
         try:
-            self._driver = baking.StepwiseBake(self._prepare(context))
+            scenes = self._scenes(context)
+            self._driver = baking.StepwiseBake(self._prepare(context, scenes[0]))
+            self._pending_scenes = list(scenes[1:])
         except Exception as exc:
             return _report_error(self, exc, "the bake")
         wm = context.window_manager
@@ -234,6 +268,16 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
             _report_error(self, exc, "the bake")
             return self._end(context, cancelled=True, report=False)
         if progress is None:
+            if self._pending_scenes:  # All Scenes: on to the next one
+                self._driver.finish()
+                self._finished_report(self._driver.job, cancelled=False)
+                self._baked_any = True
+                try:
+                    self._driver = baking_module().StepwiseBake(self._prepare(context, self._pending_scenes.pop(0)))
+                except Exception as exc:
+                    _report_error(self, exc, "the bake")
+                    return self._end(context, cancelled=True, report=False, driver_done=True)
+                return {"RUNNING_MODAL"}
             return self._end(context, cancelled=False)
         job = self._driver.job
         context.window_manager.progress_update(progress.frames_done)
@@ -245,12 +289,12 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
                 area.tag_redraw()
         return {"RUNNING_MODAL"}
 
-    def _end(self, context, cancelled: bool, report: bool = True):
+    def _end(self, context, cancelled: bool, report: bool = True, driver_done: bool = False):
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)
             self._timer = None
-        baked = self._driver.finish()
+        baked = self._baked_any if driver_done else (self._driver.finish() or self._baked_any)
         wm.progress_end()
         context.workspace.status_text_set(None)
         if report and baked:

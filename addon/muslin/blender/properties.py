@@ -130,13 +130,15 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
     cache_path: StringProperty(
         name="Cache Path",
-        description="PC2 file to bake to (empty: //muslin/<object>.pc2 next to the saved "
-        ".blend, or the system temp folder for unsaved files)",
+        description="PC2 file to bake to (empty: //muslin/<blend>/<scene>/<object>.pc2 next to the saved "
+        ".blend, or the system temp folder for unsaved files, moved next to the file when it is saved)",
         default="", subtype="FILE_PATH", options=_PATH_OPTIONS,
     )
     is_baked: BoolProperty(name="Baked", description="A bake is loaded on this object", default=False)
     baked_filepath: StringProperty(name="Baked File", description="The PC2 file of the current bake",
                                    default="", subtype="FILE_PATH", options=_PATH_OPTIONS)
+    baked_id: StringProperty(name="Bake Id", description="Identity of the current bake, also written beside "
+                             "its cache (<cache>.json): a cache holding another bake is refused", default="")
     baked_frame_start: IntProperty(name="Baked Start", default=0)
     baked_frame_end: IntProperty(name="Baked End", default=0)
 
