@@ -18,6 +18,7 @@ import muslin  # noqa: E402
 from muslin import blender_mapping as bm  # noqa: E402
 from muslin.cache import read_pc2  # noqa: E402
 from muslin.scene_bake import QUALITY_LEVELS  # noqa: E402
+from tests.helpers.blender_panel import draw_panel  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 
@@ -103,52 +104,6 @@ def test_unregister_then_register_again(addon):
     assert not hasattr(bpy.types, "MUSLIN_PT_cloth") and "muslin" not in bpy.types.Object.bl_rna.properties
     addon.register()
     assert hasattr(bpy.types, "MUSLIN_PT_cloth") and "muslin" in bpy.types.Object.bl_rna.properties
-
-
-class RecordingLayout:
-    """Stands in for UILayout: records what the panel draws and checks it refers to real things."""
-
-    def __init__(self, calls):
-        self.calls = calls
-
-    def __getattr__(self, name):
-        if name in ("column", "row", "box", "split"):
-            return lambda *a, **k: RecordingLayout(self.calls)
-        raise AttributeError(name)
-
-    def __setattr__(self, name, value):
-        object.__setattr__(self, name, value)
-
-    def prop(self, data, prop, **kwargs):
-        assert prop in data.bl_rna.properties, prop
-        assert set(kwargs) <= set(bpy.types.UILayout.bl_rna.functions["prop"].parameters.keys()), kwargs
-        self.calls.append(("prop", prop))
-
-    def prop_search(self, data, prop, search_data, search_prop, **kwargs):
-        assert prop in data.bl_rna.properties and search_prop in search_data.bl_rna.properties
-        self.calls.append(("prop_search", prop))
-
-    def operator(self, idname, **kwargs):
-        module, name = idname.split(".")
-        assert hasattr(getattr(bpy.ops, module), name), idname
-        self.calls.append(("operator", idname))
-        return type("OperatorProperties", (), {})()
-
-    def label(self, **kwargs):
-        self.calls.append(("label", kwargs.get("text")))
-
-
-def draw_panel(obj):
-    calls = []
-
-    class Context:
-        object = obj
-        scene = bpy.context.scene
-
-    panel = type("P", (), {"layout": RecordingLayout(calls)})()
-    assert bpy.types.MUSLIN_PT_cloth.poll(Context)
-    bpy.types.MUSLIN_PT_cloth.draw(panel, Context)
-    return calls
 
 
 def test_panel_draws_enable_then_the_settings():

@@ -562,3 +562,64 @@ def test_saving_an_unsaved_file_moves_its_temporary_caches_next_to_it(tmp_path):
     world, _ = evaluated_world(cloth)
     m = np.array(cloth.matrix_world)
     np.testing.assert_allclose(world, expected[2].astype(np.float64) @ m[:3, :3].T + m[:3, 3], atol=1e-6)
+
+
+# --- no lost motion after a crash (issue 14, item 3) ---------------------------------------------
+
+def test_reopening_a_file_after_a_crashed_bake_offers_resume(tmp_path):
+    from tests.helpers.blender_panel import draw_panel
+
+    small_scene(6)
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    cloth = bpy.data.objects["Cloth"]
+    cloth.muslin.cache_path = "//full.pc2"
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    full, _ = read_pc2(tmp_path / "full.pc2")
+    cloth.muslin.cache_path = ""
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        bpy.ops.muslin.free_bake()
+        bpy.ops.wm.save_mainfile()
+        job = baking().prepare_bake(bpy.context)
+        baking().run_blocking(job, on_frame=lambda p: p.frame < 3)     # the process dies after frame 3...
+    bpy.ops.wm.open_mainfile(filepath=str(blend))                       # ...so the file never knew
+    cloth = bpy.data.objects["Cloth"]
+    s = cloth.muslin
+    assert s.is_baked and (s.baked_frame_start, s.baked_frame_end) == (1, 3)
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Cloth.pc2"
+    assert draw_panel(cloth).count(("operator", "muslin.bake")) == 2    # Bake and Resume
+    assert run(bpy.ops.muslin.bake, cloth, resume=True) == {"FINISHED"}
+    np.testing.assert_array_equal(read_pc2(tmp_path / "muslin" / "shot" / "Scene" / "Cloth.pc2")[0], full)
+
+
+def test_muslin_bake_on_sigterm_keeps_the_frames_saves_and_exits_non_zero(tmp_path):
+    import signal
+    import time
+
+    cloth = small_scene(400)
+    cloth.muslin.substeps = 20
+    blend = tmp_path / "farm.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    cache = tmp_path / "muslin" / "farm" / "Scene" / "Cloth.pc2"
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.Popen([sys.executable, "-m", "muslin", "bake", str(blend)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if cache.exists() and cache.stat().st_size >= 32 + 3 * 49 * 12:   # 3 frames written
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the bake ended before it could be terminated: " + proc.communicate()[1][-2000:]
+        proc.send_signal(signal.SIGTERM)                                # what a farm manager sends
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, out[-2000:] + err[-2000:]
+    assert "terminated (SIGTERM); frames 1-" in err and "--resume" in err and f"saved {blend}" in out
+    kept = int(err.split("terminated (SIGTERM); frames 1-")[1].split()[0])
+    assert 2 <= kept < 400 and read_pc2(cache)[0].shape[0] >= kept     # frame 3 was being written
+    bpy.ops.wm.open_mainfile(filepath=str(blend))                       # saved with what was kept
+    cloth = bpy.data.objects["Cloth"]
+    assert cloth.muslin.is_baked and cloth.muslin.baked_frame_end == kept
+    assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/farm/Scene/Cloth.pc2"
