@@ -62,6 +62,23 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
         raise
 
 
+# Fingerprint keys that say when the bake ran rather than what it simulated (see
+# muslin.scene_bake's fingerprint): a mismatch there is not "another scene".
+_TIMING_KEYS = {"frame_start": "first frame", "substeps": "substeps per frame", "frame_rate": "frame rate"}
+
+
+def _mismatch(key: str, stored, value) -> str:
+    """What a differing fingerprint entry means, in the user's terms."""
+    was = None if stored is None else stored.tolist()
+    now = np.asarray(value).tolist()
+    if key == "frame_start" and stored is not None:
+        return (f"from a bake of another frame range (it started at frame {was}, this bake starts at "
+                f"frame {now})")
+    if key in _TIMING_KEYS and stored is not None:
+        return f"from a bake with another {_TIMING_KEYS[key]} ({was}, this bake has {now})"
+    return f"from another scene ({key} differs: {was} vs {now})"
+
+
 def checkpoint_frame(path: str | os.PathLike) -> int:
     """The frame the checkpoint at ``path`` was taken after (raises CheckpointError when unreadable)."""
     try:
@@ -85,9 +102,7 @@ def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | No
             for key, value in (fingerprint or {}).items():
                 stored = data.get(f"fingerprint_{key}")
                 if stored is None or not np.array_equal(stored, np.asarray(value)):
-                    raise CheckpointError(f"checkpoint {path} is from another scene ({key} differs: "
-                                          f"{None if stored is None else stored.tolist()} vs "
-                                          f"{np.asarray(value).tolist()}): bake from the start")
+                    raise CheckpointError(f"checkpoint {path} is {_mismatch(key, stored, value)}: bake from the start")
             state = {
                 "positions": data["positions"], "velocities": data["velocities"], "warm_start": data["warm_start"],
                 "step_count": int(data["step_count"]), "frame_count": int(data["frame_count"]),

@@ -408,6 +408,13 @@ def test_muslin_bake_cli_bakes_a_saved_file_and_saves_the_modifiers(tmp_path):
     assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Cloth.pc2"
     assert (cloth.muslin.baked_frame_start, cloth.muslin.baked_frame_end) == (1, 4)
 
+    # resume: the progress counts the frames still to bake (was "frames 4-6, 3/3" for 2 frames)
+    proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--frames", "1:6", "--resume"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "frames 5-6" in proc.stdout and "frames 2/2 " in proc.stderr, proc.stdout + proc.stderr
+    assert read_pc2(cache)[0].shape == (6, 49, 3)
+
     proc = subprocess.run([sys.executable, "-m", "muslin", "bake", str(blend), "--objects", "Nope"],
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1 and "no object named 'Nope'" in proc.stderr
@@ -623,3 +630,60 @@ def test_muslin_bake_on_sigterm_keeps_the_frames_saves_and_exits_non_zero(tmp_pa
     cloth = bpy.data.objects["Cloth"]
     assert cloth.muslin.is_baked and cloth.muslin.baked_frame_end == kept
     assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/farm/Scene/Cloth.pc2"
+
+
+# --- the small things (issue 14, item 10) --------------------------------------------------------
+
+def test_a_pin_group_that_pins_nothing_is_a_warning_report(capfd):
+    cloth = small_scene(2)
+    cloth.vertex_groups.new(name="waist").add([0, 1, 2], 0.3, "REPLACE")   # below Pin Weight 0.5
+    cloth.muslin.pin_group = "waist"
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    out = capfd.readouterr().out
+    # bpy prints operator reports as "<Type>: message" (in the UI they are the status-bar report)
+    assert "Warning: Muslin: no vertex of 'Cloth' has weight >= 0.5 (Pin Weight) in 'waist'" in out, out
+
+
+def test_a_checkpoint_from_another_frame_range_is_called_that(tmp_path):
+    cloth = small_scene(6)
+    cloth.muslin.cache_path = str(tmp_path / "c.pc2")
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        baking().run_blocking(baking().prepare_bake(bpy.context), on_frame=lambda p: p.frame < 3)
+    bpy.context.scene.frame_start = 2
+    message = report_of(bpy.ops.muslin.bake, cloth, resume=True)
+    assert "from a bake of another frame range (it started at frame 1, this bake starts at frame 2)" in message
+    assert "another scene" not in message
+
+
+def _help_texts():
+    import argparse
+
+    from muslin.cli import build_parser
+
+    def walk(parser, name):
+        yield name, parser.format_help()
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from walk(sub, f"{name} {sub_name}")
+
+    yield from walk(build_parser(), "muslin")
+    tool = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "..", "..", "tools",
+                                                        "build_extension.py"), "--help"],
+                          capture_output=True, text=True, timeout=60)
+    yield "build_extension.py", tool.stdout
+
+
+def test_help_and_tooltips_show_no_docstring_markup():
+    import re
+
+    markup = re.compile(r"``|:(class|func|meth|mod|attr|data|exc):`")
+    for name, text in _help_texts():
+        assert text and not markup.search(text), f"{name} --help shows markup: {markup.search(text)}"
+    for idname in dir(bpy.ops.muslin):
+        rna = getattr(bpy.ops.muslin, idname).get_rna_type()
+        assert not markup.search(rna.description), idname
+        for prop in rna.properties:
+            assert not markup.search(prop.description), (idname, prop.identifier)
+    for prop in bpy.types.Object.bl_rna.properties["muslin"].fixed_type.properties:
+        assert not markup.search(prop.description), prop.identifier
