@@ -1,7 +1,11 @@
 """Package the Muslin Blender extension as an installable .zip, with the engine as a bundled wheel.
 
-    python tools/build_extension.py                      # build the muslin wheel from this checkout
-    python tools/build_extension.py --wheel dist/muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl
+From a fresh Python 3.11 venv (pip fetches the build requirements; a C++17 compiler is needed):
+
+    python3.11 -m venv .venv-ext && .venv-ext/bin/pip install auditwheel patchelf \
+        && .venv-ext/bin/python tools/build_extension.py                 # writes dist/muslin-0.1.0.zip
+
+    python tools/build_extension.py --wheel dist/muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl --no-deps
     python tools/build_extension.py --no-wheels          # add-on only: muslin already in Blender's Python
 
 What it does:
@@ -9,16 +13,25 @@ What it does:
    command line, NOT_IN_EXTENSION), to a staging folder;
 2. puts the wheels in its ./wheels/:
    - the muslin wheel: ``--wheel``, or built with ``pip wheel`` into the output folder (kept for
-     reuse). A local build is tagged ``linux_x86_64`` and runs on machines like this one; for a
-     portable one run ``auditwheel repair`` on it and pass the result with ``--wheel ... --no-deps``;
+     reuse), in pip's isolated build environment (``--no-build-isolation`` uses this Python's
+     installed build requirements instead, as the editable development install does). On Linux,
+     where ``auditwheel`` is installed, the wheel is repaired into a ``manylinux`` one that bundles
+     libmetis, libGKlib and libgomp (the tag is the oldest glibc this machine's build allows:
+     manylinux_2_34 on the build machine); without auditwheel it keeps the ``linux_x86_64`` tag and
+     runs on machines like this one only;
    - the engine's compiled runtime dependencies, cmeel-metis and cmeel-gklib (the shared METIS
      libraries the module finds through its RPATH), fetched with ``pip download`` unless
-     ``--no-deps`` (an auditwheel-repaired wheel bundles them);
+     ``--no-deps`` or the wheel was repaired (it bundles them);
    - not numpy: Blender ships it;
 3. lists them, and the platforms they run on, in the staged blender_manifest.toml;
 4. builds ``<output-dir>/muslin-<version>.zip`` with Blender's own extension builder, which
    validates the manifest: ``blender --command extension build`` (``--blender PATH``, or
-   ``blender`` on PATH), else the same tool shipped inside the ``bpy`` module.
+   ``blender`` on PATH), else the same tool shipped inside the ``bpy`` module, else (no Blender
+   at all) writes the zip itself after checking the manifest's required fields.
+
+The zip serves the platform its muslin wheel was built for (``platforms`` in the manifest). For
+macOS and Windows, build the wheel there (``.github/workflows/wheels.yml`` does it with
+cibuildwheel) and pass it with ``--wheel ... --no-deps``.
 
 Install: Blender > Edit > Preferences > Get Extensions > Install from Disk, or
 ``blender --command extension install-file -r user_default -e dist/muslin-0.1.0.zip``.
@@ -95,10 +108,30 @@ def _run(cmd: list[str], **kwargs) -> None:
     subprocess.run(cmd, check=True, **kwargs)
 
 
-def build_muslin_wheel(out_dir: str, python: str) -> str:
-    # --no-build-isolation: the build requirements (scikit-build-core, pybind11, cmeel-*) are
-    # expected in `python`'s environment, as for the editable development install.
-    _run([python, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", out_dir, REPO_ROOT])
+#: Import names of pyproject.toml's [build-system] requires, for --no-build-isolation.
+BUILD_MODULES = {"scikit_build_core": "scikit-build-core", "pybind11": "pybind11", "cmeel": "cmeel-eigen cmeel-metis"}
+
+
+def missing_build_modules(python: str) -> list[str]:
+    """The pip names of build requirements ``python`` cannot import."""
+    missing = []
+    for module, package in BUILD_MODULES.items():
+        probe = subprocess.run([python, "-c", f"import {module}"], capture_output=True)
+        if probe.returncode != 0:
+            missing.append(package)
+    return missing
+
+
+def build_muslin_wheel(out_dir: str, python: str, isolated: bool = True) -> str:
+    cmd = [python, "-m", "pip", "wheel", "--no-deps", "-w", out_dir, REPO_ROOT]
+    if not isolated:
+        # The build requirements must then be in `python`'s environment, as for the editable install.
+        if missing := missing_build_modules(python):
+            raise SystemExit(f"--no-build-isolation: {python} lacks the build requirements {', '.join(missing)}; "
+                             f"install them with `{python} -m pip install {' '.join(missing)}`, or drop "
+                             "--no-build-isolation to let pip fetch them into an isolated build environment")
+        cmd.insert(4, "--no-build-isolation")
+    _run(cmd)
     wheels = glob.glob(os.path.join(out_dir, "muslin-*.whl"))
     if not wheels:
         raise SystemExit(f"pip wheel wrote no muslin wheel to {out_dir}")
@@ -115,6 +148,42 @@ def download_runtime_dependencies(out_dir: str, python: str, wheel: str) -> list
         cmd += [f"--platform={tag}" for tag in match["plat"].split(".")]
     _run(cmd + list(RUNTIME_DEPENDENCIES))
     return sorted(p for p in glob.glob(os.path.join(out_dir, "*.whl")) if os.path.abspath(p) != os.path.abspath(wheel))
+
+
+def _runtime_library_dir(dependency_wheels: list[str], into: str) -> str:
+    """Unpack the cmeel wheels' shared libraries into ``into``/lib (for auditwheel to find)."""
+    for wheel in dependency_wheels:
+        with zipfile.ZipFile(wheel) as z:
+            for name in z.namelist():
+                if "/lib/" in name and ".so" in os.path.basename(name):
+                    target = os.path.join(into, "lib", os.path.basename(name))
+                    os.makedirs(os.path.dirname(target), exist_ok=True)
+                    with z.open(name) as src, open(target, "wb") as dst:
+                        shutil.copyfileobj(src, dst)
+    return os.path.join(into, "lib")
+
+
+def repair_wheel(wheel: str, out_dir: str, python: str, library_dir: str) -> str | None:
+    """``auditwheel repair`` ``wheel`` into a manylinux wheel (bundling METIS, GKlib and libgomp);
+    the repaired wheel's path, or None (with the reason printed) when auditwheel is missing or fails."""
+    if subprocess.run([python, "-m", "auditwheel", "--version"], capture_output=True).returncode != 0:
+        print(f"note: auditwheel is not installed in {python}: the zip keeps the local linux_x86_64 wheel, which "
+              "runs on machines like this one only; `pip install auditwheel patchelf` for a manylinux wheel",
+              file=sys.stderr)
+        return None
+    repaired_dir = os.path.join(out_dir, "repaired")
+    os.makedirs(repaired_dir, exist_ok=True)
+    env = dict(os.environ, LD_LIBRARY_PATH=os.pathsep.join(
+        p for p in (library_dir, os.environ.get("LD_LIBRARY_PATH", "")) if p))
+    print("+", python, "-m auditwheel repair -w", repaired_dir, wheel, flush=True)
+    proc = subprocess.run([python, "-m", "auditwheel", "repair", "-w", repaired_dir, wheel], env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        print(f"note: auditwheel repair failed, keeping the local wheel:\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return None
+    base = os.path.basename(wheel).split("-")[:2]
+    repaired = [p for p in glob.glob(os.path.join(repaired_dir, "*.whl")) if os.path.basename(p).split("-")[:2] == base]
+    return max(repaired, key=os.path.getmtime) if repaired else None
 
 
 def _bpy_extension_tool() -> str | None:
@@ -136,8 +205,37 @@ def build_zip(stage: str, output_dir: str, blender: str | None) -> None:
     if tool:
         _run([sys.executable, tool, "build", "--source-dir", stage, "--output-dir", output_dir])
         return
-    raise SystemExit("no Blender found to build the extension: pass --blender PATH, put blender on PATH, "
-                     "or install the bpy module (pip install bpy) into this Python")
+    print("note: no Blender found (--blender PATH, blender on PATH, or the bpy module): writing the zip "
+          "directly; Blender validates the manifest when it installs it", file=sys.stderr)
+    write_zip(stage, output_dir)
+
+
+#: Manifest fields Blender's extension builder requires.
+REQUIRED_MANIFEST_FIELDS = ("schema_version", "id", "version", "name", "tagline", "maintainer", "type",
+                            "blender_version_min", "license")
+
+
+def write_zip(stage: str, output_dir: str) -> str:
+    """The extension zip as Blender's builder lays it out (the add-on's files at the zip's root),
+    for machines without Blender; the manifest's required fields are checked first."""
+    import tomllib
+
+    with open(os.path.join(stage, "blender_manifest.toml"), "rb") as f:
+        manifest = tomllib.load(f)
+    if missing := [k for k in REQUIRED_MANIFEST_FIELDS if k not in manifest]:
+        raise SystemExit(f"blender_manifest.toml lacks {', '.join(missing)}")
+    excluded = manifest.get("build", {}).get("paths_exclude_pattern", [])
+    path = os.path.join(output_dir, f"{manifest['id']}-{manifest['version']}.zip")
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for folder, dirs, files in os.walk(stage):
+            dirs[:] = sorted(d for d in dirs if f"{d}/" not in excluded)
+            for name in sorted(files):
+                full = os.path.join(folder, name)
+                relative = os.path.relpath(full, stage).replace(os.sep, "/")
+                if f"/{relative}" in excluded or any(name.endswith(p.lstrip("*")) for p in excluded if p.startswith("*")):
+                    continue
+                z.write(full, relative)
+    return path
 
 
 def check_python_tag(wheel: str) -> None:
@@ -158,6 +256,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-deps", action="store_true",
                         help="do not download the engine's runtime dependency wheels (cmeel-metis, cmeel-gklib)")
     parser.add_argument("--python", default=sys.executable, help="Python that builds/downloads wheels (3.11)")
+    parser.add_argument("--no-build-isolation", action="store_true",
+                        help="build the muslin wheel with the build requirements installed in --python "
+                        "(default: pip fetches them into an isolated build environment)")
+    parser.add_argument("--no-repair", action="store_true",
+                        help="keep the local linux wheel instead of auditwheel-repairing it into a manylinux one")
     parser.add_argument("--blender", help="Blender executable used to build the zip")
     parser.add_argument("--output-dir", default=os.path.join(REPO_ROOT, "dist"), help="where the .zip goes")
     args = parser.parse_args(argv)
@@ -172,9 +275,16 @@ def main(argv: list[str] | None = None) -> int:
             download = os.path.join(tmp, "download")
             os.makedirs(download)
             # A wheel built here is kept in the output folder, for reuse with --wheel.
-            wheels = [os.path.abspath(w) for w in args.wheel] or [build_muslin_wheel(args.output_dir, args.python)]
-            if not args.no_deps:
-                wheels += download_runtime_dependencies(download, args.python, wheels[0])
+            built = not args.wheel
+            wheels = [os.path.abspath(w) for w in args.wheel] or [
+                build_muslin_wheel(args.output_dir, args.python, isolated=not args.no_build_isolation)]
+            dependencies = [] if args.no_deps else download_runtime_dependencies(download, args.python, wheels[0])
+            if built and sys.platform.startswith("linux") and not args.no_repair:
+                repaired = repair_wheel(wheels[0], args.output_dir, args.python,
+                                        _runtime_library_dir(dependencies, os.path.join(tmp, "runtime")))
+                if repaired is not None:  # it bundles METIS and GKlib
+                    wheels, dependencies = [repaired], []
+            wheels += dependencies
             for wheel in wheels:
                 check_python_tag(wheel)
             os.makedirs(os.path.join(stage, "wheels"))

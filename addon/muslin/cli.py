@@ -43,12 +43,15 @@ Benchmarks, one TARGET each:
 
     muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--scene NAME | --all-scenes]
                 [--resume] [--no-save]
+    muslin drape FILE.blend [--objects NAME ...] [--scene NAME] [--frame F] [--rest-speed M_S]
+                 [--max-frames N] [--no-save]
 
 `bake` runs the Blender add-on's bake through the bpy module, without the UI (see
 `muslin.blender.cli`): caches where the file's settings say, the file saved with its Mesh Cache
 modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix it), 2 bad
 arguments or no bpy, 130 interrupted (Ctrl-C) and 143 terminated (SIGTERM, as farm managers send):
-finished frames are kept and saved (unless --no-save); --resume continues.
+finished frames are kept and saved (unless --no-save); --resume continues. `drape` settles the
+cloths into the 'Muslin Drape' shape key with a progress bar (see `muslin drape --help`).
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo_command(commands)
     _add_bench_command(commands)
     _add_bake_command(commands)
+    _add_drape_command(commands)
     return parser
 
 
@@ -129,6 +133,39 @@ def _add_bake_command(commands) -> None:
                        help="the scene to bake (default: the scene the file was saved on)")
     where.add_argument("--all-scenes", action="store_true", help="bake every scene that has Muslin cloth")
     bake.set_defaults(run=_run_bake)
+
+
+def _add_drape_command(commands) -> None:
+    drape = commands.add_parser(
+        "drape", help="drape a .blend's Muslin cloths into the 'Muslin Drape' shape key (needs the bpy module)",
+        description=(
+            "Runs the add-on's Drape through Blender's module (pip install bpy==5.0.1, Python 3.11), with a "
+            "progress bar: the Muslin cloths settle on the Muslin colliders at the scene's current frame (or "
+            "--frame) until at rest, i.e. no vertex moves faster than --rest-speed, or --max-frames have run; "
+            "the result becomes each cloth's 'Muslin Drape' shape key and the file is saved (unless --no-save). "
+            "Exit status: 0 draped (a warning when stopped at --max-frames before rest), 1 failed, 2 bad "
+            "arguments or no bpy, 130/143 interrupted or terminated (nothing is changed)."
+        ),
+    )
+    drape.add_argument("blend", metavar="FILE.blend", help="the .blend to drape")
+    drape.add_argument("--objects", metavar="NAME", nargs="+", default=None,
+                       help="cloth objects to drape (default: every Muslin cloth in the scene)")
+    drape.add_argument("--scene", metavar="NAME", default=None, help="the scene (default: the one the file was saved on)")
+    drape.add_argument("--frame", type=int, default=None, help="the frame to drape at (default: the scene's current)")
+    drape.add_argument("--rest-speed", metavar="M_S", type=float, default=None,
+                       help="at rest below this vertex speed, m/s (default: muslin.scene_bake.DRAPE_REST_SPEED_M_S, 0.01)")
+    drape.add_argument("--max-frames", metavar="N", type=int, default=None, help="stop after N frames (default: 240)")
+    drape.add_argument("--no-save", action="store_true", help="do not save the .blend after draping")
+    drape.set_defaults(run=_run_drape)
+
+
+def _run_drape(args: argparse.Namespace) -> int:
+    try:
+        from .blender import cli as blender_cli  # the Blender side: imports bpy
+    except ImportError as exc:
+        print(f"muslin drape: Blender's Python module is not installed here ({exc}); {BPY_HINT}", file=sys.stderr)
+        return 2
+    return blender_cli.run_drape(args)
 
 
 def _frame_range(text: str) -> tuple[int, int]:

@@ -42,9 +42,9 @@ import numpy as np
 from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
 from .simulation import collider_default, default_setting
 
-#: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
-#: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
-DRAPE_ENERGY_THRESHOLD = 1e-4
+#: Drape stops at rest, when no vertex moves faster than this (m/s) at the end of a frame, or after
+#: DRAPE_MAX_FRAMES frames, whichever comes first.
+DRAPE_REST_SPEED_M_S = 0.01
 DRAPE_MAX_FRAMES = 240
 #: Default cloth-cloth contact distance, metres (the engine's).
 DEFAULT_SELF_CONTACT_DISTANCE_M = default_setting("self_contact_distance_m")
@@ -506,33 +506,86 @@ def cloth_mass_kg(spec: ClothSpec) -> float:
 class DrapeResult:
     positions: list[np.ndarray]  # per cloth, world metres, in the output coordinates of the scene frame
     frames: int                  # frames simulated
-    energy_per_kg: float         # kinetic energy per kilogram at the end (J/kg)
-    settled: bool                # below the threshold (False: stopped at the frame cap)
+    max_speed_m_s: float         # the fastest vertex's speed at the end (m/s)
+    settled: bool                # at rest: max_speed_m_s below the rest speed (False: stopped at the frame cap)
+    energy_per_kg: float = 0.0   # kinetic energy per kilogram of cloth at the end (J/kg), for reports
+
+
+@dataclasses.dataclass(frozen=True)
+class DrapeProgress:
+    """Yielded after each drape frame."""
+
+    frame: int            # frames simulated so far (1, 2, ...)
+    max_frames: int
+    max_speed_m_s: float  # the fastest vertex's speed after this frame
+    rest_speed_m_s: float
+
+    @property
+    def at_rest(self) -> bool:
+        return self.max_speed_m_s < self.rest_speed_m_s
+
+
+class Drape:
+    """Let the cloths settle in a frozen scene (colliders and pins held where ``scene`` has them).
+
+    At rest: the fastest vertex of any cloth moves slower than ``rest_speed_m_s`` (m/s; default
+    :data:`DRAPE_REST_SPEED_M_S`) at the end of a frame. A maximum speed, not an average, so one
+    corner still swinging keeps the drape going. ``frames()`` yields a :class:`DrapeProgress` per
+    frame and stops at rest or after ``max_frames``; close it to cancel. ``result()`` gives the
+    positions reached.
+    """
+
+    def __init__(self, cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], scene: SceneFrame,
+                 settings: BakeSettings | None = None, *, rest_speed_m_s: float = None,
+                 max_frames: int = DRAPE_MAX_FRAMES):
+        rest_speed_m_s = DRAPE_REST_SPEED_M_S if rest_speed_m_s is None else float(rest_speed_m_s)
+        if not (rest_speed_m_s > 0.0 and math.isfinite(rest_speed_m_s)):
+            raise ValueError(f"rest speed must be a positive speed in m/s, got {rest_speed_m_s}")
+        if int(max_frames) != max_frames or max_frames < 1:
+            raise ValueError(f"max_frames must be a whole number >= 1, got {max_frames}")
+        self.cloths, self.scene = list(cloths), scene
+        self.rest_speed_m_s, self.max_frames = rest_speed_m_s, int(max_frames)
+        self._bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
+        self._sim = None
+        self.last: DrapeProgress | None = None
+
+    def max_speed_m_s(self) -> float:
+        return max(float(np.linalg.norm(np.asarray(self._sim.velocities(i)), axis=1).max(initial=0.0))
+                   for i in range(len(self.cloths)))
+
+    def frames(self) -> Iterator[DrapeProgress]:
+        self._sim = self._bake._build(self._bake._pins_for(self.scene))
+        for frame in range(1, self.max_frames + 1):
+            self._bake._advance(frame, self.scene)
+            self.last = DrapeProgress(frame, self.max_frames, self.max_speed_m_s(), self.rest_speed_m_s)
+            yield self.last
+            if self.last.at_rest:
+                return
+
+    def result(self) -> DrapeResult:
+        if self.last is None:
+            raise RuntimeError("the drape has not run a frame yet")
+        positions = []
+        for i, cloth_frame in enumerate(self.scene.cloths):
+            p = np.array(self._sim.positions(i), dtype=np.float64)
+            positions.append(apply_matrix(cloth_frame.output_from_world, p)
+                             if cloth_frame.output_from_world is not None else p)
+        mass = sum(cloth_mass_kg(c) for c in self.cloths) or 1.0
+        return DrapeResult(positions, self.last.frame, self.last.max_speed_m_s, self.last.at_rest,
+                           self._sim.kinetic_energy() / mass)
 
 
 def drape(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], scene: SceneFrame,
-          settings: BakeSettings | None = None, *, energy_threshold: float = DRAPE_ENERGY_THRESHOLD,
+          settings: BakeSettings | None = None, *, rest_speed_m_s: float | None = None,
           max_frames: int = DRAPE_MAX_FRAMES,
-          on_frame: Callable[[int, float], bool | None] | None = None) -> DrapeResult:
-    """Let the cloths settle in a frozen scene (colliders and pins held where ``scene`` has them).
-
-    Runs whole frames until the kinetic energy per kilogram of cloth is below ``energy_threshold``
-    (J/kg) or ``max_frames`` have run. ``on_frame(frames, energy_per_kg)`` returning False stops early.
-    """
-    if max_frames < 1:
-        raise ValueError(f"max_frames must be >= 1, got {max_frames}")
-    bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
-    sim = bake._build(bake._pins_for(scene))
-    mass = sum(cloth_mass_kg(c) for c in cloths) or 1.0
-    energy, frames = float("inf"), 0
-    while frames < max_frames:
-        bake._advance(frames + 1, scene)
-        frames += 1
-        energy = sim.kinetic_energy() / mass
-        if energy < energy_threshold or (on_frame is not None and on_frame(frames, energy) is False):
-            break
-    positions = []
-    for i, cloth_frame in enumerate(scene.cloths):
-        p = np.array(sim.positions(i), dtype=np.float64)
-        positions.append(apply_matrix(cloth_frame.output_from_world, p) if cloth_frame.output_from_world is not None else p)
-    return DrapeResult(positions, frames, energy, energy < energy_threshold)
+          on_frame: Callable[[DrapeProgress], bool | None] | None = None) -> DrapeResult:
+    """Run a :class:`Drape` to rest (or ``max_frames``); ``on_frame(progress)`` returning False stops early."""
+    job = Drape(cloths, colliders, scene, settings, rest_speed_m_s=rest_speed_m_s, max_frames=max_frames)
+    frames = job.frames()
+    try:
+        for progress in frames:
+            if on_frame is not None and on_frame(progress) is False:
+                break
+    finally:
+        frames.close()
+    return job.result()

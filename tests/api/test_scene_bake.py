@@ -172,17 +172,30 @@ def test_drape_settles_a_sheet_on_the_floor():
     cloth = sb.ClothSpec(sheet("a", z=0.22), "")
     floor = box_collider()
     scene = sb.SceneFrame([sb.ClothFrame()], [floor.vertices])
-    result = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=1e-5, max_frames=200)
-    assert result.settled and result.energy_per_kg < 1e-5 and result.frames < 200
+    job = sb.Drape([cloth], [floor], scene, SETTINGS, rest_speed_m_s=0.005, max_frames=200)
+    progress = list(job.frames())
+    result = job.result()
+    assert result.settled and result.max_speed_m_s < 0.005 and result.frames == len(progress) < 200
+    assert all(not p.at_rest for p in progress[:-1]) and progress[-1].at_rest  # stopped at the first rest frame
     z = result.positions[0][:, 2]
     assert np.all(z > 0.2) and np.all(z < 0.2 + 0.02)  # resting on the floor, above it
+    # the criterion is the fastest vertex's speed, read independently from the state's velocities
+    speeds = np.linalg.norm(np.asarray(job._sim.state()["velocities"]), axis=1)
+    assert speeds.max() == pytest.approx(result.max_speed_m_s, rel=1e-12)
+    before = np.array(job._sim.positions(0))
+    job._sim.advance_frame()                            # at rest: one more frame moves it by < ~speed * dt
+    assert np.linalg.norm(np.array(job._sim.positions(0)) - before, axis=1).max() < 2 * 0.005 / 24
 
     two = sb.drape([cloth, sb.ClothSpec(sheet("b", z=0.25), "")], [floor], sb.SceneFrame([sb.ClothFrame()] * 2,
                    [floor.vertices]), SETTINGS, max_frames=5)  # drapes have no caches: no path clash
     assert len(two.positions) == 2 and two.frames == 5
 
-    capped = sb.drape([cloth], [floor], scene, SETTINGS, energy_threshold=0.0, max_frames=3)
+    capped = sb.drape([cloth], [floor], scene, SETTINGS, rest_speed_m_s=1e-12, max_frames=3)
     assert capped.frames == 3 and not capped.settled
+    stopped = sb.drape([cloth], [floor], scene, SETTINGS, on_frame=lambda p: p.frame < 2)  # cancelled after 2
+    assert stopped.frames == 2 and not stopped.settled
+    with pytest.raises(ValueError, match="rest speed must be a positive speed in m/s"):
+        sb.Drape([cloth], [floor], scene, SETTINGS, rest_speed_m_s=0.0)
 
 
 def test_cloth_mass_from_area_and_density():

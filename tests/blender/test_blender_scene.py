@@ -318,7 +318,7 @@ def test_drape_settles_the_cloth_into_a_shape_key():
     cloth = sheet("Cloth", 0.17, size=0.4, subdivisions=6)
     make_cloth(cloth)
     before = np.array([v.co for v in cloth.data.vertices])
-    assert run(bpy.ops.muslin.drape, cloth, max_frames=120, energy_threshold=1e-3) == {"FINISHED"}
+    assert run(bpy.ops.muslin.drape, cloth, max_frames=120, rest_speed_m_s=0.05) == {"FINISHED"}
     key = cloth.data.shape_keys.key_blocks["Muslin Drape"]
     assert key.value == 1.0
     draped = np.array([p.co for p in key.data])
@@ -687,3 +687,55 @@ def test_help_and_tooltips_show_no_docstring_markup():
             assert not markup.search(prop.description), (idname, prop.identifier)
     for prop in bpy.types.Object.bl_rna.properties["muslin"].fixed_type.properties:
         assert not markup.search(prop.description), prop.identifier
+
+
+# --- Drape with progress, cancel and a rest criterion (issue 14, item 8) -------------------------
+
+def drape_scene():
+    configure_scene(1)
+    body = sphere_body(0.15)
+    make_collider(body)
+    cloth = sheet("Cloth", 0.17, size=0.4, subdivisions=6)
+    make_cloth(cloth)
+    return cloth
+
+
+def test_drape_steps_frame_by_frame_stops_at_rest_and_cancel_changes_nothing():
+    """What the modal Drape does per timer event (DrapeJob.step) and on Esc (cancel)."""
+    cloth = drape_scene()
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        job = baking().prepare_drape(bpy.context, rest_speed_m_s=0.05, max_frames=120)
+    assert [job.step().frame for _ in range(3)] == [1, 2, 3]
+    job.cancel()                                                        # Esc
+    assert cloth.data.shape_keys is None                                # nothing changed
+
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        job = baking().prepare_drape(bpy.context, rest_speed_m_s=0.05, max_frames=120)
+    progress = []
+    while (p := job.step()) is not None:
+        progress.append(p)
+    assert [p.frame for p in progress] == list(range(1, len(progress) + 1)) and len(progress) < 120
+    assert progress[-1].at_rest and not any(p.at_rest for p in progress[:-1])
+    result = job.finish()
+    assert result.settled and result.max_speed_m_s < 0.05 and result.frames == len(progress)
+    key = cloth.data.shape_keys.key_blocks["Muslin Drape"]
+    np.testing.assert_allclose(np.array([p.co for p in key.data]),
+                               result.positions[0], atol=1e-6)          # the rest state, in object space
+
+
+def test_muslin_drape_cli_drapes_with_a_progress_bar_and_saves(tmp_path):
+    drape_scene()
+    blend = tmp_path / "drape.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    proc = subprocess.run([sys.executable, "-m", "muslin", "drape", str(blend), "--rest-speed", "0.05",
+                           "--max-frames", "120"], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "Cloth at rest after" in proc.stdout and f"saved {blend}" in proc.stdout
+    frames = int(proc.stdout.split("at rest after ")[1].split()[0])
+    assert f"frames {frames}/120 " in proc.stderr and "at rest" in proc.stderr  # the bar's last line
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    cloth = bpy.data.objects["Cloth"]
+    draped = np.array([p.co for p in cloth.data.shape_keys.key_blocks["Muslin Drape"].data])
+    basis = np.array([v.co for v in cloth.data.vertices])
+    assert draped[:, 2].min() < basis[:, 2].min() - 0.05                # the corners hang down

@@ -508,14 +508,59 @@ def failure_message(job: BakeJob, exc: Exception) -> str:
 # Drape
 
 
-def drape(context, names: Sequence[str] | None = None, *, energy_threshold: float | None = None,
-          max_frames: int | None = None):
-    """Settle the cloths at the current frame; store the result as the shape key 'Muslin Drape'.
+class DrapeJob:
+    """A prepared drape: ``step()`` one frame at a time (the modal operator) or ``run()`` to rest;
+    ``finish()`` writes the shape keys. Nothing in Blender changes before ``finish()``, so a
+    cancelled (or failed) drape leaves the objects as they were."""
 
-    Returns (cloth objects, DrapeResult). Shape keys are written only after the simulation succeeded.
-    """
+    def __init__(self, cloth_objects, drape, scene_bake):
+        self.cloth_objects = cloth_objects
+        self.drape = drape
+        self._frames = drape.frames()
+        self._scene_bake = scene_bake
+        self.done = False
+
+    def step(self):
+        """Simulate the next frame: its DrapeProgress, or None when at rest or at Max Frames.
+        Raises UserError when the simulation fails."""
+        import muslin
+
+        try:
+            return next(self._frames)
+        except StopIteration:
+            self.done = True
+            return None
+        except (muslin.SimulationError, ValueError) as exc:
+            self.done = True
+            raise UserError(f"Muslin: the drape failed ({exc}); nothing was changed. Try more Substeps") from exc
+
+    def run(self, on_frame=None):
+        """Drape to rest (or Max Frames, or until ``on_frame(progress)`` returns False)."""
+        while (progress := self.step()) is not None:
+            if on_frame is not None and on_frame(progress) is False:
+                break
+        return self.finish()
+
+    def cancel(self) -> None:
+        self._frames.close()
+        self.done = True
+
+    def finish(self):
+        """Store the shape key 'Muslin Drape' on every cloth; returns the DrapeResult."""
+        self._frames.close()
+        result = self.drape.result()
+        for obj, local in zip(self.cloth_objects, result.positions):
+            bpy_io.write_shape_key(obj, DRAPE_SHAPE_KEY, local)
+        return result
+
+
+def prepare_drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s: float | None = None,
+                  max_frames: int | None = None, scene=None) -> DrapeJob:
+    """Read the cloths and colliders at the current frame into a :class:`DrapeJob` (raises UserError)."""
     muslin, mapping, scene_bake = _engine()
-    scene = context.scene
+    scene = scene or context.scene
+    if scene != context.scene:
+        context = _SceneContext(scene)
     cloth_objects = bake_objects(context, names)
     for obj in cloth_objects:
         if (error := object_error(obj)) is not None:
@@ -525,25 +570,31 @@ def drape(context, names: Sequence[str] | None = None, *, energy_threshold: floa
     settings = bake_settings(scene, owner, scene_bake)
     unit_scale = bpy_io.scene_unit_scale(scene)
     frame = scene.frame_current
+    view_layer = bpy_io.view_layer_of(scene)
     with bpy_io.cache_modifiers_muted(cloth_objects):
         bpy_io.set_frame(scene, frame)
-        depsgraph = context.evaluated_depsgraph_get()
+        depsgraph = bpy_io.evaluated_depsgraph(scene, view_layer)
         specs = [_read_cloth(o, depsgraph, unit_scale, mapping, scene_bake, muslin, "") for o in cloth_objects]
         colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
     _check_start_intersections(specs, colliders, scene_bake)
-    scene_frame = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake)(frame)
-    kwargs = {}
-    if energy_threshold is not None:
-        kwargs["energy_threshold"] = energy_threshold
-    if max_frames is not None:
-        kwargs["max_frames"] = max_frames
+    scene_frame = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake,
+                              view_layer)(frame)
+    kwargs = {} if max_frames is None else {"max_frames": max_frames}
     try:
-        result = scene_bake.drape(specs, colliders, scene_frame, settings, **kwargs)
-    except (muslin.SimulationError, ValueError) as exc:
-        raise UserError(f"Muslin: the drape failed ({exc}); nothing was changed. Try more Substeps") from exc
-    for obj, local in zip(cloth_objects, result.positions):
-        bpy_io.write_shape_key(obj, DRAPE_SHAPE_KEY, local)
-    return cloth_objects, result
+        job = scene_bake.Drape(specs, colliders, scene_frame, settings, rest_speed_m_s=rest_speed_m_s, **kwargs)
+    except ValueError as exc:
+        raise UserError(f"Muslin: cannot drape: {exc}") from exc
+    return DrapeJob(cloth_objects, job, scene_bake)
+
+
+def drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s: float | None = None,
+          max_frames: int | None = None):
+    """Settle the cloths at the current frame; store the result as the shape key 'Muslin Drape'.
+
+    Returns (cloth objects, DrapeResult). Shape keys are written only after the simulation succeeded.
+    """
+    job = prepare_drape(context, names, rest_speed_m_s=rest_speed_m_s, max_frames=max_frames)
+    return job.cloth_objects, job.run()
 
 
 def deforming_modifiers(obj) -> list[str]:

@@ -151,3 +151,56 @@ def _bake_scene(args, scene) -> tuple[int, bool]:
     if job.last_frame is not None:
         print(f"muslin bake: {job.summary}")
     return status, job.last_frame is not None
+
+
+def run_drape(args: argparse.Namespace) -> int:
+    """``muslin drape FILE.blend``: the add-on's Drape, with a progress bar; saves unless --no-save."""
+    from muslin.progress import ProgressBar
+
+    path = os.path.abspath(args.blend)
+    if not os.path.isfile(path):
+        print(f"muslin drape: no such file: {path}", file=sys.stderr)
+        return 2
+    load_addon()
+    from muslin.blender import baking, bpy_io
+
+    bpy.ops.wm.open_mainfile(filepath=path)
+    with sigterm_as_interrupt():
+        try:
+            (scene,) = _scenes(args)
+            if args.frame is not None:
+                bpy_io.set_frame(scene, args.frame)
+            job = baking.prepare_drape(bpy.context, args.objects, rest_speed_m_s=args.rest_speed,
+                                       max_frames=args.max_frames, scene=scene)
+        except baking.UserError as exc:
+            print(f"muslin drape: {exc}", file=sys.stderr)
+            return 1
+        drape = job.drape
+        names = ", ".join(o.name for o in job.cloth_objects)
+        print(f"muslin drape: {names} at frame {scene.frame_current}, until no vertex moves faster than "
+              f"{drape.rest_speed_m_s:g} m/s (at most {drape.max_frames} frames)", flush=True)
+        bar = ProgressBar(total=drape.max_frames, label="frames")
+        try:
+            result = job.run(on_frame=lambda p: bar.update(p.frame))
+        except baking.UserError as exc:
+            bar.finish("failed")
+            print(f"muslin drape: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as exc:
+            terminated = isinstance(exc, Terminated)
+            bar.finish("terminated" if terminated else "interrupted")
+            print(f"muslin drape: {'terminated (SIGTERM)' if terminated else 'interrupted'}; nothing was changed",
+                  file=sys.stderr)
+            return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+        bar.finish("at rest" if result.settled else "not at rest")
+        if result.settled:
+            print(f"muslin drape: {names} at rest after {result.frames} frames (fastest vertex "
+                  f"{result.max_speed_m_s:.4f} m/s); shape key '{baking.DRAPE_SHAPE_KEY}'")
+        else:
+            print(f"muslin drape: warning: not at rest after {result.frames} frames (fastest vertex "
+                  f"{result.max_speed_m_s:.4f} m/s); raise --max-frames; the shape so far is in "
+                  f"'{baking.DRAPE_SHAPE_KEY}'", file=sys.stderr)
+        if not args.no_save:
+            bpy.ops.wm.save_mainfile()
+            print(f"muslin drape: saved {path}")
+    return 0

@@ -303,37 +303,112 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
         return {"FINISHED"} if baked else {"CANCELLED"}
 
 
+def _drape_default(name: str, fallback):
+    """A drape default from the engine (muslin.scene_bake), so it is stated once."""
+    try:
+        from muslin import scene_bake
+    except ImportError:
+        return fallback
+    return getattr(scene_bake, name)
+
+
 class MUSLIN_OT_drape(_ObjectOperator, Operator):
     bl_idname = "muslin.drape"
     bl_label = "Drape"
-    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame; the result "
-                      "is stored as the shape key 'Muslin Drape'")
+    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
+                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
+                      "Esc cancels and changes nothing")
     bl_options = {"REGISTER", "UNDO"}
 
-    energy_threshold: FloatProperty(name="Rest Energy (J/kg)", description="Stop when the kinetic energy per "
-                                    "kilogram of cloth is below this", default=1e-4, min=0.0, precision=6)
+    rest_speed_m_s: FloatProperty(name="Rest Speed (m/s)", description="At rest when the fastest vertex moves "
+                                  "slower than this at the end of a frame",
+                                  default=_drape_default("DRAPE_REST_SPEED_M_S", 0.01), min=1e-6, max=10.0,
+                                  precision=4)
     max_frames: IntProperty(name="Max Frames", description="Stop after this many frames even if not at rest",
-                            default=240, min=1, max=10000)
+                            default=_drape_default("DRAPE_MAX_FRAMES", 240), min=1, max=10000)
+
+    _job = None
+    _timer = None
 
     poll = classmethod(_scene_poll)
 
-    def execute(self, context):
+    def _prepare(self, context):
         from . import baking
 
-        try:
-            objects, result = baking.drape(context, energy_threshold=self.energy_threshold,
-                                           max_frames=self.max_frames)
-        except Exception as exc:
-            return _report_error(self, exc, "the drape")
-        names = ", ".join(f"'{o.name}'" for o in objects)
-        state = "at rest" if result.settled else f"not yet at rest (raise Max Frames above {self.max_frames})"
+        return baking.prepare_drape(context, rest_speed_m_s=self.rest_speed_m_s, max_frames=self.max_frames)
+
+    def _report_result(self, job, result) -> None:
+        from . import baking
+
+        names = ", ".join(f"'{o.name}'" for o in job.cloth_objects)
+        state = ("at rest" if result.settled else
+                 f"not yet at rest: fastest vertex {100 * result.max_speed_m_s:.2f} cm/s (raise Max Frames above "
+                 f"{self.max_frames})")
         self.report({"INFO" if result.settled else "WARNING"},
                     f"Muslin: draped {names} in {result.frames} frames, {state}; shape key '{baking.DRAPE_SHAPE_KEY}'")
-        for obj in objects:
+        for obj in job.cloth_objects:
             if modifiers := baking.deforming_modifiers(obj):
                 self.report({"WARNING"}, f"Muslin: '{obj.name}' has modifiers ({', '.join(modifiers)}) that deform "
                                          f"the draped shape key again; drape it in its rest pose, or apply them first")
+
+    # Background mode and scripts: blocking.
+    def execute(self, context):
+        try:
+            job = self._prepare(context)
+            result = job.run()
+        except Exception as exc:
+            return _report_error(self, exc, "the drape")
+        self._report_result(job, result)
         return {"FINISHED"}
+
+    # The UI: one frame per timer event, progress in the status bar, Esc cancels (nothing changes).
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self._prepare(context)
+        except Exception as exc:
+            return _report_error(self, exc, "the drape")
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, self.max_frames)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end(context)
+            self.report({"INFO"}, "Muslin: drape cancelled; nothing was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            progress = self._job.step()
+        except Exception as exc:
+            self._end(context)
+            return _report_error(self, exc, "the drape")
+        if progress is None:
+            self._end(context)
+            try:
+                result = self._job.finish()
+            except Exception as exc:
+                return _report_error(self, exc, "the drape")
+            self._report_result(self._job, result)
+            return {"FINISHED"}
+        context.window_manager.progress_update(progress.frame)
+        context.workspace.status_text_set(
+            f"Muslin: draping, frame {progress.frame} of at most {progress.max_frames}, fastest vertex "
+            f"{100 * progress.max_speed_m_s:.2f} cm/s (at rest below {100 * progress.rest_speed_m_s:.2f}); Esc cancels")
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context) -> None:
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        context.workspace.status_text_set(None)
 
 
 class MUSLIN_OT_export(Operator):
