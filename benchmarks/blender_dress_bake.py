@@ -61,7 +61,7 @@ def main() -> int:
     collider.muslin.collider_contact_distance_m, collider.muslin.collider_friction = 0.005, 0.5
     s = cloth.muslin
     s.enabled, s.material, s.self_collision = True, "cotton", True
-    s.substeps, s.threads, s.quality = args.substeps, args.threads, "STANDARD"
+    scene.muslin.substeps, scene.muslin.threads, scene.muslin.quality = args.substeps, args.threads, "STANDARD"
     bpy.ops.wm.save_as_mainfile(filepath=str(out / "dress.blend"))
     cloth = bpy.data.objects["Dress"]
     print(f"dress {len(garment['vertices'])} vertices on mannequin {len(body['vertices'])} vertices; "

@@ -50,7 +50,8 @@ def configure(obj, frame_start=1, frame_end=10, pin_group="pin"):
     with bpy.context.temp_override(active_object=obj, object=obj):
         assert bpy.ops.muslin.enable() == {"FINISHED"}
     s = obj.muslin
-    s.material, s.pin_group, s.substeps, s.threads = "cotton", pin_group, SUBSTEPS, 1
+    s.material, s.pin_group = "cotton", pin_group
+    scene.muslin.substeps, scene.muslin.threads = SUBSTEPS, 1
 
 
 def run(op, obj, **kwargs):
@@ -95,8 +96,12 @@ def test_register_adds_operators_panel_and_properties():
     props = bpy.types.Object.bl_rna.properties["muslin"].fixed_type.properties
     presets = [item.identifier for item in props["material"].enum_items]
     assert presets == muslin.material_presets() and props["material"].default == "cotton"
-    for name in ("enabled", "pin_group", "frame_rate", "substeps", "quality", "cache_path", "is_baked"):
+    for name in ("enabled", "pin_group", "cache_path", "is_baked"):
         assert name in props, name
+    scene_props = bpy.types.Scene.bl_rna.properties["muslin"].fixed_type.properties
+    for name in ("use_scene_frame_rate", "frame_rate", "substeps", "quality", "threads"):
+        assert name in scene_props and name not in props, name        # one simulator per scene
+    assert bpy.types.MUSLIN_PT_scene.bl_context == "scene"
 
 
 def test_unregister_then_register_again(addon):

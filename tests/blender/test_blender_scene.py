@@ -92,8 +92,9 @@ def configure_scene(frame_end, substeps=6):
 
 def make_cloth(obj, pin_group="", substeps=6):
     assert run(bpy.ops.muslin.enable, obj) == {"FINISHED"}
-    s = obj.muslin
-    s.pin_group, s.substeps, s.threads, s.quality = pin_group, substeps, 1, "DRAFT"
+    obj.muslin.pin_group = pin_group
+    solver = bpy.context.scene.muslin
+    solver.substeps, solver.threads, solver.quality = substeps, 1, "DRAFT"
 
 
 def make_collider(obj, thickness=0.005, friction=0.3):
@@ -518,7 +519,8 @@ def two_scene_file(tmp_path):
     other = bpy.data.objects.new("AltCloth", mesh)
     alt.collection.objects.link(other)
     other.location = (0.0, 0.0, 1.0)
-    other.muslin.enabled, other.muslin.threads, other.muslin.substeps, other.muslin.quality = True, 1, 4, "DRAFT"
+    other.muslin.enabled = True
+    alt.muslin.threads, alt.muslin.substeps, alt.muslin.quality = 1, 4, "DRAFT"
     blend = tmp_path / "shot.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     return blend
@@ -604,7 +606,7 @@ def test_muslin_bake_on_sigterm_keeps_the_frames_saves_and_exits_non_zero(tmp_pa
     import time
 
     cloth = small_scene(400)
-    cloth.muslin.substeps = 20
+    bpy.context.scene.muslin.substeps = 20
     blend = tmp_path / "farm.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     cache = tmp_path / "muslin" / "farm" / "Scene" / "Cloth.pc2"
@@ -739,3 +741,26 @@ def test_muslin_drape_cli_drapes_with_a_progress_bar_and_saves(tmp_path):
     draped = np.array([p.co for p in cloth.data.shape_keys.key_blocks["Muslin Drape"].data])
     basis = np.array([v.co for v in cloth.data.vertices])
     assert draped[:, 2].min() < basis[:, 2].min() - 0.05                # the corners hang down
+
+
+# --- scene-level solver settings (issue 14, item 5's last part) ----------------------------------
+
+def test_solver_settings_are_the_scenes_whichever_cloth_is_active():
+    from tests.helpers.blender_panel import draw_panel
+
+    configure_scene(2)
+    a, b = sheet("A", 0.2, size=0.3, subdivisions=3), sheet("B", 0.5, size=0.3, subdivisions=3)
+    for cloth in (a, b):
+        make_cloth(cloth)
+    solver = bpy.context.scene.muslin
+    solver.substeps, solver.quality = 3, "HIGH"
+    for active in (a, b, None):
+        with bpy.context.temp_override(active_object=active, object=active):
+            job = baking().prepare_bake(bpy.context)
+        settings = job.bake.settings
+        assert (settings.substeps, settings.quality, settings.threads) == (3, "HIGH", 1), active
+        job.bake.frames().close()
+    drawn = draw_panel(a, "MUSLIN_PT_scene")
+    assert {("prop", n) for n in ("substeps", "quality", "threads", "frame_rate")} <= set(drawn)
+    assert drawn.count(("operator", "muslin.bake")) == 2                      # Bake Scene, Bake All Scenes
+    assert ("prop", "substeps") not in draw_panel(a)                          # not in the cloth's panel

@@ -86,14 +86,15 @@ def bake_objects(context, names: Sequence[str] | None = None, include_active: bo
 
 
 def settings_object(cloths: Sequence[bpy.types.Object], active) -> bpy.types.Object:
-    """Whose timing and solver settings the (single) scene simulator uses: the active cloth, else the first."""
+    """Whose material is the bake's default (each cloth has its own): the active cloth, else the first."""
     return active if active in cloths else cloths[0]
 
 
 def bake_settings(scene, obj, scene_bake):
-    s = obj.muslin
+    """The simulator's settings: the scene's (Scene > Muslin); ``obj`` gives the default material."""
+    s = scene.muslin
     return scene_bake.BakeSettings(
-        material=s.material,
+        material=obj.muslin.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
         substeps=s.substeps, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads)
 

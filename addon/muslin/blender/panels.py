@@ -66,14 +66,9 @@ class MUSLIN_PT_cloth(Panel):
         sub.prop(settings, "pin_threshold")
         sub.prop(settings, "pin_strength")
 
-        col = layout.column(heading="Timing")
-        col.prop(settings, "use_scene_frame_rate")
-        sub = col.column()
-        sub.active = not settings.use_scene_frame_rate
-        sub.prop(settings, "frame_rate")
-        col.prop(settings, "substeps")
-        col.prop(settings, "quality")
-        col.prop(settings, "threads")
+        solver = context.scene.muslin
+        layout.label(text=f"Solver: {solver.substeps} substeps, {solver.quality.title()} "
+                          "(Scene Properties > Muslin)", icon="SCENE_DATA")
         col = layout.column()
         col.prop(settings, "cache_path", **_PLACEHOLDER)
 
@@ -99,7 +94,38 @@ class MUSLIN_PT_cloth(Panel):
             layout.operator("muslin.export", icon="EXPORT")
 
 
-classes = (MUSLIN_PT_cloth,)
+class MUSLIN_PT_scene(Panel):
+    """The scene's solver settings, shared by all its cloths (one simulator per scene)."""
+
+    bl_idname = "MUSLIN_PT_scene"
+    bl_label = "Muslin"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "scene"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.muslin
+        col = layout.column(heading="Timing")
+        col.prop(settings, "use_scene_frame_rate")
+        sub = col.column()
+        sub.active = not settings.use_scene_frame_rate
+        sub.prop(settings, "frame_rate")
+        col.prop(settings, "substeps")
+        col.prop(settings, "quality")
+        col.prop(settings, "threads")
+        row = layout.row(align=True)
+        row.operator("muslin.bake", text="Bake Scene", icon="PHYSICS")
+        row.operator("muslin.bake", text="Bake All Scenes", icon="SCENE_DATA").all_scenes = True
+
+
+classes = (MUSLIN_PT_cloth, MUSLIN_PT_scene)
 
 
 def register() -> None:

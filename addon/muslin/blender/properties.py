@@ -1,4 +1,5 @@
-"""Per-object Muslin settings: ``Object.muslin``."""
+"""Muslin settings: per object (``Object.muslin``: cloth or collider, material, pins, cache) and per
+scene (``Scene.muslin``: the solver settings of the scene's one simulator)."""
 
 from __future__ import annotations
 
@@ -115,19 +116,6 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         description="Minimum weight in the pin group for a vertex to be pinned",
         default=0.5, min=0.001, max=1.0, subtype="FACTOR",
     )
-    use_scene_frame_rate: BoolProperty(
-        name="Scene Frame Rate", description="Simulate at the scene's frame rate", default=True)
-    frame_rate: FloatProperty(
-        name="Frame Rate", description="Simulated frames per second when not using the scene's frame rate",
-        default=24.0, min=1.0, max=1000.0, unit="NONE",
-    )
-    substeps: IntProperty(
-        name="Substeps", description="Simulation steps per frame (more: stabler, slower)",
-        default=10, min=1, max=1000,
-    )
-    quality: EnumProperty(name="Quality", description="Linear solver accuracy", items=QUALITY_ITEMS,
-                          default="STANDARD")
-    threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
     cache_path: StringProperty(
         name="Cache Path",
         description="PC2 file to bake to (empty: //muslin/<blend>/<scene>/<object>.pc2 next to the saved "
@@ -143,16 +131,37 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     baked_frame_end: IntProperty(name="Baked End", default=0)
 
 
-classes = (MuslinObjectSettings,)
+class MuslinSceneSettings(bpy.types.PropertyGroup):
+    """The scene's solver settings: every cloth of a scene bakes in one simulator, so timing and
+    accuracy belong to the scene (Properties > Scene > Muslin), not to whichever cloth is active."""
+
+    use_scene_frame_rate: BoolProperty(
+        name="Scene Frame Rate", description="Simulate at the scene's frame rate", default=True)
+    frame_rate: FloatProperty(
+        name="Frame Rate", description="Simulated frames per second when not using the scene's frame rate",
+        default=24.0, min=1.0, max=1000.0, unit="NONE",
+    )
+    substeps: IntProperty(
+        name="Substeps", description="Simulation steps per frame (more: stabler, slower)",
+        default=10, min=1, max=1000,
+    )
+    quality: EnumProperty(name="Quality", description="Linear solver accuracy", items=QUALITY_ITEMS,
+                          default="STANDARD")
+    threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
+
+
+classes = (MuslinObjectSettings, MuslinSceneSettings)
 
 
 def register() -> None:
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Object.muslin = PointerProperty(type=MuslinObjectSettings, name="Muslin")
+    bpy.types.Scene.muslin = PointerProperty(type=MuslinSceneSettings, name="Muslin")
 
 
 def unregister() -> None:
+    del bpy.types.Scene.muslin
     del bpy.types.Object.muslin
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)
