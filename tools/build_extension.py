@@ -195,7 +195,10 @@ def _bpy_extension_tool() -> str | None:
     return None
 
 
-def build_zip(stage: str, output_dir: str, blender: str | None) -> None:
+def build_zip(stage: str, output_dir: str, blender: str | None, use_blender: bool = True) -> None:
+    if not use_blender:
+        write_zip(stage, output_dir)
+        return
     blender = blender or shutil.which("blender")
     if blender:
         _run([blender, "--factory-startup", "--command", "extension", "build",
@@ -262,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-repair", action="store_true",
                         help="keep the local linux wheel instead of auditwheel-repairing it into a manylinux one")
     parser.add_argument("--blender", help="Blender executable used to build the zip")
+    parser.add_argument("--no-blender", action="store_true",
+                        help="write the zip directly instead of with Blender's extension builder")
     parser.add_argument("--output-dir", default=os.path.join(REPO_ROOT, "dist"), help="where the .zip goes")
     args = parser.parse_args(argv)
 
@@ -295,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
             manifest = f.read()
         with open(manifest_path, "w", encoding="utf-8") as f:
             f.write(staged_manifest(manifest, [os.path.basename(w) for w in wheels]))
-        build_zip(stage, os.path.abspath(args.output_dir), args.blender)
+        build_zip(stage, os.path.abspath(args.output_dir), args.blender, use_blender=not args.no_blender)
     for path in sorted(glob.glob(os.path.join(args.output_dir, "muslin-*.zip"))):
         with zipfile.ZipFile(path) as z:
             print(f"built {path} ({len(z.namelist())} files)")

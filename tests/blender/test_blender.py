@@ -287,11 +287,13 @@ def test_poll_without_an_active_object():
 
 # --- the packaged extension ----------------------------------------------------------------------
 
-def test_extension_package_installs_and_bakes(tmp_path):
-    """build_extension.py's zip installs with Blender's extension installer and its bake runs."""
+@pytest.mark.parametrize("builder", [[], ["--no-blender"]], ids=["blender_builder", "direct_zip"])
+def test_extension_package_installs_and_bakes(tmp_path, builder):
+    """build_extension.py's zip (Blender's builder, or written directly where there is no Blender)
+    installs with Blender's extension installer and its bake runs."""
     out = tmp_path / "dist"
-    subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--no-wheels", "--output-dir", str(out)],
-                   check=True, capture_output=True, text=True)
+    subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--no-wheels", "--output-dir", str(out),
+                    *builder], check=True, capture_output=True, text=True)
     (package,) = out.glob("muslin-*.zip")
     script = textwrap.dedent(f"""
         import json, bpy
@@ -301,6 +303,7 @@ def test_extension_package_installs_and_bakes(tmp_path):
         ob = bpy.context.active_object
         bpy.context.scene.frame_end = 3
         ob.muslin.cache_path = {str(tmp_path / "c.pc2")!r}
+        bpy.context.scene.muslin.threads = 1
         with bpy.context.temp_override(active_object=ob, object=ob):
             result = bpy.ops.muslin.bake()
         print(json.dumps({{"addons": list(bpy.context.preferences.addons.keys()), "result": list(result)}}))
