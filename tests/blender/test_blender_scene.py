@@ -764,3 +764,24 @@ def test_solver_settings_are_the_scenes_whichever_cloth_is_active():
     assert {("prop", n) for n in ("substeps", "quality", "threads", "frame_rate")} <= set(drawn)
     assert drawn.count(("operator", "muslin.bake")) == 2                      # Bake Scene, Bake All Scenes
     assert ("prop", "substeps") not in draw_panel(a)                          # not in the cloth's panel
+
+
+def test_scene_air_drag_reaches_the_bake():
+    """Without drag a free, unstretched sheet falls as implicit Euler's exact free fall,
+    g dt^2 n (n + 1) / 2 after n steps; drag from Scene > Muslin slows it."""
+    frames, substeps = 6, 4
+    configure_scene(frames)
+    cloth = sheet("Sheet", 1.0, size=0.3, subdivisions=3)
+    make_cloth(cloth, substeps=substeps)
+    bpy.context.scene.muslin.quality = "HIGH"
+    drops = {}
+    for drag in (0.0, 5.0):
+        bpy.context.scene.muslin.air_drag = drag
+        cloth.muslin.cache_path = str(bpy.path.abspath(f"//d{drag}.pc2") if bpy.data.filepath else
+                                      os.path.join(bm.temporary_cache_root(), f"d{drag}.pc2"))
+        assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+        cached, _ = read_pc2(cloth.muslin.cache_path)
+        drops[drag] = cached[0, :, 2].mean() - cached[-1, :, 2].mean()
+    n, dt = (frames - 1) * substeps, 1.0 / (24 * substeps)
+    assert drops[0.0] == pytest.approx(9.81 * dt * dt * n * (n + 1) / 2, rel=1e-4)
+    assert drops[5.0] < 0.97 * drops[0.0]

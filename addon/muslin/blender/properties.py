@@ -148,6 +148,9 @@ class MuslinSceneSettings(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", description="Linear solver accuracy", items=QUALITY_ITEMS,
                           default="STANDARD")
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
+    air_drag: FloatProperty(
+        name="Air Drag (N·s/m³)", description="Linear air drag: force per cloth area per speed through still air",
+        default=_engine_default(lambda s: s.default_setting("air_drag")), min=0.0, max=1000.0, precision=3)
 
 
 classes = (MuslinObjectSettings, MuslinSceneSettings)
