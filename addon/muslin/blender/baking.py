@@ -515,11 +515,10 @@ class DrapeJob:
     ``finish()`` writes the shape keys. Nothing in Blender changes before ``finish()``, so a
     cancelled (or failed) drape leaves the objects as they were."""
 
-    def __init__(self, cloth_objects, drape, scene_bake):
+    def __init__(self, cloth_objects, drape):
         self.cloth_objects = cloth_objects
         self.drape = drape
         self._frames = drape.frames()
-        self._scene_bake = scene_bake
         self.done = False
 
     def step(self):
@@ -586,7 +585,7 @@ def prepare_drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s
         job = scene_bake.Drape(specs, colliders, scene_frame, settings, rest_speed_m_s=rest_speed_m_s, **kwargs)
     except ValueError as exc:
         raise UserError(f"Muslin: cannot drape: {exc}") from exc
-    return DrapeJob(cloth_objects, job, scene_bake)
+    return DrapeJob(cloth_objects, job)
 
 
 def drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s: float | None = None,
