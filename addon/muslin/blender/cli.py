@@ -105,9 +105,11 @@ def run(args: argparse.Namespace) -> int:
             status = 1
         except KeyboardInterrupt as exc:  # between scenes
             status = EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
-        if kept and not args.no_save:
-            bpy.ops.wm.save_mainfile()
-            print(f"muslin bake: saved {path}")
+    # Saved with SIGTERM's default action back: Blender writes the .blend to a temporary file and
+    # renames it, so a second SIGTERM during the save cannot leave half a file.
+    if kept and not args.no_save:
+        bpy.ops.wm.save_mainfile()
+        print(f"muslin bake: saved {path}")
     return status
 
 
@@ -200,7 +202,7 @@ def run_drape(args: argparse.Namespace) -> int:
             print(f"muslin drape: warning: not at rest after {result.frames} frames (fastest vertex "
                   f"{result.max_speed_m_s:.4f} m/s); raise --max-frames; the shape so far is in "
                   f"'{baking.DRAPE_SHAPE_KEY}'", file=sys.stderr)
-        if not args.no_save:
-            bpy.ops.wm.save_mainfile()
-            print(f"muslin drape: saved {path}")
+    if not args.no_save:
+        bpy.ops.wm.save_mainfile()
+        print(f"muslin drape: saved {path}")
     return 0
