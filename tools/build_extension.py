@@ -17,8 +17,8 @@ What it does:
      installed build requirements instead, as the editable development install does). On Linux,
      where ``auditwheel`` is installed, the wheel is repaired into a ``manylinux`` one that bundles
      libmetis, libGKlib and libgomp (the tag is the oldest glibc this machine's build allows:
-     manylinux_2_34 on the build machine); without auditwheel it keeps the ``linux_x86_64`` tag and
-     runs on machines like this one only;
+     manylinux_2_34 on the build machine; a ``--wheel`` with a local ``linux_*`` tag is repaired
+     too); without auditwheel it keeps the ``linux_x86_64`` tag and runs on machines like this one only;
    - the engine's compiled runtime dependencies, cmeel-metis and cmeel-gklib (the shared METIS
      libraries the module finds through its RPATH), fetched with ``pip download`` unless
      ``--no-deps`` or the wheel was repaired (it bundles them);
@@ -173,8 +173,10 @@ def repair_wheel(wheel: str, out_dir: str, python: str, library_dir: str) -> str
         return None
     repaired_dir = os.path.join(out_dir, "repaired")
     os.makedirs(repaired_dir, exist_ok=True)
+    # patchelf (a pip package) lives beside `python`, which need not be on PATH (a venv not activated)
     env = dict(os.environ, LD_LIBRARY_PATH=os.pathsep.join(
-        p for p in (library_dir, os.environ.get("LD_LIBRARY_PATH", "")) if p))
+        p for p in (library_dir, os.environ.get("LD_LIBRARY_PATH", "")) if p),
+        PATH=os.pathsep.join((os.path.dirname(os.path.abspath(python)), os.environ.get("PATH", ""))))
     print("+", python, "-m auditwheel repair -w", repaired_dir, wheel, flush=True)
     proc = subprocess.run([python, "-m", "auditwheel", "repair", "-w", repaired_dir, wheel], env=env,
                           capture_output=True, text=True)
@@ -280,11 +282,11 @@ def main(argv: list[str] | None = None) -> int:
             download = os.path.join(tmp, "download")
             os.makedirs(download)
             # A wheel built here is kept in the output folder, for reuse with --wheel.
-            built = not args.wheel
             wheels = [os.path.abspath(w) for w in args.wheel] or [
                 build_muslin_wheel(args.output_dir, args.python, isolated=not args.no_build_isolation)]
             dependencies = [] if args.no_deps else download_runtime_dependencies(download, args.python, wheels[0])
-            if built and sys.platform.startswith("linux") and not args.no_repair:
+            local = (_WHEEL_NAME.match(os.path.basename(wheels[0])) or {"plat": ""})["plat"].startswith("linux_")
+            if local and sys.platform.startswith("linux") and not args.no_repair:
                 repaired = repair_wheel(wheels[0], args.output_dir, args.python,
                                         _runtime_library_dir(dependencies, os.path.join(tmp, "runtime")))
                 if repaired is not None:  # it bundles METIS and GKlib
