@@ -314,3 +314,34 @@ def test_extension_package_installs_and_bakes(tmp_path, builder):
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert "bl_ext.user_default.muslin" in report["addons"] and report["result"] == ["FINISHED"]
     assert read_pc2(tmp_path / "c.pc2")[0].shape == (3, 16, 3)
+
+
+def _build_extension_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("build_extension", REPO_ROOT / "tools" / "build_extension.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_extension_build_without_its_build_requirements_says_what_to_install(tmp_path):
+    """A Python without scikit-build-core (a fresh venv) and --no-build-isolation: a message naming
+    the missing packages and the pip command, not pip's raw ModuleNotFoundError."""
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp_path / "venv")], check=True)
+    fresh = tmp_path / "venv" / "bin" / "python"
+    proc = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--python", str(fresh),
+                           "--no-build-isolation", "--output-dir", str(tmp_path / "dist")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr and "ModuleNotFoundError" not in proc.stderr
+    assert "lacks the build requirements scikit-build-core, pybind11, cmeel-eigen cmeel-metis" in proc.stderr
+    assert f"{fresh} -m pip install scikit-build-core pybind11 cmeel-eigen cmeel-metis" in proc.stderr
+    assert "drop --no-build-isolation" in proc.stderr
+
+
+def test_a_manylinux_wheel_makes_a_linux_x64_extension():
+    tool = _build_extension_module()
+    assert tool.blender_platforms("muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl") == {"linux-x64"}
+    manifest = tool.staged_manifest('id = "muslin"\n\n[permissions]\nfiles = "x"\n',
+                                    ["muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl"])
+    assert 'platforms = ["linux-x64"]' in manifest.split("[permissions]")[0]
