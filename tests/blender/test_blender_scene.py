@@ -597,6 +597,8 @@ def test_reopening_a_file_after_a_crashed_bake_offers_resume(tmp_path):
     assert s.is_baked and (s.baked_frame_start, s.baked_frame_end) == (1, 3)
     assert cloth.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Cloth.pc2"
     assert draw_panel(cloth).count(("operator", "muslin.bake")) == 2    # Bake and Resume
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot_v2.blend"))   # a new name: the bake stays put
+    cloth = bpy.data.objects["Cloth"]
     assert run(bpy.ops.muslin.bake, cloth, resume=True) == {"FINISHED"}
     np.testing.assert_array_equal(read_pc2(tmp_path / "muslin" / "shot" / "Scene" / "Cloth.pc2")[0], full)
 

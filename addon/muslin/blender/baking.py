@@ -118,10 +118,16 @@ def default_cache_path(obj, scene, mapping=None) -> str:
                                       session=str(os.getpid()))
 
 
-def cache_path_of(obj, mapping, scene) -> tuple[str, str]:
-    """(path as stored, absolute path) of ``obj``'s cache in ``scene``."""
+def cache_path_of(obj, mapping, scene, resume: bool = False) -> tuple[str, str]:
+    """(path as stored, absolute path) of ``obj``'s cache in ``scene``: its Cache Path, else the
+    default; a resume continues the object's own bake where it is (the default path follows the
+    .blend's name, which a Save As changes)."""
     blend = bpy_io.blend_filepath()
-    stored = obj.muslin.cache_path or default_cache_path(obj, scene, mapping)
+    s = obj.muslin
+    if resume and not s.cache_path and s.is_baked and s.baked_filepath:
+        stored = s.baked_filepath
+    else:
+        stored = s.cache_path or default_cache_path(obj, scene, mapping)
     try:
         return stored, mapping.resolve_cache_path(stored, blend)
     except ValueError as exc:
@@ -290,7 +296,7 @@ def _prepare_bake(context, scene, names, resume, frame_start, frame_end, include
         settings = bake_settings(scene, owner, scene_bake)
     except ValueError as exc:
         raise UserError(f"Muslin: cannot bake '{owner.name}': {exc}") from exc
-    paths = [cache_path_of(o, mapping, scene) for o in cloth_objects]
+    paths = [cache_path_of(o, mapping, scene, resume) for o in cloth_objects]
     unit_scale = bpy_io.scene_unit_scale(scene)
     original_frame = scene.frame_current
     view_layer = bpy_io.view_layer_of(scene)
@@ -306,8 +312,9 @@ def _prepare_bake(context, scene, names, resume, frame_start, frame_end, include
     bake_id = uuid.uuid4().hex
     if resume:
         for obj, spec in zip(cloth_objects, specs):
+            own = obj.muslin.baked_id if obj.muslin.is_baked else ""  # the attached bake, else by name
             problem = cache_problem_at(spec.cache_path, spec.mesh.num_vertices, obj.name,
-                                       expected=bake_identity(scene, obj))
+                                       expected=bake_identity(scene, obj, own))
             if problem is not None:
                 raise UserError(problem + "; bake from the start instead of resuming")
         bake_id = _identity_of(specs[0].cache_path).get("bake_id", bake_id)
