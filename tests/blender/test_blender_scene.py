@@ -787,3 +787,87 @@ def test_scene_air_drag_reaches_the_bake():
     n, dt = (frames - 1) * substeps, 1.0 / (24 * substeps)
     assert drops[0.0] == pytest.approx(9.81 * dt * dt * n * (n + 1) / 2, rel=1e-4)
     assert drops[5.0] < 0.97 * drops[0.0]
+
+
+# --- the UI's modal operators, driven by hand (background mode has no event loop) ----------------
+
+class FakeUI:
+    """Stands in for the window manager, workspace and screen a modal operator talks to."""
+
+    def __init__(self):
+        self.status, self.progress, self.timers = [], [], 0
+        self.window_manager, self.workspace, self.screen = self, self, self
+        self.areas = []
+        self.scene = bpy.context.scene
+
+    def progress_update(self, value):
+        self.progress.append(value)
+
+    def progress_end(self):
+        pass
+
+    def event_timer_remove(self, timer):
+        self.timers -= 1
+
+    def status_text_set(self, text):
+        self.status.append(text)
+
+
+def modal_operator(cls_name, **props):
+    """An object that behaves like the operator instance for its modal() and helpers."""
+    cls = getattr(sys.modules["muslin_blender_addon.operators"], cls_name)
+    reports = []
+    fake = type("Op", (), {name: getattr(cls, name) for name in dir(cls)
+                           if callable(getattr(cls, name, None)) and not name.startswith("__")})()
+    for name, value in props.items():
+        setattr(fake, name, value)
+    fake.report = lambda kind, message: reports.append((set(kind).pop(), message))
+    fake._timer = object()
+    return fake, reports
+
+
+def event(kind):
+    return type("Event", (), {"type": kind})()
+
+
+def test_modal_drape_shows_progress_and_esc_changes_nothing():
+    cloth = drape_scene()
+    ui = FakeUI()
+    op, reports = modal_operator("MUSLIN_OT_drape", rest_speed_m_s=0.05, max_frames=120)
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        op._job = op._prepare(bpy.context)
+    assert op.modal(ui, event("TIMER")) == {"RUNNING_MODAL"}
+    assert op.modal(ui, event("MOUSEMOVE")) == {"PASS_THROUGH"}
+    assert "frame 1 of at most 120, fastest vertex" in ui.status[-1] and "Esc cancels" in ui.status[-1]
+    assert op.modal(ui, event("ESC")) == {"CANCELLED"}
+    assert cloth.data.shape_keys is None and ui.status[-1] is None
+    assert reports == [("INFO", "Muslin: drape cancelled; nothing was changed")]
+
+    op, reports = modal_operator("MUSLIN_OT_drape", rest_speed_m_s=0.05, max_frames=120)
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        op._job = op._prepare(bpy.context)
+    while (result := op.modal(ui, event("TIMER"))) == {"RUNNING_MODAL"}:
+        pass
+    assert result == {"FINISHED"} and "Muslin Drape" in cloth.data.shape_keys.key_blocks
+    assert reports[0][0] == "INFO" and "at rest; shape key 'Muslin Drape'" in reports[0][1]
+
+
+def test_modal_bake_of_all_scenes_goes_scene_after_scene(tmp_path):
+    two_scene_file(tmp_path)
+    cloth, other = bpy.data.objects["Cloth"], bpy.data.objects["AltCloth"]
+    ui = FakeUI()
+    op, reports = modal_operator("MUSLIN_OT_bake", resume=False, all_scenes=True)
+    op._baked_any = False
+    with bpy.context.temp_override(active_object=cloth, object=cloth):
+        scenes = op._scenes(bpy.context)
+        assert [s.name for s in scenes] == ["Alt", "Scene"]
+        op._driver = baking().StepwiseBake(op._prepare(bpy.context, scenes[0]))
+        op._pending_scenes = list(scenes[1:])
+        while (result := op.modal(ui, event("TIMER"))) == {"RUNNING_MODAL"}:
+            pass
+    assert result == {"FINISHED"} and cloth.muslin.is_baked and other.muslin.is_baked
+    assert [kind for kind, _ in reports] == ["INFO", "INFO"]          # one "baked" report per scene, in order
+    assert "baked 'AltCloth' of scene 'Alt', frames 1-3" in reports[0][1]
+    assert "baked 'Cloth' of scene 'Scene', frames 1-2" in reports[1][1]
+    assert any(text and "Esc to cancel" in text for text in ui.status) and ui.status[-1] is None
+    assert read_pc2(tmp_path / "muslin" / "shot" / "Alt" / "AltCloth.pc2")[0].shape[0] == 3
