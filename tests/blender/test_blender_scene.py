@@ -803,6 +803,9 @@ class FakeUI:
     def progress_update(self, value):
         self.progress.append(value)
 
+    def progress_begin(self, low, high):
+        self.progress.append((low, high))
+
     def progress_end(self):
         pass
 
@@ -870,4 +873,5 @@ def test_modal_bake_of_all_scenes_goes_scene_after_scene(tmp_path):
     assert "baked 'AltCloth' of scene 'Alt', frames 1-3" in reports[0][1]
     assert "baked 'Cloth' of scene 'Scene', frames 1-2" in reports[1][1]
     assert any(text and "Esc to cancel" in text for text in ui.status) and ui.status[-1] is None
+    assert (0, 2) in ui.progress                                        # the second scene's own range
     assert read_pc2(tmp_path / "muslin" / "shot" / "Alt" / "AltCloth.pc2")[0].shape[0] == 3

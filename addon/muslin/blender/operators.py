@@ -277,6 +277,8 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
                 except Exception as exc:
                     _report_error(self, exc, "the bake")
                     return self._end(context, cancelled=True, report=False, driver_done=True)
+                bake = self._driver.job.bake
+                context.window_manager.progress_begin(0, bake.frame_end - bake.frame_start + 1)
                 return {"RUNNING_MODAL"}
             return self._end(context, cancelled=False)
         job = self._driver.job
