@@ -330,7 +330,7 @@ def _prepare_bake(context, scene, names, resume, frame_start, frame_end, include
         except ValueError as exc:  # CheckpointError
             raise UserError(f"Muslin: cannot resume: {exc}") from exc
     return BakeJob(scene, cloth_objects, collider_objects, [p for p, _ in paths], bake, original_frame, resume,
-                   temporary=not bpy_io.blend_filepath(), bake_id=bake_id, warnings=[w for w in warnings if w])
+                   temporary=not bpy_io.blend_filepath() and not cloth_objects[0].muslin.cache_path, bake_id=bake_id, warnings=[w for w in warnings if w])
 
 
 class _SceneContext:
