@@ -118,7 +118,8 @@ class BakeSettings:
 class ClothSpec:
     """One cloth object of a scene bake.
 
-    mesh           world-space mesh at the first frame
+    mesh           world-space mesh at the first frame; also the rest shape (unstretched, unbent)
+                   unless ``start_positions`` is given
     cache_path     absolute path of the PC2 this cloth is baked to
     material       preset name or ``muslin.Material``
     pin_weights    #V weights of the pin vertex group (None: nothing pinned)
@@ -127,6 +128,9 @@ class ClothSpec:
     self_contact_distance_m  cloth-cloth contact distance (metres)
     friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
                    see muslin.Cloth)
+    start_positions  #V x 3 world positions the bake starts from when they differ from the rest
+                   shape ``mesh`` (Blender's Rest Shape Key: rest = the key, start = the evaluated
+                   mesh, e.g. a Drape); None: it starts at rest
     """
 
     mesh: ClothMesh
@@ -137,10 +141,16 @@ class ClothSpec:
     self_collision: bool = True
     self_contact_distance_m: float = DEFAULT_SELF_CONTACT_DISTANCE_M
     friction: float | None = None
+    start_positions: np.ndarray | None = None
 
     @property
     def name(self) -> str:
         return self.mesh.name
+
+    @property
+    def start_vertices(self) -> np.ndarray:
+        """World positions at the first frame (the rest shape unless start_positions is given)."""
+        return self.mesh.vertices if self.start_positions is None else np.asarray(self.start_positions, np.float64)
 
     def pinned_at(self, strength: float) -> np.ndarray:
         """Sorted vertex indices pinned at pin ``strength`` (0: none, 1: the group's own weights)."""
@@ -243,7 +253,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
     for c in cloths:
         add("cloth", c.name, np.asarray(c.mesh.vertices, np.float64), np.asarray(c.mesh.triangles, np.int64),
             _material_key(c.material), None if c.pin_weights is None else np.asarray(c.pin_weights, np.float64),
-            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction)
+            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction,
+            None if c.start_positions is None else np.asarray(c.start_positions, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -353,8 +364,24 @@ class SceneBake:
                         **self.settings.simulator_kwargs())
         if state is not None:
             sim.restore_state(state)
+        elif any(c.start_positions is not None for c in self.cloths):
+            sim.restore_state(self._start_state(sim))
         self._sim, self._pin_sets = sim, pin_sets
         return sim
+
+    def _start_state(self, sim) -> dict:
+        """The new simulator's state with each cloth at its start positions: the engine's rest shape
+        is the Cloth's vertices, so a cloth that starts away from rest (a Rest Shape Key) is built at
+        rest and moved to its start before the first step (the state's positions are the cloths'
+        vertices one after another)."""
+        state = sim.state()
+        positions = np.array(state["positions"], dtype=np.float64)
+        row = 0
+        for c in self.cloths:
+            n = c.mesh.num_vertices
+            positions[row:row + n] = _check_shape(c.start_vertices, n, f"'{c.name}' start positions", self.frame_start)
+            row += n
+        return {**state, "positions": positions}
 
     def _pins_for(self, scene: SceneFrame) -> list[np.ndarray]:
         return [c.pinned_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]

@@ -875,3 +875,42 @@ def test_modal_bake_of_all_scenes_goes_scene_after_scene(tmp_path):
     assert any(text and "Esc to cancel" in text for text in ui.status) and ui.status[-1] is None
     assert (0, 2) in ui.progress                                        # the second scene's own range
     assert read_pc2(tmp_path / "muslin" / "shot" / "Alt" / "AltCloth.pc2")[0].shape[0] == 3
+
+
+# --- Rest Shape Key (issue 14, item 7's Blender side, with the engine as it is) ------------------
+
+def strip(name="Strip", length=0.4, cells=8):
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=cells, y_subdivisions=2, size=1.0)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.scale = (length, 0.05, 1.0)
+    bpy.ops.object.transform_apply(scale=True)
+    return obj
+
+
+def test_the_rest_shape_key_is_the_rest_and_the_bake_starts_from_the_mesh():
+    """No gravity, no pins: a strip whose rest key is 10% shorter contracts to it; without the key
+    (start = rest) nothing moves. The first cached frame is the start, not the rest."""
+    configure_scene(30)
+    bpy.context.scene.use_gravity = False
+    cloth = strip()
+    make_cloth(cloth, substeps=4)
+    bpy.context.scene.muslin.quality = "STANDARD"
+    basis = np.array([v.co for v in cloth.data.vertices])
+    baking().bpy_io.write_shape_key(cloth, "Rest", basis * (0.9, 1.0, 1.0))
+    cloth.data.shape_keys.key_blocks["Rest"].value = 0.0                # the mesh itself stays long
+    length = lambda p: np.ptp(p[:, 0])                                   # noqa: E731
+
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    still, _ = read_pc2(bm.resolve_cache_path(cloth.muslin.baked_filepath))
+    np.testing.assert_allclose(still[-1], still[0], atol=1e-6)          # at rest: nothing moves
+
+    cloth.muslin.rest_shape_key = "Rest"
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    cached, _ = read_pc2(bm.resolve_cache_path(cloth.muslin.baked_filepath))
+    np.testing.assert_allclose(cached[0], basis, atol=1e-6)             # starts from the mesh
+    assert length(cached[-1]) / length(basis) == pytest.approx(0.9, abs=0.01)   # rests at the key's length
+
+    cloth.muslin.rest_shape_key = "Nope"
+    message = report_of(bpy.ops.muslin.bake, cloth)
+    assert "'Strip' has no shape key 'Nope' to rest in" in message

@@ -190,10 +190,23 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
     if s.pin_group and not bpy_io.has_vertex_group(obj, s.pin_group):
         raise UserError(f"Muslin: '{obj.name}' has no vertex group '{s.pin_group}' to pin; pick one of its vertex "
                         "groups under Physics > Muslin > Pin Group, or clear the field to pin nothing")
+    if s.rest_shape_key and bpy_io.shape_key_positions(obj, s.rest_shape_key) is None:
+        raise UserError(f"Muslin: '{obj.name}' has no shape key '{s.rest_shape_key}' to rest in; pick one under "
+                        "Physics > Muslin > Rest Shape Key, or clear the field to rest in the first frame's shape")
     arrays = bpy_io.read_evaluated_mesh(obj, depsgraph, s.pin_group)
+    start_positions = None
     try:
         mesh = mapping.cloth_mesh_from_arrays(arrays.positions, arrays.loop_triangle_vertices, arrays.matrix_world,
                                               name=obj.name, unit_scale=unit_scale)
+        if s.rest_shape_key:  # rest in the key's shape (no modifiers), start where the mesh is now
+            rest_local = bpy_io.shape_key_positions(obj, s.rest_shape_key)
+            if len(rest_local) != mesh.num_vertices:
+                raise ValueError(f"its shape key '{s.rest_shape_key}' has {len(rest_local)} vertices but the "
+                                 f"evaluated mesh has {mesh.num_vertices}; remove the modifiers that add or remove "
+                                 "vertices, or clear Rest Shape Key")
+            start_positions = mesh.vertices
+            mesh = mapping.cloth_mesh_from_arrays(rest_local, arrays.loop_triangle_vertices, arrays.matrix_world,
+                                                  name=obj.name, unit_scale=unit_scale)
         material = cloth_material(obj, muslin)
         if not isinstance(material, str):
             material.validate()
@@ -202,7 +215,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
     return scene_bake.ClothSpec(mesh, cache_path, material, pin_weights=arrays.group_weights,
                                 pin_threshold=s.pin_threshold, self_collision=s.self_collision,
                                 self_contact_distance_m=s.self_contact_distance_m,
-                                friction=s.cloth_friction if s.use_cloth_friction else None)
+                                friction=s.cloth_friction if s.use_cloth_friction else None,
+                                start_positions=start_positions)
 
 
 def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
@@ -354,7 +368,7 @@ def _check_start_intersections(specs, colliders, scene_bake) -> None:
 
     for spec in specs:
         for collider in colliders:
-            hit = first_crossing(spec.mesh.vertices, spec.mesh.triangles, collider.vertices, collider.triangles)
+            hit = first_crossing(spec.start_vertices, spec.mesh.triangles, collider.vertices, collider.triangles)
             if hit is not None:
                 raise UserError(
                     f"Muslin: '{spec.name}' starts intersecting the collider '{collider.name}' (near "

@@ -233,6 +233,17 @@ def cache_modifiers_muted(objects):
 # Shape keys
 
 
+def shape_key_positions(obj: bpy.types.Object, name: str) -> np.ndarray | None:
+    """#V x 3 float64 object-local positions of shape key ``name`` (None when ``obj`` has no such key)."""
+    keys = obj.data.shape_keys if obj.type == "MESH" else None
+    key = keys.key_blocks.get(name) if keys is not None else None
+    if key is None:
+        return None
+    buf = np.empty(3 * len(key.data), dtype=np.float32)
+    key.data.foreach_get("co", buf)
+    return buf.reshape(-1, 3).astype(np.float64)
+
+
 def write_shape_key(obj: bpy.types.Object, name: str, local_positions: np.ndarray) -> bpy.types.ShapeKey:
     """Set shape key ``name`` (created, with a Basis, if missing) to ``local_positions`` and turn it fully on."""
     mesh = obj.data

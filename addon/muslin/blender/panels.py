@@ -60,6 +60,10 @@ class MUSLIN_PT_cloth(Panel):
         sub = row.row()
         sub.active = settings.use_cloth_friction
         sub.prop(settings, "cloth_friction")
+        if obj.data.shape_keys is not None:
+            col.prop_search(settings, "rest_shape_key", obj.data.shape_keys, "key_blocks", text="Rest Shape Key")
+        else:
+            col.prop(settings, "rest_shape_key")
         col.prop_search(settings, "pin_group", obj, "vertex_groups", text="Pin Group")
         sub = col.column()
         sub.active = bool(settings.pin_group)

@@ -111,6 +111,12 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         "being simulated (empty: nothing pinned)",
         default="",
     )
+    rest_shape_key: StringProperty(
+        name="Rest Shape Key",
+        description="Shape key whose shape is the cloth's rest shape (unstretched and unbent), e.g. Basis "
+        "under a Drape; the bake starts from the evaluated mesh (empty: the first frame's shape is the rest)",
+        default="",
+    )
     pin_threshold: FloatProperty(
         name="Pin Weight",
         description="Minimum weight in the pin group for a vertex to be pinned",
