@@ -1,6 +1,6 @@
 """The `muslin` command line.
 
-    muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S]
+    muslin demo [--out DIR] [--threads N] [--frames F] [--resolution R] [--substeps S] [--quality Q]
                 [--material NAME]
 
 `demo` bakes the built-in pinned sheet (`muslin.scenes.pinned_sheet`) at 24 frames per second with
@@ -52,6 +52,13 @@ modifiers. Exit status: 0 baked, 1 the bake failed (the message says how to fix 
 arguments or no bpy, 130 interrupted (Ctrl-C) and 143 terminated (SIGTERM, as farm managers send):
 finished frames are kept and saved (unless --no-save); --resume continues. `drape` settles the
 cloths into the 'Muslin Drape' shape key with a progress bar (see `muslin drape --help`).
+
+    muslin batch JOBS.toml [--scheduler ADDRESS] [--workers N] [--threads-per-job T] [--resume]
+                           [--only NAME ...]
+
+`batch` bakes the jobs of a job file on Dask distributed (see `muslin.batch` and README "Batch
+bakes"). Exit status: 0 every job finished, 1 a job failed, 2 bad arguments, a bad job file or no
+Dask, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -102,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench_command(commands)
     _add_bake_command(commands)
     _add_drape_command(commands)
+    _add_batch_command(commands)
     return parser
 
 
@@ -168,6 +176,24 @@ def _run_drape(args: argparse.Namespace) -> int:
     return blender_cli.run_drape(args)
 
 
+def _add_batch_command(commands) -> None:
+    from .batch import command as batch_command
+
+    batch = commands.add_parser(
+        "batch", help="bake many jobs (a TOML job file) on Dask: a local cluster, or --scheduler ADDRESS",
+        description=(
+            "Checks every job of the file (naming the job and field of each problem, before anything "
+            "runs), then bakes each as an ordinary scene bake (checkpointed every frame) on a Dask "
+            "LocalCluster sized from the cores, or on the cluster at --scheduler. A worker that dies "
+            "has its job retried elsewhere, resuming from the last finished frame; each job's folder "
+            "appears only when the job has finished. Prints progress, the dashboard link and a table "
+            "per job. Needs muslin[batch] (Dask distributed); .blend jobs need bpy on the workers."
+        ),
+    )
+    batch_command.add_arguments(batch)
+    batch.set_defaults(run=batch_command.run)
+
+
 def _frame_range(text: str) -> tuple[int, int]:
     try:
         a, b = (int(part) for part in text.split(":"))
@@ -220,7 +246,12 @@ def _add_demo_command(commands) -> None:
         help="vertices per side of the sheet",
     )
     demo.add_argument(
-        "--substeps", type=_positive_int, default=10, metavar="S", help="time steps per frame"
+        "--substeps", type=_positive_int, default=None, metavar="S",
+        help="time steps per frame (default: the quality level's, 5 at default)"
+    )
+    demo.add_argument(
+        "--quality", choices=("draft", "default", "high"), default="default",
+        help="time step, solver tolerance and collision passes (muslin.quality)"
     )
     demo.add_argument(
         "--material",
@@ -295,7 +326,7 @@ def _add_bench_blender(targets) -> None:
 def _run_demo(args: argparse.Namespace) -> int:
     import muslin  # engine names looked up on the package at run time
     from .blender_mapping import ClothMesh
-    from .scene_bake import BakeSettings, ClothFrame, ClothSpec, SceneBake, SceneFrame
+    from .scene_bake import QUALITY_LEVELS, BakeSettings, ClothFrame, ClothSpec, SceneBake, SceneFrame
 
     presets = muslin.material_presets()
     if args.material not in presets:
@@ -320,8 +351,9 @@ def _run_demo(args: argparse.Namespace) -> int:
         material=args.material,
         pin_weights=pin_weights,
     )
+    bake_quality = {name: key for key, name in QUALITY_LEVELS.items()}[args.quality]
     settings = BakeSettings(
-        frame_rate=FRAMES_PER_SECOND, substeps=args.substeps, threads=args.threads
+        frame_rate=FRAMES_PER_SECOND, substeps=args.substeps, quality=bake_quality, threads=args.threads
     )
     # Nothing moves but the cloth: pins stay where they start, and there are no colliders.
     static = SceneFrame(cloths=[ClothFrame()])
@@ -331,7 +363,7 @@ def _run_demo(args: argparse.Namespace) -> int:
     )
     print(
         f"muslin demo: {len(vertices)} vertices, {len(triangles)} triangles, {args.material}, "
-        f"{args.frames} frames x {args.substeps} substeps "
+        f"{args.frames} frames x {settings.substeps} substeps ({args.quality} quality) "
         f"(dt {settings.simulator_kwargs()['dt'] * 1e3:.3g} ms), "
         f"{args.threads} thread{'s' if args.threads > 1 else ''}"
     )

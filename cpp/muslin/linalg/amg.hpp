@@ -103,6 +103,10 @@ public:
     /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
     /// Rows run in parallel over parts, each computed in a fixed order (thread-count independent).
     void refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
+    /// New values on the fine level only (its operator and smoother); the prolongators and coarse
+    /// operators stay those of the last refresh_values.  M^-1 stays symmetric; the coarse correction
+    /// is that of a nearby matrix (same pattern, an earlier step).
+    void refresh_fine_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
 
     /// z = S M^-1 S r, by the team (every thread of it must call; barriers inside).  Uses the
     /// preconditioner's work vectors: one apply at a time.
@@ -133,6 +137,7 @@ private:
         AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
         std::vector<Index> transpose_slot;    ///< slot of block (j, i) for the block (i, j) of A
         std::vector<Mat3> smoother_inverse;   ///< (A_ii + 1/2 sum_ext |A_ij|)^-1
+        std::vector<Mat3> l1_term;            ///< 1/2 sum_ext |A_ij| (zero on interior rows)
         std::vector<Mat3> diagonal_inverse;   ///< A_ii^-1 (Chebyshev)
         double omega = 0.0, rho = 1.0;        ///< omega = 4 / (3 rho), rho ~ rho(D^-1 A)
         mutable VecX x, b, r, d;
@@ -144,6 +149,7 @@ private:
     void build_coarse_patterns(int l);
     void coarsen_values(int l, const Parallelism& par);
     void finish_setup(const Parallelism& par);
+    void set_smoother(int l, const Parallelism& par);
     void vcycle(const Team& team, int l) const;
     void chebyshev(const Team& team, const Level& L, bool zero_initial) const;
 

@@ -73,6 +73,11 @@ void SimulatorParams::validate() const {
     if (!(ssor_omega > 0.0 && ssor_omega < 2.0)) fail("ssor_omega must be in (0, 2); got " + std::to_string(ssor_omega));
     if (!(std::isfinite(max_speed_m_s) && max_speed_m_s > 0.0))
         fail("max_speed_m_s must be a positive speed in m/s (default 1000); got " + std::to_string(max_speed_m_s));
+    if (!(std::isfinite(strain_limit) && strain_limit >= 0.0 && strain_limit <= 10.0))
+        fail("strain_limit must be a stretch fraction in [0, 10] (0.1 keeps edges within 110% of their rest length; "
+             "0 turns the limit off); got " + std::to_string(strain_limit));
+    if (strain_limit_iterations < 1 || strain_limit_iterations > 10000)
+        fail("strain_limit_iterations must be between 1 and 10000; got " + std::to_string(strain_limit_iterations));
     collision.validate();
     self_collision.validate();
 }
@@ -94,6 +99,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
     if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
     m_par.threads = m_params.threads;
+    m_strain_limiter = std::make_unique<StrainLimiter>(*m_model);
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()));
     if (m_params.single_precision) {
@@ -200,6 +206,7 @@ void Simulator::restore_state(const SimulatorState& s) {
     const auto& new_of_old = m_system->decomposition().new_of_old();
     for (size_t i = 0; i < new_of_old.size(); ++i) m_dv.segment<3>(3 * new_of_old[i]) = s.warm_start.segment<3>(3 * i);
     m_step_count = s.step_count;
+    m_amg_stale = true;
     m_frame_count = s.frame_count;
 }
 
@@ -256,6 +263,7 @@ template <typename Real>
 PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor,
                            const std::unique_ptr<AmgPreconditioner<Real>>& amg, const MatX3& v0, StepStats& stats) {
     AssemblyTimers assembly;
+    bool amg_refreshed = false;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
     if (!m_contact_terms.empty()) {
         ScopedTimer t(assembly.assembly);
@@ -267,7 +275,13 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
         ScopedTimer t(stats.pc_setup);
         try {
             if (ssor) setup_preconditioner(*ssor, A, m_par);
-            else amg->refresh_values(A, m_par);
+            else if (amg_full_refresh_due()) {
+                amg->refresh_values(A, m_par);
+                amg_refreshed = true;
+                m_amg_stale = false;
+            } else {
+                amg->refresh_fine_values(A, m_par);
+            }
         } catch (const NonSpdBlockError& error) {
             const auto& old_of_new = m_system->decomposition().old_of_new();
             const std::string where = error.row() < static_cast<Index>(old_of_new.size())
@@ -283,6 +297,12 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     {
         ScopedTimer t(stats.solve);
         result = run_pcg(A, ssor, amg.get(), m_params.cg, pcg_timers);
+        if (!result.converged && amg && !amg_refreshed) {
+            // Coarse levels from an earlier step: refresh them all before the retry.
+            ScopedTimer setup(stats.pc_setup);
+            amg->refresh_values(A, m_par);
+            amg_refreshed = true;
+        }
         if (!result.converged) {
             // One retry from where CG stopped, with four times the iterations: a hard step (a new
             // contact, a fast pin) may need more than the usual budget.  Never a silently wrong step.
@@ -296,6 +316,11 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     stats.spmv = pcg_timers.spmv;
     stats.vector_ops = pcg_timers.vector_ops;
     return result;
+}
+
+bool Simulator::amg_full_refresh_due() const {
+    // Frame-aligned, so a run resumed at a frame boundary refreshes exactly where the original did.
+    return m_amg_stale || m_step_count % m_params.substeps == 0;
 }
 
 std::string Simulator::step_label() const {
@@ -395,6 +420,15 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
     }
 }
 
+void Simulator::limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const {
+    if (m_params.strain_limit <= 0.0) return;
+    const StrainLimitStats s = m_strain_limiter->apply(m_x, x1, v1, m_params.dt, m_params.strain_limit,
+                                                       m_params.strain_limit_iterations, m_par);
+    stats.strain_limited_edges = static_cast<int>(s.limited_edges);
+    stats.strain_limit_passes = s.iterations;
+    stats.max_strain = s.max_strain;
+}
+
 void Simulator::resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll) {
     if (!m_contacts->apply_impulses(m_x, x1, v1, m_params.dt, m_par, coll))
         m_contacts->apply_fail_safe(m_x, x1, v1, m_params.dt, m_par, coll);
@@ -443,6 +477,7 @@ void Simulator::step(const MatX3* pin_targets) {
         solve_velocity_change(stats);
         MatX3 x1, v1;
         integrate(pin_targets, x1, v1);
+        limit_strain(x1, v1, stats);
         resolve_collisions(x1, v1, stats.collision);
         check_state(x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
