@@ -43,9 +43,9 @@ from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
 from .quality import level as quality_level
 from .simulation import collider_default, default_setting
 
-#: Drape stops when the kinetic energy per kilogram of cloth falls below this (J/kg; 1e-4 J/kg is an
-#: rms speed of about 1.4 cm/s), or after DRAPE_MAX_FRAMES frames, whichever comes first.
-DRAPE_ENERGY_THRESHOLD = 1e-4
+#: Drape stops at rest, when no vertex moves faster than this (m/s) at the end of a frame, or after
+#: DRAPE_MAX_FRAMES frames, whichever comes first.
+DRAPE_REST_SPEED_M_S = 0.01
 DRAPE_MAX_FRAMES = 240
 #: Default cloth-cloth contact distance, metres (the engine's).
 DEFAULT_SELF_CONTACT_DISTANCE_M = default_setting("self_contact_distance_m")
@@ -118,7 +118,8 @@ class BakeSettings:
 class ClothSpec:
     """One cloth object of a scene bake.
 
-    mesh           world-space mesh at the first frame
+    mesh           world-space mesh at the first frame; also the rest shape (unstretched, unbent)
+                   unless ``start_positions`` is given
     cache_path     absolute path of the PC2 this cloth is baked to
     material       preset name or ``muslin.Material``
     pin_weights    #V weights of the pin vertex group (None: nothing pinned)
@@ -127,6 +128,9 @@ class ClothSpec:
     self_contact_distance_m  cloth-cloth contact distance (metres)
     friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
                    see muslin.Cloth)
+    start_positions  #V x 3 world positions the bake starts from when they differ from the rest
+                   shape ``mesh`` (Blender's Rest Shape Key: rest = the key, start = the evaluated
+                   mesh, e.g. a Drape); None: it starts at rest
     """
 
     mesh: ClothMesh
@@ -137,10 +141,16 @@ class ClothSpec:
     self_collision: bool = True
     self_contact_distance_m: float = DEFAULT_SELF_CONTACT_DISTANCE_M
     friction: float | None = None
+    start_positions: np.ndarray | None = None
 
     @property
     def name(self) -> str:
         return self.mesh.name
+
+    @property
+    def start_vertices(self) -> np.ndarray:
+        """World positions at the first frame (the rest shape unless start_positions is given)."""
+        return self.mesh.vertices if self.start_positions is None else np.asarray(self.start_positions, np.float64)
 
     def pinned_at(self, strength: float) -> np.ndarray:
         """Sorted vertex indices pinned at pin ``strength`` (0: none, 1: the group's own weights)."""
@@ -243,7 +253,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
     for c in cloths:
         add("cloth", c.name, np.asarray(c.mesh.vertices, np.float64), np.asarray(c.mesh.triangles, np.int64),
             _material_key(c.material), None if c.pin_weights is None else np.asarray(c.pin_weights, np.float64),
-            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction)
+            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction,
+            None if c.start_positions is None else np.asarray(c.start_positions, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -301,7 +312,7 @@ class SceneBake:
 
     def __init__(self, cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], frame_start: int,
                  frame_end: int, motion: SceneMotion, settings: BakeSettings | None = None, *,
-                 checkpoint: bool = True):
+                 checkpoint: bool = True, identity: dict[str, Any] | None = None):
         if not cloths:
             raise BakeInputError("nothing to bake: mark at least one mesh as Muslin cloth")
         if int(frame_end) < int(frame_start):
@@ -318,6 +329,9 @@ class SceneBake:
         self.motion = motion
         self.settings = settings or BakeSettings()
         self.checkpoint = checkpoint
+        # Who writes the caches (e.g. bake_id, blend, scene): written beside each cache, with the
+        # cloth's name and size, when a bake starts (muslin.cache.write_cache_identity). None: no sidecar.
+        self.identity = None if identity is None else dict(identity)
         self._sim = None
         self._pin_sets: list[np.ndarray] | None = None
 
@@ -350,8 +364,24 @@ class SceneBake:
                         **self.settings.simulator_kwargs())
         if state is not None:
             sim.restore_state(state)
+        elif any(c.start_positions is not None for c in self.cloths):
+            sim.restore_state(self._start_state(sim))
         self._sim, self._pin_sets = sim, pin_sets
         return sim
+
+    def _start_state(self, sim) -> dict:
+        """The new simulator's state with each cloth at its start positions: the engine's rest shape
+        is the Cloth's vertices, so a cloth that starts away from rest (a Rest Shape Key) is built at
+        rest and moved to its start before the first step (the state's positions are the cloths'
+        vertices one after another)."""
+        state = sim.state()
+        positions = np.array(state["positions"], dtype=np.float64)
+        row = 0
+        for c in self.cloths:
+            n = c.mesh.num_vertices
+            positions[row:row + n] = _check_shape(c.start_vertices, n, f"'{c.name}' start positions", self.frame_start)
+            row += n
+        return {**state, "positions": positions}
 
     def _pins_for(self, scene: SceneFrame) -> list[np.ndarray]:
         return [c.pinned_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]
@@ -397,6 +427,19 @@ class SceneBake:
 
             save_checkpoint(self.checkpoint_path, self._sim.state(), frame, self.fingerprint)
 
+    def cache_identity(self, cloth: ClothSpec) -> dict[str, Any]:
+        """What the sidecar of ``cloth``'s cache says (see :func:`muslin.cache.write_cache_identity`)."""
+        return {**(self.identity or {}), "object": cloth.name, "num_vertices": cloth.mesh.num_vertices,
+                "frame_start": self.frame_start, "frame_end": self.frame_end,
+                "scene_sha256": self.fingerprint["scene_sha256"]}
+
+    def _write_identities(self) -> None:
+        if self.identity is not None:
+            from .cache import write_cache_identity
+
+            for c in self.cloths:
+                write_cache_identity(c.cache_path, self.cache_identity(c))
+
     # --- the frame loop ----------------------------------------------------------------------------
     def _load_checkpoint(self) -> tuple[dict, int]:
         from .checkpoint import CheckpointError, load_checkpoint
@@ -438,6 +481,7 @@ class SceneBake:
                                              sample_rate=1.0))
                 self._write(writers, scene)
                 self._save_checkpoint(first)
+                self._write_identities()
                 next_scene = None
             yield BakeProgress(first, self.frame_start, self.frame_end, time.perf_counter() - t0)
             for frame in range(first + 1, self.frame_end + 1):
@@ -489,33 +533,86 @@ def cloth_mass_kg(spec: ClothSpec) -> float:
 class DrapeResult:
     positions: list[np.ndarray]  # per cloth, world metres, in the output coordinates of the scene frame
     frames: int                  # frames simulated
-    energy_per_kg: float         # kinetic energy per kilogram at the end (J/kg)
-    settled: bool                # below the threshold (False: stopped at the frame cap)
+    max_speed_m_s: float         # the fastest vertex's speed at the end (m/s)
+    settled: bool                # at rest: max_speed_m_s below the rest speed (False: stopped at the frame cap)
+    energy_per_kg: float = 0.0   # kinetic energy per kilogram of cloth at the end (J/kg), for reports
+
+
+@dataclasses.dataclass(frozen=True)
+class DrapeProgress:
+    """Yielded after each drape frame."""
+
+    frame: int            # frames simulated so far (1, 2, ...)
+    max_frames: int
+    max_speed_m_s: float  # the fastest vertex's speed after this frame
+    rest_speed_m_s: float
+
+    @property
+    def at_rest(self) -> bool:
+        return self.max_speed_m_s < self.rest_speed_m_s
+
+
+class Drape:
+    """Let the cloths settle in a frozen scene (colliders and pins held where ``scene`` has them).
+
+    At rest: the fastest vertex of any cloth moves slower than ``rest_speed_m_s`` (m/s; default
+    :data:`DRAPE_REST_SPEED_M_S`) at the end of a frame. A maximum speed, not an average, so one
+    corner still swinging keeps the drape going. ``frames()`` yields a :class:`DrapeProgress` per
+    frame and stops at rest or after ``max_frames``; close it to cancel. ``result()`` gives the
+    positions reached.
+    """
+
+    def __init__(self, cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], scene: SceneFrame,
+                 settings: BakeSettings | None = None, *, rest_speed_m_s: float = None,
+                 max_frames: int = DRAPE_MAX_FRAMES):
+        rest_speed_m_s = DRAPE_REST_SPEED_M_S if rest_speed_m_s is None else float(rest_speed_m_s)
+        if not (rest_speed_m_s > 0.0 and math.isfinite(rest_speed_m_s)):
+            raise ValueError(f"rest speed must be a positive speed in m/s, got {rest_speed_m_s}")
+        if int(max_frames) != max_frames or max_frames < 1:
+            raise ValueError(f"max_frames must be a whole number >= 1, got {max_frames}")
+        self.cloths, self.scene = list(cloths), scene
+        self.rest_speed_m_s, self.max_frames = rest_speed_m_s, int(max_frames)
+        self._bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
+        self._sim = None
+        self.last: DrapeProgress | None = None
+
+    def max_speed_m_s(self) -> float:
+        return max(float(np.linalg.norm(np.asarray(self._sim.velocities(i)), axis=1).max(initial=0.0))
+                   for i in range(len(self.cloths)))
+
+    def frames(self) -> Iterator[DrapeProgress]:
+        self._sim = self._bake._build(self._bake._pins_for(self.scene))
+        for frame in range(1, self.max_frames + 1):
+            self._bake._advance(frame, self.scene)
+            self.last = DrapeProgress(frame, self.max_frames, self.max_speed_m_s(), self.rest_speed_m_s)
+            yield self.last
+            if self.last.at_rest:
+                return
+
+    def result(self) -> DrapeResult:
+        if self.last is None:
+            raise RuntimeError("the drape has not run a frame yet")
+        positions = []
+        for i, cloth_frame in enumerate(self.scene.cloths):
+            p = np.array(self._sim.positions(i), dtype=np.float64)
+            positions.append(apply_matrix(cloth_frame.output_from_world, p)
+                             if cloth_frame.output_from_world is not None else p)
+        mass = sum(cloth_mass_kg(c) for c in self.cloths) or 1.0
+        return DrapeResult(positions, self.last.frame, self.last.max_speed_m_s, self.last.at_rest,
+                           self._sim.kinetic_energy() / mass)
 
 
 def drape(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], scene: SceneFrame,
-          settings: BakeSettings | None = None, *, energy_threshold: float = DRAPE_ENERGY_THRESHOLD,
+          settings: BakeSettings | None = None, *, rest_speed_m_s: float | None = None,
           max_frames: int = DRAPE_MAX_FRAMES,
-          on_frame: Callable[[int, float], bool | None] | None = None) -> DrapeResult:
-    """Let the cloths settle in a frozen scene (colliders and pins held where ``scene`` has them).
-
-    Runs whole frames until the kinetic energy per kilogram of cloth is below ``energy_threshold``
-    (J/kg) or ``max_frames`` have run. ``on_frame(frames, energy_per_kg)`` returning False stops early.
-    """
-    if max_frames < 1:
-        raise ValueError(f"max_frames must be >= 1, got {max_frames}")
-    bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
-    sim = bake._build(bake._pins_for(scene))
-    mass = sum(cloth_mass_kg(c) for c in cloths) or 1.0
-    energy, frames = float("inf"), 0
-    while frames < max_frames:
-        bake._advance(frames + 1, scene)
-        frames += 1
-        energy = sim.kinetic_energy() / mass
-        if energy < energy_threshold or (on_frame is not None and on_frame(frames, energy) is False):
-            break
-    positions = []
-    for i, cloth_frame in enumerate(scene.cloths):
-        p = np.array(sim.positions(i), dtype=np.float64)
-        positions.append(apply_matrix(cloth_frame.output_from_world, p) if cloth_frame.output_from_world is not None else p)
-    return DrapeResult(positions, frames, energy, energy < energy_threshold)
+          on_frame: Callable[[DrapeProgress], bool | None] | None = None) -> DrapeResult:
+    """Run a :class:`Drape` to rest (or ``max_frames``); ``on_frame(progress)`` returning False stops early."""
+    job = Drape(cloths, colliders, scene, settings, rest_speed_m_s=rest_speed_m_s, max_frames=max_frames)
+    frames = job.frames()
+    try:
+        for progress in frames:
+            if on_frame is not None and on_frame(progress) is False:
+                break
+    finally:
+        frames.close()
+    return job.result()

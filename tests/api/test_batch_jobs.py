@@ -181,7 +181,7 @@ BLEND_SCRIPT = textwrap.dedent("""
     cloth.name = "Cloth"
     with bpy.context.temp_override(active_object=cloth, object=cloth):
         bpy.ops.muslin.enable()
-    cloth.muslin.substeps, cloth.muslin.threads, cloth.muslin.quality = 4, 1, "DRAFT"
+    scene.muslin.substeps, scene.muslin.threads, scene.muslin.quality = 4, 1, "DRAFT"
     bpy.ops.wm.save_as_mainfile(filepath=str(folder / "shot.blend"))
 
     (folder / "jobs.toml").write_text('[[job]]\\nname = "shot"\\nblend = "shot.blend"\\nframes = [1, 4]\\n')
@@ -208,10 +208,10 @@ def test_a_blend_job_runs_the_add_on_bake_on_a_copy_of_the_file(tmp_path):
     assert result.status == "done", result.error
     assert report["reference_status"] == 0
     out = tmp_path / "out" if (tmp_path / "out").exists() else tmp_path / "batch_out"
-    cache = out / "shot" / "muslin" / "Cloth.pc2"
+    cache = out / "shot" / "muslin" / "shot" / "Scene" / "Cloth.pc2"
     assert result.frames == 4 and str(cache) in result.outputs and str(out / "shot" / "shot.blend") in result.outputs
-    assert cache.read_bytes() == (tmp_path / "ref" / "muslin" / "Cloth.pc2").read_bytes()
-    assert not list(out.glob(".*")) and not list((out / "shot" / "muslin").glob("*.state.npz"))
+    assert cache.read_bytes() == (tmp_path / "ref" / "muslin" / "shot" / "Scene" / "Cloth.pc2").read_bytes()
+    assert not list(out.glob(".*")) and not list((out / "shot" / "muslin").rglob("*.state.npz"))
 
 
 def test_a_blend_job_where_bpy_is_missing_fails_with_how_to_install_it(tmp_path, monkeypatch):

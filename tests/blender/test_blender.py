@@ -18,6 +18,7 @@ import muslin  # noqa: E402
 from muslin import blender_mapping as bm  # noqa: E402
 from muslin.cache import read_pc2  # noqa: E402
 from muslin.scene_bake import QUALITY_LEVELS  # noqa: E402
+from tests.helpers.blender_panel import draw_panel  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("addon")
 
@@ -49,7 +50,8 @@ def configure(obj, frame_start=1, frame_end=10, pin_group="pin"):
     with bpy.context.temp_override(active_object=obj, object=obj):
         assert bpy.ops.muslin.enable() == {"FINISHED"}
     s = obj.muslin
-    s.material, s.pin_group, s.substeps, s.threads = "cotton", pin_group, SUBSTEPS, 1
+    s.material, s.pin_group = "cotton", pin_group
+    scene.muslin.substeps, scene.muslin.threads = SUBSTEPS, 1
 
 
 def run(op, obj, **kwargs):
@@ -93,8 +95,12 @@ def test_register_adds_operators_panel_and_properties():
     props = bpy.types.Object.bl_rna.properties["muslin"].fixed_type.properties
     presets = [item.identifier for item in props["material"].enum_items]
     assert presets == muslin.material_presets() and props["material"].default == "cotton"
-    for name in ("enabled", "pin_group", "frame_rate", "substeps", "quality", "cache_path", "is_baked"):
+    for name in ("enabled", "pin_group", "cache_path", "is_baked"):
         assert name in props, name
+    scene_props = bpy.types.Scene.bl_rna.properties["muslin"].fixed_type.properties
+    for name in ("use_scene_frame_rate", "frame_rate", "substeps", "quality", "threads"):
+        assert name in scene_props and name not in props, name        # one simulator per scene
+    assert bpy.types.MUSLIN_PT_scene.bl_context == "scene"
 
 
 def test_unregister_then_register_again(addon):
@@ -102,52 +108,6 @@ def test_unregister_then_register_again(addon):
     assert not hasattr(bpy.types, "MUSLIN_PT_cloth") and "muslin" not in bpy.types.Object.bl_rna.properties
     addon.register()
     assert hasattr(bpy.types, "MUSLIN_PT_cloth") and "muslin" in bpy.types.Object.bl_rna.properties
-
-
-class RecordingLayout:
-    """Stands in for UILayout: records what the panel draws and checks it refers to real things."""
-
-    def __init__(self, calls):
-        self.calls = calls
-
-    def __getattr__(self, name):
-        if name in ("column", "row", "box", "split"):
-            return lambda *a, **k: RecordingLayout(self.calls)
-        raise AttributeError(name)
-
-    def __setattr__(self, name, value):
-        object.__setattr__(self, name, value)
-
-    def prop(self, data, prop, **kwargs):
-        assert prop in data.bl_rna.properties, prop
-        assert set(kwargs) <= set(bpy.types.UILayout.bl_rna.functions["prop"].parameters.keys()), kwargs
-        self.calls.append(("prop", prop))
-
-    def prop_search(self, data, prop, search_data, search_prop, **kwargs):
-        assert prop in data.bl_rna.properties and search_prop in search_data.bl_rna.properties
-        self.calls.append(("prop_search", prop))
-
-    def operator(self, idname, **kwargs):
-        module, name = idname.split(".")
-        assert hasattr(getattr(bpy.ops, module), name), idname
-        self.calls.append(("operator", idname))
-        return type("OperatorProperties", (), {})()
-
-    def label(self, **kwargs):
-        self.calls.append(("label", kwargs.get("text")))
-
-
-def draw_panel(obj):
-    calls = []
-
-    class Context:
-        object = obj
-        scene = bpy.context.scene
-
-    panel = type("P", (), {"layout": RecordingLayout(calls)})()
-    assert bpy.types.MUSLIN_PT_cloth.poll(Context)
-    bpy.types.MUSLIN_PT_cloth.draw(panel, Context)
-    return calls
 
 
 def test_panel_draws_enable_then_the_settings():
@@ -172,7 +132,7 @@ def test_bake_10_frames_matches_the_engine_and_keeps_pins_fixed():
     modifier = obj.modifiers[-1]
     assert (modifier.type, modifier.cache_format, modifier.frame_start) == ("MESH_CACHE", "PC2", 1.0)
     path = bm.resolve_cache_path(modifier.filepath)
-    assert path == bm.default_cache_path("Sheet", "")                   # unsaved file: the temp folder
+    assert path == bm.default_cache_path("Sheet", "", scene_name="Scene", session=str(os.getpid()))  # unsaved: temp
     frames, header = read_pc2(path)
     assert frames.shape == (10, len(obj.data.vertices), 3) and header["start_frame"] == 1
 
@@ -194,8 +154,8 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     obj = bpy.data.objects["Sheet"]
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
-    assert obj.modifiers["Muslin Cache"].filepath == "//muslin/Sheet.pc2"
-    cache = tmp_path / "muslin" / "Sheet.pc2"
+    assert obj.modifiers["Muslin Cache"].filepath == "//muslin/shot/Scene/Sheet.pc2"
+    cache = tmp_path / "muslin" / "shot" / "Scene" / "Sheet.pc2"
     assert read_pc2(cache)[0].shape[0] == 3
 
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}                # a re-bake replaces, not stacks
@@ -203,6 +163,7 @@ def test_bake_of_a_saved_file_goes_next_to_it_and_free_bake_removes_both(tmp_pat
 
     assert run(bpy.ops.muslin.free_bake, obj) == {"FINISHED"}
     assert "Muslin Cache" not in obj.modifiers and not cache.exists() and not obj.muslin.is_baked
+    assert not list(cache.parent.iterdir())                             # checkpoint and identity too
 
 
 def test_panel_offers_resume_only_for_an_unfinished_bake():
@@ -325,11 +286,13 @@ def test_poll_without_an_active_object():
 
 # --- the packaged extension ----------------------------------------------------------------------
 
-def test_extension_package_installs_and_bakes(tmp_path):
-    """build_extension.py's zip installs with Blender's extension installer and its bake runs."""
+@pytest.mark.parametrize("builder", [[], ["--no-blender"]], ids=["blender_builder", "direct_zip"])
+def test_extension_package_installs_and_bakes(tmp_path, builder):
+    """build_extension.py's zip (Blender's builder, or written directly where there is no Blender)
+    installs with Blender's extension installer and its bake runs."""
     out = tmp_path / "dist"
-    subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--no-wheels", "--output-dir", str(out)],
-                   check=True, capture_output=True, text=True)
+    subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--no-wheels", "--output-dir", str(out),
+                    *builder], check=True, capture_output=True, text=True)
     (package,) = out.glob("muslin-*.zip")
     script = textwrap.dedent(f"""
         import json, bpy
@@ -339,6 +302,7 @@ def test_extension_package_installs_and_bakes(tmp_path):
         ob = bpy.context.active_object
         bpy.context.scene.frame_end = 3
         ob.muslin.cache_path = {str(tmp_path / "c.pc2")!r}
+        bpy.context.scene.muslin.threads = 1
         with bpy.context.temp_override(active_object=ob, object=ob):
             result = bpy.ops.muslin.bake()
         print(json.dumps({{"addons": list(bpy.context.preferences.addons.keys()), "result": list(result)}}))
@@ -349,3 +313,34 @@ def test_extension_package_installs_and_bakes(tmp_path):
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert "bl_ext.user_default.muslin" in report["addons"] and report["result"] == ["FINISHED"]
     assert read_pc2(tmp_path / "c.pc2")[0].shape == (3, 16, 3)
+
+
+def _build_extension_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("build_extension", REPO_ROOT / "tools" / "build_extension.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_extension_build_without_its_build_requirements_says_what_to_install(tmp_path):
+    """A Python without scikit-build-core (a fresh venv) and --no-build-isolation: a message naming
+    the missing packages and the pip command, not pip's raw ModuleNotFoundError."""
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp_path / "venv")], check=True)
+    fresh = tmp_path / "venv" / "bin" / "python"
+    proc = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / "build_extension.py"), "--python", str(fresh),
+                           "--no-build-isolation", "--output-dir", str(tmp_path / "dist")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr and "ModuleNotFoundError" not in proc.stderr
+    assert "lacks the build requirements scikit-build-core, pybind11, cmeel-eigen cmeel-metis" in proc.stderr
+    assert f"{fresh} -m pip install scikit-build-core pybind11 cmeel-eigen cmeel-metis" in proc.stderr
+    assert "drop --no-build-isolation" in proc.stderr
+
+
+def test_a_manylinux_wheel_makes_a_linux_x64_extension():
+    tool = _build_extension_module()
+    assert tool.blender_platforms("muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl") == {"linux-x64"}
+    manifest = tool.staged_manifest('id = "muslin"\n\n[permissions]\nfiles = "x"\n',
+                                    ["muslin-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl"])
+    assert 'platforms = ["linux-x64"]' in manifest.split("[permissions]")[0]

@@ -292,7 +292,8 @@ def _run_blend_job(job: Job, staging: Path, progress) -> JobResult:
     from ..cache import read_pc2_header
 
     copy = staging / Path(job.blend).name
-    resume = copy.is_file() and any(staging.glob("muslin/*.state.npz"))
+    # The add-on's default caches are muslin/<blend>/<scene>/<object>.pc2 beside the file.
+    resume = copy.is_file() and any(staging.glob("muslin/**/*.state.npz"))
     if not resume:
         for entry in staging.iterdir():
             shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
@@ -307,10 +308,11 @@ def _run_blend_job(job: Job, staging: Path, progress) -> JobResult:
     if status != 0:
         raise RuntimeError(f"muslin bake {Path(job.blend).name} failed (exit {status}): "
                            + " ".join(line for line in messages.getvalue().splitlines() if "muslin bake:" in line))
-    caches = sorted(staging.glob("muslin/*.pc2"))
+    caches = sorted(staging.glob("muslin/**/*.pc2"))
     if not caches:
         raise RuntimeError(f"{job.blend}: the bake wrote no cache beside the copied file; its Muslin cloths have "
-                           "their own Cache Path: clear it (the default //muslin/<object>.pc2 follows the .blend) "
+                           "their own Cache Path: clear it (the default //muslin/<blend>/<scene>/<object>.pc2 "
+                           "follows the .blend) "
                            "to bake the file in a batch")
     samples = read_pc2_header(caches[0])["num_samples_readable"]
     progress(job.frame_end or samples, samples, samples)
@@ -333,7 +335,7 @@ def _unshadow_bpy() -> None:
 def _publish(job: Job, staging: Path, result: JobResult) -> None:
     """Swap the finished staging folder in as the job's output folder (see the module docstring)."""
     output = Path(job.output_dir)
-    for checkpoint in [*staging.glob("*.state.npz"), *staging.glob("muslin/*.state.npz")]:
+    for checkpoint in [*staging.glob("*.state.npz"), *staging.glob("muslin/**/*.state.npz")]:
         checkpoint.unlink()
     result.outputs = [str(output / Path(p).relative_to(staging)) for p in result.outputs]
     summary = staging / RESULT_FILE

@@ -118,6 +118,26 @@ def blend_filepath() -> str:
     return bpy.data.filepath
 
 
+def view_layer_of(scene: bpy.types.Scene) -> bpy.types.ViewLayer:
+    """The view layer a bake of ``scene`` evaluates: the context's for the context's scene, else
+    the scene's first (a file's other scenes, ``muslin bake --scene``)."""
+    if scene == bpy.context.scene and bpy.context.view_layer is not None:
+        return bpy.context.view_layer
+    return scene.view_layers[0]
+
+
+def evaluated_depsgraph(scene: bpy.types.Scene, view_layer: bpy.types.ViewLayer) -> bpy.types.Depsgraph:
+    """The evaluated, up-to-date depsgraph of ``scene``'s ``view_layer`` (which need not be the
+    context's: every scene of a file bakes without switching the window to it)."""
+    if scene == bpy.context.scene and view_layer == bpy.context.view_layer:
+        return bpy.context.evaluated_depsgraph_get()
+    if view_layer.depsgraph is None:  # never evaluated yet: frame_set builds and evaluates it
+        scene.frame_set(scene.frame_current)
+    depsgraph = view_layer.depsgraph
+    depsgraph.update()  # pending edits (a muted cache modifier) are evaluated
+    return depsgraph
+
+
 def set_frame(scene: bpy.types.Scene, frame: int) -> None:
     """Go to ``frame`` and re-evaluate (setting ``frame_current`` alone leaves evaluated data stale)."""
     scene.frame_set(int(frame))
@@ -211,6 +231,17 @@ def cache_modifiers_muted(objects):
 
 # --------------------------------------------------------------------------------------------------
 # Shape keys
+
+
+def shape_key_positions(obj: bpy.types.Object, name: str) -> np.ndarray | None:
+    """#V x 3 float64 object-local positions of shape key ``name`` (None when ``obj`` has no such key)."""
+    keys = obj.data.shape_keys if obj.type == "MESH" else None
+    key = keys.key_blocks.get(name) if keys is not None else None
+    if key is None:
+        return None
+    buf = np.empty(3 * len(key.data), dtype=np.float32)
+    key.data.foreach_get("co", buf)
+    return buf.reshape(-1, 3).astype(np.float64)
 
 
 def write_shape_key(obj: bpy.types.Object, name: str, local_positions: np.ndarray) -> bpy.types.ShapeKey:

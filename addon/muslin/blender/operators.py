@@ -89,6 +89,7 @@ class MUSLIN_OT_collider_disable(_ObjectOperator, Operator):
 
 def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
     """Remove the bake's modifier, file and checkpoint; (modifier removed, file deleted)."""
+    from muslin.cache import identity_path
     from muslin.checkpoint import checkpoint_path
 
     settings = obj.muslin
@@ -97,8 +98,10 @@ def _free_bake(obj: bpy.types.Object) -> tuple[bool, bool]:
     if settings.baked_filepath:
         deleted = bpy_io.delete_file(settings.baked_filepath)
         bpy_io.delete_file(str(checkpoint_path(settings.baked_filepath)))
+        bpy_io.delete_file(str(identity_path(settings.baked_filepath)))
     settings.is_baked = False
     settings.baked_filepath = ""
+    settings.baked_id = ""
     settings.baked_frame_start = settings.baked_frame_end = 0
     return removed, deleted
 
@@ -137,6 +140,12 @@ class MUSLIN_OT_free_bake(_ObjectOperator, Operator):
         return {"FINISHED"}
 
 
+def baking_module():
+    from . import baking
+
+    return baking
+
+
 def _report_error(op, exc: Exception, what: str) -> set[str]:
     """Report ``exc`` (a UserError's message as is; anything else as unexpected, with the console)."""
     from .baking import UserError
@@ -169,51 +178,76 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
 
     resume: BoolProperty(name="Resume", description="Continue a cancelled or interrupted bake from its last "
                          "finished frame", default=False, options={"SKIP_SAVE"})
+    all_scenes: BoolProperty(name="All Scenes", description="Bake the Muslin cloths of every scene of the file, "
+                             "one scene after another (off: the current scene)", default=False, options={"SKIP_SAVE"})
 
     _driver = None
     _timer = None
+    _pending_scenes = ()
+    _baked_any = False
 
     poll = classmethod(_scene_poll)
 
-    def _prepare(self, context):
+    def _scenes(self, context):
         from . import baking
 
-        return baking.prepare_bake(context, resume=self.resume)
+        if not self.all_scenes:
+            return [context.scene]
+        scenes = baking.scenes_with_cloth()
+        if not scenes:
+            raise baking.UserError("Muslin: no scene of this file has Muslin cloth; enable Muslin Cloth on a mesh")
+        return scenes
+
+    def _prepare(self, context, scene=None):
+        from . import baking
+
+        job = baking.prepare_bake(context, resume=self.resume, scene=scene)
+        for warning in job.warnings:
+            self.report({"WARNING"}, warning)
+        return job
 
     def _finished_report(self, job, cancelled: bool) -> None:
         verb = "cancelled; kept" if cancelled else ("resumed and baked" if self.resume else "baked")
         hint = " (Resume continues)" if cancelled else ""
         self.report({"INFO"}, f"Muslin: {verb} {job.summary}{hint}")
 
-    # Background mode, scripts and `muslin bake`: one blocking loop.
+    # Background mode, scripts and `muslin bake`: one blocking loop per scene.
     def execute(self, context):
         from . import baking
 
         wm = context.window_manager
-        job = None
+        kept = False
         try:
-            job = self._prepare(context)
-            wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
-            try:
-                baking.run_blocking(job, on_frame=lambda p: wm.progress_update(p.frames_done))
-            finally:
-                wm.progress_end()
+            for scene in self._scenes(context):
+                job = None
+                try:
+                    job = self._prepare(context, scene)
+                    wm.progress_begin(0, job.bake.frame_end - job.bake.frame_start + 1)
+                    try:
+                        baking.run_blocking(job, on_frame=lambda p: wm.progress_update(p.frames_done))
+                    finally:
+                        wm.progress_end()
+                finally:
+                    kept = kept or (job is not None and job.last_frame is not None)
+                self._finished_report(job, cancelled=False)
         except Exception as exc:
             _report_error(self, exc, "the bake")
             # Frames kept from a failed bake are attached: FINISHED records them as one undo step.
-            return {"FINISHED"} if job is not None and job.last_frame is not None else {"CANCELLED"}
-        self._finished_report(job, cancelled=False)
+            return {"FINISHED"} if kept else {"CANCELLED"}
         return {"FINISHED"}
 
     # The UI: the same frame generator, one frame per timer event (baking.StepwiseBake), so the
-    # viewport shows each finished frame and Esc cancels between frames.
+    # viewport shows each finished frame and Esc cancels between frames; All Scenes bakes the
+    # scenes one after another.
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
         from . import baking
 
         try:
-            self._driver = baking.StepwiseBake(self._prepare(context))
+            scenes = self._scenes(context)
+            self._driver = baking.StepwiseBake(self._prepare(context, scenes[0]))
+            self._pending_scenes = list(scenes[1:])
         except Exception as exc:
             return _report_error(self, exc, "the bake")
         wm = context.window_manager
@@ -234,6 +268,18 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
             _report_error(self, exc, "the bake")
             return self._end(context, cancelled=True, report=False)
         if progress is None:
+            if self._pending_scenes:  # All Scenes: on to the next one
+                self._driver.finish()
+                self._finished_report(self._driver.job, cancelled=False)
+                self._baked_any = True
+                try:
+                    self._driver = baking_module().StepwiseBake(self._prepare(context, self._pending_scenes.pop(0)))
+                except Exception as exc:
+                    _report_error(self, exc, "the bake")
+                    return self._end(context, cancelled=True, report=False, driver_done=True)
+                bake = self._driver.job.bake
+                context.window_manager.progress_begin(0, bake.frame_end - bake.frame_start + 1)
+                return {"RUNNING_MODAL"}
             return self._end(context, cancelled=False)
         job = self._driver.job
         context.window_manager.progress_update(progress.frames_done)
@@ -245,12 +291,12 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
                 area.tag_redraw()
         return {"RUNNING_MODAL"}
 
-    def _end(self, context, cancelled: bool, report: bool = True):
+    def _end(self, context, cancelled: bool, report: bool = True, driver_done: bool = False):
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)
             self._timer = None
-        baked = self._driver.finish()
+        baked = self._baked_any if driver_done else (self._driver.finish() or self._baked_any)
         wm.progress_end()
         context.workspace.status_text_set(None)
         if report and baked:
@@ -259,37 +305,112 @@ class MUSLIN_OT_bake(_ObjectOperator, Operator):
         return {"FINISHED"} if baked else {"CANCELLED"}
 
 
+def _drape_default(name: str, fallback):
+    """A drape default from the engine (muslin.scene_bake), so it is stated once."""
+    try:
+        from muslin import scene_bake
+    except ImportError:
+        return fallback
+    return getattr(scene_bake, name)
+
+
 class MUSLIN_OT_drape(_ObjectOperator, Operator):
     bl_idname = "muslin.drape"
     bl_label = "Drape"
-    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame; the result "
-                      "is stored as the shape key 'Muslin Drape'")
+    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
+                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
+                      "Esc cancels and changes nothing")
     bl_options = {"REGISTER", "UNDO"}
 
-    energy_threshold: FloatProperty(name="Rest Energy (J/kg)", description="Stop when the kinetic energy per "
-                                    "kilogram of cloth is below this", default=1e-4, min=0.0, precision=6)
+    rest_speed_m_s: FloatProperty(name="Rest Speed (m/s)", description="At rest when the fastest vertex moves "
+                                  "slower than this at the end of a frame",
+                                  default=_drape_default("DRAPE_REST_SPEED_M_S", 0.01), min=1e-6, max=10.0,
+                                  precision=4)
     max_frames: IntProperty(name="Max Frames", description="Stop after this many frames even if not at rest",
-                            default=240, min=1, max=10000)
+                            default=_drape_default("DRAPE_MAX_FRAMES", 240), min=1, max=10000)
+
+    _job = None
+    _timer = None
 
     poll = classmethod(_scene_poll)
 
-    def execute(self, context):
+    def _prepare(self, context):
         from . import baking
 
-        try:
-            objects, result = baking.drape(context, energy_threshold=self.energy_threshold,
-                                           max_frames=self.max_frames)
-        except Exception as exc:
-            return _report_error(self, exc, "the drape")
-        names = ", ".join(f"'{o.name}'" for o in objects)
-        state = "at rest" if result.settled else f"not yet at rest (raise Max Frames above {self.max_frames})"
+        return baking.prepare_drape(context, rest_speed_m_s=self.rest_speed_m_s, max_frames=self.max_frames)
+
+    def _report_result(self, job, result) -> None:
+        from . import baking
+
+        names = ", ".join(f"'{o.name}'" for o in job.cloth_objects)
+        state = ("at rest" if result.settled else
+                 f"not yet at rest: fastest vertex {100 * result.max_speed_m_s:.2f} cm/s (raise Max Frames above "
+                 f"{self.max_frames})")
         self.report({"INFO" if result.settled else "WARNING"},
                     f"Muslin: draped {names} in {result.frames} frames, {state}; shape key '{baking.DRAPE_SHAPE_KEY}'")
-        for obj in objects:
+        for obj in job.cloth_objects:
             if modifiers := baking.deforming_modifiers(obj):
                 self.report({"WARNING"}, f"Muslin: '{obj.name}' has modifiers ({', '.join(modifiers)}) that deform "
                                          f"the draped shape key again; drape it in its rest pose, or apply them first")
+
+    # Background mode and scripts: blocking.
+    def execute(self, context):
+        try:
+            job = self._prepare(context)
+            result = job.run()
+        except Exception as exc:
+            return _report_error(self, exc, "the drape")
+        self._report_result(job, result)
         return {"FINISHED"}
+
+    # The UI: one frame per timer event, progress in the status bar, Esc cancels (nothing changes).
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self._prepare(context)
+        except Exception as exc:
+            return _report_error(self, exc, "the drape")
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, self.max_frames)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end(context)
+            self.report({"INFO"}, "Muslin: drape cancelled; nothing was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            progress = self._job.step()
+        except Exception as exc:
+            self._end(context)
+            return _report_error(self, exc, "the drape")
+        if progress is None:
+            self._end(context)
+            try:
+                result = self._job.finish()
+            except Exception as exc:
+                return _report_error(self, exc, "the drape")
+            self._report_result(self._job, result)
+            return {"FINISHED"}
+        context.window_manager.progress_update(progress.frame)
+        context.workspace.status_text_set(
+            f"Muslin: draping, frame {progress.frame} of at most {progress.max_frames}, fastest vertex "
+            f"{100 * progress.max_speed_m_s:.2f} cm/s (at rest below {100 * progress.rest_speed_m_s:.2f}); Esc cancels")
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context) -> None:
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        context.workspace.status_text_set(None)
 
 
 class MUSLIN_OT_export(Operator):

@@ -1,4 +1,5 @@
-"""Per-object Muslin settings: ``Object.muslin``."""
+"""Muslin settings: per object (``Object.muslin``: cloth or collider, material, pins, cache) and per
+scene (``Scene.muslin``: the solver settings of the scene's one simulator)."""
 
 from __future__ import annotations
 
@@ -110,11 +111,36 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         "being simulated (empty: nothing pinned)",
         default="",
     )
+    rest_shape_key: StringProperty(
+        name="Rest Shape Key",
+        description="Shape key whose shape is the cloth's rest shape (unstretched and unbent), e.g. Basis "
+        "under a Drape; the bake starts from the evaluated mesh (empty: the first frame's shape is the rest)",
+        default="",
+    )
     pin_threshold: FloatProperty(
         name="Pin Weight",
         description="Minimum weight in the pin group for a vertex to be pinned",
         default=0.5, min=0.001, max=1.0, subtype="FACTOR",
     )
+    cache_path: StringProperty(
+        name="Cache Path",
+        description="PC2 file to bake to (empty: //muslin/<blend>/<scene>/<object>.pc2 next to the saved "
+        ".blend, or the system temp folder for unsaved files, moved next to the file when it is saved)",
+        default="", subtype="FILE_PATH", options=_PATH_OPTIONS,
+    )
+    is_baked: BoolProperty(name="Baked", description="A bake is loaded on this object", default=False)
+    baked_filepath: StringProperty(name="Baked File", description="The PC2 file of the current bake",
+                                   default="", subtype="FILE_PATH", options=_PATH_OPTIONS)
+    baked_id: StringProperty(name="Bake Id", description="Identity of the current bake, also written beside "
+                             "its cache (<cache>.json): a cache holding another bake is refused", default="")
+    baked_frame_start: IntProperty(name="Baked Start", default=0)
+    baked_frame_end: IntProperty(name="Baked End", default=0)
+
+
+class MuslinSceneSettings(bpy.types.PropertyGroup):
+    """The scene's solver settings: every cloth of a scene bakes in one simulator, so timing and
+    accuracy belong to the scene (Properties > Scene > Muslin), not to whichever cloth is active."""
+
     use_scene_frame_rate: BoolProperty(
         name="Scene Frame Rate", description="Simulate at the scene's frame rate", default=True)
     frame_rate: FloatProperty(
@@ -128,29 +154,23 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", description="Linear solver accuracy", items=QUALITY_ITEMS,
                           default="STANDARD")
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
-    cache_path: StringProperty(
-        name="Cache Path",
-        description="PC2 file to bake to (empty: //muslin/<object>.pc2 next to the saved "
-        ".blend, or the system temp folder for unsaved files)",
-        default="", subtype="FILE_PATH", options=_PATH_OPTIONS,
-    )
-    is_baked: BoolProperty(name="Baked", description="A bake is loaded on this object", default=False)
-    baked_filepath: StringProperty(name="Baked File", description="The PC2 file of the current bake",
-                                   default="", subtype="FILE_PATH", options=_PATH_OPTIONS)
-    baked_frame_start: IntProperty(name="Baked Start", default=0)
-    baked_frame_end: IntProperty(name="Baked End", default=0)
+    air_drag: FloatProperty(
+        name="Air Drag (N·s/m³)", description="Linear air drag: force per cloth area per speed through still air",
+        default=_engine_default(lambda s: s.default_setting("air_drag")), min=0.0, max=1000.0, precision=3)
 
 
-classes = (MuslinObjectSettings,)
+classes = (MuslinObjectSettings, MuslinSceneSettings)
 
 
 def register() -> None:
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Object.muslin = PointerProperty(type=MuslinObjectSettings, name="Muslin")
+    bpy.types.Scene.muslin = PointerProperty(type=MuslinSceneSettings, name="Muslin")
 
 
 def unregister() -> None:
+    del bpy.types.Scene.muslin
     del bpy.types.Object.muslin
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)
