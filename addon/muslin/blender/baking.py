@@ -96,7 +96,7 @@ def bake_settings(scene, obj, scene_bake):
     return scene_bake.BakeSettings(
         material=obj.muslin.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
-        substeps=s.substeps, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads,
+        substeps=s.substeps or None, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads,
         air_drag=s.air_drag)
 
 

@@ -71,7 +71,8 @@ class MUSLIN_PT_cloth(Panel):
         sub.prop(settings, "pin_strength")
 
         solver = context.scene.muslin
-        layout.label(text=f"Solver: {solver.substeps} substeps, {solver.quality.title()} "
+        substeps = f"{solver.substeps} substeps" if solver.substeps else "substeps from quality"
+        layout.label(text=f"Solver: {substeps}, {solver.quality.title()} "
                           "(Scene Properties > Muslin)", icon="SCENE_DATA")
         col = layout.column()
         col.prop(settings, "cache_path", **_PLACEHOLDER)

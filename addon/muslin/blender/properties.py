@@ -12,9 +12,9 @@ _FALLBACK_PRESETS = ("cotton", "silk", "denim", "jersey", "leather")
 DEFAULT_PRESET = "cotton"
 
 QUALITY_ITEMS = (
-    ("DRAFT", "Draft", "Loose solver tolerance (1e-3): fastest, for blocking out"),
-    ("STANDARD", "Standard", "Solver tolerance 1e-5"),
-    ("HIGH", "High", "Tight solver tolerance (1e-7): slowest, for final bakes"),
+    ("DRAFT", "Draft", "1/72 s steps, solver tolerance 1e-4, 2 collision passes: fastest, for blocking out"),
+    ("STANDARD", "Standard", "1/120 s steps, solver tolerance 1e-5, 4 collision passes"),
+    ("HIGH", "High", "1/240 s steps, solver tolerance 1e-6, 8 collision passes: slowest, for final bakes"),
 )
 
 
@@ -148,10 +148,11 @@ class MuslinSceneSettings(bpy.types.PropertyGroup):
         default=24.0, min=1.0, max=1000.0, unit="NONE",
     )
     substeps: IntProperty(
-        name="Substeps", description="Simulation steps per frame (more: stabler, slower)",
-        default=10, min=1, max=1000,
+        name="Substeps",
+        description="Simulation steps per frame (more: stabler, slower); 0: the Quality's step (Standard: 1/120 s)",
+        default=0, min=0, max=1000,
     )
-    quality: EnumProperty(name="Quality", description="Linear solver accuracy", items=QUALITY_ITEMS,
+    quality: EnumProperty(name="Quality", description="Time step, solver accuracy and collision passes", items=QUALITY_ITEMS,
                           default="STANDARD")
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
     air_drag: FloatProperty(
