@@ -221,7 +221,7 @@ def _material_key(material: Any) -> str:
     if isinstance(material, str):
         return material
     return repr(tuple(float(getattr(material, f)) for f in (
-        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_nm", "damping_s")))
+        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s")))
 
 
 def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], settings: BakeSettings) -> str:

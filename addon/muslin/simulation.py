@@ -44,7 +44,9 @@ def _as_index_array(name: str, value, shape_hint: str) -> np.ndarray:
 class Cloth:
     """One piece of cloth: a triangle mesh, its material and its pinned vertices.
 
-    vertices: (n, 3) rest positions in metres; triangles: (m, 3) vertex indices;
+    vertices: (n, 3) positions in metres where the cloth starts; triangles: (m, 3) vertex indices;
+    rest_vertices: (n, 3) rest shape in metres (what stretching and bending are measured against,
+    e.g. a collar modelled curved), same vertex order; None (the default): the cloth starts at rest;
     material: a preset name (see :func:`material_presets`) or a :class:`Material`;
     pinned: vertex indices held at their targets (default: where they start).
     friction: this cloth's Coulomb coefficient against colliders; a contact then uses the
@@ -53,8 +55,15 @@ class Cloth:
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
-                 friction: float | None = None):
+                 friction: float | None = None, rest_vertices=None):
         self.vertices = _as_float_array("vertices", vertices, 3)
+        if rest_vertices is None:
+            self.rest_vertices = self.vertices
+        else:
+            self.rest_vertices = _as_float_array("rest_vertices", rest_vertices, 3)
+            if self.rest_vertices.shape != self.vertices.shape:
+                raise ValueError(f"cloth '{name}': rest_vertices has shape {self.rest_vertices.shape} but vertices has "
+                                 f"{self.vertices.shape}: pass one rest position per vertex, in the same order")
         self.triangles = _as_index_array("triangles", triangles, "of shape (m, 3)")
         if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
             raise ValueError(f"triangles must have shape (m, 3); got shape {self.triangles.shape}")
@@ -85,8 +94,10 @@ class Cloth:
         return len(self.vertices)
 
     def _desc(self) -> _engine.ClothDesc:
-        return _engine.ClothDesc(self.vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
-                                 -1.0 if self.friction is None else self.friction)
+        starts_at_rest = self.rest_vertices is self.vertices
+        return _engine.ClothDesc(self.rest_vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
+                                 -1.0 if self.friction is None else self.friction,
+                                 None if starts_at_rest else self.vertices)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -311,6 +322,11 @@ class Simulator:
     def positions(self, i: int = 0) -> np.ndarray:
         """(n_i, 3) read-only view of cloth i's positions; it updates as the simulation steps."""
         return self._engine.positions(self._check_index(i))
+
+    def vertex_masses(self, i: int = 0) -> np.ndarray:
+        """Lumped masses (kg) of cloth ``i``'s vertices, in its vertex order: a third of each
+        adjacent rest triangle's area times the material's density_kg_m2."""
+        return self._engine.vertex_masses(self._check_index(i))
 
     def velocities(self, i: int = 0) -> np.ndarray:
         return self._engine.velocities(self._check_index(i))

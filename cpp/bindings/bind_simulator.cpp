@@ -70,15 +70,18 @@ void define_simulator(py::module_& m) {
     py::register_exception<SimulationError>(m, "SimulationError", PyExc_RuntimeError);
     py::register_exception<ConcurrentUseError>(m, "ConcurrentUseError", PyExc_RuntimeError);
 
-    py::class_<ClothDesc>(m, "ClothDesc", "One cloth: rest positions (#V x 3), triangles (#F x 3), material, pins.")
+    py::class_<ClothDesc>(m, "ClothDesc",
+                          "One cloth: rest shape (#V x 3), triangles (#F x 3), material, pins, and optional initial "
+                          "positions (#V x 3; None: start at the rest shape).")
         .def(py::init([](MatX3 rest, const py::object& triangles, Material material, std::vector<Index> pinned,
-                         std::string name, double friction) {
+                         std::string name, double friction, std::optional<MatX3> positions) {
                  return ClothDesc{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
-                                  std::move(name), friction};
+                                  std::move(name), friction, positions ? std::move(*positions) : MatX3()};
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
-             py::arg("friction") = -1.0)
+             py::arg("friction") = -1.0, py::arg("positions") = py::none())
         .def_readonly("rest", &ClothDesc::rest)
+        .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)
         .def_readonly("material", &ClothDesc::material)
         .def_readonly("friction", &ClothDesc::friction)
@@ -190,6 +193,9 @@ void define_simulator(py::module_& m) {
         .def_property_readonly("total_vertices", [](const Simulator& s) { return s.model().num_vertices(); })
         .def_property_readonly("total_pins", [](const Simulator& s) { return s.model().pinned().size(); })
         .def_property_readonly("vertex_mass", [](const Simulator& s) { return s.model().vertex_mass(); })
+        .def("vertex_masses", [](const Simulator& s, Index c) {
+                 return VecX(s.model().vertex_mass().segment(s.model().offset(c), s.model().num_cloth_vertices(c)));
+             }, py::arg("cloth") = 0, "Lumped vertex masses of one cloth (kg), its vertex order.")
         .def_property_readonly("step_count", &Simulator::step_count)
         .def_property_readonly("frame_count", &Simulator::frame_count)
         .def_property_readonly("time", &Simulator::time)

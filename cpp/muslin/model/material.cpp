@@ -70,7 +70,7 @@ void Material::validate() const {
             << " is outside [0, 0.5): plane-stress elasticity needs 0 <= nu < 0.5 (fabrics are typically 0-0.4)";
         throw std::invalid_argument(msg.str());
     }
-    check_range("bending_stiffness_nm", bending_stiffness_nm, 0.0, 10.0, false, "N*m");
+    check_range("bending_stiffness_n_m", bending_stiffness_n_m, 0.0, 10.0, false, "N*m");
     check_range("damping_s", damping_s, 0.0, 10.0, false, "s");
 }
 

@@ -11,7 +11,7 @@ struct Material {
     double thickness_m = 3.2e-4;        ///< sheet thickness h, m
     double youngs_modulus_pa = 6.25e6;  ///< E, Pa
     double poisson_ratio = 0.24;        ///< nu in [0, 0.5)
-    double bending_stiffness_nm = 1.16e-5;  ///< B, N*m
+    double bending_stiffness_n_m = 1.16e-5;  ///< B, N*m per unit width (N*m^2/m); not nanometres
     double damping_s = 1e-3;            ///< stiffness-proportional (Rayleigh) damping coefficient, s
 
     /// Plane-stress Lame parameters (Pa).

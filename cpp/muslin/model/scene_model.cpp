@@ -31,9 +31,24 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                 throw std::invalid_argument("vertex " + std::to_string(bad) +
                                             " has a NaN or infinite coordinate: fix the input positions");
             }
+            if (cloth.positions.size() != 0) {
+                if (cloth.positions.rows() != cloth.rest.rows())
+                    throw std::invalid_argument("the initial positions have " + std::to_string(cloth.positions.rows()) +
+                                                " rows but the rest shape has " + std::to_string(cloth.rest.rows()) +
+                                                ": pass one initial position per rest vertex, in the same order");
+                if (!cloth.positions.allFinite()) {
+                    Index bad = 0;
+                    while (cloth.positions.row(bad).allFinite()) ++bad;
+                    throw std::invalid_argument("initial position " + std::to_string(bad) +
+                                                " has a NaN or infinite coordinate: fix the input positions");
+                }
+            }
             // Rejects zero-area rest triangles, reported with the cloth's own triangle index.
             const MembraneEnergy check(local, cloth.rest, {cloth.material},
                                        std::vector<Index>(cloth.triangles.rows(), 0));
+            // Rejects curved rest shapes whose triangles are wound inconsistently.
+            const BendingEnergy check_bending(local, cloth.rest, {cloth.material},
+                                              std::vector<Index>(cloth.triangles.rows(), 0));
         } catch (const std::invalid_argument& e) {
             throw std::invalid_argument(label + ": " + e.what());
         }
@@ -62,12 +77,14 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     }
 
     m_rest.resize(nv, 3);
+    m_initial.resize(nv, 3);
     MatX3i triangles(nf, 3);
     m_triangle_material.resize(nf);
     Index f_at = 0;
     for (size_t c = 0; c < cloths.size(); ++c) {
         const ClothDesc& cloth = cloths[c];
         m_rest.middleRows(m_offsets[c], cloth.rest.rows()) = cloth.rest;
+        m_initial.middleRows(m_offsets[c], cloth.rest.rows()) = cloth.positions.size() ? cloth.positions : cloth.rest;
         triangles.middleRows(f_at, cloth.triangles.rows()) = cloth.triangles.array() + m_offsets[c];
         for (Index f = 0; f < cloth.triangles.rows(); ++f) m_triangle_material[f_at + f] = static_cast<Index>(c);
         f_at += static_cast<Index>(cloth.triangles.rows());

@@ -12,9 +12,10 @@
 
 namespace muslin {
 
-/// One cloth as the user gives it: rest mesh, material and pinned vertex indices (user order).
+/// One cloth as the user gives it: rest mesh, material and pinned vertex indices (user order),
+/// and where it starts.
 struct ClothDesc {
-    MatX3 rest;             ///< #V x 3, metres
+    MatX3 rest;             ///< #V x 3, metres: the shape the membrane and bending measure against
     MatX3i triangles;       ///< #F x 3
     Material material;
     std::vector<Index> pinned;
@@ -22,6 +23,8 @@ struct ClothDesc {
     /// Coulomb coefficient of this cloth against colliders; negative: none of its own, each
     /// collider's friction applies alone (see SceneModel::friction_with).
     double friction = -1.0;
+    /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
+    MatX3 positions;
 };
 
 /// Static description of every cloth in a scene, concatenated in the given order (warp.sim's
@@ -56,6 +59,8 @@ public:
 
     const Topology& topology() const { return *m_topology; }
     const MatX3& rest() const { return m_rest; }
+    /// Where the cloths start (each cloth's positions, or its rest shape where none were given).
+    const MatX3& initial_positions() const { return m_initial; }
     const VecX& vertex_mass() const { return m_vertex_mass; }  ///< kg, lumped (A rho / 3 per corner)
     const VecX& vertex_area() const { return m_vertex_area; }  ///< m^2, lumped (A / 3 per corner)
     const std::vector<Material>& materials() const { return m_materials; }  ///< one per cloth
@@ -76,7 +81,7 @@ private:
     std::vector<double> m_cloth_friction;
     std::vector<Index> m_cloth_of_vertex;
     std::unique_ptr<Topology> m_topology;
-    MatX3 m_rest;
+    MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;
     std::vector<Material> m_materials;
     std::vector<Index> m_triangle_material;

@@ -9,9 +9,10 @@ namespace {
 constexpr int kBlocks = MembraneEnergy::kBlocksPerTriangle;
 constexpr int kTrianglePairs[kBlocks][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
 
-std::vector<std::array<Index, 2>> coupled_pairs(const Topology& topology) {
-    std::vector<std::array<Index, 2>> pairs = topology.edges();
-    for (const Hinge& h : topology.hinges()) pairs.push_back({h.v[2], h.v[3]});  // bending couples the tips
+std::vector<std::array<Index, 2>> coupled_pairs(const SceneModel& model) {
+    std::vector<std::array<Index, 2>> pairs = model.topology().edges();
+    const auto bending = model.bending().coupled_pairs();  // the curvature stencils' 2-rings
+    pairs.insert(pairs.end(), bending.begin(), bending.end());
     return pairs;
 }
 
@@ -24,7 +25,7 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
     const Topology& topo = model.topology();
     const MatX3i& T = topo.triangles();
     const Index nf = topo.num_triangles(), nv = topo.num_vertices();
-    const auto pairs = coupled_pairs(topo);
+    const auto pairs = coupled_pairs(model);
     auto decomposition = std::make_shared<DomainDecomposition>(nv, pairs, num_parts);
     m_pattern = std::make_shared<PartitionedPattern>(decomposition, pairs);
     m_K = PartitionedMatrix<double>(m_pattern);
@@ -52,32 +53,31 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
                 m_contributions[fill[slot_of[k][c]]++] = {static_cast<Index>(k), transposed_of[k][c]};
     }
 
-    // Vertex <- element force entries (triangle corners, then hinge vertices).
-    const auto& hinges = topo.hinges();
-    const Index nh = static_cast<Index>(hinges.size());
+    // Vertex <- element force entries (triangle corners, then the bending stencils' entries).
+    const BendingEnergy& bending = model.bending();
+    const auto& stencil_vertex = bending.stencil_vertex();
+    const Index nb = bending.num_entries();
     m_vertex_begin.assign(nv + 1, 0);
     for (Index f = 0; f < nf; ++f)
         for (int a = 0; a < 3; ++a) ++m_vertex_begin[T(f, a) + 1];
-    for (const Hinge& h : hinges)
-        for (int a = 0; a < 4; ++a) ++m_vertex_begin[h.v[a] + 1];
+    for (Index k = 0; k < nb; ++k) ++m_vertex_begin[stencil_vertex[k] + 1];
     for (Index v = 0; v < nv; ++v) m_vertex_begin[v + 1] += m_vertex_begin[v];
     m_vertex_entries.resize(m_vertex_begin[nv]);
     {
         std::vector<Index> fill(m_vertex_begin.begin(), m_vertex_begin.end() - 1);
         for (Index f = 0; f < nf; ++f)
             for (int a = 0; a < 3; ++a) m_vertex_entries[fill[T(f, a)]++] = 3 * f + a;
-        for (Index e = 0; e < nh; ++e)
-            for (int a = 0; a < 4; ++a) m_vertex_entries[fill[hinges[e].v[a]]++] = 3 * nf + 4 * e + a;
+        for (Index k = 0; k < nb; ++k) m_vertex_entries[fill[stencil_vertex[k]]++] = 3 * nf + k;
     }
-    m_element_forces.resize(3 * size_t(nf) + 4 * size_t(nh));
+    m_element_forces.resize(3 * size_t(nf) + size_t(nb));
 
     // Constant bending Hessian q I3 per block, unscaled and scaled by (h + beta).
     m_bending_values.assign(9 * size_t(nblocks), 0.0);
     m_bending_values_scaled.assign(m_bending_values.size(), 0.0);
     std::array<Index, 2> slot;
     std::array<bool, 2> transposed;
-    model.bending().for_each_hessian_block([&](Index e, Index va, Index vc, double q) {
-        const double beta = model.materials()[model.triangle_material()[hinges[e].faces[0]]].damping_s;
+    bending.for_each_hessian_block([&](Index row, Index va, Index vc, double q) {
+        const double beta = model.materials()[bending.row_material(row)].damping_s;
         const int count = m_pattern->slots(new_of_old[va], new_of_old[vc], slot, transposed);
         for (int k = 0; k < count; ++k)
             for (int d = 0; d < 3; ++d) {  // q I3 is symmetric: orientation does not matter
@@ -97,7 +97,7 @@ void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_block
                                par);
     const BendingEnergy& bending = m_model.bending();
     const size_t offset = 3 * size_t(m_model.topology().num_triangles());
-    m_element_forces.resize(offset + 4 * bending.hinges().size());
+    m_element_forces.resize(offset + size_t(bending.num_entries()));
     bending.compute(x, m_element_forces.data() + offset, par);
 }
 

@@ -18,7 +18,7 @@ struct AssemblyTimers {
 ///
 ///     [ M + h D + h K~ ] dv = h ( f_el(x0) + M g - D v0 - K~ v0 ),     K~ = sum_e (h + beta_e) H_e + h G
 ///
-/// with H_e the element stiffness (membrane: co-rotated, refilled each step; bending: constant), G
+/// with H_e the element stiffness (membrane: co-rotated, refilled each step; bending: constant, B L^T A^-1 L), G
 /// the membrane's tension stiffness (undamped: see MembraneEnergy::compute),
 /// beta_e the material's stiffness-proportional damping, D = c_drag * diag(vertex area) linear air
 /// drag and M the lumped mass.  Then v1 = v0 + dv, x1 = x0 + h v1.
@@ -66,7 +66,7 @@ private:
     std::vector<Index> m_slot_begin;  ///< CRS over matrix blocks into m_contributions
     std::vector<Contribution> m_contributions;
     std::vector<Index> m_vertex_begin;  ///< CRS over vertices (user order) into m_vertex_entries
-    std::vector<Index> m_vertex_entries;  ///< entries of m_element_forces: 3 per triangle, then 4 per hinge
+    std::vector<Index> m_vertex_entries;  ///< entries of m_element_forces: 3 per triangle, then 1 per bending stencil entry
     std::vector<double> m_bending_values;         ///< constant bending Hessian per block (9 per block)
     std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) Q_e per block
     std::vector<double> m_triangle_scale, m_unit_scale;

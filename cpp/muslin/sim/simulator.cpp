@@ -39,7 +39,7 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         h.matrix(c.rest);
         h.matrix(c.triangles);
         const Material& m = c.material;
-        for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_nm,
+        for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_n_m,
                          m.damping_s, c.friction})
             h.value(x);
     }
@@ -108,7 +108,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     const auto& old_of_new = m_system->decomposition().old_of_new();
     m_free_mask.resize(old_of_new.size());
     for (size_t i = 0; i < old_of_new.size(); ++i) m_free_mask[i] = m_model->free_mask()[old_of_new[i]];
-    m_x = m_model->rest();
+    m_x = m_model->initial_positions();
     m_v = MatX3::Zero(m_x.rows(), 3);
     m_dv = VecX::Zero(3 * m_x.rows());
     if (m_params.preconditioner == PreconditionerKind::amg) {
