@@ -80,11 +80,12 @@ def test_rolled_sheet_stores_plate_energy_in_every_direction(kind, direction):
     assert bending_energy(V, T, X) == pytest.approx(0.5 * B * kappa ** 2 * area, rel=0.03)
 
 
-@pytest.mark.parametrize("kind", ["checker", "equilateral"])
+@pytest.mark.parametrize("kind", ["checker", "one-way"])
 @pytest.mark.parametrize("gamma", [0.1, 1.0, 10.0, 100.0])
 def test_heavy_cantilever_follows_the_master_curve(kind, gamma):
     """Tip drop over reach of a strip clamped horizontally under its own weight: H/W depends only
     on Gamma = rho g L^3 / B (elastica; Gamma/8 for small Gamma).  Static Newton solve on the full
     nonlinear energy, so B must mean N*m per unit width exactly."""
     result = cantilever(kind, gamma, 0.004)
+    assert result["residual"] < 1e-5
     assert result["h_over_w"] == pytest.approx(REFERENCE_H_OVER_W[gamma], rel=0.05)
