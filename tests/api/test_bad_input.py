@@ -77,7 +77,7 @@ def test_bad_pins(pinned, error, message):
     ("youngs_modulus_pa", -5.0, "youngs_modulus_pa"),
     ("poisson_ratio", 0.5, r"\[0, 0.5\)"),
     ("poisson_ratio", -0.1, r"\[0, 0.5\)"),
-    ("bending_stiffness_nm", float("nan"), "bending_stiffness_nm"),
+    ("bending_stiffness_n_m", float("nan"), "bending_stiffness_n_m"),
 ])
 def test_bad_material(field, value, message):
     with pytest.raises(ValueError, match=message):

@@ -97,7 +97,7 @@ def test_fuzz_simulator_settings(floats, ints, gravity):
     _try_sim(lambda: muslin.Simulator(muslin.Cloth(V, T, pinned=[0]), gravity=gravity, **floats, **ints), steps=2)
 
 
-MATERIAL_FIELDS = ["density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_nm",
+MATERIAL_FIELDS = ["density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m",
                    "damping_s"]
 
 

@@ -7,7 +7,7 @@ import muslin
 from tests.helpers.simhelpers import deformed, fd_gradient, fd_jacobian, make_sim, random_rotation, small_sheet
 
 MEMBRANE_ONLY = muslin.Material(density_kg_m2=0.15, thickness_m=3e-4, youngs_modulus_pa=1e6, poisson_ratio=0.3,
-                                bending_stiffness_nm=0.0)
+                                bending_stiffness_n_m=0.0)
 
 
 def test_membrane_force_is_minus_energy_gradient(rng):

@@ -103,7 +103,7 @@ def cloth_material(obj, muslin):
     if s.material_source == "CUSTOM":
         return muslin.Material(density_kg_m2=s.density_kg_m2, thickness_m=s.sheet_thickness_m,
                                youngs_modulus_pa=s.youngs_modulus_pa, poisson_ratio=s.poisson_ratio,
-                               bending_stiffness_nm=s.bending_stiffness_nm, damping_s=s.damping_s)
+                               bending_stiffness_n_m=s.bending_stiffness_n_m, damping_s=s.damping_s)
     return s.material
 
 

@@ -49,7 +49,7 @@ class MUSLIN_PT_cloth(Panel):
         col.prop(settings, "material_source")
         if settings.material_source == "CUSTOM":
             for name in ("density_kg_m2", "sheet_thickness_m", "youngs_modulus_pa", "poisson_ratio",
-                         "bending_stiffness_nm", "damping_s"):
+                         "bending_stiffness_n_m", "damping_s"):
                 col.prop(settings, name)
         else:
             col.prop(settings, "material")

@@ -56,7 +56,7 @@ _PATH_OPTIONS = ({"PATH_SUPPORTS_BLEND_RELATIVE"}
 # Custom-material defaults: the engine's cotton (docs/API.md), repeated here so the panel draws
 # without the engine.
 _CUSTOM_DEFAULTS = {"density_kg_m2": 0.15, "sheet_thickness_m": 3.2e-4, "youngs_modulus_pa": 6.25e6,
-                    "poisson_ratio": 0.24, "bending_stiffness_nm": 1.2e-5, "damping_s": 1e-3}
+                    "poisson_ratio": 0.24, "bending_stiffness_n_m": 1.2e-5, "damping_s": 1e-3}
 
 
 class MuslinObjectSettings(bpy.types.PropertyGroup):
@@ -74,8 +74,8 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     youngs_modulus_pa: FloatProperty(name="Young's Modulus (Pa)", description="In-plane stiffness",
                                      default=_CUSTOM_DEFAULTS["youngs_modulus_pa"], min=1.0, max=1e12)
     poisson_ratio: FloatProperty(name="Poisson Ratio", default=_CUSTOM_DEFAULTS["poisson_ratio"], min=0.0, max=0.49)
-    bending_stiffness_nm: FloatProperty(name="Bending (N·m)", description="Bending stiffness",
-                                        default=_CUSTOM_DEFAULTS["bending_stiffness_nm"], min=0.0, max=10.0,
+    bending_stiffness_n_m: FloatProperty(name="Bending (N·m)", description="Bending stiffness",
+                                        default=_CUSTOM_DEFAULTS["bending_stiffness_n_m"], min=0.0, max=10.0,
                                         precision=7)
     damping_s: FloatProperty(name="Damping (s)", description="Stiffness-proportional damping",
                              default=_CUSTOM_DEFAULTS["damping_s"], min=0.0, max=1.0, precision=5)
