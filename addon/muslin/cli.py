@@ -41,6 +41,12 @@ Benchmarks, one TARGET each:
         last frame from one exact checker (see `muslin.bench.blender`). Needs bpy; exit status 2
         without it.
 
+    muslin bench fidelity [--quick] [--json PATH]
+
+        the heavy cantilever (a clamped strip sagging under its own weight) solved statically at
+        Gamma = 0.1, 1, 10, 100 on checker, one-way, equilateral and 45-degree-cut meshes at two
+        resolutions: H/W against the elastica with the relative error (see `muslin.bench.fidelity`).
+
     muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--resume] [--no-save]
 
 `bake` runs the Blender add-on's bake through the bpy module, without the UI (see
@@ -61,7 +67,7 @@ from pathlib import Path
 import numpy as np
 
 from . import obj_io, scenes
-from .bench import blender as bench_blender, collisions as bench_collisions, solver as bench_solver
+from .bench import blender as bench_blender, collisions as bench_collisions, fidelity as bench_fidelity, solver as bench_solver
 from .progress import ProgressBar
 
 __all__ = ["main", "build_parser"]
@@ -191,13 +197,29 @@ def _add_demo_command(commands) -> None:
 def _add_bench_command(commands) -> None:
     bench = commands.add_parser(
         "bench",
-        help="benchmarks (targets: solver, collisions, blender)",
+        help="benchmarks (targets: solver, collisions, blender, fidelity)",
         description="Run one of Muslin's benchmarks; `muslin bench TARGET --help` for its options.",
     )
     targets = bench.add_subparsers(dest="target", metavar="TARGET", required=True)
     _add_bench_solver(targets)
     _add_bench_collisions(targets)
     _add_bench_blender(targets)
+    _add_bench_fidelity(targets)
+
+
+def _add_bench_fidelity(targets) -> None:
+    fidelity = targets.add_parser(
+        "fidelity",
+        help="does the bending stiffness mean what it says: the heavy-cantilever table",
+        description=(
+            "Solve the heavy cantilever (a 0.10 m x 0.02 m strip clamped horizontally under its own "
+            "weight) statically at Gamma = rho g L^3 / B = 0.1, 1, 10, 100 on checker, one-way, "
+            "equilateral and 45-degree-cut meshes at 5 and 2.5 mm, and print H/W against the "
+            "elastica with the relative error. Table on stdout, JSON with --json."
+        ),
+    )
+    bench_fidelity.add_arguments(fidelity)
+    fidelity.set_defaults(run=bench_fidelity.run)
 
 
 def _add_bench_solver(targets) -> None:

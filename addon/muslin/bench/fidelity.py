@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -189,3 +190,51 @@ def cantilever(kind: str, gamma: float, h: float, *, length: float = 0.1, width:
     return {"kind": kind, "gamma": gamma, "h": h, "vertices": len(rest), "iterations": iterations,
             "residual": float(np.abs(r).sum() / scale), "h_over_w": drop / reach,
             "reference": REFERENCE_H_OVER_W.get(gamma)}
+
+
+# --- `muslin bench fidelity` -----------------------------------------------------------------------
+
+GAMMAS = (0.1, 1.0, 10.0, 100.0)
+SPACINGS_M = (0.005, 0.0025)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `muslin bench fidelity`."""
+    parser.add_argument("--quick", action="store_true", help="only the coarser resolution (5 mm), Gamma 1 and 100")
+    parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH as JSON")
+
+
+def measure(quick: bool = False, log=lambda message: None) -> dict:
+    """The cantilever table: every mesh kind x resolution x Gamma; returns the JSON-ready result."""
+    from .. import __version__ as version
+
+    rows = []
+    for h in SPACINGS_M[:1] if quick else SPACINGS_M:
+        for kind in MESH_KINDS:
+            for gamma in (1.0, 100.0) if quick else GAMMAS:
+                result = cantilever(kind, gamma, h)
+                result["relative_error"] = result["h_over_w"] / result["reference"] - 1.0
+                log(f"{kind} h={h * 1e3:.1f} mm Gamma={gamma:g}: H/W {result['h_over_w']:.4f} "
+                    f"({result['relative_error']:+.1%})")
+                rows.append(result)
+    return {"meta": {"benchmark": "muslin bench fidelity", "version": version, "quick": bool(quick),
+                     "strip": "0.10 m x 0.02 m, clamped for x <= 0, B 1.16e-5 N*m, E*h 2e3 N/m"},
+            "cantilever": rows}
+
+
+def format_report(result: dict) -> str:
+    lines = ["Heavy cantilever: tip drop / reach H/W vs the elastica at Gamma = rho g L^3 / B",
+             f"({result['meta']['strip']}; static Newton solve)", "",
+             f"{'mesh':<12} {'h mm':>5} {'Gamma':>6} {'H/W':>9} {'reference':>9} {'error':>8}"]
+    for r in result["cantilever"]:
+        lines.append(f"{r['kind']:<12} {r['h'] * 1e3:5.1f} {r['gamma']:6g} {r['h_over_w']:9.5f} {r['reference']:9.5f} "
+                     f"{r['relative_error']:+8.1%}")
+    worst = max(abs(r["relative_error"]) for r in result["cantilever"])
+    lines += ["", f"largest |error|: {worst:.1%}"]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """`muslin bench fidelity`: measure, print the table, write JSON. Returns the exit status."""
+    log = make_logger("fidelity")
+    return run_and_report("fidelity", args, lambda: measure(args.quick, log), format_report)
