@@ -122,3 +122,16 @@ def test_the_checkpoint_scene_hash_includes_the_rest_shape():
     assert a.state()["scene_hash"] != b.state()["scene_hash"]
     with pytest.raises(ValueError, match="another scene"):
         b.restore_state(a.state())
+
+
+def test_curved_rest_step_matrix_is_constant_and_close_to_the_exact_hessian_at_rest(rng):
+    """The step uses the constant quadratic part (rotation derivatives left out, as Projective
+    Dynamics does): constant in x, and at rest within a few percent of the finite-difference Hessian
+    (3.9% here, a coarse collar with spacing / radius = 0.4; it shrinks with the spacing)."""
+    from tests.helpers.simhelpers import fd_jacobian
+    flat, rest, T = collar(0.008)
+    sim = muslin.Simulator(muslin.Cloth(rest, T, muslin.Material(youngs_modulus_pa=1e-9, bending_stiffness_n_m=2e-5)))
+    K = sim._engine.stiffness(rest)
+    np.testing.assert_array_equal(K, sim._engine.stiffness(rest + 0.01 * rng.normal(size=rest.shape)))
+    J = -fd_jacobian(sim._engine.elastic_forces, rest)
+    assert np.linalg.norm(K - J) < 0.06 * np.linalg.norm(J)

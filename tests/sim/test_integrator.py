@@ -173,12 +173,16 @@ def test_fast_pins_are_not_runaway_motion():
 
 
 def test_a_solve_that_does_not_converge_raises_naming_frame_step_and_residual():
-    """cg_max_iterations=1 used to leave the cloth at a wrong step with only a stats flag."""
+    """cg_max_iterations=1 used to leave the cloth at a wrong step with only a stats flag.  The sheet
+    starts stretched 2% from its rest shape, so that the membrane drives the solve (a flat sheet at
+    rest falls almost uniformly: one iteration can meet even 1e-10)."""
     V, T = small_sheet(20)
-    sim = make_sim(V, T, pinned=[0, 19], substeps=2, cg_max_iterations=1, cg_tolerance=1e-10)
+    start = V * 1.02
+    sim = muslin.Simulator(muslin.Cloth(start, T, pinned=[0, 19], rest_vertices=V), substeps=2, cg_max_iterations=1,
+                           cg_tolerance=1e-10)
     with pytest.raises(muslin.SimulationError, match=r"did not converge at frame 1, step 1 .*relative residual"):
         sim.step()
-    np.testing.assert_array_equal(sim.positions(), V)
+    np.testing.assert_array_equal(sim.positions(), start)
     assert sim.step_count == 0
 
 
