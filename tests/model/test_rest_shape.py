@@ -132,6 +132,8 @@ def test_curved_rest_step_matrix_is_constant_and_close_to_the_exact_hessian_at_r
     flat, rest, T = collar(0.008)
     sim = muslin.Simulator(muslin.Cloth(rest, T, muslin.Material(youngs_modulus_pa=1e-9, bending_stiffness_n_m=2e-5)))
     K = sim._engine.stiffness(rest)
-    np.testing.assert_array_equal(K, sim._engine.stiffness(rest + 0.01 * rng.normal(size=rest.shape)))
+    # (the negligible membrane's co-rotated stiffness aside, ~1e-12 of it)
+    np.testing.assert_allclose(K, sim._engine.stiffness(rest + 0.01 * rng.normal(size=rest.shape)),
+                               atol=1e-10 * np.abs(K).max())
     J = -fd_jacobian(sim._engine.elastic_forces, rest)
     assert np.linalg.norm(K - J) < 0.06 * np.linalg.norm(J)
