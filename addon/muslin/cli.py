@@ -41,7 +41,7 @@ Benchmarks, one TARGET each:
         last frame from one exact checker (see `muslin.bench.blender`). Needs bpy; exit status 2
         without it.
 
-    muslin bench fidelity [--quick] [--json PATH]
+    muslin bench fidelity [--quick] [--json PATH] [--kinds KIND ...]
 
         the heavy cantilever (a clamped strip sagging under its own weight) solved statically at
         Gamma = 0.1, 1, 10, 100 on checker, one-way, equilateral and 45-degree-cut meshes at two

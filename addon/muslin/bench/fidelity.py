@@ -202,15 +202,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `muslin bench fidelity`."""
     parser.add_argument("--quick", action="store_true", help="only the coarser resolution (5 mm), Gamma 1 and 100")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH as JSON")
+    parser.add_argument("--kinds", nargs="+", choices=MESH_KINDS, default=list(MESH_KINDS), metavar="KIND",
+                        help=f"mesh kinds to run (default: all of {', '.join(MESH_KINDS)})")
 
 
-def measure(quick: bool = False, log=lambda message: None) -> dict:
+def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None) -> dict:
     """The cantilever table: every mesh kind x resolution x Gamma; returns the JSON-ready result."""
     from .. import __version__ as version
 
     rows = []
     for h in SPACINGS_M[:1] if quick else SPACINGS_M:
-        for kind in MESH_KINDS:
+        for kind in kinds:
             for gamma in (1.0, 100.0) if quick else GAMMAS:
                 result = cantilever(kind, gamma, h)
                 result["relative_error"] = result["h_over_w"] / result["reference"] - 1.0
@@ -237,4 +239,4 @@ def format_report(result: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     """`muslin bench fidelity`: measure, print the table, write JSON. Returns the exit status."""
     log = make_logger("fidelity")
-    return run_and_report("fidelity", args, lambda: measure(args.quick, log), format_report)
+    return run_and_report("fidelity", args, lambda: measure(args.quick, args.kinds, log), format_report)

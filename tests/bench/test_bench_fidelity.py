@@ -1,0 +1,17 @@
+"""`muslin bench fidelity`: the cantilever table runs from the CLI and measures what the tests gate."""
+
+import json
+
+from tests.helpers.commands import run_muslin
+
+
+def test_bench_fidelity_quick_json(tmp_path):
+    out = tmp_path / "fidelity.json"
+    result = run_muslin("bench", "fidelity", "--quick", "--kinds", "one-way", "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "H/W" in result.stdout and "one-way" in result.stdout
+    rows = json.loads(out.read_text())["cantilever"]
+    assert [(r["kind"], r["gamma"]) for r in rows] == [("one-way", 1.0), ("one-way", 100.0)]
+    for r in rows:
+        assert abs(r["relative_error"]) < 0.05, r
+        assert r["relative_error"] == r["h_over_w"] / r["reference"] - 1.0
