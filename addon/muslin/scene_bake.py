@@ -127,6 +127,8 @@ class ClothSpec:
     self_contact_distance_m  cloth-cloth contact distance (metres)
     friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
                    see muslin.Cloth)
+    rest_vertices  #V x 3 world-space rest shape (e.g. from a shape key), same vertex order as
+                   the mesh; None: the mesh at the first frame is the rest shape
     """
 
     mesh: ClothMesh
@@ -137,6 +139,7 @@ class ClothSpec:
     self_collision: bool = True
     self_contact_distance_m: float = DEFAULT_SELF_CONTACT_DISTANCE_M
     friction: float | None = None
+    rest_vertices: np.ndarray | None = None
 
     @property
     def name(self) -> str:
@@ -243,7 +246,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
     for c in cloths:
         add("cloth", c.name, np.asarray(c.mesh.vertices, np.float64), np.asarray(c.mesh.triangles, np.int64),
             _material_key(c.material), None if c.pin_weights is None else np.asarray(c.pin_weights, np.float64),
-            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction)
+            float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction,
+            None if c.rest_vertices is None else np.asarray(c.rest_vertices, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -337,7 +341,8 @@ class SceneBake:
         from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
 
         engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
-                               pinned=pins if pins.size else None, name=c.name, friction=c.friction)
+                               pinned=pins if pins.size else None, name=c.name, friction=c.friction,
+                               rest_vertices=c.rest_vertices)
                          for c, pins in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name) for c in self.colliders]

@@ -58,11 +58,12 @@ def test_checkpoint_round_trip_keeps_scene_hash(tmp_path):
         _sim(vertices=V * 1.5).restore_state(state)
 
 
-def _bake(tmp_path, scale=1.0, material="cotton", quality="DRAFT", pin_threshold=0.5):
+def _bake(tmp_path, scale=1.0, material="cotton", quality="DRAFT", pin_threshold=0.5, rest_scale=None):
     mesh = sheet("a")
     mesh = type(mesh)(name=mesh.name, vertices=mesh.vertices * scale, triangles=mesh.triangles)
+    rest = None if rest_scale is None else mesh.vertices * rest_scale
     cloths = [sb.ClothSpec(mesh, str(tmp_path / "a.pc2"), material, pin_weights=corner_weights(mesh),
-                           pin_threshold=pin_threshold)]
+                           pin_threshold=pin_threshold, rest_vertices=rest)]
     floor = box_collider()
 
     def motion(frame):
@@ -73,7 +74,7 @@ def _bake(tmp_path, scale=1.0, material="cotton", quality="DRAFT", pin_threshold
 
 
 @pytest.mark.parametrize("edit", [dict(scale=2.0), dict(material="denim"), dict(quality="STANDARD"),
-                                  dict(pin_threshold=0.9)])
+                                  dict(pin_threshold=0.9), dict(rest_scale=1.01)])
 def test_resume_after_editing_the_scene_is_refused(tmp_path, edit):
     _bake(tmp_path).run(on_frame=lambda p: p.frame < 3)
     with pytest.raises(CheckpointError, match="another scene .*scene_sha256"):
