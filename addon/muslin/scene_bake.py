@@ -131,6 +131,9 @@ class ClothSpec:
     start_positions  #V x 3 world positions the bake starts from when they differ from the rest
                    shape ``mesh`` (Blender's Rest Shape Key: rest = the key, start = the evaluated
                    mesh, e.g. a Drape); None: it starts at rest
+    rest_vertices  #V x 3 world-space rest shape when it differs from ``mesh``, which is then the
+                   start (the engine's ``Cloth(rest_vertices=)``); None: ``mesh`` is the rest shape.
+                   Give one of start_positions and rest_vertices, not both
     """
 
     mesh: ClothMesh
@@ -142,6 +145,12 @@ class ClothSpec:
     self_contact_distance_m: float = DEFAULT_SELF_CONTACT_DISTANCE_M
     friction: float | None = None
     start_positions: np.ndarray | None = None
+    rest_vertices: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.start_positions is not None and self.rest_vertices is not None:
+            raise BakeInputError(f"cloth '{self.mesh.name}': give start_positions (the mesh is the rest shape) or "
+                                 "rest_vertices (the mesh is the start), not both")
 
     @property
     def name(self) -> str:
@@ -231,7 +240,7 @@ def _material_key(material: Any) -> str:
     if isinstance(material, str):
         return material
     return repr(tuple(float(getattr(material, f)) for f in (
-        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_nm", "damping_s")))
+        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s")))
 
 
 def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], settings: BakeSettings) -> str:
@@ -254,7 +263,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
         add("cloth", c.name, np.asarray(c.mesh.vertices, np.float64), np.asarray(c.mesh.triangles, np.int64),
             _material_key(c.material), None if c.pin_weights is None else np.asarray(c.pin_weights, np.float64),
             float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction,
-            None if c.start_positions is None else np.asarray(c.start_positions, np.float64))
+            None if c.start_positions is None else np.asarray(c.start_positions, np.float64),
+            None if c.rest_vertices is None else np.asarray(c.rest_vertices, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -351,7 +361,8 @@ class SceneBake:
         from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
 
         engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
-                               pinned=pins if pins.size else None, name=c.name, friction=c.friction)
+                               pinned=pins if pins.size else None, name=c.name, friction=c.friction,
+                               rest_vertices=c.rest_vertices)
                          for c, pins in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name) for c in self.colliders]
