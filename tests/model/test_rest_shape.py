@@ -77,7 +77,9 @@ def test_a_pinned_collar_keeps_its_curvature_under_gravity():
         sim = muslin.Simulator(muslin.Cloth(rest, T, muslin.Material(density_kg_m2=0.15, bending_stiffness_n_m=5e-5),
                                             pinned=crown,
                                             rest_vertices=rest_vertices))
-        for _ in range(24):
+        # 2.5 s: at the default step (1/120 s) implicit Euler's damping slows the flat-rest collar's
+        # springing open (after 1 s its gap is 3.5 cm, against 5.4 cm at 1/240 s; both reach 6.3 cm).
+        for _ in range(60):
             sim.advance_frame()
         x = sim.positions()
         return abs(x[edges[0], 0].mean() - x[edges[1], 0].mean())
