@@ -179,7 +179,7 @@ def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected(
     # Impact zones form against the floor here; a zone touching a collider is held at its start
     # (colliders are infinite mass): moving it rigidly could carry a vertex through the floor.
     V, F = grid_sheet(0.6, 0.6, 20, 20, origin=(-0.3, -0.3, 0.01), plane="xz")
-    sim, worst = run(V, F, frames=15)
+    sim, worst = run(V, F, frames=30)  # at the default step its folds meet after 15 frames
     assert worst == 0, f"{worst} intersecting triangle pairs"
     assert sim.stats()["total_self_impacts"] > 0
 

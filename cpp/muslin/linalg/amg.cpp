@@ -609,9 +609,19 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
         const Index n3 = 3 * L.A.num_rows;
         L.x.setZero(n3), L.b.setZero(n3), L.r.setZero(n3), L.d.setZero(n3);
         if (l + 1 == m_levels.size()) {
-            m_coarse_solver.compute(L.A.to_dense());
+            // The Galerkin product of an SPD matrix is SPD, but stored in float32 a badly conditioned
+            // one (sub-millimetre edges, where bending's 1/h^4 dwarfs the mass) can round to
+            // indefinite: a diagonal shift, grown until the Cholesky succeeds, keeps the coarse solve
+            // SPD (a larger coarse operator is still a valid, if weaker, correction).
+            Eigen::MatrixXd coarse = L.A.to_dense();
+            m_coarse_solver.compute(coarse);
+            const double scale = coarse.diagonal().cwiseAbs().maxCoeff();
+            for (double shift = 1e-12; m_coarse_solver.info() != Eigen::Success && shift <= 1e-4; shift *= 10.0)
+                m_coarse_solver.compute(coarse + (shift * scale) * Eigen::MatrixXd::Identity(coarse.rows(), coarse.cols()));
             if (m_coarse_solver.info() != Eigen::Success)
-                throw std::domain_error("AMG: the coarsest operator is not positive definite");
+                throw std::domain_error("AMG: the coarsest operator is not positive definite even with a diagonal shift "
+                                        "(a very badly conditioned system: check the mesh scale and material, or use "
+                                        "preconditioner='ssor')");
             continue;
         }
         // Block l1 Gauss-Seidel: D~_i = A_ii + 1/2 sum_j |A_ij| over the blocks to other parts, with
