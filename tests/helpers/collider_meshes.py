@@ -49,3 +49,32 @@ def inside_closed_mesh(P, V, F):
            + np.einsum("pfi,pfi->pf", C, A) * lb)
     w = np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
     return w > 0.5
+
+
+def tessellated_box(lo, hi, n):
+    """Axis-aligned box [lo, hi] with each face split into n x n quads (2 n^2 triangles), welded
+    and outward-wound: the same surface as box(), with collider vertices and edges everywhere."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    V, F = [], []
+    for axis in range(3):
+        u, w = [a for a in range(3) if a != axis]
+        for side in (lo, hi):
+            base = len(V)
+            for i in range(n + 1):
+                for j in range(n + 1):
+                    p = np.empty(3)
+                    p[axis], p[u], p[w] = side[axis], lo[u] + (hi[u] - lo[u]) * i / n, lo[w] + (hi[w] - lo[w]) * j / n
+                    V.append(p)
+            outward = side is hi
+            for i in range(n):
+                for j in range(n):
+                    a, b = base + i * (n + 1) + j, base + (i + 1) * (n + 1) + j
+                    quad = (a, b, b + 1, a + 1)
+                    # (u, w, axis) is right-handed for axis 0 and 2 and left-handed for axis 1.
+                    if outward != (axis == 1):
+                        F += [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+                    else:
+                        F += [(quad[0], quad[2], quad[1]), (quad[0], quad[3], quad[2])]
+    V = np.array(V)
+    _, first, inverse = np.unique(np.round(V * 1e12).astype(np.int64), axis=0, return_index=True, return_inverse=True)
+    return V[first], inverse.ravel()[np.array(F)].astype(np.int32)

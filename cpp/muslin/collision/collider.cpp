@@ -85,16 +85,41 @@ Vec3 Collider::velocity_of_vertex(Index v, double h) const {
     return (m_x1.row(v) - m_x0.row(v)).transpose() / h;
 }
 
+namespace {
+/// Faces meeting at more than ~10 degrees make a feature (cos 10 degrees = 0.985).
+constexpr double kSmoothCosine = 0.985;
+}  // namespace
+
+Vec3 Collider::face_normal(Index f) const {
+    const MatX3i& t = m_primitives.triangles();
+    const Vec3 a = m_x0.row(t(f, 0)).transpose();
+    return (m_x0.row(t(f, 1)).transpose() - a).cross(m_x0.row(t(f, 2)).transpose() - a);
+}
+
 bool Collider::is_sharp_edge(Index edge) const {
     const auto [begin, end] = m_primitives.triangles_of_edge(edge);
     if (end - begin != 2) return true;
-    const MatX3i& t = m_primitives.triangles();
-    auto normal = [&](Index f) {
-        const Vec3 a = m_x0.row(t(f, 0)).transpose();
-        return Vec3((m_x0.row(t(f, 1)).transpose() - a).cross(m_x0.row(t(f, 2)).transpose() - a));
-    };
-    const Vec3 n0 = normal(begin[0]), n1 = normal(begin[1]);
-    return n0.dot(n1) < 0.985 * n0.norm() * n1.norm();
+    const Vec3 n0 = face_normal(begin[0]), n1 = face_normal(begin[1]);
+    return n0.dot(n1) < kSmoothCosine * n0.norm() * n1.norm();
+}
+
+bool Collider::is_sharp_vertex(Index v) const {
+    const auto [begin, end] = m_primitives.triangles_of_vertex(v);
+    for (const Index* f = begin; f != end; ++f) {
+        for (Index e : m_primitives.triangle_edges(*f)) {
+            const auto [eb, ee] = m_primitives.triangles_of_edge(e);
+            if (ee - eb != 2) {
+                const auto& ends = m_primitives.edges()[e];
+                if (ends[0] == v || ends[1] == v) return true;  // on the surface's boundary
+            }
+        }
+        const Vec3 n0 = face_normal(*f);
+        for (const Index* g = f + 1; g != end; ++g) {
+            const Vec3 n1 = face_normal(*g);
+            if (n0.dot(n1) < kSmoothCosine * n0.norm() * n1.norm()) return true;
+        }
+    }
+    return false;
 }
 
 }  // namespace muslin

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <tuple>
 
+#include "muslin/collision/narrow_phase/closest_feature.hpp"
 #include "muslin/collision/response/collider_response.hpp"
 #include "muslin/common/timer.hpp"
 
@@ -13,8 +14,9 @@ namespace muslin {
 namespace {
 
 // One proximity contact as seen from the cloth vertex it acts on.  Collider-vertex-vs-cloth-triangle
-// contacts are spread over the triangle's corners with their barycentric weights (lumped: each
-// corner gets weight w of a vertex contact on its own diagonal block, so no off-diagonal blocks).
+// and edge-edge contacts are spread over the cloth triangle's corners / the cloth edge's ends
+// (lumped: each gets `weight` of a vertex contact on its own diagonal block, so no off-diagonal
+// blocks).
 struct VertexContact {
     Index vertex;
     double distance;
@@ -24,13 +26,37 @@ struct VertexContact {
     double weight;
     Vec3 normal;  // unit, from the collider towards the cloth vertex
     Vec3 collider_velocity;
-    auto key() const { return std::make_tuple(vertex, distance, collider, kind, other); }
+    auto key() const { return std::make_tuple(vertex, kind != 0, distance, collider, kind, other); }
 };
 
-// Normals closer than this (cos ~8 degrees) are the same contact seen through neighbouring
-// triangles of one surface (a vertex above an edge or a corner of a tessellated sphere): only the
-// closest counts, or the force would double wherever two faces meet.
-constexpr double kSameNormal = 0.99;
+// Two closest-feature contacts of one cloth vertex whose normals are this close (cos ~14 degrees)
+// are one contact seen twice (two faces' closest points at nearly the same spot of one surface):
+// only the closer counts.  Normals this far apart (cos ~30 degrees: two sheets of a concave
+// collider, or two colliders) both count.  In between the farther one fades in linearly, so that
+// no contact switches on with a finite force as the cloth moves (that switching made cloth buzz).
+constexpr double kSameNormal = 0.97, kDistinctNormal = 0.87;
+
+double distinctness(const Vec3& n, const Vec3& kept) {
+    return std::clamp((kSameNormal - n.dot(kept)) / (kSameNormal - kDistinctNormal), 0.0, 1.0);
+}
+
+// Weights of contacts sorted closest first: the first counts fully, each later one by how distinct
+// its normal is from every earlier one that counts.
+void weigh_by_distinct_normals(const std::vector<Vec3>& normals, std::vector<double>& weights) {
+    weights.assign(normals.size(), 0.0);
+    for (size_t j = 0; j < normals.size(); ++j) {
+        double w = 1.0;
+        for (size_t i = 0; i < j && w > 0.0; ++i)
+            if (weights[i] > 0.0) w = std::min(w, distinctness(normals[j], normals[i]));
+        weights[j] = w;
+    }
+}
+
+// Lumped contacts fade out where the closest point on the cloth reaches a cloth vertex (collider
+// vertex vs cloth triangle) or an end of either edge (edge-edge): there the cloth vertex's own
+// contact with the same collider point takes over, with the same distance and normal.
+double fade_towards_ends(double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); }
+double fade_towards_corners(const Vec3& w) { return std::min(1.0, 2.0 * (1.0 - w.maxCoeff())); }
 
 }  // namespace
 
@@ -39,28 +65,67 @@ void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, 
         ScopedTimer t(stats.coll_refit);
         m_cloth_bvh.refit(x0, 0.0, par);
     }
-    for (Index c = 0; c < num_colliders(); ++c)
-        m_proximity[c] = detect(c, x0, x0, DetectionMode::proximity, m_colliders[c]->contact_distance(),
-                                m_proximity_estimate[c], par, stats);
+    for (Index c = 0; c < num_colliders(); ++c) {
+        const Collider& col = *m_colliders[c];
+        ContactSet cs = detect(c, x0, x0, DetectionMode::proximity, col.contact_distance(), m_proximity_estimate[c],
+                               par, stats);
+        // One contact per surface sheet near each point (closest_feature.hpp): what makes the
+        // springs continuous across collider vertices and edges.  Collider vertices push on the
+        // cloth triangle above them only where they are corners.
+        ScopedTimer t(stats.coll_traversal);
+        const std::int64_t before = static_cast<std::int64_t>(cs.vt.size() + cs.tv.size());
+        auto vt_far = [&](const VertexTriangleContact& k) {
+            return !is_closest_feature(col.primitives(), col.x0(), k.triangle, k.weights, x0.row(k.vertex).transpose(),
+                                       k.distance);
+        };
+        auto tv_far = [&](const VertexTriangleContact& k) {
+            return !col.is_sharp_vertex(k.vertex) ||
+                   !is_closest_feature(m_cloth_primitives, x0, k.triangle, k.weights,
+                                       col.x0().row(k.vertex).transpose(), k.distance);
+        };
+        cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(), vt_far), cs.vt.end());
+        cs.tv.erase(std::remove_if(cs.tv.begin(), cs.tv.end(), tv_far), cs.tv.end());
+        stats.filtered_pairs += before - static_cast<std::int64_t>(cs.vt.size() + cs.tv.size());
+        m_proximity[c] = std::move(cs);
+    }
 }
 
 void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
                                         CollisionStats& stats) {
     ScopedTimer t(stats.coll_response);
     std::vector<VertexContact> contacts;
+    std::vector<Vec3> normals;
+    std::vector<double> weights;
     const MatX3i& cloth_tris = m_cloth_primitives.triangles();
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
         const ContactSet& cs = m_proximity[c];
         for (const VertexTriangleContact& k : cs.vt)
             contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
-        for (const VertexTriangleContact& k : cs.tv) {
-            // k.vertex: collider vertex; k.normal points from the cloth triangle to it.
-            const Vec3 vel = col.velocity_of_vertex(k.vertex, h);
-            for (int corner = 0; corner < 3; ++corner)
-                if (k.weights[corner] > 1e-6)
-                    contacts.push_back({cloth_tris(k.triangle, corner), k.distance, c, 1, k.vertex, k.weights[corner],
-                                        -k.normal, vel});
+        // Collider corners (k.vertex: collider vertex; k.normal points from the cloth triangle to
+        // it), each against the cloth triangles closest to it, closest first, weighed like a cloth
+        // vertex's contacts (a fold may bring two layers within reach).
+        for (size_t begin = 0; begin < cs.tv.size();) {
+            size_t end = begin;
+            while (end < cs.tv.size() && cs.tv[end].vertex == cs.tv[begin].vertex) ++end;
+            std::vector<const VertexTriangleContact*> group;
+            for (size_t q = begin; q < end; ++q) group.push_back(&cs.tv[q]);
+            std::sort(group.begin(), group.end(), [](const VertexTriangleContact* a, const VertexTriangleContact* b) {
+                return std::tie(a->distance, a->triangle) < std::tie(b->distance, b->triangle);
+            });
+            normals.clear();
+            for (const VertexTriangleContact* k : group) normals.push_back(k->normal);
+            weigh_by_distinct_normals(normals, weights);
+            for (size_t q = 0; q < group.size(); ++q) {
+                const VertexTriangleContact& k = *group[q];
+                const double fade = weights[q] * fade_towards_corners(k.weights);
+                const Vec3 vel = col.velocity_of_vertex(k.vertex, h);
+                for (int corner = 0; corner < 3; ++corner)
+                    if (fade * k.weights[corner] > 1e-6)
+                        contacts.push_back({cloth_tris(k.triangle, corner), k.distance, c, 1, k.vertex,
+                                            fade * k.weights[corner], -k.normal, vel});
+            }
+            begin = end;
         }
         // Cloth edge vs collider edge (a garment over a sharp collider edge): spread over the cloth
         // edge's two vertices like the collider-vertex contacts, so cloth edges keep the contact
@@ -73,10 +138,11 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
             const auto& e = cloth_edges[k.edge_a];
             const auto& ce = collider_edges[k.edge_b];
             const double s = k.weights[0], u = k.weights[1];
+            const double fade = fade_towards_ends(s) * fade_towards_ends(u);
             const Vec3 vel = (1.0 - u) * col.velocity_of_vertex(ce[0], h) + u * col.velocity_of_vertex(ce[1], h);
             const double w[2] = {1.0 - s, s};
             for (int end = 0; end < 2; ++end)
-                if (w[end] > 1e-6) contacts.push_back({e[end], k.distance, c, 2, k.edge_b, w[end], k.normal, vel});
+                if (fade * w[end] > 1e-6) contacts.push_back({e[end], k.distance, c, 2, k.edge_b, fade * w[end], k.normal, vel});
         }
     }
 
@@ -84,7 +150,6 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
     const VecX& mass = m_model.vertex_mass();
     const auto& free = m_model.free_mask();
     const Mat3 I = Mat3::Identity();
-    std::vector<Vec3> kept;
     for (size_t begin = 0; begin < contacts.size();) {
         const Index i = contacts[begin].vertex;
         size_t end = begin;
@@ -95,15 +160,17 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
         }
         DiagonalTerm term;
         term.vertex = i;
-        kept.clear();
+        // The vertex's own contacts (kind 0, first in key order, closest first) are weighed by
+        // distinct normals; lumped shares of corner and edge contacts add to them as they are.
+        normals.clear();
+        for (size_t q = begin; q < end && contacts[q].kind == 0; ++q) normals.push_back(contacts[q].normal);
+        weigh_by_distinct_normals(normals, weights);
         const double m = mass[i];
         for (size_t q = begin; q < end; ++q) {
-            const VertexContact& k = contacts[q];
+            VertexContact k = contacts[q];
+            if (k.kind == 0) k.weight = weights[q - begin];
+            if (!(k.weight > 0.0)) continue;
             const Vec3& n = k.normal;
-            bool duplicate = false;
-            for (const Vec3& other : kept) duplicate = duplicate || n.dot(other) > kSameNormal;
-            if (duplicate) continue;
-            kept.push_back(n);
             const Collider& col = *m_colliders[k.collider];
             const double overlap = std::max(0.0, col.contact_distance() - k.distance);
             const Mat3 nn = n * n.transpose();

@@ -24,7 +24,10 @@ namespace muslin {
     X(int, impact_zones, 0, sum, "rigid impact zones of the cloth-cloth fail-safe (last zone pass)")           \
     X(int, self_frozen, 0, sum, "vertices the cloth-cloth fail-safe held at x0")                               \
     X(std::int64_t, bv_tests, 0, sum, "k-DOP overlap tests of all passes")                                     \
-    X(std::int64_t, leaf_tests, 0, sum, "leaf pairs tested by all passes")                                     \
+    X(std::int64_t, leaf_tests, 0, sum, "candidate triangle pairs the traversals of all passes handed to the leaf tests") \
+    X(std::int64_t, exact_tests, 0, sum, "exact vertex-triangle and edge-edge tests (proximity or CCD) of all passes") \
+    X(std::int64_t, filtered_pairs, 0, sum, "pairs dropped by the filters: before an exact test or, as duplicates, after it") \
+    X(std::int64_t, impacts, 0, sum, "CCD impacts found by all passes, collider and cloth-cloth")                \
     X(std::int64_t, traversal_tasks, 0, sum, "OpenMP tasks of all traversals")                                 \
     X(std::int64_t, estimated_work, 0, sum, "previous-pass work estimate of the estimated traversals")         \
     X(std::int64_t, estimated_actual_work, 0, sum, "actual work of those traversals")
@@ -38,6 +41,7 @@ struct CollisionStats {
         coll_traversal += d.traversal.seconds + d.sort_seconds;
         bv_tests += d.traversal.bv_tests;
         leaf_tests += d.traversal.leaf_tests;
+        exact_tests += d.vertex_triangle_tests + d.edge_edge_tests;
         traversal_tasks += d.traversal.tasks;
         if (d.traversal.estimated_work > 0) {
             estimated_work += d.traversal.estimated_work;
