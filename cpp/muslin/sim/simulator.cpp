@@ -91,8 +91,20 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
     m_scene_hash = hash_scene(cloths, colliders);
-    if (!colliders.empty()) m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision);
-    if (m_params.self_collision.enabled) m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision);
+    if (!colliders.empty() || m_params.self_collision.enabled) {
+        // One cloth hierarchy for every pass (issue 13); its margins are the cloth-cloth pass's
+        // (half its thickness per side; the settings are validated with that pass).
+        const SelfCollisionSettings& self = m_params.self_collision;
+        const double proximity = self.enabled ? std::max(0.0, 0.5 * self.contact_distance_m) : 0.0;
+        const double ccd = self.enabled ? std::max(0.0, 0.5 * self.ccd_thickness_fraction * self.contact_distance_m) : 0.0;
+        m_cloth_bvh = std::make_unique<SharedClothBvh>(m_model->rest(), m_model->topology().triangles(),
+                                                       std::isfinite(proximity) ? proximity : 0.0,
+                                                       std::isfinite(ccd) ? ccd : 0.0);
+    }
+    if (!colliders.empty())
+        m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision, *m_cloth_bvh);
+    if (m_params.self_collision.enabled)
+        m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision, *m_cloth_bvh);
     m_par.threads = m_params.threads;
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()));

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "muslin/collision/broad_phase/shared_cloth_bvh.hpp"
 #include "muslin/collision/response/collider_response.hpp"
 #include "muslin/collision/response/self_response.hpp"
 #include "muslin/common/exclusive_use.hpp"
@@ -193,6 +194,7 @@ private:
     SimulatorParams m_params;
     Parallelism m_par;
     std::unique_ptr<ImplicitEulerSystem> m_system;
+    std::unique_ptr<SharedClothBvh> m_cloth_bvh;  ///< shared by both responses; null without either
     std::unique_ptr<ContactResponse> m_contacts;  ///< null without colliders
     std::unique_ptr<SelfContactResponse> m_self;  ///< null unless self_collision.enabled
     std::vector<DiagonalTerm> m_contact_terms;

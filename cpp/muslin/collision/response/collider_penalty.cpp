@@ -63,7 +63,7 @@ double fade_towards_corners(const Vec3& w) { return std::min(1.0, 2.0 * (1.0 - w
 void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
     {
         ScopedTimer t(stats.coll_refit);
-        m_cloth_bvh.refit(x0, 0.0, par);
+        stats.cloth_refits += m_cloth_bvh.refit_static(x0, par);
     }
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];

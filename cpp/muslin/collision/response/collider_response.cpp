@@ -10,11 +10,8 @@
 namespace muslin {
 
 ContactResponse::ContactResponse(const SceneModel& model, const std::vector<ColliderDesc>& colliders,
-                                 const CollisionSettings& settings)
-    : m_model(model),
-      m_settings(settings),
-      m_cloth_primitives(model.topology().triangles()),
-      m_cloth_bvh(model.rest(), model.topology().triangles()) {
+                                 const CollisionSettings& settings, SharedClothBvh& cloth_bvh)
+    : m_model(model), m_settings(settings), m_cloth_primitives(model.topology().triangles()), m_cloth_bvh(cloth_bvh) {
     m_settings.validate();
     for (size_t c = 0; c < colliders.size(); ++c)
         m_colliders.push_back(std::make_unique<Collider>(colliders[c], static_cast<Index>(c)));
@@ -32,9 +29,11 @@ Collider& ContactResponse::collider(Index i) {
 
 void ContactResponse::begin_step(double w0, double w1, const Parallelism& par, CollisionStats& stats) {
     ScopedTimer t(stats.coll_refit);
-    // Margin = the collider's contact distance: covers proximity at x0 (cloth refitted with margin
-    // 0) and the thinner CCD pass over the swept step with one refit.
-    for (auto& c : m_colliders) c->begin_step(w0, w1, c->contact_distance(), par);
+    // Margin = the collider's contact distance less the shared cloth tree's proximity margin: the
+    // two together cover proximity at x0 and the thinner CCD pass over the swept step with one
+    // refit, and the collider pass sees no more candidate pairs than with a cloth tree of its own.
+    for (auto& c : m_colliders)
+        c->begin_step(w0, w1, std::max(0.0, c->contact_distance() - m_cloth_bvh.proximity_margin()), par);
 }
 
 void ContactResponse::end_frame() {
@@ -50,7 +49,7 @@ ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, De
     ds.traversal = m_settings.traversal;
     ds.traversal.threads = par.threads;
     DetectionStats dstats;
-    ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh, x0, x1},
+    ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1},
                                             {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds, estimate, &dstats);
     stats.add(dstats);
     return cs;
@@ -83,7 +82,7 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
     out.clear();
     {
         ScopedTimer t(stats.coll_refit);
-        m_cloth_bvh.refit(x0, x1, 0.0, par);
+        stats.cloth_refits += m_cloth_bvh.refit_swept(x0, x1, par);
     }
     const auto& free = m_model.free_mask();
     const MatX3i& cloth_tris = m_cloth_primitives.triangles();
@@ -115,6 +114,7 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
             if (any_free(v)) out.push_back({2, c, k.edge_b, v, {1.0 - s, s, 0.0}, Vec3(k.weights[1], 0.0, 0.0), k.normal});
         }
     }
+    stats.impacts += static_cast<std::int64_t>(out.size());
     // Per collider each list is sorted; order all by (cloth vertices, kind, collider, other).
     std::sort(out.begin(), out.end(), [](const Impact& a, const Impact& b) {
         return std::tie(a.cloth, a.kind, a.collider, a.other) < std::tie(b.cloth, b.kind, b.collider, b.other);

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/shared_cloth_bvh.hpp"
 #include "muslin/collision/collider.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
@@ -30,7 +31,9 @@ namespace muslin {
 /// thread count or on task order.  SelfContactResponse has the same stages and signatures.
 class ContactResponse final {
 public:
-    ContactResponse(const SceneModel& model, const std::vector<ColliderDesc>& colliders, const CollisionSettings& settings);
+    /// `cloth_bvh`: the scene's one cloth hierarchy (shared with the cloth-cloth response), kept by reference.
+    ContactResponse(const SceneModel& model, const std::vector<ColliderDesc>& colliders, const CollisionSettings& settings,
+                    SharedClothBvh& cloth_bvh);
 
     bool empty() const { return m_colliders.empty(); }
     Index num_colliders() const { return static_cast<Index>(m_colliders.size()); }
@@ -91,7 +94,7 @@ private:
     const SceneModel& m_model;
     CollisionSettings m_settings;
     MeshPrimitives m_cloth_primitives;
-    Bvh m_cloth_bvh;
+    SharedClothBvh& m_cloth_bvh;
     std::vector<std::unique_ptr<Collider>> m_colliders;
     std::vector<WorkEstimate> m_proximity_estimate, m_ccd_estimate;  ///< one per collider
     std::vector<ContactSet> m_proximity;                             ///< this step's, one per collider

@@ -23,6 +23,7 @@ namespace muslin {
     X(int, self_impacts, 0, sum, "cloth-cloth CCD impacts after the solve (first pass)")                       \
     X(int, impact_zones, 0, sum, "rigid impact zones of the cloth-cloth fail-safe (last zone pass)")           \
     X(int, self_frozen, 0, sum, "vertices the cloth-cloth fail-safe held at x0")                               \
+    X(int, cloth_refits, 0, sum, "refits of the one cloth hierarchy all passes share (static at x0, swept per CCD pass)") \
     X(std::int64_t, bv_tests, 0, sum, "k-DOP overlap tests of all passes")                                     \
     X(std::int64_t, leaf_tests, 0, sum, "candidate triangle pairs the traversals of all passes handed to the leaf tests") \
     X(std::int64_t, exact_tests, 0, sum, "exact vertex-triangle and edge-edge tests (proximity or CCD) of all passes") \

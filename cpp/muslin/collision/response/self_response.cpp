@@ -11,12 +11,19 @@
 
 namespace muslin {
 
-SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings)
+SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings,
+                                         SharedClothBvh& bvh)
     : m_model(model),
       m_settings(settings),
       m_primitives(model.topology().triangles()),
-      m_bvh(model.rest(), model.topology().triangles()) {
+      m_shared_bvh(bvh),
+      m_bvh(bvh.bvh()) {
     m_settings.validate();
+    const double thickness = m_settings.contact_distance_m, ccd = m_settings.ccd_thickness_fraction * thickness;
+    if (bvh.proximity_margin() < 0.5 * thickness || bvh.ccd_margin() < 0.5 * ccd)
+        throw std::invalid_argument("SelfContactResponse: the shared cloth hierarchy's margins are below half the "
+                                    "self-collision thicknesses; build it with margins >= contact_distance_m / 2 and "
+                                    ">= ccd_thickness_fraction * contact_distance_m / 2.");
     check_edge_lengths();
     const VecX& mass = model.vertex_mass();
     m_inverse_mass.resize(mass.size());
@@ -91,8 +98,8 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     const double thickness = continuous ? m_settings.ccd_thickness_fraction * m_settings.contact_distance_m : m_settings.contact_distance_m;
     {
         ScopedTimer t(stats.coll_refit);
-        if (continuous) m_bvh.refit(x0, x1, 0.5 * thickness, par);
-        else m_bvh.refit(x0, 0.5 * thickness, par);
+        const bool refitted = continuous ? m_shared_bvh.refit_swept(x0, x1, par) : m_shared_bvh.refit_static(x0, par);
+        stats.cloth_refits += refitted;
     }
     DetectionSettings ds;
     ds.mode = continuous ? DetectionMode::continuous : DetectionMode::proximity;
@@ -173,6 +180,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         }
         out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});
     }
+    if (continuous) stats.impacts += static_cast<std::int64_t>(out.size());
 }
 
 void SelfContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {

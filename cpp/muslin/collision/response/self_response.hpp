@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/shared_cloth_bvh.hpp"
 #include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
@@ -41,7 +42,9 @@ namespace muslin {
 /// w_i j / m_i n; pinned vertices have 1 / m = 0 and are never moved.
 class SelfContactResponse final {
 public:
-    SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings);
+    /// `bvh`: the scene's one cloth hierarchy (shared with the collider response), kept by reference;
+    /// its margins must be at least half of this response's proximity and CCD thicknesses.
+    SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings, SharedClothBvh& bvh);
 
     /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
@@ -85,7 +88,8 @@ private:
     const SceneModel& m_model;
     SelfCollisionSettings m_settings;
     MeshPrimitives m_primitives;
-    Bvh m_bvh;
+    SharedClothBvh& m_shared_bvh;
+    const Bvh& m_bvh;  ///< m_shared_bvh's tree
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
     std::vector<Stencil> m_proximity;    ///< this step's pairs within contact_distance_m at x0
     /// Vertex-triangle (vertex, triangle) and edge-edge (edge, edge) pairs that share no vertex but

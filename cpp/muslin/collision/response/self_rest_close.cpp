@@ -71,7 +71,7 @@ void SelfContactResponse::find_rest_close_pairs() {
     const MatX3& rest = m_model.rest();
     const MatX3i& tris = m_primitives.triangles();
     const auto& edges = m_primitives.edges();
-    m_bvh.refit(rest, 0.5 * m_settings.contact_distance_m);
+    m_shared_bvh.refit_static(rest, Parallelism{});
     DetectionSettings ds;
     ds.thickness_m = m_settings.contact_distance_m;
     WorkEstimate scratch;
