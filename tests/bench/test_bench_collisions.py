@@ -33,3 +33,11 @@ def test_bench_collisions_quick_json(tmp_path):
         assert len(ot["time_s"]) == 3 and len(ot["estimate_error"]) == 3
         assert ot["estimate_error"][0] is None or finite(abs(ot["estimate_error"][0]))
         assert all(finite(x) for key in ot if key != "estimate_error" for x in ot[key])
+        # The pair funnel narrows: candidates -> exact tests (a few per candidate) -> contacts.
+        fn = scene["funnel_per_step"]
+        assert set(fn) == set(bench_collisions.FUNNEL)
+        assert all(finite(x) and x >= 0 for x in fn.values()) and fn["cloth_refits"] >= 1
+        assert fn["contacts"] <= fn["exact_tests"]
+        if name == "dress":  # the ribbon at this scale touches nothing in 3 frames
+            assert fn["candidate_pairs"] > 0 and fn["exact_tests"] > 0
+    assert "pairs per step" in result.stdout

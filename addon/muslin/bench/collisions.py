@@ -17,7 +17,10 @@ step, speedups vs 1 thread of the same strategy, each strategy's coll_handling t
 the benchmark checks that all runs end with identical positions. Over time (per frame, from the
 work_estimate 1-thread run): coll_handling ms/step, collider contacts, self contacts and CCD impacts
 per step, and the work-estimate error (estimated - actual) / actual of the frame's full traversals
-(the paper's Fig. 2), with its median over the run.
+(the paper's Fig. 2), with its median over the run. The pair funnel per step (work_estimate, 1
+thread): candidate triangle pairs the traversals hand to the leaf tests, exact vertex-triangle and
+edge-edge tests, pairs the filters drop, CCD impacts, contacts kept, and refits of the one shared
+cloth hierarchy.
 
 `run(args)` is the command; `measure(...)` returns the JSON document.
 """
@@ -38,6 +41,9 @@ __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 
 STRATEGIES = ("leftmost", "randomized", "work_estimate")
 COLL_PHASES = ("coll_handling", "coll_refit", "coll_traversal", "coll_response", "step")
+# Stats of the pair funnel, in order: traversal candidates -> exact tests -> filtered -> impacts/contacts.
+FUNNEL = {"candidate_pairs": "leaf_tests", "exact_tests": "exact_tests", "filtered_pairs": "filtered_pairs",
+          "impacts": "impacts", "contacts": "contacts", "self_contacts": "self_contacts", "cloth_refits": "cloth_refits"}
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
 CONTACT_DISTANCE_M = collider_default("contact_distance_m")
 SCENE_FRAMES = {"dress": 24, "ribbon": 132}  # 1 s and 5.5 s
@@ -109,6 +115,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
         over_time = {"time_s": [], "contacts_per_step": [], "self_contacts_per_step": [], "ccd_impacts_per_step": [],
                      "self_impacts_per_step": [], "coll_handling_ms_per_step": [], "estimate_error": []}
         reference = ("work_estimate", 1)
+        funnel = {name: 0 for name in FUNNEL}
         for frame in range(n_frames):
             shift = frame % len(configs)
             for c in configs[shift:] + configs[:shift]:
@@ -118,10 +125,12 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
                 after = sim.stats()
                 delta = {k: after[f"total_{k}"] - before[f"total_{k}"] for k in
                          COLL_PHASES + ("traversal_tasks", "contacts", "self_contacts", "ccd_impacts", "self_impacts",
-                                        "estimated_work", "estimated_actual_work")}
+                                        "estimated_work", "estimated_actual_work", *FUNNEL.values())}
                 for p in totals[c]:
                     totals[c][p] += delta[p]
                 if c == reference:
+                    for name, stat in FUNNEL.items():
+                        funnel[name] += delta[stat]
                     over_time["time_s"].append(sim.time)
                     for name in ("contacts", "self_contacts", "ccd_impacts", "self_impacts"):
                         over_time[f"{name}_per_step"].append(delta[name] / SUBSTEPS)
@@ -154,6 +163,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
             "collider_vertices": int(sum(len(c[0]) for c in data["colliders"])),
             "frames": n_frames, "steps": steps,
             "strategies": strategy_rows, "over_time": over_time,
+            "funnel_per_step": {name: funnel[name] / steps for name in FUNNEL},
             "median_abs_estimate_error": float(np.median(errors)) if errors else None,
             "identical_results": bool(identical),
         }
@@ -180,6 +190,9 @@ def format_report(result: dict) -> str:
                                  for p in COLL_PHASES)
                 lines.append(f"  {strategy:<14}{th:>7} {cells} {row['coll_handling_vs_randomized']:6.2f} "
                              f"{row['tasks_per_step']:6.1f} {row['coll_share_of_step']:6.1%}")
+        fn = sc["funnel_per_step"]
+        lines.append("pairs per step (work_estimate, 1 thread): " + ", ".join(
+            f"{name.replace('_', ' ')} {fn[name]:,.1f}" for name in FUNNEL))
         ot = sc["over_time"]
         median = sc["median_abs_estimate_error"]
         lines.append("over time (work_estimate, 1 thread): t, contacts/step, self contacts/step, CCD impacts/step, "
