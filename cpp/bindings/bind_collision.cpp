@@ -4,6 +4,7 @@
 #include "bindings.hpp"
 #include "muslin/collision/broad_phase/bvh.hpp"
 #include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/ccd_filter.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
@@ -311,6 +312,24 @@ void define_collision(py::module_& m) {
           },
           py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
           "x0, x1: 4 x 3 rows p0, p1, q0, q1 at the step's start and end.  Returns None or (toi, (s, t), normal, distance).");
+    m.def("vertex_triangle_may_collide",
+          [](const MatX3& x0, const MatX3& x1, double thickness_m) {
+              check_rows(x0, 4, "x0 (rows p, a, b, c)");
+              check_rows(x1, 4, "x1 (rows p, a, b, c)");
+              return vertex_triangle_may_collide(point(x0, 0), point(x0, 1), point(x0, 2), point(x0, 3), point(x1, 0),
+                                                 point(x1, 1), point(x1, 2), point(x1, 3), thickness_m);
+          },
+          py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
+          "The conservative CCD filters (as vertex_triangle_ccd's arguments): False only where it finds no impact.");
+    m.def("edge_edge_may_collide",
+          [](const MatX3& x0, const MatX3& x1, double thickness_m) {
+              check_rows(x0, 4, "x0 (rows p0, p1, q0, q1)");
+              check_rows(x1, 4, "x1 (rows p0, p1, q0, q1)");
+              return edge_edge_may_collide(point(x0, 0), point(x0, 1), point(x0, 2), point(x0, 3), point(x1, 0),
+                                           point(x1, 1), point(x1, 2), point(x1, 3), thickness_m);
+          },
+          py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
+          "The conservative CCD filters (as edge_edge_ccd's arguments): False only where it finds no impact.");
     m.def("cubic_roots_in_unit_interval",
           [](const std::array<double, 4>& c, double tangent_tolerance) {
               std::array<double, 5> roots;

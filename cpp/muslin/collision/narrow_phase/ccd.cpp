@@ -31,14 +31,7 @@ double bisect(const std::array<double, 4>& c, double lo, double hi, double flo) 
 
 inline Vec3 lerp(const Vec3& x0, const Vec3& x1, double t) { return t == 1.0 ? x1 : Vec3(x0 + t * (x1 - x0)); }
 
-// f(t) = (e1(t) x e2(t)) . w(t) for linearly moving e1, e2, w.
-std::array<double, 4> coplanarity_cubic(const Vec3& e1, const Vec3& de1, const Vec3& e2, const Vec3& de2, const Vec3& w,
-                                        const Vec3& dw) {
-    const Vec3 A = e1.cross(e2);
-    const Vec3 B = e1.cross(de2) + de1.cross(e2);
-    const Vec3 C = de1.cross(de2);
-    return {A.dot(w), A.dot(dw) + B.dot(w), B.dot(dw) + C.dot(w), C.dot(dw)};
-}
+using detail::coplanarity_cubic;
 
 struct Points {
     std::array<Vec3, 4> x0, x1;
@@ -52,12 +45,7 @@ struct Points {
             for (int j = split; j < 4; ++j) m = std::max(m, ((x1[i] - x0[i]) - (x1[j] - x0[j])).norm());
         return m;
     }
-    double scale() const {
-        double s = 0.0;
-        for (int i = 1; i < 4; ++i) s = std::max({s, (x0[i] - x0[0]).norm(), (x1[i] - x1[0]).norm()});
-        for (int i = 0; i < 4; ++i) s = std::max(s, (x1[i] - x0[i]).norm());
-        return s;
-    }
+    double scale() const { return detail::motion_scale(x0, x1); }
 };
 
 // Earliest t in [0, 1] with distance(t) <= thickness for motions without isolated coplanar times.
@@ -76,6 +64,23 @@ std::optional<double> advance_to_contact(const Points& pts, double thickness, co
 }
 
 }  // namespace
+
+namespace detail {
+std::array<double, 4> coplanarity_cubic(const Vec3& e1, const Vec3& de1, const Vec3& e2, const Vec3& de2, const Vec3& w,
+                                        const Vec3& dw) {
+    const Vec3 A = e1.cross(e2);
+    const Vec3 B = e1.cross(de2) + de1.cross(e2);
+    const Vec3 C = de1.cross(de2);
+    return {A.dot(w), A.dot(dw) + B.dot(w), B.dot(dw) + C.dot(w), C.dot(dw)};
+}
+
+double motion_scale(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1) {
+    double s = 0.0;
+    for (int i = 1; i < 4; ++i) s = std::max({s, (x0[i] - x0[0]).norm(), (x1[i] - x1[0]).norm()});
+    for (int i = 0; i < 4; ++i) s = std::max(s, (x1[i] - x0[i]).norm());
+    return s;
+}
+}  // namespace detail
 
 int cubic_roots_in_unit_interval(const std::array<double, 4>& c, double tangent_tolerance, std::array<double, 5>& roots) {
     // Split [0, 1] at the critical points (roots of f' = c1 + 2 c2 t + 3 c3 t^2).
@@ -140,10 +145,10 @@ std::optional<VertexTriangleImpact> vertex_triangle_ccd(const Vec3& p_0, const V
         const PointTriangleProximity pr = proximity_at(t);
         VertexTriangleImpact r{t, pr.weights, pr.normal, pr.distance};
         const Vec3 n = (pts.at(2, t) - pts.at(1, t)).cross(pts.at(3, t) - pts.at(1, t));
-        if (n.squaredNorm() > 1e-24 * L3 * L && !(fmax <= 1e-12 * L3)) {
+        if (n.squaredNorm() > 1e-24 * L3 * L && !(fmax <= detail::kCoplanarTolerance * L3)) {
             // Orient to the vertex's side before the step, or against its approach if it started in-plane.
             double side = f[0];
-            if (std::abs(side) <= 1e-12 * L3) {
+            if (std::abs(side) <= detail::kCoplanarTolerance * L3) {
                 const Vec3 v_rel = (p_1 - p_0) - (pr.weights[0] * (a_1 - a_0) + pr.weights[1] * (b_1 - b_0) +
                                                   pr.weights[2] * (c_1 - c_0));
                 side = -n.dot(v_rel);
@@ -152,14 +157,14 @@ std::optional<VertexTriangleImpact> vertex_triangle_ccd(const Vec3& p_0, const V
         }
         return r;
     };
-    if (fmax <= 1e-12 * L3) {
+    if (fmax <= detail::kCoplanarTolerance * L3) {
         if (auto t = advance_to_contact(pts, thickness_m, [&](double s) { return proximity_at(s).distance; })) hit = make(*t);
         return hit;
     }
     // The proximity test at a root allows rounding (1e-12 of the scene scale), so a vertex that
     // ends exactly on a face is a contact even with zero thickness.
     std::array<double, 5> roots;
-    const int n = cubic_roots_in_unit_interval(f, 1e-12 * L3, roots);
+    const int n = cubic_roots_in_unit_interval(f, detail::kCoplanarTolerance * L3, roots);
     for (int i = 0; i < n && !hit; ++i)
         if (proximity_at(roots[i]).distance <= thickness_m + 1e-12 * L) hit = make(roots[i]);
     return hit;
@@ -181,9 +186,9 @@ std::optional<EdgeEdgeImpact> edge_edge_ccd(const Vec3& p0_0, const Vec3& p1_0, 
         const EdgeEdgeProximity pr = proximity_at(t);
         EdgeEdgeImpact r{t, pr.weights, pr.normal, pr.distance};
         const Vec3 n = (pts.at(1, t) - pts.at(0, t)).cross(pts.at(3, t) - pts.at(2, t));
-        if (!pr.parallel && n.squaredNorm() > 1e-24 * L3 * L && !(fmax <= 1e-12 * L3)) {
+        if (!pr.parallel && n.squaredNorm() > 1e-24 * L3 * L && !(fmax <= detail::kCoplanarTolerance * L3)) {
             double side = f[0];
-            if (std::abs(side) <= 1e-12 * L3) {
+            if (std::abs(side) <= detail::kCoplanarTolerance * L3) {
                 const double s = pr.weights[0], u = pr.weights[1];
                 const Vec3 v_rel = ((1 - s) * (p0_1 - p0_0) + s * (p1_1 - p1_0)) - ((1 - u) * (q0_1 - q0_0) + u * (q1_1 - q1_0));
                 side = -n.dot(v_rel);
@@ -195,12 +200,12 @@ std::optional<EdgeEdgeImpact> edge_edge_ccd(const Vec3& p0_0, const Vec3& p1_0, 
         }
         return r;
     };
-    if (fmax <= 1e-12 * L3) {
+    if (fmax <= detail::kCoplanarTolerance * L3) {
         if (auto t = advance_to_contact(pts, thickness_m, [&](double s) { return proximity_at(s).distance; })) hit = make(*t);
         return hit;
     }
     std::array<double, 5> roots;
-    const int n = cubic_roots_in_unit_interval(f, 1e-12 * L3, roots);
+    const int n = cubic_roots_in_unit_interval(f, detail::kCoplanarTolerance * L3, roots);
     for (int i = 0; i < n && !hit; ++i)
         if (proximity_at(roots[i]).distance <= thickness_m + 1e-12 * L) hit = make(roots[i]);
     return hit;

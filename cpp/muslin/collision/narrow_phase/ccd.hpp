@@ -50,4 +50,15 @@ std::optional<EdgeEdgeImpact> edge_edge_ccd(const Vec3& p0_0, const Vec3& p1_0, 
 /// critical points with |f| <= tangent_tolerance (grazing, double roots) are roots too.
 int cubic_roots_in_unit_interval(const std::array<double, 4>& c, double tangent_tolerance, std::array<double, 5>& roots);
 
+namespace detail {
+/// |f| below this times scale^3 is coplanar (a degenerate cubic, or a grazing root).
+constexpr double kCoplanarTolerance = 1e-12;
+/// Power-basis coefficients of f(t) = (e1(t) x e2(t)) . w(t) for e1 + t de1, e2 + t de2, w + t dw.
+std::array<double, 4> coplanarity_cubic(const Vec3& e1, const Vec3& de1, const Vec3& e2, const Vec3& de2, const Vec3& w,
+                                        const Vec3& dw);
+/// The length the CCD tolerances scale with: the largest distance of a point from the first one at
+/// either end of the step, or of a point's motion.
+double motion_scale(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1);
+}  // namespace detail
+
 }  // namespace muslin

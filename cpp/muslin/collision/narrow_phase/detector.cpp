@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/ccd_filter.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
 
@@ -14,7 +15,7 @@ namespace {
 
 struct alignas(64) SlotOutput {
     ContactSet contacts;
-    std::int64_t vt_tests = 0, ee_tests = 0;
+    std::int64_t vt_tests = 0, ee_tests = 0, filtered = 0;
 };
 
 inline Vec3 row(ConstRefX3 x, Index i) { return x.row(i).transpose(); }
@@ -27,7 +28,7 @@ public:
 
     // Vertex v of mesh `pv` against triangle f of mesh `pt`.
     static bool vertex_triangle(const CollisionMeshView<K>& pv, Index v, const CollisionMeshView<K>& pt, Index f,
-                                const DetectionSettings& s, VertexTriangleContact& out) {
+                                const DetectionSettings& s, VertexTriangleContact& out, std::int64_t& filtered) {
         const auto& t = pt.primitives.triangles();
         const Index i = t(f, 0), j = t(f, 1), k = t(f, 2);
         if (s.mode == DetectionMode::proximity) {
@@ -35,6 +36,11 @@ public:
             if (!(r.distance <= s.thickness_m)) return false;
             out = {v, f, r.distance, 0.0, r.weights, r.normal};
             return true;
+        }
+        if (!vertex_triangle_may_collide(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k), row(pv.x1, v),
+                                         row(pt.x1, i), row(pt.x1, j), row(pt.x1, k), s.thickness_m)) {
+            ++filtered;
+            return false;
         }
         const auto r = vertex_triangle_ccd(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k), row(pv.x1, v),
                                            row(pt.x1, i), row(pt.x1, j), row(pt.x1, k), s.thickness_m);
@@ -44,7 +50,7 @@ public:
     }
 
     static bool edge_edge(const CollisionMeshView<K>& ma, Index ea, const CollisionMeshView<K>& mb, Index eb,
-                          const DetectionSettings& s, EdgeEdgeContact& out) {
+                          const DetectionSettings& s, EdgeEdgeContact& out, std::int64_t& filtered) {
         const auto& A = ma.primitives.edges()[ea];
         const auto& B = mb.primitives.edges()[eb];
         if (s.mode == DetectionMode::proximity) {
@@ -52,6 +58,11 @@ public:
             if (!(r.distance <= s.thickness_m)) return false;
             out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
             return true;
+        }
+        if (!edge_edge_may_collide(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]),
+                                   row(ma.x1, A[0]), row(ma.x1, A[1]), row(mb.x1, B[0]), row(mb.x1, B[1]), s.thickness_m)) {
+            ++filtered;
+            return false;
         }
         const auto r = edge_edge_ccd(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]),
                                      row(ma.x1, A[0]), row(ma.x1, A[1]), row(mb.x1, B[0]), row(mb.x1, B[1]), s.thickness_m);
@@ -94,13 +105,13 @@ public:
             if (m_settings.vertex_triangle && !(m_self && triangle_has_vertex(tb, g, v)) &&
                 vertex_owner(m_a, v, g) == f) {
                 ++o.vt_tests;
-                if (vertex_triangle(m_a, v, m_b, g, m_settings, vt)) o.contacts.vt.push_back(vt);
+                if (vertex_triangle(m_a, v, m_b, g, m_settings, vt, o.filtered)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
             if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
                 !(m_self && triangle_has_vertex(ta, f, w)) && vertex_owner(m_b, w, f) == g) {
                 ++o.vt_tests;
-                if (vertex_triangle(m_b, w, m_a, f, m_settings, vt)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
+                if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
         }
         if (!m_settings.edge_edge) return;
@@ -118,7 +129,7 @@ public:
                     continue;
                 }
                 ++o.ee_tests;
-                if (edge_edge(m_a, ea, m_b, eb, m_settings, ee)) o.contacts.ee.push_back(ee);
+                if (edge_edge(m_a, ea, m_b, eb, m_settings, ee, o.filtered)) o.contacts.ee.push_back(ee);
             }
     }
 
@@ -149,6 +160,7 @@ ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s) {
         out.ee.insert(out.ee.end(), o.contacts.ee.begin(), o.contacts.ee.end());
         s.vertex_triangle_tests += o.vt_tests;
         s.edge_edge_tests += o.ee_tests;
+        s.filtered_tests += o.filtered;
     }
     sort_contacts(out);
     s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -30,6 +30,7 @@ struct DetectionStats {
     TraversalStats traversal;              ///< includes the leaf tests' time: they run inside the traversal tasks
     std::int64_t vertex_triangle_tests = 0;
     std::int64_t edge_edge_tests = 0;
+    std::int64_t filtered_tests = 0;       ///< of those, CCD pairs the conservative filters rejected (ccd_filter.hpp)
     double sort_seconds = 0.0;             ///< merging and sorting the per-thread contact lists
 };
 

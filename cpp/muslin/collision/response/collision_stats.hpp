@@ -42,7 +42,8 @@ struct CollisionStats {
         coll_traversal += d.traversal.seconds + d.sort_seconds;
         bv_tests += d.traversal.bv_tests;
         leaf_tests += d.traversal.leaf_tests;
-        exact_tests += d.vertex_triangle_tests + d.edge_edge_tests;
+        exact_tests += d.vertex_triangle_tests + d.edge_edge_tests - d.filtered_tests;
+        filtered_pairs += d.filtered_tests;
         traversal_tasks += d.traversal.tasks;
         if (d.traversal.estimated_work > 0) {
             estimated_work += d.traversal.estimated_work;
