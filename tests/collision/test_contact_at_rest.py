@@ -2,8 +2,8 @@
 
 A sheet dropped onto a box or a sphere whose faces are much smaller than the cloth's triangles sees
 collider vertices and edges under every cloth triangle.  The contact springs must then be
-continuous across those features (one closest-feature contact per cloth vertex, the collider
-vertices' contacts only where the collider is sharp), or the cloth keeps buzzing at the substep
+continuous across those features (one closest-feature contact per cloth vertex and per collider
+vertex, fading where they meet), or the cloth keeps buzzing at the substep
 rate where it should lie still.  The 12-triangle box is the reference: the same drop ends at rest
 there.  Outcomes checked: the largest vertex speed over every substep of the last frames, zero
 cloth-collider intersections (exact count), and bit-identical results for 1, 2 and 3 threads."""

@@ -103,23 +103,4 @@ bool Collider::is_sharp_edge(Index edge) const {
     return n0.dot(n1) < kSmoothCosine * n0.norm() * n1.norm();
 }
 
-bool Collider::is_sharp_vertex(Index v) const {
-    const auto [begin, end] = m_primitives.triangles_of_vertex(v);
-    for (const Index* f = begin; f != end; ++f) {
-        for (Index e : m_primitives.triangle_edges(*f)) {
-            const auto [eb, ee] = m_primitives.triangles_of_edge(e);
-            if (ee - eb != 2) {
-                const auto& ends = m_primitives.edges()[e];
-                if (ends[0] == v || ends[1] == v) return true;  // on the surface's boundary
-            }
-        }
-        const Vec3 n0 = face_normal(*f);
-        for (const Index* g = f + 1; g != end; ++g) {
-            const Vec3 n1 = face_normal(*g);
-            if (n0.dot(n1) < kSmoothCosine * n0.norm() * n1.norm()) return true;
-        }
-    }
-    return false;
-}
-
 }  // namespace muslin

@@ -62,12 +62,6 @@ public:
     /// tilted towards the edge) only adds friction: a sheet on a two-triangle incline stopped
     /// sliding on the diagonal.
     bool is_sharp_edge(Index edge) const;
-    /// True if vertex v is a corner cloth can hang on, at x0: it bounds the surface or two of its
-    /// faces meet at more than ~10 degrees.  A vertex of a flat or finely tessellated smooth
-    /// surface is not: there the faces' own contacts hold the cloth, and a contact of the vertex
-    /// with the cloth triangle above it would compete with theirs (cloth on a tessellated box
-    /// buzzed wherever a collider vertex sat under it).
-    bool is_sharp_vertex(Index v) const;
 
 private:
     /// Area-weighted normal of triangle f at x0 (not normalized).

@@ -69,9 +69,9 @@ void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, 
         const Collider& col = *m_colliders[c];
         ContactSet cs = detect(c, x0, x0, DetectionMode::proximity, col.contact_distance(), m_proximity_estimate[c],
                                par, stats);
-        // One contact per surface sheet near each point (closest_feature.hpp): what makes the
-        // springs continuous across collider vertices and edges.  Collider vertices push on the
-        // cloth triangle above them only where they are corners.
+        // One contact per surface sheet near each point (closest_feature.hpp), for cloth vertices
+        // against the collider and collider vertices against the cloth: what makes the springs
+        // continuous across collider vertices and edges.
         ScopedTimer t(stats.coll_traversal);
         const std::int64_t before = static_cast<std::int64_t>(cs.vt.size() + cs.tv.size());
         auto vt_far = [&](const VertexTriangleContact& k) {
@@ -79,9 +79,8 @@ void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, 
                                        k.distance);
         };
         auto tv_far = [&](const VertexTriangleContact& k) {
-            return !col.is_sharp_vertex(k.vertex) ||
-                   !is_closest_feature(m_cloth_primitives, x0, k.triangle, k.weights,
-                                       col.x0().row(k.vertex).transpose(), k.distance);
+            return !is_closest_feature(m_cloth_primitives, x0, k.triangle, k.weights, col.x0().row(k.vertex).transpose(),
+                                       k.distance);
         };
         cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(), vt_far), cs.vt.end());
         cs.tv.erase(std::remove_if(cs.tv.begin(), cs.tv.end(), tv_far), cs.tv.end());
