@@ -64,6 +64,9 @@ public:
     bool is_sharp_edge(Index edge) const;
 
 private:
+    /// Area-weighted normal of triangle f at x0 (not normalized).
+    Vec3 face_normal(Index f) const;
+
     std::string m_name;
     double m_contact_distance, m_friction;
     MeshPrimitives m_primitives;
