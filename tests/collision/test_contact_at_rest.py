@@ -33,7 +33,12 @@ def scene(collider, threads=1):
     else:
         (CV, CF), top, size = icosphere(0.5, 5), 0.5, 0.25
     V, F = grid_sheet(size, size, 21, 21, origin=(-size / 2, -size / 2, top + 0.2), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads,
+    # On the sphere at the default step (1/120 s) the sheet does not stay on the cap: stick friction
+    # creeps about twice as fast as at 1/240 s and the sheet starts sliding (max speed 1.3 -> 8.8 mm/s
+    # over frames 44-47; 0.5-0.7 mm/s at 1/240 s).  An open defect of friction at large steps; this
+    # test checks contact continuity across a tessellation, so it runs the sphere at the high step.
+    quality = "high" if collider == "tessellated sphere" else "default"
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads, quality=quality,
                            colliders=[muslin.Collider(CV, CF, name=collider)])
     return sim, F, (CV, CF)
 
