@@ -32,7 +32,16 @@ class QualityLevel:
     @property
     def substeps_per_frame(self) -> int:
         """Substeps of a 1/FRAME_RATE s frame."""
-        return max(1, round(1.0 / (FRAME_RATE * self.step_s)))
+        return self.substeps_for(1.0 / FRAME_RATE)
+
+    def substeps_for(self, frame_s: float) -> int:
+        """Substeps of a frame of frame_s seconds at (about) this level's step."""
+        return steps_in(frame_s, self.step_s)
+
+
+def steps_in(frame_s: float, step_s: float) -> int:
+    """Whole steps of about step_s seconds in a frame of frame_s seconds (at least 1)."""
+    return max(1, round(frame_s / step_s))
 
 
 QUALITY_LEVELS: dict[str, QualityLevel] = {
@@ -58,7 +67,7 @@ def resolve_step(quality: QualityLevel, dt: float | None, substeps: int | None) 
     if dt is None:  # a bad substeps is reported by the simulator's own check
         usable = isinstance(substeps, (int, float)) and not isinstance(substeps, bool) and substeps >= 1
         return (1.0 / (FRAME_RATE * substeps) if usable else quality.step_s), substeps
-    if substeps is None:
-        ratio = 1.0 / (FRAME_RATE * dt) if isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0 else 1
-        return dt, max(1, round(ratio))
+    if substeps is None:  # likewise a bad dt
+        usable = isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0
+        return dt, steps_in(1.0 / FRAME_RATE, dt) if usable else 1
     return dt, substeps

@@ -87,8 +87,8 @@ class BakeSettings:
         if self.quality not in QUALITY_LEVELS:
             raise ValueError(f"quality must be one of {sorted(QUALITY_LEVELS)}, got {self.quality!r}")
         if self.substeps is None:
-            step = quality_level(QUALITY_LEVELS[self.quality]).step_s
-            object.__setattr__(self, "substeps", max(1, round(self.frame_duration / step)))
+            substeps = quality_level(QUALITY_LEVELS[self.quality]).substeps_for(self.frame_duration)
+            object.__setattr__(self, "substeps", substeps)
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f"substeps must be a whole number >= 1, got {self.substeps}")
         if len(tuple(self.gravity)) != 3:

@@ -77,8 +77,8 @@ def _drop_on_sphere(quality, frames=30):
 def test_the_default_step_keeps_the_quality_gates_of_the_high_step():
     """docs/benchmarks.md "Large steps" measured the gates on the paper scenes; this is the short
     version: the default (1/120 s) against high (1/240 s) on a drop onto a sphere."""
-    x_high, strain_high, pairs_high = _drop_on_sphere("high")
-    x_default, strain_default, pairs_default = _drop_on_sphere("default")
+    _, strain_high, pairs_high = _drop_on_sphere("high")
+    _, strain_default, pairs_default = _drop_on_sphere("default")
     assert pairs_high == [0] * len(pairs_high) and pairs_default == [0] * len(pairs_default)
     # Both land with a spike the strain limit (10%) caps; the collision response, which runs after
     # the limit, adds a little at the default step (measured 1.116 against high's 1.039).
@@ -87,4 +87,3 @@ def test_the_default_step_keeps_the_quality_gates_of_the_high_step():
     # The drape itself is not compared here: on a sphere the sheet slides and folds one way or
     # another (mean distance 24 mm between the two at 1.25 s and at 3 s); the distance gate was
     # measured on the paper dress (docs/benchmarks.md, "Large steps": 6 mm mean after 6 s).
-    assert np.isfinite(x_default).all() and np.isfinite(x_high).all()

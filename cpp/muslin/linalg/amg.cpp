@@ -636,23 +636,21 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
 template <typename Real>
 void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
     Level& L = m_levels[l];
-    {
-        L.smoother_inverse.resize(L.A.num_rows);
-        L.l1_term.resize(L.A.num_rows);
-        for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
-            for (Index i = b; i < e; ++i) {
-                Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
-                for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
-                    const Mat3 B = load_block(L.A.values, s);
-                    const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
-                    const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
-                    d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
-                }
-                L.l1_term[i] = d - load_block(L.A.values, L.A.row_begin[i]);
-                L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
+    L.smoother_inverse.resize(L.A.num_rows);
+    L.l1_term.resize(L.A.num_rows);
+    for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
+        for (Index i = b; i < e; ++i) {
+            Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
+            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
+                const Mat3 B = load_block(L.A.values, s);
+                const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
+                const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+                d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
             }
-        });
-    }
+            L.l1_term[i] = d - load_block(L.A.values, L.A.row_begin[i]);
+            L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
+        }
+    });
 }
 
 template <typename Real>
