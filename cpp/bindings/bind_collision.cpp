@@ -123,7 +123,9 @@ void define_bvh(py::module_& m, const char* name) {
         .def("refit",
              [](Bvh& b, const MatX3& x0, std::optional<MatX3> x1, double margin_m, int threads) {
                  if (threads < 1) throw py::value_error("threads must be >= 1.");
-                 py::gil_scoped_release release;
+                 // The GIL stays held (here and in the traversals below): a hierarchy and a
+                 // WorkEstimate are rewritten in place, so two Python threads sharing one must
+                 // take turns rather than race (docs/reliability.md, thread rules).
                  b.refit(x0, x1 ? *x1 : x0, margin_m, Parallelism{threads});
              },
              py::arg("vertices"), py::arg("vertices_end") = py::none(), py::arg("margin_m") = 0.0, py::arg("threads") = 1)
@@ -153,10 +155,7 @@ void define_bvh(py::module_& m, const char* name) {
               const TraversalSettings s = traversal_settings(strategy, threads, seed, work_threshold);
               TraversalStats stats;
               std::vector<TrianglePair> pairs;
-              {
-                  py::gil_scoped_release release;
-                  pairs = candidate_pairs(a, b, s, estimate, &stats);
-              }
+              pairs = candidate_pairs(a, b, s, estimate, &stats);
               return py::make_tuple(pair_array(pairs), stats_dict(stats));
           },
           py::arg("bvh_a"), py::arg("bvh_b"), py::arg("estimate"), py::arg("strategy") = defaults.strategy,
@@ -169,10 +168,7 @@ void define_bvh(py::module_& m, const char* name) {
               const TraversalSettings s = traversal_settings(strategy, threads, seed, work_threshold);
               TraversalStats stats;
               std::vector<TrianglePair> pairs;
-              {
-                  py::gil_scoped_release release;
-                  pairs = candidate_pairs_self(a, s, estimate, &stats);
-              }
+              pairs = candidate_pairs_self(a, s, estimate, &stats);
               return py::make_tuple(pair_array(pairs), stats_dict(stats));
           },
           py::arg("bvh"), py::arg("estimate"), py::arg("strategy") = defaults.strategy, py::arg("threads") = defaults.threads,
@@ -196,10 +192,8 @@ void define_bvh(py::module_& m, const char* name) {
         if (pb) {
             const MatX3& b1 = xb1 ? *xb1 : *xb0;
             const CollisionMeshView<K> vb{*pb, *bb, *xb0, b1};
-            py::gil_scoped_release release;
             c = detect_contacts(va, vb, s, estimate, &stats);
         } else {
-            py::gil_scoped_release release;
             c = detect_self_contacts(va, s, estimate, &stats);
         }
         py::dict st = stats_dict(stats.traversal);

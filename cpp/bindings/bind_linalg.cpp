@@ -1,5 +1,6 @@
 #include "bindings.hpp"
 #include <chrono>
+#include <mutex>
 #include <variant>
 
 #include "muslin/linalg/amg.hpp"
@@ -55,6 +56,12 @@ public:
     auto visit(F&& f) const {
         return m_double_amg ? f(*m_double, *m_double_amg) : f(*m_float, *m_float_amg);
     }
+    /// visit() under the lock, for the inspectors below, which read what refresh rewrites.
+    template <typename F>
+    auto inspect(F&& f) const {
+        const std::lock_guard<std::mutex> lock(m_in_use);
+        return visit(std::forward<F>(f));
+    }
     const TeamPreconditioner& preconditioner() const {
         if (m_double_amg) return *m_double_amg;
         return *m_float_amg;
@@ -63,6 +70,7 @@ public:
     void refresh(const PartitionedMatrix<double>& A, int threads) {
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
+        const std::lock_guard<std::mutex> lock(m_in_use);
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
         if (m_double_amg) m_double_amg->refresh_values(*m_double, Parallelism{threads});
@@ -72,6 +80,7 @@ public:
 
     void refresh_fine(const PartitionedMatrix<double>& A, int threads) {
         py::gil_scoped_release release;
+        const std::lock_guard<std::mutex> lock(m_in_use);
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
         if (m_double_amg) m_double_amg->refresh_fine_values(*m_double, Parallelism{threads});
@@ -83,6 +92,7 @@ public:
             if (r.size() != 3 * A.num_rows()) throw std::invalid_argument("apply: r needs 3 * num_rows entries");
             VecX z = VecX::Zero(r.size());
             py::gil_scoped_release release;
+            const std::lock_guard<std::mutex> lock(m_in_use);
             run_team(Parallelism{threads}, M.num_parts(), [&](const Team& team) { M.apply(team, r, z); });
             return z;
         });
@@ -101,6 +111,7 @@ public:
             PcgResult r;
             {
                 py::gil_scoped_release release;
+                const std::lock_guard<std::mutex> lock(m_in_use);
                 const PcgSettings settings{tolerance, max_iterations};
                 if (float_operator)
                     r = pcg_preconditioned(PartitionedMatrix<float>(*other), preconditioner(), b, x, m_mask, settings,
@@ -114,6 +125,7 @@ public:
         PcgResult r;
         {
             py::gil_scoped_release release;
+            const std::lock_guard<std::mutex> lock(m_in_use);
             const PcgSettings settings{tolerance, max_iterations};
             if (float_operator)
                 r = pcg_preconditioned(*m_float, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
@@ -126,6 +138,9 @@ public:
     double setup_seconds() const { return m_setup_seconds; }
 
 private:
+    /// The V-cycle works in per-level scratch vectors and refresh rewrites the hierarchy, so calls
+    /// from two Python threads (the GIL is released) take turns on this lock instead of racing.
+    mutable std::mutex m_in_use;
     std::vector<char> m_mask;
     std::unique_ptr<PartitionedMatrix<double>> m_double;
     std::unique_ptr<PartitionedMatrix<float>> m_float;
@@ -243,41 +258,41 @@ void define_linalg(py::module_& m) {
              "pattern) with this possibly stale hierarchy: (x, iterations, relative residual, converged).")
         .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
         .def_property_readonly("num_levels", [](const PyAmg& h) {
-            return h.visit([](const auto&, const auto& M) { return M.num_levels(); });
+            return h.inspect([](const auto&, const auto& M) { return M.num_levels(); });
         })
         .def("level_rows", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
         }, py::arg("level"), "Block rows (3 dofs each) of level l; a coarse node is two block rows.")
         .def("level_blocks", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_blocks(); });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_blocks(); });
         }, py::arg("level"), "Stored 3x3 blocks of level l (both triangles).")
         .def("level_part_begin", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
         }, py::arg("level"), "Block-row ranges of the parts on level l.")
         .def("level_dense", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).to_dense(); });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).to_dense(); });
         }, py::arg("level"), "Dense operator of level l (level 0: the filtered matrix, solver order).")
         .def("aggregates", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) {
+            return h.inspect([&](const auto&, const auto& M) {
                 return M.aggregation(check_level(M, l, true)).aggregate_of_node;
             });
         }, py::arg("level"), "Aggregate of each node of level l (-1: constrained).")
         .def("aggregate_part_begin", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.aggregation(check_level(M, l, true)).part_begin; });
+            return h.inspect([&](const auto&, const auto& M) { return M.aggregation(check_level(M, l, true)).part_begin; });
         }, py::arg("level"), "Aggregates of part p: [begin[p], begin[p+1]).")
         .def("near_nullspace", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.near_nullspace(check_level(M, l)); });
+            return h.inspect([&](const auto&, const auto& M) { return M.near_nullspace(check_level(M, l)); });
         }, py::arg("level"), "Near-nullspace B of level l (3 rows x 6).")
         .def("tentative_prolongator", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) {
+            return h.inspect([&](const auto&, const auto& M) {
                 return Eigen::MatrixXd(M.tentative_prolongator(check_level(M, l, true)));
             });
         }, py::arg("level"), "Dense tentative prolongator from level l + 1 to level l (small tests).")
         .def("prolongator", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return Eigen::MatrixXd(M.prolongator(check_level(M, l, true))); });
+            return h.inspect([&](const auto&, const auto& M) { return Eigen::MatrixXd(M.prolongator(check_level(M, l, true))); });
         }, py::arg("level"), "Dense smoothed prolongator from level l + 1 to level l (small tests).")
         .def("omega", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.omega(check_level(M, l, true)); });
+            return h.inspect([&](const auto&, const auto& M) { return M.omega(check_level(M, l, true)); });
         }, py::arg("level"), "Prolongator smoothing weight 4 / (3 rho(D^-1 A)) of level l.");
 
     m.def("amg_pcg",
