@@ -4,6 +4,7 @@
 
 #include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/block_inverse.hpp"
+#include "muslin/linalg/block_kernels.hpp"
 #include "muslin/linalg/direct_solve.hpp"
 #include "muslin/linalg/pcg.hpp"
 
@@ -160,6 +161,7 @@ AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse
 
 void define_linalg(py::module_& m) {
     using Matrix = PartitionedMatrix<double>;
+    m.attr("block_kernels") = detail::kBlockKernels;  // "avx2" or "scalar" (linalg/block_kernels.hpp)
     py::class_<Matrix>(m, "PartitionedMatrix",
                        "Symmetric 3x3-block matrix split by domains: per part Aloc (upper triangle) and Aext.")
         .def_static("from_dense",
@@ -178,15 +180,20 @@ void define_linalg(py::module_& m) {
         .def_property_readonly("num_parts", [](const Matrix& A) { return A.pattern().num_parts(); })
         .def_property_readonly("num_blocks", [](const Matrix& A) { return A.pattern().num_blocks(); })
         .def("to_dense", &Matrix::to_dense, "Dense full matrix in solver order.")
-        .def("multiply", [](const Matrix& A, const VecX& x, int threads) {
+        .def("multiply", [](const Matrix& A, const VecX& x, int threads, bool single_precision) {
                  if (x.size() != 3 * A.num_rows()) throw std::invalid_argument("multiply: x must have 3 * num_rows entries");
                  VecX y(x.size());
                  py::gil_scoped_release release;
-                 parallel_for(A.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
-                     for (Index p = p0; p < p1; ++p) A.multiply_part(p, x, y);
-                 }, 1);
+                 auto run = [&](const auto& M) {
+                     parallel_for(M.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
+                         for (Index p = p0; p < p1; ++p) M.multiply_part(p, x, y);
+                     }, 1);
+                 };
+                 if (single_precision) run(PartitionedMatrix<float>(A));
+                 else run(A);
                  return y;
-             }, py::arg("x"), py::arg("threads") = 1, "y = A x with the partitioned symmetric kernel.")
+             }, py::arg("x"), py::arg("threads") = 1, py::arg("single_precision") = false,
+             "y = A x with the partitioned symmetric kernel (single_precision: on the float32 copy of A's blocks).")
         .def("part_range", [](const Matrix& A, Index p) {
                  if (p < 0 || p >= A.pattern().num_parts()) throw py::index_error("part_range: no part " + std::to_string(p));
                  const auto& dd = A.pattern().decomposition();

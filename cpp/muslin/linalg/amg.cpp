@@ -104,9 +104,8 @@ void forward_sweep(const AmgLevelMatrix<Real>& A, const std::vector<Mat3>& inver
         detail::RowAccumulator<Real> acc;
         for (Index s = A.row_begin[i] + 1; s < A.loc_end[i]; ++s)
             if (A.cols[s] < i) acc.add(v + 9 * size_t(s), d.data() + 3 * size_t(A.cols[s]));
-        double rhs[3];
-        detail::store3(rhs, detail::load3(r.data() + 3 * size_t(i)) - acc.result());
-        Eigen::Map<Vec3>(d.data() + 3 * size_t(i)) = inverse[i] * Eigen::Map<const Vec3>(rhs);
+        detail::store3(d.data() + 3 * size_t(i),
+                       detail::column_major_product(inverse[i].data(), detail::load3(r.data() + 3 * size_t(i)) - acc.result()));
     }
 }
 
@@ -123,9 +122,10 @@ void residual_after_forward_sweep(const AmgLevelMatrix<Real>& A, const std::vect
         for (Index s = A.row_begin[i] + 1; s < A.loc_end[i]; ++s)
             if (A.cols[s] > i) acc.add(v + 9 * size_t(s), xd + 3 * size_t(A.cols[s]));
         for (Index s = A.loc_end[i]; s < A.row_begin[i + 1]; ++s) acc.add(v + 9 * size_t(s), xd + 3 * size_t(A.cols[s]));
-        Vec3 ri = -Eigen::Map<const Vec3>(acc.acc);
-        if (A.loc_end[i] != A.row_begin[i + 1]) ri += l1_term[i] * Eigen::Map<const Vec3>(xd + 3 * size_t(i));
-        Eigen::Map<Vec3>(r.data() + 3 * size_t(i)) = ri;
+        detail::Triple ri = -1.0 * acc.result();
+        if (A.loc_end[i] != A.row_begin[i + 1])
+            ri = ri + detail::column_major_product(l1_term[i].data(), detail::load3(xd + 3 * size_t(i)));
+        detail::store3(r.data() + 3 * size_t(i), ri);
     }
 }
 
@@ -150,10 +150,10 @@ void backward_sweep_in_place(const AmgLevelMatrix<Real>& A, const std::vector<Ma
     for (Index i = end - 1; i >= begin; --i) {
         detail::RowAccumulator<Real> acc;
         for (Index s = A.row_begin[i]; s < A.loc_end[i]; ++s) acc.add(v + 9 * size_t(s), x.data() + 3 * size_t(A.cols[s]));
-        double rhs[3];
-        detail::store3(rhs, detail::load3(b.data() + 3 * size_t(i)) - detail::load3(ext.data() + 3 * size_t(i)) -
-                                acc.result());
-        Eigen::Map<Vec3>(x.data() + 3 * size_t(i)) += inverse[i] * Eigen::Map<const Vec3>(rhs);
+        const detail::Triple rhs =
+            detail::load3(b.data() + 3 * size_t(i)) - detail::load3(ext.data() + 3 * size_t(i)) - acc.result();
+        double* xi = x.data() + 3 * size_t(i);
+        detail::store3(xi, detail::load3(xi) + detail::column_major_product(inverse[i].data(), rhs));
     }
 }
 

@@ -98,13 +98,13 @@ void PartitionedMatrix<Real>::multiply_add_rows(Index begin, Index end, bool dia
         const Index s0 = P.loc_begin(i), s1 = P.loc_end(i), s2 = P.ext_end(i);
         detail::RowAccumulator<Real> acc;
         if (diagonal) acc.add(values + 9 * size_t(s0), xi);
-        if (local)
-            for (Index s = s0 + 1; s < s1; ++s) {
-                const Real* B = values + 9 * size_t(s);
-                double* yj = yd + 3 * size_t(cols[s]);
-                acc.add(B, xd + 3 * size_t(cols[s]));
-                detail::store3(yj, detail::load3(yj) + detail::transpose_product(B, xi));  // lower block, same part
+        if (local) {
+            const detail::Broadcast xi_lanes(xi);
+            for (Index s = s0 + 1; s < s1; ++s) {  // each upper block also gives its row's lower block, same part
+                const size_t j = 3 * size_t(cols[s]);
+                acc.add_and_scatter(values + 9 * size_t(s), xd + j, xi_lanes, yd + j);
             }
+        }
         for (Index s = s1; s < s2; ++s) acc.add(values + 9 * size_t(s), xd + 3 * size_t(cols[s]));
         double* yi = yd + 3 * size_t(i);
         detail::store3(yi, detail::load3(yi) + acc.result());

@@ -66,10 +66,7 @@ namespace {
 
 /// out_i = Dinv * in (3-vectors).
 inline void apply_inverse(const Mat3& Dinv, detail::Triple in, double* out) {
-    double tmp[3];
-    detail::store3(tmp, in);
-    Eigen::Map<Vec3> result(out);
-    result = Dinv * Eigen::Map<const Vec3>(tmp);
+    detail::store3(out, detail::column_major_product(Dinv.data(), in));
 }
 
 }  // namespace
@@ -125,11 +122,11 @@ void SsorSplitting<Real>::forward_solve(const PartitionedMatrix<Real>& A, Index 
             for (Index s = P.loc_end(i); s < P.ext_end(i); ++s)
                 if (cols[s] < i) acc.add(values + 9 * size_t(s), dst + 3 * size_t(cols[s]));
         apply_inverse(m_dtilde_inverse[i], detail::load3(vi) - acc.result(), vi);
-        if (triangular)
-            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) {
-                double* vj = dst + 3 * size_t(cols[s]);
-                detail::store3(vj, detail::load3(vj) - detail::transpose_product(values + 9 * size_t(s), vi));
-            }
+        if (triangular) {
+            const detail::Broadcast vi_lanes(vi);
+            for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s)
+                detail::subtract_transpose_product(values + 9 * size_t(s), vi_lanes, dst + 3 * size_t(cols[s]));
+        }
     }
 }
 
