@@ -6,6 +6,7 @@
 #include "muslin/linalg/block_inverse.hpp"
 #include "muslin/linalg/block_kernels.hpp"
 #include "muslin/linalg/direct_solve.hpp"
+#include "muslin/linalg/kernel_timing.hpp"
 #include "muslin/linalg/pcg.hpp"
 
 namespace muslin::bindings {
@@ -208,6 +209,23 @@ void define_linalg(py::module_& m) {
              }, py::arg("row"), "Columns of row i's Aloc blocks (diagonal first) and Aext blocks.")
         .def_property_readonly("old_of_new", [](const Matrix& A) { return A.pattern().decomposition().old_of_new(); });
 
+    m.def("time_matrix_kernels",
+          [](const Matrix& A, int threads, bool single_precision, int repeats) {
+              if (threads < 1 || repeats < 1) throw std::invalid_argument("time_matrix_kernels: threads and repeats must be >= 1");
+              KernelTimes t;
+              {
+                  py::gil_scoped_release release;
+                  t = single_precision ? time_matrix_kernels(PartitionedMatrix<float>(A), Parallelism{threads}, repeats)
+                                       : time_matrix_kernels(A, Parallelism{threads}, repeats);
+              }
+              py::dict d;
+              d["spmv"] = t.spmv;
+              d["aext"] = t.aext;
+              d["ssor_sweeps"] = t.ssor_sweeps;
+              return d;
+          },
+          py::arg("A"), py::arg("threads") = 1, py::arg("single_precision") = true, py::arg("repeats") = 10,
+          "Best-of-repeats seconds of the SpMV, the Aext product and the SSOR sweep pair on A (benchmarks).");
     m.def("pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask,
              const std::string& preconditioner, double omega, bool single_precision, double tolerance,
