@@ -148,7 +148,7 @@ void backward_sweep_in_place(const AmgLevelMatrix<Real>& A, const std::vector<Ma
                              const VecX& b, const VecX& ext, VecX& x) {
     const Real* v = A.values.data();
     for (Index i = end - 1; i >= begin; --i) {
-        detail::RowAccumulator<Real> acc;
+        detail::RowAccumulator<Real, detail::Walk::backward> acc;
         for (Index s = A.row_begin[i]; s < A.loc_end[i]; ++s) acc.add(v + 9 * size_t(s), x.data() + 3 * size_t(A.cols[s]));
         const detail::Triple rhs =
             detail::load3(b.data() + 3 * size_t(i)) - detail::load3(ext.data() + 3 * size_t(i)) - acc.result();

@@ -12,12 +12,35 @@
 //   Anything else: scalar code of the same shape (GCC contracts it to FMAs).
 // The two differ in rounding (order of the sums), each is deterministic, so results stay
 // independent of the thread count in either build.
+#include <cstddef>
+#include <cstdint>
+
 #if defined(__AVX2__) && defined(__FMA__) && !defined(MUSLIN_SCALAR_BLOCK_KERNELS)
 #define MUSLIN_AVX2_BLOCK_KERNELS 1
 #include <immintrin.h>
 #endif
 
 namespace muslin::detail {
+
+/// Which way a loop walks the block array: rows ascending (products, forward sweeps) or
+/// descending (backward sweeps).
+enum class Walk { forward, backward };
+
+/// Software prefetch of the block stream this far ahead of the block being read.  Out of cache
+/// the hardware prefetcher alone left the SpMV at ~45% of the triad; 128 blocks (4.6 KB) ahead
+/// brought it to ~80% (docs/benchmarks.md, "SIMD 3x3-block kernels").  A prefetch never faults,
+/// so the address may run past either end of the array; it is formed as an integer for that reason.
+#ifdef MUSLIN_PREFETCH_BLOCKS  // benchmarks only (benchmarks/block_kernel_micro.cpp)
+inline constexpr std::ptrdiff_t kPrefetchBlocks = MUSLIN_PREFETCH_BLOCKS;
+#else
+inline constexpr std::ptrdiff_t kPrefetchBlocks = 128;
+#endif
+
+template <Walk walk, typename Real>
+inline void prefetch_ahead(const Real* B) {
+    constexpr std::ptrdiff_t offset = (walk == Walk::forward ? 1 : -1) * kPrefetchBlocks * 9 * std::ptrdiff_t(sizeof(Real));
+    __builtin_prefetch(reinterpret_cast<const void*>(reinterpret_cast<std::uintptr_t>(B) + offset), 0, 3);
+}
 
 #if MUSLIN_AVX2_BLOCK_KERNELS
 
@@ -68,8 +91,9 @@ struct Broadcast {
 };
 
 /// Accumulates sum_k B_k x_k over the blocks of a row; optionally also scatters B_k^T x_i into y_k
-/// (the symmetric kernel's lower triangle) from the same loaded rows.
-template <typename Real>
+/// (the symmetric kernel's lower triangle) from the same loaded rows.  Prefetches the block stream
+/// in the loop's direction.
+template <typename Real, Walk walk = Walk::forward>
 struct RowAccumulator {
     __m256d a0 = _mm256_setzero_pd(), a1 = _mm256_setzero_pd(), a2 = _mm256_setzero_pd();
 
@@ -79,9 +103,13 @@ struct RowAccumulator {
         a1 = _mm256_fmadd_pd(b.r1, xv, a1);
         a2 = _mm256_fmadd_pd(b.r2, xv, a2);
     }
-    inline void add(const Real* B, const double* x) { add_rows(load_rows(B), x); }
+    inline void add(const Real* B, const double* x) {
+        prefetch_ahead<walk>(B);
+        add_rows(load_rows(B), x);
+    }
     /// add(B, x_j), and y_j += B^T x_i.
     inline void add_and_scatter(const Real* B, const double* xj, const Broadcast& xi, double* yj) {
+        prefetch_ahead<walk>(B);
         const BlockRows b = load_rows(B);
         add_rows(b, xj);
         store3(yj, Triple{_mm256_add_pd(load3(yj).v, xi.transpose_product(b))});
@@ -99,6 +127,7 @@ struct RowAccumulator {
 /// y_j -= B^T x_i (the SSOR forward sweep's scatter).
 template <typename Real>
 inline void subtract_transpose_product(const Real* B, const Broadcast& xi, double* yj) {
+    prefetch_ahead<Walk::forward>(B);
     store3(yj, Triple{_mm256_sub_pd(load3(yj).v, xi.transpose_product(load_rows(B)))});
 }
 
@@ -142,10 +171,12 @@ struct Broadcast {
 };
 
 /// Accumulates sum_k B_k x_k over the blocks of a row; optionally also scatters B_k^T x_i into y_k.
-template <typename Real>
+/// Prefetches the block stream in the loop's direction.
+template <typename Real, Walk walk = Walk::forward>
 struct RowAccumulator {
     double acc[3] = {0.0, 0.0, 0.0};
     inline void add(const Real* B, const double* x) {
+        prefetch_ahead<walk>(B);
         const double x0 = x[0], x1 = x[1], x2 = x[2];
         acc[0] += double(B[0]) * x0 + double(B[1]) * x1 + double(B[2]) * x2;
         acc[1] += double(B[3]) * x0 + double(B[4]) * x1 + double(B[5]) * x2;
@@ -162,6 +193,7 @@ struct RowAccumulator {
 /// y_j -= B^T x_i (the SSOR forward sweep's scatter).
 template <typename Real>
 inline void subtract_transpose_product(const Real* B, const Broadcast& xi, double* yj) {
+    prefetch_ahead<Walk::forward>(B);
     store3(yj, load3(yj) - xi.transpose_product(B));
 }
 

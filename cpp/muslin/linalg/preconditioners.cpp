@@ -87,7 +87,7 @@ void SsorSplitting<Real>::backward_solve(const PartitionedMatrix<Real>& A, Index
             ti[0] = ti[1] = ti[2] = 0.0;
             continue;
         }
-        detail::RowAccumulator<Real> acc;
+        detail::RowAccumulator<Real, detail::Walk::backward> acc;
         if (triangular) {
             for (Index s = P.loc_begin(i) + 1; s < P.loc_end(i); ++s) acc.add(values + 9 * size_t(s), dst + 3 * size_t(cols[s]));
             if (global)
