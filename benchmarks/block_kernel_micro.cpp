@@ -3,7 +3,8 @@
 // matrix shaped like a cloth sheet's (rows of a grid, 2-ring neighbours), the STREAM triad, a plain
 // read of the matrix stream, and the SpMV with the engine's kernels (block_kernels.hpp) and with
 // the former scalar kernel (no prefetch).  -DMUSLIN_PREFETCH_BLOCKS=K sets the kernels' prefetch
-// distance (0: none); -DMUSLIN_SCALAR_BLOCK_KERNELS builds the scalar kernels.
+// distance (0: none), -DMUSLIN_PREFETCH_LOCALITY=L its __builtin_prefetch locality (default 3);
+// -DMUSLIN_SCALAR_BLOCK_KERNELS builds the scalar kernels.
 //
 //   g++ -O3 -march=x86-64-v3 -I cpp benchmarks/block_kernel_micro.cpp -o /tmp/block_kernel_micro
 //   /tmp/block_kernel_micro [grid side, default 501] [repeats, default 10]
@@ -107,12 +108,15 @@ void spmv_engine(const Matrix& A, const double* x, double* y) {
     }
 }
 
-double read_stream(const Matrix& A) {
+double read_stream(const Matrix& A, bool prefetch) {
     const float* v = A.values.data();
     const size_t m = A.values.size() / 8 * 8;
     __m256 s = _mm256_setzero_ps();
     __m256i c = _mm256_setzero_si256();
-    for (size_t k = 0; k < m; k += 8) s = _mm256_add_ps(s, _mm256_loadu_ps(v + k));
+    for (size_t k = 0; k < m; k += 8) {
+        if (prefetch) muslin::detail::prefetch_ahead<muslin::detail::Walk::forward>(v + k);
+        s = _mm256_add_ps(s, _mm256_loadu_ps(v + k));
+    }
     for (size_t k = 0; k + 8 <= A.cols.size(); k += 8)
         c = _mm256_add_epi32(c, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(A.cols.data() + k)));
     alignas(32) float out[8];
@@ -143,7 +147,8 @@ int main(int argc, char** argv) {
     });
     const double triad = 24.0 * double(tn) / t_triad * 1e-9;
     volatile double sink = 0;
-    const double t_read = best_seconds(repeats, [&] { sink = sink + read_stream(A); });
+    const double t_read = best_seconds(repeats, [&] { sink = sink + read_stream(A, false); });
+    const double t_read_pf = best_seconds(repeats, [&] { sink = sink + read_stream(A, true); });
     const double t_scalar = best_seconds(repeats, [&] { spmv_scalar(A, x.data(), y.data()); });
     const double t_engine = best_seconds(repeats, [&] { spmv_engine(A, x.data(), y2.data()); });
 
@@ -157,6 +162,8 @@ int main(int argc, char** argv) {
     std::printf("triad                %6.2f GB/s\n", triad);
     std::printf("read matrix stream   %6.2f GB/s (%.0f%% of triad)\n", double(blocks) * 40.0 / t_read * 1e-9,
                 100.0 * double(blocks) * 40.0 / t_read * 1e-9 / triad);
+    std::printf("read + prefetch       %6.2f GB/s (%.0f%% of triad)\n", double(blocks) * 40.0 / t_read_pf * 1e-9,
+                100.0 * double(blocks) * 40.0 / t_read_pf * 1e-9 / triad);
     for (auto [name, t] : {std::pair{"spmv scalar (main)", t_scalar}, std::pair{"spmv engine kernels", t_engine}})
         std::printf("%-22s %6.2f GB/s (%.0f%% of triad), %.2f ns/block\n", name, bytes / t * 1e-9,
                     100.0 * bytes / t * 1e-9 / triad, t / double(blocks) * 1e9);

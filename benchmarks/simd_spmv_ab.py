@@ -21,6 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 
 
@@ -48,11 +50,13 @@ def demo(build: str, old_dir: str, threads: int, frames: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         text = run(build, old_dir, ["-c", DEMO_DRIVER, "demo", "--frames", str(frames), "--threads", str(threads),
                                     "--out", tmp])
+        final = [list(map(float, line.split()[1:4])) for line in open(Path(tmp) / "final.obj") if line.startswith("v ")]
     steps = int(re.search(r"engine time over (\d+) steps", text).group(1))
     total = float(re.search(r"total_seconds ([0-9.]+) s", text).group(1))
     solve = float(re.search(r"^\s+solve\s+([0-9.]+) s", text, re.M).group(1))
     iterations = float(re.search(r"mean CG iterations per step ([0-9.]+)", text).group(1))
-    return {"s_per_frame": total / frames, "solve_ms_per_step": 1e3 * solve / steps, "cg_per_step": iterations}
+    return {"s_per_frame": total / frames, "solve_ms_per_step": 1e3 * solve / steps, "cg_per_step": iterations,
+            "final_positions": final}
 
 
 def main() -> int:
@@ -73,8 +77,18 @@ def main() -> int:
                 sample["spmv"] = json.loads(run(build, args.old_dir, [str(HERE / "simd_spmv.py"), *args.spmv_args]))
             if not args.skip_demo:
                 sample["demo"] = {t: demo(build, args.old_dir, t, args.demo_frames) for t in (1, 2)}
-            print(json.dumps(sample), flush=True)
             samples.append(sample)
+        if not args.skip_demo:  # same scene, same frames: how far the two builds' results drift apart
+            a, b = (np.asarray(s["demo"][t]["final_positions"]) for s in samples[-2:] for t in (2,))
+            same_build = [np.array_equal(np.asarray(s["demo"][1]["final_positions"]), np.asarray(s["demo"][2]["final_positions"]))
+                          for s in samples[-2:]]
+            for s in samples[-2:]:
+                for t in (1, 2):
+                    s["demo"][t].pop("final_positions")
+            print(json.dumps({"round": r, "demo_final_max_abs_difference_old_vs_new_m": float(np.abs(a - b).max()),
+                              "demo_1_vs_2_threads_bit_identical": same_build}), flush=True)
+        for s in samples[-2:]:
+            print(json.dumps(s), flush=True)
     return 0
 
 

@@ -35,11 +35,16 @@ inline constexpr std::ptrdiff_t kPrefetchBlocks = MUSLIN_PREFETCH_BLOCKS;
 #else
 inline constexpr std::ptrdiff_t kPrefetchBlocks = 128;
 #endif
+#ifdef MUSLIN_PREFETCH_LOCALITY  // benchmarks only: __builtin_prefetch's locality (3: all levels, 0: non-temporal)
+inline constexpr int kPrefetchLocality = MUSLIN_PREFETCH_LOCALITY;
+#else
+inline constexpr int kPrefetchLocality = 3;
+#endif
 
 template <Walk walk, typename Real>
 inline void prefetch_ahead(const Real* B) {
     constexpr std::ptrdiff_t offset = (walk == Walk::forward ? 1 : -1) * kPrefetchBlocks * 9 * std::ptrdiff_t(sizeof(Real));
-    __builtin_prefetch(reinterpret_cast<const void*>(reinterpret_cast<std::uintptr_t>(B) + offset), 0, 3);
+    __builtin_prefetch(reinterpret_cast<const void*>(reinterpret_cast<std::uintptr_t>(B) + offset), 0, kPrefetchLocality);
 }
 
 #if MUSLIN_AVX2_BLOCK_KERNELS
