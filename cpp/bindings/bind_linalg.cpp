@@ -209,6 +209,28 @@ void define_linalg(py::module_& m) {
              }, py::arg("row"), "Columns of row i's Aloc blocks (diagonal first) and Aext blocks.")
         .def_property_readonly("old_of_new", [](const Matrix& A) { return A.pattern().decomposition().old_of_new(); });
 
+    m.def("ssor_apply",
+          [](const Matrix& A, const VecX& r, const std::vector<bool>& free_mask, const std::string& preconditioner,
+             double omega, bool single_precision, int threads) {
+              if (r.size() != 3 * A.num_rows() || Index(free_mask.size()) != A.num_rows())
+                  throw std::invalid_argument("ssor_apply: r needs 3 * num_rows entries and free_mask num_rows");
+              const std::vector<char> mask(free_mask.begin(), free_mask.end());
+              const PreconditionerKind kind = preconditioner_from_name(preconditioner);
+              VecX z;
+              auto run = [&](const auto& M_A) {
+                  using Real = typename std::decay_t<decltype(M_A)>::Block::Scalar;
+                  SsorSplitting<Real> M(kind, omega);
+                  py::gil_scoped_release release;
+                  setup_preconditioner(M, M_A, Parallelism{threads});
+                  apply_ssor_inverse(M, M_A, r, z, mask, Parallelism{threads});
+              };
+              if (single_precision) run(PartitionedMatrix<float>(A));
+              else run(A);
+              return z;
+          },
+          py::arg("A"), py::arg("r"), py::arg("free_mask"), py::arg("preconditioner") = "ssor", py::arg("omega") = 1.0,
+          py::arg("single_precision") = false, py::arg("threads") = 1,
+          "z = M^-1 r for an SSOR-family preconditioner (ssor, global_ssor, block_jacobi), solver order (tests).");
     m.def("time_matrix_kernels",
           [](const Matrix& A, int threads, bool single_precision, int repeats) {
               if (threads < 1 || repeats < 1) throw std::invalid_argument("time_matrix_kernels: threads and repeats must be >= 1");

@@ -102,3 +102,59 @@ def test_float32_spmv_differs_from_float64_only_by_the_blocks_rounding(rng):
 
 def test_the_build_reports_its_block_kernels():
     assert _engine.block_kernels in ("avx2", "scalar")
+
+
+def spd_partitioned(rng, n, pairs_per_vertex, parts):
+    """random_partitioned made SPD by diagonal dominance."""
+    A, dense = random_partitioned(rng, n, pairs_per_vertex, parts)
+    dense = dense + np.diag(np.abs(dense).sum(axis=1) + 1.0)
+    pairs = [list(map(int, p)) for p in {(i, j) for i in range(n) for j in range(i + 1, n)
+                                         if np.any(dense[3 * i:3 * i + 3, 3 * j:3 * j + 3])}] or [[0, 0]]
+    return _engine.PartitionedMatrix.from_dense(dense, pairs, parts), dense
+
+
+def ssor_reference(A, dense_solver, r, free, kind, omega):
+    """(D~ + U)^-1 D~ (D~ + L)^-1 r by dense solves, per part (partitioned SSOR, Aext dropped) or over
+    the whole matrix (global SSOR), on the free rows; block Jacobi: D^-1 r."""
+    n = A.num_rows
+    groups = [range(*A.part_range(p)[:2]) for p in range(A.num_parts)] if kind != "global_ssor" else [range(n)]
+    z = np.zeros(3 * n)
+    for rows in groups:
+        idx = np.array([3 * i + k for i in rows if free[i] for k in range(3)], dtype=int)
+        if idx.size == 0:
+            continue
+        M = dense_solver[np.ix_(idx, idx)]
+        blocks = np.arange(idx.size) // 3
+        D = np.where(blocks[:, None] == blocks[None, :], M, 0.0)
+        if kind == "block_jacobi":
+            z[idx] = np.linalg.solve(D, r[idx])
+            continue
+        Dt = D / omega
+        L = np.where(blocks[:, None] > blocks[None, :], M, 0.0)
+        z[idx] = np.linalg.solve(Dt + L.T, Dt @ np.linalg.solve(Dt + L, r[idx]))
+    return z
+
+
+@pytest.mark.parametrize("kind", ["ssor", "global_ssor", "block_jacobi"])
+@pytest.mark.parametrize("single_precision", [False, True])
+def test_ssor_sweeps_equal_dense_triangular_solves_and_are_symmetric_positive(rng, kind, single_precision):
+    """The sweep kernels (backward and forward block solves with the scatter) against dense solves;
+    M^-1 symmetric and positive, with pinned (constrained) vertices, for 1, 2 and 3 threads."""
+    n = 37
+    A, dense_user = spd_partitioned(rng, n, 5, 4)
+    perm = user_to_solver(A)
+    dense = dense_user[np.ix_(perm, perm)]
+    if single_precision:
+        dense = dense.astype(np.float32).astype(np.float64)
+    free = [True] * n
+    for i in rng.choice(n, 4, replace=False):
+        free[int(i)] = False
+    omega = 1.0 if kind == "block_jacobi" else 1.3
+    u, v = rng.normal(size=3 * n), rng.normal(size=3 * n)
+    zu = _engine.ssor_apply(A, u, free, kind, omega, single_precision, 1)
+    np.testing.assert_allclose(zu, ssor_reference(A, dense, u, free, kind, omega), rtol=1e-10, atol=1e-12 * np.abs(zu).max())
+    zv = _engine.ssor_apply(A, v, free, kind, omega, single_precision, 2)
+    assert abs(v @ zu - u @ zv) <= 1e-12 * (np.abs(v) @ np.abs(zu))
+    assert u @ zu > 0 and v @ zv > 0
+    for threads in (2, 3):
+        np.testing.assert_array_equal(_engine.ssor_apply(A, u, free, kind, omega, single_precision, threads), zu)

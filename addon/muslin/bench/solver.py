@@ -289,6 +289,7 @@ def measure(threads: list[int], quick: bool = False, scale: float = 1.0, log=lam
             "stand_in": bool(quick or scale != 1.0),
             "threads": threads,
             "hardware_threads": _engine.hardware_threads(),
+            "block_kernels": _engine.block_kernels,  # "avx2" or "scalar" (linalg/block_kernels.hpp)
             "default_solver": {"preconditioner": DEFAULT_PRECONDITIONER, "precision": DEFAULT_PRECISION},
             "dt": 1.0 / (FRAMES_PER_SECOND * SUBSTEPS),
             "phases": list(PHASES),

@@ -63,6 +63,26 @@ void setup_preconditioner(SsorSplitting<Real>& M, const PartitionedMatrix<Real>&
 }
 
 template <typename Real>
+void apply_ssor_inverse(const SsorSplitting<Real>& M, const PartitionedMatrix<Real>& A, const VecX& r, VecX& z,
+                        const std::vector<char>& free_mask, const Parallelism& par) {
+    const DomainDecomposition& dd = A.pattern().decomposition();
+    VecX w(r.size()), v(r.size());
+    z.resize(r.size());
+    auto rows = [&](Index begin, Index end) {
+        M.forward_solve(A, begin, end, r, w, free_mask);
+        M.scale_by_dtilde(A, begin, end, w, v);
+        M.backward_solve(A, begin, end, v, z, free_mask);
+    };
+    if (!M.part_local()) return rows(0, A.num_rows());
+    parallel_for(
+        dd.num_parts(), par,
+        [&](Index p0, Index p1) {
+            for (Index p = p0; p < p1; ++p) rows(dd.part_begin(p), dd.part_end(p));
+        },
+        1);
+}
+
+template <typename Real>
 PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, const VecX& b, VecX& x,
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
               PcgTimers& timers) {
@@ -367,6 +387,10 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
 
 template void setup_preconditioner<float>(SsorSplitting<float>&, const PartitionedMatrix<float>&, const Parallelism&);
 template void setup_preconditioner<double>(SsorSplitting<double>&, const PartitionedMatrix<double>&, const Parallelism&);
+template void apply_ssor_inverse<float>(const SsorSplitting<float>&, const PartitionedMatrix<float>&, const VecX&, VecX&,
+                                        const std::vector<char>&, const Parallelism&);
+template void apply_ssor_inverse<double>(const SsorSplitting<double>&, const PartitionedMatrix<double>&, const VecX&,
+                                         VecX&, const std::vector<char>&, const Parallelism&);
 template PcgResult pcg<float>(const PartitionedMatrix<float>&, const SsorSplitting<float>&, const VecX&, VecX&,
                               const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
 template PcgResult pcg<double>(const PartitionedMatrix<double>&, const SsorSplitting<double>&, const VecX&, VecX&,

@@ -31,6 +31,13 @@ struct PcgTimers {
 template <typename Real>
 void setup_preconditioner(SsorSplitting<Real>& M, const PartitionedMatrix<Real>& A, const Parallelism& par);
 
+/// z = M^-1 r = (D~ + U)^-1 D~ (D~ + L)^-1 r, the preconditioner that pcg() applies implicitly
+/// through the split form, with the same sweep kernels (tests: symmetric, positive, equal to a
+/// dense reference).  Part-local kinds run their parts in parallel.
+template <typename Real>
+void apply_ssor_inverse(const SsorSplitting<Real>& M, const PartitionedMatrix<Real>& A, const VecX& r, VecX& z,
+                        const std::vector<char>& free_mask, const Parallelism& par);
+
 /// Preconditioned conjugate gradients over a domain decomposition (paper sec. 4) with Baraff-Witkin
 /// constraint filtering: solves A x = b on the free vertices (free_mask[i] != 0, solver order)
 /// while constrained vertices keep the value x has on entry; x is also the initial guess.  The
