@@ -3,8 +3,19 @@
 
     python benchmarks/simd_spmv_ab.py OLD_PACKAGE_DIR [--rounds R] [--demo-frames F] [--spmv-args ...]
 
-OLD_PACKAGE_DIR holds a `muslin` package with the old build's `_engine` module (e.g. a copy of
-main's addon/muslin with main's built module beside it). Each round runs, in alternating order,
+OLD_PACKAGE_DIR holds a `muslin` package with the old build's `_engine` module. How the scalar
+baseline of docs/benchmarks.md was made (main at 0506d24, plus only the timing hook):
+
+    git archive 0506d24 | tar -x -C /tmp/old-src
+    for f in cpp/muslin/linalg/kernel_timing.hpp cpp/muslin/linalg/kernel_timing.cpp cpp/bindings/bind_linalg.cpp; do
+        git show 9934969:$f > /tmp/old-src/$f; done   # the timing hook and its binding, nothing else
+    # in /tmp/old-src/cpp/muslin/linalg/block_kernels.hpp, inside namespace muslin::detail:
+    #     inline constexpr const char* kBlockKernels = "scalar (main)";
+    cmake -S /tmp/old-src/cpp -B /tmp/old-build -G Ninja -DCMAKE_BUILD_TYPE=Release \
+        -DPython_EXECUTABLE=$(which python) -Dpybind11_DIR=$(python -m pybind11 --cmakedir)
+    ninja -C /tmp/old-build -j2 _engine
+    mkdir /tmp/old && cp -a /tmp/old-src/addon/muslin /tmp/old/ && cp /tmp/old-build/_engine*.so /tmp/old/muslin/
+ Each round runs, in alternating order,
 `benchmarks/simd_spmv.py` (SpMV and sweep bandwidth as a fraction of the triad measured in the
 same process) and `muslin demo` at 1 and 2 threads for both builds, so that load from other
 processes hits both alike; it prints every sample and the per-round new/old ratios.
