@@ -5,7 +5,9 @@
 
 #include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/block_inverse.hpp"
+#include "muslin/linalg/block_kernels.hpp"
 #include "muslin/linalg/direct_solve.hpp"
+#include "muslin/linalg/kernel_timing.hpp"
 #include "muslin/linalg/pcg.hpp"
 
 namespace muslin::bindings {
@@ -175,6 +177,7 @@ AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse
 
 void define_linalg(py::module_& m) {
     using Matrix = PartitionedMatrix<double>;
+    m.attr("block_kernels") = detail::kBlockKernels;  // "avx2" or "scalar" (linalg/block_kernels.hpp)
     py::class_<Matrix>(m, "PartitionedMatrix",
                        "Symmetric 3x3-block matrix split by domains: per part Aloc (upper triangle) and Aext.")
         .def_static("from_dense",
@@ -193,15 +196,20 @@ void define_linalg(py::module_& m) {
         .def_property_readonly("num_parts", [](const Matrix& A) { return A.pattern().num_parts(); })
         .def_property_readonly("num_blocks", [](const Matrix& A) { return A.pattern().num_blocks(); })
         .def("to_dense", &Matrix::to_dense, "Dense full matrix in solver order.")
-        .def("multiply", [](const Matrix& A, const VecX& x, int threads) {
+        .def("multiply", [](const Matrix& A, const VecX& x, int threads, bool single_precision) {
                  if (x.size() != 3 * A.num_rows()) throw std::invalid_argument("multiply: x must have 3 * num_rows entries");
                  VecX y(x.size());
                  py::gil_scoped_release release;
-                 parallel_for(A.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
-                     for (Index p = p0; p < p1; ++p) A.multiply_part(p, x, y);
-                 }, 1);
+                 auto run = [&](const auto& M) {
+                     parallel_for(M.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
+                         for (Index p = p0; p < p1; ++p) M.multiply_part(p, x, y);
+                     }, 1);
+                 };
+                 if (single_precision) run(PartitionedMatrix<float>(A));
+                 else run(A);
                  return y;
-             }, py::arg("x"), py::arg("threads") = 1, "y = A x with the partitioned symmetric kernel.")
+             }, py::arg("x"), py::arg("threads") = 1, py::arg("single_precision") = false,
+             "y = A x with the partitioned symmetric kernel (single_precision: on the float32 copy of A's blocks).")
         .def("part_range", [](const Matrix& A, Index p) {
                  if (p < 0 || p >= A.pattern().num_parts()) throw py::index_error("part_range: no part " + std::to_string(p));
                  const auto& dd = A.pattern().decomposition();
@@ -216,6 +224,45 @@ void define_linalg(py::module_& m) {
              }, py::arg("row"), "Columns of row i's Aloc blocks (diagonal first) and Aext blocks.")
         .def_property_readonly("old_of_new", [](const Matrix& A) { return A.pattern().decomposition().old_of_new(); });
 
+    m.def("ssor_apply",
+          [](const Matrix& A, const VecX& r, const std::vector<bool>& free_mask, const std::string& preconditioner,
+             double omega, bool single_precision, int threads) {
+              if (r.size() != 3 * A.num_rows() || Index(free_mask.size()) != A.num_rows())
+                  throw std::invalid_argument("ssor_apply: r needs 3 * num_rows entries and free_mask num_rows");
+              const std::vector<char> mask(free_mask.begin(), free_mask.end());
+              const PreconditionerKind kind = preconditioner_from_name(preconditioner);
+              VecX z;
+              auto run = [&](const auto& M_A) {
+                  using Real = typename std::decay_t<decltype(M_A)>::Block::Scalar;
+                  SsorSplitting<Real> M(kind, omega);
+                  py::gil_scoped_release release;
+                  setup_preconditioner(M, M_A, Parallelism{threads});
+                  apply_ssor_inverse(M, M_A, r, z, mask, Parallelism{threads});
+              };
+              if (single_precision) run(PartitionedMatrix<float>(A));
+              else run(A);
+              return z;
+          },
+          py::arg("A"), py::arg("r"), py::arg("free_mask"), py::arg("preconditioner") = "ssor", py::arg("omega") = 1.0,
+          py::arg("single_precision") = false, py::arg("threads") = 1,
+          "z = M^-1 r for an SSOR-family preconditioner (ssor, global_ssor, block_jacobi), solver order (tests).");
+    m.def("time_matrix_kernels",
+          [](const Matrix& A, int threads, bool single_precision, int repeats) {
+              if (threads < 1 || repeats < 1) throw std::invalid_argument("time_matrix_kernels: threads and repeats must be >= 1");
+              KernelTimes t;
+              {
+                  py::gil_scoped_release release;
+                  t = single_precision ? time_matrix_kernels(PartitionedMatrix<float>(A), Parallelism{threads}, repeats)
+                                       : time_matrix_kernels(A, Parallelism{threads}, repeats);
+              }
+              py::dict d;
+              d["spmv"] = t.spmv;
+              d["aext"] = t.aext;
+              d["ssor_sweeps"] = t.ssor_sweeps;
+              return d;
+          },
+          py::arg("A"), py::arg("threads") = 1, py::arg("single_precision") = true, py::arg("repeats") = 10,
+          "Best-of-repeats seconds of the SpMV, the Aext product and the SSOR sweep pair on A (benchmarks).");
     m.def("pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask,
              const std::string& preconditioner, double omega, bool single_precision, double tolerance,
