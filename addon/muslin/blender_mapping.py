@@ -6,7 +6,8 @@ functions on numpy arrays, so it is tested without Blender and shared with the c
 
 - mesh arrays (local positions, loop-triangle vertex indices, a 4x4 world matrix) -> a validated
   :class:`ClothMesh` in world space, metres, in the mesh's own vertex order;
-- vertex-group memberships -> per-vertex weights -> pinned vertex indices;
+- vertex-group memberships -> per-vertex weights -> pinned vertex indices and soft-pin weights
+  (:func:`pin_set`), and per-vertex material maps (:func:`map_scale`);
 - where a bake's point cache goes (next to the saved .blend, per .blend and scene, or a temp folder).
 
 The frame loop that bakes these meshes is :class:`muslin.scene_bake.SceneBake`.
@@ -218,6 +219,47 @@ def pinned_indices(weights: Any, threshold: float = DEFAULT_PIN_THRESHOLD) -> np
         raise ValueError(f"pin weight threshold must be in (0, 1], got {threshold}")
     w = np.asarray(weights, dtype=np.float64).ravel()
     return np.flatnonzero(w >= threshold).astype(np.int64)
+
+
+def pin_set(weights: Any, threshold: float = DEFAULT_PIN_THRESHOLD, strength: float = 1.0,
+            soft: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(pinned vertex indices, their engine pin weights) of a pin group at a pin strength.
+
+    With e = weight * strength per vertex: e >= threshold is an exact pin (engine weight 1); with
+    ``soft``, 0 < e < threshold is a soft pin of engine weight e, a goal spring of stiffness
+    e * pin_stiffness_n_m (see :class:`muslin.Cloth`); e = 0 (or, without ``soft``, e < threshold)
+    is free.  Indices sorted, int64; weights float64.
+    """
+    if not (0.0 < threshold <= 1.0):
+        raise ValueError(f"pin weight threshold must be in (0, 1], got {threshold}")
+    e = np.asarray(weights, dtype=np.float64).ravel() * max(0.0, float(strength))
+    exact = e >= threshold
+    held = exact | (e > 0.0) if soft else exact
+    indices = np.flatnonzero(held).astype(np.int64)
+    return indices, np.where(exact[indices], 1.0, e[indices])
+
+
+#: Vertex-group material maps: the add-on's property prefix (``<prefix>_group``, ``<prefix>_factor``)
+#: -> the engine's per-vertex map (a ``muslin.Cloth`` keyword).
+MATERIAL_MAPS = {
+    "membrane": "membrane_scale",
+    "bending": "bending_scale",
+    "mass": "mass_scale",
+    "shrink": "rest_length_scale",
+}
+
+
+def map_scale(weights: Any, factor: float) -> np.ndarray:
+    """Per-vertex factor of a vertex-group map: 1 + weight * (factor - 1).
+
+    Vertices outside the group (weight 0) keep the material as it is; weight 1 gets ``factor``;
+    weights between blend linearly (e.g. a shrink group of factor 0.9 at weight 0.5 shrinks by 5%).
+    The engine checks the resulting ranges and names the cloth and the map.
+    """
+    if not math.isfinite(factor):
+        raise ValueError(f"a vertex-group map factor must be a finite number, got {factor}")
+    w = np.clip(np.asarray(weights, dtype=np.float64).ravel(), 0.0, 1.0)
+    return 1.0 + w * (float(factor) - 1.0)
 
 
 # --------------------------------------------------------------------------------------------------

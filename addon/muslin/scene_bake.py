@@ -18,9 +18,11 @@ What a bake does per scene frame f (after the first, which writes the start posi
 So a cancelled or crashed bake keeps every finished frame, and :meth:`SceneBake.frames` with
 ``resume=True`` continues from the checkpoint's frame, bit-identically to an uninterrupted bake.
 
-Pin strength. A vertex is pinned at frame f while ``weight * strength(f) >= threshold``. The
-engine's pin set is fixed per :class:`muslin.Simulator`, so when the set changes the bake builds a
-new Simulator with the new set and moves the state over with ``state()``/``restore_state()`` at that
+Pin strength. A vertex is pinned exactly at frame f while ``e = weight * strength(f) >= threshold``;
+with soft pins (the default), a vertex with 0 < e < threshold is held by a goal spring of stiffness
+e * pin_stiffness_n_m toward its target (:func:`muslin.blender_mapping.pin_set`). The engine's pin
+set and weights are fixed per :class:`muslin.Simulator`, so when they change the bake builds a new
+Simulator with the new set and moves the state over with ``state()``/``restore_state()`` at that
 frame boundary (positions and velocities are per vertex, pinned or not, so they carry over as they
 are; a released vertex keeps its velocity and moves freely from then on).
 
@@ -39,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from .blender_mapping import ClothMesh, apply_matrix, pinned_indices
+from .blender_mapping import ClothMesh, apply_matrix, pin_set
 from .quality import level as quality_level
-from .simulation import collider_default, default_setting
+from .simulation import DEFAULT_PIN_STIFFNESS_N_M, collider_default, default_setting
 
 #: Drape stops at rest, when no vertex moves faster than this (m/s) at the end of a frame, or after
 #: DRAPE_MAX_FRAMES frames, whichever comes first.
@@ -134,6 +136,10 @@ class ClothSpec:
     rest_vertices  #V x 3 world-space rest shape when it differs from ``mesh``, which is then the
                    start (the engine's ``Cloth(rest_vertices=)``); None: ``mesh`` is the rest shape.
                    Give one of start_positions and rest_vertices, not both
+    soft_pins      vertices below the threshold (weight * strength > 0) are held by goal springs
+    pin_stiffness_n_m  a soft pin's spring at engine weight 1, N/m (weight e: e times this)
+    membrane_scale, bending_scale, mass_scale, rest_length_scale
+                   #V per-vertex factors on the material (None: 1), as ``muslin.Cloth`` takes them
     """
 
     mesh: ClothMesh
@@ -146,6 +152,12 @@ class ClothSpec:
     friction: float | None = None
     start_positions: np.ndarray | None = None
     rest_vertices: np.ndarray | None = None
+    soft_pins: bool = True
+    pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M
+    membrane_scale: np.ndarray | None = None
+    bending_scale: np.ndarray | None = None
+    mass_scale: np.ndarray | None = None
+    rest_length_scale: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -161,11 +173,23 @@ class ClothSpec:
         """World positions at the first frame (the rest shape unless start_positions is given)."""
         return self.mesh.vertices if self.start_positions is None else np.asarray(self.start_positions, np.float64)
 
-    def pinned_at(self, strength: float) -> np.ndarray:
-        """Sorted vertex indices pinned at pin ``strength`` (0: none, 1: the group's own weights)."""
+    def pins_at(self, strength: float) -> tuple[np.ndarray, np.ndarray]:
+        """(sorted pinned vertex indices, their engine weights: 1 exact, below 1 soft) at pin
+        ``strength`` (0: none, 1: the group's own weights)."""
         if self.pin_weights is None or strength <= 0.0:
-            return np.zeros(0, dtype=np.int64)
-        return pinned_indices(np.asarray(self.pin_weights, dtype=np.float64) * float(strength), self.pin_threshold)
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        return pin_set(self.pin_weights, self.pin_threshold, strength, self.soft_pins)
+
+    def pinned_at(self, strength: float) -> np.ndarray:
+        """Sorted vertex indices pinned (exactly or softly) at pin ``strength``."""
+        return self.pins_at(strength)[0]
+
+    @property
+    def maps(self) -> dict[str, np.ndarray]:
+        """The per-vertex material maps given, by ``muslin.Cloth`` keyword."""
+        return {name: np.asarray(value, np.float64) for name in
+                ("membrane_scale", "bending_scale", "mass_scale", "rest_length_scale")
+                if (value := getattr(self, name)) is not None}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,6 +289,9 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
             float(c.pin_threshold), bool(c.self_collision), float(c.self_contact_distance_m), c.friction,
             None if c.start_positions is None else np.asarray(c.start_positions, np.float64),
             None if c.rest_vertices is None else np.asarray(c.rest_vertices, np.float64))
+        # Added with soft pins and maps; scenes without them hash as before.
+        if not c.soft_pins or c.pin_stiffness_n_m != DEFAULT_PIN_STIFFNESS_N_M or c.maps:
+            add("pins and maps", bool(c.soft_pins), float(c.pin_stiffness_n_m), sorted(c.maps), *c.maps.values())
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -357,13 +384,15 @@ class SceneBake:
         return _fingerprint(self.cloths, self.colliders, self.frame_start, self.settings)
 
     # --- the simulator -----------------------------------------------------------------------------
-    def _build(self, pin_sets: list[np.ndarray], state: dict | None = None):
+    def _build(self, pin_sets: list[tuple[np.ndarray, np.ndarray]], state: dict | None = None):
         from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
 
         engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
                                pinned=pins if pins.size else None, name=c.name, friction=c.friction,
-                               rest_vertices=c.rest_vertices)
-                         for c, pins in zip(self.cloths, pin_sets)]
+                               rest_vertices=c.rest_vertices,
+                               pin_weights=weights if pins.size and (weights < 1.0).any() else None,
+                               pin_stiffness_n_m=c.pin_stiffness_n_m, **c.maps)
+                         for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name) for c in self.colliders]
         self_colliding = [c for c in self.cloths if c.self_collision]
@@ -394,12 +423,13 @@ class SceneBake:
             row += n
         return {**state, "positions": positions}
 
-    def _pins_for(self, scene: SceneFrame) -> list[np.ndarray]:
-        return [c.pinned_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]
+    def _pins_for(self, scene: SceneFrame) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [c.pins_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]
 
-    def _ensure_pin_sets(self, pin_sets: list[np.ndarray]):
+    def _ensure_pin_sets(self, pin_sets: list[tuple[np.ndarray, np.ndarray]]):
         """The simulator for ``pin_sets``: the current one, or a rebuilt one carrying its state."""
-        if self._sim is not None and all(np.array_equal(a, b) for a, b in zip(pin_sets, self._pin_sets)):
+        if self._sim is not None and all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+                                         for a, b in zip(pin_sets, self._pin_sets)):
             return self._sim
         return self._build(pin_sets, self._sim.state() if self._sim is not None else None)
 
@@ -419,7 +449,7 @@ class SceneBake:
                                                        f"collider '{collider.name}'", frame))
         targets = {}
         for i, (cloth, cloth_frame) in enumerate(zip(self.cloths, scene.cloths)):
-            pins = self._pin_sets[i]
+            pins = self._pin_sets[i][0]
             if pins.size and cloth_frame.pin_source is not None:
                 source = _check_shape(cloth_frame.pin_source, cloth.mesh.num_vertices, f"'{cloth.name}'", frame)
                 targets[i] = source[pins]

@@ -42,6 +42,28 @@ def _as_index_array(name: str, value, shape_hint: str) -> np.ndarray:
     return np.ascontiguousarray(array, dtype=np.int32)
 
 
+def _as_vertex_map(cloth: str, name: str, value, num_vertices: int) -> np.ndarray | None:
+    """A per-vertex map as a float64 array of length ``num_vertices`` (None stays None); its values'
+    ranges are checked by the engine, which names the cloth, the map and the vertex."""
+    if value is None:
+        return None
+    array = np.asarray(value)
+    if array.dtype == object or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        raise TypeError(f"cloth '{cloth}': {name} must be a numeric array of one value per vertex; got dtype {array.dtype}")
+    if array.ndim != 1 or len(array) != num_vertices:
+        raise ValueError(f"cloth '{cloth}': {name} must have one value per vertex, shape ({num_vertices},); "
+                         f"got shape {array.shape}")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if not np.isfinite(array).all():
+        vertex = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise ValueError(f"cloth '{cloth}': {name}[{vertex}] is {array[vertex]}: pass finite values")
+    return array
+
+
+#: The engine's soft-pin spring at weight 1 (N/m): a soft pin of weight w pulls with w times this.
+DEFAULT_PIN_STIFFNESS_N_M = _engine.ClothDesc(np.zeros((3, 3)), np.zeros((0, 3), np.int32), Material(), []).pin_stiffness_n_m
+
+
 class Cloth:
     """One piece of cloth: a triangle mesh, its material and its pinned vertices.
 
@@ -53,10 +75,27 @@ class Cloth:
     friction: this cloth's Coulomb coefficient against colliders; a contact then uses the
     geometric mean sqrt(cloth * collider) of the two (0 on either side: frictionless). None (the
     default): each collider's friction alone.
+
+    Soft pins: pin_weights gives each entry of ``pinned`` a weight w in [0, 1] (None: all 1).
+    w = 1 is an exact pin (the vertex lands on its target); w < 1 is a goal spring of stiffness
+    k = w * pin_stiffness_n_m (N/m, per vertex) pulling the vertex toward its target inside the
+    implicit solve, so a vertex of mass m hangs m g / k below it; w = 0 leaves it free.  Pin targets
+    (``Simulator.step(pin_targets=...)``) drive exact and soft pins alike.
+
+    Per-vertex maps (one value per vertex, None: 1 everywhere), each a factor on the material:
+    membrane_scale (in [0, 1000]): a triangle's membrane stiffness, times the mean of its corners';
+    bending_scale (in [0, 1000]): the bending stiffness at each vertex;
+    mass_scale (in (0, 1000]): each vertex's lumped mass;
+    rest_length_scale (in [0.25, 4]): shrink (< 1) or extend (> 1) the rest shape per triangle
+    (the mean of its corners'), e.g. 0.9 on a waistband makes it rest 10% shorter; bending keeps the
+    unscaled rest shape's curvature, masses the unscaled shape's.  Out-of-range values raise
+    ValueError naming the cloth, the map and the vertex.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
-                 friction: float | None = None, rest_vertices=None):
+                 friction: float | None = None, rest_vertices=None, *, pin_weights=None,
+                 pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
+                 mass_scale=None, rest_length_scale=None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -89,6 +128,21 @@ class Cloth:
             if not (np.isfinite(friction) and 0.0 <= friction <= 10.0):
                 raise ValueError(f"cloth '{self.name}': friction must be in [0, 10] (e.g. 0.3); got {friction}")
         self.friction = None if friction is None else float(friction)
+        if pin_weights is None:
+            self.pin_weights = None
+        else:
+            weights = np.asarray(pin_weights)
+            if weights.ndim != 1 or len(weights) != len(self.pinned):
+                raise ValueError(f"cloth '{self.name}': pin_weights must have one weight per pinned vertex, shape "
+                                 f"({len(self.pinned)},); got shape {weights.shape}")
+            self.pin_weights = _as_vertex_map(self.name, "pin_weights", weights, len(self.pinned))
+        _check_number(f"cloth '{self.name}' pin_stiffness_n_m", pin_stiffness_n_m, float)
+        self.pin_stiffness_n_m = float(pin_stiffness_n_m)
+        n = len(self.vertices)
+        self.membrane_scale = _as_vertex_map(self.name, "membrane_scale", membrane_scale, n)
+        self.bending_scale = _as_vertex_map(self.name, "bending_scale", bending_scale, n)
+        self.mass_scale = _as_vertex_map(self.name, "mass_scale", mass_scale, n)
+        self.rest_length_scale = _as_vertex_map(self.name, "rest_length_scale", rest_length_scale, n)
 
     @property
     def num_vertices(self) -> int:
@@ -98,7 +152,11 @@ class Cloth:
         starts_at_rest = self.rest_vertices is self.vertices
         return _engine.ClothDesc(self.rest_vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
                                  -1.0 if self.friction is None else self.friction,
-                                 None if starts_at_rest else self.vertices)
+                                 None if starts_at_rest else self.vertices,
+                                 pin_weights=[] if self.pin_weights is None else self.pin_weights.tolist(),
+                                 pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
+                                 bending_scale=self.bending_scale, mass_scale=self.mass_scale,
+                                 rest_length_scale=self.rest_length_scale)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -305,7 +363,7 @@ class Simulator:
             if len(self.cloths) != 1:
                 raise ValueError("with several cloths pass pin_targets as {cloth_index: (k, 3) array}")
             pin_targets = {0: pin_targets}
-        targets = np.array(self._engine.pin_positions(), dtype=np.float64).reshape(-1, 3)
+        targets = np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)
         for index, value in pin_targets.items():
             if not 0 <= int(index) < len(self.cloths):
                 raise ValueError(f"pin_targets names cloth {index}, but there are {len(self.cloths)} cloths")
@@ -348,8 +406,16 @@ class Simulator:
 
     def vertex_masses(self, i: int = 0) -> np.ndarray:
         """Lumped masses (kg) of cloth ``i``'s vertices, in its vertex order: a third of each
-        adjacent rest triangle's area times the material's density_kg_m2."""
+        adjacent rest triangle's area times the material's density_kg_m2, times the cloth's
+        mass_scale where it has one."""
         return self._engine.vertex_masses(self._check_index(i))
+
+    def pin_targets(self, i: int = 0) -> np.ndarray:
+        """(k_i, 3) where cloth ``i``'s pins aim now, in its ``pinned`` order: an exact pin's position,
+        a soft pin's last target (its start position before any was given)."""
+        i = self._check_index(i)
+        start = self._engine.pin_offset(i)
+        return np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)[start:start + self._engine.num_pins(i)]
 
     def velocities(self, i: int = 0) -> np.ndarray:
         return self._engine.velocities(self._check_index(i))

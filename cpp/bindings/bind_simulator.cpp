@@ -74,19 +74,34 @@ void define_simulator(py::module_& m) {
                           "One cloth: rest shape (#V x 3), triangles (#F x 3), material, pins, and optional initial "
                           "positions (#V x 3; None: start at the rest shape).")
         .def(py::init([](MatX3 rest, const py::object& triangles, Material material, std::vector<Index> pinned,
-                         std::string name, double friction, std::optional<MatX3> positions) {
-                 return ClothDesc{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
-                                  std::move(name), friction, positions ? std::move(*positions) : MatX3()};
+                         std::string name, double friction, std::optional<MatX3> positions,
+                         std::vector<double> pin_weights, double pin_stiffness_n_m, std::optional<VecX> membrane_scale,
+                         std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
+                         std::optional<VecX> rest_length_scale) {
+                 ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
+                             std::move(name), friction, positions ? std::move(*positions) : MatX3()};
+                 d.pin_weights = std::move(pin_weights);
+                 d.pin_stiffness_n_m = pin_stiffness_n_m;
+                 d.membrane_scale = membrane_scale.value_or(VecX());
+                 d.bending_scale = bending_scale.value_or(VecX());
+                 d.mass_scale = mass_scale.value_or(VecX());
+                 d.rest_length_scale = rest_length_scale.value_or(VecX());
+                 return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
-             py::arg("friction") = -1.0, py::arg("positions") = py::none())
+             py::arg("friction") = -1.0, py::arg("positions") = py::none(), py::kw_only(),
+             py::arg("pin_weights") = std::vector<double>{}, py::arg("pin_stiffness_n_m") = ClothDesc{}.pin_stiffness_n_m,
+             py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
+             py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none())
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)
         .def_readonly("material", &ClothDesc::material)
         .def_readonly("friction", &ClothDesc::friction)
         .def_readonly("pinned", &ClothDesc::pinned)
-        .def_readonly("name", &ClothDesc::name);
+        .def_readonly("name", &ClothDesc::name)
+        .def_readonly("pin_weights", &ClothDesc::pin_weights)
+        .def_readonly("pin_stiffness_n_m", &ClothDesc::pin_stiffness_n_m);
 
     py::class_<ColliderDesc>(m, "ColliderDesc",
                              "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3). The simulator "
@@ -164,6 +179,7 @@ void define_simulator(py::module_& m) {
                  d["frame_count"] = st.frame_count;
                  d["collider_positions"] = st.collider_positions;
                  d["scene_hash"] = st.scene_hash;
+                 d["pin_targets"] = st.pin_targets;
                  return d;
              }, "Everything carried between frames, as a dict of arrays (see SimulatorState).")
         .def("restore_state", [](Simulator& s, const py::dict& d) {
@@ -176,6 +192,8 @@ void define_simulator(py::module_& m) {
                      st.frame_count = d["frame_count"].cast<long>();
                      st.collider_positions = d["collider_positions"].cast<std::vector<MatX3>>();
                      st.scene_hash = d["scene_hash"].cast<std::uint64_t>();
+                     // Optional: states saved before soft pins have none (soft pins then aim where they are).
+                     if (d.contains("pin_targets")) st.pin_targets = d["pin_targets"].cast<MatX3>();
                  } catch (const py::error_already_set&) {
                      throw std::invalid_argument("restore_state: not a Simulator.state() dict (missing key)");
                  } catch (const py::cast_error&) {
@@ -183,7 +201,14 @@ void define_simulator(py::module_& m) {
                  }
                  s.restore_state(st);
              }, py::arg("state"))
-        .def("pin_positions", &Simulator::pin_positions)
+        .def("pin_positions", &Simulator::pin_positions, "#pins x 3: where the pinned vertices are.")
+        .def("pin_targets", &Simulator::pin_targets,
+             "#pins x 3: each pin's current target (an exact pin's position; a soft pin's last target).")
+        .def("pin_weights", [](const Simulator& s, Index c) {
+                 const auto& w = s.model().pin_weights();
+                 const Index begin = s.model().pin_offset(c);
+                 return std::vector<double>(w.begin() + begin, w.begin() + begin + s.model().num_pins_of(c));
+             }, py::arg("cloth") = 0, "Weights of one cloth's pins (1: exact, below 1: soft, 0: free).")
         .def("set_threads", &Simulator::set_threads, py::arg("threads"))
         .def_property_readonly("params", &Simulator::params)
         .def_property_readonly("num_cloths", [](const Simulator& s) { return s.model().num_cloths(); })

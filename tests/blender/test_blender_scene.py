@@ -642,6 +642,7 @@ def test_a_pin_group_that_pins_nothing_is_a_warning_report(capfd):
     cloth = small_scene(2)
     cloth.vertex_groups.new(name="waist").add([0, 1, 2], 0.3, "REPLACE")   # below Pin Weight 0.5
     cloth.muslin.pin_group = "waist"
+    cloth.muslin.soft_pins = False   # (with soft pins these hold with springs: test_blender_maps.py)
     assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
     out = capfd.readouterr().out
     # bpy prints operator reports as "<Type>: message" (in the UI they are the status-bar report)

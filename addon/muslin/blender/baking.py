@@ -193,20 +193,29 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
     if s.rest_shape_key and bpy_io.shape_key_positions(obj, s.rest_shape_key) is None:
         raise UserError(f"Muslin: '{obj.name}' has no shape key '{s.rest_shape_key}' to rest in; pick one under "
                         "Physics > Muslin > Rest Shape Key, or clear the field to rest in the first frame's shape")
-    arrays = bpy_io.read_evaluated_mesh(obj, depsgraph, s.pin_group)
-    start_positions = None
+    map_groups = {prefix: getattr(s, f"{prefix}_group") for prefix in mapping.MATERIAL_MAPS}
+    for prefix, group in map_groups.items():
+        if group and not bpy_io.has_vertex_group(obj, group):
+            label = s.bl_rna.properties[f"{prefix}_group"].name
+            raise UserError(f"Muslin: '{obj.name}' has no vertex group '{group}' ({label}); pick one of its vertex "
+                            f"groups under Physics > Muslin > {label}, or clear the field")
+    arrays = bpy_io.read_evaluated_mesh(obj, depsgraph, s.pin_group,
+                                        map_groups=sorted({g for g in map_groups.values() if g}))
+    rest_vertices = None
     try:
         mesh = mapping.cloth_mesh_from_arrays(arrays.positions, arrays.loop_triangle_vertices, arrays.matrix_world,
                                               name=obj.name, unit_scale=unit_scale)
-        if s.rest_shape_key:  # rest in the key's shape (no modifiers), start where the mesh is now
+        if s.rest_shape_key:  # the engine's rest shape is the key's (no modifiers), the start the mesh now
             rest_local = bpy_io.shape_key_positions(obj, s.rest_shape_key)
             if len(rest_local) != mesh.num_vertices:
                 raise ValueError(f"its shape key '{s.rest_shape_key}' has {len(rest_local)} vertices but the "
                                  f"evaluated mesh has {mesh.num_vertices}; remove the modifiers that add or remove "
                                  "vertices, or clear Rest Shape Key")
-            start_positions = mesh.vertices
-            mesh = mapping.cloth_mesh_from_arrays(rest_local, arrays.loop_triangle_vertices, arrays.matrix_world,
-                                                  name=obj.name, unit_scale=unit_scale)
+            rest_vertices = mapping.cloth_mesh_from_arrays(rest_local, arrays.loop_triangle_vertices,
+                                                           arrays.matrix_world, name=obj.name,
+                                                           unit_scale=unit_scale).vertices
+        maps = {engine: mapping.map_scale(arrays.map_weights[map_groups[prefix]], getattr(s, f"{prefix}_factor"))
+                for prefix, engine in mapping.MATERIAL_MAPS.items() if map_groups[prefix]}
         material = cloth_material(obj, muslin)
         if not isinstance(material, str):
             material.validate()
@@ -216,7 +225,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
                                 pin_threshold=s.pin_threshold, self_collision=s.self_collision,
                                 self_contact_distance_m=s.self_contact_distance_m,
                                 friction=s.cloth_friction if s.use_cloth_friction else None,
-                                start_positions=start_positions)
+                                rest_vertices=rest_vertices, soft_pins=s.soft_pins,
+                                pin_stiffness_n_m=s.pin_stiffness_n_m, **maps)
 
 
 def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
@@ -358,8 +368,9 @@ class _SceneContext:
 def pin_warning(obj, spec) -> str | None:
     """A warning when the pin group pins nothing (a report in the UI, a line on the CLI)."""
     if obj.muslin.pin_group and spec.pinned_at(1.0).size == 0:
+        soft = "" if spec.soft_pins else ", turn Soft Pins on"
         return (f"Muslin: no vertex of '{obj.name}' has weight >= {spec.pin_threshold:g} (Pin Weight) in "
-                f"'{obj.muslin.pin_group}', so nothing is pinned; lower Pin Weight or paint the group")
+                f"'{obj.muslin.pin_group}', so nothing is pinned; lower Pin Weight{soft} or paint the group")
     return None
 
 

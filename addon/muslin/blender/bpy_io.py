@@ -25,12 +25,14 @@ class MeshArrays:
     loop_triangle_vertices  #F x 3 int32 vertex indices of ``mesh.loop_triangles``
     matrix_world            4 x 4 float64 object-to-world matrix
     group_weights           #V float64 weights of the requested vertex group (None if not asked)
+    map_weights             #V float64 weights of each further vertex group asked for, by name
     """
 
     positions: np.ndarray
     loop_triangle_vertices: np.ndarray
     matrix_world: np.ndarray
     group_weights: np.ndarray | None = None
+    map_weights: dict = dataclasses.field(default_factory=dict)
 
 
 def _positions(mesh: bpy.types.Mesh) -> np.ndarray:
@@ -63,11 +65,13 @@ def _group_weights(mesh: bpy.types.Mesh, group_index: int) -> np.ndarray:
 
 
 def read_evaluated_mesh(
-    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, group_name: str = "", *, triangles: bool = True
+    obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, group_name: str = "", *, triangles: bool = True,
+    map_groups=(),
 ) -> MeshArrays:
     """Copy ``obj``'s evaluated mesh (modifiers, shape keys, animation applied) out of Blender.
 
-    ``group_name``: also read that vertex group's weights (it must exist on ``obj``).
+    ``group_name``: also read that vertex group's weights (it must exist on ``obj``); ``map_groups``:
+    the names of further vertex groups to read (``map_weights``).
     ``triangles=False`` skips the loop triangles (for per-frame pin positions).
     """
     evaluated = obj.evaluated_get(depsgraph)
@@ -81,6 +85,7 @@ def read_evaluated_mesh(
             loop_triangle_vertices=_loop_triangles(mesh) if triangles else np.zeros((0, 3), np.int32),
             matrix_world=np.array(evaluated.matrix_world, dtype=np.float64),
             group_weights=group_weights,
+            map_weights={name: _group_weights(mesh, obj.vertex_groups[name].index) for name in map_groups},
         )
     finally:
         evaluated.to_mesh_clear()

@@ -69,6 +69,16 @@ class MUSLIN_PT_cloth(Panel):
         sub.active = bool(settings.pin_group)
         sub.prop(settings, "pin_threshold")
         sub.prop(settings, "pin_strength")
+        sub.prop(settings, "soft_pins")
+        stiffness = sub.row()
+        stiffness.active = settings.soft_pins
+        stiffness.prop(settings, "pin_stiffness_n_m")
+        # Vertex-group maps: each scales the material by 1 + weight x (factor - 1).
+        for prefix in ("membrane", "bending", "mass", "shrink"):
+            col.prop_search(settings, f"{prefix}_group", obj, "vertex_groups")
+            factor = col.row()
+            factor.active = bool(getattr(settings, f"{prefix}_group"))
+            factor.prop(settings, f"{prefix}_factor")
 
         solver = context.scene.muslin
         substeps = f"{solver.substeps} substeps" if solver.substeps else "substeps from quality"

@@ -119,9 +119,48 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     )
     pin_threshold: FloatProperty(
         name="Pin Weight",
-        description="Minimum weight in the pin group for a vertex to be pinned",
+        description="Minimum weight (times Pin Strength) in the pin group for a vertex to be pinned exactly; "
+        "lower weights are soft pins (see Soft Pins)",
         default=0.5, min=0.001, max=1.0, subtype="FACTOR",
     )
+    soft_pins: BoolProperty(
+        name="Soft Pins",
+        description="Vertices of the pin group below Pin Weight (weight x strength above 0) are held by a goal "
+        "spring toward their pinned position, of stiffness weight x strength x Pin Stiffness, inside the "
+        "solver (off: they are free)",
+        default=True,
+    )
+    pin_stiffness_n_m: FloatProperty(
+        name="Pin Stiffness (N/m)",
+        description="Spring of a soft pin at weight 1, per vertex: a vertex of weight w is held by w x this "
+        "(a vertex of mass m hangs m g / (w x this) below its pinned position)",
+        default=_engine_default(lambda s: s.DEFAULT_PIN_STIFFNESS_N_M), min=1e-3, max=1e6, precision=3,
+    )
+    membrane_group: StringProperty(
+        name="Stiffness Group", description="Vertex group scaling the stretch (membrane) stiffness: "
+        "factor 1 + weight x (Stiffness at 1 - 1) per triangle, from its corners' mean (empty: none)", default="")
+    membrane_factor: FloatProperty(
+        name="Stiffness at Weight 1", description="Membrane stiffness factor where the Stiffness Group's "
+        "weight is 1 (vertices outside the group keep the material's)", default=5.0, min=0.0, max=1000.0)
+    bending_group: StringProperty(
+        name="Bending Group", description="Vertex group scaling the bending stiffness: factor "
+        "1 + weight x (Bending at 1 - 1) per vertex (empty: none)", default="")
+    bending_factor: FloatProperty(
+        name="Bending at Weight 1", description="Bending stiffness factor where the Bending Group's weight "
+        "is 1, e.g. 10 for a stiff collar or 0.1 for a soft fold line", default=10.0, min=0.0, max=1000.0)
+    mass_group: StringProperty(
+        name="Mass Group", description="Vertex group scaling the vertex masses: factor "
+        "1 + weight x (Mass at 1 - 1) per vertex, e.g. a weighted hem (empty: none)", default="")
+    mass_factor: FloatProperty(
+        name="Mass at Weight 1", description="Mass factor where the Mass Group's weight is 1",
+        default=2.0, min=0.001, max=1000.0)
+    shrink_group: StringProperty(
+        name="Shrink Group", description="Vertex group scaling the rest lengths (shrink below 1, extend "
+        "above): factor 1 + weight x (Rest Length at 1 - 1) per triangle, e.g. a waistband (empty: none)",
+        default="")
+    shrink_factor: FloatProperty(
+        name="Rest Length at Weight 1", description="Rest length factor where the Shrink Group's weight is 1: "
+        "0.9 makes it rest 10% shorter, 1.1 10% longer", default=0.9, min=0.25, max=4.0)
     cache_path: StringProperty(
         name="Cache Path",
         description="PC2 file to bake to (empty: //muslin/<blend>/<scene>/<object>.pc2 next to the saved "

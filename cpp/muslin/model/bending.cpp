@@ -71,7 +71,7 @@ bool determines_quadratics(const std::vector<Vec2>& u) {
 }  // namespace
 
 BendingEnergy::BendingEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                             const std::vector<Index>& triangle_material)
+                             const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale)
     : m_topology(topology) {
     const Index nv = topology.num_vertices(), nf = topology.num_triangles();
     const MatX3i& T = topology.triangles();
@@ -208,7 +208,8 @@ BendingEnergy::BendingEnergy(const Topology& topology, const MatX3& rest, const 
             m_stencil_coefficient.push_back(c.row(static_cast<Index>(k)).transpose());
         }
         m_row_begin.push_back(static_cast<Index>(m_stencil_vertex.size()));
-        m_row_weight[i] = materials.at(m_row_material[i]).bending_stiffness_n_m * m_vertex_area[i];
+        m_row_weight[i] = materials.at(m_row_material[i]).bending_stiffness_n_m * m_vertex_area[i] *
+                          (vertex_scale.empty() ? 1.0 : vertex_scale[i]);
 
         // Rest curvature: round-off (~1e-16 / spacing) on flat rest shapes; below 1e-9 / spacing (a
         // radius beyond ~1e9 spacings) the row is treated as flat.

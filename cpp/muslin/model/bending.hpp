@@ -42,10 +42,11 @@ namespace muslin {
 /// constant global matrix (Bouaziz et al. 2014, sec. 5).
 class BendingEnergy final {
 public:
-    /// rest: #V x 3 rest positions (m).  Throws std::invalid_argument where a curved rest shape has
-    /// a vertex whose triangles' normals cancel (inconsistent winding).
+    /// rest: #V x 3 rest positions (m); vertex_scale[i] scales vertex i's bending stiffness B_i
+    /// (empty: 1).  Throws std::invalid_argument where a curved rest shape has a vertex whose
+    /// triangles' normals cancel (inconsistent winding).
     BendingEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                  const std::vector<Index>& triangle_material);
+                  const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale = {});
 
     Index num_rows() const { return static_cast<Index>(m_row_weight.size()); }
     /// Row i's stencil: entries [row_begin(i), row_begin(i + 1)) of stencil_vertex / stencil_coefficient

@@ -34,7 +34,8 @@ void polar_decomposition_3x2(const Mat32& F, Mat32& R, Mat2& S) {
 }
 
 MembraneEnergy::MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                               const std::vector<Index>& triangle_material)
+                               const std::vector<Index>& triangle_material, const std::vector<double>& stiffness_scale,
+                               const std::vector<double>& rest_scale)
     : m_topology(topology) {
     const Index nf = topology.num_triangles();
     const MatX3i& T = topology.triangles();
@@ -56,11 +57,16 @@ MembraneEnergy::MembraneEnergy(const Topology& topology, const MatX3& rest, cons
         const Vec3 v = n.cross(e1).normalized();
         Mat2 Dm;
         Dm << e1.norm(), e2.dot(u), 0.0, e2.dot(v);
-        m_rest_inverse[f] = Dm.inverse();
+        // A rest scale s shrinks (s < 1) or extends the triangle's rest edges about its own frame:
+        // Dm -> s Dm, so the rest area is s^2 A.
+        const double s = rest_scale.empty() ? 1.0 : rest_scale[f];
+        const double stiffness = stiffness_scale.empty() ? 1.0 : stiffness_scale[f];
+        m_rest_inverse[f] = (s * Dm).inverse();
         m_rest_area[f] = area;
         const Material& mat = materials.at(triangle_material.at(f));
-        m_mu_volume[f] = mat.lame_mu() * area * mat.thickness_m;
-        m_lambda_volume[f] = mat.lame_lambda() * area * mat.thickness_m;
+        const double volume = s * s * area * mat.thickness_m;
+        m_mu_volume[f] = stiffness * mat.lame_mu() * volume;
+        m_lambda_volume[f] = stiffness * mat.lame_lambda() * volume;
     }
 }
 

@@ -20,11 +20,15 @@ namespace muslin {
 class MembraneEnergy final {
 public:
     /// rest: #V x 3 rest positions (m); triangle_material[f] indexes `materials`.
+    /// stiffness_scale[f] scales triangle f's mu and lambda; rest_scale[f] scales its rest edges
+    /// (its rest area by rest_scale^2); either empty: 1 for every triangle.
     /// Throws std::invalid_argument for triangles with (near-)zero rest area.
     MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                   const std::vector<Index>& triangle_material);
+                   const std::vector<Index>& triangle_material, const std::vector<double>& stiffness_scale = {},
+                   const std::vector<double>& rest_scale = {});
 
     Index num_triangles() const { return static_cast<Index>(m_rest_area.size()); }
+    /// Area of each triangle in the given rest shape (before any rest_scale), m^2.
     const std::vector<double>& rest_areas() const { return m_rest_area; }
 
     double energy(const MatX3& x) const;

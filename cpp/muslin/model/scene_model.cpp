@@ -1,6 +1,7 @@
 #include "muslin/model/scene_model.hpp"
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 namespace muslin {
@@ -10,6 +11,57 @@ namespace {
 std::string cloth_label(const ClothDesc& c, size_t index) {
     return "cloth " + std::to_string(index) + " ('" + c.name + "')";
 }
+
+std::string number(double x) {
+    std::ostringstream out;
+    out << x;
+    return out.str();
+}
+
+/// A per-vertex map is empty or has one finite value in [low, high] per vertex (low excluded when
+/// `low_open`); `meaning` says what the values do, for the message.
+void check_vertex_map(const VecX& map, const char* name, Index num_vertices, double low, double high, bool low_open,
+                      const char* meaning) {
+    if (map.size() == 0) return;
+    if (map.size() != num_vertices)
+        throw std::invalid_argument(std::string(name) + " has " + std::to_string(map.size()) +
+                                    " values but the cloth has " + std::to_string(num_vertices) +
+                                    " vertices: pass one value per vertex, in vertex order");
+    for (Index i = 0; i < num_vertices; ++i) {
+        const double v = map[i];
+        const bool in_range = std::isfinite(v) && v <= high && (low_open ? v > low : v >= low);
+        if (!in_range)
+            throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "] = " + number(v) +
+                                        " is outside " + (low_open ? "(" : "[") + number(low) + ", " + number(high) +
+                                        "] (" + meaning + ")");
+    }
+}
+
+/// Per-triangle mean of a per-vertex map (empty stays empty).
+std::vector<double> triangle_means(const VecX& map, const MatX3i& triangles) {
+    std::vector<double> out;
+    if (map.size() == 0) return out;
+    out.resize(triangles.rows());
+    for (Index f = 0; f < triangles.rows(); ++f)
+        out[f] = (map[triangles(f, 0)] + map[triangles(f, 1)] + map[triangles(f, 2)]) / 3.0;
+    return out;
+}
+
+/// The maps of all cloths concatenated (empty when no cloth has one).
+VecX concatenate(const std::vector<ClothDesc>& cloths, const VecX ClothDesc::*map, Index nv) {
+    bool any = false;
+    for (const ClothDesc& c : cloths) any = any || (c.*map).size() != 0;
+    if (!any) return VecX();
+    VecX out = VecX::Ones(nv);
+    Index at = 0;
+    for (const ClothDesc& c : cloths) {
+        if ((c.*map).size() != 0) out.segment(at, c.rest.rows()) = c.*map;
+        at += static_cast<Index>(c.rest.rows());
+    }
+    return out;
+}
+
+std::vector<double> as_vector(const VecX& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 }  // namespace
 
@@ -43,6 +95,30 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                                                 " has a NaN or infinite coordinate: fix the input positions");
                 }
             }
+            const Index n = static_cast<Index>(cloth.rest.rows());
+            check_vertex_map(cloth.membrane_scale, "membrane_scale", n, 0.0, 1000.0, false,
+                             "a factor on the membrane stiffness, 1: the material's");
+            check_vertex_map(cloth.bending_scale, "bending_scale", n, 0.0, 1000.0, false,
+                             "a factor on the bending stiffness, 1: the material's");
+            check_vertex_map(cloth.mass_scale, "mass_scale", n, 0.0, 1000.0, true,
+                             "a factor on the vertex mass, 1: the material's; it must stay positive");
+            check_vertex_map(cloth.rest_length_scale, "rest_length_scale", n, 0.25, 4.0, false,
+                             "a factor on the rest lengths: 0.9 shrinks by 10%, 1.1 extends by 10%");
+            if (!cloth.pin_weights.empty() && cloth.pin_weights.size() != cloth.pinned.size())
+                throw std::invalid_argument("pin_weights has " + std::to_string(cloth.pin_weights.size()) +
+                                            " values but " + std::to_string(cloth.pinned.size()) +
+                                            " vertices are pinned: pass one weight per pinned vertex, in the same order");
+            for (size_t k = 0; k < cloth.pin_weights.size(); ++k) {
+                const double w = cloth.pin_weights[k];
+                if (!(std::isfinite(w) && w >= 0.0 && w <= 1.0))
+                    throw std::invalid_argument("pin_weights[" + std::to_string(k) + "] = " + number(w) +
+                                                " is outside [0, 1] (1: an exact pin, below 1 a spring of weight x "
+                                                "pin_stiffness, 0: free)");
+            }
+            if (!(std::isfinite(cloth.pin_stiffness_n_m) && cloth.pin_stiffness_n_m > 0.0 &&
+                  cloth.pin_stiffness_n_m <= 1e9))
+                throw std::invalid_argument("pin_stiffness must be in (0, 1e9] N/m (e.g. 100); got " +
+                                            number(cloth.pin_stiffness_n_m));
             // Rejects zero-area rest triangles, reported with the cloth's own triangle index.
             const MembraneEnergy check(local, cloth.rest, {cloth.material},
                                        std::vector<Index>(cloth.triangles.rows(), 0));
@@ -53,7 +129,8 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
             throw std::invalid_argument(label + ": " + e.what());
         }
         std::vector<char> seen(cloth.rest.rows(), 0);
-        for (Index p : cloth.pinned) {
+        for (size_t j = 0; j < cloth.pinned.size(); ++j) {
+            const Index p = cloth.pinned[j];
             if (p < 0 || p >= cloth.rest.rows())
                 throw std::invalid_argument(label + ": pinned index " + std::to_string(p) + " is out of range [0, " +
                                             std::to_string(cloth.rest.rows()) + "): pin existing vertices only");
@@ -61,7 +138,11 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                 throw std::invalid_argument(label + ": pinned index " + std::to_string(p) +
                                             " is listed twice: pass each pinned vertex once");
             seen[p] = 1;
+            const double w = cloth.pin_weights.empty() ? 1.0 : cloth.pin_weights[j];
+            if (w > 0.0 && w < 1.0)
+                m_soft_pins.push_back({nv + p, static_cast<Index>(m_pinned.size()), w * cloth.pin_stiffness_n_m});
             m_pinned.push_back(nv + p);
+            m_pin_weight.push_back(w);
         }
         if (!(cloth.friction < 0.0 || (std::isfinite(cloth.friction) && cloth.friction <= 10.0)))
             throw std::invalid_argument(label + ": friction must be in [0, 10] (e.g. 0.3), or negative for none; got " +
@@ -91,10 +172,19 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     }
     m_topology = std::make_unique<Topology>(nv, triangles);
     m_free_mask.assign(nv, 1);
-    for (Index p : m_pinned) m_free_mask[p] = 0;
+    for (size_t k = 0; k < m_pinned.size(); ++k)
+        if (is_exact_pin(k)) m_free_mask[m_pinned[k]] = 0;
 
-    m_membrane = std::make_unique<MembraneEnergy>(*m_topology, m_rest, m_materials, m_triangle_material);
-    m_bending = std::make_unique<BendingEnergy>(*m_topology, m_rest, m_materials, m_triangle_material);
+    const VecX membrane_scale = concatenate(cloths, &ClothDesc::membrane_scale, nv);
+    const VecX bending_scale = concatenate(cloths, &ClothDesc::bending_scale, nv);
+    const VecX mass_scale = concatenate(cloths, &ClothDesc::mass_scale, nv);
+    m_rest_length_scale = concatenate(cloths, &ClothDesc::rest_length_scale, nv);
+    m_membrane = std::make_unique<MembraneEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
+                                                  triangle_means(membrane_scale, triangles),
+                                                  triangle_means(m_rest_length_scale, triangles));
+    m_bending = std::make_unique<BendingEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
+                                                as_vector(bending_scale));
+    if (m_rest_length_scale.size() == 0) m_rest_length_scale = VecX::Ones(nv);
 
     m_vertex_mass = VecX::Zero(nv);
     m_vertex_area = VecX::Zero(nv);
@@ -106,6 +196,7 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
             m_vertex_area[triangles(f, k)] += areas[f] / 3.0;
         }
     }
+    if (mass_scale.size() != 0) m_vertex_mass = m_vertex_mass.cwiseProduct(mass_scale);
 }
 
 }  // namespace muslin

@@ -14,6 +14,21 @@ namespace muslin {
 
 /// One cloth as the user gives it: rest mesh, material and pinned vertex indices (user order),
 /// and where it starts.
+///
+/// Soft pins (issue 14): pin k has weight pin_weights[k] in [0, 1].  Weight 1 is an exact pin (its
+/// unknowns are filtered out of the solve, it lands on its target); a weight w in [0, 1) is a goal
+/// spring of stiffness k = w * pin_stiffness_n_m pulling the vertex to its target, inside the
+/// implicit solve (a diagonal term, see SceneModel::soft_pins); weight 0 leaves the vertex free.
+///
+/// Per-vertex maps (#V each; empty: 1 everywhere), scales of the material per element:
+///  - membrane_scale: the membrane stiffness of a triangle, scaled by the mean of its corners' values;
+///  - bending_scale: the bending stiffness B_i of each vertex's bending row;
+///  - mass_scale: each vertex's lumped mass;
+///  - rest_length_scale: the rest shape, per element: a triangle's rest edges (and the strain
+///    limit's rest edge lengths) scaled by the mean of its corners' values, so a waistband of 0.9
+///    rests 10% shorter (shrink) and 1.1 rests 10% longer (extend).  Bending is still measured
+///    against the unscaled rest shape's curvature; masses stay those of the unscaled shape (the
+///    same fabric, tightened).
 struct ClothDesc {
     MatX3 rest;             ///< #V x 3, metres: the shape the membrane and bending measure against
     MatX3i triangles;       ///< #F x 3
@@ -25,6 +40,16 @@ struct ClothDesc {
     double friction = -1.0;
     /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
     MatX3 positions;
+    std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
+    double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
+    VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
+};
+
+/// A soft pin: a goal spring of `stiffness` (N/m) from `vertex` (global) to pin `pin`'s target.
+struct SoftPin {
+    Index vertex = -1;
+    Index pin = -1;  ///< index into SceneModel::pinned() (and so into the pin targets)
+    double stiffness = 0.0;
 };
 
 /// Static description of every cloth in a scene, concatenated in the given order (warp.sim's
@@ -69,8 +94,16 @@ public:
     const std::vector<Index>& pinned() const { return m_pinned; }
     Index num_pins_of(Index cloth) const { return m_pin_offsets[check_cloth(cloth) + 1] - m_pin_offsets[cloth]; }
     Index pin_offset(Index cloth) const { return m_pin_offsets[check_cloth(cloth)]; }
-    /// 1 for free vertices, 0 for pinned ones (the CG filter).
+    /// Weight of each pin (same order as pinned()): 1 exact, below 1 a soft pin or none (0).
+    const std::vector<double>& pin_weights() const { return m_pin_weight; }
+    bool is_exact_pin(size_t pin) const { return m_pin_weight[pin] == 1.0; }
+    /// The soft pins (weight in (0, 1)), in pin order.
+    const std::vector<SoftPin>& soft_pins() const { return m_soft_pins; }
+    /// 1 for free vertices (soft-pinned ones included), 0 for exactly pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
+    /// Per-vertex rest-length scale (1 where none was given): the strain limit's rest edges use the
+    /// mean of their two ends' values.
+    const VecX& rest_length_scale() const { return m_rest_length_scale; }
 
     const MembraneEnergy& membrane() const { return *m_membrane; }
     const BendingEnergy& bending() const { return *m_bending; }
@@ -86,7 +119,10 @@ private:
     std::vector<Material> m_materials;
     std::vector<Index> m_triangle_material;
     std::vector<Index> m_pinned;
+    std::vector<double> m_pin_weight;
+    std::vector<SoftPin> m_soft_pins;
     std::vector<char> m_free_mask;
+    VecX m_rest_length_scale;
     std::unique_ptr<MembraneEnergy> m_membrane;
     std::unique_ptr<BendingEnergy> m_bending;
 };

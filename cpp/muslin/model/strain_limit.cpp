@@ -17,12 +17,17 @@ namespace {
 // tests/model/test_strain_limit.py needed up to 620 passes per step to reach a 5% limit at 1.0,
 // 287 at 1.5 and 120 at 1.8 (mean 248, 107, 44).
 constexpr double kOverRelaxation = 1.8;
+
+/// Rest length of edge (a, b), scaled by the mean of its ends' rest-length scales (shrink/extend).
+double scaled_rest_length(const SceneModel& model, Index a, Index b) {
+    const VecX& scale = model.rest_length_scale();
+    return 0.5 * (scale[a] + scale[b]) * (model.rest().row(b) - model.rest().row(a)).norm();
+}
 }  // namespace
 
 StrainLimiter::StrainLimiter(const SceneModel& model) {
     const auto& edges = model.topology().edges();
     const Index n = model.num_vertices();
-    const MatX3& rest = model.rest();
     m_inverse_mass.assign(n, 0.0);
     for (Index i = 0; i < n; ++i)
         if (model.free_mask()[i] && model.vertex_mass()[i] > 0.0) m_inverse_mass[i] = 1.0 / model.vertex_mass()[i];
@@ -52,7 +57,7 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
     for (size_t e = 0; e < edges.size(); ++e) {
         const Index slot = fill[colour[e]]++;
         m_edges[slot] = edges[e];
-        m_rest_length[slot] = (rest.row(edges[e][1]) - rest.row(edges[e][0])).norm();
+        m_rest_length[slot] = scaled_rest_length(model, edges[e][0], edges[e][1]);
     }
 }
 
@@ -60,7 +65,6 @@ void StrainLimiter::compute_attachments(const SceneModel& model, const std::vect
     // Multi-source Dijkstra from every pinned vertex over the rest edges; ties go to the smaller pin
     // index, so the result depends on the mesh alone.
     const Index n = model.num_vertices();
-    const MatX3& rest = model.rest();
     std::vector<Index> begin(n + 1, 0), neighbour(2 * edges.size());
     for (const auto& e : edges) ++begin[e[0] + 1], ++begin[e[1] + 1];
     for (Index i = 0; i < n; ++i) begin[i + 1] += begin[i];
@@ -82,7 +86,7 @@ void StrainLimiter::compute_attachments(const SceneModel& model, const std::vect
         m_attachment_distance[i] = d;
         for (Index k = begin[i]; k < begin[i + 1]; ++k) {
             const Index j = neighbour[k];
-            if (!done[j]) queue.emplace(d + (rest.row(j) - rest.row(i)).norm(), pin, j);
+            if (!done[j]) queue.emplace(d + scaled_rest_length(model, i, j), pin, j);
         }
     }
     for (Index i = 0; i < n; ++i)

@@ -42,6 +42,9 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_n_m,
                          m.damping_s, c.friction})
             h.value(x);
+        // The per-vertex maps change the material per element; an absent map hashes as a count of 0.
+        for (const VecX* map : {&c.membrane_scale, &c.bending_scale, &c.mass_scale, &c.rest_length_scale})
+            h.matrix(*map);
     }
     h.value(colliders.size());
     for (const ColliderDesc& c : colliders) {
@@ -128,6 +131,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     for (size_t i = 0; i < old_of_new.size(); ++i) m_free_mask[i] = m_model->free_mask()[old_of_new[i]];
     m_x = m_model->initial_positions();
     m_v = MatX3::Zero(m_x.rows(), 3);
+    m_pin_target = pin_positions();
     m_dv = VecX::Zero(3 * m_x.rows());
     if (m_params.preconditioner == PreconditionerKind::amg) {
         if (m_params.single_precision) m_amg_float = build_amg(m_A_float);
@@ -179,6 +183,19 @@ MatX3 Simulator::pin_positions() const {
     return p;
 }
 
+MatX3 Simulator::pin_targets() const {
+    const ExclusiveUse::Scope use(m_in_use, "pin_targets");
+    MatX3 p(m_model->pinned().size(), 3);
+    for (size_t k = 0; k < m_model->pinned().size(); ++k) p.row(k) = pin_target(nullptr, k).transpose();
+    return p;
+}
+
+Vec3 Simulator::pin_target(const MatX3* pin_targets, size_t k) const {
+    if (pin_targets) return pin_targets->row(k).transpose();
+    // An exact pin with no new target stays where it is; a soft pin keeps aiming at its last target.
+    return m_model->is_exact_pin(k) ? Vec3(m_x.row(m_model->pinned()[k]).transpose()) : Vec3(m_pin_target.row(k).transpose());
+}
+
 SimulatorState Simulator::state() const {
     const ExclusiveUse::Scope use(m_in_use, "state");
     SimulatorState s;
@@ -191,6 +208,8 @@ SimulatorState Simulator::state() const {
     s.frame_count = m_frame_count;
     s.scene_hash = m_scene_hash;
     for (Index c = 0; c < num_colliders(); ++c) s.collider_positions.push_back(m_contacts->collider(c).x0());
+    s.pin_targets.resize(m_model->pinned().size(), 3);
+    for (size_t k = 0; k < m_model->pinned().size(); ++k) s.pin_targets.row(k) = pin_target(nullptr, k).transpose();
     return s;
 }
 
@@ -202,7 +221,7 @@ void Simulator::restore_state(const SimulatorState& s) {
         fail("positions and velocities must be " + std::to_string(n) + " x 3 (all cloths of this scene); got " +
              std::to_string(s.positions.rows()) + " and " + std::to_string(s.velocities.rows()) + " rows");
     if (s.warm_start.size() != 3 * n) fail("warm_start must have " + std::to_string(3 * n) + " values");
-    if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite())
+    if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite() || !s.pin_targets.allFinite())
         fail("the state contains NaN or infinite values");
     if (s.step_count < 0 || s.frame_count < 0) fail("step and frame counts must be non-negative");
     if (s.scene_hash != m_scene_hash)
@@ -217,6 +236,13 @@ void Simulator::restore_state(const SimulatorState& s) {
     m_v = s.velocities;
     const auto& new_of_old = m_system->decomposition().new_of_old();
     for (size_t i = 0; i < new_of_old.size(); ++i) m_dv.segment<3>(3 * new_of_old[i]) = s.warm_start.segment<3>(3 * i);
+    const auto& pins = m_model->pinned();
+    if (s.pin_targets.rows() == static_cast<Index>(pins.size())) {
+        m_pin_target = s.pin_targets;
+    } else {  // a state from another pin set: soft pins aim where their vertices are
+        m_pin_target.resize(pins.size(), 3);
+        for (size_t k = 0; k < pins.size(); ++k) m_pin_target.row(k) = m_x.row(pins[k]);
+    }
     m_step_count = s.step_count;
     m_amg_stale = true;
     m_frame_count = s.frame_count;
@@ -277,9 +303,10 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     AssemblyTimers assembly;
     bool amg_refreshed = false;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
-    if (!m_contact_terms.empty()) {
+    if (!m_contact_terms.empty() || !m_soft_pin_terms.empty()) {
         ScopedTimer t(assembly.assembly);
         m_system->add_diagonal_terms(m_contact_terms, A, m_b);
+        m_system->add_diagonal_terms(m_soft_pin_terms, A, m_b);
     }
     stats.forces = assembly.forces;
     stats.assembly = assembly.assembly;
@@ -393,9 +420,25 @@ void Simulator::apply_pins(const MatX3* pin_targets) {
     const double h = m_params.dt;
     const auto& new_of_old = m_system->decomposition().new_of_old();
     for (size_t k = 0; k < pins.size(); ++k) {
+        if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
-        const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+        const Vec3 target = pin_target(pin_targets, k);
         m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+    }
+    add_soft_pin_terms(pin_targets);
+}
+
+void Simulator::add_soft_pin_terms(const MatX3* pin_targets) {
+    const double h = m_params.dt;
+    m_soft_pin_terms.clear();
+    for (const SoftPin& pin : m_model->soft_pins()) {
+        const Vec3 target = pin_target(pin_targets, static_cast<size_t>(pin.pin));
+        const Vec3 predicted = (m_x.row(pin.vertex) + h * m_v.row(pin.vertex)).transpose();
+        DiagonalTerm term;
+        term.vertex = pin.vertex;
+        term.block = (h * h * pin.stiffness) * Mat3::Identity();
+        term.rhs = -h * pin.stiffness * (predicted - target);
+        m_soft_pin_terms.push_back(term);
     }
 }
 
@@ -425,8 +468,9 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
     for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
     x1 = m_x + h * v1;
     for (size_t k = 0; k < pins.size(); ++k) {
+        if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
-        const Vec3 target = pin_targets ? Vec3(pin_targets->row(k).transpose()) : Vec3(m_x.row(i).transpose());
+        const Vec3 target = pin_target(pin_targets, k);
         v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
         x1.row(i) = target.transpose();  // exactly on target, no round-off drift
     }
@@ -495,6 +539,7 @@ void Simulator::step(const MatX3* pin_targets) {
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
         m_v = v1;
+        if (pin_targets) m_pin_target = *pin_targets;
     }
     ++m_step_count;
     if (m_contacts && m_step_count % m_params.substeps == 0) m_contacts->end_frame();
@@ -513,7 +558,7 @@ void Simulator::advance_frame(const MatX3* pin_targets) {
             throw std::invalid_argument("pin targets have " + std::to_string(pin_targets->rows()) +
                                         " rows but the scene has " + std::to_string(m_model->pinned().size()) +
                                         " pinned vertices: pass one target per pin");
-        const MatX3 start = pin_positions();
+        const MatX3 start = this->pin_targets();
         for (int s = 0; s < n; ++s) {
             const double w = static_cast<double>(s + 1) / n;
             const MatX3 target = (s + 1 == n) ? *pin_targets : MatX3((1.0 - w) * start + w * (*pin_targets));

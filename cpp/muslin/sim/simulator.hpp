@@ -97,6 +97,9 @@ struct SimulatorState {
     VecX warm_start;              ///< the last step's velocity change (PCG's initial guess), model order, 3 per vertex
     long step_count = 0, frame_count = 0;
     std::vector<MatX3> collider_positions;  ///< each collider at the frame boundary
+    /// #pins x 3: where each pin's target is (soft pins' goal springs pull toward it); empty, or
+    /// another pin count (a bake rebuilt with a new pin set): soft pins aim where their vertices are.
+    MatX3 pin_targets;
     std::uint64_t scene_hash = 0;           ///< Simulator::scene_hash() of the scene it was taken from
 };
 
@@ -113,7 +116,8 @@ public:
     void set_threads(int threads);
 
     /// One substep.  `pin_targets` (#pins x 3, all cloths' pins in model order) are the pinned
-    /// vertices' positions at the end of the step; null keeps them where they are.
+    /// vertices' positions at the end of the step (exact pins land on them, soft pins' springs pull
+    /// toward them); null keeps every target where it is (pin_targets()).
     void step(const MatX3* pin_targets = nullptr);
     /// `substeps` steps; pin targets (end of frame) are interpolated linearly across them.
     void advance_frame(const MatX3* pin_targets = nullptr);
@@ -129,6 +133,9 @@ public:
     MatX3& positions_mutable() { return m_x; }
     MatX3& velocities_mutable() { return m_v; }
     MatX3 pin_positions() const;
+    /// #pins x 3, model order: where each pin's target is now (an exact pin's is its position; a
+    /// soft pin's is the last target it was given, its start position before any).
+    MatX3 pin_targets() const;
 
     /// The state at the current step (take it at a frame boundary: colliders are recorded at the
     /// start of their frame motion).
@@ -168,8 +175,14 @@ private:
     /// contacts, which become penalty terms of this step's implicit system.
     void detect_proximity(CollisionStats& coll);
     /// Pinned vertices get the exact velocity change that lands them on their targets (the
-    /// constraint-filtered unknowns); free ones keep the previous step's as the warm start.
+    /// constraint-filtered unknowns); free ones keep the previous step's as the warm start.  Soft
+    /// pins become goal-spring terms of this step's implicit system (add_soft_pin_terms).
     void apply_pins(const MatX3* pin_targets);
+    /// The goal spring f = -k (x1 - p1) of each soft pin toward its end-of-step target p1, taken
+    /// implicitly (exact, the force being linear): A_ii += h^2 k I, b_i -= h k (x0 + h v0 - p1).
+    void add_soft_pin_terms(const MatX3* pin_targets);
+    /// Pin k's target at the end of the step being taken.
+    Vec3 pin_target(const MatX3* pin_targets, size_t k) const;
     /// Assembles and solves the implicit system for dv (solver order, in m_dv).
     void solve_velocity_change(StepStats& stats);
     /// x1 = x0 + h (v0 + dv), pinned vertices exactly on their targets.
@@ -210,6 +223,8 @@ private:
     std::unique_ptr<SelfContactResponse> m_self;  ///< null unless self_collision.enabled
     std::unique_ptr<StrainLimiter> m_strain_limiter;
     std::vector<DiagonalTerm> m_contact_terms;
+    std::vector<DiagonalTerm> m_soft_pin_terms;
+    MatX3 m_pin_target;  ///< #pins x 3: each pin's current target (used for soft pins)
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;
     PartitionedMatrix<double> m_A_double;
