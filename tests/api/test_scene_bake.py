@@ -36,9 +36,9 @@ def corner_weights(mesh):
     return w
 
 
-def make_bake(tmp_path, frame_end=8, strength=lambda f: 1.0, cloth_names=("a",), self_collision=True):
+def make_bake(tmp_path, frame_end=8, strength=lambda f: 1.0, cloth_names=("a",), self_collision=True, soft_pins=True):
     cloths = [sb.ClothSpec(sheet(n, z=0.3 + 0.05 * i), str(tmp_path / f"{n}.pc2"), "cotton",
-                           pin_weights=corner_weights(sheet(n)), self_collision=self_collision)
+                           pin_weights=corner_weights(sheet(n)), self_collision=self_collision, soft_pins=soft_pins)
               for i, n in enumerate(cloth_names)]
     floor = box_collider()
 
@@ -123,7 +123,8 @@ def test_pin_strength_releases_pins_and_resume_across_the_release_is_bit_identic
     release = lambda f: 1.0 if f < 5 else 0.2  # noqa: E731  weight 1 x 0.2 < threshold 0.5
     held = make_bake(tmp_path / "held", frame_end=10)
     held.run()
-    released = make_bake(tmp_path / "rel", frame_end=10, strength=release)
+    # (soft pins off: below the threshold a vertex is free; with them, test_scene_bake_maps.py)
+    released = make_bake(tmp_path / "rel", frame_end=10, strength=release, soft_pins=False)
     released.run()
     a, b = read_pc2(tmp_path / "held" / "a.pc2")[0], read_pc2(tmp_path / "rel" / "a.pc2")[0]
     np.testing.assert_array_equal(a[:4], b[:4])
@@ -131,9 +132,9 @@ def test_pin_strength_releases_pins_and_resume_across_the_release_is_bit_identic
     assert b[-1, 0, 2] < a[-1, 0, 2] - 0.005
     assert released.simulator._engine.num_pins(0) == 0
 
-    cut = make_bake(tmp_path / "cut", frame_end=10, strength=release)
+    cut = make_bake(tmp_path / "cut", frame_end=10, strength=release, soft_pins=False)
     cut.run(on_frame=lambda p: p.frame < 4)  # checkpoint just before the release
-    make_bake(tmp_path / "cut", frame_end=10, strength=release).run(resume=True)
+    make_bake(tmp_path / "cut", frame_end=10, strength=release, soft_pins=False).run(resume=True)
     np.testing.assert_array_equal(read_pc2(tmp_path / "cut" / "a.pc2")[0], b)
 
 

@@ -100,7 +100,7 @@ def test_a_pin_group_at_weight_0_3_holds_with_its_spring():
     assert np.abs(cached[-1] - cached[-2]).max() < 1e-4                 # settled
     sheet.muslin.soft_pins = False
     fallen = bake(sheet)
-    assert (fallen[0, top, 2] - fallen[-1, top, 2]).min() > 1.0          # free fall: ~2.8 m in 2 s
+    assert (fallen[0, top, 2] - fallen[-1, top, 2]).min() > 0.3   # falls at its drag terminal speed, 0.29 m/s
 
 
 def test_a_mass_group_doubles_the_soft_pins_sag():
