@@ -90,12 +90,16 @@ class Cloth:
     (the mean of its corners'), e.g. 0.9 on a waistband makes it rest 10% shorter; bending keeps the
     unscaled rest shape's curvature, masses the unscaled shape's.  Out-of-range values raise
     ValueError naming the cloth, the map and the vertex.
+
+    collide_with: the cloth's collision collection, the colliders it collides with, as
+    :class:`Collider` objects or their names (None, the default: all of the simulator's colliders;
+    ``()``: none); the others it passes through.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
-                 mass_scale=None, rest_length_scale=None):
+                 mass_scale=None, rest_length_scale=None, collide_with=None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -143,12 +147,45 @@ class Cloth:
         self.bending_scale = _as_vertex_map(self.name, "bending_scale", bending_scale, n)
         self.mass_scale = _as_vertex_map(self.name, "mass_scale", mass_scale, n)
         self.rest_length_scale = _as_vertex_map(self.name, "rest_length_scale", rest_length_scale, n)
+        if collide_with is not None:
+            if isinstance(collide_with, (str, Collider)):
+                collide_with = [collide_with]
+            collide_with = list(collide_with)
+            for c in collide_with:
+                if not isinstance(c, (str, Collider)):
+                    raise TypeError(f"cloth '{self.name}': collide_with takes Collider objects or collider names; "
+                                    f"got {type(c).__name__}")
+        self.collide_with = collide_with
 
     @property
     def num_vertices(self) -> int:
         return len(self.vertices)
 
-    def _desc(self) -> _engine.ClothDesc:
+    def _collider_indices(self, colliders: Sequence["Collider"]) -> list[int] | None:
+        """The collision collection as indices into ``colliders`` (None: all)."""
+        if self.collide_with is None:
+            return None
+        indices = []
+        for c in self.collide_with:
+            if isinstance(c, str):
+                matches = [i for i, k in enumerate(colliders) if k.name == c]
+                if len(matches) != 1:
+                    names = [k.name for k in colliders]
+                    raise ValueError(f"cloth '{self.name}': collide_with names collider '{c}', which "
+                                     f"{'is not' if not matches else 'is not unique'} among the simulator's "
+                                     f"colliders {names}: pass the Collider object or a unique name")
+                indices.append(matches[0])
+            else:
+                matches = [i for i, k in enumerate(colliders) if k is c]
+                if not matches:
+                    raise ValueError(f"cloth '{self.name}': collide_with holds collider '{c.name}', which is not "
+                                     "one of the simulator's colliders: pass it in Simulator(colliders=...) too")
+                indices.append(matches[0])
+        if len(set(indices)) != len(indices):
+            raise ValueError(f"cloth '{self.name}': collide_with lists a collider twice: list each once")
+        return indices
+
+    def _desc(self, colliders: Sequence["Collider"] = ()) -> _engine.ClothDesc:
         starts_at_rest = self.rest_vertices is self.vertices
         return _engine.ClothDesc(self.rest_vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
                                  -1.0 if self.friction is None else self.friction,
@@ -156,7 +193,8 @@ class Cloth:
                                  pin_weights=[] if self.pin_weights is None else self.pin_weights.tolist(),
                                  pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
                                  bending_scale=self.bending_scale, mass_scale=self.mass_scale,
-                                 rest_length_scale=self.rest_length_scale)
+                                 rest_length_scale=self.rest_length_scale,
+                                 colliders=self._collider_indices(colliders))
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -229,10 +267,15 @@ class Collider:
     contact_distance_m: distance kept between cloth vertices and the surface (> 0);
     friction: Coulomb coefficient between cloth and this collider (>= 0).  The simulator checks
     ranges, indices and emptiness when it is built, naming the collider's index.
+    one_sided: only the front of each triangle (the side its winding's normal (b - a) x (c - a)
+    points to) repels cloth: cloth within contact_distance_m behind a face is pushed out to its
+    front, and cloth crossing from behind passes (an open avatar mesh: cloth that got inside comes
+    out).  False (the default): both sides repel.
     """
 
     def __init__(self, vertices, triangles, contact_distance_m: float = _COLLIDER_DEFAULTS.contact_distance_m,
-                 friction: float = _COLLIDER_DEFAULTS.friction, name: str = _COLLIDER_DEFAULTS.name):
+                 friction: float = _COLLIDER_DEFAULTS.friction, name: str = _COLLIDER_DEFAULTS.name,
+                 one_sided: bool = _COLLIDER_DEFAULTS.one_sided):
         self.name = str(name)
         self.vertices = _as_float_array(f"collider '{self.name}' vertices", vertices, 3)
         self.triangles = _as_index_array(f"collider '{self.name}' triangles", triangles, "of shape (m, 3)")
@@ -242,9 +285,13 @@ class Collider:
             _check_number(f"collider '{self.name}' {label}", value, float)
         self.contact_distance_m = float(contact_distance_m)
         self.friction = float(friction)
+        if not isinstance(one_sided, (bool, np.bool_)):
+            raise TypeError(f"collider '{self.name}' one_sided must be True or False; got {type(one_sided).__name__}")
+        self.one_sided = bool(one_sided)
 
     def _desc(self) -> _engine.ColliderDesc:
-        return _engine.ColliderDesc(self.vertices, self.triangles, self.contact_distance_m, self.friction, self.name)
+        return _engine.ColliderDesc(self.vertices, self.triangles, self.contact_distance_m, self.friction, self.name,
+                                    self.one_sided)
 
     def __repr__(self) -> str:
         return (f"Collider(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -352,7 +399,7 @@ class Simulator:
             _set(params, path, kind(value))
             if keyword in _ALSO_SETS:
                 _set(params, _ALSO_SETS[keyword], kind(value))
-        self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
+        self._engine = _engine.Simulator([c._desc(self.colliders) for c in self.cloths], params,
                                          [c._desc() for c in self.colliders])
 
     # --- stepping -----------------------------------------------------------------------------

@@ -77,7 +77,7 @@ void define_simulator(py::module_& m) {
                          std::string name, double friction, std::optional<MatX3> positions,
                          std::vector<double> pin_weights, double pin_stiffness_n_m, std::optional<VecX> membrane_scale,
                          std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
-                         std::optional<VecX> rest_length_scale) {
+                         std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -86,13 +86,16 @@ void define_simulator(py::module_& m) {
                  d.bending_scale = bending_scale.value_or(VecX());
                  d.mass_scale = mass_scale.value_or(VecX());
                  d.rest_length_scale = rest_length_scale.value_or(VecX());
+                 d.collides_with_all = !colliders.has_value();
+                 d.colliders = colliders.value_or(std::vector<Index>{});
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
              py::arg("friction") = -1.0, py::arg("positions") = py::none(), py::kw_only(),
              py::arg("pin_weights") = std::vector<double>{}, py::arg("pin_stiffness_n_m") = ClothDesc{}.pin_stiffness_n_m,
              py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
-             py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none())
+             py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none(),
+             py::arg("colliders") = py::none())
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)
@@ -108,17 +111,19 @@ void define_simulator(py::module_& m) {
                              "validates it, naming its index in the scene.")
         .def(py::init<>(), "The engine's defaults (no geometry).")
         .def(py::init([](MatX3 vertices, const py::object& triangles, double contact_distance_m, double friction,
-                         std::string name) {
+                         std::string name, bool one_sided) {
                  return ColliderDesc{std::move(vertices), index_rows(triangles, "collider triangles"), contact_distance_m,
-                                     friction, std::move(name)};
+                                     friction, std::move(name), one_sided};
              }),
              py::arg("vertices"), py::arg("triangles"), py::arg("contact_distance_m") = ColliderDesc{}.contact_distance_m,
-             py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = ColliderDesc{}.name)
+             py::arg("friction") = ColliderDesc{}.friction, py::arg("name") = ColliderDesc{}.name,
+             py::arg("one_sided") = ColliderDesc{}.one_sided)
         .def_readonly("vertices", &ColliderDesc::vertices)
         .def_readonly("triangles", &ColliderDesc::triangles)
         .def_readonly("contact_distance_m", &ColliderDesc::contact_distance_m)
         .def_readonly("friction", &ColliderDesc::friction)
-        .def_readonly("name", &ColliderDesc::name);
+        .def_readonly("name", &ColliderDesc::name)
+        .def_readonly("one_sided", &ColliderDesc::one_sided);
 
     bind_settings<TraversalSettings>(m, "TraversalSettings", "BVH traversal controls (paper sec. 5); change only the time.");
     bind_settings<PcgSettings>(m, "PcgSettings", "Linear solver controls.");

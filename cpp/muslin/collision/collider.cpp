@@ -29,6 +29,7 @@ Collider::Collider(const ColliderDesc& desc, Index index)
     : m_name(desc.name),
       m_contact_distance(desc.contact_distance_m),
       m_friction(desc.friction),
+      m_one_sided(desc.one_sided),
       m_primitives((desc.validate(index), desc.triangles)),
       m_bvh(desc.vertices, desc.triangles),
       m_frame_start(desc.vertices),
@@ -94,6 +95,20 @@ Vec3 Collider::face_normal(Index f) const {
     const MatX3i& t = m_primitives.triangles();
     const Vec3 a = m_x0.row(t(f, 0)).transpose();
     return (m_x0.row(t(f, 1)).transpose() - a).cross(m_x0.row(t(f, 2)).transpose() - a);
+}
+
+Vec3 Collider::front_normal(Index f) const {
+    const Vec3 n = face_normal(f);
+    return n.squaredNorm() > 0.0 ? Vec3(n.normalized()) : Vec3::Zero();
+}
+
+bool Collider::pushes_to_front(int kind, Index feature, const Vec3& normal) const {
+    if (!m_one_sided) return true;
+    if (kind == 0) return face_normal(feature).dot(normal) >= 0.0;
+    const auto [begin, end] = kind == 1 ? m_primitives.triangles_of_vertex(feature) : m_primitives.triangles_of_edge(feature);
+    Vec3 front = Vec3::Zero();
+    for (const Index* f = begin; f != end; ++f) front += face_normal(*f);
+    return front.dot(normal) >= 0.0;
 }
 
 bool Collider::is_sharp_edge(Index edge) const {

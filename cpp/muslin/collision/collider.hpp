@@ -12,12 +12,16 @@ namespace muslin {
 /// Anderson 2002).  vertices: #V x 3 metres; triangles: #F x 3 indices into vertices (any soup, no
 /// manifoldness needed).  contact_distance_m: distance kept between cloth vertices and the
 /// collider's surface; friction: Coulomb coefficient mu between cloth and collider.
+/// one_sided: only the front of each triangle (its winding's normal, (b - a) x (c - a)) repels
+/// cloth: a cloth vertex within the contact distance behind a face is pushed out to its front, and
+/// cloth crossing from behind passes (an open avatar mesh: cloth that got inside comes out).
 struct ColliderDesc {
     MatX3 vertices;
     MatX3i triangles;
     double contact_distance_m = 0.005;
     double friction = 0.3;
     std::string name = "collider";
+    bool one_sided = false;
 
     /// Throws std::invalid_argument naming the collider (`index` in the scene) and the fix.  The
     /// one check of a collider: Collider's constructor runs it with the collider's scene index.
@@ -34,6 +38,13 @@ public:
     const std::string& name() const { return m_name; }
     double contact_distance() const { return m_contact_distance; }
     double friction() const { return m_friction; }
+    bool one_sided() const { return m_one_sided; }
+    /// Whether `normal` (the direction cloth is pushed) points to the front at a collider feature:
+    /// kind 0 triangle, 1 vertex, 2 edge (the sum of its triangles' normals at x0).  Always true
+    /// for a two-sided collider.
+    bool pushes_to_front(int kind, Index feature, const Vec3& normal) const;
+    /// Unit normal of triangle f's front at x0 (zero for a collapsed triangle).
+    Vec3 front_normal(Index f) const;
     const MeshPrimitives& primitives() const { return m_primitives; }
     const Bvh& bvh() const { return m_bvh; }
     const MatX3& x0() const { return m_x0; }
@@ -69,6 +80,7 @@ private:
 
     std::string m_name;
     double m_contact_distance, m_friction;
+    bool m_one_sided;
     MeshPrimitives m_primitives;
     Bvh m_bvh;
     MatX3 m_frame_start, m_frame_end;  ///< positions at the start and end of the current frame

@@ -65,6 +65,18 @@ std::vector<double> as_vector(const VecX& v) { return std::vector<double>(v.data
 
 }  // namespace
 
+void SceneModel::check_collider_indices(Index num_colliders) const {
+    for (Index c = 0; c < num_cloths(); ++c) {
+        if (m_cloth_sees_all[c]) continue;
+        for (Index k : m_cloth_colliders[c])
+            if (k < 0 || k >= num_colliders)
+                throw std::invalid_argument("cloth " + std::to_string(c) + " ('" + m_names[c] +
+                                            "'): its collision collection names collider " + std::to_string(k) +
+                                            " but the scene has " + std::to_string(num_colliders) +
+                                            " colliders (0 to " + std::to_string(num_colliders - 1) + ")");
+    }
+}
+
 SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     if (cloths.empty()) throw std::invalid_argument("a simulation needs at least one cloth");
     Index nv = 0, nf = 0;
@@ -147,6 +159,12 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
         if (!(cloth.friction < 0.0 || (std::isfinite(cloth.friction) && cloth.friction <= 10.0)))
             throw std::invalid_argument(label + ": friction must be in [0, 10] (e.g. 0.3), or negative for none; got " +
                                         std::to_string(cloth.friction));
+        std::vector<Index> seen_colliders = cloth.colliders;
+        std::sort(seen_colliders.begin(), seen_colliders.end());
+        if (std::adjacent_find(seen_colliders.begin(), seen_colliders.end()) != seen_colliders.end())
+            throw std::invalid_argument(label + ": its collision collection lists a collider twice: list each once");
+        m_cloth_colliders.push_back(std::move(seen_colliders));
+        m_cloth_sees_all.push_back(cloth.collides_with_all ? 1 : 0);
         m_names.push_back(cloth.name);
         m_materials.push_back(cloth.material);
         m_cloth_friction.push_back(cloth.friction);

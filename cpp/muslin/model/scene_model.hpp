@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -40,6 +41,10 @@ struct ClothDesc {
     double friction = -1.0;
     /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
     MatX3 positions;
+    /// Collision collection: the indices of the colliders this cloth collides with (the others it
+    /// passes through), used when `collides_with_all` is false.
+    std::vector<Index> colliders;
+    bool collides_with_all = true;
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
@@ -101,6 +106,20 @@ public:
     const std::vector<SoftPin>& soft_pins() const { return m_soft_pins; }
     /// 1 for free vertices (soft-pinned ones included), 0 for exactly pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
+    Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
+    /// Collision collections: whether global vertex `vertex`'s cloth collides with collider `collider`.
+    bool vertex_sees_collider(Index vertex, Index collider) const {
+        const Index c = m_cloth_of_vertex[vertex];
+        if (m_cloth_sees_all[c]) return true;
+        const auto& seen = m_cloth_colliders[c];
+        return std::binary_search(seen.begin(), seen.end(), collider);
+    }
+    bool every_cloth_sees_every_collider() const {
+        return std::all_of(m_cloth_sees_all.begin(), m_cloth_sees_all.end(), [](char a) { return a != 0; });
+    }
+    /// Throws std::invalid_argument, naming the cloth, if a collision collection names a collider
+    /// index outside [0, num_colliders).
+    void check_collider_indices(Index num_colliders) const;
     /// Per-vertex rest-length scale (1 where none was given): the strain limit's rest edges use the
     /// mean of their two ends' values.
     const VecX& rest_length_scale() const { return m_rest_length_scale; }
@@ -113,6 +132,8 @@ private:
     std::vector<std::string> m_names;
     std::vector<double> m_cloth_friction;
     std::vector<Index> m_cloth_of_vertex;
+    std::vector<std::vector<Index>> m_cloth_colliders;  ///< sorted, per cloth
+    std::vector<char> m_cloth_sees_all;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;

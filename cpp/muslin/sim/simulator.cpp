@@ -45,6 +45,9 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         // The per-vertex maps change the material per element; an absent map hashes as a count of 0.
         for (const VecX* map : {&c.membrane_scale, &c.bending_scale, &c.mass_scale, &c.rest_length_scale})
             h.matrix(*map);
+        h.value(c.collides_with_all);
+        h.value(c.colliders.size());
+        for (Index k : c.colliders) h.value(k);
     }
     h.value(colliders.size());
     for (const ColliderDesc& c : colliders) {
@@ -52,6 +55,7 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         h.matrix(c.triangles);
         h.value(c.contact_distance_m);
         h.value(c.friction);
+        h.value(c.one_sided);
     }
     return h.hash();
 }
@@ -98,6 +102,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     : m_params(params) {
     m_params.validate();
     m_model = std::make_unique<SceneModel>(cloths);
+    m_model->check_collider_indices(static_cast<Index>(colliders.size()));
     m_scene_hash = hash_scene(cloths, colliders);
     if (!colliders.empty() || m_params.self_collision.enabled) {
         // One cloth hierarchy for every pass (issue 13); its margins are the cloth-cloth pass's

@@ -99,8 +99,17 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
         const ContactSet& cs = m_proximity[c];
-        for (const VertexTriangleContact& k : cs.vt)
-            contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, col.velocity(k.triangle, k.weights, h)});
+        for (const VertexTriangleContact& k : cs.vt) {
+            const Vec3 vel = col.velocity(k.triangle, k.weights, h);
+            if (col.pushes_to_front(0, k.triangle, k.normal)) {
+                contacts.push_back({k.vertex, k.distance, c, 0, k.triangle, 1.0, k.normal, vel});
+            } else {
+                // Behind a one-sided face: pushed out to its front, the depth behind it counting as
+                // overlap (signed distance -distance).
+                const Vec3 front = col.front_normal(k.triangle);
+                if (front.squaredNorm() > 0.0) contacts.push_back({k.vertex, -k.distance, c, 0, k.triangle, 1.0, front, vel});
+            }
+        }
         // Collider corners (k.vertex: collider vertex; k.normal points from the cloth triangle to
         // it), each against the cloth triangles closest to it, closest first, weighed like a cloth
         // vertex's contacts (a fold may bring two layers within reach).
@@ -117,6 +126,7 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
             weigh_by_distinct_normals(normals, weights);
             for (size_t q = 0; q < group.size(); ++q) {
                 const VertexTriangleContact& k = *group[q];
+                if (!col.pushes_to_front(1, k.vertex, -k.normal)) continue;  // behind a one-sided surface
                 const double fade = weights[q] * fade_towards_corners(k.weights);
                 const Vec3 vel = col.velocity_of_vertex(k.vertex, h);
                 for (int corner = 0; corner < 3; ++corner)
@@ -134,6 +144,7 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
         const auto& collider_edges = col.primitives().edges();
         for (const EdgeEdgeContact& k : cs.ee) {
             if (!col.is_sharp_edge(k.edge_b)) continue;  // a smooth edge's faces hold the cloth already
+            if (!col.pushes_to_front(2, k.edge_b, k.normal)) continue;  // behind a one-sided surface
             const auto& e = cloth_edges[k.edge_a];
             const auto& ce = collider_edges[k.edge_b];
             const double s = k.weights[0], u = k.weights[1];

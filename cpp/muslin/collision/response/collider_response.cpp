@@ -52,6 +52,18 @@ ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, De
     ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1},
                                             {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds, estimate, &dstats);
     stats.add(dstats);
+    if (!m_model.every_cloth_sees_every_collider()) {
+        // Cloths whose collision collection leaves collider c out pass through it: their contacts
+        // are dropped (every cloth primitive lies in one cloth, named by any of its vertices).
+        const MatX3i& tris = m_cloth_primitives.triangles();
+        const auto& edges = m_cloth_primitives.edges();
+        auto unseen = [&](Index vertex) { return !m_model.vertex_sees_collider(vertex, c); };
+        cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(), [&](const auto& k) { return unseen(k.vertex); }), cs.vt.end());
+        cs.tv.erase(std::remove_if(cs.tv.begin(), cs.tv.end(), [&](const auto& k) { return unseen(tris(k.triangle, 0)); }),
+                    cs.tv.end());
+        cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(), [&](const auto& k) { return unseen(edges[k.edge_a][0]); }),
+                    cs.ee.end());
+    }
     return cs;
 }
 
@@ -95,19 +107,23 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         const ContactSet cs = detect(c, x0, x1, DetectionMode::continuous,
                                      m_settings.ccd_thickness_fraction * col.contact_distance(), m_ccd_estimate[c], par,
                                      stats);
+        // A one-sided collider stops only cloth coming from its front (the impact would push it back
+        // out the front); cloth crossing from behind passes.
         for (const VertexTriangleContact& k : cs.vt)
-            if (free[k.vertex]) out.push_back({0, c, k.triangle, {k.vertex, -1, -1}, {1.0, 0.0, 0.0}, k.weights, k.normal});
+            if (free[k.vertex] && col.pushes_to_front(0, k.triangle, k.normal))
+                out.push_back({0, c, k.triangle, {k.vertex, -1, -1}, {1.0, 0.0, 0.0}, k.weights, k.normal});
         for (const VertexTriangleContact& k : cs.tv) {
             // k.normal points from the cloth triangle towards the collider vertex: the cloth moves against it.
             const std::array<Index, 3> v{cloth_tris(k.triangle, 0), cloth_tris(k.triangle, 1), cloth_tris(k.triangle, 2)};
-            if (any_free(v)) out.push_back({1, c, k.vertex, v, {k.weights[0], k.weights[1], k.weights[2]}, Vec3::Zero(), -k.normal});
+            if (any_free(v) && col.pushes_to_front(1, k.vertex, -k.normal))
+                out.push_back({1, c, k.vertex, v, {k.weights[0], k.weights[1], k.weights[2]}, Vec3::Zero(), -k.normal});
         }
         for (const EdgeEdgeContact& k : cs.ee) {
             // edge_a: cloth edge, edge_b: collider edge; k.normal points from edge_b towards edge_a.
             // Across a smooth collider edge a crossing takes a cloth vertex through a face, which the
             // vertex-face impacts stop; there, edge impacts only duplicate them with normals tilted
             // off the surface, and the fail-safe then holds far more vertices than cross.
-            if (!col.is_sharp_edge(k.edge_b)) continue;
+            if (!col.is_sharp_edge(k.edge_b) || !col.pushes_to_front(2, k.edge_b, k.normal)) continue;
             const auto& e = cloth_edges[k.edge_a];
             const std::array<Index, 3> v{e[0], e[1], -1};
             const double s = k.weights[0];
