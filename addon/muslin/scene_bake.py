@@ -140,6 +140,8 @@ class ClothSpec:
     pin_stiffness_n_m  a soft pin's spring at engine weight 1, N/m (weight e: e times this)
     membrane_scale, bending_scale, mass_scale, rest_length_scale
                    #V per-vertex factors on the material (None: 1), as ``muslin.Cloth`` takes them
+    collide_with   names of the colliders this cloth collides with, e.g. a Blender collection's objects
+                   (names that are no collider of the bake are ignored); None: all of them
     """
 
     mesh: ClothMesh
@@ -158,6 +160,7 @@ class ClothSpec:
     bending_scale: np.ndarray | None = None
     mass_scale: np.ndarray | None = None
     rest_length_scale: np.ndarray | None = None
+    collide_with: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -201,6 +204,7 @@ class ColliderSpec:
     triangles: np.ndarray
     contact_distance_m: float = collider_default("contact_distance_m")
     friction: float = collider_default("friction")
+    one_sided: bool = False  # only the faces' fronts repel cloth (muslin.Collider)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -292,9 +296,13 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
         # Added with soft pins and maps; scenes without them hash as before.
         if not c.soft_pins or c.pin_stiffness_n_m != DEFAULT_PIN_STIFFNESS_N_M or c.maps:
             add("pins and maps", bool(c.soft_pins), float(c.pin_stiffness_n_m), sorted(c.maps), *c.maps.values())
+        if c.collide_with is not None:
+            add("collides with", sorted(c.collide_with))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
+        if c.one_sided:
+            add("one-sided")
     kwargs = settings.simulator_kwargs()
     kwargs.pop("threads")
     add("settings", sorted(kwargs.items()), _material_key(settings.material))
@@ -391,10 +399,11 @@ class SceneBake:
                                pinned=pins if pins.size else None, name=c.name, friction=c.friction,
                                rest_vertices=c.rest_vertices,
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
-                               pin_stiffness_n_m=c.pin_stiffness_n_m, **c.maps)
+                               pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
+                               **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
-                                     name=c.name) for c in self.colliders]
+                                     name=c.name, one_sided=c.one_sided) for c in self.colliders]
         self_colliding = [c for c in self.cloths if c.self_collision]
         # The engine has one cloth-cloth switch and contact distance for the whole simulator: on when
         # any cloth asks for it, at the largest distance asked for (see docs/API.md).
@@ -408,6 +417,12 @@ class SceneBake:
             sim.restore_state(self._start_state(sim))
         self._sim, self._pin_sets = sim, pin_sets
         return sim
+
+    def _collision_collection(self, cloth: ClothSpec) -> list[str] | None:
+        if cloth.collide_with is None:
+            return None
+        wanted = set(cloth.collide_with)
+        return [c.name for c in self.colliders if c.name in wanted]
 
     def _start_state(self, sim) -> dict:
         """The new simulator's state with each cloth at its start positions: the engine's rest shape

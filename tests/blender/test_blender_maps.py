@@ -195,3 +195,41 @@ def test_a_curved_rest_shape_key_keeps_its_curvature():
 
     assert fit_error(cached[-1], curved) < 0.1 * radius
     assert fit_error(cached[0], curved) > 0.5 * radius                 # it did have to curl
+
+
+# --- collision control (issue 14, item 5) ---------------------------------------------------------
+
+def floor_object(name, z, collection=None):
+    obj = grid(name, 2, 2, 1.0, 1.0, z=z)
+    obj.location = (-0.5, -0.5, 0.0)
+    if collection is not None:
+        collection.objects.link(obj)
+    assert run(bpy.ops.muslin.collider_enable, obj) == {"FINISHED"}
+    return obj
+
+
+def test_a_collider_outside_the_cloths_collision_collection_is_passed_through():
+    body = bpy.data.collections.new("Body")
+    bpy.context.scene.collection.children.link(body)
+    floor_object("High", 0.0)
+    floor_object("Low", -0.3, collection=body)
+    cloth = grid("Cloth", 5, 5, 0.2, 0.2, z=0.05)
+    cloth.location = (-0.1, -0.1, 0.0)
+    make_cloth(cloth, 24)
+    cloth.muslin.collision_collection = body
+    z = bake(cloth)[-1][:, 2]
+    assert -0.3 < z.min() and z.max() < -0.28          # through High, resting on Low
+    cloth.muslin.collision_collection = None
+    z = bake(cloth)[-1][:, 2]
+    assert 0.0 < z.min() and z.max() < 0.02            # all colliders: resting on High
+
+
+def test_cloth_rising_from_behind_passes_a_one_sided_collider():
+    bpy.context.scene.gravity = (0.0, 0.0, 9.81)
+    ground = floor_object("Floor", 0.0)                # faces +z (counter-clockwise seen from above)
+    cloth = grid("Cloth", 5, 5, 0.2, 0.2, z=-0.05)
+    cloth.location = (-0.1, -0.1, 0.0)
+    make_cloth(cloth, 12)
+    assert bake(cloth)[-1][:, 2].max() < 0.0           # two-sided: held below
+    ground.muslin.collider_one_sided = True
+    assert bake(cloth)[-1][:, 2].min() > 0.05          # one-sided: it came from behind and passed

@@ -226,7 +226,14 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
                                 self_contact_distance_m=s.self_contact_distance_m,
                                 friction=s.cloth_friction if s.use_cloth_friction else None,
                                 rest_vertices=rest_vertices, soft_pins=s.soft_pins,
-                                pin_stiffness_n_m=s.pin_stiffness_n_m, **maps)
+                                pin_stiffness_n_m=s.pin_stiffness_n_m,
+                                collide_with=collision_collection_names(obj), **maps)
+
+
+def collision_collection_names(obj):
+    """Names of the objects in ``obj``'s Collision Collection (children included), or None: all."""
+    collection = obj.muslin.collision_collection
+    return None if collection is None else tuple(sorted(o.name for o in collection.all_objects))
 
 
 def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
@@ -242,7 +249,8 @@ def _read_collider(obj, depsgraph, unit_scale, mapping, scene_bake):
         raise UserError(f"Muslin: cannot use collider '{name}': {exc}") from exc
     s = obj.muslin
     return scene_bake.ColliderSpec(name, world, arrays.loop_triangle_vertices.astype(np.int64),
-                                   contact_distance_m=s.collider_contact_distance_m, friction=s.collider_friction)
+                                   contact_distance_m=s.collider_contact_distance_m, friction=s.collider_friction,
+                                   one_sided=s.collider_one_sided)
 
 
 def _world_positions(obj, depsgraph, unit_scale, mapping):

@@ -36,6 +36,7 @@ class MUSLIN_PT_cloth(Panel):
             col = layout.column()
             col.prop(settings, "collider_contact_distance_m")
             col.prop(settings, "collider_friction")
+            col.prop(settings, "collider_one_sided")
             return
         if not settings.enabled:
             row = layout.row(align=True)
@@ -53,6 +54,7 @@ class MUSLIN_PT_cloth(Panel):
                 col.prop(settings, name)
         else:
             col.prop(settings, "material")
+        col.prop(settings, "collision_collection")
         col.prop(settings, "self_collision")
         col.prop(settings, "self_contact_distance_m")
         row = col.row(align=True)

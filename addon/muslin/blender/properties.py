@@ -97,6 +97,10 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         name="Pin Strength", description="Multiplies the pin group's weights; a vertex stays pinned while "
         "weight x strength >= Pin Weight. Keyframe it down to release pins during a bake",
         default=1.0, min=0.0, max=1.0, subtype="FACTOR", options={"ANIMATABLE"})
+    collision_collection: PointerProperty(
+        type=bpy.types.Collection, name="Collision Collection",
+        description="Only the Muslin colliders in this collection (or its child collections) collide with "
+        "this cloth; it passes through the others (empty: all the scene's colliders)")
     is_collider: BoolProperty(name="Muslin Collider", description="Cloth collides with this mesh, read from "
                               "the evaluated (animated, deformed) mesh every frame", default=False)
     collider_contact_distance_m: FloatProperty(
@@ -105,6 +109,10 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     collider_friction: FloatProperty(name="Friction", description="Coulomb friction between cloth and this "
                                      "collider", default=_engine_default(lambda s: s.collider_default("friction")),
                                      min=0.0, max=10.0)
+    collider_one_sided: BoolProperty(
+        name="One-Sided", description="Only the front of the faces (the side their normals point to) pushes "
+        "cloth: cloth just behind a face is pushed out to its front, cloth coming from behind passes through "
+        "(open avatar meshes)", default=False)
     pin_group: StringProperty(
         name="Pin Group",
         description="Vertex group whose vertices are pinned: they follow the mesh's animation instead of "
