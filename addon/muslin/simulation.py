@@ -94,12 +94,15 @@ class Cloth:
     collide_with: the cloth's collision collection, the colliders it collides with, as
     :class:`Collider` objects or their names (None, the default: all of the simulator's colliders;
     ``()``: none); the others it passes through.
+    pressure_pa: gauge pressure inside a closed cloth (pillows, balloons), Pa: each triangle pushes
+    its corners with p times a third of its area vector, along its winding's normal (outward for a
+    closed mesh wound counter-clockwise seen from outside), taken explicitly at each step's start.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
-                 mass_scale=None, rest_length_scale=None, collide_with=None):
+                 mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -156,6 +159,8 @@ class Cloth:
                     raise TypeError(f"cloth '{self.name}': collide_with takes Collider objects or collider names; "
                                     f"got {type(c).__name__}")
         self.collide_with = collide_with
+        _check_number(f"cloth '{self.name}' pressure_pa", pressure_pa, float)
+        self.pressure_pa = float(pressure_pa)
 
     @property
     def num_vertices(self) -> int:
@@ -194,7 +199,7 @@ class Cloth:
                                  pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
                                  bending_scale=self.bending_scale, mass_scale=self.mass_scale,
                                  rest_length_scale=self.rest_length_scale,
-                                 colliders=self._collider_indices(colliders))
+                                 colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -430,6 +435,37 @@ class Simulator:
     def advance_frame(self, pin_targets=None) -> None:
         """Advance one frame (``substeps`` steps), pin targets interpolated linearly within it."""
         self._engine.advance_frame(self._pin_targets(pin_targets))
+
+    def set_wind(self, wind) -> None:
+        """The air's velocity (m/s) the drag acts against, until set again: None (still air), one
+        (3,) velocity for every vertex, a (n, 3) array for a single cloth, or {cloth_index: (n_i, 3)
+        or (3,)} (cloths not named: still air).  Drag is then f = -air_drag A (v - wind) per vertex
+        area A, so a free sheet comes to move with the wind; with air_drag 0 wind does nothing."""
+        total = sum(c.num_vertices for c in self.cloths)
+        if wind is None:
+            self._engine.set_wind(np.zeros((0, 3)))
+            return
+        if not isinstance(wind, Mapping):
+            array = np.asarray(wind, dtype=np.float64)
+            if array.shape == (3,):
+                wind = {i: array for i in range(len(self.cloths))}
+            elif len(self.cloths) == 1:
+                wind = {0: array}
+            else:
+                raise ValueError("with several cloths pass wind as one (3,) velocity or {cloth_index: (n_i, 3) array}")
+        field = np.zeros((total, 3))
+        offsets = np.cumsum([0] + [c.num_vertices for c in self.cloths])
+        for index, value in wind.items():
+            i = self._check_index(index)
+            array = np.asarray(value, dtype=np.float64)
+            if array.shape == (3,):
+                array = np.broadcast_to(array, (self.cloths[i].num_vertices, 3))
+            array = _as_float_array(f"wind[{i}]", array, 3)
+            if len(array) != self.cloths[i].num_vertices:
+                raise ValueError(f"wind for cloth '{self.cloths[i].name}' has {len(array)} rows but the cloth has "
+                                 f"{self.cloths[i].num_vertices} vertices: one air velocity per vertex, or one (3,)")
+            field[offsets[i]:offsets[i + 1]] = array
+        self._engine.set_wind(field)
 
     def set_collider_positions(self, index: int, positions) -> None:
         """Collider ``index``'s positions at the end of the next frame; its substeps interpolate linearly."""

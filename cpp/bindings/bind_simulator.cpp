@@ -77,7 +77,8 @@ void define_simulator(py::module_& m) {
                          std::string name, double friction, std::optional<MatX3> positions,
                          std::vector<double> pin_weights, double pin_stiffness_n_m, std::optional<VecX> membrane_scale,
                          std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
-                         std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders) {
+                         std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders,
+                         double pressure_pa) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -88,6 +89,7 @@ void define_simulator(py::module_& m) {
                  d.rest_length_scale = rest_length_scale.value_or(VecX());
                  d.collides_with_all = !colliders.has_value();
                  d.colliders = colliders.value_or(std::vector<Index>{});
+                 d.pressure_pa = pressure_pa;
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
@@ -95,7 +97,7 @@ void define_simulator(py::module_& m) {
              py::arg("pin_weights") = std::vector<double>{}, py::arg("pin_stiffness_n_m") = ClothDesc{}.pin_stiffness_n_m,
              py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
              py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none(),
-             py::arg("colliders") = py::none())
+             py::arg("colliders") = py::none(), py::arg("pressure_pa") = 0.0)
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)
@@ -206,6 +208,8 @@ void define_simulator(py::module_& m) {
                  }
                  s.restore_state(st);
              }, py::arg("state"))
+        .def("set_wind", &Simulator::set_wind, py::arg("wind"),
+             "#V x 3 air velocity (m/s) per vertex, model order (0 rows: still air); drag acts on v - wind.")
         .def("pin_positions", &Simulator::pin_positions, "#pins x 3: where the pinned vertices are.")
         .def("pin_targets", &Simulator::pin_targets,
              "#pins x 3: each pin's current target (an exact pin's position; a soft pin's last target).")

@@ -165,6 +165,10 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
             throw std::invalid_argument(label + ": its collision collection lists a collider twice: list each once");
         m_cloth_colliders.push_back(std::move(seen_colliders));
         m_cloth_sees_all.push_back(cloth.collides_with_all ? 1 : 0);
+        if (!(std::isfinite(cloth.pressure_pa) && std::abs(cloth.pressure_pa) <= 1e6))
+            throw std::invalid_argument(label + ": pressure must be a gauge pressure in [-1e6, 1e6] Pa (e.g. 200); got " +
+                                        number(cloth.pressure_pa));
+        m_pressure.push_back(cloth.pressure_pa);
         m_names.push_back(cloth.name);
         m_materials.push_back(cloth.material);
         m_cloth_friction.push_back(cloth.friction);

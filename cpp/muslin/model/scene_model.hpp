@@ -45,6 +45,10 @@ struct ClothDesc {
     /// passes through), used when `collides_with_all` is false.
     std::vector<Index> colliders;
     bool collides_with_all = true;
+    /// Gauge pressure inside a closed cloth, Pa: a force p * (area vector) / 3 on each corner of
+    /// each triangle, along its winding's normal (outward for a closed mesh wound counter-clockwise
+    /// seen from outside), so a positive pressure inflates it (pillows, balloons).  0: none.
+    double pressure_pa = 0.0;
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
@@ -107,6 +111,11 @@ public:
     /// 1 for free vertices (soft-pinned ones included), 0 for exactly pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
     Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
+    /// Each cloth's gauge pressure, Pa (ClothDesc::pressure_pa).
+    double pressure(Index cloth) const { return m_pressure[check_cloth(cloth)]; }
+    bool has_pressure() const {
+        return std::any_of(m_pressure.begin(), m_pressure.end(), [](double p) { return p != 0.0; });
+    }
     /// Collision collections: whether global vertex `vertex`'s cloth collides with collider `collider`.
     bool vertex_sees_collider(Index vertex, Index collider) const {
         const Index c = m_cloth_of_vertex[vertex];
@@ -134,6 +143,7 @@ private:
     std::vector<Index> m_cloth_of_vertex;
     std::vector<std::vector<Index>> m_cloth_colliders;  ///< sorted, per cloth
     std::vector<char> m_cloth_sees_all;
+    std::vector<double> m_pressure;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;

@@ -45,6 +45,7 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         // The per-vertex maps change the material per element; an absent map hashes as a count of 0.
         for (const VecX* map : {&c.membrane_scale, &c.bending_scale, &c.mass_scale, &c.rest_length_scale})
             h.matrix(*map);
+        h.value(c.pressure_pa);
         h.value(c.collides_with_all);
         h.value(c.colliders.size());
         for (Index k : c.colliders) h.value(k);
@@ -170,6 +171,49 @@ const Collider& Simulator::collider(Index i) const {
         throw std::invalid_argument("collider index " + std::to_string(i) + " out of range: the scene has " +
                                     std::to_string(num_colliders()) + " colliders");
     return m_contacts->collider(i);
+}
+
+void Simulator::set_wind(const MatX3& wind) {
+    const ExclusiveUse::Scope use(m_in_use, "set_wind");
+    if (wind.rows() != 0 && wind.rows() != m_model->num_vertices())
+        throw std::invalid_argument("wind has " + std::to_string(wind.rows()) + " rows but the scene has " +
+                                    std::to_string(m_model->num_vertices()) +
+                                    " vertices: pass #V x 3 air velocities (m/s) for all cloths, in model order");
+    if (!wind.allFinite()) throw std::invalid_argument("wind contains NaN or infinite values: pass finite velocities");
+    m_wind = wind;
+}
+
+void Simulator::add_external_force_terms() {
+    m_external_terms.clear();
+    const bool windy = m_wind.rows() != 0 && m_params.air_drag > 0.0;
+    if (!windy && !m_model->has_pressure()) return;
+    const Index nv = m_model->num_vertices();
+    MatX3 f = MatX3::Zero(nv, 3);
+    if (windy) {
+        const VecX& area = m_model->vertex_area();
+        for (Index i = 0; i < nv; ++i) f.row(i) = (m_params.air_drag * area[i]) * m_wind.row(i);
+    }
+    if (m_model->has_pressure()) {
+        // p times each triangle's area vector, a third on each corner, at x0 (explicit: the
+        // pressure's stiffness is left out of the step matrix); serial, so thread-independent.
+        const MatX3i& T = m_model->topology().triangles();
+        const auto& cloth_of_triangle = m_model->triangle_material();
+        for (Index t = 0; t < T.rows(); ++t) {
+            const double p = m_model->pressure(cloth_of_triangle[t]);
+            if (p == 0.0) continue;
+            const Vec3 a = m_x.row(T(t, 0)).transpose();
+            const Vec3 area_vector = 0.5 * (m_x.row(T(t, 1)).transpose() - a).cross(m_x.row(T(t, 2)).transpose() - a);
+            for (int k = 0; k < 3; ++k) f.row(T(t, k)) += (p / 3.0) * area_vector.transpose();
+        }
+    }
+    const auto& free = m_model->free_mask();
+    for (Index i = 0; i < nv; ++i) {
+        if (!free[i] || f.row(i).isZero(0.0)) continue;
+        DiagonalTerm term;
+        term.vertex = i;
+        term.rhs = m_params.dt * f.row(i).transpose();
+        m_external_terms.push_back(term);
+    }
 }
 
 void Simulator::set_collider_positions(Index index, const MatX3& end_of_frame) {
@@ -308,10 +352,11 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     AssemblyTimers assembly;
     bool amg_refreshed = false;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
-    if (!m_contact_terms.empty() || !m_soft_pin_terms.empty()) {
+    if (!m_contact_terms.empty() || !m_soft_pin_terms.empty() || !m_external_terms.empty()) {
         ScopedTimer t(assembly.assembly);
         m_system->add_diagonal_terms(m_contact_terms, A, m_b);
         m_system->add_diagonal_terms(m_soft_pin_terms, A, m_b);
+        m_system->add_diagonal_terms(m_external_terms, A, m_b);
     }
     stats.forces = assembly.forces;
     stats.assembly = assembly.assembly;
@@ -431,6 +476,7 @@ void Simulator::apply_pins(const MatX3* pin_targets) {
         m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
     }
     add_soft_pin_terms(pin_targets);
+    add_external_force_terms();
 }
 
 void Simulator::add_soft_pin_terms(const MatX3* pin_targets) {

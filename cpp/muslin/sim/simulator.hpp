@@ -124,6 +124,14 @@ public:
 
     Index num_colliders() const { return m_contacts ? m_contacts->num_colliders() : 0; }
     const Collider& collider(Index i) const;
+    /// Wind: the air's velocity at each vertex (#V x 3 m/s, model order; 0 rows: still air).  Air drag
+    /// then acts on the velocity relative to it, f = -c_drag A (v - w) (taken implicitly like the
+    /// drag itself), so a free sheet ends up moving with the wind.  It stays until set again (a bake
+    /// sets it per frame; it is not part of the state).  Throws std::invalid_argument for a wrong
+    /// shape or non-finite values.
+    void set_wind(const MatX3& wind);
+    const MatX3& wind() const { return m_wind; }
+
     /// Collider `index`'s positions (#V x 3) at the end of the current frame: the frame's steps move
     /// it linearly from where it is now.  Call between frames; without a call it stays put.
     void set_collider_positions(Index index, const MatX3& end_of_frame);
@@ -181,6 +189,9 @@ private:
     /// The goal spring f = -k (x1 - p1) of each soft pin toward its end-of-step target p1, taken
     /// implicitly (exact, the force being linear): A_ii += h^2 k I, b_i -= h k (x0 + h v0 - p1).
     void add_soft_pin_terms(const MatX3* pin_targets);
+    /// Wind drag and the cloths' pressure at the step start, as right-hand-side terms (explicit
+    /// forces: h f on b).
+    void add_external_force_terms();
     /// Pin k's target at the end of the step being taken.
     Vec3 pin_target(const MatX3* pin_targets, size_t k) const;
     /// Assembles and solves the implicit system for dv (solver order, in m_dv).
@@ -224,6 +235,8 @@ private:
     std::unique_ptr<StrainLimiter> m_strain_limiter;
     std::vector<DiagonalTerm> m_contact_terms;
     std::vector<DiagonalTerm> m_soft_pin_terms;
+    std::vector<DiagonalTerm> m_external_terms;
+    MatX3 m_wind;  ///< #V x 3 m/s, or 0 rows
     MatX3 m_pin_target;  ///< #pins x 3: each pin's current target (used for soft pins)
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;
