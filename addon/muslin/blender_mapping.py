@@ -263,6 +263,74 @@ def map_scale(weights: Any, factor: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------------
+# Force fields (Blender's Wind and Turbulence) -> the air's velocity at the cloth's vertices
+
+
+@dataclasses.dataclass(frozen=True)
+class ForceField:
+    """A Wind or Turbulence field object, read into plain values (the engine's wind is the air's
+    velocity in its drag law, ``muslin.Simulator.set_wind``).
+
+    kind          "WIND" or "TURBULENCE"
+    strength      the air's speed, m/s (Muslin's reading of Blender's Strength)
+    matrix_world  4 x 4 field-object-to-world-metres matrix: a Wind blows along its local +Z axis;
+                  a Turbulence's noise is anchored at its origin
+    noise         Wind only: turbulence added, as a fraction of the strength (Blender's Noise)
+    size          Turbulence only: the noise's scale, metres (0: 1 m)
+    seed          the noise's seed (Blender's Seed)
+    Blender's Flow, Shape and falloff settings are not used: every field is air moving through the
+    drag model, the same everywhere (Wind) or varying smoothly in space and time (Turbulence).
+    """
+
+    kind: str
+    strength: float
+    matrix_world: np.ndarray
+    noise: float = 0.0
+    size: float = 1.0
+    seed: int = 0
+
+
+def _vector_noise(points: np.ndarray, time_s: float, seed: int) -> np.ndarray:
+    """A smooth, divergence-free-ish deterministic vector field of unit RMS: a sum of 8 travelling
+    waves with directions and phases drawn from ``seed`` (points in units of the noise size)."""
+    rng = np.random.default_rng(int(seed) & 0xFFFFFFFF)
+    waves = 8
+    k = rng.normal(size=(waves, 3))
+    k *= (2.0 * math.pi / np.linalg.norm(k, axis=1))[:, None]      # one wavelength per noise size
+    amplitude = rng.normal(size=(waves, 3))
+    amplitude -= np.einsum("wi,wi->w", amplitude, k)[:, None] * k / np.einsum("wi,wi->w", k, k)[:, None]
+    phase = rng.uniform(0.0, 2.0 * math.pi, size=waves)
+    omega = rng.uniform(0.5, 2.0, size=waves) * 2.0 * math.pi      # periods of 0.5 to 2 s
+    arg = points @ k.T + omega * float(time_s) + phase              # (n, waves)
+    field = np.sin(arg) @ amplitude
+    rms = math.sqrt(0.5 * float(np.einsum("wi,wi->", amplitude, amplitude)))
+    return field / rms
+
+
+def wind_velocity(points: Any, fields: Iterable[ForceField], time_s: float = 0.0) -> np.ndarray:
+    """The air's velocity (m/s, #V x 3) at world ``points`` (#V x 3 metres) at ``time_s``: the sum
+    over ``fields`` of strength x direction for a Wind (plus noise x strength x a unit turbulence)
+    and strength x a unit smooth turbulence of scale ``size`` for a Turbulence."""
+    p = as_points(points, "wind points")
+    out = np.zeros_like(p)
+    for f in fields:
+        m = np.asarray(f.matrix_world, dtype=np.float64)
+        if f.kind == "WIND":
+            axis = m[:3, 2]
+            norm = float(np.linalg.norm(axis))
+            if norm > 0.0:
+                out += float(f.strength) * axis / norm
+            if f.noise:
+                out += float(f.noise) * float(f.strength) * _vector_noise(p, time_s, f.seed)
+        elif f.kind == "TURBULENCE":
+            size = float(f.size) if f.size > 0 else 1.0
+            out += float(f.strength) * _vector_noise((p - m[:3, 3]) / size, time_s, f.seed)
+        else:
+            raise ValueError(f"force field kind must be 'WIND' or 'TURBULENCE', got {f.kind!r}")
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
 # Cache paths
 
 _UNSAFE_FILENAME_CHARS = re.compile(r"[^A-Za-z0-9._-]+")

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .blender_mapping import ClothMesh, apply_matrix, pin_set
+from .blender_mapping import ClothMesh, ForceField, apply_matrix, pin_set, wind_velocity
 from .quality import level as quality_level
 from .simulation import DEFAULT_PIN_STIFFNESS_N_M, collider_default, default_setting
 
@@ -224,10 +224,14 @@ class ClothFrame:
 
 @dataclasses.dataclass(frozen=True)
 class SceneFrame:
-    """The scene at one frame: one :class:`ClothFrame` per cloth, world positions per collider."""
+    """The scene at one frame: one :class:`ClothFrame` per cloth, world positions per collider, and
+    the force fields blowing during the frame (evaluated at each cloth vertex where the frame starts,
+    at ``time_s``, the frame's start in seconds)."""
 
     cloths: Sequence[ClothFrame]
     colliders: Sequence[np.ndarray] = ()
+    wind_fields: Sequence[ForceField] = ()
+    time_s: float = 0.0
 
 
 SceneMotion = Callable[[int], SceneFrame]
@@ -468,6 +472,11 @@ class SceneBake:
             if pins.size and cloth_frame.pin_source is not None:
                 source = _check_shape(cloth_frame.pin_source, cloth.mesh.num_vertices, f"'{cloth.name}'", frame)
                 targets[i] = source[pins]
+        if scene.wind_fields:
+            sim.set_wind({i: wind_velocity(sim.positions(i), scene.wind_fields, scene.time_s)
+                          for i in range(len(self.cloths))})
+        else:
+            sim.set_wind(None)
         sim.advance_frame(pin_targets=targets or None)
 
     def _write(self, writers, scene: SceneFrame) -> None:

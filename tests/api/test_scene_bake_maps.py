@@ -74,3 +74,39 @@ def test_maps_reach_the_engine_and_change_the_scene_digest(tmp_path):
     heavy.run()
     np.testing.assert_allclose(heavy.simulator.vertex_masses(), 2.0 * plain.simulator.vertex_masses(), rtol=1e-14)
     assert plain.fingerprint["scene_sha256"] != heavy.fingerprint["scene_sha256"]
+
+
+def test_wind_velocity_follows_the_field_axis_and_turbulence_is_smooth_and_seeded():
+    rotate_x = np.eye(4)
+    rotate_x[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]   # local +Z -> world -Y
+    points = np.random.default_rng(0).uniform(-1, 1, size=(500, 3))
+    wind = bm.wind_velocity(points, [bm.ForceField("WIND", 2.0, rotate_x)])
+    np.testing.assert_allclose(wind, np.broadcast_to([0.0, -2.0, 0.0], points.shape), atol=1e-15)
+    turbulence = bm.ForceField("TURBULENCE", 3.0, np.eye(4), size=0.5, seed=7)
+    a = bm.wind_velocity(points, [turbulence], time_s=0.25)
+    np.testing.assert_array_equal(a, bm.wind_velocity(points, [turbulence], time_s=0.25))   # deterministic
+    assert not np.allclose(a, bm.wind_velocity(points, [bm.ForceField("TURBULENCE", 3.0, np.eye(4), size=0.5,
+                                                                      seed=8)], time_s=0.25))
+    rms = np.sqrt((bm.wind_velocity(np.random.default_rng(1).uniform(-20, 20, (20000, 3)), [turbulence]) ** 2)
+                  .sum(axis=1).mean())
+    assert rms == pytest.approx(3.0, rel=0.1)                 # unit-RMS noise times the strength
+    near = bm.wind_velocity(points + 1e-4, [turbulence], time_s=0.25)
+    assert np.abs(near - a).max() < 3.0 * 2 * np.pi / 0.5 * 1e-4 * 3 * 3   # smooth: Lipschitz in space
+    with pytest.raises(ValueError, match="WIND"):
+        bm.wind_velocity(points, [bm.ForceField("VORTEX", 1.0, np.eye(4))])
+
+
+def test_a_wind_field_in_the_scene_blows_the_cloth_its_way(tmp_path):
+    blow = bm.ForceField("WIND", 3.0, np.diag([1.0, 1.0, 1.0, 1.0])[:, [0, 2, 1, 3]].T)  # axis +Y
+    assert np.allclose(bm.wind_velocity(np.zeros((1, 3)), [blow]), [[0.0, 3.0, 0.0]])
+
+    def bake(fields, name):
+        cloth = sb.ClothSpec(sheet("a"), str(tmp_path / f"{name}.pc2"), "cotton", pin_weights=corner_weights(sheet("a")),
+                             self_collision=False)
+        motion = lambda f: sb.SceneFrame([sb.ClothFrame(pin_source=cloth.mesh.vertices)], wind_fields=fields,  # noqa: E731
+                                         time_s=f / 24)
+        sb.SceneBake([cloth], [], 1, 12, motion, SETTINGS).run()
+        return read_pc2(tmp_path / f"{name}.pc2")[0]
+
+    still, blown = bake((), "still"), bake((blow,), "blown")
+    assert (blown[-1, :, 1] - still[-1, :, 1]).mean() > 0.01

@@ -233,3 +233,21 @@ def test_cloth_rising_from_behind_passes_a_one_sided_collider():
     assert bake(cloth)[-1][:, 2].max() < 0.0           # two-sided: held below
     ground.muslin.collider_one_sided = True
     assert bake(cloth)[-1][:, 2].min() > 0.05          # one-sided: it came from behind and passed
+
+
+# --- force fields (issue 14, item 6) --------------------------------------------------------------
+
+def test_a_wind_field_object_blows_the_cloth_along_its_axis():
+    cloth = grid("Cloth", 5, 5, 0.2, 0.2, z=0.5)
+    add_group(cloth, "pin", [20, 21, 22, 23, 24], 1.0)
+    make_cloth(cloth, 16)
+    cloth.muslin.pin_group = "pin"
+    still = bake(cloth)
+    bpy.ops.object.effector_add(type="WIND", rotation=(-math.pi / 2, 0.0, 0.0))   # local +Z -> world +Y
+    wind = bpy.context.active_object
+    wind.field.strength = 3.0
+    blown = bake(cloth)
+    assert (blown[-1, :, 1] - still[-1, :, 1]).mean() > 0.01
+    wind.rotation_euler = (math.pi / 2, 0.0, 0.0)                               # now towards -Y
+    against = bake(cloth)
+    assert (against[-1, :, 1] - still[-1, :, 1]).mean() < -0.01

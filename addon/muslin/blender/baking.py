@@ -283,7 +283,10 @@ def make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mappi
                 cloth_frames.append(scene_bake.ClothFrame(pin_source=source, pin_strength=strength,
                                                           output_from_world=to_local))
             colliders = [_world_positions(obj, depsgraph, unit_scale, mapping)[1] for obj in collider_objects]
-        return scene_bake.SceneFrame(cloth_frames, colliders)
+            fields = bpy_io.force_fields(scene, depsgraph, unit_scale, mapping)
+        # The fields at the frame's start blow during it (the frame loop evaluates them at the cloth).
+        return scene_bake.SceneFrame(cloth_frames, colliders, wind_fields=fields,
+                                     time_s=(frame - 1) / bpy_io.scene_frame_rate(scene))
 
     return motion
 

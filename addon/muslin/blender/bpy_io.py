@@ -104,6 +104,21 @@ def has_vertex_group(obj: bpy.types.Object, group_name: str) -> bool:
 # Scene
 
 
+def force_fields(scene: bpy.types.Scene, depsgraph: bpy.types.Depsgraph, unit_scale: float, mapping) -> list:
+    """The scene's visible Wind and Turbulence field objects as ``blender_mapping.ForceField`` values
+    (evaluated placement, world metres), sorted by name."""
+    fields = []
+    for obj in sorted(scene.objects, key=lambda o: o.name):
+        field = getattr(obj, "field", None)
+        if field is None or field.type not in ("WIND", "TURBULENCE") or obj.hide_render or field.strength == 0.0:
+            continue
+        matrix = mapping.world_from_local(np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=np.float64),
+                                          unit_scale, obj.name)
+        fields.append(mapping.ForceField(field.type, float(field.strength), matrix, noise=float(field.noise),
+                                         size=float(field.size) * unit_scale, seed=int(field.seed)))
+    return fields
+
+
 def scene_frame_rate(scene: bpy.types.Scene) -> float:
     return scene.render.fps / scene.render.fps_base
 
