@@ -142,6 +142,7 @@ class ClothSpec:
                    #V per-vertex factors on the material (None: 1), as ``muslin.Cloth`` takes them
     collide_with   names of the colliders this cloth collides with, e.g. a Blender collection's objects
                    (names that are no collider of the bake are ignored); None: all of them
+    pressure_pa    gauge pressure inside a closed cloth, Pa (muslin.Cloth)
     """
 
     mesh: ClothMesh
@@ -161,6 +162,7 @@ class ClothSpec:
     mass_scale: np.ndarray | None = None
     rest_length_scale: np.ndarray | None = None
     collide_with: tuple[str, ...] | None = None
+    pressure_pa: float = 0.0
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -302,6 +304,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
             add("pins and maps", bool(c.soft_pins), float(c.pin_stiffness_n_m), sorted(c.maps), *c.maps.values())
         if c.collide_with is not None:
             add("collides with", sorted(c.collide_with))
+        if c.pressure_pa:
+            add("pressure", float(c.pressure_pa))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -404,6 +408,7 @@ class SceneBake:
                                rest_vertices=c.rest_vertices,
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
+                               pressure_pa=c.pressure_pa,
                                **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,

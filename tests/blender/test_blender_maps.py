@@ -251,3 +251,16 @@ def test_a_wind_field_object_blows_the_cloth_along_its_axis():
     wind.rotation_euler = (math.pi / 2, 0.0, 0.0)                               # now towards -Y
     against = bake(cloth)
     assert (against[-1, :, 1] - still[-1, :, 1]).mean() < -0.01
+
+
+def test_pressure_inflates_a_closed_cloth():
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.1)
+    ball = bpy.context.active_object
+    make_cloth(ball, 24, air_drag=5.0)
+    bpy.context.scene.use_gravity = False
+    ball.muslin.pressure_pa = 1000.0
+    cached = bake(ball)
+    radius = [np.linalg.norm(c - c.mean(axis=0), axis=1).mean() for c in (cached[0], cached[-1])]
+    cotton = muslin.Material.preset("cotton")
+    a = 1000.0 * 0.1 * (1 - cotton.poisson_ratio) / (2 * cotton.youngs_modulus_pa * cotton.thickness_m)
+    assert radius[1] / radius[0] - 1 == pytest.approx(a / (1 - a), rel=0.1)   # membrane theory (tests/sim)

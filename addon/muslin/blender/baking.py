@@ -227,7 +227,7 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
                                 friction=s.cloth_friction if s.use_cloth_friction else None,
                                 rest_vertices=rest_vertices, soft_pins=s.soft_pins,
                                 pin_stiffness_n_m=s.pin_stiffness_n_m,
-                                collide_with=collision_collection_names(obj), **maps)
+                                collide_with=collision_collection_names(obj), pressure_pa=s.pressure_pa, **maps)
 
 
 def collision_collection_names(obj):

@@ -54,6 +54,7 @@ class MUSLIN_PT_cloth(Panel):
                 col.prop(settings, name)
         else:
             col.prop(settings, "material")
+        col.prop(settings, "pressure_pa")
         col.prop(settings, "collision_collection")
         col.prop(settings, "self_collision")
         col.prop(settings, "self_contact_distance_m")

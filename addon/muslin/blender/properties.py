@@ -97,6 +97,9 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         name="Pin Strength", description="Multiplies the pin group's weights; a vertex stays pinned while "
         "weight x strength >= Pin Weight. Keyframe it down to release pins during a bake",
         default=1.0, min=0.0, max=1.0, subtype="FACTOR", options={"ANIMATABLE"})
+    pressure_pa: FloatProperty(
+        name="Pressure (Pa)", description="Gauge pressure inside a closed cloth (pillows, balloons): pushes each "
+        "face along its normal (outward when the normals point out); 0: none", default=0.0, min=-1e5, max=1e5)
     collision_collection: PointerProperty(
         type=bpy.types.Collection, name="Collision Collection",
         description="Only the Muslin colliders in this collection (or its child collections) collide with "
