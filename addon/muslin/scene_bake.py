@@ -408,7 +408,7 @@ class SceneBake:
                                rest_vertices=c.rest_vertices,
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
-                               pressure_pa=c.pressure_pa,
+                               pressure_pa=c.pressure_pa, self_collision=c.self_collision,
                                **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,

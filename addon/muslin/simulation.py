@@ -97,12 +97,16 @@ class Cloth:
     pressure_pa: gauge pressure inside a closed cloth (pillows, balloons), Pa: each triangle pushes
     its corners with p times a third of its area vector, along its winding's normal (outward for a
     closed mesh wound counter-clockwise seen from outside), taken explicitly at each step's start.
+    self_collision: whether this cloth takes part in cloth-cloth contact (with itself and the other
+    cloths) when the simulator's ``self_collision`` is on (default True); off, it passes through
+    cloth, itself included.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
-                 mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0):
+                 mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0,
+                 self_collision: bool = True):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -161,6 +165,9 @@ class Cloth:
         self.collide_with = collide_with
         _check_number(f"cloth '{self.name}' pressure_pa", pressure_pa, float)
         self.pressure_pa = float(pressure_pa)
+        if not isinstance(self_collision, (bool, np.bool_)):
+            raise TypeError(f"cloth '{self.name}': self_collision must be True or False; got {type(self_collision).__name__}")
+        self.self_collision = bool(self_collision)
 
     @property
     def num_vertices(self) -> int:
@@ -199,7 +206,8 @@ class Cloth:
                                  pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
                                  bending_scale=self.bending_scale, mass_scale=self.mass_scale,
                                  rest_length_scale=self.rest_length_scale,
-                                 colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa)
+                                 colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
+                                 self_collision=self.self_collision)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "

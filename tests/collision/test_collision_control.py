@@ -109,3 +109,21 @@ def test_bad_collision_collections_raise_value_error_naming_the_cloth():
     with pytest.raises(ValueError, match=r"cloth 0 \('a'\).*collider 2.*1 colliders"):
         muslin._engine.Simulator([muslin._engine.ClothDesc(v, t, muslin.Material(), [], "a", colliders=[2])],
                                  muslin._engine.SimulatorParams(), [floor()._desc()])
+
+
+@pytest.mark.parametrize("upper_self_collision", [True, False])
+def test_a_cloth_with_self_collision_off_passes_through_the_other_cloth(upper_self_collision):
+    """Two sheets dropped on a floor, the upper 1 cm over the lower: with cloth-cloth contact the
+    upper lands on the lower (no crossing); with the upper's switch off it falls through to the floor."""
+    from muslin.intersections import first_crossing
+
+    lower = sheet(0.01, "lower")
+    v, t = grid_sheet(0.1, 0.1, 4, 4, origin=(-0.05, -0.05, 0.02), plane="xy")
+    upper = muslin.Cloth(v, t, "cotton", name="upper", self_collision=upper_self_collision)
+    sim = muslin.Simulator([lower, upper], colliders=[floor(0.0)], quality="draft", self_collision=True)
+    run(sim, 24)
+    lo, up = np.array(sim.positions(0)), np.array(sim.positions(1))
+    if upper_self_collision:
+        assert up[:, 2].min() > lo[:, 2].max() and first_crossing(lo, lower.triangles, up, upper.triangles) is None
+    else:
+        assert up[:, 2].max() < lo[:, 2].min() + 0.001     # at the floor's contact distance, with the lower one

@@ -82,7 +82,8 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
                              default=_CUSTOM_DEFAULTS["damping_s"], min=0.0, max=1.0, precision=5)
     self_collision: BoolProperty(
         name="Self Collision", description="Keep this cloth from passing through itself and the other cloths "
-        "(the scene's simulator has one switch: on when any cloth has it on)", default=True)
+        "(off: it takes part in no cloth-cloth contact; the contact distance is the largest of the cloths')",
+        default=True)
     self_contact_distance_m: FloatProperty(
         name="Self Contact Distance (m)", description="Distance cloth-cloth contacts keep, in metres",
         default=_engine_default(lambda s: s.default_setting("self_contact_distance_m")),

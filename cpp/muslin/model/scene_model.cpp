@@ -169,6 +169,7 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
             throw std::invalid_argument(label + ": pressure must be a gauge pressure in [-1e6, 1e6] Pa (e.g. 200); got " +
                                         number(cloth.pressure_pa));
         m_pressure.push_back(cloth.pressure_pa);
+        m_self_collides.push_back(cloth.self_collision ? 1 : 0);
         m_names.push_back(cloth.name);
         m_materials.push_back(cloth.material);
         m_cloth_friction.push_back(cloth.friction);

@@ -49,6 +49,9 @@ struct ClothDesc {
     /// each triangle, along its winding's normal (outward for a closed mesh wound counter-clockwise
     /// seen from outside), so a positive pressure inflates it (pillows, balloons).  0: none.
     double pressure_pa = 0.0;
+    /// Whether this cloth takes part in cloth-cloth contact (with itself and the other cloths), when
+    /// the simulator's cloth-cloth response is on.
+    bool self_collision = true;
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
@@ -111,6 +114,10 @@ public:
     /// 1 for free vertices (soft-pinned ones included), 0 for exactly pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
     Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
+    bool self_collides(Index cloth) const { return m_self_collides[cloth] != 0; }
+    bool every_cloth_self_collides() const {
+        return std::all_of(m_self_collides.begin(), m_self_collides.end(), [](char a) { return a != 0; });
+    }
     /// Each cloth's gauge pressure, Pa (ClothDesc::pressure_pa).
     double pressure(Index cloth) const { return m_pressure[check_cloth(cloth)]; }
     bool has_pressure() const {
@@ -144,6 +151,7 @@ private:
     std::vector<std::vector<Index>> m_cloth_colliders;  ///< sorted, per cloth
     std::vector<char> m_cloth_sees_all;
     std::vector<double> m_pressure;
+    std::vector<char> m_self_collides;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;

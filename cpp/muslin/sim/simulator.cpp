@@ -46,6 +46,7 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         for (const VecX* map : {&c.membrane_scale, &c.bending_scale, &c.mass_scale, &c.rest_length_scale})
             h.matrix(*map);
         h.value(c.pressure_pa);
+        h.value(c.self_collision);
         h.value(c.collides_with_all);
         h.value(c.colliders.size());
         for (Index k : c.colliders) h.value(k);

@@ -180,6 +180,15 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         }
         out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});
     }
+    if (!m_model.every_cloth_self_collides()) {
+        // A cloth whose cloth-cloth switch is off takes part in no cloth-cloth contact (issue 14).
+        auto left_out = [&](const Stencil& s) {
+            for (Index v : s.vertex)
+                if (!m_model.self_collides(m_model.cloth_of_vertex(v))) return true;
+            return false;
+        };
+        out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
+    }
     if (continuous) stats.impacts += static_cast<std::int64_t>(out.size());
 }
 
