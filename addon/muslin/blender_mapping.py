@@ -6,7 +6,8 @@ functions on numpy arrays, so it is tested without Blender and shared with the c
 
 - mesh arrays (local positions, loop-triangle vertex indices, a 4x4 world matrix) -> a validated
   :class:`ClothMesh` in world space, metres, in the mesh's own vertex order;
-- vertex-group memberships -> per-vertex weights -> pinned vertex indices;
+- vertex-group memberships -> per-vertex weights -> pinned vertex indices and soft-pin weights
+  (:func:`pin_set`), and per-vertex material maps (:func:`map_scale`);
 - where a bake's point cache goes (next to the saved .blend, per .blend and scene, or a temp folder).
 
 The frame loop that bakes these meshes is :class:`muslin.scene_bake.SceneBake`.
@@ -218,6 +219,115 @@ def pinned_indices(weights: Any, threshold: float = DEFAULT_PIN_THRESHOLD) -> np
         raise ValueError(f"pin weight threshold must be in (0, 1], got {threshold}")
     w = np.asarray(weights, dtype=np.float64).ravel()
     return np.flatnonzero(w >= threshold).astype(np.int64)
+
+
+def pin_set(weights: Any, threshold: float = DEFAULT_PIN_THRESHOLD, strength: float = 1.0,
+            soft: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(pinned vertex indices, their engine pin weights) of a pin group at a pin strength.
+
+    With e = weight * strength per vertex: e >= threshold is an exact pin (engine weight 1); with
+    ``soft``, 0 < e < threshold is a soft pin of engine weight e, a goal spring of stiffness
+    e * pin_stiffness_n_m (see :class:`muslin.Cloth`); e = 0 (or, without ``soft``, e < threshold)
+    is free.  Indices sorted, int64; weights float64.
+    """
+    if not (0.0 < threshold <= 1.0):
+        raise ValueError(f"pin weight threshold must be in (0, 1], got {threshold}")
+    e = np.asarray(weights, dtype=np.float64).ravel() * max(0.0, float(strength))
+    exact = e >= threshold
+    held = exact | (e > 0.0) if soft else exact
+    indices = np.flatnonzero(held).astype(np.int64)
+    return indices, np.where(exact[indices], 1.0, e[indices])
+
+
+#: Vertex-group material maps: the add-on's property prefix (``<prefix>_group``, ``<prefix>_factor``)
+#: -> the engine's per-vertex map (a ``muslin.Cloth`` keyword).
+MATERIAL_MAPS = {
+    "membrane": "membrane_scale",
+    "bending": "bending_scale",
+    "mass": "mass_scale",
+    "shrink": "rest_length_scale",
+}
+
+
+def map_scale(weights: Any, factor: float) -> np.ndarray:
+    """Per-vertex factor of a vertex-group map: 1 + weight * (factor - 1).
+
+    Vertices outside the group (weight 0) keep the material as it is; weight 1 gets ``factor``;
+    weights between blend linearly (e.g. a shrink group of factor 0.9 at weight 0.5 shrinks by 5%).
+    The engine checks the resulting ranges and names the cloth and the map.
+    """
+    if not math.isfinite(factor):
+        raise ValueError(f"a vertex-group map factor must be a finite number, got {factor}")
+    w = np.clip(np.asarray(weights, dtype=np.float64).ravel(), 0.0, 1.0)
+    return 1.0 + w * (float(factor) - 1.0)
+
+
+# --------------------------------------------------------------------------------------------------
+# Force fields (Blender's Wind and Turbulence) -> the air's velocity at the cloth's vertices
+
+
+@dataclasses.dataclass(frozen=True)
+class ForceField:
+    """A Wind or Turbulence field object, read into plain values (the engine's wind is the air's
+    velocity in its drag law, ``muslin.Simulator.set_wind``).
+
+    kind          "WIND" or "TURBULENCE"
+    strength      the air's speed, m/s (Muslin's reading of Blender's Strength)
+    matrix_world  4 x 4 field-object-to-world-metres matrix: a Wind blows along its local +Z axis;
+                  a Turbulence's noise is anchored at its origin
+    noise         Wind only: turbulence added, as a fraction of the strength (Blender's Noise)
+    size          Turbulence only: the noise's scale, metres (0: 1 m)
+    seed          the noise's seed (Blender's Seed)
+    Blender's Flow, Shape and falloff settings are not used: every field is air moving through the
+    drag model, the same everywhere (Wind) or varying smoothly in space and time (Turbulence).
+    """
+
+    kind: str
+    strength: float
+    matrix_world: np.ndarray
+    noise: float = 0.0
+    size: float = 1.0
+    seed: int = 0
+
+
+def _vector_noise(points: np.ndarray, time_s: float, seed: int) -> np.ndarray:
+    """A smooth, divergence-free-ish deterministic vector field of unit RMS: a sum of 8 travelling
+    waves with directions and phases drawn from ``seed`` (points in units of the noise size)."""
+    rng = np.random.default_rng(int(seed) & 0xFFFFFFFF)
+    waves = 8
+    k = rng.normal(size=(waves, 3))
+    k *= (2.0 * math.pi / np.linalg.norm(k, axis=1))[:, None]      # one wavelength per noise size
+    amplitude = rng.normal(size=(waves, 3))
+    amplitude -= np.einsum("wi,wi->w", amplitude, k)[:, None] * k / np.einsum("wi,wi->w", k, k)[:, None]
+    phase = rng.uniform(0.0, 2.0 * math.pi, size=waves)
+    omega = rng.uniform(0.5, 2.0, size=waves) * 2.0 * math.pi      # periods of 0.5 to 2 s
+    arg = points @ k.T + omega * float(time_s) + phase              # (n, waves)
+    field = np.sin(arg) @ amplitude
+    rms = math.sqrt(0.5 * float(np.einsum("wi,wi->", amplitude, amplitude)))
+    return field / rms
+
+
+def wind_velocity(points: Any, fields: Iterable[ForceField], time_s: float = 0.0) -> np.ndarray:
+    """The air's velocity (m/s, #V x 3) at world ``points`` (#V x 3 metres) at ``time_s``: the sum
+    over ``fields`` of strength x direction for a Wind (plus noise x strength x a unit turbulence)
+    and strength x a unit smooth turbulence of scale ``size`` for a Turbulence."""
+    p = as_points(points, "wind points")
+    out = np.zeros_like(p)
+    for f in fields:
+        m = np.asarray(f.matrix_world, dtype=np.float64)
+        if f.kind == "WIND":
+            axis = m[:3, 2]
+            norm = float(np.linalg.norm(axis))
+            if norm > 0.0:
+                out += float(f.strength) * axis / norm
+            if f.noise:
+                out += float(f.noise) * float(f.strength) * _vector_noise(p, time_s, f.seed)
+        elif f.kind == "TURBULENCE":
+            size = float(f.size) if f.size > 0 else 1.0
+            out += float(f.strength) * _vector_noise((p - m[:3, 3]) / size, time_s, f.seed)
+        else:
+            raise ValueError(f"force field kind must be 'WIND' or 'TURBULENCE', got {f.kind!r}")
+    return out
 
 
 # --------------------------------------------------------------------------------------------------
