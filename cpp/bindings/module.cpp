@@ -3,6 +3,8 @@
 #include "muslin/common/parallel.hpp"
 #include "muslin/common/stream_triad.hpp"
 
+namespace muslin::bindings { void define_untangle(py::module_& m); }  // bind_untangle.cpp
+
 PYBIND11_MODULE(_engine, m) {
     m.doc() = "Muslin cloth engine (C++). Use the `muslin` package rather than this module directly.";
     namespace mb = muslin::bindings;
@@ -10,6 +12,7 @@ PYBIND11_MODULE(_engine, m) {
     mb::define_linalg(m);
     mb::define_simulator(m);
     mb::define_collision(m);
+    mb::define_untangle(m);
     m.def("hardware_threads", &muslin::hardware_threads, "Number of processors OpenMP sees.");
     m.def("serial_after_fork", &muslin::serial_after_fork,
           "True in a child forked after the parent ran threads: the engine then runs on one thread.");
