@@ -48,7 +48,8 @@ class UntangleResult:
     self_pairs_before, collider_pairs_before: the start's split; iterations: detect-and-move passes;
     converged: pairs_after == 0; remaining_pairs: (k, 3) rows (cloth triangle, other triangle,
     collider index or -1) of what is left; max_displacement_m: largest vertex move; gap_kept: the
-    final push off the colliders was kept; seconds: engine time."""
+    final push off the colliders was kept; relax_passes: strain relaxation passes run; seconds:
+    engine time."""
 
     vertices: np.ndarray
     pairs_before: int
@@ -61,6 +62,7 @@ class UntangleResult:
     initial_pairs: np.ndarray = field(repr=False)
     max_displacement_m: float
     gap_kept: bool
+    relax_passes: int
     seconds: float
 
 
@@ -120,12 +122,17 @@ def _describe(pairs: np.ndarray, limit: int = 8) -> str:
 
 
 def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool = True, max_iterations: int = 100,
-             gap_m: float = 1e-3, pinned=None, threads: int = 1, raise_on_failure: bool = True) -> UntangleResult:
+             gap_m: float = 1e-3, pinned=None, threads: int = 1, raise_on_failure: bool = True, rest_vertices=None,
+             relax_iterations: int = 50, strain_tolerance: float = 0.05) -> UntangleResult:
     """Moves a cloth (vertices (n, 3) metres, triangles (m, 3)) until no triangle pair intersects
     the cloth itself (self_collision) or any collider: (vertices, triangles) pairs or
     muslin.Collider objects, outward-oriented (a closed mesh modelled inside out is re-oriented by
     its signed volume), static.  gap_m: how far beyond a surface the moved cloth is put; pinned:
     vertex indices that must not move; threads: engine threads (results identical for any count).
+    rest_vertices: (n, 3) rest shape (default: vertices); once the cloth is clean, up to
+    relax_iterations Jacobi passes pull the edges the untangling stretched or compressed beyond
+    strain_tolerance (and beyond their strain in the input) back towards their rest lengths, each
+    pass kept only where it crosses nothing.
 
     Raises UntangleError (a muslin.SimulationError) naming the remaining pairs if the cloth is not
     clean after max_iterations passes (raise_on_failure=False returns the result instead), and
@@ -133,13 +140,20 @@ def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool
     """
     X = _positions("vertices", vertices)
     F = _triangles("triangles", triangles, len(X))
+    rest = X if rest_vertices is None else _positions("rest_vertices", rest_vertices)
+    if rest.shape != X.shape:
+        raise ValueError(f"rest_vertices has shape {rest.shape} but vertices has {X.shape}: one rest position per vertex")
     meshes = _collider_meshes(colliders)
-    for label, value, lo in (("max_iterations", max_iterations, 0), ("threads", threads, 1)):
+    for label, value, lo in (("max_iterations", max_iterations, 0), ("threads", threads, 1),
+                             ("relax_iterations", relax_iterations, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
             raise ValueError(f"{label} must be an integer >= {lo}; got {value!r}")
     if isinstance(gap_m, bool) or not isinstance(gap_m, (int, float, np.floating, np.integer)) \
             or not np.isfinite(gap_m) or not 0.0 <= gap_m <= 0.1:
         raise ValueError(f"gap_m must be a distance in metres in [0, 0.1] (e.g. 1e-3); got {gap_m!r}")
+    if isinstance(strain_tolerance, bool) or not isinstance(strain_tolerance, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(strain_tolerance) or strain_tolerance < 0:
+        raise ValueError(f"strain_tolerance must be a number >= 0 (e.g. 0.05); got {strain_tolerance!r}")
     pins = np.asarray([] if pinned is None else pinned)
     if pins.size and pins.dtype.kind not in "iu":
         raise TypeError(f"pinned must be integer vertex indices; got dtype {pins.dtype}")
@@ -147,8 +161,8 @@ def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool
     if pins.size and (pins.min() < 0 or pins.max() >= len(X)):
         raise ValueError(f"pinned has vertex indices outside [0, {len(X)})")
 
-    raw = _engine.untangle(X, F, meshes, pins.tolist(), int(max_iterations), float(gap_m), bool(self_collision),
-                           int(threads))
+    raw = _engine.untangle(X, rest, F, meshes, pins.tolist(), int(max_iterations), float(gap_m), bool(self_collision),
+                           int(threads), int(relax_iterations), float(strain_tolerance))
     before = np.asarray(raw["pairs_before"], dtype=np.int64).reshape(-1, 3)
     after = np.asarray(raw["pairs_after"], dtype=np.int64).reshape(-1, 3)
     out = X if len(before) == 0 else np.asarray(raw["vertices"])
@@ -157,7 +171,7 @@ def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool
         self_pairs_before=int((before[:, 2] < 0).sum()), collider_pairs_before=int((before[:, 2] >= 0).sum()),
         iterations=int(raw["iterations"]), converged=bool(raw["converged"]), remaining_pairs=after,
         initial_pairs=before, max_displacement_m=float(np.linalg.norm(out - X, axis=1).max()) if len(X) else 0.0,
-        gap_kept=bool(raw["gap_kept"]), seconds=float(raw["seconds"]))
+        gap_kept=bool(raw["gap_kept"]), relax_passes=int(raw["relax_passes"]), seconds=float(raw["seconds"]))
     if not result.converged and raise_on_failure:
         raise UntangleError(
             f"untangle: {len(after)} intersecting triangle pairs remain after {result.iterations} passes "

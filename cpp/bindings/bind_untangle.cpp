@@ -40,19 +40,24 @@ std::array<Vec3, 3> triangle_from(const Eigen::Ref<const MatX3>& t, const char* 
 
 void define_untangle(py::module_& m) {
     m.def("untangle",
-          [](const MatX3& vertices, const py::object& triangles, const py::list& colliders, const std::vector<Index>& fixed,
-             int max_iterations, double gap_m, bool self_collision, int threads) {
+          [](const MatX3& vertices, const MatX3& rest_vertices, const py::object& triangles, const py::list& colliders,
+             const std::vector<Index>& fixed, int max_iterations, double gap_m, bool self_collision, int threads,
+             int relax_iterations, double strain_tolerance) {
               UntangleSettings s;
               s.max_iterations = max_iterations;
               s.gap_m = gap_m;
               s.self_collision = self_collision;
               s.threads = threads;
+              s.relax_iterations = relax_iterations;
+              s.strain_tolerance = strain_tolerance;
+              if (rest_vertices.rows() != vertices.rows())
+                  throw py::value_error("rest_vertices must have one row per vertex");
               const MatX3i tris = index_rows(triangles, "triangles");
               const auto obstacles = obstacles_from(colliders);
               UntangleResult r;
               {
                   py::gil_scoped_release release;
-                  Untangler untangler(vertices, tris, obstacles, fixed, s);
+                  Untangler untangler(rest_vertices, tris, obstacles, fixed, s);
                   r = untangler.untangle(vertices);
               }
               py::dict d;
@@ -63,10 +68,12 @@ void define_untangle(py::module_& m) {
               d["converged"] = r.converged;
               d["gap_kept"] = r.gap_kept;
               d["seconds"] = r.seconds;
+              d["relax_passes"] = r.relax_passes;
               return d;
           },
-          py::arg("vertices"), py::arg("triangles"), py::arg("colliders"), py::arg("fixed"), py::arg("max_iterations"),
-          py::arg("gap_m"), py::arg("self_collision"), py::arg("threads"),
+          py::arg("vertices"), py::arg("rest_vertices"), py::arg("triangles"), py::arg("colliders"), py::arg("fixed"),
+          py::arg("max_iterations"), py::arg("gap_m"), py::arg("self_collision"), py::arg("threads"),
+          py::arg("relax_iterations"), py::arg("strain_tolerance"),
           "Engine side of muslin.untangle (use that: it validates the input). Returns a dict.");
     m.def("untangle_find_pairs",
           [](const MatX3& vertices, const py::object& triangles, const py::list& colliders, bool self_collision, int threads) {

@@ -9,6 +9,7 @@ import muslin
 from muslin import _engine
 from muslin.intersections import (brute_force_pairs, intersecting_pairs_between, intersecting_triangle_pairs,
                                   winding_numbers)
+from muslin.scenes import grid_sheet
 from tests.helpers.tangled_meshes import sheet_in_sphere, strip_folded_through_itself
 
 
@@ -45,6 +46,27 @@ def test_strip_folded_through_itself_ends_without_self_intersections():
     assert len(intersecting_triangle_pairs(r.vertices, F)) == 0
     assert r.max_displacement_m < 0.05
     assert edge_strain(V, r.vertices, F) < 1.0
+
+
+def test_interlocked_triangles_are_pulled_apart():
+    # Each triangle's edge pierces the other: cutting one edge separates nothing, so the contour is
+    # shrunk along its length gradient instead.
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -0.3], [0.2, 0.2, 0.3], [0.8, -0.6, 0.05]], float)
+    F = np.array([[0, 1, 2], [3, 4, 5]], np.int32)
+    assert len(intersecting_triangle_pairs(V, F)) == 1
+    r = muslin.untangle(V, F)
+    assert r.converged and r.iterations >= 1
+    assert len(intersecting_triangle_pairs(r.vertices, F)) == 0
+
+
+def test_sheet_poking_through_another_from_the_side_ends_clean():
+    # A vertical sheet through a horizontal one, the contour ending on the horizontal one's border.
+    A, FA = grid_sheet(0.3, 0.3, 4, 4, plane="xy")
+    B, FB = grid_sheet(0.3, 0.3, 7, 7, origin=(0.05, 0.15, -0.137), plane="xz")
+    V, F = np.vstack([A, B]), np.vstack([FA, FB + len(A)])
+    assert len(intersecting_triangle_pairs(V, F)) > 0
+    r = muslin.untangle(V, F)
+    assert r.converged and len(intersecting_triangle_pairs(r.vertices, F)) == 0
 
 
 def test_clean_input_is_returned_unchanged():

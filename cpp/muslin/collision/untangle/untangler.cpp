@@ -58,6 +58,11 @@ Untangler::Untangler(ConstRefX3 rest_vertices, const MatX3i& triangles, const st
     if (settings.max_iterations < 0) throw std::invalid_argument("max_iterations must be >= 0");
     if (!(settings.gap_m >= 0.0) || !std::isfinite(settings.gap_m)) throw std::invalid_argument("gap_m must be >= 0");
     if (settings.threads < 1) throw std::invalid_argument("threads must be >= 1");
+    if (settings.relax_iterations < 0) throw std::invalid_argument("relax_iterations must be >= 0");
+    if (!(settings.strain_tolerance >= 0.0)) throw std::invalid_argument("strain_tolerance must be >= 0");
+    if (rest_vertices.rows() < 1 || triangles.rows() < 1) throw std::invalid_argument("untangle: the cloth is empty");
+    if (triangles.size() > 0 && (triangles.minCoeff() < 0 || triangles.maxCoeff() >= rest_vertices.rows()))
+        throw std::invalid_argument("untangle: triangle indices out of range");
     m_fixed.assign(m_num_vertices, 0);
     for (Index v : fixed) {
         if (v < 0 || v >= m_num_vertices)
@@ -84,6 +89,8 @@ Untangler::Untangler(ConstRefX3 rest_vertices, const MatX3i& triangles, const st
         const Vec3 lo = o.vertices.colwise().minCoeff().transpose(), hi = o.vertices.colwise().maxCoeff().transpose();
         m_obstacle_size.push_back((hi - lo).norm());
     }
+    for (const auto& e : m_primitives.edges())
+        m_rest_length.push_back((row(rest_vertices, e[0]) - row(rest_vertices, e[1])).norm());
     // Vertex -> (neighbour, edge) lists, CSR, for the region flood fill.
     const auto& edges = m_primitives.edges();
     m_neighbour_offsets.assign(m_num_vertices + 1, 0);
@@ -416,6 +423,76 @@ void Untangler::keep_gap(MatX3& x) const {
     }, 128);
 }
 
+int Untangler::relax(const MatX3& start, MatX3& x) {
+    const auto& edges = m_primitives.edges();
+    const Index ne = static_cast<Index>(edges.size());
+    const double tol = m_settings.strain_tolerance;
+    // Only edges the untangling made worse than they were (and than tol) are relaxed: strain the
+    // input had is the user's, not ours to remove.
+    std::vector<double> allowed(ne);
+    for (Index e = 0; e < ne; ++e) {
+        const double l = (row(start, edges[e][0]) - row(start, edges[e][1])).norm();
+        allowed[e] = std::max(tol, m_rest_length[e] > 0.0 ? std::abs(l / m_rest_length[e] - 1.0) : 0.0);
+    }
+    std::vector<Vec3> sum(m_num_vertices);
+    std::vector<Index> count(m_num_vertices);
+    // One Jacobi pass: each over-strained edge proposes moving its ends towards its rest length;
+    // a vertex takes half the mean of its edges' proposals.  Returns false when no edge needs it.
+    auto jacobi_pass = [&]() {
+        std::fill(sum.begin(), sum.end(), Vec3::Zero());
+        std::fill(count.begin(), count.end(), 0);
+        bool any = false;
+        for (Index e = 0; e < ne; ++e) {
+            const Index i = edges[e][0], j = edges[e][1];
+            const Vec3 d = row(x, j) - row(x, i);
+            const double l = d.norm(), L = m_rest_length[e];
+            if (!(l > 0.0) || !(L > 0.0) || std::abs(l / L - 1.0) <= allowed[e]) continue;
+            const int movable = !m_fixed[i] + !m_fixed[j];
+            if (movable == 0) continue;
+            const Vec3 fix = (l - L) / l * d / movable;  // each movable end takes its share
+            if (!m_fixed[i]) { sum[i] += fix; ++count[i]; }
+            if (!m_fixed[j]) { sum[j] -= fix; ++count[j]; }
+            any = true;
+        }
+        for (Index v = 0; v < m_num_vertices; ++v)
+            if (count[v] > 0) x.row(v) += (0.5 * sum[v] / count[v]).transpose();
+        return any;
+    };
+    // Passes run in blocks between intersection checks (a check costs far more than a pass).  A
+    // block that makes the cloth cross anything is undone where it did -- the triangles of the new
+    // pairs go back -- and entirely if that is not enough; then the relaxation goes on one pass per
+    // check, and ends at the first single pass undone entirely.
+    int block_size = 5;
+    int passes = 0;
+    while (passes < m_settings.relax_iterations) {
+        const MatX3 before = x;
+        const int passes_before = passes;
+        bool any = true;
+        const int block = std::min(block_size, m_settings.relax_iterations - passes);
+        for (int k = 0; k < block && any; ++k) {
+            any = jacobi_pass();
+            passes += any;
+        }
+        Intersections found = find(x);
+        if (!found.empty()) {
+            for (const auto& p : found.pairs) {
+                for (int k = 0; k < 3; ++k) x.row(m_triangles(p.cloth, k)) = before.row(m_triangles(p.cloth, k));
+                if (p.collider < 0)
+                    for (int k = 0; k < 3; ++k) x.row(m_triangles(p.other, k)) = before.row(m_triangles(p.other, k));
+            }
+            if (!find(x).empty()) {
+                x = before;
+                passes = passes_before;
+                if (block == 1) break;
+                block_size = 1;
+                continue;
+            }
+        }
+        if (!any) break;
+    }
+    return passes;
+}
+
 UntangleResult Untangler::untangle(ConstRefX3 x_in) {
     const auto start = std::chrono::steady_clock::now();
     if (x_in.rows() != m_num_vertices)
@@ -431,6 +508,7 @@ UntangleResult Untangler::untangle(ConstRefX3 x_in) {
         result.after = find(result.vertices);
     }
     result.converged = result.after.empty();
+    if (result.converged && result.iterations > 0) result.relax_passes = relax(MatX3(x_in), result.vertices);
     if (result.converged && result.iterations > 0) {
         // Leave the obstacles' contact distance to the ordinary collision handling, but start it off
         // the surface; keep the push only if it crossed nothing.

@@ -13,6 +13,11 @@ struct UntangleSettings {
     double gap_m = 1e-3;       ///< distance the moved cloth is put beyond the surface it passed back through
     bool self_collision = true;
     int threads = 1;
+    /// After the cloth is clean: Jacobi passes pulling the edges the moves stretched or compressed
+    /// beyond strain_tolerance back towards their rest lengths (each pass kept only where it crosses
+    /// nothing), so the moved region rejoins the rest of the cloth smoothly.  0 turns it off.
+    int relax_iterations = 50;
+    double strain_tolerance = 0.05;
 };
 
 /// Outcome of Untangler::untangle.  converged: `after` is empty (no intersecting pair left).
@@ -23,6 +28,7 @@ struct UntangleResult {
     int iterations = 0;
     bool converged = false;
     bool gap_kept = false;  ///< the final push of cloth vertices to gap_m off the obstacles was kept
+    int relax_passes = 0;   ///< strain relaxation passes run after the cloth was clean
     double seconds = 0.0;
 };
 
@@ -43,7 +49,7 @@ struct UntangleResult {
 /// bit) after one detection.  Pinned (`fixed`) vertices never move.
 class Untangler final {
 public:
-    /// rest_vertices: #V x 3 (for the hierarchy's tree and the cloth's size), triangles: #F x 3,
+    /// rest_vertices: #V x 3 rest shape (edge rest lengths for the relaxation), triangles: #F x 3,
     /// obstacles: static meshes, fixed: vertex indices that must not move.
     Untangler(ConstRefX3 rest_vertices, const MatX3i& triangles, const std::vector<UntangleObstacle>& obstacles,
               const std::vector<Index>& fixed, const UntangleSettings& settings);
@@ -57,6 +63,7 @@ private:
     struct Proposal;
     bool resolve_pass(const Intersections& found, MatX3& x) const;
     void keep_gap(MatX3& x) const;
+    int relax(const MatX3& start, MatX3& x);
     Index edge_id(Index a, Index b) const;
     bool closest_on_obstacle(Index obstacle, const Vec3& p, double radius_hint, Vec3& closest, Index& triangle) const;
 
@@ -69,6 +76,7 @@ private:
     std::vector<double> m_obstacle_size;    ///< bounding-box diagonal
     std::vector<Index> m_neighbour_offsets, m_neighbour_vertex, m_neighbour_edge;
     std::vector<char> m_fixed;
+    std::vector<double> m_rest_length;
 };
 
 }  // namespace muslin
