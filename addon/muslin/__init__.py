@@ -13,8 +13,8 @@ if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ:
 
 from ._engine import ConcurrentUseError, Material, SimulationError  # noqa: E402
 from .simulation import Cloth, Collider, Simulator, material_presets  # noqa: E402
-from .untangle import UntangleError, UntangleResult, untangle  # noqa: E402
+from .untangle import UntangleError, UntangleResult, untangle, untangle_scene  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["Cloth", "Collider", "ConcurrentUseError", "Material", "SimulationError", "Simulator", "UntangleError", "UntangleResult",
-           "material_presets", "untangle", "__version__"]
+           "material_presets", "untangle", "untangle_scene", "__version__"]

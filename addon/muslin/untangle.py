@@ -27,7 +27,7 @@ import numpy as np
 from . import _engine
 from ._engine import SimulationError
 
-__all__ = ["UntangleError", "UntangleResult", "untangle"]
+__all__ = ["UntangleError", "UntangleResult", "untangle", "untangle_scene"]
 
 
 class UntangleError(SimulationError):
@@ -178,3 +178,39 @@ def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool
             f"(of {len(before)} at the start): {_describe(after)}. Raise max_iterations, move the cloth "
             "nearer its intended place, or pass raise_on_failure=False to take the partial result.", result)
     return result
+
+
+def untangle_scene(cloths: Sequence, colliders: Sequence = (), start_positions: Sequence | None = None,
+                   self_collision: bool = True, **settings) -> tuple[list[np.ndarray], UntangleResult]:
+    """Untangles the cloths of one scene together: the hook for Simulator / Drape / Bake.
+
+    cloths: muslin.Cloth objects (anything with vertices, triangles, pinned, rest_vertices);
+    colliders: muslin.Collider objects or (vertices, triangles) pairs, at the scene's start;
+    start_positions: one (n_i, 3) array per cloth where it starts (default: each cloth's vertices).
+    The cloths are stacked into one mesh, so contact between different cloths counts as self
+    contact (as in the engine, where self_collision covers both).  Pinned vertices stay put.
+    Returns (one (n_i, 3) array per cloth, the UntangleResult of the stacked mesh, whose triangle
+    indices in remaining_pairs are rows of the stacked triangle list, cloth by cloth).  A cloth
+    that was clean comes back as its own start array.  **settings: muslin.untangle's keywords.
+    """
+    cloths = list(cloths)
+    if not cloths:
+        raise ValueError("untangle_scene needs at least one cloth")
+    starts = [c.vertices for c in cloths] if start_positions is None else list(start_positions)
+    if len(starts) != len(cloths):
+        raise ValueError(f"start_positions has {len(starts)} arrays for {len(cloths)} cloths: pass one per cloth")
+    starts = [_positions(f"start_positions[{i}]", s) for i, s in enumerate(starts)]
+    offsets = np.cumsum([0] + [len(s) for s in starts])
+    for i, (c, s) in enumerate(zip(cloths, starts)):
+        if len(s) != len(c.vertices):
+            raise ValueError(f"start_positions[{i}] has {len(s)} rows but cloth {i} has {len(c.vertices)} vertices")
+    X = np.concatenate(starts)
+    F = np.concatenate([np.asarray(c.triangles, np.int64) + o for c, o in zip(cloths, offsets)])
+    rest = np.concatenate([np.asarray(getattr(c, "rest_vertices", c.vertices), np.float64) for c in cloths])
+    pins = np.concatenate([np.asarray(getattr(c, "pinned", ()), np.int64).ravel() + o for c, o in zip(cloths, offsets)])
+    result = untangle(X, F, colliders=colliders, self_collision=self_collision, pinned=pins, rest_vertices=rest,
+                      **settings)
+    if result.pairs_before == 0:
+        return starts, result
+    parts = [result.vertices[offsets[i]:offsets[i + 1]].copy() for i in range(len(cloths))]
+    return [s if np.array_equal(p, s) else p for p, s in zip(parts, starts)], result

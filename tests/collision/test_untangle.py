@@ -206,3 +206,26 @@ def test_simulation_after_self_untangling_stays_clean():
     for frame in range(4):
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0, frame
+
+
+def test_scene_of_two_cloths_and_a_sphere_untangles_and_simulates_clean():
+    # Cloth A sunk into the sphere; cloth B a smaller sheet tilted through A above the sphere.
+    A, FA, SV, SF = sheet_in_sphere(depth_m=0.005, n=15)
+    B, FB = grid_sheet(0.12, 0.12, 7, 7, origin=(-0.06, -0.06, 0.0), plane="xy")
+    tilt = np.radians(20)
+    B = B @ np.array([[1, 0, 0], [0, np.cos(tilt), np.sin(tilt)], [0, -np.sin(tilt), np.cos(tilt)]]).T
+    B[:, 2] += 0.255
+    cloths = [muslin.Cloth(A, FA, "cotton", name="a"), muslin.Cloth(B, FB, "silk", pinned=[0], name="b")]
+    assert len(intersecting_pairs_between(A, FA, B, FB)) > 0
+    starts, r = muslin.untangle_scene(cloths, [muslin.Collider(SV, SF)])
+    assert r.converged and r.collider_pairs_before > 0 and r.self_pairs_before > 0
+    assert np.array_equal(starts[1][0], B[0])  # pinned
+    sim = muslin.Simulator([muslin.Cloth(s, c.triangles, c.material, pinned=c.pinned, rest_vertices=c.vertices)
+                            for s, c in zip(starts, cloths)], colliders=[muslin.Collider(SV, SF)], quality="draft")
+    for frame in range(3):
+        X = [sim.positions(0), sim.positions(1)]
+        assert len(intersecting_pairs_between(X[0], FA, X[1], FB)) == 0, frame
+        assert len(intersecting_pairs_between(X[0], FA, SV, SF)) == 0, frame
+        assert len(intersecting_pairs_between(X[1], FB, SV, SF)) == 0, frame
+        assert all(len(intersecting_triangle_pairs(x, f)) == 0 for x, f in zip(X, (FA, FB))), frame
+        sim.advance_frame()
