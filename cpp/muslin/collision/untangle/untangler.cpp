@@ -269,6 +269,7 @@ bool Untangler::resolve_pass(const Intersections& found, MatX3& x) const {
     };
     std::vector<std::vector<Seed>> seeds(num_regions);
     std::vector<Vec3> gradient(n, Vec3::Zero());
+    std::vector<Index> ring_of(n, -1);
     std::vector<Index> touched;
     for (Index root = 0; root < np; ++root) {
         const auto& list = contour_crossings[root];
@@ -339,8 +340,49 @@ bool Untangler::resolve_pass(const Intersections& found, MatX3& x) const {
         }
         double largest = 0.0;
         for (Index v : touched) largest = std::max(largest, gradient[v].norm());
-        if (largest > 0.0)
-            for (Index v : touched) proposal.propose(v, -(depth + gap) / largest * gradient[v]);
+        if (largest > 0.0) {
+            // The move fades out over kIcmRings rings of neighbours, so the contour's vertices do not
+            // leave the cloth around them behind (each ring takes the mean move of its inner
+            // neighbours, scaled down linearly).
+            constexpr int kIcmRings = 3;
+            std::vector<Index> ring(touched.begin(), touched.end()), next;
+            for (Index v : ring) {
+                gradient[v] *= -(depth + gap) / largest;
+                proposal.propose(v, gradient[v]);
+                ring_of[v] = 0;
+            }
+            std::vector<Index> all(ring);
+            for (int r = 1; r <= kIcmRings; ++r) {
+                next.clear();
+                for (Index v : ring)
+                    for (Index j = m_neighbour_offsets[v]; j < m_neighbour_offsets[v + 1]; ++j) {
+                        const Index w = m_neighbour_vertex[j];
+                        if (ring_of[w] >= 0) continue;
+                        ring_of[w] = r;
+                        next.push_back(w);
+                    }
+                const double fade = 1.0 - static_cast<double>(r) / (kIcmRings + 1);
+                for (Index w : next) {
+                    Vec3 mean = Vec3::Zero();
+                    int inner = 0;
+                    for (Index j = m_neighbour_offsets[w]; j < m_neighbour_offsets[w + 1]; ++j) {
+                        const Index u = m_neighbour_vertex[j];
+                        if (ring_of[u] == r - 1) {
+                            mean += gradient[u];
+                            ++inner;
+                        }
+                    }
+                    gradient[w] = fade / (1.0 - static_cast<double>(r - 1) / (kIcmRings + 1)) * mean / inner;
+                    proposal.propose(w, gradient[w]);
+                }
+                all.insert(all.end(), next.begin(), next.end());
+                ring.swap(next);
+            }
+            for (Index v : all) {
+                gradient[v].setZero();
+                ring_of[v] = -1;
+            }
+        }
         for (Index v : touched) gradient[v].setZero();
     }
     // Regions passing back: each vertex takes the plane of its nearest seed (breadth-first over the
