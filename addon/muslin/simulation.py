@@ -197,11 +197,13 @@ class Cloth:
             raise ValueError(f"cloth '{self.name}': collide_with lists a collider twice: list each once")
         return indices
 
-    def _desc(self, colliders: Sequence["Collider"] = ()) -> _engine.ClothDesc:
-        starts_at_rest = self.rest_vertices is self.vertices
+    def _desc(self, colliders: Sequence["Collider"] = (), start=None) -> _engine.ClothDesc:
+        """start: where the cloth starts instead of its vertices (the untangled positions)."""
+        start = self.vertices if start is None else start
+        starts_at_rest = start is self.rest_vertices
         return _engine.ClothDesc(self.rest_vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
                                  -1.0 if self.friction is None else self.friction,
-                                 None if starts_at_rest else self.vertices,
+                                 None if starts_at_rest else start,
                                  pin_weights=[] if self.pin_weights is None else self.pin_weights.tolist(),
                                  pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
                                  bending_scale=self.bending_scale, mass_scale=self.mass_scale,
@@ -353,6 +355,13 @@ class Simulator:
     collision_strategy: how the BVH traversals split into parallel tasks (paper sec. 5):
     "work_estimate" (default: guided by each node pair's work in the previous step),
     "randomized" or "leftmost".  Results are identical for all three; only the time differs.
+    untangle: a cloth that starts intersecting a collider or a cloth (itself or another) is first
+    moved clean by :func:`muslin.untangle_scene` (docs/untangle.md), keeping its rest shape and its
+    pins, so the collision handling starts from a clean state (default True; ``untangle_result``
+    tells what it did, None when there was nothing to check).  It raises
+    :class:`muslin.UntangleError` naming the pairs left if it cannot finish.  Cloths are
+    untangled together when every cloth sees every collider and takes part in cloth-cloth contact;
+    otherwise each cloth on its own against the colliders it sees (and itself if it self-collides).
     Defaults are the engine's (``muslin._engine.SimulatorParams()``).
     """
 
@@ -372,7 +381,8 @@ class Simulator:
                  self_contact_distance_m: float = default_setting("self_contact_distance_m"),
                  self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
-                 collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY):
+                 collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY,
+                 untangle: bool = True):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -412,8 +422,35 @@ class Simulator:
             _set(params, path, kind(value))
             if keyword in _ALSO_SETS:
                 _set(params, _ALSO_SETS[keyword], kind(value))
-        self._engine = _engine.Simulator([c._desc(self.colliders) for c in self.cloths], params,
-                                         [c._desc() for c in self.colliders])
+        if not isinstance(untangle, (bool, np.bool_)):
+            raise TypeError(f"untangle must be True or False; got {type(untangle).__name__}")
+        self.untangle_result = None
+        starts = self._untangled_starts(threads, bool(self_collision)) if untangle else None
+        self._engine = _engine.Simulator(
+            [c._desc(self.colliders, None if starts is None else start) for c, start in
+             zip(self.cloths, starts or [None] * len(self.cloths))],
+            params, [c._desc() for c in self.colliders])
+
+    def _untangled_starts(self, threads: int, self_collision: bool) -> list | None:
+        """Per cloth start positions with no intersection (untangle_result says what moved)."""
+        from .untangle import untangle, untangle_scene
+
+        indices = [c._collider_indices(self.colliders) for c in self.cloths]
+        seen = [list(self.colliders) if k is None else [self.colliders[i] for i in k] for k in indices]
+        self_contact = [self_collision and c.self_collision for c in self.cloths]
+        if not any(self_contact) and not any(seen):
+            return None
+        if all(self_contact) and all(len(s) == len(self.colliders) for s in seen):
+            starts, self.untangle_result = untangle_scene(self.cloths, self.colliders, threads=threads)
+            return starts
+        starts, results = [], []
+        for cloth, colliders, self_contact_on in zip(self.cloths, seen, self_contact):
+            result = untangle(cloth.vertices, cloth.triangles, colliders, self_collision=self_contact_on,
+                              pinned=cloth.pinned, rest_vertices=cloth.rest_vertices, threads=threads)
+            starts.append(result.vertices)
+            results.append(result)
+        self.untangle_result = results
+        return starts
 
     # --- stepping -----------------------------------------------------------------------------
     def _pin_targets(self, pin_targets) -> np.ndarray | None:

@@ -40,7 +40,7 @@ public:
     X(bool, single_precision, true, "matrix storage float32 (vectors and reductions stay double)")             \
     X(double, max_speed_m_s, 1000.0, "a free vertex faster than this is a blown-up step (SimulationError)")     \
     X(double, strain_limit, 0.1, "largest edge stretch kept after each step, (length - rest) / rest; 0: off")   \
-    X(int, strain_limit_iterations, 128, "Gauss-Seidel passes of the strain limit per step, at most")                 \
+    X(int, strain_limit_iterations, 256, "Gauss-Seidel passes of the strain limit per step, at most")                 \
     X(CollisionSettings, collision, CollisionSettings(), "cloth-vs-collider response (used only with colliders)") \
     X(SelfCollisionSettings, self_collision, SelfCollisionSettings(), "cloth-cloth response")
 
