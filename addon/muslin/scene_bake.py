@@ -73,6 +73,9 @@ class BakeSettings:
     gravity      m/s^2, world space
     threads      engine threads (0: all cores)
     air_drag     N s/m^3, or None for the engine's default
+    untangle     move cloth that starts through a collider or a cloth clean before the first
+                 frame (``muslin.Simulator(untangle=)``, docs/untangle.md); False: such a start
+                 is simulated as it is
     """
 
     material: Any = "cotton"
@@ -82,6 +85,7 @@ class BakeSettings:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     threads: int = 0
     air_drag: float | None = None
+    untangle: bool = True
 
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
@@ -168,6 +172,12 @@ class ClothSpec:
         if self.start_positions is not None and self.rest_vertices is not None:
             raise BakeInputError(f"cloth '{self.mesh.name}': give start_positions (the mesh is the rest shape) or "
                                  "rest_vertices (the mesh is the start), not both")
+        if self.start_positions is not None:
+            start = np.asarray(self.start_positions)
+            if start.shape != self.mesh.vertices.shape or not np.isfinite(start).all():
+                raise BakeInputError(f"cloth '{self.mesh.name}': start_positions must be finite and of shape "
+                                     f"{self.mesh.vertices.shape} (one position per mesh vertex); got "
+                                     f"{start.shape}")
 
     @property
     def name(self) -> str:
@@ -403,9 +413,11 @@ class SceneBake:
     def _build(self, pin_sets: list[tuple[np.ndarray, np.ndarray]], state: dict | None = None):
         from . import Cloth, Collider, Simulator  # the compiled engine, imported only when a bake runs
 
-        engine_cloths = [Cloth(c.mesh.vertices, c.mesh.triangles, material=c.material,
+        # Built at the start positions with the rest shape apart, so that untangling (which moves
+        # the start, never the rest shape) sees where the cloth really starts.
+        engine_cloths = [Cloth(c.start_vertices, c.mesh.triangles, material=c.material,
                                pinned=pins if pins.size else None, name=c.name, friction=c.friction,
-                               rest_vertices=c.rest_vertices,
+                               rest_vertices=c.rest_vertices if c.start_positions is None else c.mesh.vertices,
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
                                pressure_pa=c.pressure_pa, self_collision=c.self_collision,
@@ -419,11 +431,10 @@ class SceneBake:
         sim = Simulator(engine_cloths, colliders=engine_colliders, self_collision=bool(self_colliding),
                         self_contact_distance_m=max((c.self_contact_distance_m for c in self_colliding),
                                                     default=DEFAULT_SELF_CONTACT_DISTANCE_M),
+                        untangle=bool(self.settings.untangle) and state is None,
                         **self.settings.simulator_kwargs())
         if state is not None:
             sim.restore_state(state)
-        elif any(c.start_positions is not None for c in self.cloths):
-            sim.restore_state(self._start_state(sim))
         self._sim, self._pin_sets = sim, pin_sets
         return sim
 
@@ -432,20 +443,6 @@ class SceneBake:
             return None
         wanted = set(cloth.collide_with)
         return [c.name for c in self.colliders if c.name in wanted]
-
-    def _start_state(self, sim) -> dict:
-        """The new simulator's state with each cloth at its start positions: the engine's rest shape
-        is the Cloth's vertices, so a cloth that starts away from rest (a Rest Shape Key) is built at
-        rest and moved to its start before the first step (the state's positions are the cloths'
-        vertices one after another)."""
-        state = sim.state()
-        positions = np.array(state["positions"], dtype=np.float64)
-        row = 0
-        for c in self.cloths:
-            n = c.mesh.num_vertices
-            positions[row:row + n] = _check_shape(c.start_vertices, n, f"'{c.name}' start positions", self.frame_start)
-            row += n
-        return {**state, "positions": positions}
 
     def _pins_for(self, scene: SceneFrame) -> list[tuple[np.ndarray, np.ndarray]]:
         return [c.pins_at(f.pin_strength) for c, f in zip(self.cloths, scene.cloths)]
@@ -588,6 +585,17 @@ class SceneBake:
         """The live simulator (None before the first frame)."""
         return self._sim
 
+    def untangle_summary(self) -> str | None:
+        """What untangling did before the first frame ("untangled 48 intersecting pairs in 1
+        pass"), or None when the start was clean, untangling was off or no frame ran yet."""
+        result = None if self._sim is None else self._sim.untangle_result
+        results = [] if result is None else (result if isinstance(result, list) else [result])
+        pairs = sum(r.pairs_before for r in results)
+        if pairs == 0:
+            return None
+        passes = max(r.iterations for r in results)
+        return f"untangled {pairs} intersecting triangle pairs at the start in {passes} pass{'es' * (passes != 1)}"
+
 
 def cloth_mass_kg(spec: ClothSpec) -> float:
     """Mass of a cloth from its area and material density (kg)."""
@@ -645,6 +653,10 @@ class Drape:
         self._bake = SceneBake(cloths, colliders, 0, 0, motion=lambda _f: scene, settings=settings, checkpoint=False)
         self._sim = None
         self.last: DrapeProgress | None = None
+
+    def untangle_summary(self) -> str | None:
+        """What untangling did before the first frame (see SceneBake.untangle_summary)."""
+        return self._bake.untangle_summary()
 
     def max_speed_m_s(self) -> float:
         return max(float(np.linalg.norm(np.asarray(self._sim.velocities(i)), axis=1).max(initial=0.0))

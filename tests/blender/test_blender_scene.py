@@ -330,12 +330,30 @@ def test_drape_settles_the_cloth_into_a_shape_key():
     np.testing.assert_array_equal(np.array([v.co for v in cloth.data.vertices]), before)  # Basis kept
 
 
+def test_a_cloth_started_through_the_body_is_untangled_and_bakes_clean(capfd):
+    cloth = small_scene(3)
+    body = bpy.data.objects["Body"]
+    body.location = (0.0, 0.0, 0.1)                                  # now through the cloth
+    world, tris = evaluated_world(cloth)
+    b, bt = evaluated_world(body)
+    assert first_crossing(world, tris, b, bt) is not None
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    assert "untangled" in capfd.readouterr().out
+    frames, _ = read_pc2(bm.resolve_cache_path(cloth.muslin.baked_filepath))
+    to_world = np.array(cloth.matrix_world)
+    for k, X in enumerate(frames):
+        W = X @ to_world[:3, :3].T + to_world[:3, 3]
+        assert first_crossing(W, tris, b, bt) is None, f"frame {k}"
+
+
 def test_bad_collider_input_is_reported():
     cloth = small_scene(3)
     body = bpy.data.objects["Body"]
     body.location = (0.0, 0.0, 0.1)                                  # now through the cloth
+    bpy.context.scene.muslin.untangle = False                        # refused rather than untangled
     message = report_of(bpy.ops.muslin.bake, cloth)
     assert "'Cloth' starts intersecting the collider 'Body'" in message and "move" in message
+    bpy.context.scene.muslin.untangle = True
     body.location = (0.0, 0.0, 0.0)
     body.scale = (1.0, 0.0, 1.0)
     message = report_of(bpy.ops.muslin.bake, cloth)

@@ -97,7 +97,7 @@ def bake_settings(scene, obj, scene_bake):
         material=obj.muslin.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
         substeps=s.substeps or None, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads,
-        air_drag=s.air_drag)
+        air_drag=s.air_drag, untangle=s.untangle)
 
 
 def cloth_material(obj, muslin):
@@ -182,7 +182,9 @@ class BakeJob:
             names += f" of scene '{self.scene.name}'"
         where = os.path.dirname(self.bake.cloths[0].cache_path)
         note = " (the .blend is not saved, so the caches are in the temporary folder)" if self.temporary else ""
-        return f"{names}, frames {self.bake.frame_start}-{self.last_frame}, caches in {where}{note}"
+        untangled = self.bake.untangle_summary()
+        untangled = f"; {untangled}" if untangled else ""
+        return f"{names}, frames {self.bake.frame_start}-{self.last_frame}, caches in {where}{note}{untangled}"
 
 
 def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_path):
@@ -342,7 +344,8 @@ def _prepare_bake(context, scene, names, resume, frame_start, frame_end, include
                  for o, (_, full) in zip(cloth_objects, paths)]
         colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
     warnings = [pin_warning(obj, spec) for obj, spec in zip(cloth_objects, specs)]
-    _check_start_intersections(specs, colliders, scene_bake)
+    if not scene.muslin.untangle:
+        _check_start_intersections(specs, colliders, scene_bake)
     motion = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake, view_layer)
     bake_id = uuid.uuid4().hex
     if resume:
@@ -620,7 +623,8 @@ def prepare_drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s
         depsgraph = bpy_io.evaluated_depsgraph(scene, view_layer)
         specs = [_read_cloth(o, depsgraph, unit_scale, mapping, scene_bake, muslin, "") for o in cloth_objects]
         colliders = [_read_collider(o, depsgraph, unit_scale, mapping, scene_bake) for o in collider_objects]
-    _check_start_intersections(specs, colliders, scene_bake)
+    if not settings.untangle:
+        _check_start_intersections(specs, colliders, scene_bake)
     scene_frame = make_motion(scene, cloth_objects, specs, collider_objects, unit_scale, mapping, scene_bake,
                               view_layer)(frame)
     kwargs = {} if max_frames is None else {"max_frames": max_frames}

@@ -195,6 +195,8 @@ def run_drape(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
         bar.finish("at rest" if result.settled else "not at rest")
+        if untangled := job.drape.untangle_summary():
+            print(f"muslin drape: {untangled}")
         if result.settled:
             print(f"muslin drape: {names} at rest after {result.frames} frames (fastest vertex "
                   f"{result.max_speed_m_s:.4f} m/s); shape key '{baking.DRAPE_SHAPE_KEY}'")

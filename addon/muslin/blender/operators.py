@@ -346,8 +346,11 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
         state = ("at rest" if result.settled else
                  f"not yet at rest: fastest vertex {100 * result.max_speed_m_s:.2f} cm/s (raise Max Frames above "
                  f"{self.max_frames})")
+        untangled = job.drape.untangle_summary()
+        untangled = f"; {untangled}" if untangled else ""
         self.report({"INFO" if result.settled else "WARNING"},
-                    f"Muslin: draped {names} in {result.frames} frames, {state}; shape key '{baking.DRAPE_SHAPE_KEY}'")
+                    f"Muslin: draped {names} in {result.frames} frames, {state}; shape key "
+                    f"'{baking.DRAPE_SHAPE_KEY}'{untangled}")
         for obj in job.cloth_objects:
             if modifiers := baking.deforming_modifiers(obj):
                 self.report({"WARNING"}, f"Muslin: '{obj.name}' has modifiers ({', '.join(modifiers)}) that deform "

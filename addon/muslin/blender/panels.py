@@ -139,6 +139,7 @@ class MUSLIN_PT_scene(Panel):
         col.prop(settings, "quality")
         col.prop(settings, "threads")
         layout.column(heading="Forces").prop(settings, "air_drag")
+        layout.prop(settings, "untangle")
         row = layout.row(align=True)
         row.operator("muslin.bake", text="Bake Scene", icon="PHYSICS")
         row.operator("muslin.bake", text="Bake All Scenes", icon="SCENE_DATA").all_scenes = True

@@ -209,6 +209,11 @@ class MuslinSceneSettings(bpy.types.PropertyGroup):
     air_drag: FloatProperty(
         name="Air Drag (N·s/m³)", description="Linear air drag: force per cloth area per speed through still air",
         default=_engine_default(lambda s: s.default_setting("air_drag")), min=0.0, max=1000.0, precision=3)
+    untangle: BoolProperty(
+        name="Untangle",
+        description="Cloth that starts through a collider or through cloth is moved clean before the first frame "
+                    "(its rest shape and pins kept); off: such a start is refused",
+        default=True)
 
 
 classes = (MuslinObjectSettings, MuslinSceneSettings)
