@@ -425,11 +425,14 @@ class Simulator:
         if not isinstance(untangle, (bool, np.bool_)):
             raise TypeError(f"untangle must be True or False; got {type(untangle).__name__}")
         self.untangle_result = None
+        collider_descs = [c._desc() for c in self.colliders]
+        # Built (and so validated, with the engine's messages) before untangling, and built again
+        # at the untangled start only when untangling moved a cloth.
+        self._engine = _engine.Simulator([c._desc(self.colliders) for c in self.cloths], params, collider_descs)
         starts = self._untangled_starts(threads, bool(self_collision)) if untangle else None
-        self._engine = _engine.Simulator(
-            [c._desc(self.colliders, None if starts is None else start) for c, start in
-             zip(self.cloths, starts or [None] * len(self.cloths))],
-            params, [c._desc() for c in self.colliders])
+        if starts is not None and any(start is not c.vertices for c, start in zip(self.cloths, starts)):
+            self._engine = _engine.Simulator([c._desc(self.colliders, start) for c, start in zip(self.cloths, starts)],
+                                             params, collider_descs)
 
     def _untangled_starts(self, threads: int, self_collision: bool) -> list | None:
         """Per cloth start positions with no intersection (untangle_result says what moved)."""
