@@ -72,9 +72,11 @@ class Cloth:
     e.g. a collar modelled curved), same vertex order; None (the default): the cloth starts at rest;
     material: a preset name (see :func:`material_presets`) or a :class:`Material`;
     pinned: vertex indices held at their targets (default: where they start).
-    friction: this cloth's Coulomb coefficient against colliders; a contact then uses the
-    geometric mean sqrt(cloth * collider) of the two (0 on either side: frictionless). None (the
-    default): each collider's friction alone.
+    friction: this cloth's Coulomb coefficient against colliders and other cloths; a collider
+    contact then uses the geometric mean sqrt(cloth * collider) of the two (0 on either side:
+    frictionless), a cloth-cloth contact sqrt(cloth_a * cloth_b) (self contact: the cloth's own).
+    None (the default): each collider's friction alone, and no friction of its own against cloth
+    (it counts as 0, so every cloth-cloth pair with this cloth is frictionless, as before).
 
     Soft pins: pin_weights gives each entry of ``pinned`` a weight w in [0, 1] (None: all 1).
     w = 1 is an exact pin (the vertex lands on its target); w < 1 is a goal spring of stiffness

@@ -89,9 +89,13 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
         default=_engine_default(lambda s: s.default_setting("self_contact_distance_m")),
         min=1e-4, max=0.1, precision=4)
     use_cloth_friction: BoolProperty(
-        name="Cloth Friction", description="Give this cloth a friction of its own: a contact then uses the "
-        "geometric mean of the cloth's and the collider's friction (off: the collider's alone)", default=False)
-    cloth_friction: FloatProperty(name="Friction", description="Coulomb friction of this cloth against colliders",
+        name="Cloth Friction", description="Give this cloth a friction of its own: a collider contact then uses "
+        "the geometric mean of the cloth's and the collider's friction, a contact with another cloth (or itself) "
+        "the geometric mean of the two cloths' (off: the collider's alone, and no friction against cloth)",
+        default=False)
+    cloth_friction: FloatProperty(name="Friction", description="Coulomb friction of this cloth against colliders "
+                                  "and other cloths (with each, the geometric mean of the two coefficients; "
+                                  "a cloth without Cloth Friction counts as 0, so cloth on it slides freely)",
                                   default=_engine_default(lambda s: s.collider_default("friction")), min=0.0,
                                   max=10.0)
     pin_strength: FloatProperty(

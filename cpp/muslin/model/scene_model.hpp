@@ -36,8 +36,9 @@ struct ClothDesc {
     Material material;
     std::vector<Index> pinned;
     std::string name = "cloth";
-    /// Coulomb coefficient of this cloth against colliders; negative: none of its own, each
-    /// collider's friction applies alone (see SceneModel::friction_with).
+    /// Coulomb coefficient of this cloth against colliders and other cloths; negative: none of its
+    /// own, each collider's friction applies alone (see SceneModel::friction_with) and cloth-cloth
+    /// contact is frictionless (SceneModel::friction_between).
     double friction = -1.0;
     /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
     MatX3 positions;
@@ -92,6 +93,17 @@ public:
     double friction_with(Index vertex, double mu_collider) const {
         const double mu_cloth = m_cloth_friction[m_cloth_of_vertex[vertex]];
         return mu_cloth < 0.0 ? mu_collider : std::sqrt(mu_cloth * mu_collider);
+    }
+    /// Friction between two cloths in contact (cloth-cloth response; the same cloth twice for self
+    /// contact): the geometric mean sqrt(mu_a mu_b) of their own frictions, a cloth without one
+    /// counting as 0, so a pair is frictionless (as before issue 14) unless both cloths have one.
+    double friction_between(Index cloth_a, Index cloth_b) const {
+        const double mu_a = std::max(0.0, m_cloth_friction[cloth_a]), mu_b = std::max(0.0, m_cloth_friction[cloth_b]);
+        return cloth_a == cloth_b ? mu_a : std::sqrt(mu_a * mu_b);
+    }
+    /// Whether any cloth-cloth pair can have friction (some cloth has a positive friction of its own).
+    bool has_cloth_friction() const {
+        return std::any_of(m_cloth_friction.begin(), m_cloth_friction.end(), [](double mu) { return mu > 0.0; });
     }
 
     const Topology& topology() const { return *m_topology; }

@@ -1,6 +1,7 @@
 // Cloth-cloth response: repulsion of the pairs close at x0 (BFA02 sec. 7.2) and CCD stopping
-// impulses (sec. 7.3), both velocity impulses on the step's motion.
+// impulses (sec. 7.3), both velocity impulses on the step's motion with Coulomb friction (sec. 7.2).
 #include <algorithm>
+#include <cmath>
 
 #include "muslin/collision/response/self_response.hpp"
 #include "muslin/common/timer.hpp"
@@ -16,14 +17,42 @@ bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3*
     }
     const double vn = s.normal.dot(relative);
     if (!(vn < target) || !(inverse > 0.0)) return false;
-    const double j = (target - vn) / inverse;
+    const double normal_change = target - vn;
+    const double j = normal_change / inverse;
+    // Friction: a tangential impulse changes the relative tangential velocity by
+    // -min(mu * normal_change, |v_T|) along v_T (the same weights and masses as the normal one), so
+    // sliding slows by at most mu times the normal velocity change and sticking never reverses it.
+    // The change of each participant is its share w_q / m_q / inverse of that; a vertex with a large
+    // share (a triangle corner near the contact) would be carried past the other side, so the
+    // reduction is also capped where the largest share moves its vertex by |v_T|.
+    Vec3 tangential_impulse = Vec3::Zero();
+    bool with_friction = false;
+    if (s.friction > 0.0) {
+        const Vec3 tangential = relative - vn * s.normal;
+        const double speed = tangential.norm();
+        if (speed > 0.0) {
+            double largest_share = 1.0;
+            for (int q = 0; q < 4; ++q)
+                largest_share = std::max(largest_share, std::abs(s.weight[q]) * m_inverse_mass[s.vertex[q]] / inverse);
+            const double reduction = std::min(s.friction * normal_change, speed / largest_share);
+            tangential_impulse = (-reduction / (speed * inverse)) * tangential;
+            with_friction = true;
+        }
+    }
     for (int q = 0; q < 4; ++q) {
         const Index i = s.vertex[q];
-        const Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
+        Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
+        if (with_friction) dv += (s.weight[q] * m_inverse_mass[i]) * tangential_impulse;
         u.row(i) += dv.transpose();
         if (x) x->row(i) += h * dv.transpose();
     }
     return true;
+}
+
+void SelfContactResponse::assign_friction(std::vector<Stencil>& stencils) const {
+    if (!m_model.has_cloth_friction()) return;
+    for (Stencil& s : stencils)
+        s.friction = m_model.friction_between(m_model.cloth_of_vertex(s.vertex[0]), m_model.cloth_of_vertex(s.vertex[3]));
 }
 
 void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const {

@@ -189,6 +189,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         };
         out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
     }
+    assign_friction(out);
     if (continuous) stats.impacts += static_cast<std::int64_t>(out.size());
 }
 

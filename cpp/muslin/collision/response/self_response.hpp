@@ -17,6 +17,8 @@ namespace muslin {
 /// Cloth-cloth response for all cloths of a scene (one hierarchy over all their triangles, so
 /// contacts between different cloths are handled like self contacts), after Bridson, Fedkiw,
 /// Anderson 2002 (BFA02) sec. 7.2-7.4.  The stages, with ContactResponse's names and signatures:
+/// Every impulse of stages 1 and 2 carries Coulomb friction between the two cloths
+/// (SceneModel::friction_between; frictionless unless both cloths have a friction of their own).
 ///   1. detect_proximity (before the solve): proximity at x0 (vertex-triangle and edge-edge,
 ///      triangles sharing a vertex culled) within contact_distance_m, less the pairs already that
 ///      close at rest (self_rest_close.cpp).  apply_repulsion (after the solve, before CCD):
@@ -65,6 +67,7 @@ private:
         std::array<double, 4> weight;
         Vec3 normal;    ///< unit; positive relative normal velocity separates
         double distance;
+        double friction = 0.0;  ///< Coulomb coefficient of the two cloths (SceneModel::friction_between)
     };
     /// A median rest edge shorter than contact_distance_m / kMaxContactPerEdge is refused.
     static constexpr double kMaxContactPerEdge = 10.0;
@@ -81,9 +84,14 @@ private:
                                   DetectionStats& dstats) const;
     /// Applies the velocity changes `u` - (x1 - x0) / h to the free vertices' x1 and v1.
     void commit(const MatX3& x0, const MatX3& u, MatX3& x1, MatX3& v1, double h) const;
-    /// Raises the stencil's relative normal velocity (of `u`) to at least `target`; returns the
-    /// velocity change applied to each participant (added to u and, where given, mirrored into x).
+    /// Raises the stencil's relative normal velocity (of `u`) to at least `target`, with Coulomb
+    /// friction (BFA02 sec. 7.2): the relative tangential velocity shrinks by at most the stencil's
+    /// friction times the normal velocity change, never reversing; the velocity change of each
+    /// participant is added to u and, where given, mirrored into x.  False when nothing changed.
     bool push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const;
+    /// Sets each stencil's friction from its two sides' cloths (vertex 0: the vertex or first edge,
+    /// vertex 3: the triangle or second edge).
+    void assign_friction(std::vector<Stencil>& stencils) const;
 
     const SceneModel& m_model;
     SelfCollisionSettings m_settings;
