@@ -102,13 +102,17 @@ class Cloth:
     self_collision: whether this cloth takes part in cloth-cloth contact (with itself and the other
     cloths) when the simulator's ``self_collision`` is on (default True); off, it passes through
     cloth, itself included.
+    self_contact_distance_m: this cloth's cloth-cloth contact distance, metres, at most the
+    simulator's (which sets the detection margins); a pair of cloths keeps the mean of the two
+    cloths' distances, a cloth's self contact its own.  None (the default): the simulator's.  A thin
+    lining given 0.001 rests closer to the cloth around it.  The CCD thickness stays the simulator's.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
                  mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0,
-                 self_collision: bool = True):
+                 self_collision: bool = True, self_contact_distance_m: float | None = None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -170,6 +174,12 @@ class Cloth:
         if not isinstance(self_collision, (bool, np.bool_)):
             raise TypeError(f"cloth '{self.name}': self_collision must be True or False; got {type(self_collision).__name__}")
         self.self_collision = bool(self_collision)
+        if self_contact_distance_m is not None:
+            _check_number(f"cloth '{self.name}' self_contact_distance_m", self_contact_distance_m, float)
+            if not (np.isfinite(self_contact_distance_m) and 0.0 < self_contact_distance_m <= 1.0):
+                raise ValueError(f"cloth '{self.name}': self_contact_distance_m must be in (0, 1] metres (e.g. "
+                                 f"0.001) and at most the simulator's, or None; got {self_contact_distance_m}")
+        self.self_contact_distance_m = None if self_contact_distance_m is None else float(self_contact_distance_m)
 
     @property
     def num_vertices(self) -> int:
@@ -209,7 +219,8 @@ class Cloth:
                                  bending_scale=self.bending_scale, mass_scale=self.mass_scale,
                                  rest_length_scale=self.rest_length_scale,
                                  colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
-                                 self_collision=self.self_collision)
+                                 self_collision=self.self_collision,
+                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "

@@ -78,7 +78,8 @@ void define_simulator(py::module_& m) {
                          std::vector<double> pin_weights, double pin_stiffness_n_m, std::optional<VecX> membrane_scale,
                          std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
                          std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders,
-                         double pressure_pa, bool self_collision) {
+                         double pressure_pa, bool self_collision,
+                         double self_contact_distance_m) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -91,6 +92,7 @@ void define_simulator(py::module_& m) {
                  d.colliders = colliders.value_or(std::vector<Index>{});
                  d.pressure_pa = pressure_pa;
                  d.self_collision = self_collision;
+                 d.self_contact_distance_m = self_contact_distance_m;
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
@@ -98,7 +100,8 @@ void define_simulator(py::module_& m) {
              py::arg("pin_weights") = std::vector<double>{}, py::arg("pin_stiffness_n_m") = ClothDesc{}.pin_stiffness_n_m,
              py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
              py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none(),
-             py::arg("colliders") = py::none(), py::arg("pressure_pa") = 0.0, py::arg("self_collision") = true)
+             py::arg("colliders") = py::none(), py::arg("pressure_pa") = 0.0, py::arg("self_collision") = true,
+             py::arg("self_contact_distance_m") = -1.0)
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)

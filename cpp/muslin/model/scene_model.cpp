@@ -170,6 +170,13 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                                         number(cloth.pressure_pa));
         m_pressure.push_back(cloth.pressure_pa);
         m_self_collides.push_back(cloth.self_collision ? 1 : 0);
+        if (!(cloth.self_contact_distance_m < 0.0 ||
+              (std::isfinite(cloth.self_contact_distance_m) && cloth.self_contact_distance_m > 0.0 &&
+               cloth.self_contact_distance_m <= 1.0)))
+            throw std::invalid_argument(label + ": self_contact_distance_m must be in (0, 1] metres (e.g. 0.001), or "
+                                        "negative for the simulator's; got " +
+                                        std::to_string(cloth.self_contact_distance_m));
+        m_self_distance.push_back(cloth.self_contact_distance_m);
         m_names.push_back(cloth.name);
         m_materials.push_back(cloth.material);
         m_cloth_friction.push_back(cloth.friction);

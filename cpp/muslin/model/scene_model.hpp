@@ -53,6 +53,9 @@ struct ClothDesc {
     /// Whether this cloth takes part in cloth-cloth contact (with itself and the other cloths), when
     /// the simulator's cloth-cloth response is on.
     bool self_collision = true;
+    /// This cloth's cloth-cloth contact distance, metres (at most the simulator's, which sets the
+    /// detection margins); negative: the simulator's.  A pair of cloths keeps the mean of the two.
+    double self_contact_distance_m = -1.0;
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
@@ -127,6 +130,9 @@ public:
     const std::vector<char>& free_mask() const { return m_free_mask; }
     Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
     bool self_collides(Index cloth) const { return m_self_collides[cloth] != 0; }
+    /// This cloth's own cloth-cloth contact distance (ClothDesc::self_contact_distance_m), negative
+    /// where it has none (the simulator's applies).
+    double self_contact_distance(Index cloth) const { return m_self_distance[check_cloth(cloth)]; }
     bool every_cloth_self_collides() const {
         return std::all_of(m_self_collides.begin(), m_self_collides.end(), [](char a) { return a != 0; });
     }
@@ -164,6 +170,7 @@ private:
     std::vector<char> m_cloth_sees_all;
     std::vector<double> m_pressure;
     std::vector<char> m_self_collides;
+    std::vector<double> m_self_distance;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;

@@ -70,7 +70,7 @@ void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1,
     ScopedTimer t(stats.coll_response);
     MatX3 u = (x1 - x0) / h;
     for (const Stencil& s : m_proximity) {
-        const double overlap = std::max(0.0, m_settings.contact_distance_m - s.distance);
+        const double overlap = std::max(0.0, s.contact_distance - s.distance);
         push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
     }
     commit(x0, u, x1, v1, h);

@@ -24,6 +24,16 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
         throw std::invalid_argument("SelfContactResponse: the shared cloth hierarchy's margins are below half the "
                                     "self-collision thicknesses; build it with margins >= contact_distance_m / 2 and "
                                     ">= ccd_thickness_fraction * contact_distance_m / 2.");
+    for (Index c = 0; c < model.num_cloths(); ++c) {
+        const double own = model.self_contact_distance(c);
+        if (own > thickness)
+            throw std::invalid_argument("cloth " + std::to_string(c) + " ('" + model.name(c) +
+                                        "'): its self_contact_distance_m " + std::to_string(own) +
+                                        " exceeds the simulator's " + std::to_string(thickness) +
+                                        ": give the simulator the largest (Simulator(self_contact_distance_m=...))");
+        m_cloth_distance.push_back(own < 0.0 ? thickness : own);
+        m_uniform_distance = m_uniform_distance && m_cloth_distance.back() == thickness;
+    }
     check_edge_lengths();
     const VecX& mass = model.vertex_mass();
     m_inverse_mass.resize(mass.size());
@@ -188,6 +198,14 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
             return false;
         };
         out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
+    }
+    if (!continuous) {
+        // Each pair within its own cloths' distance (detection ran at the largest).
+        for (Stencil& s : out) s.contact_distance = m_uniform_distance ? m_settings.contact_distance_m : pair_distance(s.vertex[0], s.vertex[3]);
+        if (!m_uniform_distance)
+            out.erase(std::remove_if(out.begin(), out.end(),
+                                     [](const Stencil& s) { return s.distance > s.contact_distance; }),
+                      out.end());
     }
     assign_friction(out);
     if (continuous) stats.impacts += static_cast<std::int64_t>(out.size());

@@ -19,6 +19,10 @@ namespace muslin {
 /// Anderson 2002 (BFA02) sec. 7.2-7.4.  The stages, with ContactResponse's names and signatures:
 /// Every impulse of stages 1 and 2 carries Coulomb friction between the two cloths
 /// (SceneModel::friction_between; frictionless unless both cloths have a friction of their own).
+/// Contact distance per cloth (issue 14): a cloth may keep a smaller distance than the settings'
+/// (ClothDesc::self_contact_distance_m); a pair keeps the mean of its two cloths' (pair_distance),
+/// detection runs at the settings' (the largest) and drops the pairs beyond their own; the CCD
+/// thickness stays ccd_thickness_fraction times the settings' distance.
 ///   1. detect_proximity (before the solve): proximity at x0 (vertex-triangle and edge-edge,
 ///      triangles sharing a vertex culled) within contact_distance_m, less the pairs already that
 ///      close at rest (self_rest_close.cpp).  apply_repulsion (after the solve, before CCD):
@@ -68,7 +72,16 @@ private:
         Vec3 normal;    ///< unit; positive relative normal velocity separates
         double distance;
         double friction = 0.0;  ///< Coulomb coefficient of the two cloths (SceneModel::friction_between)
+        double contact_distance = 0.0;  ///< the pair's cloth-cloth contact distance (pair_distance)
     };
+    /// Each cloth's contact distance: its own (ClothDesc::self_contact_distance_m) or the settings'.
+    std::vector<double> m_cloth_distance;
+    bool m_uniform_distance = true;  ///< every cloth at the settings' distance
+    /// Contact distance of a pair of cloths: the mean of the two cloths' (a cloth with itself: its own).
+    double pair_distance(Index vertex_a, Index vertex_b) const {
+        const Index a = m_model.cloth_of_vertex(vertex_a), b = m_model.cloth_of_vertex(vertex_b);
+        return a == b ? m_cloth_distance[a] : 0.5 * (m_cloth_distance[a] + m_cloth_distance[b]);
+    }
     /// A median rest edge shorter than contact_distance_m / kMaxContactPerEdge is refused.
     static constexpr double kMaxContactPerEdge = 10.0;
     /// Throws std::invalid_argument when the mesh is far finer than the contact distance.

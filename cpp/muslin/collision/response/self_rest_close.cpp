@@ -76,11 +76,14 @@ void SelfContactResponse::find_rest_close_pairs() {
     ds.thickness_m = m_settings.contact_distance_m;
     WorkEstimate scratch;
     const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
+    // A pair is rest-close within its own cloths' distance (the detection ran at the largest).
     auto add_vt = [&](Index v, Index f, double distance) {
+        if (!m_uniform_distance && distance > pair_distance(v, tris(f, 0))) return;
         m_rest_close_vt.push_back({v, f});
         if (distance <= touching) m_rest_touching_vt.push_back({v, f});
     };
     auto add_ee = [&](Index a, Index b, double distance) {
+        if (!m_uniform_distance && distance > pair_distance(edges[a][0], edges[b][0])) return;
         m_rest_close_ee.push_back({a, b});
         if (distance <= touching) m_rest_touching_ee.push_back({a, b});
     };
