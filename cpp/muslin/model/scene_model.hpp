@@ -36,8 +36,9 @@ struct ClothDesc {
     Material material;
     std::vector<Index> pinned;
     std::string name = "cloth";
-    /// Coulomb coefficient of this cloth against colliders; negative: none of its own, each
-    /// collider's friction applies alone (see SceneModel::friction_with).
+    /// Coulomb coefficient of this cloth against colliders and other cloths; negative: none of its
+    /// own, each collider's friction applies alone (see SceneModel::friction_with) and cloth-cloth
+    /// contact is frictionless (SceneModel::friction_between).
     double friction = -1.0;
     /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
     MatX3 positions;
@@ -52,6 +53,9 @@ struct ClothDesc {
     /// Whether this cloth takes part in cloth-cloth contact (with itself and the other cloths), when
     /// the simulator's cloth-cloth response is on.
     bool self_collision = true;
+    /// This cloth's cloth-cloth contact distance, metres (at most the simulator's, which sets the
+    /// detection margins); negative: the simulator's.  A pair of cloths keeps the mean of the two.
+    double self_contact_distance_m = -1.0;
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
@@ -93,6 +97,17 @@ public:
         const double mu_cloth = m_cloth_friction[m_cloth_of_vertex[vertex]];
         return mu_cloth < 0.0 ? mu_collider : std::sqrt(mu_cloth * mu_collider);
     }
+    /// Friction between two cloths in contact (cloth-cloth response; the same cloth twice for self
+    /// contact): the geometric mean sqrt(mu_a mu_b) of their own frictions, a cloth without one
+    /// counting as 0, so a pair is frictionless (as before issue 14) unless both cloths have one.
+    double friction_between(Index cloth_a, Index cloth_b) const {
+        const double mu_a = std::max(0.0, m_cloth_friction[cloth_a]), mu_b = std::max(0.0, m_cloth_friction[cloth_b]);
+        return cloth_a == cloth_b ? mu_a : std::sqrt(mu_a * mu_b);
+    }
+    /// Whether any cloth-cloth pair can have friction (some cloth has a positive friction of its own).
+    bool has_cloth_friction() const {
+        return std::any_of(m_cloth_friction.begin(), m_cloth_friction.end(), [](double mu) { return mu > 0.0; });
+    }
 
     const Topology& topology() const { return *m_topology; }
     const MatX3& rest() const { return m_rest; }
@@ -115,6 +130,9 @@ public:
     const std::vector<char>& free_mask() const { return m_free_mask; }
     Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
     bool self_collides(Index cloth) const { return m_self_collides[cloth] != 0; }
+    /// This cloth's own cloth-cloth contact distance (ClothDesc::self_contact_distance_m), negative
+    /// where it has none (the simulator's applies).
+    double self_contact_distance(Index cloth) const { return m_self_distance[check_cloth(cloth)]; }
     bool every_cloth_self_collides() const {
         return std::all_of(m_self_collides.begin(), m_self_collides.end(), [](char a) { return a != 0; });
     }
@@ -152,6 +170,7 @@ private:
     std::vector<char> m_cloth_sees_all;
     std::vector<double> m_pressure;
     std::vector<char> m_self_collides;
+    std::vector<double> m_self_distance;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;
