@@ -131,9 +131,10 @@ class ClothSpec:
     pin_weights    #V weights of the pin vertex group (None: nothing pinned)
     pin_threshold  a vertex is pinned while weight * strength >= threshold
     self_collision whether this cloth takes part in cloth-cloth collision
-    self_contact_distance_m  cloth-cloth contact distance (metres)
-    friction       the cloth's own Coulomb friction against colliders (None: each collider's alone;
-                   see muslin.Cloth)
+    self_contact_distance_m  this cloth's cloth-cloth contact distance (metres; a pair of cloths
+                   keeps the mean of their two)
+    friction       the cloth's own Coulomb friction, against colliders (None: each collider's
+                   alone) and against cloth (None: frictionless); see muslin.Cloth
     start_positions  #V x 3 world positions the bake starts from when they differ from the rest
                    shape ``mesh`` (Blender's Rest Shape Key: rest = the key, start = the evaluated
                    mesh, e.g. a Drape); None: it starts at rest
@@ -421,13 +422,13 @@ class SceneBake:
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
                                pressure_pa=c.pressure_pa, self_collision=c.self_collision,
-                               **c.maps)
+                               self_contact_distance_m=c.self_contact_distance_m, **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name, one_sided=c.one_sided) for c in self.colliders]
         self_colliding = [c for c in self.cloths if c.self_collision]
-        # The engine has one cloth-cloth switch and contact distance for the whole simulator: on when
-        # any cloth asks for it, at the largest distance asked for (see docs/API.md).
+        # Each cloth keeps its own contact distance (a pair the mean of its two); the simulator's,
+        # the largest, sets the detection margins (see docs/API.md).
         sim = Simulator(engine_cloths, colliders=engine_colliders, self_collision=bool(self_colliding),
                         self_contact_distance_m=max((c.self_contact_distance_m for c in self_colliding),
                                                     default=DEFAULT_SELF_CONTACT_DISTANCE_M),
