@@ -66,7 +66,9 @@ void SelfContactResponse::find_rest_close_pairs() {
     // keeps them from crossing, except for pairs that touch at rest (within the CCD thickness:
     // unwelded seams, coincident layers, slivers).  CCD would report those as an impact in every
     // step and the fail-safe would freeze them into a rigid zone, so they are left out of every
-    // stage, and the cloth moves as if the seam were welded.
+    // stage, and the cloth moves as if the seam were welded.  Only within one cloth: two cloths
+    // modelled close together (a lining, sheets stacked on a bed) are layers that must be kept
+    // apart, not neighbours.
     const double touching = m_settings.ccd_thickness_fraction * m_settings.contact_distance_m;
     const MatX3& rest = m_model.rest();
     const MatX3i& tris = m_primitives.triangles();
@@ -77,12 +79,15 @@ void SelfContactResponse::find_rest_close_pairs() {
     WorkEstimate scratch;
     const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
     // A pair is rest-close within its own cloths' distance (the detection ran at the largest).
+    auto same_cloth = [&](Index a, Index b) { return m_model.cloth_of_vertex(a) == m_model.cloth_of_vertex(b); };
     auto add_vt = [&](Index v, Index f, double distance) {
+        if (!same_cloth(v, tris(f, 0))) return;
         if (!m_uniform_distance && distance > pair_distance(v, tris(f, 0))) return;
         m_rest_close_vt.push_back({v, f});
         if (distance <= touching) m_rest_touching_vt.push_back({v, f});
     };
     auto add_ee = [&](Index a, Index b, double distance) {
+        if (!same_cloth(edges[a][0], edges[b][0])) return;
         if (!m_uniform_distance && distance > pair_distance(edges[a][0], edges[b][0])) return;
         m_rest_close_ee.push_back({a, b});
         if (distance <= touching) m_rest_touching_ee.push_back({a, b});
