@@ -10,7 +10,7 @@ from muslin import _engine
 from muslin.intersections import (brute_force_pairs, intersecting_pairs_between, intersecting_triangle_pairs,
                                   winding_numbers)
 from muslin.scenes import grid_sheet
-from tests.helpers.tangled_meshes import sheet_in_sphere, strip_folded_through_itself
+from tests.helpers.tangled_meshes import bumpy_sheet_pair, sheet_in_sphere, strip_folded_through_itself
 
 
 def edge_strain(V0, V1, F):
@@ -67,6 +67,16 @@ def test_sheet_poking_through_another_from_the_side_ends_clean():
     assert len(intersecting_triangle_pairs(V, F)) > 0
     r = muslin.untangle(V, F)
     assert r.converged and len(intersecting_triangle_pairs(r.vertices, F)) == 0
+
+
+@pytest.mark.parametrize("amplitude", [0.004, 0.008])
+def test_overlapping_bumpy_sheets_end_clean(amplitude):
+    # Loops and border-to-border contours between two nearly coincident sheets.
+    V, F = bumpy_sheet_pair(amplitude_m=amplitude)
+    assert len(intersecting_triangle_pairs(V, F)) > 100
+    r = muslin.untangle(V, F)
+    assert r.converged and len(intersecting_triangle_pairs(r.vertices, F)) == 0
+    assert edge_strain(V, r.vertices, F) < 0.2
 
 
 def test_clean_input_is_returned_unchanged():

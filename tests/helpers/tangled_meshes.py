@@ -41,3 +41,17 @@ def strip_folded_through_itself(spacing_m=0.01, width_m=0.2, across=11):
             b, c, d = a + 1, a + count + 1, a + count
             F += [(a, b, c), (a, c, d)] if (i + j) % 2 == 0 else [(a, b, d), (b, c, d)]
     return V, np.array(F, np.int32)
+
+
+def bumpy_sheet_pair(n=41, amplitude_m=0.004, seed=5):
+    """Two n x n sheets, 0.4 m square, 2 mm apart and offset (3, 7) mm sideways, each with twelve
+    random Gaussian bumps of about amplitude_m: they cross each other in loops and in contours that
+    run from one sheet's border to the other's.  Returns the stacked (V, F)."""
+    rng = np.random.default_rng(seed)
+    A, FA = grid_sheet(0.4, 0.4, n, n, plane="xy")
+    B, FB = grid_sheet(0.4, 0.4, n, n, origin=(0.003, 0.007, 0.002), plane="xy")
+    for P in (A, B):
+        for _ in range(12):
+            c, s, h = rng.uniform(0, 0.4, 2), rng.uniform(0.02, 0.06), rng.normal() * amplitude_m
+            P[:, 2] += h * np.exp(-((P[:, :2] - c) ** 2).sum(1) / (2 * s * s))
+    return np.vstack([A, B]), np.vstack([FA, FB + len(A)])

@@ -270,6 +270,8 @@ bool Untangler::resolve_pass(const Intersections& found, MatX3& x) const {
     std::vector<std::vector<Seed>> seeds(num_regions);
     std::vector<Vec3> gradient(n, Vec3::Zero());
     std::vector<Index> ring_of(n, -1);
+    std::vector<signed char> side_of(m_triangles.rows(), -1), side_seen(n, -1);
+    std::vector<Index> side_seen_list;
     std::vector<Index> touched;
     for (Index root = 0; root < np; ++root) {
         const auto& list = contour_crossings[root];
@@ -338,8 +340,49 @@ bool Untangler::resolve_pass(const Intersections& found, MatX3& x) const {
                 gradient[v] += g[k];
             }
         }
+        // One direction for the whole contour where its triangles split into two sides (each pair's
+        // two triangles on opposite sides): the relative translation of the sides that shortens
+        // the contour most, side 0 moving against it and side 1 along (Volino and
+        // Magnenat-Thalmann 2006, sec. 3.2: a consistent correction per contour).
+        bool consistent = true;
+        for (Index i : pair_list) side_of[found.pairs[i].cloth] = side_of[found.pairs[i].other] = -1;
+        side_of[found.pairs[pair_list.front()].cloth] = 0;
+        for (bool changed = true; changed && consistent;) {
+            changed = false;
+            for (Index i : pair_list) {
+                const Index f = found.pairs[i].cloth, g = found.pairs[i].other;
+                if (side_of[f] >= 0 && side_of[g] < 0) { side_of[g] = 1 - side_of[f]; changed = true; }
+                else if (side_of[g] >= 0 && side_of[f] < 0) { side_of[f] = 1 - side_of[g]; changed = true; }
+                else if (side_of[f] >= 0 && side_of[f] == side_of[g]) consistent = false;
+            }
+        }
+        Vec3 relative = Vec3::Zero();
+        if (consistent) {
+            for (Index i : pair_list)
+                for (Index f : {found.pairs[i].cloth, found.pairs[i].other}) {
+                    if (side_of[f] < 0) consistent = false;
+                    for (int k = 0; k < 3; ++k) {
+                        const Index v = m_triangles(f, k);
+                        if (side_seen[v] >= 0 && side_seen[v] != side_of[f]) consistent = false;
+                        side_seen[v] = side_of[f];
+                    }
+                }
+            for (Index v : touched)
+                if (side_seen[v] == 0) relative += gradient[v];
+            for (Index i : pair_list)
+                for (Index f : {found.pairs[i].cloth, found.pairs[i].other})
+                    for (int k = 0; k < 3; ++k) side_seen_list.push_back(m_triangles(f, k));
+        }
         double largest = 0.0;
-        for (Index v : touched) largest = std::max(largest, gradient[v].norm());
+        if (consistent && relative.norm() > 0.0) {
+            const Vec3 unit = relative.normalized();
+            for (Index v : touched) gradient[v] = side_seen[v] == 0 ? Vec3(-unit) : unit;
+            largest = 1.0;
+        } else {
+            for (Index v : touched) largest = std::max(largest, gradient[v].norm());
+        }
+        for (Index v : side_seen_list) side_seen[v] = -1;
+        side_seen_list.clear();
         if (largest > 0.0) {
             // The move fades out over kIcmRings rings of neighbours, so the contour's vertices do not
             // leave the cloth around them behind (each ring takes the mean move of its inner
@@ -347,7 +390,7 @@ bool Untangler::resolve_pass(const Intersections& found, MatX3& x) const {
             constexpr int kIcmRings = 3;
             std::vector<Index> ring(touched.begin(), touched.end()), next;
             for (Index v : ring) {
-                gradient[v] *= -(depth + gap) / largest;
+                gradient[v] *= (consistent && relative.norm() > 0.0 ? 1.0 : -1.0) * (depth + gap) / largest;
                 proposal.propose(v, gradient[v]);
                 ring_of[v] = 0;
             }
