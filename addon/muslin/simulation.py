@@ -42,6 +42,28 @@ def _as_index_array(name: str, value, shape_hint: str) -> np.ndarray:
     return np.ascontiguousarray(array, dtype=np.int32)
 
 
+def _as_vertex_map(cloth: str, name: str, value, num_vertices: int) -> np.ndarray | None:
+    """A per-vertex map as a float64 array of length ``num_vertices`` (None stays None); its values'
+    ranges are checked by the engine, which names the cloth, the map and the vertex."""
+    if value is None:
+        return None
+    array = np.asarray(value)
+    if array.dtype == object or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        raise TypeError(f"cloth '{cloth}': {name} must be a numeric array of one value per vertex; got dtype {array.dtype}")
+    if array.ndim != 1 or len(array) != num_vertices:
+        raise ValueError(f"cloth '{cloth}': {name} must have one value per vertex, shape ({num_vertices},); "
+                         f"got shape {array.shape}")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if not np.isfinite(array).all():
+        vertex = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise ValueError(f"cloth '{cloth}': {name}[{vertex}] is {array[vertex]}: pass finite values")
+    return array
+
+
+#: The engine's soft-pin spring at weight 1 (N/m): a soft pin of weight w pulls with w times this.
+DEFAULT_PIN_STIFFNESS_N_M = _engine.ClothDesc(np.zeros((3, 3)), np.zeros((0, 3), np.int32), Material(), []).pin_stiffness_n_m
+
+
 class Cloth:
     """One piece of cloth: a triangle mesh, its material and its pinned vertices.
 
@@ -53,10 +75,38 @@ class Cloth:
     friction: this cloth's Coulomb coefficient against colliders; a contact then uses the
     geometric mean sqrt(cloth * collider) of the two (0 on either side: frictionless). None (the
     default): each collider's friction alone.
+
+    Soft pins: pin_weights gives each entry of ``pinned`` a weight w in [0, 1] (None: all 1).
+    w = 1 is an exact pin (the vertex lands on its target); w < 1 is a goal spring of stiffness
+    k = w * pin_stiffness_n_m (N/m, per vertex) pulling the vertex toward its target inside the
+    implicit solve, so a vertex of mass m hangs m g / k below it; w = 0 leaves it free.  Pin targets
+    (``Simulator.step(pin_targets=...)``) drive exact and soft pins alike.
+
+    Per-vertex maps (one value per vertex, None: 1 everywhere), each a factor on the material:
+    membrane_scale (in [0, 1000]): a triangle's membrane stiffness, times the mean of its corners';
+    bending_scale (in [0, 1000]): the bending stiffness at each vertex;
+    mass_scale (in (0, 1000]): each vertex's lumped mass;
+    rest_length_scale (in [0.25, 4]): shrink (< 1) or extend (> 1) the rest shape per triangle
+    (the mean of its corners'), e.g. 0.9 on a waistband makes it rest 10% shorter; bending keeps the
+    unscaled rest shape's curvature, masses the unscaled shape's.  Out-of-range values raise
+    ValueError naming the cloth, the map and the vertex.
+
+    collide_with: the cloth's collision collection, the colliders it collides with, as
+    :class:`Collider` objects or their names (None, the default: all of the simulator's colliders;
+    ``()``: none); the others it passes through.
+    pressure_pa: gauge pressure inside a closed cloth (pillows, balloons), Pa: each triangle pushes
+    its corners with p times a third of its area vector, along its winding's normal (outward for a
+    closed mesh wound counter-clockwise seen from outside), taken explicitly at each step's start.
+    self_collision: whether this cloth takes part in cloth-cloth contact (with itself and the other
+    cloths) when the simulator's ``self_collision`` is on (default True); off, it passes through
+    cloth, itself included.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
-                 friction: float | None = None, rest_vertices=None):
+                 friction: float | None = None, rest_vertices=None, *, pin_weights=None,
+                 pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
+                 mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0,
+                 self_collision: bool = True):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -89,16 +139,77 @@ class Cloth:
             if not (np.isfinite(friction) and 0.0 <= friction <= 10.0):
                 raise ValueError(f"cloth '{self.name}': friction must be in [0, 10] (e.g. 0.3); got {friction}")
         self.friction = None if friction is None else float(friction)
+        if pin_weights is None:
+            self.pin_weights = None
+        else:
+            weights = np.asarray(pin_weights)
+            if weights.ndim != 1 or len(weights) != len(self.pinned):
+                raise ValueError(f"cloth '{self.name}': pin_weights must have one weight per pinned vertex, shape "
+                                 f"({len(self.pinned)},); got shape {weights.shape}")
+            self.pin_weights = _as_vertex_map(self.name, "pin_weights", weights, len(self.pinned))
+        _check_number(f"cloth '{self.name}' pin_stiffness_n_m", pin_stiffness_n_m, float)
+        self.pin_stiffness_n_m = float(pin_stiffness_n_m)
+        n = len(self.vertices)
+        self.membrane_scale = _as_vertex_map(self.name, "membrane_scale", membrane_scale, n)
+        self.bending_scale = _as_vertex_map(self.name, "bending_scale", bending_scale, n)
+        self.mass_scale = _as_vertex_map(self.name, "mass_scale", mass_scale, n)
+        self.rest_length_scale = _as_vertex_map(self.name, "rest_length_scale", rest_length_scale, n)
+        if collide_with is not None:
+            if isinstance(collide_with, (str, Collider)):
+                collide_with = [collide_with]
+            collide_with = list(collide_with)
+            for c in collide_with:
+                if not isinstance(c, (str, Collider)):
+                    raise TypeError(f"cloth '{self.name}': collide_with takes Collider objects or collider names; "
+                                    f"got {type(c).__name__}")
+        self.collide_with = collide_with
+        _check_number(f"cloth '{self.name}' pressure_pa", pressure_pa, float)
+        self.pressure_pa = float(pressure_pa)
+        if not isinstance(self_collision, (bool, np.bool_)):
+            raise TypeError(f"cloth '{self.name}': self_collision must be True or False; got {type(self_collision).__name__}")
+        self.self_collision = bool(self_collision)
 
     @property
     def num_vertices(self) -> int:
         return len(self.vertices)
 
-    def _desc(self) -> _engine.ClothDesc:
-        starts_at_rest = self.rest_vertices is self.vertices
+    def _collider_indices(self, colliders: Sequence["Collider"]) -> list[int] | None:
+        """The collision collection as indices into ``colliders`` (None: all)."""
+        if self.collide_with is None:
+            return None
+        indices = []
+        for c in self.collide_with:
+            if isinstance(c, str):
+                matches = [i for i, k in enumerate(colliders) if k.name == c]
+                if len(matches) != 1:
+                    names = [k.name for k in colliders]
+                    raise ValueError(f"cloth '{self.name}': collide_with names collider '{c}', which "
+                                     f"{'is not' if not matches else 'is not unique'} among the simulator's "
+                                     f"colliders {names}: pass the Collider object or a unique name")
+                indices.append(matches[0])
+            else:
+                matches = [i for i, k in enumerate(colliders) if k is c]
+                if not matches:
+                    raise ValueError(f"cloth '{self.name}': collide_with holds collider '{c.name}', which is not "
+                                     "one of the simulator's colliders: pass it in Simulator(colliders=...) too")
+                indices.append(matches[0])
+        if len(set(indices)) != len(indices):
+            raise ValueError(f"cloth '{self.name}': collide_with lists a collider twice: list each once")
+        return indices
+
+    def _desc(self, colliders: Sequence["Collider"] = (), start=None) -> _engine.ClothDesc:
+        """start: where the cloth starts instead of its vertices (the untangled positions)."""
+        start = self.vertices if start is None else start
+        starts_at_rest = start is self.rest_vertices
         return _engine.ClothDesc(self.rest_vertices, self.triangles, self.material, self.pinned.tolist(), self.name,
                                  -1.0 if self.friction is None else self.friction,
-                                 None if starts_at_rest else self.vertices)
+                                 None if starts_at_rest else start,
+                                 pin_weights=[] if self.pin_weights is None else self.pin_weights.tolist(),
+                                 pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=self.membrane_scale,
+                                 bending_scale=self.bending_scale, mass_scale=self.mass_scale,
+                                 rest_length_scale=self.rest_length_scale,
+                                 colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
+                                 self_collision=self.self_collision)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -171,10 +282,15 @@ class Collider:
     contact_distance_m: distance kept between cloth vertices and the surface (> 0);
     friction: Coulomb coefficient between cloth and this collider (>= 0).  The simulator checks
     ranges, indices and emptiness when it is built, naming the collider's index.
+    one_sided: only the front of each triangle (the side its winding's normal (b - a) x (c - a)
+    points to) repels cloth: cloth within contact_distance_m behind a face is pushed out to its
+    front, and cloth crossing from behind passes (an open avatar mesh: cloth that got inside comes
+    out).  False (the default): both sides repel.
     """
 
     def __init__(self, vertices, triangles, contact_distance_m: float = _COLLIDER_DEFAULTS.contact_distance_m,
-                 friction: float = _COLLIDER_DEFAULTS.friction, name: str = _COLLIDER_DEFAULTS.name):
+                 friction: float = _COLLIDER_DEFAULTS.friction, name: str = _COLLIDER_DEFAULTS.name,
+                 one_sided: bool = _COLLIDER_DEFAULTS.one_sided):
         self.name = str(name)
         self.vertices = _as_float_array(f"collider '{self.name}' vertices", vertices, 3)
         self.triangles = _as_index_array(f"collider '{self.name}' triangles", triangles, "of shape (m, 3)")
@@ -184,9 +300,13 @@ class Collider:
             _check_number(f"collider '{self.name}' {label}", value, float)
         self.contact_distance_m = float(contact_distance_m)
         self.friction = float(friction)
+        if not isinstance(one_sided, (bool, np.bool_)):
+            raise TypeError(f"collider '{self.name}' one_sided must be True or False; got {type(one_sided).__name__}")
+        self.one_sided = bool(one_sided)
 
     def _desc(self) -> _engine.ColliderDesc:
-        return _engine.ColliderDesc(self.vertices, self.triangles, self.contact_distance_m, self.friction, self.name)
+        return _engine.ColliderDesc(self.vertices, self.triangles, self.contact_distance_m, self.friction, self.name,
+                                    self.one_sided)
 
     def __repr__(self) -> str:
         return (f"Collider(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -235,6 +355,13 @@ class Simulator:
     collision_strategy: how the BVH traversals split into parallel tasks (paper sec. 5):
     "work_estimate" (default: guided by each node pair's work in the previous step),
     "randomized" or "leftmost".  Results are identical for all three; only the time differs.
+    untangle: a cloth that starts intersecting a collider or a cloth (itself or another) is first
+    moved clean by :func:`muslin.untangle_scene` (docs/untangle.md), keeping its rest shape and its
+    pins, so the collision handling starts from a clean state (default True; ``untangle_result``
+    tells what it did, None when there was nothing to check).  It raises
+    :class:`muslin.UntangleError` naming the pairs left if it cannot finish.  Cloths are
+    untangled together when every cloth sees every collider and takes part in cloth-cloth contact;
+    otherwise each cloth on its own against the colliders it sees (and itself if it self-collides).
     Defaults are the engine's (``muslin._engine.SimulatorParams()``).
     """
 
@@ -254,7 +381,8 @@ class Simulator:
                  self_contact_distance_m: float = default_setting("self_contact_distance_m"),
                  self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
-                 collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY):
+                 collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY,
+                 untangle: bool = True):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
         if not self.cloths:
             raise ValueError("Simulator needs at least one Cloth")
@@ -294,8 +422,35 @@ class Simulator:
             _set(params, path, kind(value))
             if keyword in _ALSO_SETS:
                 _set(params, _ALSO_SETS[keyword], kind(value))
-        self._engine = _engine.Simulator([c._desc() for c in self.cloths], params,
-                                         [c._desc() for c in self.colliders])
+        if not isinstance(untangle, (bool, np.bool_)):
+            raise TypeError(f"untangle must be True or False; got {type(untangle).__name__}")
+        self.untangle_result = None
+        starts = self._untangled_starts(threads, bool(self_collision)) if untangle else None
+        self._engine = _engine.Simulator(
+            [c._desc(self.colliders, None if starts is None else start) for c, start in
+             zip(self.cloths, starts or [None] * len(self.cloths))],
+            params, [c._desc() for c in self.colliders])
+
+    def _untangled_starts(self, threads: int, self_collision: bool) -> list | None:
+        """Per cloth start positions with no intersection (untangle_result says what moved)."""
+        from .untangle import untangle, untangle_scene
+
+        indices = [c._collider_indices(self.colliders) for c in self.cloths]
+        seen = [list(self.colliders) if k is None else [self.colliders[i] for i in k] for k in indices]
+        self_contact = [self_collision and c.self_collision for c in self.cloths]
+        if not any(self_contact) and not any(seen):
+            return None
+        if all(self_contact) and all(len(s) == len(self.colliders) for s in seen):
+            starts, self.untangle_result = untangle_scene(self.cloths, self.colliders, threads=threads)
+            return starts
+        starts, results = [], []
+        for cloth, colliders, self_contact_on in zip(self.cloths, seen, self_contact):
+            result = untangle(cloth.vertices, cloth.triangles, colliders, self_collision=self_contact_on,
+                              pinned=cloth.pinned, rest_vertices=cloth.rest_vertices, threads=threads)
+            starts.append(result.vertices)
+            results.append(result)
+        self.untangle_result = results
+        return starts
 
     # --- stepping -----------------------------------------------------------------------------
     def _pin_targets(self, pin_targets) -> np.ndarray | None:
@@ -305,7 +460,7 @@ class Simulator:
             if len(self.cloths) != 1:
                 raise ValueError("with several cloths pass pin_targets as {cloth_index: (k, 3) array}")
             pin_targets = {0: pin_targets}
-        targets = np.array(self._engine.pin_positions(), dtype=np.float64).reshape(-1, 3)
+        targets = np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)
         for index, value in pin_targets.items():
             if not 0 <= int(index) < len(self.cloths):
                 raise ValueError(f"pin_targets names cloth {index}, but there are {len(self.cloths)} cloths")
@@ -325,6 +480,37 @@ class Simulator:
     def advance_frame(self, pin_targets=None) -> None:
         """Advance one frame (``substeps`` steps), pin targets interpolated linearly within it."""
         self._engine.advance_frame(self._pin_targets(pin_targets))
+
+    def set_wind(self, wind) -> None:
+        """The air's velocity (m/s) the drag acts against, until set again: None (still air), one
+        (3,) velocity for every vertex, a (n, 3) array for a single cloth, or {cloth_index: (n_i, 3)
+        or (3,)} (cloths not named: still air).  Drag is then f = -air_drag A (v - wind) per vertex
+        area A, so a free sheet comes to move with the wind; with air_drag 0 wind does nothing."""
+        total = sum(c.num_vertices for c in self.cloths)
+        if wind is None:
+            self._engine.set_wind(np.zeros((0, 3)))
+            return
+        if not isinstance(wind, Mapping):
+            array = np.asarray(wind, dtype=np.float64)
+            if array.shape == (3,):
+                wind = {i: array for i in range(len(self.cloths))}
+            elif len(self.cloths) == 1:
+                wind = {0: array}
+            else:
+                raise ValueError("with several cloths pass wind as one (3,) velocity or {cloth_index: (n_i, 3) array}")
+        field = np.zeros((total, 3))
+        offsets = np.cumsum([0] + [c.num_vertices for c in self.cloths])
+        for index, value in wind.items():
+            i = self._check_index(index)
+            array = np.asarray(value, dtype=np.float64)
+            if array.shape == (3,):
+                array = np.broadcast_to(array, (self.cloths[i].num_vertices, 3))
+            array = _as_float_array(f"wind[{i}]", array, 3)
+            if len(array) != self.cloths[i].num_vertices:
+                raise ValueError(f"wind for cloth '{self.cloths[i].name}' has {len(array)} rows but the cloth has "
+                                 f"{self.cloths[i].num_vertices} vertices: one air velocity per vertex, or one (3,)")
+            field[offsets[i]:offsets[i + 1]] = array
+        self._engine.set_wind(field)
 
     def set_collider_positions(self, index: int, positions) -> None:
         """Collider ``index``'s positions at the end of the next frame; its substeps interpolate linearly."""
@@ -348,8 +534,16 @@ class Simulator:
 
     def vertex_masses(self, i: int = 0) -> np.ndarray:
         """Lumped masses (kg) of cloth ``i``'s vertices, in its vertex order: a third of each
-        adjacent rest triangle's area times the material's density_kg_m2."""
+        adjacent rest triangle's area times the material's density_kg_m2, times the cloth's
+        mass_scale where it has one."""
         return self._engine.vertex_masses(self._check_index(i))
+
+    def pin_targets(self, i: int = 0) -> np.ndarray:
+        """(k_i, 3) where cloth ``i``'s pins aim now, in its ``pinned`` order: an exact pin's position,
+        a soft pin's last target (its start position before any was given)."""
+        i = self._check_index(i)
+        start = self._engine.pin_offset(i)
+        return np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)[start:start + self._engine.num_pins(i)]
 
     def velocities(self, i: int = 0) -> np.ndarray:
         return self._engine.velocities(self._check_index(i))

@@ -1,10 +1,13 @@
 #include "bindings.hpp"
 #include <chrono>
+#include <mutex>
 #include <variant>
 
 #include "muslin/linalg/amg.hpp"
 #include "muslin/linalg/block_inverse.hpp"
+#include "muslin/linalg/block_kernels.hpp"
 #include "muslin/linalg/direct_solve.hpp"
+#include "muslin/linalg/kernel_timing.hpp"
 #include "muslin/linalg/pcg.hpp"
 
 namespace muslin::bindings {
@@ -55,6 +58,12 @@ public:
     auto visit(F&& f) const {
         return m_double_amg ? f(*m_double, *m_double_amg) : f(*m_float, *m_float_amg);
     }
+    /// visit() under the lock, for the inspectors below, which read what refresh rewrites.
+    template <typename F>
+    auto inspect(F&& f) const {
+        const std::lock_guard<std::mutex> lock(m_in_use);
+        return visit(std::forward<F>(f));
+    }
     const TeamPreconditioner& preconditioner() const {
         if (m_double_amg) return *m_double_amg;
         return *m_float_amg;
@@ -63,6 +72,7 @@ public:
     void refresh(const PartitionedMatrix<double>& A, int threads) {
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
+        const std::lock_guard<std::mutex> lock(m_in_use);
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
         if (m_double_amg) m_double_amg->refresh_values(*m_double, Parallelism{threads});
@@ -72,6 +82,7 @@ public:
 
     void refresh_fine(const PartitionedMatrix<double>& A, int threads) {
         py::gil_scoped_release release;
+        const std::lock_guard<std::mutex> lock(m_in_use);
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
         if (m_double_amg) m_double_amg->refresh_fine_values(*m_double, Parallelism{threads});
@@ -83,6 +94,7 @@ public:
             if (r.size() != 3 * A.num_rows()) throw std::invalid_argument("apply: r needs 3 * num_rows entries");
             VecX z = VecX::Zero(r.size());
             py::gil_scoped_release release;
+            const std::lock_guard<std::mutex> lock(m_in_use);
             run_team(Parallelism{threads}, M.num_parts(), [&](const Team& team) { M.apply(team, r, z); });
             return z;
         });
@@ -101,6 +113,7 @@ public:
             PcgResult r;
             {
                 py::gil_scoped_release release;
+                const std::lock_guard<std::mutex> lock(m_in_use);
                 const PcgSettings settings{tolerance, max_iterations};
                 if (float_operator)
                     r = pcg_preconditioned(PartitionedMatrix<float>(*other), preconditioner(), b, x, m_mask, settings,
@@ -114,6 +127,7 @@ public:
         PcgResult r;
         {
             py::gil_scoped_release release;
+            const std::lock_guard<std::mutex> lock(m_in_use);
             const PcgSettings settings{tolerance, max_iterations};
             if (float_operator)
                 r = pcg_preconditioned(*m_float, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
@@ -126,6 +140,9 @@ public:
     double setup_seconds() const { return m_setup_seconds; }
 
 private:
+    /// The V-cycle works in per-level scratch vectors and refresh rewrites the hierarchy, so calls
+    /// from two Python threads (the GIL is released) take turns on this lock instead of racing.
+    mutable std::mutex m_in_use;
     std::vector<char> m_mask;
     std::unique_ptr<PartitionedMatrix<double>> m_double;
     std::unique_ptr<PartitionedMatrix<float>> m_float;
@@ -160,6 +177,7 @@ AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse
 
 void define_linalg(py::module_& m) {
     using Matrix = PartitionedMatrix<double>;
+    m.attr("block_kernels") = detail::kBlockKernels;  // "avx2" or "scalar" (linalg/block_kernels.hpp)
     py::class_<Matrix>(m, "PartitionedMatrix",
                        "Symmetric 3x3-block matrix split by domains: per part Aloc (upper triangle) and Aext.")
         .def_static("from_dense",
@@ -178,15 +196,20 @@ void define_linalg(py::module_& m) {
         .def_property_readonly("num_parts", [](const Matrix& A) { return A.pattern().num_parts(); })
         .def_property_readonly("num_blocks", [](const Matrix& A) { return A.pattern().num_blocks(); })
         .def("to_dense", &Matrix::to_dense, "Dense full matrix in solver order.")
-        .def("multiply", [](const Matrix& A, const VecX& x, int threads) {
+        .def("multiply", [](const Matrix& A, const VecX& x, int threads, bool single_precision) {
                  if (x.size() != 3 * A.num_rows()) throw std::invalid_argument("multiply: x must have 3 * num_rows entries");
                  VecX y(x.size());
                  py::gil_scoped_release release;
-                 parallel_for(A.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
-                     for (Index p = p0; p < p1; ++p) A.multiply_part(p, x, y);
-                 }, 1);
+                 auto run = [&](const auto& M) {
+                     parallel_for(M.pattern().num_parts(), Parallelism{threads}, [&](Index p0, Index p1) {
+                         for (Index p = p0; p < p1; ++p) M.multiply_part(p, x, y);
+                     }, 1);
+                 };
+                 if (single_precision) run(PartitionedMatrix<float>(A));
+                 else run(A);
                  return y;
-             }, py::arg("x"), py::arg("threads") = 1, "y = A x with the partitioned symmetric kernel.")
+             }, py::arg("x"), py::arg("threads") = 1, py::arg("single_precision") = false,
+             "y = A x with the partitioned symmetric kernel (single_precision: on the float32 copy of A's blocks).")
         .def("part_range", [](const Matrix& A, Index p) {
                  if (p < 0 || p >= A.pattern().num_parts()) throw py::index_error("part_range: no part " + std::to_string(p));
                  const auto& dd = A.pattern().decomposition();
@@ -201,6 +224,45 @@ void define_linalg(py::module_& m) {
              }, py::arg("row"), "Columns of row i's Aloc blocks (diagonal first) and Aext blocks.")
         .def_property_readonly("old_of_new", [](const Matrix& A) { return A.pattern().decomposition().old_of_new(); });
 
+    m.def("ssor_apply",
+          [](const Matrix& A, const VecX& r, const std::vector<bool>& free_mask, const std::string& preconditioner,
+             double omega, bool single_precision, int threads) {
+              if (r.size() != 3 * A.num_rows() || Index(free_mask.size()) != A.num_rows())
+                  throw std::invalid_argument("ssor_apply: r needs 3 * num_rows entries and free_mask num_rows");
+              const std::vector<char> mask(free_mask.begin(), free_mask.end());
+              const PreconditionerKind kind = preconditioner_from_name(preconditioner);
+              VecX z;
+              auto run = [&](const auto& M_A) {
+                  using Real = typename std::decay_t<decltype(M_A)>::Block::Scalar;
+                  SsorSplitting<Real> M(kind, omega);
+                  py::gil_scoped_release release;
+                  setup_preconditioner(M, M_A, Parallelism{threads});
+                  apply_ssor_inverse(M, M_A, r, z, mask, Parallelism{threads});
+              };
+              if (single_precision) run(PartitionedMatrix<float>(A));
+              else run(A);
+              return z;
+          },
+          py::arg("A"), py::arg("r"), py::arg("free_mask"), py::arg("preconditioner") = "ssor", py::arg("omega") = 1.0,
+          py::arg("single_precision") = false, py::arg("threads") = 1,
+          "z = M^-1 r for an SSOR-family preconditioner (ssor, global_ssor, block_jacobi), solver order (tests).");
+    m.def("time_matrix_kernels",
+          [](const Matrix& A, int threads, bool single_precision, int repeats) {
+              if (threads < 1 || repeats < 1) throw std::invalid_argument("time_matrix_kernels: threads and repeats must be >= 1");
+              KernelTimes t;
+              {
+                  py::gil_scoped_release release;
+                  t = single_precision ? time_matrix_kernels(PartitionedMatrix<float>(A), Parallelism{threads}, repeats)
+                                       : time_matrix_kernels(A, Parallelism{threads}, repeats);
+              }
+              py::dict d;
+              d["spmv"] = t.spmv;
+              d["aext"] = t.aext;
+              d["ssor_sweeps"] = t.ssor_sweeps;
+              return d;
+          },
+          py::arg("A"), py::arg("threads") = 1, py::arg("single_precision") = true, py::arg("repeats") = 10,
+          "Best-of-repeats seconds of the SpMV, the Aext product and the SSOR sweep pair on A (benchmarks).");
     m.def("pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask,
              const std::string& preconditioner, double omega, bool single_precision, double tolerance,
@@ -243,41 +305,41 @@ void define_linalg(py::module_& m) {
              "pattern) with this possibly stale hierarchy: (x, iterations, relative residual, converged).")
         .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
         .def_property_readonly("num_levels", [](const PyAmg& h) {
-            return h.visit([](const auto&, const auto& M) { return M.num_levels(); });
+            return h.inspect([](const auto&, const auto& M) { return M.num_levels(); });
         })
         .def("level_rows", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_rows; });
         }, py::arg("level"), "Block rows (3 dofs each) of level l; a coarse node is two block rows.")
         .def("level_blocks", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_blocks(); });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).num_blocks(); });
         }, py::arg("level"), "Stored 3x3 blocks of level l (both triangles).")
         .def("level_part_begin", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).part_begin; });
         }, py::arg("level"), "Block-row ranges of the parts on level l.")
         .def("level_dense", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).to_dense(); });
+            return h.inspect([&](const auto&, const auto& M) { return M.level_matrix(check_level(M, l)).to_dense(); });
         }, py::arg("level"), "Dense operator of level l (level 0: the filtered matrix, solver order).")
         .def("aggregates", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) {
+            return h.inspect([&](const auto&, const auto& M) {
                 return M.aggregation(check_level(M, l, true)).aggregate_of_node;
             });
         }, py::arg("level"), "Aggregate of each node of level l (-1: constrained).")
         .def("aggregate_part_begin", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.aggregation(check_level(M, l, true)).part_begin; });
+            return h.inspect([&](const auto&, const auto& M) { return M.aggregation(check_level(M, l, true)).part_begin; });
         }, py::arg("level"), "Aggregates of part p: [begin[p], begin[p+1]).")
         .def("near_nullspace", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.near_nullspace(check_level(M, l)); });
+            return h.inspect([&](const auto&, const auto& M) { return M.near_nullspace(check_level(M, l)); });
         }, py::arg("level"), "Near-nullspace B of level l (3 rows x 6).")
         .def("tentative_prolongator", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) {
+            return h.inspect([&](const auto&, const auto& M) {
                 return Eigen::MatrixXd(M.tentative_prolongator(check_level(M, l, true)));
             });
         }, py::arg("level"), "Dense tentative prolongator from level l + 1 to level l (small tests).")
         .def("prolongator", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return Eigen::MatrixXd(M.prolongator(check_level(M, l, true))); });
+            return h.inspect([&](const auto&, const auto& M) { return Eigen::MatrixXd(M.prolongator(check_level(M, l, true))); });
         }, py::arg("level"), "Dense smoothed prolongator from level l + 1 to level l (small tests).")
         .def("omega", [](const PyAmg& h, int l) {
-            return h.visit([&](const auto&, const auto& M) { return M.omega(check_level(M, l, true)); });
+            return h.inspect([&](const auto&, const auto& M) { return M.omega(check_level(M, l, true)); });
         }, py::arg("level"), "Prolongator smoothing weight 4 / (3 rho(D^-1 A)) of level l.");
 
     m.def("amg_pcg",

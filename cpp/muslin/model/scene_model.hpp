@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -14,6 +15,21 @@ namespace muslin {
 
 /// One cloth as the user gives it: rest mesh, material and pinned vertex indices (user order),
 /// and where it starts.
+///
+/// Soft pins (issue 14): pin k has weight pin_weights[k] in [0, 1].  Weight 1 is an exact pin (its
+/// unknowns are filtered out of the solve, it lands on its target); a weight w in [0, 1) is a goal
+/// spring of stiffness k = w * pin_stiffness_n_m pulling the vertex to its target, inside the
+/// implicit solve (a diagonal term, see SceneModel::soft_pins); weight 0 leaves the vertex free.
+///
+/// Per-vertex maps (#V each; empty: 1 everywhere), scales of the material per element:
+///  - membrane_scale: the membrane stiffness of a triangle, scaled by the mean of its corners' values;
+///  - bending_scale: the bending stiffness B_i of each vertex's bending row;
+///  - mass_scale: each vertex's lumped mass;
+///  - rest_length_scale: the rest shape, per element: a triangle's rest edges (and the strain
+///    limit's rest edge lengths) scaled by the mean of its corners' values, so a waistband of 0.9
+///    rests 10% shorter (shrink) and 1.1 rests 10% longer (extend).  Bending is still measured
+///    against the unscaled rest shape's curvature; masses stay those of the unscaled shape (the
+///    same fabric, tightened).
 struct ClothDesc {
     MatX3 rest;             ///< #V x 3, metres: the shape the membrane and bending measure against
     MatX3i triangles;       ///< #F x 3
@@ -25,6 +41,27 @@ struct ClothDesc {
     double friction = -1.0;
     /// #V x 3 initial positions, metres; empty: the cloth starts at its rest shape.
     MatX3 positions;
+    /// Collision collection: the indices of the colliders this cloth collides with (the others it
+    /// passes through), used when `collides_with_all` is false.
+    std::vector<Index> colliders;
+    bool collides_with_all = true;
+    /// Gauge pressure inside a closed cloth, Pa: a force p * (area vector) / 3 on each corner of
+    /// each triangle, along its winding's normal (outward for a closed mesh wound counter-clockwise
+    /// seen from outside), so a positive pressure inflates it (pillows, balloons).  0: none.
+    double pressure_pa = 0.0;
+    /// Whether this cloth takes part in cloth-cloth contact (with itself and the other cloths), when
+    /// the simulator's cloth-cloth response is on.
+    bool self_collision = true;
+    std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
+    double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
+    VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
+};
+
+/// A soft pin: a goal spring of `stiffness` (N/m) from `vertex` (global) to pin `pin`'s target.
+struct SoftPin {
+    Index vertex = -1;
+    Index pin = -1;  ///< index into SceneModel::pinned() (and so into the pin targets)
+    double stiffness = 0.0;
 };
 
 /// Static description of every cloth in a scene, concatenated in the given order (warp.sim's
@@ -69,8 +106,39 @@ public:
     const std::vector<Index>& pinned() const { return m_pinned; }
     Index num_pins_of(Index cloth) const { return m_pin_offsets[check_cloth(cloth) + 1] - m_pin_offsets[cloth]; }
     Index pin_offset(Index cloth) const { return m_pin_offsets[check_cloth(cloth)]; }
-    /// 1 for free vertices, 0 for pinned ones (the CG filter).
+    /// Weight of each pin (same order as pinned()): 1 exact, below 1 a soft pin or none (0).
+    const std::vector<double>& pin_weights() const { return m_pin_weight; }
+    bool is_exact_pin(size_t pin) const { return m_pin_weight[pin] == 1.0; }
+    /// The soft pins (weight in (0, 1)), in pin order.
+    const std::vector<SoftPin>& soft_pins() const { return m_soft_pins; }
+    /// 1 for free vertices (soft-pinned ones included), 0 for exactly pinned ones (the CG filter).
     const std::vector<char>& free_mask() const { return m_free_mask; }
+    Index cloth_of_vertex(Index vertex) const { return m_cloth_of_vertex[vertex]; }
+    bool self_collides(Index cloth) const { return m_self_collides[cloth] != 0; }
+    bool every_cloth_self_collides() const {
+        return std::all_of(m_self_collides.begin(), m_self_collides.end(), [](char a) { return a != 0; });
+    }
+    /// Each cloth's gauge pressure, Pa (ClothDesc::pressure_pa).
+    double pressure(Index cloth) const { return m_pressure[check_cloth(cloth)]; }
+    bool has_pressure() const {
+        return std::any_of(m_pressure.begin(), m_pressure.end(), [](double p) { return p != 0.0; });
+    }
+    /// Collision collections: whether global vertex `vertex`'s cloth collides with collider `collider`.
+    bool vertex_sees_collider(Index vertex, Index collider) const {
+        const Index c = m_cloth_of_vertex[vertex];
+        if (m_cloth_sees_all[c]) return true;
+        const auto& seen = m_cloth_colliders[c];
+        return std::binary_search(seen.begin(), seen.end(), collider);
+    }
+    bool every_cloth_sees_every_collider() const {
+        return std::all_of(m_cloth_sees_all.begin(), m_cloth_sees_all.end(), [](char a) { return a != 0; });
+    }
+    /// Throws std::invalid_argument, naming the cloth, if a collision collection names a collider
+    /// index outside [0, num_colliders).
+    void check_collider_indices(Index num_colliders) const;
+    /// Per-vertex rest-length scale (1 where none was given): the strain limit's rest edges use the
+    /// mean of their two ends' values.
+    const VecX& rest_length_scale() const { return m_rest_length_scale; }
 
     const MembraneEnergy& membrane() const { return *m_membrane; }
     const BendingEnergy& bending() const { return *m_bending; }
@@ -80,13 +148,20 @@ private:
     std::vector<std::string> m_names;
     std::vector<double> m_cloth_friction;
     std::vector<Index> m_cloth_of_vertex;
+    std::vector<std::vector<Index>> m_cloth_colliders;  ///< sorted, per cloth
+    std::vector<char> m_cloth_sees_all;
+    std::vector<double> m_pressure;
+    std::vector<char> m_self_collides;
     std::unique_ptr<Topology> m_topology;
     MatX3 m_rest, m_initial;
     VecX m_vertex_mass, m_vertex_area;
     std::vector<Material> m_materials;
     std::vector<Index> m_triangle_material;
     std::vector<Index> m_pinned;
+    std::vector<double> m_pin_weight;
+    std::vector<SoftPin> m_soft_pins;
     std::vector<char> m_free_mask;
+    VecX m_rest_length_scale;
     std::unique_ptr<MembraneEnergy> m_membrane;
     std::unique_ptr<BendingEnergy> m_bending;
 };
