@@ -89,7 +89,7 @@ def _triangles(label: str, value, num_vertices: int) -> np.ndarray:
         raise ValueError(f"{label} is empty: pass at least one triangle")
     if array.min() < 0 or array.max() >= num_vertices:
         bad = int(np.flatnonzero((array < 0).any(axis=1) | (array >= num_vertices).any(axis=1))[0])
-        raise ValueError(f"{label}: triangle {bad} {array[bad].tolist()} indexes outside [0, {num_vertices}): "
+        raise ValueError(f"{label}: triangle {bad} {array[bad].tolist()} is out of range (indexes outside [0, {num_vertices})): "
                          "indices are 0-based rows of the vertex array")
     degenerate = (array[:, 0] == array[:, 1]) | (array[:, 1] == array[:, 2]) | (array[:, 2] == array[:, 0])
     if degenerate.any():
@@ -159,7 +159,8 @@ def untangle(vertices, triangles, colliders: Sequence = (), self_collision: bool
         raise TypeError(f"pinned must be integer vertex indices; got dtype {pins.dtype}")
     pins = pins.astype(np.int64).ravel()
     if pins.size and (pins.min() < 0 or pins.max() >= len(X)):
-        raise ValueError(f"pinned has vertex indices outside [0, {len(X)})")
+        bad = int(pins[(pins < 0) | (pins >= len(X))][0])
+        raise ValueError(f"pinned index {bad} is out of range [0, {len(X)}): pass 0-based vertex indices")
 
     raw = _engine.untangle(X, rest, F, meshes, pins.tolist(), int(max_iterations), float(gap_m), bool(self_collision),
                            int(threads), int(relax_iterations), float(strain_tolerance))
