@@ -89,7 +89,9 @@ def _triangles(label: str, value, num_vertices: int) -> np.ndarray:
         raise ValueError(f"{label} is empty: pass at least one triangle")
     if array.min() < 0 or array.max() >= num_vertices:
         bad = int(np.flatnonzero((array < 0).any(axis=1) | (array >= num_vertices).any(axis=1))[0])
-        raise ValueError(f"{label}: triangle {bad} {array[bad].tolist()} is out of range (indexes outside [0, {num_vertices})): "
+        v = int(array[bad][(array[bad] < 0) | (array[bad] >= num_vertices)][0])
+        raise ValueError(f"{label}: triangle {bad} {array[bad].tolist()} is out of range: it uses vertex {v}, "
+                         f"out of range for {num_vertices} vertices: "
                          "indices are 0-based rows of the vertex array")
     degenerate = (array[:, 0] == array[:, 1]) | (array[:, 1] == array[:, 2]) | (array[:, 2] == array[:, 0])
     if degenerate.any():
