@@ -174,7 +174,7 @@ def test_bad_input_raises_value_error():
     V, F = strip_folded_through_itself(spacing_m=0.02, across=3)
     with pytest.raises(ValueError, match="shape"):
         muslin.untangle(V[:, :2], F)
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match="out of range"):
         muslin.untangle(V, F + len(V))
     with pytest.raises(ValueError, match="non-finite"):
         muslin.untangle(np.where(np.arange(len(V))[:, None] == 3, np.nan, V), F)
