@@ -124,6 +124,11 @@ def test_a_cloth_with_self_collision_off_passes_through_the_other_cloth(upper_se
     run(sim, 24)
     lo, up = np.array(sim.positions(0)), np.array(sim.positions(1))
     if upper_self_collision:
-        assert up[:, 2].min() > lo[:, 2].max() and first_crossing(lo, lower.triangles, up, upper.triangles) is None
+        # Resting on the lower sheet: no crossing, and above it where it lies (not above the lower
+        # sheet's highest wrinkle anywhere, which depends on the last bits of the dynamics: it failed
+        # under the sanitizer build's rounding with no crossing).
+        assert first_crossing(lo, lower.triangles, up, upper.triangles) is None
+        below = np.linalg.norm(lo[:, None, :2] - up[None, :, :2], axis=2).argmin(axis=0)
+        assert (up[:, 2] > lo[below, 2]).all()
     else:
         assert up[:, 2].max() < lo[:, 2].min() + 0.001     # at the floor's contact distance, with the lower one
