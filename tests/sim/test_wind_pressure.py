@@ -8,6 +8,7 @@ import pytest
 
 import muslin
 from muslin.scenes import grid_sheet
+from tests.helpers.collider_meshes import icosphere
 
 
 def test_a_free_sheet_takes_the_winds_velocity_as_implicit_euler_integrates_the_drag():
@@ -47,32 +48,6 @@ def test_wind_blows_a_hanging_sheet_in_its_direction_and_is_thread_independent()
     assert (along_y[:, 1] - still[:, 1]).mean() > 0.02
     assert (against[:, 1] - still[:, 1]).mean() < -0.02
     assert np.array_equal(blown((0.0, 3.0, 0.0), threads=2), along_y)
-
-
-def icosphere(radius, subdivisions=2):
-    t = (1 + 5 ** 0.5) / 2
-    V = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
-         (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    F = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6),
-         (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10),
-         (8, 6, 7), (9, 8, 1)]
-    V = [np.array(v, float) / np.linalg.norm(v) for v in V]
-    for _ in range(subdivisions):
-        cache, faces = {}, []
-
-        def mid(a, b):
-            key = (min(a, b), max(a, b))
-            if key not in cache:
-                m = V[a] + V[b]
-                V.append(m / np.linalg.norm(m))
-                cache[key] = len(V) - 1
-            return cache[key]
-
-        for a, b, c in F:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
-            faces += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
-        F = faces
-    return radius * np.array(V), np.array(F, dtype=np.int32)
 
 
 def test_pressure_inflates_a_closed_sphere_to_the_membrane_theory_radius():

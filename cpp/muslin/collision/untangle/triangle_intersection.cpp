@@ -25,24 +25,28 @@ int orientation_sign(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d)
     return det > 0 ? 1 : -1;
 }
 
-bool edge_crosses_triangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
-    const int sp = orientation_sign(a, b, c, p);
-    const int sq = orientation_sign(a, b, c, q);
-    if (sp * sq >= 0) return false;
+namespace {
+
+/// Whether segment pq passes through triangle abc: p and q strictly on opposite sides of its
+/// plane, and the line pq inside the triangle (strictly, or also on its boundary: `boundary`).
+bool segment_through_triangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c,
+                              bool boundary) {
+    if (orientation_sign(a, b, c, p) * orientation_sign(a, b, c, q) >= 0) return false;
     const int s1 = orientation_sign(p, q, a, b);
     const int s2 = orientation_sign(p, q, b, c);
     const int s3 = orientation_sign(p, q, c, a);
+    if (boundary) return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
     return (s1 > 0 && s2 > 0 && s3 > 0) || (s1 < 0 && s2 < 0 && s3 < 0);
 }
 
+}  // namespace
+
+bool edge_crosses_triangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
+    return segment_through_triangle(p, q, a, b, c, false);
+}
+
 bool edge_meets_triangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
-    const int sp = orientation_sign(a, b, c, p);
-    const int sq = orientation_sign(a, b, c, q);
-    if (sp * sq >= 0) return false;
-    const int s1 = orientation_sign(p, q, a, b);
-    const int s2 = orientation_sign(p, q, b, c);
-    const int s3 = orientation_sign(p, q, c, a);
-    return (s1 >= 0 && s2 >= 0 && s3 >= 0) || (s1 <= 0 && s2 <= 0 && s3 <= 0);
+    return segment_through_triangle(p, q, a, b, c, true);
 }
 
 Vec3 edge_plane_point(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
