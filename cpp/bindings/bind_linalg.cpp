@@ -69,14 +69,14 @@ public:
         return *m_float_amg;
     }
 
-    void refresh(const PartitionedMatrix<double>& A, int threads) {
+    void refresh(const PartitionedMatrix<double>& A, int threads, bool reuse_spectral_radius) {
         const auto start = std::chrono::steady_clock::now();
         py::gil_scoped_release release;
         const std::lock_guard<std::mutex> lock(m_in_use);
         *m_double = A;
         *m_float = PartitionedMatrix<float>(A);
-        if (m_double_amg) m_double_amg->refresh_values(*m_double, Parallelism{threads});
-        else m_float_amg->refresh_values(*m_float, Parallelism{threads});
+        if (m_double_amg) m_double_amg->refresh_values(*m_double, Parallelism{threads}, reuse_spectral_radius);
+        else m_float_amg->refresh_values(*m_float, Parallelism{threads}, reuse_spectral_radius);
         m_setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
 
@@ -158,8 +158,9 @@ int check_level(const M& amg, int l, bool needs_coarser = false) {
 }
 
 AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps,
-                         const std::string& smoother, int chebyshev_degree) {
+                         const std::string& smoother, int chebyshev_degree, bool filtered_smoothing = true) {
     AmgSettings s;
+    s.filtered_smoothing = filtered_smoothing;
     if (smoother == "gauss_seidel") s.smoother = AmgSmoother::gauss_seidel;
     else if (smoother == "chebyshev") s.smoother = AmgSmoother::chebyshev;
     else throw std::invalid_argument("AMG smoother must be 'gauss_seidel' or 'chebyshev'");
@@ -283,18 +284,24 @@ void define_linalg(py::module_& m) {
                       "Smoothed-aggregation AMG V-cycle of the constraint-filtered matrix (tests, benchmarks).")
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
                          bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
-                         int sweeps, int threads, const std::string& smoother, int chebyshev_degree) {
+                         int sweeps, int threads, const std::string& smoother, int chebyshev_degree,
+                         bool filtered_smoothing) {
                  return new PyAmg(A, free_mask, positions, single_precision,
-                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother, chebyshev_degree), threads);
+                                  amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother,
+                                               chebyshev_degree, filtered_smoothing),
+                                  threads);
              }),
              py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
              py::arg("strength_threshold") = AmgSettings{}.strength_threshold,
              py::arg("max_levels") = AmgSettings{}.max_levels, py::arg("coarse_dofs") = AmgSettings{}.coarse_dofs,
              py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("threads") = 1, py::arg("smoother") = "gauss_seidel",
              py::arg("chebyshev_degree") = AmgSettings{}.chebyshev_degree,
-             "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3).")
-        .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1,
-             "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern.")
+             py::arg("filtered_smoothing") = AmgSettings{}.filtered_smoothing,
+             "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3); "
+             "filtered_smoothing: smooth the prolongator with the strong couplings only (weak ones lumped).")
+        .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1, py::arg("reuse_spectral_radius") = false,
+             "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern; "
+             "reuse_spectral_radius keeps each level's rho(D^-1 A) from the last refresh.")
         .def("refresh_fine", &PyAmg::refresh_fine, py::arg("A"), py::arg("threads") = 1,
              "New values on the fine level only (operator, smoother); coarse levels kept from the last refresh.")
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")

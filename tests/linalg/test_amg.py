@@ -235,9 +235,32 @@ def test_rank_deficient_aggregates_in_tiny_parts_keep_the_cycle_spd(rng):
     assert np.linalg.eigvalsh(Minv[np.ix_(mask, mask)]).min() > 0
 
 
-def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy(rng):
+def smoothing_matrix(Al, rows_per_node, theta):
+    """Al with the couplings between nodes that fail the strength test (||A_IJ||_F >= theta
+    sqrt(||A_II||_F ||A_JJ||_F), a node being rows_per_node block rows) lumped onto the diagonal
+    blocks: the filtered matrix of Vanek, Mandel, Brezina 1996."""
+    if theta == 0.0:
+        return Al
+    n = len(Al) // 3
+    node = 3 * rows_per_node
+    norms = np.array([[np.linalg.norm(Al[I * node:(I + 1) * node, J * node:(J + 1) * node]) for J in range(n // rows_per_node)]
+                      for I in range(n // rows_per_node)])
+    F = Al.copy()
+    for i in range(n):
+        for j in range(n):
+            I, J = i // rows_per_node, j // rows_per_node
+            if I != J and norms[I, J] < theta * np.sqrt(norms[I, I] * norms[J, J]):
+                block = F[3 * i:3 * i + 3, 3 * j:3 * j + 3].copy()
+                F[3 * i:3 * i + 3, 3 * j:3 * j + 3] = 0.0
+                F[3 * i:3 * i + 3, 3 * i:3 * i + 3] += block
+    return F
+
+
+@pytest.mark.parametrize("filtered", [True, False])
+def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy(rng, filtered):
     A, _, free, x = random_system(rng, 12, pinned=[0, 11, 50], partitions=3)
-    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40)
+    theta = 0.02
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40, strength_threshold=theta, filtered_smoothing=filtered)
     # Prefiltering: A^ = S A S + (I - S).
     pinned = ~np.repeat(free, 3)
     Ahat = A.to_dense()
@@ -254,7 +277,10 @@ def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy
         rho = np.abs(np.linalg.eigvals(Dinv @ Al)).max()
         omega = M.omega(level)
         assert 4 / (3 * rho) <= omega <= 1.05 * 4 / (3 * rho)  # power iterations: rho from below
-        np.testing.assert_allclose(P, T - omega * Dinv @ Al @ T, atol=1e-12 * np.abs(P).max())
+        Af = smoothing_matrix(Al, 1 if level == 0 else 2, theta if filtered else 0.0)
+        if filtered and level == 0:
+            assert np.count_nonzero(Af) < np.count_nonzero(Al)  # the bending's second ring is weak
+        np.testing.assert_allclose(P, T - omega * Dinv @ Af @ T, atol=1e-12 * np.abs(P).max())
         Ac = P.T @ Al @ P
         inactive = np.abs(T).sum(axis=0) == 0
         Ac[inactive, inactive] += 1.0  # dofs without a column: identity
@@ -281,6 +307,16 @@ def test_refresh_values_keeps_aggregates_and_recomputes_the_coarse_operators():
     reference = _engine.solve_direct(A2, b2, x0, free)
     xs, _, _, converged = M.solve(b2, x0, tolerance=1e-10)
     assert converged and np.linalg.norm(xs - reference) <= 1e-6 * np.linalg.norm(reference)
+    # Keeping the spectral radii of A2's refresh for A2 changes nothing; for A1 only omega stays A2's,
+    # and the cycle is still a good preconditioner.
+    z2 = M.apply(b2)
+    M.refresh(A2, reuse_spectral_radius=True)
+    np.testing.assert_array_equal(M.apply(b2), z2)
+    omega2 = M.omega(0)
+    M.refresh(A1, reuse_spectral_radius=True)
+    assert M.omega(0) == omega2
+    xs, iterations, _, converged = M.solve(b1, x0, tolerance=1e-8)
+    assert converged and iterations <= 20
     M.refresh(A1)  # back to the first values: the same preconditioner, bit for bit
     np.testing.assert_array_equal(M.apply(b1), z1)
     other, _, _, _ = random_system(np.random.default_rng(0), 9)
@@ -390,3 +426,18 @@ def test_simulator_with_amg_is_bit_identical_for_any_thread_count_and_after_a_re
     for _ in range(2):
         resumed.advance_frame()
     np.testing.assert_array_equal(resumed.positions(), runs[0])
+
+
+def test_filtered_smoothing_thins_the_coarse_operators_without_costing_iterations():
+    # The bending stencils' second ring is ~1e-5 of the membrane's couplings: left out of the
+    # prolongator's smoothing (lumped), it no longer widens P and every coarse operator.
+    A, b, free, x = pinned_sheet_system(41, dt=1 / 120)
+    results = {}
+    for filtered in (True, False):
+        M = _engine.AmgPreconditioner(A, free, x, single_precision=True, filtered_smoothing=filtered)
+        _, iterations, _, converged = M.solve(b, np.zeros_like(b), tolerance=1e-6)
+        assert converged
+        results[filtered] = (M.level_blocks(1), iterations)
+    (blocks_f, it_f), (blocks_u, it_u) = results[True], results[False]
+    assert blocks_f <= 0.7 * blocks_u, (blocks_f, blocks_u)
+    assert it_f <= it_u + 2, (it_f, it_u)

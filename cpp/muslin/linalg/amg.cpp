@@ -192,6 +192,29 @@ AmgNodeGraph node_graph(const AmgLevelMatrix<Real>& A, Index rows_per_node) {
     return g;
 }
 
+/// Which blocks of A smooth the prolongator: the diagonal and the couplings between nodes that pass
+/// the aggregation's strength test at `theta` (every block for theta 0).  Fixed at setup, so P's
+/// pattern is; the weak ones are the bending stencils' second ring, whose inclusion tripled the
+/// blocks of P and doubled those of the first coarse operator.
+template <typename Real>
+std::vector<char> smoothing_blocks(const AmgLevelMatrix<Real>& A, Index rows_per_node, const AmgNodeGraph& graph,
+                                   double theta) {
+    std::vector<char> keep(A.cols.size(), 1);
+    if (!(theta > 0.0)) return keep;
+    for (Index i = 0; i < A.num_rows; ++i) {
+        const Index I = i / rows_per_node;
+        const auto first = graph.adjacent.begin() + graph.begin[I], last = graph.adjacent.begin() + graph.begin[I + 1];
+        for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s) {
+            const Index J = A.cols[s] / rows_per_node;
+            if (J == I) continue;
+            const auto pos = std::lower_bound(first, last, J);
+            const double norm = (pos != last && *pos == J) ? graph.coupling_norm[pos - graph.adjacent.begin()] : 0.0;
+            keep[s] = norm >= theta * std::sqrt(graph.diagonal_norm[I] * graph.diagonal_norm[J]);
+        }
+    }
+    return keep;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -424,9 +447,13 @@ void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
         }
         out.values.assign(9 * out.cols.size(), 0.0);
     };
-    // A row's blocks include the diagonal, so pattern(T) is inside pattern(A^ T).
+    // The smoothing blocks of a row include its diagonal, so pattern(T) is inside pattern(A^ T).
+    std::vector<Index> smoothing_cols;
     build(L.P, [&](Index i, std::vector<Index>& cols) {
-        union_of_rows(L.T, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols, seen);
+        smoothing_cols.clear();
+        for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s)
+            if (L.smoothing_block[s]) smoothing_cols.push_back(A.cols[s]);
+        union_of_rows(L.T, smoothing_cols.data(), static_cast<Index>(smoothing_cols.size()), cols, seen);
     });
     build(L.AP, [&](Index i, std::vector<Index>& cols) {
         union_of_rows(L.P, A.cols.data() + A.row_begin[i], A.row_begin[i + 1] - A.row_begin[i], cols, seen);
@@ -488,7 +515,7 @@ void AmgPreconditioner<Real>::build_coarse_patterns(int l) {
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
+void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par, bool estimate_rho) {
     SetupProfile prof;
     Level& L = m_levels[l];
     Level& C = m_levels[l + 1];
@@ -502,8 +529,8 @@ void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
     // the Rayleigh quotient v^T A v / v^T D v, which D^-1 A's eigenvalues make a lower bound.
     VecX v(3 * n), w(3 * n), zero = VecX::Zero(3 * n);
     for (Index k = 0; k < v.size(); ++k) v[k] = 1.0 + 0.5 * std::sin(0.7 * double(k) + 0.3);
-    double rho = 1.0;
-    for (int it = 0; it < std::max(1, m_settings.power_iterations); ++it) {
+    double rho = L.rho;
+    for (int it = 0; estimate_rho && it < std::max(1, m_settings.power_iterations); ++it) {
         for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) { A.residual_rows(b, e, zero, v, w); });  // w = -A v
         double vAv = 0.0, vDv = 0.0;
         for (Index i = 0; i < n; ++i) {
@@ -529,9 +556,15 @@ void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
             mark.mark(L.P, i);
             const Index p0 = L.P.row_begin[i];
             acc.assign(L.P.row_begin[i + 1] - p0, Block::Zero());
+            // The weak couplings are lumped onto the diagonal (Vanek, Mandel, Brezina 1996's filtered
+            // matrix): the filtered rows still map the near-nullspace as A^'s rows do to first order.
+            Block lumped = Block::Zero();
+            for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s)
+                if (!L.smoothing_block[s]) lumped += load_block(A.values, s);
             for (Index s = A.row_begin[i]; s < A.row_begin[i + 1]; ++s) {
-                const Block Aij = load_block(A.values, s);
+                if (!L.smoothing_block[s]) continue;
                 const Index j = A.cols[s];
+                const Block Aij = j == i ? Block(load_block(A.values, s) + lumped) : load_block(A.values, s);
                 for (Index t = L.T.row_begin[j]; t < L.T.row_begin[j + 1]; ++t)
                     acc[mark.where[L.T.cols[t]] - p0] += Aij * load_block(L.T.values, t);
             }
@@ -579,20 +612,22 @@ void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par) {
                 Block PiI_T;
                 for (Index s = L.P.row_begin[i]; s < L.P.row_begin[i + 1]; ++s)
                     if (L.P.cols[s] == I) PiI_T = load_block(L.P.values, s).transpose();
+                // Only the upper triangle (J >= I): the lower is its transpose (below).
                 for (Index t = L.AP.row_begin[i]; t < L.AP.row_begin[i + 1]; ++t)
-                    coarse[where[L.AP.cols[t]]] += PiI_T * load_block(L.AP.values, t);
+                    if (L.AP.cols[t] >= I) coarse[where[L.AP.cols[t]]] += PiI_T * load_block(L.AP.values, t);
             }
             for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) where[Ac.cols[s]] = -1;
         }
     });
     prof.lap("P^T (A P)");
-    // Exact symmetry (the two triangles were summed in different orders), the identity on dofs
-    // without a column (rank-deficient aggregates), then storage.
+    // The lower triangle as the upper's transpose (exactly symmetric), the identity on dofs without
+    // a column (rank-deficient aggregates), then storage.
     for_rows_of_parts(Ac.part_begin, par, [&](Index b, Index e) {
         for (Index I = b; I < e; ++I)
             for (Index s = Ac.row_begin[I]; s < Ac.row_begin[I + 1]; ++s) {
-                const Index t = C.transpose_slot[s];
-                Block sym = 0.5 * (coarse[s] + coarse[t].transpose());
+                const Index J = Ac.cols[s];
+                Block sym = J > I ? coarse[s] : J < I ? Block(coarse[C.transpose_slot[s]].transpose())
+                                                      : Block(0.5 * (coarse[s] + coarse[s].transpose()));
                 if (s == Ac.row_begin[I])
                     for (int c = 0; c < 3; ++c)
                         if (!L.coarse_dof_active[3 * size_t(I) + c]) sym(c, c) = 1.0;
@@ -682,11 +717,13 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
         const Index m = agg.num_aggregates();
         if (m == 0 || 6 * m > 0.8 * 3 * L.A.num_rows) break;  // no coarsening left: this is the coarsest level
         L.aggregation = std::move(agg);
+        L.smoothing_block = smoothing_blocks(L.A, L.rows_per_node, graph,
+                                             m_settings.filtered_smoothing ? m_settings.strength_threshold : 0.0);
         build_tentative(l, l == 0 ? &positions : nullptr);
         prof.lap("tentative (QR)");
         build_coarse_patterns(l);
         prof.lap("symbolic patterns");
-        coarsen_values(l, par);
+        coarsen_values(l, par, true);
         prof.last = std::chrono::steady_clock::now();
     }
     finish_setup(par);
@@ -708,7 +745,8 @@ void AmgPreconditioner<Real>::refresh_fine_values(const PartitionedMatrix<Real>&
 }
 
 template <typename Real>
-void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par) {
+void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par,
+                                             bool reuse_spectral_radius) {
     // The same pattern object, or an equal pattern (a copy built for the same mesh and decomposition).
     const PartitionedPattern& P = A.pattern();
     const PartitionedPattern& Q = *m_pattern;
@@ -723,7 +761,7 @@ void AmgPreconditioner<Real>::refresh_values(const PartitionedMatrix<Real>& A, c
     SetupProfile prof;
     set_fine_values(A);
     prof.lap("fine level values");
-    for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, par);
+    for (int l = 0; l + 1 < num_levels(); ++l) coarsen_values(l, par, !reuse_spectral_radius);
     prof.last = std::chrono::steady_clock::now();
     finish_setup(par);
     prof.lap("smoothers, coarse LLT");

@@ -52,6 +52,10 @@ struct AmgSettings {
     Index coarse_dofs = 200;           ///< a level with at most this many dofs is solved directly
     int sweeps = 1;                    ///< pre- (forward) and post- (backward) Gauss-Seidel sweeps
     int power_iterations = 20;         ///< for rho(D^-1 A) in omega = 4 / (3 rho)
+    /// Smooth the prolongator with the strong couplings only (the strength test of the aggregation):
+    /// the bending stencils' second ring, 1e-5 of the membrane's couplings, would otherwise widen
+    /// every prolongator row and every coarse operator (see AmgPreconditioner).
+    bool filtered_smoothing = true;
 };
 
 /// Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996) for the constraint-
@@ -69,7 +73,11 @@ struct AmgSettings {
 /// * each coarse node (aggregate) carries 6 dofs stored as two 3x3-block rows ("translation" and
 ///   "rotation" halves): every level uses the same 3x3-block kernels; the dofs of a rank-deficient
 ///   aggregate that have no column are zero in P and identity on the coarse diagonal (decoupled);
-/// * Jacobi-smoothed prolongator P = (I - omega D^-1 A^) P_tent, D the 3x3 block diagonal,
+/// * Jacobi-smoothed prolongator P = (I - omega D^-1 A^F) P_tent, D the 3x3 block diagonal, A^F
+///   the filtered matrix (settings.filtered_smoothing): A^ with the couplings that fail the strength
+///   test lumped onto the diagonal (Vanek, Mandel & Brezina 1996) -- the bending stencils' second
+///   ring, whose blocks are ~1e-5 of the membrane's, otherwise widens every row of P and doubles
+///   the first coarse operator's blocks for no fewer iterations;
 ///   omega = 4 / (3 rho), rho(D^-1 A^) from a fixed number of deterministic power iterations;
 ///   Galerkin coarse operator P^T A^ P; Cholesky (dense, Eigen) of the coarsest level;
 /// * V-cycle: `sweeps` forward block Gauss-Seidel sweeps per part before the coarse correction,
@@ -102,7 +110,10 @@ public:
 
     /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
     /// Rows run in parallel over parts, each computed in a fixed order (thread-count independent).
-    void refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {});
+    /// reuse_spectral_radius: keep each level's rho(D^-1 A) (and so omega) from the last refresh instead
+    /// of re-estimating it (its power iterations are a quarter of a refresh), for a matrix close to
+    /// that one (a later substep of the same frame).
+    void refresh_values(const PartitionedMatrix<Real>& A, const Parallelism& par = {}, bool reuse_spectral_radius = false);
     /// New values on the fine level only (its operator and smoother); the prolongators and coarse
     /// operators stay those of the last refresh_values.  M^-1 stays symmetric; the coarse correction
     /// is that of a nearby matrix (same pattern, an earlier step).
@@ -136,6 +147,7 @@ private:
         std::vector<Index> r_slot_of_p;       ///< where P's block s lands (transposed) in R
         AmgBlockCsr<Real> P_blocks, R_blocks; ///< P and P^T for the cycle
         std::vector<Index> transpose_slot;    ///< slot of block (j, i) for the block (i, j) of A
+        std::vector<char> smoothing_block;    ///< per block of A: used in P's smoothing (strong, or all)
         std::vector<Mat3> smoother_inverse;   ///< (A_ii + 1/2 sum_ext |A_ij|)^-1
         std::vector<Mat3> l1_term;            ///< 1/2 sum_ext |A_ij| (zero on interior rows)
         std::vector<Mat3> diagonal_inverse;   ///< A_ii^-1 (Chebyshev)
@@ -147,7 +159,7 @@ private:
     void set_fine_values(const PartitionedMatrix<Real>& A);
     void build_tentative(int l, const MatX3* positions);
     void build_coarse_patterns(int l);
-    void coarsen_values(int l, const Parallelism& par);
+    void coarsen_values(int l, const Parallelism& par, bool estimate_rho);
     void finish_setup(const Parallelism& par);
     void set_smoother(int l, const Parallelism& par);
     void vcycle(const Team& team, int l) const;

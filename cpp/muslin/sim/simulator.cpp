@@ -61,6 +61,14 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
     }
     return h.hash();
 }
+/// A whole AMG refresh (keeping the frame's spectral radii) costs about 15 V-cycles on the demo
+/// sheet, the dress and the ribbon.  A substep whose solve took this many more iterations than a
+/// fresh hierarchy needed is refreshed before the next one: its staleness only grows over the
+/// frame's later substeps, so half the refresh's cost is the break-even point.  Measured against
+/// 16, 32, and a refresh at every substep or at frame starts only: docs/benchmarks.md, "AMG
+/// refresh policy".
+constexpr int kAmgRefreshWorth = 8;
+
 }  // namespace
 
 void SimulatorParams::validate() const {
@@ -368,7 +376,13 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
             else if (amg_full_refresh_due()) {
                 amg->refresh_values(A, m_par);
                 amg_refreshed = true;
+                ++stats.amg_refreshes;
                 m_amg_stale = false;
+            } else if (m_amg_last_iterations > m_amg_fresh_iterations + kAmgRefreshWorth) {
+                // The last substep paid more in extra iterations than a refresh costs.
+                amg->refresh_values(A, m_par, true);
+                amg_refreshed = true;
+                ++stats.amg_refreshes;
             } else {
                 amg->refresh_fine_values(A, m_par);
             }
@@ -386,13 +400,27 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     PcgResult result;
     {
         ScopedTimer t(stats.solve);
-        result = run_pcg(A, ssor, amg.get(), m_params.cg, pcg_timers);
-        if (!result.converged && amg && !amg_refreshed) {
-            // Coarse levels from an earlier step: refresh them all before the retry.
-            ScopedTimer setup(stats.pc_setup);
-            amg->refresh_values(A, m_par);
+        const bool stale = amg && !amg_refreshed;
+        PcgSettings first = m_params.cg;
+        if (stale) first.max_iterations = std::min(first.max_iterations, amg_stale_budget());
+        result = run_pcg(A, ssor, amg.get(), first, pcg_timers);
+        if (!result.converged && stale) {
+            // Coarse levels from an earlier step no longer fit this one (a new contact, a fold):
+            // refresh them all and go on from where CG stopped, within the solve's own budget.
+            {
+                ScopedTimer setup(stats.pc_setup);
+                amg->refresh_values(A, m_par, true);
+            }
             amg_refreshed = true;
+            ++stats.amg_refreshes;
+            PcgSettings rest = m_params.cg;
+            rest.max_iterations = std::max(1, m_params.cg.max_iterations - result.iterations);
+            const PcgResult second = run_pcg(A, ssor, amg.get(), rest, pcg_timers);
+            result = {result.iterations + second.iterations, second.relative_residual, second.converged};
+        } else if (amg_refreshed) {
+            m_amg_fresh_iterations = result.iterations;
         }
+        m_amg_last_iterations = result.iterations;
         if (!result.converged) {
             // One retry from where CG stopped, with four times the iterations: a hard step (a new
             // contact, a fast pin) may need more than the usual budget.  Never a silently wrong step.
@@ -412,6 +440,8 @@ bool Simulator::amg_full_refresh_due() const {
     // Frame-aligned, so a run resumed at a frame boundary refreshes exactly where the original did.
     return m_amg_stale || m_step_count % m_params.substeps == 0;
 }
+
+int Simulator::amg_stale_budget() const { return m_amg_fresh_iterations + 2 * kAmgRefreshWorth; }
 
 std::string Simulator::step_label() const {
     std::ostringstream label;

@@ -67,6 +67,7 @@ struct SimulatorParams {
     X(int, cg_iterations, 0, sum, "CG iterations")                                                             \
     X(double, cg_residual, 0.0, last, "CG's final relative residual (per step)")                               \
     X(bool, cg_converged, true, all, "CG reached its tolerance")                                               \
+    X(int, amg_refreshes, 0, sum, "whole-hierarchy AMG refreshes (frame starts, and steps a stale hierarchy slowed)") \
     X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response") \
     X(int, strain_limited_edges, 0, sum, "edges beyond strain_limit after the solve (before limiting)")         \
     X(int, strain_limit_passes, 0, sum, "Gauss-Seidel passes of the strain limit")                                   \
@@ -218,8 +219,11 @@ private:
     template <typename Real>
     std::unique_ptr<AmgPreconditioner<Real>> build_amg(PartitionedMatrix<Real>& A);
     /// The whole AMG hierarchy is refreshed at every frame's first substep (and after a restore);
-    /// the other substeps refresh only the fine level (its operator and smoother).
+    /// the other substeps refresh only the fine level (its operator and smoother), unless their solve
+    /// needs more than amg_stale_budget() iterations: then the whole hierarchy is refreshed and CG
+    /// goes on from where it stopped.
     bool amg_full_refresh_due() const;
+    int amg_stale_budget() const;
     /// Runs PCG with the scene's preconditioner (already set up for A).
     template <typename Real>
     PcgResult run_pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>* ssor,
@@ -244,12 +248,16 @@ private:
     std::unique_ptr<SsorSplitting<float>> m_M_float;
     std::unique_ptr<SsorSplitting<double>> m_M_double;
     /// With preconditioner "amg": aggregates and patterns built once per scene (from the rest state),
-    /// values refreshed whole at each frame's first substep and on the fine level at the others (a
-    /// wholly stale hierarchy degrades within a few steps; stale coarse levels cost ~20% more
-    /// iterations for a quarter of the refresh time: docs/benchmarks.md).
+    /// values refreshed whole at each frame's first substep, on the fine level only at the others
+    /// unless the last substep's solve or this one's shows the coarse levels stale (see
+    /// amg_full_refresh_due, amg_stale_budget; docs/benchmarks.md, "AMG refresh policy").
     std::unique_ptr<AmgPreconditioner<float>> m_amg_float;
     std::unique_ptr<AmgPreconditioner<double>> m_amg_double;
     bool m_amg_stale = true;  ///< the next step refreshes the whole hierarchy
+    /// CG iterations of the last solve right after a whole refresh (this frame): what a fresh
+    /// hierarchy needs, the yardstick of amg_stale_budget().
+    int m_amg_fresh_iterations = 0;
+    int m_amg_last_iterations = 0;  ///< CG iterations of the last step's solve
     MatX3 m_x, m_v;
     VecX m_b, m_dv;  ///< solver order
     long m_step_count = 0, m_frame_count = 0;
