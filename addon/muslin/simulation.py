@@ -259,6 +259,7 @@ _SETTINGS = {
     "self_contact_distance_m": (("self_collision", "contact_distance_m"), float),
     "self_impulse_iterations": (("self_collision", "impulse_iterations"), int),
     "self_zone_iterations": (("self_collision", "zone_iterations"), int),
+    "self_curvature_culling": (("self_collision", "curvature_culling"), bool),
     "collision_strategy": (("collision", "traversal", "strategy"), str),
 }
 _ALSO_SETS = {"collision_strategy": ("self_collision", "traversal", "strategy")}
@@ -365,6 +366,8 @@ class Simulator:
     that cannot touch itself, to save its time.
     self_impulse_iterations / self_zone_iterations: CCD passes of stopping impulses, then of rigid
     impact zones, before the final freeze (0 skips a stage; the freeze always runs).
+    self_curvature_culling: skip the cloth-cloth tests inside regions that cannot touch themselves
+    (flat disks, by normal cones and contours: docs/ARCHITECTURE.md); on by default, off to compare.
     collision_strategy: how the BVH traversals split into parallel tasks (paper sec. 5):
     "work_estimate" (default: guided by each node pair's work in the previous step),
     "randomized" or "leftmost".  Results are identical for all three; only the time differs.
@@ -394,6 +397,7 @@ class Simulator:
                  self_contact_distance_m: float = default_setting("self_contact_distance_m"),
                  self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
+                 self_curvature_culling: bool = default_setting("self_curvature_culling"),
                  collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY,
                  untangle: bool = True):
         self.cloths = [cloths] if isinstance(cloths, Cloth) else list(cloths)
@@ -425,6 +429,7 @@ class Simulator:
                       impulse_iterations=impulse_iterations, self_collision=self_collision,
                       self_contact_distance_m=self_contact_distance_m,
                       self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,
+                      self_curvature_culling=self_curvature_culling,
                       collision_strategy=collision_strategy)
         params = _engine.SimulatorParams()
         params.gravity = gravity

@@ -3,6 +3,7 @@
 
 #include "bindings.hpp"
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/curvature_cull.hpp"
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/ccd_filter.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
@@ -21,6 +22,7 @@ py::dict stats_dict(const TraversalStats& s) {
     d["bv_tests"] = s.bv_tests;
     d["leaf_tests"] = s.leaf_tests;
     d["culled_adjacent"] = s.culled_adjacent;
+    d["culled_regions"] = s.culled_regions;
     d["tasks"] = s.tasks;
     d["actual_work"] = s.actual_work;
     d["estimated_work"] = s.estimated_work;
@@ -164,22 +166,27 @@ void define_bvh(py::module_& m, const char* name) {
           "Overlapping leaf pairs (triangle of a, triangle of b), sorted; returns (pairs #P x 2, stats).");
     m.def("candidate_pairs_self",
           [](const Bvh& a, WorkEstimate& estimate, SplitStrategy strategy, int threads, std::uint64_t seed,
-             std::int64_t work_threshold) {
+             std::int64_t work_threshold, const CurvatureCull* curvature, double clearance_m) {
               const TraversalSettings s = traversal_settings(strategy, threads, seed, work_threshold);
               TraversalStats stats;
               std::vector<TrianglePair> pairs;
-              pairs = candidate_pairs_self(a, s, estimate, &stats);
+              if (curvature && curvature->num_nodes() != a.num_nodes())
+                  throw py::value_error("curvature was built for another hierarchy; build CurvatureCull from this KDopBvh.");
+              const RegionCull flat = [&](Index n) { return curvature->region_is_flat(n, clearance_m); };
+              pairs = candidate_pairs_self(a, s, estimate, &stats, curvature ? &flat : nullptr);
               return py::make_tuple(pair_array(pairs), stats_dict(stats));
           },
           py::arg("bvh"), py::arg("estimate"), py::arg("strategy") = defaults.strategy, py::arg("threads") = defaults.threads,
           py::arg("seed") = defaults.seed, py::arg("work_threshold") = defaults.work_threshold,
+          py::arg("curvature") = py::none(), py::arg("clearance_m") = 0.0,
           "Overlapping leaf pairs (f, g), f < g, of triangles sharing no vertex, sorted; returns (pairs, stats).");
 
     auto detect = [](const MeshPrimitives* pa, const Bvh* ba, const MatX3& xa0, std::optional<MatX3> xa1,
                      const MeshPrimitives* pb, const Bvh* bb, const MatX3* xb0, std::optional<MatX3> xb1,
                      double thickness_m, const std::string& mode, WorkEstimate& estimate, SplitStrategy strategy, int threads,
-                     std::uint64_t seed, std::int64_t work_threshold) {
+                     std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature = nullptr) {
         DetectionSettings s;
+        s.curvature = curvature;
         s.mode = parse_mode(mode);
         s.thickness_m = thickness_m;
         s.traversal = traversal_settings(strategy, threads, seed, work_threshold);
@@ -200,6 +207,7 @@ void define_bvh(py::module_& m, const char* name) {
         st["vertex_triangle_tests"] = stats.vertex_triangle_tests;
         st["edge_edge_tests"] = stats.edge_edge_tests;
         st["sort_seconds"] = stats.sort_seconds;
+        st["filtered_tests"] = stats.filtered_tests;
         py::dict out;
         out["vt"] = vt_dict(c.vt);
         out["tv"] = vt_dict(c.tv);
@@ -224,15 +232,22 @@ void define_bvh(py::module_& m, const char* name) {
     m.def("detect_self_contacts",
           [detect](const MeshPrimitives& pa, const Bvh& ba, const MatX3& xa, double thickness_m, const std::string& mode,
                    WorkEstimate& estimate, std::optional<MatX3> xa_end, SplitStrategy strategy, int threads,
-                   std::uint64_t seed, std::int64_t work_threshold) {
-              return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode, estimate,
-                            strategy, threads, seed, work_threshold);
+                   std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature) {
+              if constexpr (K != Bvh::k) {
+                  if (curvature) throw py::value_error("curvature culling works on KDopBvh (K = 18) hierarchies only.");
+                  return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
+                                estimate, strategy, threads, seed, work_threshold);
+              } else {
+                  return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
+                                estimate, strategy, threads, seed, work_threshold, curvature);
+              }
           },
           py::arg("primitives"), py::arg("bvh"), py::arg("vertices"), py::arg("thickness_m"), py::arg("mode"),
           py::arg("estimate"), py::arg("vertices_end") = py::none(), py::arg("strategy") = defaults.strategy,
           py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
-          py::arg("work_threshold") = defaults.work_threshold,
-          "Self contacts of one mesh: dict with 'vt', 'ee' and 'stats'.");
+          py::arg("work_threshold") = defaults.work_threshold, py::arg("curvature") = py::none(),
+          "Self contacts of one mesh: dict with 'vt', 'ee' and 'stats'.  curvature: a CurvatureCull built on "
+          "this hierarchy and refitted for the same positions skips regions that cannot touch themselves.");
 }
 
 }  // namespace
@@ -268,6 +283,37 @@ void define_collision(py::module_& m) {
                 for (int k = 0; k < 3; ++k) out(f, k) = p.triangle_edges(f)[k];
             return out;
         });
+
+    py::class_<CurvatureCull>(m, "CurvatureCull",
+                              "Normal cones and contours of a KDopBvh's nodes (self-collision culling by curvature, "
+                              "Volino & Magnenat-Thalmann 1994): keeps a reference to the hierarchy.")
+        .def(py::init([](const KDopBvh<18>& bvh, const MeshPrimitives& primitives, ConstRefX3 vertices) {
+                 if (primitives.num_triangles() != bvh.num_triangles())
+                     throw py::value_error("CurvatureCull: primitives and hierarchy were built from different triangle lists.");
+                 if (vertices.rows() != bvh.num_vertices())
+                     throw py::value_error("CurvatureCull: vertices must be a #V x 3 array for the hierarchy's mesh.");
+                 return std::make_unique<CurvatureCull>(bvh, primitives, vertices);
+             }),
+             py::arg("bvh"), py::arg("primitives"), py::arg("vertices"), py::keep_alive<1, 2>())
+        .def("refit",
+             [](CurvatureCull& c, const MatX3& x0, std::optional<MatX3> x1) {
+                 if (x0.rows() != c.num_vertices() || (x1 && x1->rows() != c.num_vertices()))
+                     throw py::value_error("CurvatureCull.refit: positions must be #V x 3 arrays for the hierarchy's mesh.");
+                 c.refit(x0, x1 ? *x1 : x0);
+             },
+             py::arg("vertices"), py::arg("vertices_end") = py::none())
+        .def("region_is_flat", [](const CurvatureCull& c, Index node, double clearance_m) {
+                 if (node < 0 || node >= c.num_nodes()) throw py::value_error("node is out of range");
+                 return c.region_is_flat(node, clearance_m);
+             }, py::arg("node"), py::arg("clearance_m") = 0.0)
+        .def("contour", [](const CurvatureCull& c, Index node) {
+                 if (node < 0 || node >= c.num_nodes()) throw py::value_error("node is out of range");
+                 const std::vector<Index> loop = c.contour(node);
+                 return VecXi(Eigen::Map<const VecXi>(loop.data(), static_cast<Index>(loop.size())));
+             }, py::arg("node"), "The node's boundary loop (vertex ids in order); empty unless its region is a disk.")
+        .def("cone_cos", &CurvatureCull::cone_cos, py::arg("node"))
+        .def_property_readonly("num_nodes", &CurvatureCull::num_nodes)
+        .def_property_readonly("num_disk_nodes", &CurvatureCull::num_disk_nodes);
 
     define_bvh<18>(m, "KDopBvh");
     define_bvh<26>(m, "KDopBvh26");

@@ -1,5 +1,6 @@
 #pragma once
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/curvature_cull.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/common/types.hpp"
 
@@ -11,12 +12,18 @@ namespace muslin {
 /// margins are the largest any pass needs (the cloth-cloth ones: half its thickness on each side);
 /// a pass that needs less, the collider pass, gets a few more candidate pairs but never another
 /// contact, since the exact leaf tests decide.  A refit for positions the tree already bounds is
-/// skipped, so the collider pass reuses what the cloth-cloth pass refitted.
+/// skipped, so the collider pass reuses what the cloth-cloth pass refitted.  The nodes' normal
+/// cones (curvature_cull.hpp) are refitted with the volumes, for the cloth-cloth pass's culling.
+/// Holds references into itself: not copyable or movable.
 class SharedClothBvh final {
 public:
     SharedClothBvh(ConstRefX3 rest, const MatX3i& triangles, double proximity_margin_m, double ccd_margin_m);
+    SharedClothBvh(const SharedClothBvh&) = delete;
+    SharedClothBvh& operator=(const SharedClothBvh&) = delete;
 
     const Bvh& bvh() const { return m_bvh; }
+    /// Normal cones and contours of the tree's nodes, for the positions the volumes bound.
+    const CurvatureCull& curvature() const { return m_curvature; }
     /// Static volumes at x (proximity); false if the tree already held exactly them.
     bool refit_static(ConstRefX3 x, const Parallelism& par);
     /// Swept volumes over x0 -> x1 (CCD); false if the tree already held exactly them.
@@ -30,6 +37,7 @@ private:
     bool refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Parallelism& par);
 
     Bvh m_bvh;
+    CurvatureCull m_curvature;
     double m_proximity_margin, m_ccd_margin;
     MatX3 m_x0, m_x1;  ///< what the volumes bound now (x1 == x0 for static volumes)
     double m_margin = -1.0;

@@ -34,7 +34,7 @@ struct Entry {
 
 // Per-thread accumulators, padded so threads do not share cache lines.
 struct alignas(64) ThreadState {
-    std::int64_t bv_tests = 0, leaf_tests = 0, culled = 0, tasks = 0;
+    std::int64_t bv_tests = 0, leaf_tests = 0, culled = 0, culled_regions = 0, tasks = 0;
     double abs_error = 0.0, tracked_actual = 0.0;
     std::vector<std::pair<std::uint64_t, std::int64_t>> records;
     std::deque<Frame> frames;                    // stable addresses: tasks on other threads point here
@@ -52,8 +52,9 @@ template <int K>
 class Traversal {
 public:
     Traversal(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self, const TraversalSettings& settings,
-              const WorkEstimate& previous, const LeafVisitor& visit, int slots)
-        : m_a(a), m_b(b), m_self(self), m_settings(settings), m_previous(previous), m_visit(visit), m_threads(slots),
+              const WorkEstimate& previous, const LeafVisitor& visit, int slots, const RegionCull* cull)
+        : m_a(a), m_b(b), m_self(self), m_settings(settings), m_previous(previous), m_visit(visit), m_cull(cull),
+          m_threads(slots),
           m_threshold(std::max<std::int64_t>(3, settings.work_threshold)),
           // Without a previous pass there is nothing to estimate from: split like leftmost once.
           m_use_estimate(settings.strategy == SplitStrategy::work_estimate && !previous.empty()) {}
@@ -102,6 +103,10 @@ private:
         const auto& nb = m_b.node(b);
         if (m_self && a == b) {  // a subtree against itself: no test, three child pairs
             if (na.is_leaf()) return 0;
+            if (m_cull && (*m_cull)(a)) {
+                ++ts.culled_regions;
+                return 0;
+            }
             ch.pair[0] = {na.left, na.left};
             ch.pair[1] = {na.right, na.right};
             ch.pair[2] = {na.left, na.right};
@@ -237,6 +242,7 @@ private:
     const TraversalSettings& m_settings;
     const WorkEstimate& m_previous;
     const LeafVisitor& m_visit;
+    const RegionCull* m_cull;
     std::vector<ThreadState> m_threads;
     bool m_parallel = false;
     std::int64_t m_threshold;
@@ -245,10 +251,10 @@ private:
 
 template <int K>
 TraversalStats run_traversal(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self, const TraversalSettings& settings,
-                             WorkEstimate& estimate, const LeafVisitor& visit) {
+                             WorkEstimate& estimate, const LeafVisitor& visit, const RegionCull* cull = nullptr) {
     const auto start = std::chrono::steady_clock::now();
     const int slots = std::max(1, settings.threads);
-    Traversal<K> t(a, b, self, settings, estimate, visit, slots);
+    Traversal<K> t(a, b, self, settings, estimate, visit, slots, cull);
     const std::int64_t total = t.run();
 
     TraversalStats s;
@@ -258,6 +264,7 @@ TraversalStats run_traversal(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self
         s.bv_tests += ts.bv_tests;
         s.leaf_tests += ts.leaf_tests;
         s.culled_adjacent += ts.culled;
+        s.culled_regions += ts.culled_regions;
         s.tasks += ts.tasks;
         abs_error += ts.abs_error;
         tracked_actual += ts.tracked_actual;
@@ -276,10 +283,10 @@ TraversalStats run_traversal(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self
 
 template <int K>
 std::vector<TrianglePair> collect(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self, const TraversalSettings& settings,
-                                  WorkEstimate& estimate, TraversalStats* stats) {
+                                  WorkEstimate& estimate, TraversalStats* stats, const RegionCull* cull = nullptr) {
     std::vector<std::vector<TrianglePair>> per_slot(std::max(1, settings.threads));
-    const TraversalStats s = run_traversal<K>(a, b, self, settings, estimate,
-                                              [&](int slot, Index f, Index g) { per_slot[slot].push_back({f, g}); });
+    const TraversalStats s = run_traversal<K>(
+        a, b, self, settings, estimate, [&](int slot, Index f, Index g) { per_slot[slot].push_back({f, g}); }, cull);
     std::vector<TrianglePair> pairs;
     for (auto& v : per_slot) pairs.insert(pairs.end(), v.begin(), v.end());
     std::sort(pairs.begin(), pairs.end());
@@ -297,8 +304,8 @@ TraversalStats traverse(const KDopBvh<K>& a, const KDopBvh<K>& b, const Traversa
 
 template <int K>
 TraversalStats traverse_self(const KDopBvh<K>& a, const TraversalSettings& settings, WorkEstimate& estimate,
-                             const LeafVisitor& visit) {
-    return run_traversal<K>(a, a, true, settings, estimate, visit);
+                             const LeafVisitor& visit, const RegionCull* cull) {
+    return run_traversal<K>(a, a, true, settings, estimate, visit, cull);
 }
 
 template <int K>
@@ -309,19 +316,19 @@ std::vector<TrianglePair> candidate_pairs(const KDopBvh<K>& a, const KDopBvh<K>&
 
 template <int K>
 std::vector<TrianglePair> candidate_pairs_self(const KDopBvh<K>& a, const TraversalSettings& settings,
-                                               WorkEstimate& estimate, TraversalStats* stats) {
-    return collect<K>(a, a, true, settings, estimate, stats);
+                                               WorkEstimate& estimate, TraversalStats* stats, const RegionCull* cull) {
+    return collect<K>(a, a, true, settings, estimate, stats, cull);
 }
 
 #define MUSLIN_INSTANTIATE_TRAVERSAL(K)                                                                          \
     template TraversalStats traverse<K>(const KDopBvh<K>&, const KDopBvh<K>&, const TraversalSettings&,         \
                                         WorkEstimate&, const LeafVisitor&);                                     \
     template TraversalStats traverse_self<K>(const KDopBvh<K>&, const TraversalSettings&, WorkEstimate&,        \
-                                             const LeafVisitor&);                                               \
+                                             const LeafVisitor&, const RegionCull*);                            \
     template std::vector<TrianglePair> candidate_pairs<K>(const KDopBvh<K>&, const KDopBvh<K>&,                 \
                                                           const TraversalSettings&, WorkEstimate&, TraversalStats*); \
     template std::vector<TrianglePair> candidate_pairs_self<K>(const KDopBvh<K>&, const TraversalSettings&,     \
-                                                               WorkEstimate&, TraversalStats*);
+                                                               WorkEstimate&, TraversalStats*, const RegionCull*);
 MUSLIN_INSTANTIATE_TRAVERSAL(18)
 MUSLIN_INSTANTIATE_TRAVERSAL(26)
 #undef MUSLIN_INSTANTIATE_TRAVERSAL

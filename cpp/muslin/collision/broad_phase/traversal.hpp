@@ -18,6 +18,7 @@ struct TraversalStats {
     std::int64_t bv_tests = 0;         ///< k-DOP overlap tests
     std::int64_t leaf_tests = 0;       ///< overlapping leaf pairs handed to the leaf visitor
     std::int64_t culled_adjacent = 0;  ///< overlapping self leaf pairs skipped for sharing a vertex
+    std::int64_t culled_regions = 0;   ///< self node pairs (n, n) skipped whole: n's region cannot touch itself
     std::int64_t tasks = 0;            ///< OpenMP tasks created (depends on strategy and threads)
     std::int64_t actual_work = 0;      ///< bv_tests + leaf_tests of this pass
     std::int64_t estimated_work = 0;   ///< total work of the previous pass (the root's estimate)
@@ -33,6 +34,11 @@ struct TraversalStats {
 /// (write per-slot outputs; no two concurrent calls share a slot).  Self traversals pass tri_a < tri_b.
 using LeafVisitor = std::function<void(int slot, Index tri_a, Index tri_b)>;
 
+/// For self traversals: true if the region under a node cannot touch itself (e.g.
+/// CurvatureCull::region_is_flat), so its self pair (n, n) is skipped whole.  Called concurrently
+/// from the traversal's threads; must be a pure function of the node.
+using RegionCull = std::function<bool(Index node)>;
+
 /// BVH-vs-BVH traversal (paper sec. 3.2, 5.1) on explicit per-task stacks, parallel by OpenMP tasks.
 /// Descends both nodes when both are inner.  Updates `estimate` with this pass's work.
 template <int K>
@@ -40,10 +46,11 @@ TraversalStats traverse(const KDopBvh<K>& a, const KDopBvh<K>& b, const Traversa
                         WorkEstimate& estimate, const LeafVisitor& visit);
 
 /// Self traversal of one hierarchy: node (n, n) expands to (l, l), (r, r), (l, r); leaf pairs whose
-/// triangles share a vertex are culled (adjacent triangles always touch).
+/// triangles share a vertex are culled (adjacent triangles always touch), and so is every node
+/// pair (n, n) for which `cull` (if given) says n's region cannot touch itself.
 template <int K>
 TraversalStats traverse_self(const KDopBvh<K>& a, const TraversalSettings& settings, WorkEstimate& estimate,
-                             const LeafVisitor& visit);
+                             const LeafVisitor& visit, const RegionCull* cull = nullptr);
 
 using TrianglePair = std::array<Index, 2>;
 
@@ -55,6 +62,7 @@ std::vector<TrianglePair> candidate_pairs(const KDopBvh<K>& a, const KDopBvh<K>&
 /// Overlapping non-adjacent leaf pairs of one hierarchy (f, g) with f < g, sorted lexicographically.
 template <int K>
 std::vector<TrianglePair> candidate_pairs_self(const KDopBvh<K>& a, const TraversalSettings& settings,
-                                               WorkEstimate& estimate, TraversalStats* stats = nullptr);
+                                               WorkEstimate& estimate, TraversalStats* stats = nullptr,
+                                               const RegionCull* cull = nullptr);
 
 }  // namespace muslin

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <stdexcept>
+#include <string>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/ccd_filter.hpp"
@@ -176,7 +177,13 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
     const NarrowPhase<K> narrow(a, b, self, settings);
     const LeafVisitor visit = [&](int slot, Index f, Index g) { narrow(slots[slot], f, g); };
     DetectionStats s;
-    s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit)
+    const CurvatureCull* curvature = self ? settings.curvature : nullptr;
+    if (curvature && curvature->num_nodes() != a.bvh.num_nodes())
+        throw std::invalid_argument("detect_self_contacts: the curvature bounds were built for another hierarchy ("
+                                    + std::to_string(curvature->num_nodes()) + " nodes, this one has " +
+                                    std::to_string(a.bvh.num_nodes()) + "); build them from the same KDopBvh.");
+    const RegionCull flat = [&](Index node) { return curvature->region_is_flat(node, settings.thickness_m); };
+    s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit, curvature ? &flat : nullptr)
                        : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
     ContactSet out = merge(slots, s);
     if (stats) *stats = s;

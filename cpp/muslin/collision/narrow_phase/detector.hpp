@@ -2,6 +2,7 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/curvature_cull.hpp"
 #include "muslin/collision/narrow_phase/contacts.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/broad_phase/traversal.hpp"
@@ -22,6 +23,10 @@ struct DetectionSettings {
     /// of the second vs triangles of the first (tv; self passes fold these into vt) and edge pairs
     /// (ee).  A response that uses only some lists skips the cost of the others.
     bool vertex_triangle = true, triangle_vertex = true, edge_edge = true;
+    /// Self passes only: normal cones and contours of the hierarchy's nodes (refitted for the same
+    /// positions), so regions that cannot touch themselves are skipped (curvature_cull.hpp), with
+    /// thickness_m as the contour clearance.  Null: every overlapping pair is tested.
+    const CurvatureCull* curvature = nullptr;
 };
 
 /// Cost of a detection pass (paper sec. 6.2: coll_handling and its parts; refit is timed by the

@@ -25,6 +25,7 @@ namespace muslin {
     X(int, self_frozen, 0, sum, "vertices the cloth-cloth fail-safe held at x0")                               \
     X(int, cloth_refits, 0, sum, "refits of the one cloth hierarchy all passes share (static at x0, swept per CCD pass)") \
     X(std::int64_t, bv_tests, 0, sum, "k-DOP overlap tests of all passes")                                     \
+    X(std::int64_t, culled_regions, 0, sum, "cloth-cloth node pairs skipped whole by the curvature culling") \
     X(std::int64_t, leaf_tests, 0, sum, "candidate triangle pairs the traversals of all passes handed to the leaf tests") \
     X(std::int64_t, exact_tests, 0, sum, "exact vertex-triangle and edge-edge tests (proximity or CCD) of all passes") \
     X(std::int64_t, filtered_pairs, 0, sum, "pairs dropped by the filters: before an exact test or, as duplicates, after it") \
@@ -42,6 +43,7 @@ struct CollisionStats {
         coll_traversal += d.traversal.seconds + d.sort_seconds;
         bv_tests += d.traversal.bv_tests;
         leaf_tests += d.traversal.leaf_tests;
+        culled_regions += d.traversal.culled_regions;
         exact_tests += d.vertex_triangle_tests + d.edge_edge_tests - d.filtered_tests;
         filtered_pairs += d.filtered_tests;
         traversal_tasks += d.traversal.tasks;

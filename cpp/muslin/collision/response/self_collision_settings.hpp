@@ -17,6 +17,8 @@ namespace muslin {
     X(double, repulsion_rate, 0.1, "fraction of the overlap a repelled pair closes per step")                  \
     X(int, impulse_iterations, 4, "CCD passes of stopping impulses before the rigid impact zones")             \
     X(int, zone_iterations, 16, "rigid impact zone passes before the final freeze to x0")                     \
+    X(bool, curvature_culling, true,                                                                          \
+      "skip regions of the cloth that cannot touch themselves (flat disks: normal cones and contours)")        \
     X(TraversalSettings, traversal, TraversalSettings(), "split strategy, seed and work threshold of the BVH traversals")
 
 struct SelfCollisionSettings {

@@ -1,0 +1,75 @@
+#pragma once
+#include <array>
+#include <vector>
+
+#include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/narrow_phase/mesh_primitives.hpp"
+#include "muslin/common/parallel.hpp"
+#include "muslin/common/types.hpp"
+
+namespace muslin {
+
+/// Self-collision culling by curvature (Volino & Magnenat-Thalmann 1994; Provot 1997), on the nodes
+/// of a cloth hierarchy: a node's region (the triangles below it) cannot touch itself when
+///   1. it is a topological disk (connected, manifold, Euler characteristic 1, one boundary loop:
+///      topology only, found once at construction);
+///   2. all its triangle normals lie within kFlatAngle of one axis c (a normal cone, bounded by a box
+///      of unit normals per node, refitted bottom-up with the tree; over a swept step x0 -> x1 the
+///      normal n(t) = (1-t)^2 N0 + 2t(1-t) M/2 + t^2 N1 of the linearly moving triangle is a positive
+///      combination of N0, M, N1, so their directions bound it at every instant);
+///   3. its boundary loop, projected onto the plane normal to c, is a simple curve throughout the
+///      step, with `clearance` between segments that do not share a vertex (the contour condition).
+/// Then the projection along c maps the region one-to-one onto the plane (a local homeomorphism of
+/// a disk, injective on the boundary), so the region is a height field over it: no two of its
+/// features can cross or meet through it (Volino's theorem).  The clearance keeps in-plane contacts
+/// across a notch of the contour (two arms of a U within `clearance`) from being culled.  What a flat
+/// region can still hold is in-plane proximity of neighbouring features (their rest neighbours, or
+/// features pressed together in the plane by compression); those contacts never cross and the
+/// cloth-cloth response leaves the rest-close ones out anyway.
+///
+/// No feature pair is tested twice regardless: the detector tests each vertex-triangle and edge-edge
+/// pair only in its owner triangle pair (detector.cpp, in the spirit of the representative triangles
+/// of Curtis, Tamstorf, Manocha 2008), and a culled pair's features both lie in the culled region.
+class CurvatureCull final {
+public:
+    /// Regions whose normals stay within this angle (radians) of one axis count as flat (cos 45 deg:
+    /// a contact across a flat region then spans at most sqrt(2) times its distance along the cloth).
+    static constexpr double kFlatCos = 0.70710678118654752;
+    /// Nodes with a longer boundary loop are never culled (their children may be): the contour test
+    /// costs about n log n in the loop's length.
+    static constexpr Index kMaxContour = 4096;
+
+    /// Topology of every node of `bvh` (built over `primitives`' triangles), then normals at x.
+    CurvatureCull(const Bvh& bvh, const MeshPrimitives& primitives, ConstRefX3 x);
+
+    /// Normal bounds of every node over x0 -> x1 (x1 == x0 for static volumes), and the positions
+    /// the contour test reads.
+    void refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par = {});
+
+    /// True if node n's region cannot touch itself (conditions 1-3 above) at the refitted positions.
+    /// Pure: safe to call from several threads at once.
+    bool region_is_flat(Index node, double clearance) const;
+
+    Index num_vertices() const { return m_bvh.num_vertices(); }
+    /// Nodes of the hierarchy it was built for.
+    Index num_nodes() const { return static_cast<Index>(m_normals.size()); }
+    /// Nodes whose region is a disk with a contour of at most kMaxContour segments (tests, stats).
+    Index num_disk_nodes() const;
+    /// The node's boundary loop (vertex ids, in order), empty if it is not a disk.
+    std::vector<Index> contour(Index node) const;
+    /// Lower bound on cos(angle) between the node's normals and its cone axis (-1 for none).
+    double cone_cos(Index node) const;
+
+private:
+    using NormalBox = std::array<double, 6>;  ///< lo xyz, hi xyz of unit normals
+    void find_disks(const MeshPrimitives& primitives);
+    Vec3 axis(Index node, double* cos_bound) const;
+
+    const Bvh& m_bvh;
+    std::vector<NormalBox> m_normals;          ///< per node
+    std::vector<Index> m_contour_offsets{0};   ///< per node: CSR range into m_contour_vertices
+    std::vector<Index> m_contour_vertices;
+    MatX3 m_x0, m_x1;
+};
+
+}  // namespace muslin

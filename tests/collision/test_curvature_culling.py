@@ -1,0 +1,200 @@
+"""Self-collision culling by curvature (issue 13, must-have 2; Volino & Magnenat-Thalmann 1994,
+Provot 1997): a node's region is skipped whole when it is a disk whose normals lie in a 45-degree
+cone and whose contour, projected along the cone's axis, stays simple (with the contact distance
+as clearance) over the step.  Checked against the unculled detector and a brute force over every
+vertex-triangle pair: the culled pass finds every contact the others find except neighbours in
+the cloth's own plane, on flat, folded, crumpled and helical sheets and on recorded ribbon steps;
+and it does cull.  What a flat region can hold is in-plane proximity: features joined within the
+region by a path at most sqrt(2) times their distance (45-degree cone), so at most
+sqrt(2) d / (1 - 0.1) apart at rest for the strain limit's 10% compression.  Every contact lost
+must be such a rest neighbour; contacts between layers never are."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin import _engine as E
+from tests.collision.test_self_collision import floor, folded_strip, ribbon
+from tests.helpers.collision_reference import folded_cloth, grid_mesh, point_triangle_distance
+
+D = 3e-3  # the cloth-cloth contact distance (default)
+REST_NEIGHBOUR = np.sqrt(2.0) / 0.9  # in-plane contacts of a flat region span at most this times d at rest
+
+
+def contact_keys(out):
+    return ({(int(v), int(f)) for v, f in zip(out["vt"]["vertex"], out["vt"]["triangle"])},
+            {(int(a), int(b)) for a, b in zip(out["ee"]["edge_a"], out["ee"]["edge_b"])})
+
+
+def detect(X0, T, thickness, X1=None, cull=True):
+    """(vt, ee, stats) of one self pass, on a fresh hierarchy refitted like the simulator's."""
+    bvh, prim = E.KDopBvh(X0, T), E.MeshPrimitives(T)
+    mode = "proximity" if X1 is None else "continuous"
+    bvh.refit(X0, X1, margin_m=0.5 * thickness)
+    curvature = None
+    if cull:
+        curvature = E.CurvatureCull(bvh, prim, X0)
+        curvature.refit(X0, X1)
+    out = E.detect_self_contacts(prim, bvh, X0, thickness, mode, E.WorkEstimate(), vertices_end=X1, threads=2,
+                                 work_threshold=16, curvature=curvature)
+    return (*contact_keys(out), out["stats"])
+
+
+def rest_close(rest, T, thickness):
+    vt, ee, _ = detect(rest, T, thickness, cull=False)
+    return vt, ee
+
+
+def brute_force_vt(X, T, thickness):
+    """Every (vertex, triangle) pair within thickness that a triangle pair sharing no vertex holds
+    (the others, within a 2-ring, are the response's separately tested adjacency-culled pairs)."""
+    d = point_triangle_distance(X[:, None], X[T[:, 0]][None], X[T[:, 1]][None], X[T[:, 2]][None])
+    faces_of = [[] for _ in range(len(X))]
+    for f, t in enumerate(T.tolist()):
+        for v in t:
+            faces_of[v].append(set(t))
+    return {(v, f) for v, f in np.argwhere(d <= thickness).tolist()
+            if any(not (g & set(T[f].tolist())) for g in faces_of[v])}
+
+
+def check_exact(X0, T, rest, thickness, X1=None):
+    """The culled pass keeps every contact of the unculled one except rest neighbours; returns
+    (culled stats, unculled stats, contacts of the unculled pass that are not rest neighbours)."""
+    vt, ee, culled_stats = detect(X0, T, thickness, X1)
+    vt_all, ee_all, full_stats = detect(X0, T, thickness, X1, cull=False)
+    near_vt, near_ee = rest_close(rest, T, REST_NEIGHBOUR * thickness)
+    assert vt <= vt_all and ee <= ee_all
+    lost_vt, lost_ee = (vt_all - vt) - near_vt, (ee_all - ee) - near_ee
+    assert not lost_vt and not lost_ee, f"culling lost {len(lost_vt)} vertex-triangle and {len(lost_ee)} edge-edge contacts"
+    if X1 is None:
+        assert brute_force_vt(X0, T, thickness) - near_vt <= vt
+    return culled_stats, full_stats, len(vt_all - near_vt) + len(ee_all - near_ee)
+
+
+def test_a_flat_sheet_is_culled_whole_in_proximity_and_in_its_own_plane_motion(rng):
+    X, T = grid_mesh(21, size=0.08)  # 4 mm cells: every vertex is within 3 mm of its 2-ring
+    culled, full, kept = check_exact(X, T, X, D)
+    assert full["leaf_tests"] > 1000 and culled["leaf_tests"] == 0 and culled["culled_regions"] == 1
+    # Swept: slid and turned a little in its plane plus a small wave, still one flat disk over the step.
+    a = 0.002
+    R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    X1 = X @ R.T + [0.05, 0.02, -0.01] + np.c_[np.zeros((len(X), 2)), 2e-3 * np.sin(40 * X[:, 0])]
+    culled, full, _ = check_exact(X, T, X, 0.1 * D, X1)
+    assert culled["leaf_tests"] < 0.01 * full["leaf_tests"] and culled["culled_regions"] >= 1
+
+
+def crumpled_fold(rng, n=24, size=0.2, radius=1.2e-3):
+    """A sheet folded in half over a 1.2 mm radius (its layers 2.4 mm apart), both layers crumpled
+    by small waves and noise: contacts between the layers everywhere, flat-ish regions in each."""
+    X, T = grid_mesh(n, size=size)
+    u, v = X[:, 0], X[:, 1]
+    half = 0.5 * size
+    theta = np.clip((u - half) / radius, 0.0, np.pi)
+    beyond = np.maximum(u - half - np.pi * radius, 0.0)
+    x = np.where(u <= half, u, half + radius * np.sin(theta) - beyond)
+    z = np.where(u <= half, 0.0, radius * (1.0 - np.cos(theta)))
+    z = z + 3e-4 * np.sin(40 * u) * np.cos(30 * v) + 1e-4 * rng.standard_normal(len(u))
+    return np.c_[x, v, z], T
+
+
+@pytest.mark.parametrize("shape", ["folded strip", "crumpled", "crumpled fold"])
+def test_culling_keeps_every_contact_of_folded_and_crumpled_sheets(rng, shape):
+    if shape == "folded strip":
+        X, T = folded_strip(gap=0.002)
+        rest = X.copy()
+        rest[:, 2] = 0.0
+        rest[len(X) // 2:, 0] = 2 * X[:, 0].max() - X[len(X) // 2:, 0]  # the strip unfolded flat
+    elif shape == "crumpled":
+        X, T = folded_cloth(24, rng, amplitude=0.05)
+        X = 0.2 * X
+        rest, _ = grid_mesh(24, size=0.2)
+    else:
+        X, T = crumpled_fold(rng)
+        rest, _ = grid_mesh(24, size=0.2)
+    T = np.asarray(T, np.int32)
+    culled, full, kept = check_exact(X, T, rest, D)
+    if shape != "crumpled":  # the gently crumpled sheet comes near itself only in its plane
+        assert kept > 0, "the sheet must touch itself somewhere"
+    assert culled["culled_regions"] > 0 and culled["leaf_tests"] <= full["leaf_tests"]
+    X1 = X + 0.01 * rng.standard_normal(X.shape)
+    check_exact(X, T, rest, 0.1 * D, X1)
+
+
+def test_a_flat_helix_is_not_culled_its_layers_touch():
+    """A strip wound 1.5 turns with 2 mm pitch: nearly horizontal everywhere (its normals pass the
+    cone test), a disk, but its contour overlaps itself in projection: only the contour condition
+    keeps its layers' contacts."""
+    turns, n_along, n_across = 1.5, 150, 4
+    s, r = np.meshgrid(np.linspace(0.0, 2 * np.pi * turns, n_along), np.linspace(0.05, 0.08, n_across), indexing="ij")
+    X = np.c_[(r * np.cos(s)).ravel(), (r * np.sin(s)).ravel(), (0.002 * s / (2 * np.pi)).ravel()]
+    T = []
+    for i in range(n_along - 1):
+        for j in range(n_across - 1):
+            a = i * n_across + j
+            T += [[a, a + n_across, a + 1], [a + 1, a + n_across, a + n_across + 1]]
+    T = np.array(T, np.int32)
+    bvh, prim = E.KDopBvh(X, T), E.MeshPrimitives(T)
+    curvature = E.CurvatureCull(bvh, prim, X)
+    assert curvature.cone_cos(0) > 0.99 and len(curvature.contour(0)) == 2 * (n_along - 1) + 2 * (n_across - 1)
+    assert not curvature.region_is_flat(0, D)
+    rest = np.c_[(r * s).ravel(), r.ravel(), np.zeros(r.size)]  # unrolled: the layers far apart
+    culled, full, kept = check_exact(X, T, rest, D)
+    assert kept > 50
+
+
+def test_contours_are_the_boundary_loops_of_disks():
+    X, T = grid_mesh(9)
+    bvh, prim = E.KDopBvh(X, T), E.MeshPrimitives(T)
+    cc = E.CurvatureCull(bvh, prim, X)
+    loop = cc.contour(0)
+    boundary = {i for i in range(len(X)) if X[i, 0] in (0.0, 1.0) or X[i, 1] in (0.0, 1.0)}
+    assert set(loop.tolist()) == boundary and len(loop) == len(boundary)
+    step = np.abs(X[loop] - X[np.roll(loop, -1)]).sum(axis=1)
+    assert np.allclose(step, 1.0 / 8)  # consecutive loop vertices are neighbours on the border
+    # A hole (two boundary loops) is no disk; a folded sheet is flat nowhere near its root.
+    holed = np.delete(T, [54, 55, 56, 57], axis=0)  # cells (3, 3) and (3, 4): inside
+    assert len(E.CurvatureCull(E.KDopBvh(X, holed), E.MeshPrimitives(holed), X).contour(0)) == 0
+    Xf, Tf = folded_strip()
+    cf = E.CurvatureCull(E.KDopBvh(Xf, np.asarray(Tf, np.int32)), E.MeshPrimitives(np.asarray(Tf, np.int32)), Xf)
+    assert cf.cone_cos(0) <= 0.0 and not cf.region_is_flat(0, D)
+    with pytest.raises(ValueError, match="another hierarchy"):
+        E.detect_self_contacts(prim, E.KDopBvh(Xf, np.asarray(Tf, np.int32)), Xf, D, "proximity", E.WorkEstimate(),
+                               curvature=cc)
+
+
+def test_culling_keeps_every_contact_of_recorded_ribbon_steps():
+    """Steps of the ribbon piling up on the floor; the motion exaggerated 5x for CCD."""
+    V, F = ribbon()
+    T = np.asarray(F, np.int32)
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], self_collision=True)
+    rest = np.asarray(V, float)
+    kept = culled_regions = 0
+    for frame in range(24):
+        sim.advance_frame()
+        if frame < 8 or frame % 4 != 3:
+            continue
+        x0 = sim.positions().copy()
+        sim.step()
+        x1 = sim.positions().copy()
+        stats, _, k = check_exact(x0, T, rest, D)
+        kept += k
+        culled_regions += stats["culled_regions"]
+        check_exact(x0, T, rest, 0.1 * D, x0 + 5.0 * (x1 - x0))
+    assert kept > 0 and culled_regions > 0
+    assert sim.stats()["culled_regions"] > 0
+
+
+def test_simulation_with_and_without_culling_stays_intersection_free_and_thread_independent():
+    from muslin.intersections import count_intersections
+    V, F = ribbon()
+    runs = {}
+    for threads in (1, 2):
+        sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], threads=threads)
+        for _ in range(16):
+            sim.advance_frame()
+            assert count_intersections(sim.positions(), F)["self"] == 0
+        runs[threads] = sim.positions().copy()
+    assert np.array_equal(runs[1], runs[2])
+    off = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], self_curvature_culling=False)
+    for _ in range(4):
+        off.advance_frame()
+    assert off.stats()["culled_regions"] == 0
