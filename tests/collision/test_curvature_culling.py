@@ -157,8 +157,8 @@ def test_contours_are_the_boundary_loops_of_disks():
     cf = E.CurvatureCull(E.KDopBvh(Xf, np.asarray(Tf, np.int32)), E.MeshPrimitives(np.asarray(Tf, np.int32)), Xf)
     assert cf.cone_cos(0) <= 0.0 and not cf.region_is_flat(0, D)
     with pytest.raises(ValueError, match="another hierarchy"):
-        E.detect_self_contacts(prim, E.KDopBvh(Xf, np.asarray(Tf, np.int32)), Xf, D, "proximity", E.WorkEstimate(),
-                               curvature=cc)
+        other = E.KDopBvh(X, T[:-2])
+        E.detect_self_contacts(E.MeshPrimitives(T[:-2]), other, X, D, "proximity", E.WorkEstimate(), curvature=cc)
 
 
 def test_culling_keeps_every_contact_of_recorded_ribbon_steps():
