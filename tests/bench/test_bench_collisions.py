@@ -38,6 +38,10 @@ def test_bench_collisions_quick_json(tmp_path):
         assert set(fn) == set(bench_collisions.FUNNEL)
         assert all(finite(x) and x >= 0 for x in fn.values()) and fn["cloth_refits"] >= 1
         assert fn["contacts"] <= fn["exact_tests"]
+        # Curvature culling only removes candidates (the run with it off has at least as many).
+        before = scene["unculled_funnel_per_step"]
+        assert set(before) == set(fn) and before["culled_regions"] == 0
+        assert before["candidate_pairs"] >= fn["candidate_pairs"] and finite(scene["unculled_coll_handling_ms_per_step"])
         if name == "dress":  # the ribbon at this scale touches nothing in 3 frames
             assert fn["candidate_pairs"] > 0 and fn["exact_tests"] > 0
-    assert "pairs per step" in result.stdout
+    assert "pairs per step" in result.stdout and "curvature culling (1 thread), off -> on" in result.stdout

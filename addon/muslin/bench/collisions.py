@@ -20,7 +20,8 @@ per step, and the work-estimate error (estimated - actual) / actual of the frame
 (the paper's Fig. 2), with its median over the run. The pair funnel per step (work_estimate, 1
 thread): candidate triangle pairs the traversals hand to the leaf tests, exact vertex-triangle and
 edge-edge tests, pairs the filters drop, CCD impacts, contacts kept, and refits of the one shared
-cloth hierarchy.
+cloth hierarchy.  The same funnel and coll_handling of one more 1-thread run with curvature culling
+off (`self_curvature_culling=False`) show the candidate counts before and after the culling.
 
 `run(args)` is the command; `measure(...)` returns the JSON document.
 """
@@ -42,7 +43,7 @@ __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 STRATEGIES = ("leftmost", "randomized", "work_estimate")
 COLL_PHASES = ("coll_handling", "coll_refit", "coll_traversal", "coll_response", "step")
 # Stats of the pair funnel, in order: traversal candidates -> exact tests -> filtered -> impacts/contacts.
-FUNNEL = {"candidate_pairs": "leaf_tests", "exact_tests": "exact_tests", "filtered_pairs": "filtered_pairs",
+FUNNEL = {"candidate_pairs": "leaf_tests", "culled_regions": "culled_regions", "exact_tests": "exact_tests", "filtered_pairs": "filtered_pairs",
           "impacts": "impacts", "contacts": "contacts", "self_contacts": "self_contacts", "cloth_refits": "cloth_refits"}
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
 CONTACT_DISTANCE_M = collider_default("contact_distance_m")
@@ -109,6 +110,12 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
                          for cv, ct, name in data["colliders"]]
             sims[strategy, th] = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"],
                                                   substeps=SUBSTEPS, threads=th, collision_strategy=strategy)
+        # Before the curvature culling: the same scene with it off, funnel and time only.
+        cloth = muslin.Cloth(v, t, material="cotton", pinned=pinned, name=key)
+        colliders = [muslin.Collider(cv, ct, contact_distance_m=CONTACT_DISTANCE_M, friction=data["friction"], name=name)
+                     for cv, ct, name in data["colliders"]]
+        unculled = muslin.Simulator(cloth, colliders=colliders, dt=result["meta"]["dt"], substeps=SUBSTEPS, threads=1,
+                                    self_curvature_culling=False)
         log(f"{key}: cloth {len(v)} vertices, colliders {sum(len(c[0]) for c in data['colliders'])} vertices, "
             f"{n_frames} frames, strategies {list(STRATEGIES)} x threads {threads}")
         totals = {c: {p: 0.0 for p in COLL_PHASES + ("traversal_tasks",)} for c in configs}
@@ -138,6 +145,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
                     actual = delta["estimated_actual_work"]
                     over_time["estimate_error"].append(
                         (delta["estimated_work"] - actual) / actual if actual > 0 else None)
+            unculled.advance_frame()
             if frame % max(1, n_frames // 6) == 0:
                 log(f"{key}: frame {frame + 1}/{n_frames}")
         steps = n_frames * SUBSTEPS
@@ -164,6 +172,8 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
             "frames": n_frames, "steps": steps,
             "strategies": strategy_rows, "over_time": over_time,
             "funnel_per_step": {name: funnel[name] / steps for name in FUNNEL},
+            "unculled_funnel_per_step": {name: unculled.stats()[f"total_{stat}"] / steps for name, stat in FUNNEL.items()},
+            "unculled_coll_handling_ms_per_step": 1e3 * unculled.stats()["total_coll_handling"] / steps,
             "median_abs_estimate_error": float(np.median(errors)) if errors else None,
             "identical_results": bool(identical),
         }
@@ -193,6 +203,11 @@ def format_report(result: dict) -> str:
         fn = sc["funnel_per_step"]
         lines.append("pairs per step (work_estimate, 1 thread): " + ", ".join(
             f"{name.replace('_', ' ')} {fn[name]:,.1f}" for name in FUNNEL))
+        before = sc["unculled_funnel_per_step"]
+        culled_ms = sc["strategies"]["work_estimate"]["1"]["ms_per_step"]["coll_handling"]
+        lines.append(f"curvature culling (1 thread), off -> on: candidate pairs {before['candidate_pairs']:,.1f} -> "
+                     f"{fn['candidate_pairs']:,.1f}, exact tests {before['exact_tests']:,.1f} -> {fn['exact_tests']:,.1f}, "
+                     f"coll_handling {sc['unculled_coll_handling_ms_per_step']:.3f} -> {culled_ms:.3f} ms/step")
         ot = sc["over_time"]
         median = sc["median_abs_estimate_error"]
         lines.append("over time (work_estimate, 1 thread): t, contacts/step, self contacts/step, CCD impacts/step, "
