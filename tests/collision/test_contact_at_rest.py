@@ -33,10 +33,13 @@ def scene(collider, threads=1):
     else:
         (CV, CF), top, size = icosphere(0.5, 5), 0.5, 0.25
     V, F = grid_sheet(size, size, 21, 21, origin=(-size / 2, -size / 2, top + 0.2), plane="xy")
-    # On the sphere at the default step (1/120 s) the sheet does not stay on the cap: stick friction
-    # creeps about twice as fast as at 1/240 s and the sheet starts sliding (max speed 1.3 -> 8.8 mm/s
-    # over frames 44-47; 0.5-0.7 mm/s at 1/240 s).  An open defect of friction at large steps; this
-    # test checks contact continuity across a tessellation, so it runs the sphere at the high step.
+    # On the sphere at the default step (1/120 s) the sheet is not yet still after 2 s (max speed
+    # 2.2 -> 8.7 mm/s over frames 44-47; 0.5-0.7 mm/s at 1/240 s), but what moves is not in contact
+    # and the sheet does not slide: its centre stays within 0.05 mm of the pole, and the fastest
+    # vertex is always on a buckled free edge 5-9 mm above the sphere (farther than the contact
+    # distance), snapping through as the excess cloth of a flat sheet on a cap settles; by 4 s it
+    # is below 1 mm/s (0.14-0.8 mm/s over frames 96-144).  This test checks contact continuity
+    # across a tessellation, so it runs the sphere at the high step, where the edges settle sooner.
     quality = "high" if collider == "tessellated sphere" else "default"
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads, quality=quality,
                            colliders=[muslin.Collider(CV, CF, name=collider)])
