@@ -62,6 +62,8 @@ def _as_vertex_map(cloth: str, name: str, value, num_vertices: int) -> np.ndarra
 
 #: The engine's soft-pin spring at weight 1 (N/m): a soft pin of weight w pulls with w times this.
 DEFAULT_PIN_STIFFNESS_N_M = _engine.ClothDesc(np.zeros((3, 3)), np.zeros((0, 3), np.int32), Material(), []).pin_stiffness_n_m
+#: The engine's seam spring per sewn pair (N/m).
+DEFAULT_SEAM_STIFFNESS_N_M = _engine.ClothDesc(np.zeros((3, 3)), np.zeros((0, 3), np.int32), Material(), []).seam_stiffness_n_m
 
 
 class Cloth:
@@ -112,7 +114,8 @@ class Cloth:
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
                  mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0,
-                 self_collision: bool = True, self_contact_distance_m: float | None = None):
+                 self_collision: bool = True, self_contact_distance_m: float | None = None, seams=None,
+                 seam_stiffness_n_m: float = DEFAULT_SEAM_STIFFNESS_N_M, weld_distance_m: float | None = None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -180,6 +183,20 @@ class Cloth:
                 raise ValueError(f"cloth '{self.name}': self_contact_distance_m must be in (0, 1] metres (e.g. "
                                  f"0.001) and at most the simulator's, or None; got {self_contact_distance_m}")
         self.self_contact_distance_m = None if self_contact_distance_m is None else float(self_contact_distance_m)
+        from .seams import check_seams
+
+        self.seams = check_seams(self.name, seams, self.rest_vertices, self.triangles)
+        _check_number(f"cloth '{self.name}' seam_stiffness_n_m", seam_stiffness_n_m, float)
+        if not (np.isfinite(seam_stiffness_n_m) and 0.0 < seam_stiffness_n_m <= 1e9):
+            raise ValueError(f"cloth '{self.name}': seam_stiffness_n_m must be in (0, 1e9] N/m (e.g. "
+                             f"{DEFAULT_SEAM_STIFFNESS_N_M}); got {seam_stiffness_n_m}")
+        self.seam_stiffness_n_m = float(seam_stiffness_n_m)
+        if weld_distance_m is not None:
+            _check_number(f"cloth '{self.name}' weld_distance_m", weld_distance_m, float)
+            if not (np.isfinite(weld_distance_m) and 0.0 < weld_distance_m <= 1.0):
+                raise ValueError(f"cloth '{self.name}': weld_distance_m must be in (0, 1] metres (e.g. 0.006), or "
+                                 f"None (twice the cloth-cloth contact distance); got {weld_distance_m}")
+        self.weld_distance_m = None if weld_distance_m is None else float(weld_distance_m)
 
     @property
     def num_vertices(self) -> int:
@@ -222,7 +239,32 @@ class Cloth:
                                  rest_length_scale=self.rest_length_scale,
                                  colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
                                  self_collision=self.self_collision,
-                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m)
+                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m,
+                                 seam_pairs=np.concatenate(self.seams).tolist() if self.seams else [],
+                                 seam_stiffness_n_m=self.seam_stiffness_n_m)
+
+    def _welded_desc(self, colliders: Sequence["Collider"], mesh, open_pairs: np.ndarray, start: np.ndarray,
+                     pin_rows: np.ndarray) -> _engine.ClothDesc:
+        """The engine cloth of this cloth with some seams welded (muslin.seams.WeldedMesh ``mesh``):
+        merged vertices, ``open_pairs`` (merged indices) still sewn by springs, ``start`` where the
+        merged vertices start, ``pin_rows`` the entries of ``pinned`` that stay pins."""
+        first = mesh.merged_to_user
+
+        def merged(map_):
+            return None if map_ is None else map_[first]
+
+        pins = mesh.user_to_merged[self.pinned[pin_rows]]
+        return _engine.ClothDesc(mesh.rest, mesh.triangles, self.material, pins.tolist(), self.name,
+                                 -1.0 if self.friction is None else self.friction, start,
+                                 pin_weights=[] if self.pin_weights is None else self.pin_weights[pin_rows].tolist(),
+                                 pin_stiffness_n_m=self.pin_stiffness_n_m, membrane_scale=merged(self.membrane_scale),
+                                 bending_scale=merged(self.bending_scale), mass_scale=merged(self.mass_scale),
+                                 rest_length_scale=merged(self.rest_length_scale),
+                                 colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
+                                 self_collision=self.self_collision,
+                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m,
+                                 seam_pairs=open_pairs.tolist(), seam_stiffness_n_m=self.seam_stiffness_n_m,
+                                 triangle_rest=mesh.triangle_rest, flat_bending_rest=mesh.flat_bending_rest)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -446,6 +488,10 @@ class Simulator:
         if starts is not None and any(start is not c.vertices for c, start in zip(self.cloths, starts)):
             self._engine = _engine.Simulator([c._desc(self.colliders, start) for c, start in zip(self.cloths, starts)],
                                              params, collider_descs)
+        from .seams import SeamWelder
+
+        self._seams = SeamWelder(self, params, collider_descs,
+                                 lambda descs: _engine.Simulator(descs, params, collider_descs))
 
     def _untangled_starts(self, threads: int, self_collision: bool) -> list | None:
         """Per cloth start positions with no intersection (untangle_result says what moved)."""
@@ -476,26 +522,35 @@ class Simulator:
             if len(self.cloths) != 1:
                 raise ValueError("with several cloths pass pin_targets as {cloth_index: (k, 3) array}")
             pin_targets = {0: pin_targets}
-        targets = np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)
+        if self._seams.any_welded:  # the user's pin order, mapped to the welded engine's below
+            targets = np.concatenate([self.pin_targets(i) for i in range(len(self.cloths))])
+        else:
+            targets = np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)
         for index, value in pin_targets.items():
             if not 0 <= int(index) < len(self.cloths):
                 raise ValueError(f"pin_targets names cloth {index}, but there are {len(self.cloths)} cloths")
-            k = self._engine.num_pins(int(index))
+            k = len(self.cloths[int(index)].pinned)
             array = _as_float_array(f"pin_targets[{index}]", value, 3)
             if len(array) != k:
                 raise ValueError(f"pin_targets[{index}] has {len(array)} rows but cloth "
                                  f"'{self.cloths[int(index)].name}' has {k} pinned vertices: one target per pin")
-            start = self._engine.pin_offset(int(index))
+            start = sum(len(c.pinned) for c in self.cloths[:int(index)])
             targets[start:start + k] = array
+        if self._seams.any_welded:
+            offsets = np.cumsum([0] + [len(c.pinned) for c in self.cloths])
+            targets = np.concatenate([self._seams.engine_pins(i, targets[offsets[i]:offsets[i + 1]])
+                                      for i in range(len(self.cloths))])
         return targets
 
     def step(self, pin_targets=None) -> None:
         """Advance one substep; ``pin_targets`` are the pinned positions at the end of the step."""
         self._engine.step(self._pin_targets(pin_targets))
+        self._seams.after_steps()
 
     def advance_frame(self, pin_targets=None) -> None:
         """Advance one frame (``substeps`` steps), pin targets interpolated linearly within it."""
         self._engine.advance_frame(self._pin_targets(pin_targets))
+        self._seams.after_steps()
 
     def set_wind(self, wind) -> None:
         """The air's velocity (m/s) the drag acts against, until set again: None (still air), one
@@ -503,6 +558,7 @@ class Simulator:
         or (3,)} (cloths not named: still air).  Drag is then f = -air_drag A (v - wind) per vertex
         area A, so a free sheet comes to move with the wind; with air_drag 0 wind does nothing."""
         total = sum(c.num_vertices for c in self.cloths)
+        self._seams.wind = wind
         if wind is None:
             self._engine.set_wind(np.zeros((0, 3)))
             return
@@ -526,6 +582,9 @@ class Simulator:
                 raise ValueError(f"wind for cloth '{self.cloths[i].name}' has {len(array)} rows but the cloth has "
                                  f"{self.cloths[i].num_vertices} vertices: one air velocity per vertex, or one (3,)")
             field[offsets[i]:offsets[i + 1]] = array
+        if self._seams.any_welded:
+            field = np.concatenate([self._seams.engine_rows(i, field[offsets[i]:offsets[i + 1]])
+                                    for i in range(len(self.cloths))])
         self._engine.set_wind(field)
 
     def set_collider_positions(self, index: int, positions) -> None:
@@ -546,42 +605,65 @@ class Simulator:
 
     def positions(self, i: int = 0) -> np.ndarray:
         """(n_i, 3) read-only view of cloth i's positions; it updates as the simulation steps."""
-        return self._engine.positions(self._check_index(i))
+        i = self._check_index(i)
+        return self._seams.user_rows(i, self._engine.positions(i))
 
     def vertex_masses(self, i: int = 0) -> np.ndarray:
         """Lumped masses (kg) of cloth ``i``'s vertices, in its vertex order: a third of each
         adjacent rest triangle's area times the material's density_kg_m2, times the cloth's
         mass_scale where it has one."""
-        return self._engine.vertex_masses(self._check_index(i))
+        i = self._check_index(i)
+        return self._seams.user_rows(i, self._engine.vertex_masses(i))
 
     def pin_targets(self, i: int = 0) -> np.ndarray:
         """(k_i, 3) where cloth ``i``'s pins aim now, in its ``pinned`` order: an exact pin's position,
         a soft pin's last target (its start position before any was given)."""
         i = self._check_index(i)
         start = self._engine.pin_offset(i)
-        return np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)[start:start + self._engine.num_pins(i)]
+        targets = np.array(self._engine.pin_targets(), dtype=np.float64).reshape(-1, 3)[start:start + self._engine.num_pins(i)]
+        return self._seams.user_pins(i, targets)
 
     def velocities(self, i: int = 0) -> np.ndarray:
-        return self._engine.velocities(self._check_index(i))
+        i = self._check_index(i)
+        return self._seams.user_rows(i, self._engine.velocities(i))
 
     def state(self) -> dict:
         """Everything the simulation carries between frames (positions, velocities, the solver's warm
         start, step and frame counts, collider positions) as numpy arrays and ints.  Taken at a frame
         boundary and given to :meth:`restore_state` of a Simulator built with the same cloths,
         colliders and settings, the run continues bit-identically (see ``muslin.checkpoint``)."""
-        return self._engine.state()
+        return self._seams.user_state() if self._seams.active else self._engine.state()
 
     def restore_state(self, state: Mapping) -> None:
         """Restores a :meth:`state` (raises ValueError if it does not fit this scene)."""
         if not isinstance(state, Mapping):
             raise TypeError(f"restore_state takes the dict from Simulator.state(); got {type(state).__name__}")
-        self._engine.restore_state(dict(state))
+        if self._seams.active:
+            self._seams.restore(dict(state))
+        else:
+            self._engine.restore_state(dict(state))
 
     def kinetic_energy(self) -> float:
         return self._engine.kinetic_energy()
 
     def set_threads(self, threads: int) -> None:
         self._engine.set_threads(int(threads))
+        self._seams.params.threads = int(threads)
+
+    @property
+    def seam_weld_frames(self) -> list[list[int | None]]:
+        """Per cloth, per seam: the frame count at which the seam welded (None while it is open)."""
+        return [list(f) for f in self._seams.weld_frames]
+
+    def welded_mesh(self, i: int = 0):
+        """Cloth ``i``'s merged mesh once a seam has welded (:class:`muslin.seams.WeldedMesh`:
+        ``user_to_merged``, merged ``triangles``, the rest shape), None while every seam is open."""
+        return self._seams.meshes[self._check_index(i)]
+
+    def seam_gaps(self, i: int = 0) -> list[float]:
+        """Per seam of cloth ``i``: the largest distance between a pair's two vertices now, metres
+        (0 once welded)."""
+        return self._seams.seam_gaps(self._check_index(i))
 
     @property
     def num_partitions(self) -> int:

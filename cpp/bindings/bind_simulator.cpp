@@ -79,7 +79,8 @@ void define_simulator(py::module_& m) {
                          std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
                          std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders,
                          double pressure_pa, bool self_collision,
-                         double self_contact_distance_m) {
+                         double self_contact_distance_m, std::vector<std::array<Index, 2>> seam_pairs,
+                         double seam_stiffness_n_m, std::optional<MatX3> triangle_rest, bool flat_bending_rest) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -93,6 +94,10 @@ void define_simulator(py::module_& m) {
                  d.pressure_pa = pressure_pa;
                  d.self_collision = self_collision;
                  d.self_contact_distance_m = self_contact_distance_m;
+                 d.seam_pairs = std::move(seam_pairs);
+                 d.seam_stiffness_n_m = seam_stiffness_n_m;
+                 d.triangle_rest = triangle_rest.value_or(MatX3());
+                 d.flat_bending_rest = flat_bending_rest;
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
@@ -101,7 +106,10 @@ void define_simulator(py::module_& m) {
              py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
              py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none(),
              py::arg("colliders") = py::none(), py::arg("pressure_pa") = 0.0, py::arg("self_collision") = true,
-             py::arg("self_contact_distance_m") = -1.0)
+             py::arg("self_contact_distance_m") = -1.0,
+             py::arg("seam_pairs") = std::vector<std::array<Index, 2>>{},
+             py::arg("seam_stiffness_n_m") = ClothDesc{}.seam_stiffness_n_m, py::arg("triangle_rest") = py::none(),
+             py::arg("flat_bending_rest") = false)
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)
@@ -110,7 +118,9 @@ void define_simulator(py::module_& m) {
         .def_readonly("pinned", &ClothDesc::pinned)
         .def_readonly("name", &ClothDesc::name)
         .def_readonly("pin_weights", &ClothDesc::pin_weights)
-        .def_readonly("pin_stiffness_n_m", &ClothDesc::pin_stiffness_n_m);
+        .def_readonly("pin_stiffness_n_m", &ClothDesc::pin_stiffness_n_m)
+        .def_readonly("seam_pairs", &ClothDesc::seam_pairs)
+        .def_readonly("seam_stiffness_n_m", &ClothDesc::seam_stiffness_n_m);
 
     py::class_<ColliderDesc>(m, "ColliderDesc",
                              "One static or kinematic collider: vertices (#V x 3), triangles (#F x 3). The simulator "

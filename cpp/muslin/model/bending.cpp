@@ -71,7 +71,8 @@ bool determines_quadratics(const std::vector<Vec2>& u) {
 }  // namespace
 
 BendingEnergy::BendingEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                             const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale)
+                             const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale,
+                             const std::vector<char>& flat_rest)
     : m_topology(topology) {
     const Index nv = topology.num_vertices(), nf = topology.num_triangles();
     const MatX3i& T = topology.triangles();
@@ -214,7 +215,8 @@ BendingEnergy::BendingEnergy(const Topology& topology, const MatX3& rest, const 
         // Rest curvature: round-off (~1e-16 / spacing) on flat rest shapes; below 1e-9 / spacing (a
         // radius beyond ~1e9 spacings) the row is treated as flat.
         const double curvature = std::max({b[0].norm(), b[1].norm(), b[2].norm()});
-        if (curvature > 1e-9 / spacing) {
+        const bool forced_flat = !flat_rest.empty() && flat_rest[i] != 0;
+        if (!forced_flat && curvature > 1e-9 / spacing) {
             const Vec3 N = fan_normal(rest, T, &m_fan_triangle[m_fan_begin[i]], &m_fan_triangle[m_fan_begin[i + 1]]);
             double fan_area = 0.0;
             for (Index k = m_fan_begin[i]; k < m_fan_begin[i + 1]; ++k) {

@@ -45,8 +45,11 @@ public:
     /// rest: #V x 3 rest positions (m); vertex_scale[i] scales vertex i's bending stiffness B_i
     /// (empty: 1).  Throws std::invalid_argument where a curved rest shape has a vertex whose
     /// triangles' normals cancel (inconsistent winding).
+    /// flat_rest[i] != 0 (empty: none) gives vertex i's row no rest curvature, its stencil still
+    /// built on `rest` (a garment sewn from flat panels, `rest` its sewn placement; issue 15).
     BendingEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
-                  const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale = {});
+                  const std::vector<Index>& triangle_material, const std::vector<double>& vertex_scale = {},
+                  const std::vector<char>& flat_rest = {});
 
     Index num_rows() const { return static_cast<Index>(m_row_weight.size()); }
     /// Row i's stencil: entries [row_begin(i), row_begin(i + 1)) of stencil_vertex / stencil_coefficient

@@ -35,7 +35,7 @@ void polar_decomposition_3x2(const Mat32& F, Mat32& R, Mat2& S) {
 
 MembraneEnergy::MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
                                const std::vector<Index>& triangle_material, const std::vector<double>& stiffness_scale,
-                               const std::vector<double>& rest_scale)
+                               const std::vector<double>& rest_scale, const MatX3& corner_rest)
     : m_topology(topology) {
     const Index nf = topology.num_triangles();
     const MatX3i& T = topology.triangles();
@@ -44,7 +44,10 @@ MembraneEnergy::MembraneEnergy(const Topology& topology, const MatX3& rest, cons
     m_mu_volume.resize(nf);
     m_lambda_volume.resize(nf);
     for (Index f = 0; f < nf; ++f) {
-        const Vec3 x0 = rest.row(T(f, 0)), x1 = rest.row(T(f, 1)), x2 = rest.row(T(f, 2));
+        const bool own = corner_rest.rows() != 0;
+        const Vec3 x0 = own ? corner_rest.row(3 * f) : rest.row(T(f, 0));
+        const Vec3 x1 = own ? corner_rest.row(3 * f + 1) : rest.row(T(f, 1));
+        const Vec3 x2 = own ? corner_rest.row(3 * f + 2) : rest.row(T(f, 2));
         const Vec3 e1 = x1 - x0, e2 = x2 - x0;
         const Vec3 n = e1.cross(e2);
         const double area = 0.5 * n.norm();

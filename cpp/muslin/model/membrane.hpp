@@ -22,10 +22,12 @@ public:
     /// rest: #V x 3 rest positions (m); triangle_material[f] indexes `materials`.
     /// stiffness_scale[f] scales triangle f's mu and lambda; rest_scale[f] scales its rest edges
     /// (its rest area by rest_scale^2); either empty: 1 for every triangle.
+    /// corner_rest (#F*3 x 3, rows 3f..3f+2 triangle f's corners; empty: from `rest`) gives each
+    /// triangle a rest triangle of its own (a garment welded from panels, issue 15).
     /// Throws std::invalid_argument for triangles with (near-)zero rest area.
     MembraneEnergy(const Topology& topology, const MatX3& rest, const std::vector<Material>& materials,
                    const std::vector<Index>& triangle_material, const std::vector<double>& stiffness_scale = {},
-                   const std::vector<double>& rest_scale = {});
+                   const std::vector<double>& rest_scale = {}, const MatX3& corner_rest = MatX3());
 
     Index num_triangles() const { return static_cast<Index>(m_rest_area.size()); }
     /// Area of each triangle in the given rest shape (before any rest_scale), m^2.

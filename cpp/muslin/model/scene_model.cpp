@@ -61,6 +61,31 @@ VecX concatenate(const std::vector<ClothDesc>& cloths, const VecX ClothDesc::*ma
     return out;
 }
 
+/// Seam pairs name two different existing vertices, each pair once (either order).
+void check_seam_pairs(const ClothDesc& cloth, Index n) {
+    if (!(std::isfinite(cloth.seam_stiffness_n_m) && cloth.seam_stiffness_n_m > 0.0 && cloth.seam_stiffness_n_m <= 1e9))
+        throw std::invalid_argument("seam_stiffness must be in (0, 1e9] N/m (e.g. 20); got " +
+                                    number(cloth.seam_stiffness_n_m));
+    std::vector<std::array<Index, 2>> sorted;
+    for (size_t k = 0; k < cloth.seam_pairs.size(); ++k) {
+        const auto& p = cloth.seam_pairs[k];
+        for (Index v : p)
+            if (v < 0 || v >= n)
+                throw std::invalid_argument("seam pair " + std::to_string(k) + " names vertex " + std::to_string(v) +
+                                            ", which is out of range [0, " + std::to_string(n) +
+                                            "): sew existing vertices only");
+        if (p[0] == p[1])
+            throw std::invalid_argument("seam pair " + std::to_string(k) + " joins vertex " + std::to_string(p[0]) +
+                                        " to itself: sew two different vertices");
+        sorted.push_back({std::min(p[0], p[1]), std::max(p[0], p[1])});
+    }
+    std::sort(sorted.begin(), sorted.end());
+    const auto twice = std::adjacent_find(sorted.begin(), sorted.end());
+    if (twice != sorted.end())
+        throw std::invalid_argument("the seams sew vertices " + std::to_string((*twice)[0]) + " and " +
+                                    std::to_string((*twice)[1]) + " together twice: list each pair once");
+}
+
 std::vector<double> as_vector(const VecX& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 }  // namespace
@@ -131,12 +156,18 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                   cloth.pin_stiffness_n_m <= 1e9))
                 throw std::invalid_argument("pin_stiffness must be in (0, 1e9] N/m (e.g. 100); got " +
                                             number(cloth.pin_stiffness_n_m));
+            if (cloth.triangle_rest.size() != 0 && cloth.triangle_rest.rows() != 3 * cloth.triangles.rows())
+                throw std::invalid_argument("triangle_rest has " + std::to_string(cloth.triangle_rest.rows()) +
+                                            " rows but the cloth has " + std::to_string(cloth.triangles.rows()) +
+                                            " triangles: pass three rest corners per triangle");
+            check_seam_pairs(cloth, n);
             // Rejects zero-area rest triangles, reported with the cloth's own triangle index.
             const MembraneEnergy check(local, cloth.rest, {cloth.material},
-                                       std::vector<Index>(cloth.triangles.rows(), 0));
+                                       std::vector<Index>(cloth.triangles.rows(), 0), {}, {}, cloth.triangle_rest);
             // Rejects curved rest shapes whose triangles are wound inconsistently.
             const BendingEnergy check_bending(local, cloth.rest, {cloth.material},
-                                              std::vector<Index>(cloth.triangles.rows(), 0));
+                                              std::vector<Index>(cloth.triangles.rows(), 0), {},
+                                              std::vector<char>(n, cloth.flat_bending_rest ? 1 : 0));
         } catch (const std::invalid_argument& e) {
             throw std::invalid_argument(label + ": " + e.what());
         }
@@ -209,11 +240,40 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     const VecX bending_scale = concatenate(cloths, &ClothDesc::bending_scale, nv);
     const VecX mass_scale = concatenate(cloths, &ClothDesc::mass_scale, nv);
     m_rest_length_scale = concatenate(cloths, &ClothDesc::rest_length_scale, nv);
+    // Seams: each cloth's pairs (global) and welded garments' own rest triangles and flat bending.
+    MatX3 triangle_rest;
+    std::vector<char> flat_bending_rest(nv, 0);
+    {
+        std::vector<std::array<Index, 2>> seam_pairs;
+        std::vector<double> seam_stiffness;
+        bool any_triangle_rest = false;
+        for (const ClothDesc& c : cloths) any_triangle_rest = any_triangle_rest || c.triangle_rest.size() != 0;
+        if (any_triangle_rest) triangle_rest.resize(3 * nf, 3);
+        Index at = 0;
+        for (size_t c = 0; c < cloths.size(); ++c) {
+            const ClothDesc& cloth = cloths[c];
+            for (const auto& p : cloth.seam_pairs) {
+                seam_pairs.push_back({p[0] + m_offsets[c], p[1] + m_offsets[c]});
+                seam_stiffness.push_back(cloth.seam_stiffness_n_m);
+            }
+            const Index nfc = static_cast<Index>(cloth.triangles.rows());
+            if (any_triangle_rest)
+                for (Index f = 0; f < nfc; ++f)
+                    for (int k = 0; k < 3; ++k)
+                        triangle_rest.row(3 * (at + f) + k) = cloth.triangle_rest.size() != 0
+                                                                  ? Vec3(cloth.triangle_rest.row(3 * f + k))
+                                                                  : Vec3(cloth.rest.row(cloth.triangles(f, k)));
+            if (cloth.flat_bending_rest)
+                std::fill(flat_bending_rest.begin() + m_offsets[c], flat_bending_rest.begin() + m_offsets[c + 1], 1);
+            at += nfc;
+        }
+        m_seams = SeamSprings(std::move(seam_pairs), std::move(seam_stiffness));
+    }
     m_membrane = std::make_unique<MembraneEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
                                                   triangle_means(membrane_scale, triangles),
-                                                  triangle_means(m_rest_length_scale, triangles));
+                                                  triangle_means(m_rest_length_scale, triangles), triangle_rest);
     m_bending = std::make_unique<BendingEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
-                                                as_vector(bending_scale));
+                                                as_vector(bending_scale), flat_bending_rest);
     if (m_rest_length_scale.size() == 0) m_rest_length_scale = VecX::Ones(nv);
 
     m_vertex_mass = VecX::Zero(nv);

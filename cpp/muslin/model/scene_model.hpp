@@ -10,6 +10,7 @@
 #include "muslin/model/bending.hpp"
 #include "muslin/model/material.hpp"
 #include "muslin/model/membrane.hpp"
+#include "muslin/model/seam_springs.hpp"
 
 namespace muslin {
 
@@ -59,6 +60,17 @@ struct ClothDesc {
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
+    /// Seams (issue 15): vertex pairs (local indices) to be sewn, each pulled together by a
+    /// zero-length spring of seam_stiffness_n_m inside the implicit step (SeamSprings).
+    std::vector<std::array<Index, 2>> seam_pairs;
+    double seam_stiffness_n_m = 20.0;
+    /// A welded garment's rest shape (muslin.seams): #F*3 x 3, triangle f's rest corners in rows
+    /// 3f..3f+2 (each triangle keeps its own flat pattern triangle where the sewn panels cannot be
+    /// laid out flat together); empty: the triangles of `rest`.
+    MatX3 triangle_rest;
+    /// Bending measures against a flat rest shape (no rest curvature) with its stencils built on
+    /// `rest`: a garment sewn from flat panels, whose `rest` is the sewn placement.
+    bool flat_bending_rest = false;
 };
 
 /// A soft pin: a goal spring of `stiffness` (N/m) from `vertex` (global) to pin `pin`'s target.
@@ -160,6 +172,8 @@ public:
 
     const MembraneEnergy& membrane() const { return *m_membrane; }
     const BendingEnergy& bending() const { return *m_bending; }
+    /// The open seams' springs (global vertex indices), all cloths together.
+    const SeamSprings& seams() const { return m_seams; }
 
 private:
     std::vector<Index> m_offsets, m_pin_offsets;
@@ -183,6 +197,7 @@ private:
     VecX m_rest_length_scale;
     std::unique_ptr<MembraneEnergy> m_membrane;
     std::unique_ptr<BendingEnergy> m_bending;
+    SeamSprings m_seams;
 };
 
 }  // namespace muslin

@@ -13,6 +13,8 @@ std::vector<std::array<Index, 2>> coupled_pairs(const SceneModel& model) {
     std::vector<std::array<Index, 2>> pairs = model.topology().edges();
     const auto bending = model.bending().coupled_pairs();  // the curvature stencils' 2-rings
     pairs.insert(pairs.end(), bending.begin(), bending.end());
+    for (const auto& p : model.seams().pairs())  // open seams couple their two sides
+        pairs.push_back({std::min(p[0], p[1]), std::max(p[0], p[1])});
     return pairs;
 }
 
@@ -61,6 +63,10 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
     for (Index f = 0; f < nf; ++f)
         for (int a = 0; a < 3; ++a) ++m_vertex_begin[T(f, a) + 1];
     for (Index k = 0; k < nb; ++k) ++m_vertex_begin[stencil_vertex[k] + 1];
+    const auto& seam_pairs = model.seams().pairs();
+    const Index ns = model.seams().num_pairs();
+    for (Index p = 0; p < ns; ++p)
+        for (int side = 0; side < 2; ++side) ++m_vertex_begin[seam_pairs[p][side] + 1];
     for (Index v = 0; v < nv; ++v) m_vertex_begin[v + 1] += m_vertex_begin[v];
     m_vertex_entries.resize(m_vertex_begin[nv]);
     {
@@ -68,8 +74,10 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
         for (Index f = 0; f < nf; ++f)
             for (int a = 0; a < 3; ++a) m_vertex_entries[fill[T(f, a)]++] = 3 * f + a;
         for (Index k = 0; k < nb; ++k) m_vertex_entries[fill[stencil_vertex[k]]++] = 3 * nf + k;
+        for (Index p = 0; p < ns; ++p)
+            for (int side = 0; side < 2; ++side) m_vertex_entries[fill[seam_pairs[p][side]]++] = 3 * nf + nb + 2 * p + side;
     }
-    m_element_forces.resize(3 * size_t(nf) + size_t(nb));
+    m_element_forces.resize(3 * size_t(nf) + size_t(nb) + 2 * size_t(ns));
 
     // Constant bending Hessian q I3 per block, unscaled and scaled by (h + beta).
     m_bending_values.assign(9 * size_t(nblocks), 0.0);
@@ -85,6 +93,15 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
                 m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += (dt + beta) * q;
             }
     });
+    // Seam springs' constant Hessian k [I -I; -I I] per pair, undamped (h alone).
+    model.seams().for_each_hessian_block([&](Index va, Index vc, double q) {
+        const int count = m_pattern->slots(new_of_old[va], new_of_old[vc], slot, transposed);
+        for (int k = 0; k < count; ++k)
+            for (int d = 0; d < 3; ++d) {
+                m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
+                m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += dt * q;
+            }
+    });
 
     m_triangle_scale.resize(nf);
     m_unit_scale.assign(nf, 1.0);
@@ -97,8 +114,10 @@ void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_block
                                par);
     const BendingEnergy& bending = m_model.bending();
     const size_t offset = 3 * size_t(m_model.topology().num_triangles());
-    m_element_forces.resize(offset + size_t(bending.num_entries()));
+    const SeamSprings& seams = m_model.seams();
+    m_element_forces.resize(offset + size_t(bending.num_entries()) + 2 * size_t(seams.num_pairs()));
     bending.compute(x, m_element_forces.data() + offset, par);
+    seams.compute(x, m_element_forces.data() + offset + bending.num_entries());
 }
 
 void ImplicitEulerSystem::gather_forces(MatX3& f, const Parallelism& par) const {
@@ -217,7 +236,7 @@ Eigen::MatrixXd ImplicitEulerSystem::stiffness_dense(const MatX3& x, const Paral
 }
 
 double ImplicitEulerSystem::elastic_energy(const MatX3& x) const {
-    return m_model.membrane().energy(x) + m_model.bending().energy(x);
+    return m_model.membrane().energy(x) + m_model.bending().energy(x) + m_model.seams().energy(x);
 }
 
 template void ImplicitEulerSystem::assemble<float>(const MatX3&, const MatX3&, const Vec3&, PartitionedMatrix<float>&,

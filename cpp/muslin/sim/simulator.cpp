@@ -50,6 +50,14 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         h.value(c.collides_with_all);
         h.value(c.colliders.size());
         for (Index k : c.colliders) h.value(k);
+        // Seams and a welded rest shape (issue 15) hash only where present: older hashes stay.
+        if (!c.seam_pairs.empty() || c.triangle_rest.size() != 0 || c.flat_bending_rest) {
+            h.value(c.seam_pairs.size());
+            for (const auto& p : c.seam_pairs) h.value(p[0]), h.value(p[1]);
+            h.value(c.seam_stiffness_n_m);
+            h.matrix(c.triangle_rest);
+            h.value(c.flat_bending_rest);
+        }
     }
     h.value(colliders.size());
     for (const ColliderDesc& c : colliders) {
