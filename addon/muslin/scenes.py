@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["grid_sheet", "pinned_sheet", "ribbon", "large_sheet", "mannequin", "dress", "ribbon_planes",
-           "rectangle"]
+           "rectangle", "skirt_panels"]
 
 # Plane name -> (axis along the width, axis along the height).
 _PLANE_AXES = {"xy": (0, 1), "xz": (0, 2)}
@@ -365,3 +365,66 @@ def ribbon_planes(nx: int = 11, ny: int = 377, bottom_m: float = 1.25) -> dict:
     colliders = [{"vertices": v, "triangles": t, "name": name, "friction": 0.1} for name, (v, t) in planes]
     return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
             "name": "ribbon_planes", "colliders": colliders}
+
+
+def skirt_panels(spacing_m: float = 0.03, length_m: float = 0.40, waist_z: float = 1.02, clearance_m: float = 0.03,
+                 gap_m: float = 0.02, waistband_margin_m: float = 0.04) -> dict:
+    """Two flat rectangular skirt panels (front, back) of one cloth, placed around :func:`mannequin`'s
+    hips for sewing (issue 15; examples/05_sewn_skirt.py).
+
+    Each panel's rest shape is a flat rectangle (grid_sheet, "xy"), half the sewn skirt's
+    circumference: an elliptical cylinder ``clearance_m`` out from the body's widest hip section,
+    from ``waist_z`` down ``length_m``.  The panels start wrapped onto a larger cylinder on which
+    they lie ``gap_m`` apart at each side (the side seams).  Both panels' normals face outward.  Vertices: the front panel's (y < 0, the
+    mannequin faces -y), then the back's; each row-major from the hem, index j * nu + i.
+
+    Returns dict(vertices (start), rest_vertices, triangles, seams [(front, back) at +x, (back,
+    front) at -x] of equal length, pinned (the waistband: each panel's top row, less
+    ``waistband_margin_m`` at the seams), waistband_targets (where the pinned vertices lie once
+    the skirt is sewn closed: the pin targets that let the seams close), name).
+    """
+    if not (0.005 <= spacing_m <= 0.2):
+        raise ValueError(f"spacing_m must be in [0.005, 0.2] metres, got {spacing_m!r}")
+    hip_z = _BODY_PROFILE[6, 0]
+    zs = np.linspace(waist_z - length_m, waist_z, 400)
+    rx, ry = _body_radii(np.concatenate([zs, [hip_z]]))
+    # The sewn skirt's ring (clearance_m out from the widest hip), and the larger one the panels
+    # start on, gap_m apart at each side.
+    a, b = rx.max() + clearance_m, ry.max() + clearance_m
+    theta = np.linspace(0.0, 2.0 * np.pi, 20001)
+    sewn_ring = np.stack([a * np.cos(theta), b * np.sin(theta)], axis=1)
+    sewn_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(sewn_ring, axis=0), axis=1))])
+    width = sewn_arc[-1] / 2.0
+    grow = (2.0 * width + 2.0 * gap_m) / (2.0 * width)
+    a, b = a * grow, b * grow
+    ring, arc = sewn_ring * grow, sewn_arc * grow
+    perimeter = arc[-1]
+    nu = max(3, int(round(width / spacing_m)) + 1)
+    nv = max(3, int(round(length_m / spacing_m)) + 1)
+    rest, tris = grid_sheet(width, length_m, nu, nv, plane="xy")
+    vertices, rests, triangles = [], [], []
+    for k, centre in enumerate((0.75, 0.25)):  # front around theta = 3 pi / 2, back around pi / 2
+        s = centre * perimeter - width / 2.0 + rest[:, 0]  # u grows with theta: normals face outward
+        t = np.interp(s, arc, theta)
+        vertices.append(np.stack([a * np.cos(t), b * np.sin(t), waist_z - length_m + rest[:, 1]], axis=1))
+        rests.append(rest + [0.0, 0.0, 0.0] if k == 0 else rest + [0.0, length_m + 0.1, 0.0])
+        triangles.append(tris + k * len(rest))
+    n = len(rest)
+    rows = np.arange(nv) * nu
+    front_end, front_start = rows + nu - 1, rows
+    back_start, back_end = n + rows, n + rows + nu - 1
+    top = (nv - 1) * nu + np.arange(nu)
+    u = rest[top, 0]
+    band = top[(u >= waistband_margin_m) & (u <= width - waistband_margin_m)]
+    # Where the waistband goes once sewn: the same rows on the closed ring (perimeter 2 * width).
+    closed, closed_arc = sewn_ring, sewn_arc
+    targets = []
+    for centre in (0.75, 0.25):
+        t = np.interp(centre * 2.0 * width - width / 2.0 + rest[band, 0], closed_arc, theta)
+        targets.append(np.stack([np.interp(t, theta, closed[:, 0]), np.interp(t, theta, closed[:, 1]),
+                                 np.full(len(band), waist_z)], axis=1))
+    return {"vertices": np.concatenate(vertices), "rest_vertices": np.concatenate(rests),
+            "waistband_targets": np.concatenate(targets),
+            "triangles": np.concatenate(triangles).astype(np.int32),
+            "seams": [(front_end, back_start), (back_end, front_start)],
+            "pinned": np.concatenate([band, n + band]).astype(np.int64), "name": "skirt"}
