@@ -112,6 +112,11 @@ def check_seams(cloth_name: str, seams, vertices: np.ndarray, triangles: np.ndar
             if len(inner):
                 raise ValueError(f"{label}: seam {s} side {name} names vertex {int(inner[0])}, which is not on a "
                                  "boundary edge of the mesh: seams join panel edges; sew boundary vertices only")
+        for name, side in (("a", a), ("b", b)):
+            values, counts = np.unique(side, return_counts=True)
+            if (counts > 1).any():
+                raise ValueError(f"{label}: seam {s} side {name} lists vertex {int(values[counts > 1][0])} twice: "
+                                 "each side of a seam names a vertex once")
         for k, (u, v) in enumerate(zip(a.tolist(), b.tolist())):
             if u == v:
                 raise ValueError(f"{label}: seam {s} pair {k} joins vertex {u} to itself: sew two different vertices")
@@ -139,6 +144,15 @@ def check_seams(cloth_name: str, seams, vertices: np.ndarray, triangles: np.ndar
                                  "flip the winding of one panel's triangles (or reverse one side of the seam if its "
                                  "order is wrong)")
         out.append(np.stack([a, b], axis=1))
+    if out:  # all seams welded: no triangle may lose a corner (vertices of one triangle merged)
+        user_to_merged, _ = _merge_map(n, np.concatenate(out))
+        m = user_to_merged[triangles]
+        collapsed = np.flatnonzero((m[:, 0] == m[:, 1]) | (m[:, 1] == m[:, 2]) | (m[:, 0] == m[:, 2]))
+        if len(collapsed):
+            f = int(collapsed[0])
+            raise ValueError(f"{label}: the seams together sew two corners of triangle {f} {triangles[f].tolist()} "
+                             "into one vertex (a vertex sewn to two neighbours): welding would collapse it; sew "
+                             "each vertex to one partner")
     return out
 
 
@@ -231,10 +245,11 @@ def _joint_layout(rest: np.ndarray, triangles: np.ndarray, pairs_by_seam: list[n
 
 
 def weld(rest: np.ndarray, triangles: np.ndarray, positions: np.ndarray, welded_seams: list[np.ndarray],
-         weights: np.ndarray | None = None) -> WeldedMesh:
+         weights: np.ndarray | None = None, sewn_rest: np.ndarray | None = None) -> WeldedMesh:
     """The cloth (user rest, triangles; positions where it is now) with `welded_seams` merged.
     weights (n,): how each merged vertex averages its user vertices' positions for the sewn
-    placement (the masses; None: equal)."""
+    placement (the masses; None: equal); sewn_rest (n, 3, user order): that placement as it was
+    (a restored state), instead of the positions'."""
     n = len(rest)
     pairs = np.concatenate(welded_seams) if welded_seams else np.zeros((0, 2), np.int64)
     user_to_merged, merged_to_user = _merge_map(n, pairs)
@@ -242,10 +257,10 @@ def weld(rest: np.ndarray, triangles: np.ndarray, positions: np.ndarray, welded_
     layout = _joint_layout(rest, triangles, welded_seams) if welded_seams else rest
     if layout is not None:
         return WeldedMesh(user_to_merged, merged_to_user, merged_triangles, layout[merged_to_user], None, False)
-    w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64)
-    total = np.bincount(user_to_merged, weights=w)
-    sewn = np.stack([np.bincount(user_to_merged, weights=w * positions[:, d]) for d in range(3)], axis=1)
-    sewn /= total[:, None]
+    if sewn_rest is not None:
+        sewn = np.asarray(sewn_rest, dtype=np.float64)[merged_to_user]
+    else:
+        sewn = average(positions, user_to_merged, np.ones(n) if weights is None else np.asarray(weights, np.float64))
     corners = rest[triangles].reshape(-1, 3)
     return WeldedMesh(user_to_merged, merged_to_user, merged_triangles, sewn, corners, True)
 
@@ -358,14 +373,19 @@ class SeamWelder:
             ws.append(self.user_rows(i, warm[sl]))
             p0 = engine.pin_offset(i)
             pins.append(self.user_pins(i, targets[p0:p0 + engine.num_pins(i)]))
+        sewn = [np.full((c.num_vertices, 3), np.nan) if m is None or not m.flat_bending_rest else self.user_rows(i, m.rest)
+                for i, (c, m) in enumerate(zip(self.sim.cloths, self.meshes))]
         state.update(positions=np.concatenate(pos), velocities=np.concatenate(vel),
                      warm_start=np.concatenate(ws).ravel(), pin_targets=np.concatenate(pins),
                      scene_hash=self.base_hash,
-                     seams_welded=np.array([w for flags in self.welded for w in flags], dtype=np.int8))
+                     seams_welded=np.array([w for flags in self.welded for w in flags], dtype=np.int8),
+                     seams_rest=np.concatenate(sewn))
         return state
 
-    def rebuild(self, user_state: dict) -> None:
-        """A new engine at the topology of the seams welded now, continuing from ``user_state``."""
+    def rebuild(self, user_state: dict, restoring: bool = False) -> None:
+        """A new engine at the topology of the seams welded now, continuing from ``user_state``
+        (restoring: a state taken from a welded engine, whose merged rows are already equal and
+        whose sewn rest shape it carries, so the run continues bit for bit)."""
         sim = self.sim
         offsets = np.cumsum([0] + [c.num_vertices for c in sim.cloths])
         pin_offsets = np.cumsum([0] + [len(c.pinned) for c in sim.cloths])
@@ -384,7 +404,11 @@ class SeamWelder:
                 pos.append(x), vel.append(v), ws.append(w), pins.append(targets)
                 continue
             mass = self.user_masses[i]
-            mesh = weld(cloth.rest_vertices, cloth.triangles, x, welded, weights=mass)
+            sewn = np.asarray(user_state["seams_rest"])[sl] if restoring and "seams_rest" in user_state else None
+            mesh = weld(cloth.rest_vertices, cloth.triangles, x, welded, weights=mass,
+                        sewn_rest=None if sewn is None or np.isnan(sewn).any() else sewn)
+            merge = (lambda rows: np.asarray(rows)[mesh.merged_to_user]) if restoring else \
+                (lambda rows: average(rows, mesh.user_to_merged, mass))
             merged_pins = mesh.user_to_merged[cloth.pinned]
             _, rows = np.unique(merged_pins, return_index=True)
             rows = np.sort(rows)
@@ -393,12 +417,12 @@ class SeamWelder:
             open_pairs = open_pairs[open_pairs[:, 0] != open_pairs[:, 1]]
             if len(open_pairs):
                 open_pairs = np.unique(np.sort(open_pairs, axis=1), axis=0)
-            start = average(x, mesh.user_to_merged, mass)
+            start = merge(x)
             self.meshes[i], self.pin_rows[i] = mesh, rows
             descs.append(cloth._welded_desc(sim.colliders, mesh, open_pairs, start, rows))
             pos.append(start)
-            vel.append(average(v, mesh.user_to_merged, mass))
-            ws.append(average(w, mesh.user_to_merged, mass))
+            vel.append(merge(v))
+            ws.append(merge(w))
             pins.append(targets[rows])
         engine = self.engine_factory(descs)
         state = dict(user_state)
@@ -423,4 +447,4 @@ class SeamWelder:
         for i, seams in enumerate(self.seams):
             self.welded[i] = [bool(f) for f in flags[at:at + len(seams)]]
             at += len(seams)
-        self.rebuild(state)
+        self.rebuild(state, restoring=True)
