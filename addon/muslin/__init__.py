@@ -14,6 +14,7 @@ if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ:
 from ._engine import ConcurrentUseError, Material, SimulationError  # noqa: E402
 from .simulation import Cloth, Collider, Simulator, material_presets  # noqa: E402
 from .untangle import UntangleError, UntangleResult, untangle, untangle_scene  # noqa: E402
+from . import seams  # noqa: E402  (muslin.seams: seam checks and welding, used by Cloth(seams=))
 
 __version__ = "0.1.0"
 __all__ = ["Cloth", "Collider", "ConcurrentUseError", "Material", "SimulationError", "Simulator", "UntangleError", "UntangleResult",

@@ -188,6 +188,83 @@ def cloth_mesh_from_arrays(
 
 
 # --------------------------------------------------------------------------------------------------
+# Seams (issue 15): loose edges between panels, as Blender's cloth sewing springs
+
+
+def loose_edges(edges: Any, triangles: np.ndarray) -> np.ndarray:
+    """#L x 2 int64: the mesh edges (#E x 2, ``mesh.edges`` vertex pairs) that are in no face."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    t = np.asarray(triangles, dtype=np.int64)
+    in_face = {(min(a, b), max(a, b)) for tri in t.tolist() for a, b in ((tri[0], tri[1]), (tri[1], tri[2]),
+                                                                            (tri[2], tri[0]))}
+    keep = [k for k, (a, b) in enumerate(e.tolist()) if (min(a, b), max(a, b)) not in in_face]
+    return e[keep]
+
+
+def seams_from_loose_edges(edges: Any, triangles: np.ndarray, num_vertices: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The seams marked by loose edges (edges in no face, Blender's sewing springs): each loose edge
+    sews its two ends; loose edges whose ends run along the boundary side by side (both ends of
+    one joined to both ends of the other by mesh edges) are one seam, its pairs in order along it.
+    Returns ``muslin.Cloth(seams=...)``'s list of (side_a, side_b); side a is the end in the panel of
+    smaller index (connected components in vertex order), so both panels keep their windings'
+    meaning for the normal check.  Bad seams (interior vertices, ...) are left to muslin.Cloth."""
+    from .seams import panels
+
+    t = np.asarray(triangles, dtype=np.int64)
+    loose = loose_edges(edges, t)
+    if not len(loose):
+        return []
+    label = panels(t, num_vertices)
+    mesh_edges = {(min(a, b), max(a, b)) for tri in t.tolist() for a, b in ((tri[0], tri[1]), (tri[1], tri[2]),
+                                                                              (tri[2], tri[0]))}
+
+    def adjacent(u, v):
+        return (min(u, v), max(u, v)) in mesh_edges
+
+    ring: dict = {}
+    for a, b in mesh_edges:
+        ring.setdefault(a, []).append(b)
+        ring.setdefault(b, []).append(a)
+    oriented = [(a, b) if label[a] <= label[b] else (b, a) for a, b in loose.tolist()]
+    by_vertex: dict = {}
+    for k, (a, b) in enumerate(oriented):
+        by_vertex.setdefault(a, []).append(k)
+    # Neighbouring loose edges: a-ends adjacent, b-ends adjacent.
+    neighbours = [[] for _ in oriented]
+    for k, (a, b) in enumerate(oriented):
+        for a2 in ring.get(a, ()):
+            for j in by_vertex.get(a2, ()):
+                if adjacent(b, oriented[j][1]):
+                    neighbours[k].append(j)
+    seen = [False] * len(oriented)
+    seams = []
+    for start in range(len(oriented)):
+        if seen[start]:
+            continue
+        chain, stack = [], [start]
+        seen[start] = True
+        while stack:
+            k = stack.pop()
+            chain.append(k)
+            for j in neighbours[k]:
+                if not seen[j]:
+                    seen[j] = True
+                    stack.append(j)
+        # Order the chain from one end (a loose edge with at most one neighbour in it).
+        members = set(chain)
+        ends = [k for k in chain if len([j for j in neighbours[k] if j in members]) <= 1]
+        order, previous, current = [], None, (ends[0] if ends else min(chain))
+        while current is not None:
+            order.append(current)
+            following = [j for j in neighbours[current] if j in members and j != previous and j not in order]
+            previous, current = current, (following[0] if following else None)
+        order += [k for k in sorted(chain) if k not in order]
+        seams.append((np.array([oriented[k][0] for k in order]), np.array([oriented[k][1] for k in order])))
+    seams.sort(key=lambda s: (int(s[0][0]), int(s[1][0])))
+    return seams
+
+
+# --------------------------------------------------------------------------------------------------
 # Vertex groups and pins
 
 

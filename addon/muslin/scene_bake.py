@@ -43,7 +43,7 @@ import numpy as np
 
 from .blender_mapping import ClothMesh, ForceField, apply_matrix, pin_set, wind_velocity
 from .quality import level as quality_level
-from .simulation import DEFAULT_PIN_STIFFNESS_N_M, collider_default, default_setting
+from .simulation import DEFAULT_PIN_STIFFNESS_N_M, DEFAULT_SEAM_STIFFNESS_N_M, collider_default, default_setting
 
 #: Drape stops at rest, when no vertex moves faster than this (m/s) at the end of a frame, or after
 #: DRAPE_MAX_FRAMES frames, whichever comes first.
@@ -148,6 +148,9 @@ class ClothSpec:
     collide_with   names of the colliders this cloth collides with, e.g. a Blender collection's objects
                    (names that are no collider of the bake are ignored); None: all of them
     pressure_pa    gauge pressure inside a closed cloth, Pa (muslin.Cloth)
+    seams          (side_a, side_b) vertex index lists sewn together and welded once closed
+                   (muslin.Cloth(seams=); from Blender, the loose edges between panels)
+    seam_stiffness_n_m  each sewn pair's spring while a seam is open, N/m
     """
 
     mesh: ClothMesh
@@ -168,6 +171,8 @@ class ClothSpec:
     rest_length_scale: np.ndarray | None = None
     collide_with: tuple[str, ...] | None = None
     pressure_pa: float = 0.0
+    seams: tuple = ()
+    seam_stiffness_n_m: float = DEFAULT_SEAM_STIFFNESS_N_M
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -313,6 +318,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
         # Added with soft pins and maps; scenes without them hash as before.
         if not c.soft_pins or c.pin_stiffness_n_m != DEFAULT_PIN_STIFFNESS_N_M or c.maps:
             add("pins and maps", bool(c.soft_pins), float(c.pin_stiffness_n_m), sorted(c.maps), *c.maps.values())
+        if c.seams:  # added with seams; scenes without them hash as before
+            add("seams", float(c.seam_stiffness_n_m), *[np.asarray(side) for seam in c.seams for side in seam])
         if c.collide_with is not None:
             add("collides with", sorted(c.collide_with))
         if c.pressure_pa:
@@ -422,7 +429,8 @@ class SceneBake:
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
                                pressure_pa=c.pressure_pa, self_collision=c.self_collision,
-                               self_contact_distance_m=c.self_contact_distance_m, **c.maps)
+                               self_contact_distance_m=c.self_contact_distance_m,
+                               seams=list(c.seams) or None, seam_stiffness_n_m=c.seam_stiffness_n_m, **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name, one_sided=c.one_sided) for c in self.colliders]

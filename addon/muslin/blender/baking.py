@@ -221,6 +221,9 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
         material = cloth_material(obj, muslin)
         if not isinstance(material, str):
             material.validate()
+        seams = mapping.seams_from_loose_edges(arrays.edges, mesh.triangles, mesh.num_vertices) if s.sewing else []
+        if seams:  # checked here, so a bad seam names the object before anything runs
+            muslin.seams.check_seams(obj.name, seams, mesh.vertices, mesh.triangles)
     except (ValueError, TypeError) as exc:
         raise UserError(f"Muslin: cannot bake '{obj.name}': {exc}") from exc
     return scene_bake.ClothSpec(mesh, cache_path, material, pin_weights=arrays.group_weights,
@@ -229,7 +232,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
                                 friction=s.cloth_friction if s.use_cloth_friction else None,
                                 rest_vertices=rest_vertices, soft_pins=s.soft_pins,
                                 pin_stiffness_n_m=s.pin_stiffness_n_m,
-                                collide_with=collision_collection_names(obj), pressure_pa=s.pressure_pa, **maps)
+                                collide_with=collision_collection_names(obj), pressure_pa=s.pressure_pa,
+                                seams=tuple(seams), seam_stiffness_n_m=s.seam_stiffness_n_m, **maps)
 
 
 def collision_collection_names(obj):
@@ -633,6 +637,33 @@ def prepare_drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s
     except ValueError as exc:
         raise UserError(f"Muslin: cannot drape: {exc}") from exc
     return DrapeJob(cloth_objects, job)
+
+
+def prepare_sew(context, *, rest_speed_m_s: float | None = None, max_frames: int | None = None) -> DrapeJob:
+    """A drape of the scene's cloths in which the active object's seams (loose edges between its
+    panels) close and weld; raises UserError where the active object has none to sew."""
+    job = prepare_drape(context, rest_speed_m_s=rest_speed_m_s, max_frames=max_frames)
+    active = getattr(context, "object", None)
+    specs = {spec.name: spec for spec in job.drape.cloths}
+    target = active if active in job.cloth_objects else job.cloth_objects[0]
+    if not specs[target.name].seams:
+        raise UserError(f"Muslin: '{target.name}' has no seams to sew: join its panels' boundary vertices with "
+                        "loose edges (Edit Mode: select one vertex on each panel, press F), and keep Sewing on")
+    return job
+
+
+def sew_summary(job: DrapeJob) -> str:
+    """Which seams welded, and at which frame, per cloth with seams."""
+    sim = job.drape._sim
+    parts = []
+    for i, spec in enumerate(job.drape.cloths):
+        if not spec.seams:
+            continue
+        frames = sim.seam_weld_frames[i] if sim is not None else [None] * len(spec.seams)
+        welded = [f for f in frames if f is not None]
+        parts.append(f"'{spec.name}': {len(welded)} of {len(frames)} seams welded"
+                     + (f" (by frame {max(welded)})" if welded else ""))
+    return "; ".join(parts)
 
 
 def drape(context, names: Sequence[str] | None = None, *, rest_speed_m_s: float | None = None,

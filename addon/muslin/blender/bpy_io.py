@@ -33,6 +33,7 @@ class MeshArrays:
     matrix_world: np.ndarray
     group_weights: np.ndarray | None = None
     map_weights: dict = dataclasses.field(default_factory=dict)
+    edges: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), np.int32))  #: #E x 2
 
 
 def _positions(mesh: bpy.types.Mesh) -> np.ndarray:
@@ -53,6 +54,12 @@ def _loop_triangles(mesh: bpy.types.Mesh) -> np.ndarray:
     buf = np.empty(m * 3, dtype=np.int32)
     mesh.loop_triangles.foreach_get("vertices", buf)
     return buf.reshape(m, 3)
+
+
+def _edges(mesh: bpy.types.Mesh) -> np.ndarray:
+    buf = np.empty(len(mesh.edges) * 2, dtype=np.int32)
+    mesh.edges.foreach_get("vertices", buf)
+    return buf.reshape(-1, 2)
 
 
 def _group_weights(mesh: bpy.types.Mesh, group_index: int) -> np.ndarray:
@@ -86,6 +93,7 @@ def read_evaluated_mesh(
             matrix_world=np.array(evaluated.matrix_world, dtype=np.float64),
             group_weights=group_weights,
             map_weights={name: _group_weights(mesh, obj.vertex_groups[name].index) for name in map_groups},
+            edges=_edges(mesh) if triangles else np.zeros((0, 2), np.int32),
         )
     finally:
         evaluated.to_mesh_clear()

@@ -416,6 +416,26 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
         context.workspace.status_text_set(None)
 
 
+class MUSLIN_OT_sew(MUSLIN_OT_drape):
+    bl_idname = "muslin.sew"
+    bl_label = "Sew"
+    bl_description = ("Pull the active cloth's panels together along its seams (loose edges between panels, as "
+                      "Blender's sewing springs), weld each seam once closed, and let the garment settle at the "
+                      "current frame; the sewn shape is stored as the shape key 'Muslin Drape' (set Rest Shape "
+                      "Key to the flat panels' Basis to bake from it). Esc cancels and changes nothing")
+
+    def _prepare(self, context):
+        from . import baking
+
+        return baking.prepare_sew(context, rest_speed_m_s=self.rest_speed_m_s, max_frames=self.max_frames)
+
+    def _report_result(self, job, result) -> None:
+        from . import baking
+
+        super()._report_result(job, result)
+        self.report({"INFO"}, f"Muslin: sewn: {baking.sew_summary(job)}")
+
+
 class MUSLIN_OT_export(Operator):
     bl_idname = "muslin.export"
     bl_label = "Export Bake"
@@ -450,7 +470,7 @@ class MUSLIN_OT_export(Operator):
 
 
 classes = (MUSLIN_OT_enable, MUSLIN_OT_disable, MUSLIN_OT_collider_enable, MUSLIN_OT_collider_disable,
-           MUSLIN_OT_bake, MUSLIN_OT_drape, MUSLIN_OT_free_bake, MUSLIN_OT_export)
+           MUSLIN_OT_bake, MUSLIN_OT_drape, MUSLIN_OT_sew, MUSLIN_OT_free_bake, MUSLIN_OT_export)
 
 
 def register() -> None:

@@ -55,6 +55,12 @@ class MUSLIN_PT_cloth(Panel):
         else:
             col.prop(settings, "material")
         col.prop(settings, "pressure_pa")
+        row = col.row(align=True)
+        row.prop(settings, "sewing")
+        sub = row.row()
+        sub.active = settings.sewing
+        sub.prop(settings, "seam_stiffness_n_m")
+        col.operator("muslin.sew", icon="AUTOMERGE_OFF")
         col.prop(settings, "collision_collection")
         col.prop(settings, "self_collision")
         col.prop(settings, "self_contact_distance_m")

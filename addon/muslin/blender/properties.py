@@ -105,6 +105,13 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     pressure_pa: FloatProperty(
         name="Pressure (Pa)", description="Gauge pressure inside a closed cloth (pillows, balloons): pushes each "
         "face along its normal (outward when the normals point out); 0: none", default=0.0, min=-1e5, max=1e5)
+    sewing: BoolProperty(
+        name="Sewing", description="Loose edges (edges in no face) between this mesh's panels are seams, as "
+        "Blender's sewing springs: they pull the panels together and weld them into one mesh once closed",
+        default=True)
+    seam_stiffness_n_m: FloatProperty(
+        name="Seam Strength (N/m)", description="Spring pulling each sewn vertex pair together while a seam is "
+        "open, N/m", default=_engine_default(lambda s: s.DEFAULT_SEAM_STIFFNESS_N_M), min=1e-3, max=1e6)
     collision_collection: PointerProperty(
         type=bpy.types.Collection, name="Collision Collection",
         description="Only the Muslin colliders in this collection (or its child collections) collide with "
