@@ -48,6 +48,9 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
     }
     if "pin_targets" in state:  # where soft pins aim (a state without them: they aim where they are)
         arrays["pin_targets"] = np.asarray(state["pin_targets"], dtype=np.float64).reshape(-1, 3)
+    for key in ("seams_welded", "seams_rest"):  # a sewn garment's welded seams (muslin.seams)
+        if key in state:
+            arrays[key] = np.asarray(state[key])
     for i, c in enumerate(colliders):
         arrays[f"collider_{i}"] = np.asarray(c, dtype=np.float64)
     for key, value in (fingerprint or {}).items():
@@ -111,8 +114,9 @@ def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | No
                 "scene_hash": int(data["scene_hash"]),
                 "collider_positions": [data[f"collider_{i}"] for i in range(int(data["num_colliders"]))],
             }
-            if "pin_targets" in data:
-                state["pin_targets"] = data["pin_targets"]
+            for key in ("pin_targets", "seams_welded", "seams_rest"):
+                if key in data:
+                    state[key] = data[key]
             return state, int(data["frame"])
     except CheckpointError:
         raise

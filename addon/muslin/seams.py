@@ -390,13 +390,16 @@ class SeamWelder:
         offsets = np.cumsum([0] + [c.num_vertices for c in sim.cloths])
         pin_offsets = np.cumsum([0] + [len(c.pinned) for c in sim.cloths])
         warm = np.asarray(user_state["warm_start"]).reshape(-1, 3)
+        all_targets = np.asarray(user_state.get("pin_targets", np.zeros((0, 3)))).reshape(-1, 3)
+        if len(all_targets) != pin_offsets[-1]:  # another pin set (a bake's pins changed): soft pins aim
+            all_targets = None                   # where their vertices are, as the engine does
         descs, pos, vel, ws, pins = [], [], [], [], []
         for i, cloth in enumerate(sim.cloths):
             sl = slice(offsets[i], offsets[i + 1])
             x = np.asarray(user_state["positions"])[sl]
             v = np.asarray(user_state["velocities"])[sl]
             w = warm[sl]
-            targets = np.asarray(user_state["pin_targets"]).reshape(-1, 3)[pin_offsets[i]:pin_offsets[i + 1]]
+            targets = None if all_targets is None else all_targets[pin_offsets[i]:pin_offsets[i + 1]]
             welded = [p for p, done in zip(self.seams[i], self.welded[i]) if done]
             if not welded:
                 self.meshes[i] = self.pin_rows[i] = None
@@ -423,12 +426,15 @@ class SeamWelder:
             pos.append(start)
             vel.append(merge(v))
             ws.append(merge(w))
-            pins.append(targets[rows])
+            pins.append(None if targets is None else targets[rows])
         engine = self.engine_factory(descs)
         state = dict(user_state)
         state.update(positions=np.concatenate(pos), velocities=np.concatenate(vel),
-                     warm_start=np.concatenate(ws).ravel(), pin_targets=np.concatenate(pins),
-                     scene_hash=engine.state()["scene_hash"])
+                     warm_start=np.concatenate(ws).ravel(), scene_hash=engine.state()["scene_hash"])
+        if all_targets is None:
+            state.pop("pin_targets", None)
+        else:
+            state["pin_targets"] = np.concatenate(pins)
         engine.restore_state(state)
         sim._engine = engine
         if self.wind is not None:
