@@ -314,12 +314,8 @@ def _drape_default(name: str, fallback):
     return getattr(scene_bake, name)
 
 
-class MUSLIN_OT_drape(_ObjectOperator, Operator):
-    bl_idname = "muslin.drape"
-    bl_label = "Drape"
-    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
-                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
-                      "Esc cancels and changes nothing")
+class _DrapeOperator(_ObjectOperator):
+    """Drape and Sew: a drape of the scene's cloths, modal in the UI, blocking in scripts."""
     bl_options = {"REGISTER", "UNDO"}
 
     rest_speed_m_s: FloatProperty(name="Rest Speed (m/s)", description="At rest when the fastest vertex moves "
@@ -416,7 +412,15 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
         context.workspace.status_text_set(None)
 
 
-class MUSLIN_OT_sew(MUSLIN_OT_drape):
+class MUSLIN_OT_drape(_DrapeOperator, Operator):
+    bl_idname = "muslin.drape"
+    bl_label = "Drape"
+    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
+                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
+                      "Esc cancels and changes nothing")
+
+
+class MUSLIN_OT_sew(_DrapeOperator, Operator):
     bl_idname = "muslin.sew"
     bl_label = "Sew"
     bl_description = ("Pull the active cloth's panels together along its seams (loose edges between panels, as "
@@ -432,7 +436,7 @@ class MUSLIN_OT_sew(MUSLIN_OT_drape):
     def _report_result(self, job, result) -> None:
         from . import baking
 
-        super()._report_result(job, result)
+        _DrapeOperator._report_result(self, job, result)
         self.report({"INFO"}, f"Muslin: sewn: {baking.sew_summary(job)}")
 
 
