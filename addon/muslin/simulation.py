@@ -108,6 +108,12 @@ class Cloth:
     simulator's (which sets the detection margins); a pair of cloths keeps the mean of the two
     cloths' distances, a cloth's self contact its own.  None (the default): the simulator's.  A thin
     lining given 0.001 rests closer to the cloth around it.  The CCD thickness stays the simulator's.
+
+    Seams (docs/seams.md): seams=[(indices_a, indices_b), ...] sews vertex a[k] to b[k], boundary
+    vertices of this cloth's panels (connected components); each open pair is a zero-length spring
+    of seam_stiffness_n_m (N/m) inside the implicit step, and a seam whose pairs are all within
+    weld_distance_m (None: twice the simulator's cloth-cloth contact distance) is welded into one
+    mesh.  Bad seams raise ValueError saying how to fix them.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",

@@ -93,12 +93,10 @@ def test_sew_operator_welds_the_seam_into_the_drape_shape_key():
 def test_sew_without_seams_says_how_to_make_them():
     obj, _, _ = sewn_panels()
     obj.muslin.sewing = False
-    messages = []
     baking = sys.modules["muslin_blender_addon.baking"]
     with pytest.raises(baking.UserError, match=r"no seams to sew: join its panels' boundary vertices with loose edges"):
         with bpy.context.temp_override(active_object=obj, object=obj):
             baking.prepare_sew(bpy.context)
-    assert not messages
 
 
 def test_a_loose_edge_to_an_interior_vertex_is_refused_naming_the_object():
