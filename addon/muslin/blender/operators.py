@@ -314,12 +314,8 @@ def _drape_default(name: str, fallback):
     return getattr(scene_bake, name)
 
 
-class MUSLIN_OT_drape(_ObjectOperator, Operator):
-    bl_idname = "muslin.drape"
-    bl_label = "Drape"
-    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
-                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
-                      "Esc cancels and changes nothing")
+class _DrapeOperator(_ObjectOperator):
+    """Drape and Sew: a drape of the scene's cloths, modal in the UI, blocking in scripts."""
     bl_options = {"REGISTER", "UNDO"}
 
     rest_speed_m_s: FloatProperty(name="Rest Speed (m/s)", description="At rest when the fastest vertex moves "
@@ -416,6 +412,34 @@ class MUSLIN_OT_drape(_ObjectOperator, Operator):
         context.workspace.status_text_set(None)
 
 
+class MUSLIN_OT_drape(_DrapeOperator, Operator):
+    bl_idname = "muslin.drape"
+    bl_label = "Drape"
+    bl_description = ("Let the scene's Muslin cloths settle on the colliders at the current frame, until no vertex "
+                      "moves faster than Rest Speed; the result is stored as the shape key 'Muslin Drape'. "
+                      "Esc cancels and changes nothing")
+
+
+class MUSLIN_OT_sew(_DrapeOperator, Operator):
+    bl_idname = "muslin.sew"
+    bl_label = "Sew"
+    bl_description = ("Pull the active cloth's panels together along its seams (loose edges between panels, as "
+                      "Blender's sewing springs), weld each seam once closed, and let the garment settle at the "
+                      "current frame; the sewn shape is stored as the shape key 'Muslin Drape' (set Rest Shape "
+                      "Key to the flat panels' Basis to bake from it). Esc cancels and changes nothing")
+
+    def _prepare(self, context):
+        from . import baking
+
+        return baking.prepare_sew(context, rest_speed_m_s=self.rest_speed_m_s, max_frames=self.max_frames)
+
+    def _report_result(self, job, result) -> None:
+        from . import baking
+
+        _DrapeOperator._report_result(self, job, result)
+        self.report({"INFO"}, f"Muslin: sewn: {baking.sew_summary(job)}")
+
+
 class MUSLIN_OT_export(Operator):
     bl_idname = "muslin.export"
     bl_label = "Export Bake"
@@ -450,7 +474,7 @@ class MUSLIN_OT_export(Operator):
 
 
 classes = (MUSLIN_OT_enable, MUSLIN_OT_disable, MUSLIN_OT_collider_enable, MUSLIN_OT_collider_disable,
-           MUSLIN_OT_bake, MUSLIN_OT_drape, MUSLIN_OT_free_bake, MUSLIN_OT_export)
+           MUSLIN_OT_bake, MUSLIN_OT_drape, MUSLIN_OT_sew, MUSLIN_OT_free_bake, MUSLIN_OT_export)
 
 
 def register() -> None:
