@@ -284,8 +284,13 @@ class SceneBakeResult:
 def _material_key(material: Any) -> str:
     if isinstance(material, str):
         return material
-    return repr(tuple(float(getattr(material, f)) for f in (
-        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s")))
+    key = tuple(float(getattr(material, f)) for f in (
+        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s"))
+    # Issue 12's fields only where set, so isotropic materials keep their digest.
+    extra = tuple(-1.0 if getattr(material, f) is None else float(getattr(material, f)) for f in (
+        "warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m", "strain_limit", "drag_normal_n_s_m3",
+        "drag_tangential_n_s_m3"))
+    return repr(key + extra if any(x != d for x, d in zip(extra, (0.0, 0.0, 0.0, -1.0, -1.0, -1.0))) else key)
 
 
 def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], settings: BakeSettings) -> str:

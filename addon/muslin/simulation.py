@@ -64,6 +64,37 @@ def _as_vertex_map(cloth: str, name: str, value, num_vertices: int) -> np.ndarra
 DEFAULT_PIN_STIFFNESS_N_M = _engine.ClothDesc(np.zeros((3, 3)), np.zeros((0, 3), np.int32), Material(), []).pin_stiffness_n_m
 
 
+def _warp_frame(cloth: str, warp_direction, uv, triangles: np.ndarray, num_vertices: int):
+    """Validated (warp_direction as (k, 3), uv per triangle corner as (3 m, 2)) arrays or None."""
+    num_triangles = len(triangles)
+    if warp_direction is not None and uv is not None:
+        raise ValueError(f"cloth '{cloth}': pass warp_direction or uv, not both (the warp comes from one)")
+    if warp_direction is not None:
+        d = np.asarray(warp_direction, dtype=np.float64)
+        if d.shape == (3,):
+            d = d[None, :]
+        if d.ndim != 2 or d.shape[1] != 3 or len(d) not in (1, num_triangles):
+            raise ValueError(f"cloth '{cloth}': warp_direction must have shape (3,) or ({num_triangles}, 3), one "
+                             f"direction per triangle; got shape {np.shape(warp_direction)}")
+        if not np.all(np.isfinite(d)) or np.any(np.linalg.norm(d, axis=1) == 0):
+            raise ValueError(f"cloth '{cloth}': warp_direction must be finite and non-zero")
+        return np.ascontiguousarray(d), None
+    if uv is not None:
+        t = np.asarray(uv, dtype=np.float64)
+        if t.shape == (num_triangles, 3, 2):
+            t = t.reshape(-1, 2)
+        elif t.shape != (num_vertices, 2):
+            raise ValueError(f"cloth '{cloth}': uv must have shape ({num_vertices}, 2) (per vertex) or "
+                             f"({num_triangles}, 3, 2) (per triangle corner); got shape {np.shape(uv)}")
+        if not np.all(np.isfinite(t)):
+            raise ValueError(f"cloth '{cloth}': uv has NaN or infinite values")
+        indices_ok = triangles.size == 0 or (triangles.min() >= 0 and triangles.max() < num_vertices)
+        if t.shape == (num_vertices, 2) and np.shape(uv) != (num_triangles, 3, 2) and indices_ok:
+            t = t[triangles].reshape(-1, 2)  # per corner: unambiguous for the engine
+        return None, np.ascontiguousarray(t)
+    return None, None
+
+
 class Cloth:
     """One piece of cloth: a triangle mesh, its material and its pinned vertices.
 
@@ -106,13 +137,21 @@ class Cloth:
     simulator's (which sets the detection margins); a pair of cloths keeps the mean of the two
     cloths' distances, a cloth's self contact its own.  None (the default): the simulator's.  A thin
     lining given 0.001 rests closer to the cloth around it.  The CCD thickness stays the simulator's.
+
+    Warp direction of an orthotropic material (``Material(warp_stiffness_n_m=...)``; ignored by
+    isotropic ones): warp_direction, one 3-D direction for the cloth (shape (3,)) or one per triangle
+    (m, 3), projected into each rest triangle; or uv, texture coordinates per vertex (n, 2) or per
+    triangle corner (m, 3, 2), the warp running along increasing u (as a UV layout of a sewing
+    pattern draws the grain).  Neither (the default): +X projected into each triangle (+Y where a
+    triangle faces within ~17 degrees of X).  A triangle with a degenerate UV image gets the default.
     """
 
     def __init__(self, vertices, triangles, material: MaterialLike = "cotton", pinned=None, name: str = "cloth",
                  friction: float | None = None, rest_vertices=None, *, pin_weights=None,
                  pin_stiffness_n_m: float = DEFAULT_PIN_STIFFNESS_N_M, membrane_scale=None, bending_scale=None,
                  mass_scale=None, rest_length_scale=None, collide_with=None, pressure_pa: float = 0.0,
-                 self_collision: bool = True, self_contact_distance_m: float | None = None):
+                 self_collision: bool = True, self_contact_distance_m: float | None = None,
+                 warp_direction=None, uv=None):
         self.vertices = _as_float_array("vertices", vertices, 3)
         if rest_vertices is None:
             self.rest_vertices = self.vertices
@@ -180,6 +219,7 @@ class Cloth:
                 raise ValueError(f"cloth '{self.name}': self_contact_distance_m must be in (0, 1] metres (e.g. "
                                  f"0.001) and at most the simulator's, or None; got {self_contact_distance_m}")
         self.self_contact_distance_m = None if self_contact_distance_m is None else float(self_contact_distance_m)
+        self.warp_direction, self.uv = _warp_frame(self.name, warp_direction, uv, self.triangles, n)
 
     @property
     def num_vertices(self) -> int:
@@ -222,7 +262,8 @@ class Cloth:
                                  rest_length_scale=self.rest_length_scale,
                                  colliders=self._collider_indices(colliders), pressure_pa=self.pressure_pa,
                                  self_collision=self.self_collision,
-                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m)
+                                 self_contact_distance_m=-1.0 if self.self_contact_distance_m is None else self.self_contact_distance_m,
+                                 warp_direction=self.warp_direction, uv=self.uv)
 
     def __repr__(self) -> str:
         return (f"Cloth(name={self.name!r}, vertices={len(self.vertices)}, triangles={len(self.triangles)}, "
@@ -336,7 +377,10 @@ class Simulator:
     dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps); given
     one of them, the other is chosen so that a frame lasts 1/24 s;
     gravity: m/s^2; threads: engine threads (results are identical for any count);
-    air_drag: linear drag in N*s/m^3; cg_tolerance / cg_max_iterations: linear solver controls.
+    air_drag: linear isotropic drag in N*s/m^3.  None (the default): each material's own drag
+    (``Material.drag_normal_n_s_m3`` / ``drag_tangential_n_s_m3``), and the engine's 0.5 for
+    materials without; a number: that drag for every cloth, overriding the materials'.
+    cg_tolerance / cg_max_iterations: linear solver controls.
     partitions: domains of the parallel solver (0: automatic, one per ~1,024 vertices, at most 16);
     results are bit-identical for any thread count at a given partition count.
     preconditioner: "amg" (default: smoothed-aggregation multigrid on the solver's domains,
@@ -349,10 +393,12 @@ class Simulator:
     cloth motion; a diverging step passes it within a few steps) stops the simulation with
     :class:`SimulationError`, as does a non-finite state or a linear solve that does not reach
     cg_tolerance (true residual) even after a retry with four times cg_max_iterations.
-    strain_limit: after each step's solve, edges stretched beyond (1 + strain_limit) times their rest
-    length are shortened to it by constraint projection (Provot 1995), before collisions (default
-    0.1, 0 turns it off; stats "strain_limited_edges", "max_strain"); strain_limit_iterations: its
-    Gauss-Seidel passes per step, at most.
+    strain_limit: after each step's solve, edges stretched beyond (1 + limit) times their rest
+    length are shortened to it by constraint projection (Provot 1995), before collisions (stats
+    "strain_limited_edges", "max_strain").  None (the default): each edge its cloth material's
+    ``Material.strain_limit`` (the presets: 3% wovens, 20% jersey), 0.1 for materials without one; a
+    number: that limit for every edge, overriding the materials' (0 turns it off).
+    strain_limit_iterations: its Gauss-Seidel passes per step, at most.
     colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the
     implicit step, then CCD stopping impulses with friction and a fail-safe; see docs).
     contact_stiffness: contact spring per cloth vertex in units of its mass / dt^2 (a resting
@@ -380,12 +426,12 @@ class Simulator:
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float | None = None,
                  substeps: int | None = None, gravity=tuple(_DEFAULTS.gravity),
-                 threads: int = default_setting("threads"), air_drag: float = default_setting("air_drag"),
+                 threads: int = default_setting("threads"), air_drag: float | None = None,
                  cg_tolerance: float | None = None, cg_max_iterations: int = default_setting("cg_max_iterations"),
                  partitions: int = default_setting("partitions"), preconditioner: str = default_setting("preconditioner"),
                  ssor_omega: float = default_setting("ssor_omega"),
                  max_speed_m_s: float = default_setting("max_speed_m_s"),
-                 strain_limit: float = default_setting("strain_limit"),
+                 strain_limit: float | None = None,
                  strain_limit_iterations: int = default_setting("strain_limit_iterations"),
                  precision: str = "float32" if _DEFAULTS.single_precision else "float64",
                  colliders: Sequence[Collider] = (), contact_stiffness: float = default_setting("contact_stiffness"),
@@ -428,6 +474,12 @@ class Simulator:
                       collision_strategy=collision_strategy)
         params = _engine.SimulatorParams()
         params.gravity = gravity
+        # Given, air_drag and strain_limit override every material's own; None: each material's,
+        # the engine's default where a material has none (issue 12).
+        params.air_drag_overrides_materials = air_drag is not None
+        params.strain_limit_overrides_materials = strain_limit is not None
+        values["air_drag"] = default_setting("air_drag") if air_drag is None else air_drag
+        values["strain_limit"] = default_setting("strain_limit") if strain_limit is None else strain_limit
         params.single_precision = _PRECISIONS[precision]
         for keyword, value in values.items():
             path, kind = _SETTINGS[keyword]

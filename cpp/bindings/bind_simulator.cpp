@@ -79,7 +79,8 @@ void define_simulator(py::module_& m) {
                          std::optional<VecX> bending_scale, std::optional<VecX> mass_scale,
                          std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders,
                          double pressure_pa, bool self_collision,
-                         double self_contact_distance_m) {
+                         double self_contact_distance_m, std::optional<MatX3> warp_direction,
+                         std::optional<MatX2> uv) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -93,6 +94,8 @@ void define_simulator(py::module_& m) {
                  d.pressure_pa = pressure_pa;
                  d.self_collision = self_collision;
                  d.self_contact_distance_m = self_contact_distance_m;
+                 d.warp_direction = warp_direction.value_or(MatX3());
+                 d.uv = uv.value_or(MatX2());
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
@@ -101,7 +104,8 @@ void define_simulator(py::module_& m) {
              py::arg("membrane_scale") = py::none(), py::arg("bending_scale") = py::none(),
              py::arg("mass_scale") = py::none(), py::arg("rest_length_scale") = py::none(),
              py::arg("colliders") = py::none(), py::arg("pressure_pa") = 0.0, py::arg("self_collision") = true,
-             py::arg("self_contact_distance_m") = -1.0)
+             py::arg("self_contact_distance_m") = -1.0, py::arg("warp_direction") = py::none(),
+             py::arg("uv") = py::none())
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)

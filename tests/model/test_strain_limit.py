@@ -82,3 +82,78 @@ def test_limited_runs_are_bit_identical_for_any_thread_count():
 def test_an_absurd_limit_is_a_clear_error(bad):
     with pytest.raises(ValueError, match="strain_limit must be a stretch fraction"):
         _jersey_sheet(strain_limit=bad)
+
+
+# --- the limit as a material field (issue 12 item 3) -------------------------------------------------
+
+def test_presets_carry_their_strain_limit():
+    for name in ("cotton", "denim", "silk", "satin", "wool"):
+        assert muslin.Material.preset(name).strain_limit == pytest.approx(0.03)  # wovens
+    assert muslin.Material.preset("jersey").strain_limit == pytest.approx(0.20)  # the knit
+    assert muslin.Material().strain_limit is None  # a custom material: the simulator's
+
+
+def test_a_hanging_jersey_sheet_keeps_its_presets_limit_at_every_step():
+    """No strain_limit given to the simulator: the jersey preset's own 20% holds on every edge at
+    every step (within the projection's documented 0.1%)."""
+    V, T, sim = _jersey_sheet(self_collision=False)
+    worst = 0.0
+    for _ in range(12):
+        for _ in range(sim.substeps):
+            sim.step()
+            worst = max(worst, _strains(sim, V, T).max())
+    limit = muslin.Material.preset("jersey").strain_limit
+    assert worst <= bound(limit), worst
+    assert worst > 0.9 * limit  # the unlimited sheet goes far beyond: the limit is what holds it
+
+
+def test_a_cotton_sheet_dropped_on_a_sphere_keeps_its_presets_limit_at_every_step():
+    n = 21
+    V, T = grid_sheet(0.4, 0.4, n, n, origin=(-0.2, -0.2, 0.2), plane="xy")
+    S, F = icosphere(0.12, 3)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[muslin.Collider(S, F, contact_distance_m=0.005)])
+    limit = muslin.Material.preset("cotton").strain_limit
+    limited = 0
+    for _ in range(10 * sim.substeps):
+        sim.step()
+        assert _strains(sim, V, T).max() <= bound(limit)
+        limited += sim.stats()["strain_limited_edges"]
+    assert limited > 0
+
+
+def _two_sheets(**kwargs):
+    n = 13
+    loose = muslin.Material.preset("jersey")
+    tight = muslin.Material.preset("jersey")
+    tight.strain_limit = 0.05
+    cloths, meshes = [], []
+    for k, material in enumerate((loose, tight)):
+        V, T = grid_sheet(0.6, 0.6, n, n, origin=(k * 1.0, 0, 1), plane="xz")
+        cloths.append(muslin.Cloth(V, T, material, pinned=[n * (n - 1), n * n - 1], name=f"sheet{k}"))
+        meshes.append((V, T))
+    return meshes, muslin.Simulator(cloths, self_collision=False, **kwargs)
+
+
+def _cloth_strains(sim, i, V, T):
+    E = mesh_edges(T)
+    rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+    X = np.asarray(sim.positions(i))
+    return np.linalg.norm(X[E[:, 1]] - X[E[:, 0]], axis=1) / rest - 1.0
+
+
+def test_each_cloth_keeps_its_own_materials_limit_and_the_simulators_overrides_them():
+    meshes, sim = _two_sheets()
+    worst = [0.0, 0.0]
+    for _ in range(8 * sim.substeps):
+        sim.step()
+        for i in range(2):
+            worst[i] = max(worst[i], _cloth_strains(sim, i, *meshes[i]).max())
+    assert worst[0] <= bound(0.20) and worst[1] <= bound(0.05)
+    assert worst[0] > 0.1  # the loose one really stretched past the tight one's limit
+    meshes, sim = _two_sheets(strain_limit=0.05)  # given: every edge, both materials
+    worst = [0.0, 0.0]
+    for _ in range(8 * sim.substeps):
+        sim.step()
+        for i in range(2):
+            worst[i] = max(worst[i], _cloth_strains(sim, i, *meshes[i]).max())
+    assert max(worst) <= bound(0.05)

@@ -61,6 +61,21 @@ VecX concatenate(const std::vector<ClothDesc>& cloths, const VecX ClothDesc::*ma
     return out;
 }
 
+/// Every cloth's per-triangle warp directions concatenated (zero rows: the default); empty when no
+/// cloth gives any.
+std::vector<Vec3> scene_warp(const std::vector<ClothDesc>& cloths) {
+    std::vector<Vec3> out;
+    bool any = false;
+    for (const ClothDesc& c : cloths) {
+        std::vector<Vec3> own = warp_directions(c.rest, c.triangles, c.warp_direction, c.uv);
+        any = any || !own.empty();
+        if (own.empty()) own.assign(c.triangles.rows(), Vec3::Zero());
+        out.insert(out.end(), own.begin(), own.end());
+    }
+    if (!any) out.clear();
+    return out;
+}
+
 std::vector<double> as_vector(const VecX& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 }  // namespace
@@ -131,9 +146,11 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                   cloth.pin_stiffness_n_m <= 1e9))
                 throw std::invalid_argument("pin_stiffness must be in (0, 1e9] N/m (e.g. 100); got " +
                                             number(cloth.pin_stiffness_n_m));
-            // Rejects zero-area rest triangles, reported with the cloth's own triangle index.
+            // Rejects bad warp directions / UVs, and zero-area rest triangles, reported with the
+            // cloth's own triangle index.
             const MembraneEnergy check(local, cloth.rest, {cloth.material},
-                                       std::vector<Index>(cloth.triangles.rows(), 0));
+                                       std::vector<Index>(cloth.triangles.rows(), 0), {}, {},
+                                       warp_directions(cloth.rest, cloth.triangles, cloth.warp_direction, cloth.uv));
             // Rejects curved rest shapes whose triangles are wound inconsistently.
             const BendingEnergy check_bending(local, cloth.rest, {cloth.material},
                                               std::vector<Index>(cloth.triangles.rows(), 0));
@@ -211,7 +228,7 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     m_rest_length_scale = concatenate(cloths, &ClothDesc::rest_length_scale, nv);
     m_membrane = std::make_unique<MembraneEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
                                                   triangle_means(membrane_scale, triangles),
-                                                  triangle_means(m_rest_length_scale, triangles));
+                                                  triangle_means(m_rest_length_scale, triangles), scene_warp(cloths));
     m_bending = std::make_unique<BendingEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
                                                 as_vector(bending_scale));
     if (m_rest_length_scale.size() == 0) m_rest_length_scale = VecX::Ones(nv);

@@ -10,6 +10,7 @@
 #include "muslin/model/bending.hpp"
 #include "muslin/model/material.hpp"
 #include "muslin/model/membrane.hpp"
+#include "muslin/model/warp_direction.hpp"
 
 namespace muslin {
 
@@ -59,6 +60,11 @@ struct ClothDesc {
     std::vector<double> pin_weights;  ///< one per pinned entry, in [0, 1]; empty: all exact (1)
     double pin_stiffness_n_m = 100.0;  ///< goal spring of a soft pin at weight 1 (k = w * this), N/m
     VecX membrane_scale, bending_scale, mass_scale, rest_length_scale;  ///< #V each, or empty
+    /// Warp direction of an orthotropic material (see warp_directions): one 3-D direction (1 row)
+    /// or one per triangle, or texture coordinates per vertex / per triangle corner; neither: the
+    /// default (+X projected into each triangle).
+    MatX3 warp_direction;
+    MatX2 uv;
 };
 
 /// A soft pin: a goal spring of `stiffness` (N/m) from `vertex` (global) to pin `pin`'s target.

@@ -23,14 +23,22 @@ double scaled_rest_length(const SceneModel& model, Index a, Index b) {
     const VecX& scale = model.rest_length_scale();
     return 0.5 * (scale[a] + scale[b]) * (model.rest().row(b) - model.rest().row(a)).norm();
 }
+
+/// The limit an element with its material's own limit `own` gets (negative own: none of its own).
+inline double effective_limit(double own, double fallback, bool override_materials) {
+    return (override_materials || own < 0.0) ? fallback : own;
+}
 }  // namespace
 
 StrainLimiter::StrainLimiter(const SceneModel& model) {
     const auto& edges = model.topology().edges();
     const Index n = model.num_vertices();
     m_inverse_mass.assign(n, 0.0);
-    for (Index i = 0; i < n; ++i)
+    m_vertex_own_limit.resize(n);
+    for (Index i = 0; i < n; ++i) {
         if (model.free_mask()[i] && model.vertex_mass()[i] > 0.0) m_inverse_mass[i] = 1.0 / model.vertex_mass()[i];
+        m_vertex_own_limit[i] = model.materials()[model.cloth_of_vertex(i)].strain_limit;
+    }
     // Greedy edge colouring in edge order (deterministic): no two edges of a colour share a vertex,
     // so the edges of one colour are projected in parallel without write conflicts.
     std::vector<std::vector<int>> colours_at(n);
@@ -54,11 +62,19 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
     std::vector<Index> fill(m_colour_begin.begin(), m_colour_begin.end() - 1);
     m_edges.resize(edges.size());
     m_rest_length.resize(edges.size());
+    m_edge_own_limit.resize(edges.size());
     for (size_t e = 0; e < edges.size(); ++e) {
         const Index slot = fill[colour[e]]++;
         m_edges[slot] = edges[e];
         m_rest_length[slot] = scaled_rest_length(model, edges[e][0], edges[e][1]);
+        m_edge_own_limit[slot] = m_vertex_own_limit[edges[e][0]];  // an edge lies within one cloth
     }
+}
+
+bool StrainLimiter::active(double fallback_limit, bool override_materials) const {
+    for (double own : m_vertex_own_limit)
+        if (effective_limit(own, fallback_limit, override_materials) > 0.0) return true;
+    return false;
 }
 
 void StrainLimiter::compute_attachments(const SceneModel& model, const std::vector<std::array<Index, 2>>& edges) {
@@ -93,8 +109,9 @@ void StrainLimiter::compute_attachments(const SceneModel& model, const std::vect
         if (!model.free_mask()[i]) m_attachment[i] = -1;  // pins hold themselves
 }
 
-StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double limit,
-                                      int max_iterations, const Parallelism& par, double tolerance) const {
+StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double fallback_limit,
+                                      bool override_materials, int max_iterations, const Parallelism& par,
+                                      double tolerance) const {
     StrainLimitStats stats;
     const Index n = static_cast<Index>(m_inverse_mass.size());
     std::vector<char> moved(n, 0);
@@ -105,6 +122,8 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
         for (Index i = begin; i < end; ++i) {
             const Index pin = m_attachment[i];
             if (pin < 0 || m_inverse_mass[i] == 0.0) continue;
+            const double limit = effective_limit(m_vertex_own_limit[i], fallback_limit, override_materials);
+            if (!(limit > 0.0)) continue;
             const Vec3 d = (x1.row(i) - x1.row(pin)).transpose();
             const double length = d.norm(), allowed = (1.0 + limit) * m_attachment_distance[i];
             if (!(length > allowed * (1.0 + tolerance))) continue;
@@ -127,6 +146,8 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                     const auto [a, b] = m_edges[k];
                     const double wa = m_inverse_mass[a], wb = m_inverse_mass[b];
                     if (wa + wb == 0.0) continue;
+                    const double limit = effective_limit(m_edge_own_limit[k], fallback_limit, override_materials);
+                    if (!(limit > 0.0)) continue;
                     const Vec3 d = (x1.row(b) - x1.row(a)).transpose();
                     const double length = d.norm(), allowed = (1.0 + limit) * m_rest_length[k];
                     if (!(length > allowed * (1.0 + tolerance))) continue;

@@ -32,12 +32,20 @@ struct StrainLimitStats {
 /// vertex): colour by colour, the edges of one colour are projected in parallel, so the result is
 /// bit-identical for any thread count.  Passes run until no edge exceeds the limit by more than
 /// `tolerance` (relative) or `max_iterations`.
+///
+/// Each edge is limited by its own cloth's material (Material::strain_limit, issue 12 item 3), and
+/// each tether by its vertex's; materials without one of their own use `fallback_limit` (the
+/// simulator's strain_limit), and `override_materials` makes the fallback apply to every edge.  A
+/// limit of 0 leaves those edges unlimited.
 class StrainLimiter final {
 public:
     explicit StrainLimiter(const SceneModel& model);
 
-    StrainLimitStats apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double limit, int max_iterations,
-                           const Parallelism& par, double tolerance = 1e-3) const;
+    StrainLimitStats apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double fallback_limit,
+                           bool override_materials, int max_iterations, const Parallelism& par,
+                           double tolerance = 1e-3) const;
+    /// Whether any edge has a positive limit with these settings (else apply does nothing).
+    bool active(double fallback_limit, bool override_materials) const;
 
 private:
     void compute_attachments(const SceneModel& model, const std::vector<std::array<Index, 2>>& edges);
@@ -45,6 +53,8 @@ private:
     std::vector<std::array<Index, 2>> m_edges;
     std::vector<double> m_rest_length;
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
+    std::vector<double> m_edge_own_limit;    ///< per edge (colour order): its material's limit, negative: none
+    std::vector<double> m_vertex_own_limit;  ///< per vertex: its material's limit, negative: none
     /// Edges (and rest lengths) grouped by colour: colour c is [m_colour_begin[c], m_colour_begin[c + 1]).
     std::vector<Index> m_colour_begin;
     /// Per vertex: its nearest pinned vertex by rest geodesic distance (-1: none reachable, or pinned).

@@ -20,8 +20,9 @@ using RowBlock = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 
 }  // namespace
 
-ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts)
-    : m_model(model), m_dt(dt), m_air_drag(air_drag) {
+ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts,
+                                         bool air_drag_overrides_materials)
+    : m_model(model), m_dt(dt), m_air_drag(air_drag), m_drag(model, air_drag, air_drag_overrides_materials) {
     const Topology& topo = model.topology();
     const MatX3i& T = topo.triangles();
     const Index nf = topo.num_triangles(), nv = topo.num_vertices();
@@ -144,6 +145,8 @@ void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3&
     }
     ScopedTimer t(timers.assembly);
     gather_stiffness(m_bending_values_scaled, m_K, par);
+    const bool drag_blocks = !m_drag.isotropic();
+    if (drag_blocks) m_drag.matrices(x0, m_drag_blocks, par);
     m_v_solver.resize(3 * nv);
     m_Kv.resize(3 * nv);
     parallel_for(nv, par, [&](Index i0, Index i1) {
@@ -163,6 +166,11 @@ void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3&
                 const auto& dd = decomposition();
                 for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i) {
                     const Index u = old_of_new[i];
+                    if (drag_blocks) {
+                        b.segment<3>(3 * i) = h * (m_force.row(u).transpose() + mass[u] * gravity -
+                                                   m_drag_blocks[u] * v0.row(u).transpose() - m_Kv.segment<3>(3 * i));
+                        continue;
+                    }
                     const double drag = m_air_drag * area[u];
                     b.segment<3>(3 * i) = h * (m_force.row(u).transpose() + mass[u] * gravity -
                                                drag * v0.row(u).transpose() - m_Kv.segment<3>(3 * i));
@@ -172,6 +180,14 @@ void ImplicitEulerSystem::assemble(const MatX3& x0, const MatX3& v0, const Vec3&
                     for (int k = 0; k < 9; ++k) out[9 * size_t(s) + k] = static_cast<Real>(h * in[9 * size_t(s) + k]);
                 for (Index i = dd.part_begin(p); i < dd.part_end(p); ++i) {
                     const Index u = old_of_new[i];
+                    if (drag_blocks) {
+                        // M + h D_i, D_i the 3x3 drag block (symmetric: orientation does not matter).
+                        const Mat3 block = mass[u] * Mat3::Identity() + h * m_drag_blocks[u];
+                        for (int r = 0; r < 3; ++r)
+                            for (int c = 0; c < 3; ++c)
+                                out[9 * size_t(m_pattern->loc_begin(i)) + 3 * r + c] += static_cast<Real>(block(r, c));
+                        continue;
+                    }
                     const double diag = mass[u] + h * m_air_drag * area[u];
                     for (int d = 0; d < 3; ++d)
                         out[9 * size_t(m_pattern->loc_begin(i)) + 4 * d] += static_cast<Real>(diag);

@@ -5,6 +5,7 @@
 #include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/linalg/partitioned_matrix.hpp"
+#include "muslin/model/air_drag.hpp"
 #include "muslin/model/scene_model.hpp"
 
 namespace muslin {
@@ -21,7 +22,7 @@ struct AssemblyTimers {
 /// with H_e the element stiffness (membrane: co-rotated, refilled each step; bending: constant, B L^T A^-1 L), G
 /// the membrane's tension stiffness (undamped: see MembraneEnergy::compute),
 /// beta_e the material's stiffness-proportional damping, D = c_drag * diag(vertex area) linear air
-/// drag and M the lumped mass.  Then v1 = v0 + dv, x1 = x0 + h v1.
+/// drag (per material with normal and tangential parts: AirDrag, 3x3 blocks D_i) and M the lumped mass.  Then v1 = v0 + dv, x1 = x0 + h v1.
 ///
 /// The system lives in solver order over a domain decomposition (paper sec. 4) and is assembled
 /// straight into each part's Aloc / Aext blocks, whose pattern is built once here: every element
@@ -29,7 +30,12 @@ struct AssemblyTimers {
 /// order, in parallel over parts — race-free and independent of the thread count.
 class ImplicitEulerSystem final {
 public:
-    ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts);
+    /// air_drag: the isotropic drag of materials without their own (all of them when
+    /// air_drag_overrides_materials); see AirDrag.
+    ImplicitEulerSystem(const SceneModel& model, double dt, double air_drag, Index num_parts,
+                        bool air_drag_overrides_materials = false);
+
+    const AirDrag& air_drag() const { return m_drag; }
 
     std::shared_ptr<const PartitionedPattern> pattern() const { return m_pattern; }
     const DomainDecomposition& decomposition() const { return m_pattern->decomposition(); }
@@ -62,6 +68,8 @@ private:
 
     const SceneModel& m_model;
     double m_dt, m_air_drag;
+    AirDrag m_drag;
+    std::vector<Mat3> m_drag_blocks;  ///< per vertex (user order), when the drag is not isotropic
     std::shared_ptr<const PartitionedPattern> m_pattern;
     std::vector<Index> m_slot_begin;  ///< CRS over matrix blocks into m_contributions
     std::vector<Contribution> m_contributions;

@@ -42,6 +42,14 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
         for (double x : {m.density_kg_m2, m.thickness_m, m.youngs_modulus_pa, m.poisson_ratio, m.bending_stiffness_n_m,
                          m.damping_s, c.friction})
             h.value(x);
+        // Issue 12's material fields and warp frame, hashed only where set (older scenes keep their hash).
+        if (m.orthotropic() || m.strain_limit >= 0.0 || m.has_own_drag()) {
+            for (double x : {m.warp_stiffness_n_m, m.weft_stiffness_n_m, m.shear_stiffness_n_m, m.strain_limit,
+                             m.drag_normal_n_s_m3, m.drag_tangential_n_s_m3})
+                h.value(x);
+            h.matrix(c.warp_direction);
+            h.matrix(c.uv);
+        }
         // The per-vertex maps change the material per element; an absent map hashes as a count of 0.
         for (const VecX* map : {&c.membrane_scale, &c.bending_scale, &c.mass_scale, &c.rest_length_scale})
             h.matrix(*map);
@@ -123,7 +131,8 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     m_par.threads = m_params.threads;
     m_strain_limiter = std::make_unique<StrainLimiter>(*m_model);
     m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
-                                                     m_params.resolved_partitions(m_model->num_vertices()));
+                                                     m_params.resolved_partitions(m_model->num_vertices()),
+                                                     m_params.air_drag_overrides_materials);
     if (m_params.single_precision) {
         m_A_float = PartitionedMatrix<float>(m_system->pattern());
         if (m_params.preconditioner != PreconditionerKind::amg)
@@ -186,13 +195,19 @@ void Simulator::set_wind(const MatX3& wind) {
 
 void Simulator::add_external_force_terms() {
     m_external_terms.clear();
-    const bool windy = m_wind.rows() != 0 && m_params.air_drag > 0.0;
+    const AirDrag& drag = m_system->air_drag();
+    const bool windy = m_wind.rows() != 0 && (drag.isotropic() ? m_params.air_drag > 0.0 : drag.any());
     if (!windy && !m_model->has_pressure()) return;
     const Index nv = m_model->num_vertices();
     MatX3 f = MatX3::Zero(nv, 3);
-    if (windy) {
+    if (windy && drag.isotropic()) {
         const VecX& area = m_model->vertex_area();
         for (Index i = 0; i < nv; ++i) f.row(i) = (m_params.air_drag * area[i]) * m_wind.row(i);
+    } else if (windy) {
+        // Per-material drag: D_i w_i with the normal at the step start, as the implicit drag uses.
+        std::vector<Mat3> D;
+        drag.matrices(m_x, D, m_par);
+        for (Index i = 0; i < nv; ++i) f.row(i) = (D[i] * m_wind.row(i).transpose()).transpose();
     }
     if (m_model->has_pressure()) {
         // p times each triangle's area vector, a third on each corner, at x0 (explicit: the
@@ -529,8 +544,9 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
 }
 
 void Simulator::limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const {
-    if (m_params.strain_limit <= 0.0) return;
+    if (!m_strain_limiter->active(m_params.strain_limit, m_params.strain_limit_overrides_materials)) return;
     const StrainLimitStats s = m_strain_limiter->apply(m_x, x1, v1, m_params.dt, m_params.strain_limit,
+                                                       m_params.strain_limit_overrides_materials,
                                                        m_params.strain_limit_iterations, m_par);
     stats.strain_limited_edges = static_cast<int>(s.limited_edges);
     stats.strain_limit_passes = s.iterations;

@@ -31,7 +31,8 @@ public:
     X(int, substeps, 5, "substeps per frame; frame duration = dt * substeps")                                  \
     X(Vec3, gravity, Vec3(0.0, 0.0, -9.81), "m/s^2")                                                           \
     X(int, threads, 1, "engine threads (results are identical for any count)")                                 \
-    X(double, air_drag, 0.5, "linear drag, N*s/m^3 (force per area per velocity)")                             \
+    X(double, air_drag, 0.5, "linear drag, N*s/m^3 (force per area per velocity), of materials without their own") \
+    X(bool, air_drag_overrides_materials, false, "air_drag for every material, normal and tangential alike")   \
     X(PcgSettings, cg, PcgSettings(), "linear solver controls")                                                \
     X(int, partitions, 0, "domains of the parallel solver; 0 picks one per ~1,024 vertices, at most 16")       \
     X(PreconditionerKind, preconditioner, PreconditionerKind::amg,                                             \
@@ -39,7 +40,8 @@ public:
     X(double, ssor_omega, 1.0, "SSOR relaxation, in (0, 2)")                                                   \
     X(bool, single_precision, true, "matrix storage float32 (vectors and reductions stay double)")             \
     X(double, max_speed_m_s, 1000.0, "a free vertex faster than this is a blown-up step (SimulationError)")     \
-    X(double, strain_limit, 0.1, "largest edge stretch kept after each step, (length - rest) / rest; 0: off")   \
+    X(double, strain_limit, 0.1, "largest edge stretch kept after each step, (length - rest) / rest, of materials without their own; 0: off") \
+    X(bool, strain_limit_overrides_materials, false, "strain_limit for every material's edges")                \
     X(int, strain_limit_iterations, 256, "Gauss-Seidel passes of the strain limit per step, at most")                 \
     X(CollisionSettings, collision, CollisionSettings(), "cloth-vs-collider response (used only with colliders)") \
     X(SelfCollisionSettings, self_collision, SelfCollisionSettings(), "cloth-cloth response")

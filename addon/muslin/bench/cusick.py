@@ -1,0 +1,143 @@
+"""The Cusick drape test (FABRICS.md) and the per-preset strain table, for `muslin bench fidelity`.
+
+Cusick drape: a 30 cm disc of fabric clamped between two 18 cm discs (here: every vertex within the
+pedestal's radius is pinned, the clamp) drapes under gravity; the drape coefficient is
+DC = (shadow area - pedestal area) / (specimen area - pedestal area), the shadow being the outer
+outline of the cloth projected on the floor.  The outline is measured as the largest projected
+radius in each of 720 angular bins (the cloth's triangle edges sampled finely), its area
+(1/2) sum r^2 dtheta; the fold (node) count is the number of local maxima of that outline after a
+smoothing over 10 degrees, counting only maxima at least 10% of the outline's radial range above
+their neighbouring minima.
+
+The disc is an equilateral-triangle mesh cut to the circle (no preferred radial lines).  The cloth
+is dropped from flat with a light air drag and run until its kinetic energy is below 1e-7 J per
+kg or `seconds` have passed.  The fold pattern of a symmetric start depends on the mesh's
+symmetry-breaking, as a real specimen's depends on its cut: a second orientation of the warp
+(45 degrees) shows how much.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DISC_RADIUS_M = 0.15
+PEDESTAL_RADIUS_M = 0.09
+
+
+def disc_mesh(radius: float = DISC_RADIUS_M, spacing: float = 0.01):
+    """(vertices, triangles) of a flat disc in z = 0 centred on the origin, equilateral triangles of
+    side ~spacing cut to the circle (triangles with a centroid inside), boundary vertices snapped
+    onto the circle."""
+    dy = spacing * math.sqrt(3) / 2
+    n = int(math.ceil(radius / spacing)) + 2
+    m = int(math.ceil(radius / dy)) + 2
+    pts, index = [], {}
+    for j in range(-m, m + 1):
+        for i in range(-n, n + 1):
+            index[(i, j)] = len(pts)
+            pts.append((i * spacing + (spacing / 2 if j % 2 else 0.0), j * dy, 0.0))
+    V = np.array(pts)
+    T = []
+    for j in range(-m, m):
+        for i in range(-n, n):
+            p, q = index[(i, j)], index[(i + 1, j)]
+            if j % 2 == 0:
+                r, s = index[(i, j + 1)], index.get((i - 1, j + 1))
+                T.append((p, q, r))
+                if s is not None:
+                    T.append((p, r, s))
+            else:
+                r, s = index[(i + 1, j + 1)], index[(i, j + 1)]
+                T.append((p, q, r))
+                T.append((p, r, s))
+    T = np.array(T)
+    keep = np.linalg.norm(V[T].mean(axis=1)[:, :2], axis=1) <= radius - 0.25 * spacing
+    T = T[keep]
+    used = np.unique(T)
+    remap = -np.ones(len(V), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    V, T = V[used], remap[T].astype(np.int32)
+    # Snap the boundary onto the circle so the specimen area is the disc's.
+    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = np.unique(unique[counts == 1])
+    r = np.linalg.norm(V[boundary, :2], axis=1)
+    V[boundary, :2] *= (radius / r)[:, None]
+    # Orient every triangle to face +z.
+    n_z = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])[:, 2]
+    T[n_z < 0] = T[n_z < 0][:, [0, 2, 1]]
+    return V, T
+
+
+def outline(x: np.ndarray, triangles: np.ndarray, bins: int = 720) -> np.ndarray:
+    """Largest projected radius per angular bin of the cloth's outline seen from above."""
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    t = np.linspace(0.0, 1.0, 6)[:, None, None]
+    pts = (x[edges[:, 0], :2][None] * (1 - t) + x[edges[:, 1], :2][None] * t).reshape(-1, 2)
+    angle = np.arctan2(pts[:, 1], pts[:, 0])
+    k = np.floor((angle + math.pi) / (2 * math.pi) * bins).astype(int) % bins
+    radius = np.zeros(bins)
+    np.maximum.at(radius, k, np.linalg.norm(pts, axis=1))
+    # Empty bins (none expected at this sampling): the neighbours' mean.
+    for i in np.flatnonzero(radius == 0):
+        radius[i] = 0.5 * (radius[i - 1] + radius[(i + 1) % bins])
+    return radius
+
+
+def drape_coefficient(radius: np.ndarray, disc_radius: float = DISC_RADIUS_M,
+                      pedestal_radius: float = PEDESTAL_RADIUS_M) -> float:
+    shadow = 0.5 * np.sum(np.maximum(radius, pedestal_radius) ** 2) * (2 * math.pi / len(radius))
+    pedestal = math.pi * pedestal_radius ** 2
+    return (shadow - pedestal) / (math.pi * disc_radius ** 2 - pedestal)
+
+
+def fold_count(radius: np.ndarray) -> int:
+    bins = len(radius)
+    width = max(1, bins // 36)  # 10 degrees
+    kernel = np.ones(width) / width
+    smooth = np.convolve(np.r_[radius[-width:], radius, radius[:width]], kernel, mode="same")[width:-width]
+    span = smooth.max() - smooth.min()
+    if span <= 1e-4:
+        return 0
+    peaks = [i for i in range(bins) if smooth[i] >= smooth[i - 1] and smooth[i] > smooth[(i + 1) % bins]]
+    count = 0
+    for i in peaks:
+        # Lowest point between this peak and each neighbouring peak.
+        left = min(smooth[(i - d) % bins] for d in range(1, bins // 2))
+        if smooth[i] - left >= 0.1 * span:
+            count += 1
+    return count
+
+
+def cusick(material, spacing: float = 0.01, seconds: float = 3.0, warp_angle: float = 0.0,
+           log=lambda message: None) -> dict:
+    """Drapes `material` (a preset name or muslin.Material) in the Cusick test; returns DC (%), folds,
+    the largest edge strain during the drape and its material's limit."""
+    import muslin
+
+    V, T = disc_mesh(DISC_RADIUS_M, spacing)
+    V[:, 2] = 0.5  # the pedestal top at z = 0.5 m
+    pinned = np.flatnonzero(np.linalg.norm(V[:, :2], axis=1) <= PEDESTAL_RADIUS_M)
+    mat = muslin.Material.preset(material) if isinstance(material, str) else material
+    frame_kwargs = {}
+    if getattr(mat, "orthotropic", False):
+        frame_kwargs["warp_direction"] = [math.cos(warp_angle), math.sin(warp_angle), 0.0]
+    sim = muslin.Simulator(muslin.Cloth(V, T, mat, pinned=pinned, **frame_kwargs), self_collision=False)
+    mass = sim.vertex_masses().sum()
+    E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
+    rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+    worst = 0.0
+    frames = int(round(seconds / sim.frame_duration))
+    for frame in range(frames):
+        for _ in range(sim.substeps):
+            sim.step()
+            x = sim.positions()
+            worst = max(worst, float((np.linalg.norm(x[E[:, 1]] - x[E[:, 0]], axis=1) / rest - 1.0).max()))
+        if frame > 24 and sim.kinetic_energy() < 1e-7 * mass:
+            break
+    x = sim.positions()
+    radius = outline(x, T)
+    return {"dc": 100.0 * drape_coefficient(radius), "folds": fold_count(radius), "max_strain": worst,
+            "strain_limit": getattr(mat, "strain_limit", None), "seconds": (frame + 1) * sim.frame_duration,
+            "vertices": len(V), "kinetic_energy_per_kg": sim.kinetic_energy() / mass}
