@@ -148,6 +148,8 @@ class ClothSpec:
     collide_with   names of the colliders this cloth collides with, e.g. a Blender collection's objects
                    (names that are no collider of the bake are ignored); None: all of them
     pressure_pa    gauge pressure inside a closed cloth, Pa (muslin.Cloth)
+    uv             #F x 3 x 2 texture coordinates per triangle corner: the warp direction of an
+                   orthotropic material runs along increasing u (muslin.Cloth(uv=)); None: the default
     """
 
     mesh: ClothMesh
@@ -168,6 +170,7 @@ class ClothSpec:
     rest_length_scale: np.ndarray | None = None
     collide_with: tuple[str, ...] | None = None
     pressure_pa: float = 0.0
+    uv: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -322,6 +325,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
             add("collides with", sorted(c.collide_with))
         if c.pressure_pa:
             add("pressure", float(c.pressure_pa))
+        if c.uv is not None:
+            add("uv", np.asarray(c.uv, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -427,7 +432,7 @@ class SceneBake:
                                pin_weights=weights if pins.size and (weights < 1.0).any() else None,
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
                                pressure_pa=c.pressure_pa, self_collision=c.self_collision,
-                               self_contact_distance_m=c.self_contact_distance_m, **c.maps)
+                               self_contact_distance_m=c.self_contact_distance_m, uv=c.uv, **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name, one_sided=c.one_sided) for c in self.colliders]

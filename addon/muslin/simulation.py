@@ -396,7 +396,7 @@ class Simulator:
     strain_limit: after each step's solve, edges stretched beyond (1 + limit) times their rest
     length are shortened to it by constraint projection (Provot 1995), before collisions (stats
     "strain_limited_edges", "max_strain").  None (the default): each edge its cloth material's
-    ``Material.strain_limit`` (the presets: 3% wovens, 20% jersey), 0.1 for materials without one; a
+    ``Material.strain_limit`` (the presets: 10% wovens, 20% jersey), 0.1 for materials without one; a
     number: that limit for every edge, overriding the materials' (0 turns it off).
     strain_limit_iterations: its Gauss-Seidel passes per step, at most.
     colliders: :class:`Collider` obstacles (cloth-vs-collider response: penalty contacts in the

@@ -10,7 +10,7 @@ smoothing over 10 degrees, counting only maxima at least 10% of the outline's ra
 their neighbouring minima.
 
 The disc is an equilateral-triangle mesh cut to the circle (no preferred radial lines).  The cloth
-is dropped from flat with a light air drag and run until its kinetic energy is below 1e-7 J per
+is dropped from flat with a light air drag and run until its kinetic energy is below 1e-9 J per
 kg or `seconds` have passed.  The fold pattern of a symmetric start depends on the mesh's
 symmetry-breaking, as a real specimen's depends on its cut: a second orientation of the warp
 (45 degrees) shows how much.
@@ -64,6 +64,12 @@ def disc_mesh(radius: float = DISC_RADIUS_M, spacing: float = 0.01):
     boundary = np.unique(unique[counts == 1])
     r = np.linalg.norm(V[boundary, :2], axis=1)
     V[boundary, :2] *= (radius / r)[:, None]
+    # A real specimen is never perfectly symmetric: the interior vertices jitter in-plane by up to
+    # 15% of the spacing (fixed seed), so the folds pick their number instead of the mesh's six-fold
+    # symmetry picking it.
+    interior = np.setdiff1d(np.arange(len(V)), boundary)
+    jitter = np.random.default_rng(12).uniform(-0.15 * spacing, 0.15 * spacing, size=(len(interior), 2))
+    V[interior, :2] += jitter
     # Orient every triangle to face +z.
     n_z = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])[:, 2]
     T[n_z < 0] = T[n_z < 0][:, [0, 2, 1]]
@@ -92,25 +98,33 @@ def drape_coefficient(radius: np.ndarray, disc_radius: float = DISC_RADIUS_M,
     return (shadow - pedestal) / (math.pi * disc_radius ** 2 - pedestal)
 
 
-def fold_count(radius: np.ndarray) -> int:
+def fold_count(radius: np.ndarray, prominence_m: float = 0.005) -> int:
+    """Folds (nodes) of an outline: local maxima of the outline smoothed over 10 degrees whose
+    prominence (height above the higher of the two lowest points reached before a higher maximum
+    on either side) is at least `prominence_m`."""
     bins = len(radius)
-    width = max(1, bins // 36)  # 10 degrees
+    width = max(1, bins // 36)
     kernel = np.ones(width) / width
     smooth = np.convolve(np.r_[radius[-width:], radius, radius[:width]], kernel, mode="same")[width:-width]
-    span = smooth.max() - smooth.min()
-    if span <= 1e-4:
-        return 0
-    peaks = [i for i in range(bins) if smooth[i] >= smooth[i - 1] and smooth[i] > smooth[(i + 1) % bins]]
     count = 0
-    for i in peaks:
-        # Lowest point between this peak and each neighbouring peak.
-        left = min(smooth[(i - d) % bins] for d in range(1, bins // 2))
-        if smooth[i] - left >= 0.1 * span:
+    for i in range(bins):
+        if not (smooth[i] > smooth[i - 1] and smooth[i] >= smooth[(i + 1) % bins]):
+            continue
+        lows = []
+        for step in (-1, 1):
+            low, k = smooth[i], i
+            for _ in range(bins - 1):
+                k = (k + step) % bins
+                if smooth[k] > smooth[i]:
+                    break
+                low = min(low, smooth[k])
+            lows.append(low)
+        if smooth[i] - max(lows) >= prominence_m:
             count += 1
     return count
 
 
-def cusick(material, spacing: float = 0.01, seconds: float = 3.0, warp_angle: float = 0.0,
+def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: float = 0.0,
            log=lambda message: None) -> dict:
     """Drapes `material` (a preset name or muslin.Material) in the Cusick test; returns DC (%), folds,
     the largest edge strain during the drape and its material's limit."""
@@ -127,14 +141,16 @@ def cusick(material, spacing: float = 0.01, seconds: float = 3.0, warp_angle: fl
     mass = sim.vertex_masses().sum()
     E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
     rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
-    worst = 0.0
+    worst, calm = 0.0, 0
     frames = int(round(seconds / sim.frame_duration))
     for frame in range(frames):
         for _ in range(sim.substeps):
             sim.step()
             x = sim.positions()
             worst = max(worst, float((np.linalg.norm(x[E[:, 1]] - x[E[:, 0]], axis=1) / rest - 1.0).max()))
-        if frame > 24 and sim.kinetic_energy() < 1e-7 * mass:
+        # At rest: the kinetic energy below 1e-9 J/kg (rms speed ~0.05 mm/s) for half a second, after 1 s.
+        calm = calm + 1 if sim.kinetic_energy() < 1e-9 * mass else 0
+        if frame * sim.frame_duration > 1.0 and calm * sim.frame_duration >= 0.5:
             break
     x = sim.positions()
     radius = outline(x, T)

@@ -104,9 +104,15 @@ def cloth_material(obj, muslin):
     """The object's engine material: its preset, or its custom values."""
     s = obj.muslin
     if s.material_source == "CUSTOM":
+        extra = {}
+        if s.orthotropic:
+            extra.update(warp_stiffness_n_m=s.warp_stiffness_n_m, weft_stiffness_n_m=s.weft_stiffness_n_m,
+                         shear_stiffness_n_m=s.shear_stiffness_n_m)
+        if s.use_strain_limit:
+            extra.update(strain_limit=s.strain_limit)
         return muslin.Material(density_kg_m2=s.density_kg_m2, thickness_m=s.sheet_thickness_m,
                                youngs_modulus_pa=s.youngs_modulus_pa, poisson_ratio=s.poisson_ratio,
-                               bending_stiffness_n_m=s.bending_stiffness_n_m, damping_s=s.damping_s)
+                               bending_stiffness_n_m=s.bending_stiffness_n_m, damping_s=s.damping_s, **extra)
     return s.material
 
 
@@ -202,7 +208,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
             raise UserError(f"Muslin: '{obj.name}' has no vertex group '{group}' ({label}); pick one of its vertex "
                             f"groups under Physics > Muslin > {label}, or clear the field")
     arrays = bpy_io.read_evaluated_mesh(obj, depsgraph, s.pin_group,
-                                        map_groups=sorted({g for g in map_groups.values() if g}))
+                                        map_groups=sorted({g for g in map_groups.values() if g}),
+                                        uvs=s.warp_from_uv)
     rest_vertices = None
     try:
         mesh = mapping.cloth_mesh_from_arrays(arrays.positions, arrays.loop_triangle_vertices, arrays.matrix_world,
@@ -229,7 +236,8 @@ def _read_cloth(obj, depsgraph, unit_scale, mapping, scene_bake, muslin, cache_p
                                 friction=s.cloth_friction if s.use_cloth_friction else None,
                                 rest_vertices=rest_vertices, soft_pins=s.soft_pins,
                                 pin_stiffness_n_m=s.pin_stiffness_n_m,
-                                collide_with=collision_collection_names(obj), pressure_pa=s.pressure_pa, **maps)
+                                collide_with=collision_collection_names(obj), pressure_pa=s.pressure_pa,
+                                uv=arrays.loop_triangle_uvs, **maps)
 
 
 def collision_collection_names(obj):

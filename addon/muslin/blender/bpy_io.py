@@ -25,6 +25,8 @@ class MeshArrays:
     loop_triangle_vertices  #F x 3 int32 vertex indices of ``mesh.loop_triangles``
     matrix_world            4 x 4 float64 object-to-world matrix
     group_weights           #V float64 weights of the requested vertex group (None if not asked)
+    loop_triangle_uvs       #F x 3 x 2 float64 (u, v) of each loop triangle's corners in the active UV
+                            map (None: the mesh has none, or not asked)
     map_weights             #V float64 weights of each further vertex group asked for, by name
     """
 
@@ -33,6 +35,7 @@ class MeshArrays:
     matrix_world: np.ndarray
     group_weights: np.ndarray | None = None
     map_weights: dict = dataclasses.field(default_factory=dict)
+    loop_triangle_uvs: np.ndarray | None = None
 
 
 def _positions(mesh: bpy.types.Mesh) -> np.ndarray:
@@ -55,6 +58,20 @@ def _loop_triangles(mesh: bpy.types.Mesh) -> np.ndarray:
     return buf.reshape(m, 3)
 
 
+def _loop_triangle_uvs(mesh: bpy.types.Mesh) -> np.ndarray | None:
+    """(u, v) per loop-triangle corner in the active UV map, or None without one."""
+    layer = mesh.uv_layers.active
+    if layer is None:
+        return None
+    mesh.calc_loop_triangles()
+    m = len(mesh.loop_triangles)
+    loops = np.empty(m * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    layer.data.foreach_get("uv", uv)
+    return uv.reshape(-1, 2)[loops].reshape(m, 3, 2).astype(np.float64)
+
+
 def _group_weights(mesh: bpy.types.Mesh, group_index: int) -> np.ndarray:
     from muslin.blender_mapping import vertex_group_weights
 
@@ -66,12 +83,13 @@ def _group_weights(mesh: bpy.types.Mesh, group_index: int) -> np.ndarray:
 
 def read_evaluated_mesh(
     obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph, group_name: str = "", *, triangles: bool = True,
-    map_groups=(),
+    map_groups=(), uvs: bool = False,
 ) -> MeshArrays:
     """Copy ``obj``'s evaluated mesh (modifiers, shape keys, animation applied) out of Blender.
 
     ``group_name``: also read that vertex group's weights (it must exist on ``obj``); ``map_groups``:
-    the names of further vertex groups to read (``map_weights``).
+    the names of further vertex groups to read (``map_weights``); ``uvs``: also read the active UV
+    map per loop-triangle corner (``loop_triangle_uvs``).
     ``triangles=False`` skips the loop triangles (for per-frame pin positions).
     """
     evaluated = obj.evaluated_get(depsgraph)
@@ -86,6 +104,7 @@ def read_evaluated_mesh(
             matrix_world=np.array(evaluated.matrix_world, dtype=np.float64),
             group_weights=group_weights,
             map_weights={name: _group_weights(mesh, obj.vertex_groups[name].index) for name in map_groups},
+            loop_triangle_uvs=_loop_triangle_uvs(mesh) if uvs and triangles else None,
         )
     finally:
         evaluated.to_mesh_clear()

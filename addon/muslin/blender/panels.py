@@ -52,8 +52,18 @@ class MUSLIN_PT_cloth(Panel):
             for name in ("density_kg_m2", "sheet_thickness_m", "youngs_modulus_pa", "poisson_ratio",
                          "bending_stiffness_n_m", "damping_s"):
                 col.prop(settings, name)
+            col.prop(settings, "orthotropic")
+            if settings.orthotropic:
+                for name in ("warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m"):
+                    col.prop(settings, name)
+            row = col.row(align=True)
+            row.prop(settings, "use_strain_limit")
+            sub = row.row()
+            sub.active = settings.use_strain_limit
+            sub.prop(settings, "strain_limit")
         else:
             col.prop(settings, "material")
+        col.prop(settings, "warp_from_uv")
         col.prop(settings, "pressure_pa")
         col.prop(settings, "collision_collection")
         col.prop(settings, "self_collision")

@@ -80,6 +80,25 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
                                         precision=7)
     damping_s: FloatProperty(name="Damping (s)", description="Stiffness-proportional damping",
                              default=_CUSTOM_DEFAULTS["damping_s"], min=0.0, max=1.0, precision=5)
+    orthotropic: BoolProperty(
+        name="Orthotropic", description="Set warp, weft and shear stiffness apart (woven fabrics); off: isotropic "
+        "from Young's modulus and Poisson ratio", default=False)
+    warp_stiffness_n_m: FloatProperty(name="Warp (N/m)", description="E*h along the warp (the UV map's U axis)",
+                                      default=2.0e3, min=1e-3, max=1e7)
+    weft_stiffness_n_m: FloatProperty(name="Weft (N/m)", description="E*h along the weft (the UV map's V axis)",
+                                      default=2.0e3, min=1e-3, max=1e7)
+    shear_stiffness_n_m: FloatProperty(name="Shear (N/m)", description="In-plane shear stiffness G*h",
+                                       default=1.0e2, min=1e-3, max=1e7)
+    use_strain_limit: BoolProperty(
+        name="Strain Limit", description="Give this material a strain limit of its own (off: the engine's 10%)",
+        default=False)
+    strain_limit: FloatProperty(name="Limit", description="Largest edge stretch kept after each step "
+                                "(0.1: 10%; the presets: wovens 0.1, jersey 0.2)", default=0.1, min=0.0, max=10.0,
+                                subtype="FACTOR", precision=3)
+    warp_from_uv: BoolProperty(
+        name="Warp from UV Map", description="The fabric's warp runs along the active UV map's U axis, as a "
+        "sewing pattern's grain line (off, or without a UV map: along world X projected onto each face); "
+        "used by orthotropic materials (the presets are)", default=True)
     self_collision: BoolProperty(
         name="Self Collision", description="Keep this cloth from passing through itself and the other cloths "
         "(off: it takes part in no cloth-cloth contact; the contact distance is the largest of the cloths')",

@@ -36,27 +36,29 @@ Material orthotropic(double density, double thickness, double warp, double weft,
 }
 
 // Presets (issue 12 items 3-4): the warp / weft / shear measurements collected in shared/FABRICS.md,
-// an orthotropic membrane each, and a strain limit: 3% for wovens (their measured E*h keeps gravity
-// strains far below it; the limit catches contact spikes), 20% for the knit (jersey stiffens 3-10x
-// by 17% stretch), 5% for leather (assumed).  docs/materials.md documents the fit and its tests.
+// an orthotropic membrane each, and a strain limit: 10% for wovens, 20% for the knit (jersey
+// stiffens 3-10x by 17% stretch), 5% for leather (assumed).  Not 3% for wovens: the limit acts on
+// every mesh edge, and diagonal edges measure shear too (which wovens drape with, G*h ~ 20-100 N/m);
+// a cotton sheet pinned at two corners needs 5.4% edge strain at the pins, and a 3% limit held it
+// in a period-2 oscillation of the step (2 cm/s for ever, docs/materials.md).
 const std::map<std::string, Material>& presets() {
     static const std::map<std::string, Material> table = {
         // Cotton shirting: rho 0.150 kg/m^2, E*h 2.0e3 / 2.0e3 N/m, G*h 1.0e2 N/m (Wang, O'Brien,
         // Ramamoorthi 2011); h 3.2e-4 m, nu 0.24 (Penava et al.); B 1.16e-5 N*m (cotton broadcloth,
         // Matsudaira et al. 2015).
-        {"cotton", orthotropic(0.150, 3.2e-4, 2.0e3, 2.0e3, 1.0e2, 0.24, 1.16e-5, 0.03)},
+        {"cotton", orthotropic(0.150, 3.2e-4, 2.0e3, 2.0e3, 1.0e2, 0.24, 1.16e-5, 0.10)},
         // Denim 11 oz: rho 0.324, E*h 2.05e2 / 1.01e3 N/m, G*h 53 N/m (Wang et al. 2011); h ~5e-4 m;
         // nu 0.03 (0.01-0.05 measured); B mean of 1.6e-5 / 2.4e-5 N*m (Feng et al. 2022 bands).
-        {"denim", orthotropic(0.324, 5.0e-4, 2.05e2, 1.01e3, 53.0, 0.03, 2.0e-5, 0.03)},
+        {"denim", orthotropic(0.324, 5.0e-4, 2.05e2, 1.01e3, 53.0, 0.03, 2.0e-5, 0.10)},
         // Silk / light woven (< 90 g/m^2): rho 0.05, E*h 43 / 171 N/m, G*h 14 N/m (proxy, Wang et al.
         // 2011); h 1e-4 m assumed (not measured); nu ~0; B 2.6e-6 N*m (Feng et al. 2022).
-        {"silk", orthotropic(0.05, 1.0e-4, 43.0, 171.0, 14.0, 0.0, 2.6e-6, 0.03)},
+        {"silk", orthotropic(0.05, 1.0e-4, 43.0, 171.0, 14.0, 0.0, 2.6e-6, 0.10)},
         // Polyester satin: rho 0.128, E*h 2.0e3 / 2.0e3 N/m, G*h 19 N/m (Wang et al. 2011); h 2.5e-4,
         // nu 0.38 (Penava et al.); B 1.0e-5 N*m (Feng et al. 2022).
-        {"satin", orthotropic(0.128, 2.5e-4, 2.0e3, 2.0e3, 19.0, 0.38, 1.0e-5, 0.03)},
+        {"satin", orthotropic(0.128, 2.5e-4, 2.0e3, 2.0e3, 19.0, 0.38, 1.0e-5, 0.10)},
         // Wool suiting: rho 0.235, E*h 2.0e3 N/m and G*h 1.0e2 N/m (proxy, Wang et al. 2011); h 5.7e-4,
         // nu 0.28 (Penava et al.); B 6.6e-6 N*m (Feng et al. 2022).
-        {"wool", orthotropic(0.235, 5.7e-4, 2.0e3, 2.0e3, 1.0e2, 0.28, 6.6e-6, 0.03)},
+        {"wool", orthotropic(0.235, 5.7e-4, 2.0e3, 2.0e3, 1.0e2, 0.28, 6.6e-6, 0.10)},
         // Cotton jersey knit: rho 0.187, E*h 17 / 35 N/m at small strain, G*h 37 N/m (Wang et al.
         // 2011); h 6e-4 m assumed; nu 0; B mean of 5.8e-6 / 3.6e-6 N*m (Feng et al. 2022).
         {"jersey", orthotropic(0.187, 6.0e-4, 17.0, 35.0, 37.0, 0.0, 4.7e-6, 0.20)},

@@ -41,6 +41,10 @@ public:
     Index num_triangles() const { return static_cast<Index>(m_rest_area.size()); }
     /// Area of each triangle in the given rest shape (before any rest_scale), m^2.
     const std::vector<double>& rest_areas() const { return m_rest_area; }
+    /// Dm^-1 per triangle: for orthotropic triangles in the material frame (row 0 / column 0: warp),
+    /// so F e_warp = sum_a x_a g_a[0] with g_1 = row 0, g_2 = row 1, g_0 = -(g_1 + g_2).
+    const std::vector<Mat2>& rest_inverse() const { return m_rest_inverse; }
+    bool is_orthotropic(Index f) const { return m_is_orthotropic[f] != 0; }
 
     double energy(const MatX3& x) const;
 

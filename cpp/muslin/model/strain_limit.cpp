@@ -17,6 +17,13 @@ namespace {
 // tests/model/test_strain_limit.py needed up to 620 passes per step to reach a 5% limit at 1.0,
 // 287 at 1.5 and 120 at 1.8 (mean 248, 107, 44).
 constexpr double kOverRelaxation = 1.8;
+// The first passes project exactly (no over-relaxation): an over-relaxed edge ends shorter than its
+// limit, and where the membrane's equilibrium needs more stretch than the limit allows (a cotton sheet
+// pinned at two corners: 5.4% at the pins against a 3% limit) the solve stretches it back every step,
+// a limit cycle that kept the sheet moving at 2 cm/s for ever.  Exact first passes leave such edges
+// at the limit, so the sheet comes to rest; long chains of violations (hanging jersey) still get the
+// over-relaxed passes after these.
+constexpr int kExactPasses = 2;
 
 /// Rest length of edge (a, b), scaled by the mean of its ends' rest-length scales (shrink/extend).
 double scaled_rest_length(const SceneModel& model, Index a, Index b) {
@@ -69,6 +76,48 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
         m_rest_length[slot] = scaled_rest_length(model, edges[e][0], edges[e][1]);
         m_edge_own_limit[slot] = m_vertex_own_limit[edges[e][0]];  // an edge lies within one cloth
     }
+    // Yarn constraints of orthotropic triangles, greedily coloured like the edges; their cloths'
+    // edges are not limited.
+    const MembraneEnergy& membrane = model.membrane();
+    const MatX3i& T = model.topology().triangles();
+    std::vector<char> orthotropic_vertex(n, 0);
+    std::vector<Fibre> fibres;
+    std::vector<int> fibre_colour;
+    std::vector<std::vector<int>> fibre_colours_at(n);
+    int num_fibre_colours = 0;
+    for (Index f = 0; f < T.rows(); ++f) {
+        if (!membrane.is_orthotropic(f)) continue;
+        const Mat2& Dm_inv = membrane.rest_inverse()[f];
+        Fibre fibre;
+        for (int a = 0; a < 3; ++a) fibre.v[a] = T(f, a), orthotropic_vertex[T(f, a)] = 1;
+        for (int k = 0; k < 2; ++k) {
+            fibre.c[k][1] = Dm_inv(0, k);
+            fibre.c[k][2] = Dm_inv(1, k);
+            fibre.c[k][0] = -(Dm_inv(0, k) + Dm_inv(1, k));
+        }
+        fibre.own_limit = m_vertex_own_limit[T(f, 0)];
+        int c = 0;
+        auto used = [&](int colour) {
+            for (int a = 0; a < 3; ++a) {
+                const auto& at = fibre_colours_at[T(f, a)];
+                if (std::find(at.begin(), at.end(), colour) != at.end()) return true;
+            }
+            return false;
+        };
+        while (used(c)) ++c;
+        for (int a = 0; a < 3; ++a) fibre_colours_at[T(f, a)].push_back(c);
+        num_fibre_colours = std::max(num_fibre_colours, c + 1);
+        fibres.push_back(fibre);
+        fibre_colour.push_back(c);
+    }
+    m_fibre_colour_begin.assign(num_fibre_colours + 1, 0);
+    for (int c : fibre_colour) ++m_fibre_colour_begin[c + 1];
+    for (int c = 0; c < num_fibre_colours; ++c) m_fibre_colour_begin[c + 1] += m_fibre_colour_begin[c];
+    std::vector<Index> fibre_fill(m_fibre_colour_begin.begin(), m_fibre_colour_begin.end() - 1);
+    m_fibres.resize(fibres.size());
+    for (size_t k = 0; k < fibres.size(); ++k) m_fibres[fibre_fill[fibre_colour[k]]++] = fibres[k];
+    m_edge_limited.resize(m_edges.size());
+    for (size_t k = 0; k < m_edges.size(); ++k) m_edge_limited[k] = orthotropic_vertex[m_edges[k][0]] ? 0 : 1;
 }
 
 bool StrainLimiter::active(double fallback_limit, bool override_materials) const {
@@ -145,17 +194,51 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                 for (Index k = first + begin; k < first + end; ++k) {
                     const auto [a, b] = m_edges[k];
                     const double wa = m_inverse_mass[a], wb = m_inverse_mass[b];
-                    if (wa + wb == 0.0) continue;
+                    if (wa + wb == 0.0 || !m_edge_limited[k]) continue;
                     const double limit = effective_limit(m_edge_own_limit[k], fallback_limit, override_materials);
                     if (!(limit > 0.0)) continue;
                     const Vec3 d = (x1.row(b) - x1.row(a)).transpose();
                     const double length = d.norm(), allowed = (1.0 + limit) * m_rest_length[k];
                     if (!(length > allowed * (1.0 + tolerance))) continue;
                     ++count;
-                    const Vec3 shorten = (kOverRelaxation * (length - allowed) / (length * (wa + wb))) * d;
+                    const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
+                    const Vec3 shorten = (omega * (length - allowed) / (length * (wa + wb))) * d;
                     x1.row(a) += wa * shorten.transpose();
                     x1.row(b) -= wb * shorten.transpose();
                     moved[a] = moved[b] = 1;  // no other edge of this colour touches a or b
+                }
+                violated += count;
+            }, 512);
+        }
+        // Yarn constraints, colour by colour: C = |F e_k| - (1 + limit) <= 0 with F e_k = sum_a c_a x_a,
+        // projected along its gradient c_a n (n = F e_k / |F e_k|), weighted by inverse masses.
+        for (size_t c = 0; c + 1 < m_fibre_colour_begin.size(); ++c) {
+            const Index first = m_fibre_colour_begin[c];
+            parallel_for(m_fibre_colour_begin[c + 1] - first, par, [&](Index begin, Index end) {
+                Index count = 0;
+                for (Index k = first + begin; k < first + end; ++k) {
+                    const Fibre& fibre = m_fibres[k];
+                    const double limit = effective_limit(fibre.own_limit, fallback_limit, override_materials);
+                    if (!(limit > 0.0)) continue;
+                    for (int axis = 0; axis < 2; ++axis) {
+                        Vec3 stretch = Vec3::Zero();
+                        double denominator = 0.0;
+                        for (int a = 0; a < 3; ++a) {
+                            stretch += fibre.c[axis][a] * x1.row(fibre.v[a]).transpose();
+                            denominator += m_inverse_mass[fibre.v[a]] * fibre.c[axis][a] * fibre.c[axis][a];
+                        }
+                        const double length = stretch.norm(), allowed = 1.0 + limit;
+                        if (denominator == 0.0 || !(length > allowed * (1.0 + tolerance))) continue;
+                        ++count;
+                        const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
+                        const Vec3 step = (omega * (length - allowed) / (length * denominator)) * stretch;
+                        for (int a = 0; a < 3; ++a) {
+                            const Index i = fibre.v[a];
+                            if (m_inverse_mass[i] == 0.0) continue;
+                            x1.row(i) -= (m_inverse_mass[i] * fibre.c[axis][a]) * step.transpose();
+                            moved[i] = 1;  // no other triangle of this colour touches i
+                        }
+                    }
                 }
                 violated += count;
             }, 512);
@@ -173,7 +256,14 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
         });
     double largest = 0.0;
     for (size_t k = 0; k < m_edges.size(); ++k)
-        largest = std::max(largest, (x1.row(m_edges[k][1]) - x1.row(m_edges[k][0])).norm() / m_rest_length[k] - 1.0);
+        if (m_edge_limited[k])
+            largest = std::max(largest, (x1.row(m_edges[k][1]) - x1.row(m_edges[k][0])).norm() / m_rest_length[k] - 1.0);
+    for (const Fibre& fibre : m_fibres)
+        for (int axis = 0; axis < 2; ++axis) {
+            Vec3 stretch = Vec3::Zero();
+            for (int a = 0; a < 3; ++a) stretch += fibre.c[axis][a] * x1.row(fibre.v[a]).transpose();
+            largest = std::max(largest, stretch.norm() - 1.0);
+        }
     stats.max_strain = largest;
     return stats;
 }

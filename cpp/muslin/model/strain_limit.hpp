@@ -33,6 +33,13 @@ struct StrainLimitStats {
 /// bit-identical for any thread count.  Passes run until no edge exceeds the limit by more than
 /// `tolerance` (relative) or `max_iterations`.
 ///
+/// Orthotropic materials (wovens, knits) are limited along their yarns instead of their edges:
+/// each triangle's warp and weft stretch |F e_warp|, |F e_weft| (the material frame of
+/// MembraneEnergy) is kept within 1 + limit by the same projection (a constraint on the triangle's
+/// three vertices), and their edges are not limited.  Diagonal edges measure shear too, which
+/// wovens drape with (G h ~ 20-100 N/m against E h ~ 2e3): an edge limit held a cotton ribbon's
+/// folds with 30% diagonal strain and threw it off the floor (docs/materials.md).
+///
 /// Each edge is limited by its own cloth's material (Material::strain_limit, issue 12 item 3), and
 /// each tether by its vertex's; materials without one of their own use `fallback_limit` (the
 /// simulator's strain_limit), and `override_materials` makes the fallback apply to every edge.  A
@@ -54,6 +61,16 @@ private:
     std::vector<double> m_rest_length;
     std::vector<double> m_inverse_mass;  ///< 0 for pinned vertices
     std::vector<double> m_edge_own_limit;    ///< per edge (colour order): its material's limit, negative: none
+    std::vector<char> m_edge_limited;        ///< per edge (colour order): 0 for edges of orthotropic cloths
+    /// Yarn constraints: per orthotropic triangle (colour order) its vertices, the shape-function
+    /// gradients' warp (k = 0) and weft (k = 1) components, and its material's own limit.
+    struct Fibre {
+        std::array<Index, 3> v;
+        std::array<double, 3> c[2];
+        double own_limit;
+    };
+    std::vector<Fibre> m_fibres;
+    std::vector<Index> m_fibre_colour_begin;
     std::vector<double> m_vertex_own_limit;  ///< per vertex: its material's limit, negative: none
     /// Edges (and rest lengths) grouped by colour: colour c is [m_colour_begin[c], m_colour_begin[c + 1]).
     std::vector<Index> m_colour_begin;

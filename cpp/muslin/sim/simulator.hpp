@@ -70,9 +70,9 @@ struct SimulatorParams {
     X(double, cg_residual, 0.0, last, "CG's final relative residual (per step)")                               \
     X(bool, cg_converged, true, all, "CG reached its tolerance")                                               \
     X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response") \
-    X(int, strain_limited_edges, 0, sum, "edges beyond strain_limit after the solve (before limiting)")         \
+    X(int, strain_limited_edges, 0, sum, "edges (yarns of orthotropic triangles) beyond the limit after the solve") \
     X(int, strain_limit_passes, 0, sum, "Gauss-Seidel passes of the strain limit")                                   \
-    X(double, max_strain, 0.0, last, "largest edge strain (length / rest - 1) after the strain limit")
+    X(double, max_strain, 0.0, last, "largest limited edge or yarn strain (length / rest - 1) after the strain limit")
 
 struct StepStats {
     MUSLIN_STATS(StepStats, MUSLIN_STEP_STATS_FIELDS)
