@@ -41,11 +41,13 @@ Benchmarks, one TARGET each:
         last frame from one exact checker (see `muslin.bench.blender`). Needs bpy; exit status 2
         without it.
 
-    muslin bench fidelity [--quick] [--json PATH] [--kinds KIND ...]
+    muslin bench fidelity [--quick] [--json PATH] [--kinds KIND ...] [--no-cantilever]
 
         the heavy cantilever (a clamped strip sagging under its own weight) solved statically at
         Gamma = 0.1, 1, 10, 100 on checker, one-way, equilateral and 45-degree-cut meshes at two
-        resolutions: H/W against the elastica with the relative error (see `muslin.bench.fidelity`).
+        resolutions: H/W against the elastica with the relative error; the Cusick drape per preset
+        (DC against its published band, folds, the largest yarn strain against the limit) and the
+        orthotropic warp/weft/bias stiffness, set vs measured (see `muslin.bench.fidelity`).
 
     muslin bake FILE.blend [--frames A:B] [--objects NAME ...] [--scene NAME | --all-scenes]
                 [--resume] [--no-save]
@@ -284,12 +286,14 @@ def _add_bench_command(commands) -> None:
 def _add_bench_fidelity(targets) -> None:
     fidelity = targets.add_parser(
         "fidelity",
-        help="does the bending stiffness mean what it says: the heavy-cantilever table",
+        help="does the bending stiffness mean what it says: the heavy-cantilever, Cusick and orthotropic tables",
         description=(
             "Solve the heavy cantilever (a 0.10 m x 0.02 m strip clamped horizontally under its own "
             "weight) statically at Gamma = rho g L^3 / B = 0.1, 1, 10, 100 on checker, one-way, "
             "equilateral and 45-degree-cut meshes at 5 and 2.5 mm, and print H/W against the "
-            "elastica with the relative error. Table on stdout, JSON with --json."
+            "elastica with the relative error; then the Cusick drape of every preset and two test materials "
+            "against the published bands, with the strain during the drape, and each preset's warp / weft / "
+            "bias stiffness set vs measured. Table on stdout, JSON with --json."
         ),
     )
     bench_fidelity.add_arguments(fidelity)

@@ -15,3 +15,10 @@ def test_bench_fidelity_quick_json(tmp_path):
     for r in rows:
         assert abs(r["relative_error"]) < 0.05, r
         assert r["relative_error"] == r["h_over_w"] / r["reference"] - 1.0
+    cusick = json.loads(out.read_text())["cusick"]
+    assert [r["material"] for r in cusick] == ["cotton"]
+    assert 0.0 < cusick[0]["dc"] < 100.0 and cusick[0]["band"] == [50.0, 80.0]
+    assert "Cusick" in result.stdout and "Orthotropic" in result.stdout
+    for row in json.loads(out.read_text())["orthotropic"]:
+        for set_value, measured in zip(row["set"], row["measured"]):
+            assert abs(measured / set_value - 1.0) < 0.01, row

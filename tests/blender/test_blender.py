@@ -74,19 +74,33 @@ def world_mesh(obj):
         evaluated.to_mesh_clear()
 
 
+def loop_uvs(obj):
+    """(u, v) of each loop triangle's corners in the active UV map (#F x 3 x 2), read one by one:
+    the bake's warp direction (Warp from UV Map, on by default)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        layer = mesh.uv_layers.active
+        return np.array([[layer.data[i].uv[:] for i in t.loops] for t in mesh.loop_triangles], dtype=np.float64)
+    finally:
+        evaluated.to_mesh_clear()
+
+
 def soft_row(obj):
     """make_grid's second row: weight 0.3, below Pin Weight 0.5, so soft pins (k = 0.3 x Pin Stiffness)."""
     ys = np.array([v.co.y for v in obj.data.vertices])
     return np.flatnonzero(np.isclose(ys, np.unique(ys)[-2]))
 
 
-def reference_run(vertices, tris, pinned, frames, gravity=(0.0, 0.0, -9.81), targets=None, soft=()):
+def reference_run(vertices, tris, pinned, frames, gravity=(0.0, 0.0, -9.81), targets=None, soft=(), uv=None):
     """The engine on its own: positions after each of `frames` frames (index 0: initial); `soft`:
     vertices soft-pinned at weight 0.3 (the add-on's pin group below Pin Weight)."""
     soft = np.asarray(soft, dtype=np.int64)
     weights = np.r_[np.ones(len(pinned)), np.full(len(soft), 0.3)] if len(soft) else None
     sim = muslin.Simulator(muslin.Cloth(vertices, tris, material="cotton", pinned=np.r_[pinned, soft].astype(np.int64),
-                                        pin_weights=weights),
+                                        pin_weights=weights, uv=uv),
                            dt=1.0 / (24 * SUBSTEPS), substeps=SUBSTEPS, gravity=gravity, threads=1,
                            quality=QUALITY_LEVELS["STANDARD"])
     out = [sim.positions(0).copy()]
@@ -146,7 +160,7 @@ def test_bake_10_frames_matches_the_engine_and_keeps_pins_fixed():
     frames, header = read_pc2(path)
     assert frames.shape == (10, len(obj.data.vertices), 3) and header["start_frame"] == 1
 
-    expected = reference_run(start_world, tris, pinned, 10, soft=soft_row(obj))
+    expected = reference_run(start_world, tris, pinned, 10, soft=soft_row(obj), uv=loop_uvs(obj))
     for frame in (1, 5, 10):
         scene.frame_set(frame)
         world, _ = world_mesh(obj)
@@ -222,7 +236,7 @@ def test_blender_unit_scale_converts_to_metres():
     assert run(bpy.ops.muslin.bake, obj) == {"FINISHED"}
     bpy.context.scene.frame_set(4)
     world, _ = world_mesh(obj)
-    expected = reference_run(0.5 * start_world, tris, pinned, 4, soft=soft_row(obj))[-1]
+    expected = reference_run(0.5 * start_world, tris, pinned, 4, soft=soft_row(obj), uv=loop_uvs(obj))[-1]
     np.testing.assert_allclose(0.5 * world, expected, rtol=0, atol=2e-6)
 
 

@@ -124,10 +124,25 @@ def fold_count(radius: np.ndarray, prominence_m: float = 0.005) -> int:
     return count
 
 
+def yarn_strains(rest: np.ndarray, triangles: np.ndarray, x: np.ndarray, warp) -> np.ndarray:
+    """Warp and weft strain |F e| - 1 of every triangle, the warp `warp` projected into each rest
+    triangle (the orthotropic membrane's material frame), from numpy alone."""
+    e1, e2 = rest[triangles[:, 1]] - rest[triangles[:, 0]], rest[triangles[:, 2]] - rest[triangles[:, 0]]
+    n = np.cross(e1, e2)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    u = np.asarray(warp, float)[None, :] - (n @ np.asarray(warp, float))[:, None] * n
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    v = np.cross(n, u)
+    Dm = np.stack([np.stack([(e1 * u).sum(1), (e2 * u).sum(1)], -1), np.stack([(e1 * v).sum(1), (e2 * v).sum(1)], -1)], 1)
+    Ds = np.stack([x[triangles[:, 1]] - x[triangles[:, 0]], x[triangles[:, 2]] - x[triangles[:, 0]]], -1)
+    return np.linalg.norm(Ds @ np.linalg.inv(Dm), axis=1).ravel() - 1.0
+
+
 def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: float = 0.0,
            log=lambda message: None) -> dict:
     """Drapes `material` (a preset name or muslin.Material) in the Cusick test; returns DC (%), folds,
-    the largest edge strain during the drape and its material's limit."""
+    the largest strain during the drape that the limit bounds (yarns of an orthotropic material,
+    edges of an isotropic one), the largest edge strain, and the material's limit."""
     import muslin
 
     V, T = disc_mesh(DISC_RADIUS_M, spacing)
@@ -141,19 +156,23 @@ def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: fl
     mass = sim.vertex_masses().sum()
     E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
     rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
-    worst, calm = 0.0, 0
+    worst, worst_yarn, calm = 0.0, 0.0, 0
+    orthotropic = bool(getattr(mat, "orthotropic", False))
     frames = int(round(seconds / sim.frame_duration))
     for frame in range(frames):
         for _ in range(sim.substeps):
             sim.step()
             x = sim.positions()
             worst = max(worst, float((np.linalg.norm(x[E[:, 1]] - x[E[:, 0]], axis=1) / rest - 1.0).max()))
+            if orthotropic:
+                worst_yarn = max(worst_yarn, float(yarn_strains(V, T, x, frame_kwargs["warp_direction"]).max()))
         # At rest: the kinetic energy below 1e-9 J/kg (rms speed ~0.05 mm/s) for half a second, after 1 s.
         calm = calm + 1 if sim.kinetic_energy() < 1e-9 * mass else 0
         if frame * sim.frame_duration > 1.0 and calm * sim.frame_duration >= 0.5:
             break
     x = sim.positions()
     radius = outline(x, T)
-    return {"dc": 100.0 * drape_coefficient(radius), "folds": fold_count(radius), "max_strain": worst,
+    return {"dc": float(100.0 * drape_coefficient(radius)), "folds": int(fold_count(radius)), "max_edge_strain": worst,
+            "max_strain": worst_yarn if orthotropic else worst,
             "strain_limit": getattr(mat, "strain_limit", None), "seconds": (frame + 1) * sim.frame_duration,
             "vertices": len(V), "kinetic_energy_per_kg": sim.kinetic_energy() / mass}

@@ -1,4 +1,5 @@
-"""`muslin bench fidelity`: does a bending stiffness B mean what it says?
+"""`muslin bench fidelity`: does a bending stiffness B mean what it says, and does each preset drape
+in its published band?
 
 The heavy cantilever (a strip clamped horizontally, sagging under its own weight; FABRICS.md): its
 tip-drop-to-reach ratio H/W depends only on Gamma = rho g L^3 / B, with exact values from the
@@ -198,20 +199,101 @@ GAMMAS = (0.1, 1.0, 10.0, 100.0)
 SPACINGS_M = (0.005, 0.0025)
 
 
+# Published Cusick drape coefficient bands (%) per preset (FABRICS.md, issue 12), and the two
+# measured test materials (Matsudaira et al. 2015): the cotton preset with the bending of cotton
+# broadcloth (11.6 uN m, DC 82.9%) and of polyester faille (1.86 uN m, DC 28.3%), +-8 points.
+CUSICK_BANDS = {"silk": (20.0, 40.0), "cotton": (50.0, 80.0), "denim": (75.0, 95.0),
+                "broadcloth-like": (82.9 - 8, 82.9 + 8), "faille-like": (28.3 - 8, 28.3 + 8)}
+CUSICK_TEST_BENDING = {"broadcloth-like": 11.6e-6, "faille-like": 1.86e-6}
+
+
+def cusick_material(name: str):
+    import muslin
+
+    if name in CUSICK_TEST_BENDING:
+        material = muslin.Material.preset("cotton")
+        material.bending_stiffness_n_m = CUSICK_TEST_BENDING[name]
+        return material
+    return name
+
+
+def orthotropic_table() -> list[dict]:
+    """Per preset: E h measured along warp, weft and the 45-degree bias of a homogeneous sheet under
+    uniaxial stress (transverse stretch and shear free; the engine's energy minimised exactly over
+    them, small strain) against the set values and the bias modulus they imply."""
+    import muslin
+
+    from ..scenes import grid_sheet
+
+    V, T = grid_sheet(0.3, 0.3, 6, 6, plane="xy")
+    rows = []
+    for name in muslin.material_presets():
+        mat = muslin.Material.preset(name)
+        engine = muslin.Simulator(muslin.Cloth(V, T, mat), self_collision=False)._engine
+        q11, q12, q22, g = mat.plane_stress_n_m
+        warp = mat.warp_stiffness_n_m if mat.orthotropic else mat.youngs_modulus_pa * mat.thickness_m
+        weft = mat.weft_stiffness_n_m if mat.orthotropic else warp
+        shear = g
+        nu = mat.poisson_ratio
+        bias = 1.0 / (0.25 * (1 / warp + 1 / weft + 1 / shear - 2 * nu / warp))
+        measured = [_uniaxial_stiffness(engine, V, angle) for angle in (0.0, math.pi / 2, math.pi / 4)]
+        rows.append({"preset": name, "set": [float(warp), float(weft), float(bias)],
+                     "measured": [float(m) for m in measured], "shear": float(shear)})
+    return rows
+
+
+def _uniaxial_stiffness(engine, V, angle: float, strain: float = 1e-4) -> float:
+    d, q = np.array([math.cos(angle), math.sin(angle)]), np.array([-math.sin(angle), math.cos(angle)])
+    area = np.ptp(V[:, 0]) * np.ptp(V[:, 1])
+
+    def energy(t, g):
+        G = np.column_stack([d, q]) @ np.array([[strain, g], [0.0, t]]) @ np.vstack([d, q])
+        x = V.copy()
+        x[:, :2] += V[:, :2] @ G.T
+        return engine.elastic_energy(x)
+
+    h = 1e-4
+    w0 = energy(0, 0)
+    b = np.array([(energy(h, 0) - energy(-h, 0)) / (2 * h), (energy(0, h) - energy(0, -h)) / (2 * h)])
+    H = np.array([[(energy(h, 0) - 2 * w0 + energy(-h, 0)) / h ** 2, 0.0],
+                  [0.0, (energy(0, h) - 2 * w0 + energy(0, -h)) / h ** 2]])
+    H[0, 1] = H[1, 0] = (energy(h, h) - energy(h, -h) - energy(-h, h) + energy(-h, -h)) / (4 * h ** 2)
+    return 2 * (w0 - 0.5 * b @ np.linalg.solve(H, b)) / (area * strain ** 2)
+
+
+def cusick_table(log=lambda message: None, names=None) -> list[dict]:
+    """The Cusick drape of every preset and of the two test materials: DC, folds, the largest yarn
+    (or edge) strain during the drape against the material's limit, and the published band."""
+    import muslin
+
+    from .cusick import cusick
+
+    rows = []
+    for name in names or list(muslin.material_presets()) + list(CUSICK_TEST_BENDING):
+        result = cusick(cusick_material(name))
+        band = CUSICK_BANDS.get(name)
+        result.update(material=name, band=band, in_band=None if band is None else bool(band[0] <= result["dc"] <= band[1]))
+        log(f"Cusick {name}: DC {result['dc']:.1f}% folds {result['folds']}")
+        rows.append(result)
+    return rows
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `muslin bench fidelity`."""
-    parser.add_argument("--quick", action="store_true", help="only the coarser resolution (5 mm), Gamma 1 and 100")
+    parser.add_argument("--quick", action="store_true", help="only the coarser resolution (5 mm), Gamma 1 and 100; Cusick for cotton only")
+    parser.add_argument("--no-cantilever", action="store_true", help="skip the cantilever table")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH as JSON")
     parser.add_argument("--kinds", nargs="+", choices=MESH_KINDS, default=list(MESH_KINDS), metavar="KIND",
                         help=f"mesh kinds to run (default: all of {', '.join(MESH_KINDS)})")
 
 
-def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None) -> dict:
-    """The cantilever table: every mesh kind x resolution x Gamma; returns the JSON-ready result."""
+def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None, cantilever_table: bool = True) -> dict:
+    """The cantilever table (every mesh kind x resolution x Gamma), the Cusick drape and strain table
+    per preset and the orthotropic stiffness table; returns the JSON-ready result."""
     from .. import __version__ as version
 
     rows = []
-    for h in SPACINGS_M[:1] if quick else SPACINGS_M:
+    for h in (SPACINGS_M[:1] if quick else SPACINGS_M) if cantilever_table else ():
         for kind in kinds:
             for gamma in (1.0, 100.0) if quick else GAMMAS:
                 result = cantilever(kind, gamma, h)
@@ -221,7 +303,7 @@ def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None) -> 
                 rows.append(result)
     return {"meta": {"benchmark": "muslin bench fidelity", "version": version, "quick": bool(quick),
                      "strip": "0.10 m x 0.02 m, clamped for x <= 0, B 1.16e-5 N*m, E*h 2e3 N/m"},
-            "cantilever": rows}
+            "cantilever": rows, "cusick": cusick_table(log, ["cotton"] if quick else None), "orthotropic": orthotropic_table()}
 
 
 def format_report(result: dict) -> str:
@@ -231,12 +313,30 @@ def format_report(result: dict) -> str:
     for r in result["cantilever"]:
         lines.append(f"{r['kind']:<12} {r['h'] * 1e3:5.1f} {r['gamma']:6g} {r['h_over_w']:9.5f} {r['reference']:9.5f} "
                      f"{r['relative_error']:+8.1%}")
-    worst = max(abs(r["relative_error"]) for r in result["cantilever"])
-    lines += ["", f"largest |error|: {worst:.1%}"]
+    if result["cantilever"]:
+        worst = max(abs(r["relative_error"]) for r in result["cantilever"])
+        lines += ["", f"largest |error|: {worst:.1%}"]
+    lines += ["", "Cusick drape (30 cm disc, 18 cm clamp; DC from the outline) and the strain during the drape",
+              "(max strain: yarns of orthotropic materials, edges of isotropic ones, what the limit bounds)",
+              f"{'material':<16} {'DC %':>6} {'band %':>11} {'in band':>7} {'folds':>5} {'max strain':>10} {'limit':>6} "
+              f"{'max edge':>8}"]
+    for r in result["cusick"]:
+        band = "" if r["band"] is None else f"{r['band'][0]:.0f}-{r['band'][1]:.0f}"
+        inside = "" if r["in_band"] is None else ("yes" if r["in_band"] else "NO")
+        limit = "-" if r["strain_limit"] is None else f"{r['strain_limit']:.2f}"
+        lines.append(f"{r['material']:<16} {r['dc']:6.1f} {band:>11} {inside:>7} {r['folds']:5d} "
+                     f"{r['max_strain']:10.4f} {limit:>6} {r['max_edge_strain']:8.4f}")
+    lines += ["", "Orthotropic membrane: E*h (N/m) under uniaxial stress along warp, weft and bias, set vs measured",
+              f"{'preset':<10} {'warp':>17} {'weft':>17} {'bias (from G*h)':>19}"]
+    for r in result["orthotropic"]:
+        cells = [f"{s:8.1f}/{m:8.1f}" for s, m in zip(r["set"], r["measured"])]
+        lines.append(f"{r['preset']:<10} {cells[0]:>17} {cells[1]:>17} {cells[2]:>19}")
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     """`muslin bench fidelity`: measure, print the table, write JSON. Returns the exit status."""
     log = make_logger("fidelity")
-    return run_and_report("fidelity", args, lambda: measure(args.quick, args.kinds, log), format_report)
+    return run_and_report("fidelity", args,
+                          lambda: measure(args.quick, args.kinds, log, not getattr(args, "no_cantilever", False)),
+                          format_report)
