@@ -14,6 +14,7 @@ import muslin
 from muslin.intersections import count_intersections
 from muslin.scenes import grid_sheet
 from tests.helpers.collider_meshes import box, icosphere, tessellated_box
+from tests.helpers.simhelpers import isotropic_cotton
 
 STILL_M_S = 1e-3  # the "at rest": max vertex speed below 1 mm/s after settling
 FRAMES = 48       # 2 s at 24 frames/s
@@ -38,7 +39,7 @@ def scene(collider, threads=1):
     # over frames 44-47; 0.5-0.7 mm/s at 1/240 s).  An open defect of friction at large steps; this
     # test checks contact continuity across a tessellation, so it runs the sphere at the high step.
     quality = "high" if collider == "tessellated sphere" else "default"
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), threads=threads, quality=quality,
+    sim = muslin.Simulator(muslin.Cloth(V, F, isotropic_cotton()), threads=threads, quality=quality,
                            colliders=[muslin.Collider(CV, CF, name=collider)])
     return sim, F, (CV, CF)
 

@@ -67,3 +67,12 @@ def transform(angle_z: float = 0.7, translation=(1.0, -2.0, 3.0), scale=(2.0, 0.
     m[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag(scale)
     m[:3, 3] = translation
     return m
+
+
+def isotropic_cotton():
+    """The cotton preset as it was before issue 12: isotropic E*h 2e3 N/m, nu 0.24 (so in-plane shear
+    G*h = 806 N/m), no strain limit of its own.  For tests of other features (contact continuity, the
+    tension stiffness) whose outcome "at rest within 2-7 s" the measured, 8x softer shear of today's
+    orthotropic cotton (G*h 100 N/m, lightly damped) reaches only later: see docs/materials.md."""
+    return muslin.Material(density_kg_m2=0.150, thickness_m=3.2e-4, youngs_modulus_pa=2.0e3 / 3.2e-4,
+                           poisson_ratio=0.24, bending_stiffness_n_m=1.16e-5, damping_s=1e-3)

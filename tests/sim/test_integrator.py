@@ -4,7 +4,7 @@ import pytest
 
 import muslin
 from muslin.scenes import grid_sheet
-from tests.helpers.simhelpers import make_sim, small_sheet
+from tests.helpers.simhelpers import isotropic_cotton, make_sim, small_sheet
 
 G = -9.81
 
@@ -208,7 +208,8 @@ def test_stats_report_phases_and_cg():
     assert s["total_steps"] == sim.substeps and s["total_seconds"] >= s["step"]
 
 
-def max_speed_after(vertices, triangles, pinned, dt, seconds, material="cotton", threads=2):
+def max_speed_after(vertices, triangles, pinned, dt, seconds, material=None, threads=2):
+    material = isotropic_cotton() if material is None else material
     sim = muslin.Simulator(muslin.Cloth(vertices, triangles, material, pinned=pinned), dt=dt,
                            substeps=int(round(1 / 24 / dt)), threads=threads)
     for _ in range(int(seconds * 24)):
