@@ -17,6 +17,7 @@ import pytest
 import muslin
 from muslin.checkpoint import load_checkpoint, save_checkpoint
 from muslin.scenes import grid_sheet
+from tests.helpers.simhelpers import isotropic_cotton
 
 G = 9.81
 QUIET = dict(self_collision=False, air_drag=3.0)  # strong drag: settles fast, no force at rest
@@ -133,7 +134,9 @@ def test_uniform_maps_equal_the_scaled_material():
 
     n = len(V)
     for kwargs, material in (
-        (dict(membrane_scale=np.full(n, 0.3)), scaled(youngs_modulus_pa=0.3)),
+        # The cotton preset is orthotropic: its membrane stiffness is warp, weft and shear.
+        (dict(membrane_scale=np.full(n, 0.3)),
+         scaled(warp_stiffness_n_m=0.3, weft_stiffness_n_m=0.3, shear_stiffness_n_m=0.3)),
         (dict(bending_scale=np.full(n, 0.1)), scaled(bending_stiffness_n_m=0.1)),
     ):
         mapped = muslin.Simulator(muslin.Cloth(V, T, base, **kwargs))
@@ -141,6 +144,13 @@ def test_uniform_maps_equal_the_scaled_material():
         f, g = mapped._engine.elastic_forces(x), reference._engine.elastic_forces(x)
         np.testing.assert_allclose(f, g, rtol=1e-10, atol=1e-12 * np.abs(g).max())
         assert mapped._engine.elastic_energy(x) == pytest.approx(reference._engine.elastic_energy(x), rel=1e-10)
+    iso = isotropic_cotton()
+    stiff = isotropic_cotton()
+    stiff.youngs_modulus_pa *= 0.3  # an isotropic membrane: E alone
+    mapped = muslin.Simulator(muslin.Cloth(V, T, iso, membrane_scale=np.full(n, 0.3)))
+    reference = muslin.Simulator(muslin.Cloth(V, T, stiff))
+    np.testing.assert_allclose(mapped._engine.elastic_forces(x), reference._engine.elastic_forces(x), rtol=1e-10,
+                               atol=1e-12 * np.abs(reference._engine.elastic_forces(x)).max())
     mapped = muslin.Simulator(muslin.Cloth(V, T, base, mass_scale=np.full(n, 2.5)))
     reference = muslin.Simulator(muslin.Cloth(V, T, scaled(density_kg_m2=2.5)))
     np.testing.assert_allclose(mapped.vertex_masses(), reference.vertex_masses(), rtol=1e-14)
