@@ -151,6 +151,8 @@ class ClothSpec:
     seams          (side_a, side_b) vertex index lists sewn together and welded once closed
                    (muslin.Cloth(seams=); from Blender, the loose edges between panels)
     seam_stiffness_n_m  each sewn pair's spring while a seam is open, N/m
+    uv             #F x 3 x 2 texture coordinates per triangle corner: the warp direction of an
+                   orthotropic material runs along increasing u (muslin.Cloth(uv=)); None: the default
     """
 
     mesh: ClothMesh
@@ -173,6 +175,7 @@ class ClothSpec:
     pressure_pa: float = 0.0
     seams: tuple = ()
     seam_stiffness_n_m: float = DEFAULT_SEAM_STIFFNESS_N_M
+    uv: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.start_positions is not None and self.rest_vertices is not None:
@@ -289,8 +292,13 @@ class SceneBakeResult:
 def _material_key(material: Any) -> str:
     if isinstance(material, str):
         return material
-    return repr(tuple(float(getattr(material, f)) for f in (
-        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s")))
+    key = tuple(float(getattr(material, f)) for f in (
+        "density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m", "damping_s"))
+    # Issue 12's fields only where set, so isotropic materials keep their digest.
+    extra = tuple(-1.0 if getattr(material, f) is None else float(getattr(material, f)) for f in (
+        "warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m", "strain_limit", "drag_normal_n_s_m3",
+        "drag_tangential_n_s_m3"))
+    return repr(key + extra if any(x != d for x, d in zip(extra, (0.0, 0.0, 0.0, -1.0, -1.0, -1.0))) else key)
 
 
 def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec], settings: BakeSettings) -> str:
@@ -324,6 +332,8 @@ def _scene_digest(cloths: Sequence[ClothSpec], colliders: Sequence[ColliderSpec]
             add("collides with", sorted(c.collide_with))
         if c.pressure_pa:
             add("pressure", float(c.pressure_pa))
+        if c.uv is not None:
+            add("uv", np.asarray(c.uv, np.float64))
     for c in colliders:
         add("collider", c.name, np.asarray(c.vertices, np.float64), np.asarray(c.triangles, np.int64),
             float(c.contact_distance_m), float(c.friction))
@@ -430,7 +440,8 @@ class SceneBake:
                                pin_stiffness_n_m=c.pin_stiffness_n_m, collide_with=self._collision_collection(c),
                                pressure_pa=c.pressure_pa, self_collision=c.self_collision,
                                self_contact_distance_m=c.self_contact_distance_m,
-                               seams=list(c.seams) or None, seam_stiffness_n_m=c.seam_stiffness_n_m, **c.maps)
+                               seams=list(c.seams) or None, seam_stiffness_n_m=c.seam_stiffness_n_m, uv=c.uv,
+                               **c.maps)
                          for c, (pins, weights) in zip(self.cloths, pin_sets)]
         engine_colliders = [Collider(c.vertices, c.triangles, contact_distance_m=c.contact_distance_m, friction=c.friction,
                                      name=c.name, one_sided=c.one_sided) for c in self.colliders]

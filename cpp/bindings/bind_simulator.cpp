@@ -80,7 +80,8 @@ void define_simulator(py::module_& m) {
                          std::optional<VecX> rest_length_scale, std::optional<std::vector<Index>> colliders,
                          double pressure_pa, bool self_collision,
                          double self_contact_distance_m, std::vector<std::array<Index, 2>> seam_pairs,
-                         double seam_stiffness_n_m, std::optional<MatX3> triangle_rest, bool flat_bending_rest) {
+                         double seam_stiffness_n_m, std::optional<MatX3> triangle_rest, bool flat_bending_rest,
+                         std::optional<MatX3> warp_direction, std::optional<MatX2> uv) {
                  ClothDesc d{std::move(rest), index_rows(triangles, "triangles"), material, std::move(pinned),
                              std::move(name), friction, positions ? std::move(*positions) : MatX3()};
                  d.pin_weights = std::move(pin_weights);
@@ -98,6 +99,8 @@ void define_simulator(py::module_& m) {
                  d.seam_stiffness_n_m = seam_stiffness_n_m;
                  d.triangle_rest = triangle_rest.value_or(MatX3());
                  d.flat_bending_rest = flat_bending_rest;
+                 d.warp_direction = warp_direction.value_or(MatX3());
+                 d.uv = uv.value_or(MatX2());
                  return d;
              }),
              py::arg("rest"), py::arg("triangles"), py::arg("material"), py::arg("pinned"), py::arg("name") = "cloth",
@@ -109,7 +112,7 @@ void define_simulator(py::module_& m) {
              py::arg("self_contact_distance_m") = -1.0,
              py::arg("seam_pairs") = std::vector<std::array<Index, 2>>{},
              py::arg("seam_stiffness_n_m") = ClothDesc{}.seam_stiffness_n_m, py::arg("triangle_rest") = py::none(),
-             py::arg("flat_bending_rest") = false)
+             py::arg("flat_bending_rest") = false, py::arg("warp_direction") = py::none(), py::arg("uv") = py::none())
         .def_readonly("rest", &ClothDesc::rest)
         .def_readonly("positions", &ClothDesc::positions)
         .def_readonly("triangles", &ClothDesc::triangles)

@@ -86,6 +86,21 @@ void check_seam_pairs(const ClothDesc& cloth, Index n) {
                                     std::to_string((*twice)[1]) + " together twice: list each pair once");
 }
 
+/// Every cloth's per-triangle warp directions concatenated (zero rows: the default); empty when no
+/// cloth gives any.
+std::vector<Vec3> scene_warp(const std::vector<ClothDesc>& cloths) {
+    std::vector<Vec3> out;
+    bool any = false;
+    for (const ClothDesc& c : cloths) {
+        std::vector<Vec3> own = warp_directions(c.rest, c.triangles, c.warp_direction, c.uv);
+        any = any || !own.empty();
+        if (own.empty()) own.assign(c.triangles.rows(), Vec3::Zero());
+        out.insert(out.end(), own.begin(), own.end());
+    }
+    if (!any) out.clear();
+    return out;
+}
+
 std::vector<double> as_vector(const VecX& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 }  // namespace
@@ -161,9 +176,12 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
                                             " rows but the cloth has " + std::to_string(cloth.triangles.rows()) +
                                             " triangles: pass three rest corners per triangle");
             check_seam_pairs(cloth, n);
-            // Rejects zero-area rest triangles, reported with the cloth's own triangle index.
+            // Rejects bad warp directions / UVs, and zero-area rest triangles, reported with the
+            // cloth's own triangle index.
             const MembraneEnergy check(local, cloth.rest, {cloth.material},
-                                       std::vector<Index>(cloth.triangles.rows(), 0), {}, {}, cloth.triangle_rest);
+                                       std::vector<Index>(cloth.triangles.rows(), 0), {}, {},
+                                       warp_directions(cloth.rest, cloth.triangles, cloth.warp_direction, cloth.uv),
+                                       cloth.triangle_rest);
             // Rejects curved rest shapes whose triangles are wound inconsistently.
             const BendingEnergy check_bending(local, cloth.rest, {cloth.material},
                                               std::vector<Index>(cloth.triangles.rows(), 0), {},
@@ -271,7 +289,8 @@ SceneModel::SceneModel(const std::vector<ClothDesc>& cloths) {
     }
     m_membrane = std::make_unique<MembraneEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
                                                   triangle_means(membrane_scale, triangles),
-                                                  triangle_means(m_rest_length_scale, triangles), triangle_rest);
+                                                  triangle_means(m_rest_length_scale, triangles), scene_warp(cloths),
+                                                  triangle_rest);
     m_bending = std::make_unique<BendingEnergy>(*m_topology, m_rest, m_materials, m_triangle_material,
                                                 as_vector(bending_scale), flat_bending_rest);
     if (m_rest_length_scale.size() == 0) m_rest_length_scale = VecX::Ones(nv);

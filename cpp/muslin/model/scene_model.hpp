@@ -11,6 +11,7 @@
 #include "muslin/model/material.hpp"
 #include "muslin/model/membrane.hpp"
 #include "muslin/model/seam_springs.hpp"
+#include "muslin/model/warp_direction.hpp"
 
 namespace muslin {
 
@@ -71,6 +72,11 @@ struct ClothDesc {
     /// Bending measures against a flat rest shape (no rest curvature) with its stencils built on
     /// `rest`: a garment sewn from flat panels, whose `rest` is the sewn placement.
     bool flat_bending_rest = false;
+    /// Warp direction of an orthotropic material (see warp_directions): one 3-D direction (1 row)
+    /// or one per triangle, or texture coordinates per vertex / per triangle corner; neither: the
+    /// default (+X projected into each triangle).
+    MatX3 warp_direction;
+    MatX2 uv;
 };
 
 /// A soft pin: a goal spring of `stiffness` (N/m) from `vertex` (global) to pin `pin`'s target.
