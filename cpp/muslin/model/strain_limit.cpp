@@ -63,6 +63,13 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
         colours_at[edges[e][1]].push_back(c);
     }
     compute_attachments(model, edges);
+    // An open seam's vertices (issue 15) and their triangles and edges are not limited until the
+    // seam welds: closing a seam stretches and shears the panel next to it, and the limit's
+    // projection undid the seam springs' pull each step (a cotton skirt's side seam stalled 8 mm open).
+    std::vector<char> on_open_seam(n, 0);
+    for (const auto& pair : model.seams().pairs()) on_open_seam[pair[0]] = on_open_seam[pair[1]] = 1;
+    for (Index i = 0; i < n; ++i)
+        if (on_open_seam[i]) m_attachment[i] = -1;
     m_colour_begin.assign(num_colours + 1, 0);
     for (int c : colour) ++m_colour_begin[c + 1];
     for (int c = 0; c < num_colours; ++c) m_colour_begin[c + 1] += m_colour_begin[c];
@@ -87,9 +94,11 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
     int num_fibre_colours = 0;
     for (Index f = 0; f < T.rows(); ++f) {
         if (!membrane.is_orthotropic(f)) continue;
+        for (int a = 0; a < 3; ++a) orthotropic_vertex[T(f, a)] = 1;
+        if (on_open_seam[T(f, 0)] || on_open_seam[T(f, 1)] || on_open_seam[T(f, 2)]) continue;
         const Mat2& Dm_inv = membrane.rest_inverse()[f];
         Fibre fibre;
-        for (int a = 0; a < 3; ++a) fibre.v[a] = T(f, a), orthotropic_vertex[T(f, a)] = 1;
+        for (int a = 0; a < 3; ++a) fibre.v[a] = T(f, a);
         for (int k = 0; k < 2; ++k) {
             fibre.c[k][1] = Dm_inv(0, k);
             fibre.c[k][2] = Dm_inv(1, k);
@@ -117,7 +126,9 @@ StrainLimiter::StrainLimiter(const SceneModel& model) {
     m_fibres.resize(fibres.size());
     for (size_t k = 0; k < fibres.size(); ++k) m_fibres[fibre_fill[fibre_colour[k]]++] = fibres[k];
     m_edge_limited.resize(m_edges.size());
-    for (size_t k = 0; k < m_edges.size(); ++k) m_edge_limited[k] = orthotropic_vertex[m_edges[k][0]] ? 0 : 1;
+    for (size_t k = 0; k < m_edges.size(); ++k)
+        m_edge_limited[k] = orthotropic_vertex[m_edges[k][0]] || on_open_seam[m_edges[k][0]] || on_open_seam[m_edges[k][1]]
+                                ? 0 : 1;
 }
 
 bool StrainLimiter::active(double fallback_limit, bool override_materials) const {
