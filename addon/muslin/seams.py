@@ -42,8 +42,8 @@ def boundary_vertices(triangles: np.ndarray, num_vertices: int) -> np.ndarray:
     return mask
 
 
-def panels(triangles: np.ndarray, num_vertices: int) -> np.ndarray:
-    """Panel (connected component over the triangles) of each vertex; unused vertices get their own."""
+def _class_roots(num_vertices: int, pairs) -> np.ndarray:
+    """Union-find over the (u, v) pairs: each vertex's class root, the smallest index of its class."""
     parent = np.arange(num_vertices)
 
     def find(i):
@@ -52,13 +52,17 @@ def panels(triangles: np.ndarray, num_vertices: int) -> np.ndarray:
             i = parent[i]
         return i
 
-    for a, b, c in triangles.tolist():
-        for u, v in ((a, b), (b, c)):
-            ru, rv = find(u), find(v)
-            if ru != rv:
-                parent[max(ru, rv)] = min(ru, rv)
-    roots = np.array([find(i) for i in range(num_vertices)])
-    _, labels = np.unique(roots, return_inverse=True)
+    for u, v in pairs:
+        ru, rv = find(u), find(v)
+        if ru != rv:
+            parent[max(ru, rv)] = min(ru, rv)
+    return np.array([find(i) for i in range(num_vertices)], dtype=np.int64)
+
+
+def panels(triangles: np.ndarray, num_vertices: int) -> np.ndarray:
+    """Panel (connected component over the triangles) of each vertex; unused vertices get their own."""
+    edges = [pair for a, b, c in triangles.tolist() for pair in ((a, b), (b, c))]
+    _, labels = np.unique(_class_roots(num_vertices, edges), return_inverse=True)
     return labels
 
 
@@ -168,19 +172,7 @@ class WeldedMesh:
 
 
 def _merge_map(num_vertices: int, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    parent = np.arange(num_vertices)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for u, v in pairs.tolist():
-        ru, rv = find(u), find(v)
-        if ru != rv:
-            parent[max(ru, rv)] = min(ru, rv)
-    roots = np.array([find(i) for i in range(num_vertices)])
+    roots = _class_roots(num_vertices, pairs.tolist())
     first, user_to_merged = np.unique(roots, return_inverse=True)  # roots are their class's smallest index
     return user_to_merged.astype(np.int64), first.astype(np.int64)
 

@@ -87,7 +87,9 @@ def test_ribbon_piling_up_on_the_floor_never_intersects_itself():
     sim, worst = run(V, F, frames=30)
     assert worst == 0, f"{worst} intersecting triangle pairs"
     x = sim.positions()
-    assert x[:, 2].max() < 0.1, "the ribbon has piled up on the floor"
+    # Fallen from 0.51 m and folded onto itself: the orthotropic cotton preset (soft shear) piles it
+    # 0.11 m high at frame 30, the former isotropic one below 0.1 m.
+    assert x[:, 2].max() < 0.15, "the ribbon has piled up on the floor"
     assert x[:, 2].min() > 0.0
     assert sim.stats()["total_self_contacts"] > 0
 

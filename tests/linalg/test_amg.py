@@ -315,10 +315,12 @@ def test_refresh_values_keeps_aggregates_and_recomputes_the_coarse_operators():
     omega2 = M.omega(0)
     M.refresh(A1, reuse_spectral_radius=True)
     assert M.omega(0) == omega2
-    xs, iterations, _, converged = M.solve(b1, x0, tolerance=1e-8)
-    assert converged and iterations <= 20
+    _, kept_rho_iterations, _, converged = M.solve(b1, x0, tolerance=1e-8)
+    assert converged
     M.refresh(A1)  # back to the first values: the same preconditioner, bit for bit
     np.testing.assert_array_equal(M.apply(b1), z1)
+    _, fresh_iterations, _, _ = M.solve(b1, x0, tolerance=1e-8)
+    assert kept_rho_iterations <= 1.5 * fresh_iterations + 2, (kept_rho_iterations, fresh_iterations)
     other, _, _, _ = random_system(np.random.default_rng(0), 9)
     with pytest.raises(ValueError):
         M.refresh(other)
