@@ -179,8 +179,10 @@ def test_sewn_skirt_ends_closed_around_the_hips(sewn_skirt):
     from muslin.seams import boundary_vertices
     boundary = boundary_vertices(mesh.triangles, len(mesh.rest))
     x = p[mesh.merged_to_user]
-    assert set(np.round(x[boundary, 2], 2)) <= {round(x[:, 2].min(), 2), round(x[:, 2].max(), 2)} | \
-        {round(x[:, 2].min() + 0.01, 2), round(x[:, 2].max() - 0.01, 2)}
+    # (An open seam would leave boundary vertices all the way between them; the hem of the soft-shear
+    # orthotropic cotton preset hangs up to 3 cm uneven.)
+    z = x[boundary, 2]
+    assert np.all((z <= x[:, 2].min() + 0.03) | (z >= x[:, 2].max() - 0.01)), np.round(np.sort(z), 3)
     ring = x[np.abs(x[:, 2] - 0.92) < 0.03]
     angles = np.sort(np.arctan2(ring[:, 1], ring[:, 0]))
     assert np.diff(np.concatenate([angles, [angles[0] + 2 * np.pi]])).max() < np.radians(20)
