@@ -234,6 +234,18 @@ def test_demo_sheet_comes_to_rest():
     assert max_speed_after(scene["vertices"], scene["triangles"], scene["pinned"], 1 / 48, 7) < 1e-3
 
 
+@pytest.mark.parametrize("n", [21, 31])
+def test_the_cotton_preset_hanging_from_two_corners_comes_to_rest_at_the_default_step(n):
+    """The preset itself (orthotropic, with cotton's measured in-plane shear, 8x softer than the
+    isotropic model's and lightly damped) settles more slowly than the isotropic cotton the tests
+    above use, but settles: measured 0.15 / 0.85 mm/s at 6 s and 0.003 / 0.017 mm/s at 8 s."""
+    V, T = grid_sheet(1.0, 1.0, n, n, origin=(0, 0, 1), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton", pinned=[n * (n - 1), n * n - 1]), threads=2)
+    for _ in range(8 * 24):
+        sim.advance_frame()
+    assert np.linalg.norm(sim.velocities(), axis=1).max() < 1e-3
+
+
 @pytest.mark.parametrize("material", ["silk", "jersey"])
 def test_light_and_stretchy_fabrics_at_a_small_step_do_not_diverge(material):
     """Silk and jersey at dt = 1/960: their diagonal blocks are small, which the old absolute
