@@ -139,16 +139,28 @@ inline double orthotropic_energy(const Mat2& strain, const std::array<double, 4>
     return 0.5 * (q[0] * e00 * e00 + 2.0 * q[1] * e00 * e11 + q[2] * e11 * e11) + 2.0 * q[3] * e01 * e01;
 }
 
+/// S's eigen-decomposition S = Q diag(s) Q^T and the stress in its eigenbasis, Q^T sigma Q: where
+/// the Lyapunov equation S T + T S = 2 sigma is solved entry by entry.
+struct StressInStretchBasis {
+    Vec2 s;
+    Mat2 Q, sigma_q;
+    StressInStretchBasis(const Mat2& S, const Mat2& sigma) {
+        Eigen::SelfAdjointEigenSolver<Mat2> eigen;
+        eigen.computeDirect(0.5 * (S + S.transpose()));
+        s = eigen.eigenvalues();
+        Q = eigen.eigenvectors();
+        sigma_q = Q.transpose() * sigma * Q;
+    }
+};
+
 /// The first Piola stress (times area) R (sigma + (S T - T S) / 2) = F T of an energy of S, with T
 /// solving S T + T S = 2 sigma: in S's eigenbasis (S T - T S)_01 = 2 sigma_01 (s0 - s1) / (s0 + s1),
 /// bounded by 2 |sigma_01| (so collapsed triangles stay finite).
 inline Mat2 lyapunov_piola_2x2(const Mat2& S, const Mat2& sigma) {
-    const Mat2 S_sym = 0.5 * (S + S.transpose());
-    Eigen::SelfAdjointEigenSolver<Mat2> eigen;
-    eigen.computeDirect(S_sym);
-    const Vec2 s = eigen.eigenvalues();
-    const Mat2& Q = eigen.eigenvectors();
-    const Mat2 sigma_q = Q.transpose() * sigma * Q;
+    const StressInStretchBasis b(S, sigma);
+    const Vec2& s = b.s;
+    const Mat2& Q = b.Q;
+    const Mat2& sigma_q = b.sigma_q;
     const double sum = s[0] + s[1];
     const double w = sum > 1e-12 ? sigma_q(0, 1) * (s[0] - s[1]) / sum : 0.0;
     Mat2 skew;
@@ -159,12 +171,10 @@ inline Mat2 lyapunov_piola_2x2(const Mat2& S, const Mat2& sigma) {
 }  // namespace
 
 Mat2 positive_tension_orthotropic(const Mat2& S, const Mat2& sigma) {
-    const Mat2 S_sym = 0.5 * (S + S.transpose());
-    Eigen::SelfAdjointEigenSolver<Mat2> eigen;
-    eigen.computeDirect(S_sym);
-    const Vec2 s = eigen.eigenvalues();
-    const Mat2& Q = eigen.eigenvectors();
-    const Mat2 sigma_q = Q.transpose() * sigma * Q;
+    const StressInStretchBasis b(S, sigma);
+    const Vec2& s = b.s;
+    const Mat2& Q = b.Q;
+    const Mat2& sigma_q = b.sigma_q;
     Mat2 t;
     for (int i = 0; i < 2; ++i)
         for (int j = 0; j < 2; ++j) {
