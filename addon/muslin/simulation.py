@@ -221,26 +221,17 @@ class Cloth:
         if not isinstance(self_collision, (bool, np.bool_)):
             raise TypeError(f"cloth '{self.name}': self_collision must be True or False; got {type(self_collision).__name__}")
         self.self_collision = bool(self_collision)
-        if self_contact_distance_m is not None:
-            _check_number(f"cloth '{self.name}' self_contact_distance_m", self_contact_distance_m, float)
-            if not (np.isfinite(self_contact_distance_m) and 0.0 < self_contact_distance_m <= 1.0):
-                raise ValueError(f"cloth '{self.name}': self_contact_distance_m must be in (0, 1] metres (e.g. "
-                                 f"0.001) and at most the simulator's, or None; got {self_contact_distance_m}")
-        self.self_contact_distance_m = None if self_contact_distance_m is None else float(self_contact_distance_m)
+        self.self_contact_distance_m = None if self_contact_distance_m is None else _positive_up_to(
+            self.name, "self_contact_distance_m", self_contact_distance_m, "1",
+            "metres (e.g. 0.001) and at most the simulator's, or None")
         from .seams import check_seams
 
         self.seams = check_seams(self.name, seams, self.rest_vertices, self.triangles)
-        _check_number(f"cloth '{self.name}' seam_stiffness_n_m", seam_stiffness_n_m, float)
-        if not (np.isfinite(seam_stiffness_n_m) and 0.0 < seam_stiffness_n_m <= 1e9):
-            raise ValueError(f"cloth '{self.name}': seam_stiffness_n_m must be in (0, 1e9] N/m (e.g. "
-                             f"{DEFAULT_SEAM_STIFFNESS_N_M}); got {seam_stiffness_n_m}")
-        self.seam_stiffness_n_m = float(seam_stiffness_n_m)
-        if weld_distance_m is not None:
-            _check_number(f"cloth '{self.name}' weld_distance_m", weld_distance_m, float)
-            if not (np.isfinite(weld_distance_m) and 0.0 < weld_distance_m <= 1.0):
-                raise ValueError(f"cloth '{self.name}': weld_distance_m must be in (0, 1] metres (e.g. 0.006), or "
-                                 f"None (twice the cloth-cloth contact distance); got {weld_distance_m}")
-        self.weld_distance_m = None if weld_distance_m is None else float(weld_distance_m)
+        self.seam_stiffness_n_m = _positive_up_to(self.name, "seam_stiffness_n_m", seam_stiffness_n_m, "1e9",
+                                                  f"N/m (e.g. {DEFAULT_SEAM_STIFFNESS_N_M})")
+        self.weld_distance_m = None if weld_distance_m is None else _positive_up_to(
+            self.name, "weld_distance_m", weld_distance_m, "1",
+            "metres (e.g. 0.006), or None (twice the cloth-cloth contact distance)")
         self.warp_direction, self.uv = _warp_frame(self.name, warp_direction, uv, self.triangles, n)
 
     @property
@@ -367,6 +358,14 @@ def _set(params, path, value) -> None:
     for name in path[:-1]:
         params = getattr(params, name)
     setattr(params, path[-1], value)
+
+
+def _positive_up_to(cloth: str, field: str, value, upper: str, advice: str) -> float:
+    """A cloth's number in (0, float(upper)] as a float, or TypeError / ValueError naming the field."""
+    _check_number(f"cloth '{cloth}' {field}", value, float)
+    if not (np.isfinite(value) and 0.0 < value <= float(upper)):
+        raise ValueError(f"cloth '{cloth}': {field} must be in (0, {upper}] {advice}; got {value}")
+    return float(value)
 
 
 def _check_number(label: str, value, kind: type) -> None:
