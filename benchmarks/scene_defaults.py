@@ -1,7 +1,8 @@
 """Seconds per frame and CG iterations per step of a built-in scene at the simulator's defaults.
 
 Run:  python benchmarks/scene_defaults.py THREADS FRAMES {demo,dress,ribbon}
-Compare two builds by running this alternately with each one's Python (docs/benchmarks.md).
+Compare two builds by running this alternately with each one's Python (docs/benchmarks.md). On a
+loaded machine compare the CPU seconds of 1-thread runs: they hold still where wall times do not.
 """
 import sys
 import time
@@ -28,13 +29,13 @@ elif which == "ribbon":
                            threads=threads)
 else:
     sys.exit("scene must be demo, dress or ribbon")
-start = time.perf_counter()
+start, start_cpu = time.perf_counter(), time.process_time()
 for _ in range(frames):
     sim.advance_frame()
-wall = time.perf_counter() - start
+wall, cpu = time.perf_counter() - start, time.process_time() - start_cpu
 stats = sim.stats()
 steps = stats["total_steps"]
-print(f"{which}: {threads} thread(s), dt {sim.dt:.5f} x {sim.substeps} substeps: {wall / frames:.3f} s/frame, "
+print(f"{which}: {threads} thread(s), dt {sim.dt:.5f} x {sim.substeps} substeps: {wall / frames:.3f} s/frame ({cpu / frames:.3f} CPU s/frame), "
       f"{stats['total_cg_iterations'] / steps:.1f} CG iterations/step, "
       f"{stats.get('total_amg_refreshes', 0) / steps:.2f} AMG refreshes/step")
 for phase in ("forces", "assembly", "pc_setup", "pc_apply", "solve", "coll_handling", "step"):

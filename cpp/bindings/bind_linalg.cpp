@@ -158,9 +158,11 @@ int check_level(const M& amg, int l, bool needs_coarser = false) {
 }
 
 AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps,
-                         const std::string& smoother, int chebyshev_degree, bool filtered_smoothing = true) {
+                         const std::string& smoother, int chebyshev_degree, bool filtered_smoothing = true,
+                         bool filtered_operator = AmgSettings{}.filtered_operator) {
     AmgSettings s;
     s.filtered_smoothing = filtered_smoothing;
+    s.filtered_operator = filtered_operator;
     if (smoother == "gauss_seidel") s.smoother = AmgSmoother::gauss_seidel;
     else if (smoother == "chebyshev") s.smoother = AmgSmoother::chebyshev;
     else throw std::invalid_argument("AMG smoother must be 'gauss_seidel' or 'chebyshev'");
@@ -285,10 +287,10 @@ void define_linalg(py::module_& m) {
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
                          bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
                          int sweeps, int threads, const std::string& smoother, int chebyshev_degree,
-                         bool filtered_smoothing) {
+                         bool filtered_smoothing, bool filtered_operator) {
                  return new PyAmg(A, free_mask, positions, single_precision,
                                   amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother,
-                                               chebyshev_degree, filtered_smoothing),
+                                               chebyshev_degree, filtered_smoothing, filtered_operator),
                                   threads);
              }),
              py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
@@ -297,8 +299,10 @@ void define_linalg(py::module_& m) {
              py::arg("sweeps") = AmgSettings{}.sweeps, py::arg("threads") = 1, py::arg("smoother") = "gauss_seidel",
              py::arg("chebyshev_degree") = AmgSettings{}.chebyshev_degree,
              py::arg("filtered_smoothing") = AmgSettings{}.filtered_smoothing,
+             py::arg("filtered_operator") = AmgSettings{}.filtered_operator,
              "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3); "
-             "filtered_smoothing: smooth the prolongator with the strong couplings only (weak ones lumped).")
+             "filtered_smoothing: smooth the prolongator with the strong couplings only (weak ones lumped); "
+             "filtered_operator: build the hierarchy on the fine matrix with its weak couplings lumped onto the diagonal.")
         .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1, py::arg("reuse_spectral_radius") = false,
              "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern; "
              "reuse_spectral_radius keeps each level's rho(D^-1 A) from the last refresh.")

@@ -256,18 +256,39 @@ def smoothing_matrix(Al, rows_per_node, theta):
     return F
 
 
-@pytest.mark.parametrize("filtered", [True, False])
-def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy(rng, filtered):
+def weak_couplings_lumped_as_identity(Al, theta):
+    """Al without the blocks that fail the strength test, each dropped block B adding
+    sqrt(||B||_1 ||B||_inf) I (an upper bound of its largest singular value) to its row's diagonal."""
+    n = len(Al) // 3
+    blocks = Al.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
+    norms = np.linalg.norm(blocks, axis=(2, 3))
+    F = Al.copy()
+    for i in range(n):
+        for j in range(n):
+            if i != j and np.any(blocks[i, j]) and norms[i, j] < theta * np.sqrt(norms[i, i] * norms[j, j]):
+                B = np.abs(blocks[i, j])
+                F[3 * i:3 * i + 3, 3 * j:3 * j + 3] = 0.0
+                F[3 * i:3 * i + 3, 3 * i:3 * i + 3] += np.sqrt(B.sum(0).max() * B.sum(1).max()) * np.eye(3)
+    return F
+
+
+@pytest.mark.parametrize("filtered, operator", [(True, False), (False, False), (True, True)])
+def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy(rng, filtered, operator):
     A, _, free, x = random_system(rng, 12, pinned=[0, 11, 50], partitions=3)
     theta = 0.02
-    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40, strength_threshold=theta, filtered_smoothing=filtered)
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40, strength_threshold=theta, filtered_smoothing=filtered,
+                                  filtered_operator=operator)
     # Prefiltering: A^ = S A S + (I - S).
     pinned = ~np.repeat(free, 3)
     Ahat = A.to_dense()
     Ahat[pinned, :] = 0.0
     Ahat[:, pinned] = 0.0
     Ahat[pinned, pinned] = 1.0
-    np.testing.assert_array_equal(M.level_dense(0), Ahat)
+    if operator:  # the fine level is A^F, A^'s weak couplings lumped (to rounding of the lumps)
+        np.testing.assert_allclose(M.level_dense(0), weak_couplings_lumped_as_identity(Ahat, theta),
+                                   rtol=0, atol=1e-13 * np.abs(Ahat).max())
+    else:
+        np.testing.assert_array_equal(M.level_dense(0), Ahat)
     for level in range(M.num_levels - 1):
         Al = M.level_dense(level)
         T, P = M.tentative_prolongator(level), M.prolongator(level)
@@ -278,7 +299,7 @@ def test_filtered_operator_smoothed_prolongator_and_galerkin_product_match_numpy
         omega = M.omega(level)
         assert 4 / (3 * rho) <= omega <= 1.05 * 4 / (3 * rho)  # power iterations: rho from below
         Af = smoothing_matrix(Al, 1 if level == 0 else 2, theta if filtered else 0.0)
-        if filtered and level == 0:
+        if filtered and level == 0 and not operator:
             assert np.count_nonzero(Af) < np.count_nonzero(Al)  # the bending's second ring is weak
         np.testing.assert_allclose(P, T - omega * Dinv @ Af @ T, atol=1e-12 * np.abs(P).max())
         Ac = P.T @ Al @ P
@@ -436,10 +457,53 @@ def test_filtered_smoothing_thins_the_coarse_operators_without_costing_iteration
     A, b, free, x = pinned_sheet_system(41, dt=1 / 120)
     results = {}
     for filtered in (True, False):
-        M = _engine.AmgPreconditioner(A, free, x, single_precision=True, filtered_smoothing=filtered)
+        # (the filtered operator, on by default, would narrow P in both runs)
+        M = _engine.AmgPreconditioner(A, free, x, single_precision=True, filtered_smoothing=filtered,
+                                      filtered_operator=False)
         _, iterations, _, converged = M.solve(b, np.zeros_like(b), tolerance=1e-6)
         assert converged
         results[filtered] = (M.level_blocks(1), iterations)
     (blocks_f, it_f), (blocks_u, it_u) = results[True], results[False]
     assert blocks_f <= 0.7 * blocks_u, (blocks_f, blocks_u)
     assert it_f <= it_u + 2, (it_f, it_u)
+
+
+def test_the_filtered_fine_operator_bounds_the_matrix_from_above_and_keeps_the_strong_stencil():
+    # A^F drops the weak couplings (the bending stencils' second ring) and lumps them onto the
+    # diagonal: A^F - A^ must be PSD (so the hierarchy built on it is SPD), equal to A^ on every
+    # kept block.
+    A, b, free, x = pinned_sheet_system(13, dt=1 / 120)
+    full = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40, filtered_operator=False)
+    filtered = _engine.AmgPreconditioner(A, free, x, coarse_dofs=40, filtered_operator=True)
+    A_hat, A_f = full.level_dense(0), filtered.level_dense(0)
+    assert filtered.level_blocks(0) <= 0.5 * full.level_blocks(0), (filtered.level_blocks(0), full.level_blocks(0))
+    difference = A_f - A_hat
+    scale = np.abs(np.diag(A_hat)).max()
+    assert np.linalg.eigvalsh(difference).min() >= -1e-12 * scale
+    n = A_hat.shape[0] // 3
+    kept_off_diagonal = 0
+    for i in range(n):
+        for j in range(n):
+            block_f = A_f[3 * i:3 * i + 3, 3 * j:3 * j + 3]
+            if i != j and np.any(block_f):
+                kept_off_diagonal += 1
+                np.testing.assert_array_equal(block_f, A_hat[3 * i:3 * i + 3, 3 * j:3 * j + 3])
+    assert kept_off_diagonal > 0
+    # the lumped diagonal is a small multiple of the identity on top of A^'s
+    lumps = np.array([difference[3 * i:3 * i + 3, 3 * i:3 * i + 3] for i in range(n)])
+    np.testing.assert_allclose(lumps - lumps[:, :1, :1] * np.eye(3), 0.0, atol=1e-14 * scale)
+    assert lumps[:, 0, 0].max() < 1e-2 * scale
+
+
+@pytest.mark.parametrize("filtered_operator", [False, True])
+def test_amg_pcg_with_either_fine_operator_reaches_the_direct_solution(filtered_operator):
+    A, b, free, x = pinned_sheet_system(21, dt=1 / 120)
+    M = _engine.AmgPreconditioner(A, free, x, single_precision=True, filtered_operator=filtered_operator)
+    solution, iterations, residual, converged = M.solve(b, np.zeros_like(b), tolerance=1e-8)
+    assert converged and residual <= 1e-8
+    dense = A.to_dense()
+    mask = np.repeat(np.asarray(free, bool), 3)
+    exact = np.zeros_like(b)
+    exact[mask] = np.linalg.solve(dense[np.ix_(mask, mask)], b[mask])
+    np.testing.assert_allclose(solution, exact, rtol=0, atol=1e-6 * np.abs(exact).max())
+    assert iterations <= 40

@@ -338,6 +338,40 @@ void AmgPreconditioner<Real>::build_fine_pattern(const PartitionedMatrix<Real>& 
 }
 
 template <typename Real>
+void AmgPreconditioner<Real>::filter_fine_level(const std::vector<char>& kept) {
+    // Level 0 becomes A^F: the diagonal and the kept couplings; each dropped block's source is
+    // remembered so that set_fine_values lumps it.  The mask is symmetric, so the pattern stays so.
+    AmgLevelMatrix<Real>& L = m_levels[0].A;
+    AmgLevelMatrix<Real> filtered;
+    filtered.num_rows = L.num_rows;
+    filtered.part_begin = L.part_begin;
+    filtered.row_begin.assign(1, 0);
+    filtered.loc_end.assign(L.num_rows, 0);
+    std::vector<Index> source;
+    std::vector<char> transposed;
+    m_lumped_begin.assign(1, 0);
+    m_lumped_source.clear();
+    for (Index i = 0; i < L.num_rows; ++i) {
+        for (Index s = L.row_begin[i]; s < L.row_begin[i + 1]; ++s) {
+            if (s == L.loc_end[i]) filtered.loc_end[i] = static_cast<Index>(filtered.cols.size());
+            if (kept[s]) {
+                filtered.cols.push_back(L.cols[s]);
+                source.push_back(m_fine_source[s]);
+                transposed.push_back(m_fine_transposed[s]);
+            } else {
+                m_lumped_source.push_back(m_fine_source[s]);  // |B^T|'s bound equals |B|'s
+            }
+        }
+        if (L.loc_end[i] == L.row_begin[i + 1]) filtered.loc_end[i] = static_cast<Index>(filtered.cols.size());
+        filtered.row_begin.push_back(static_cast<Index>(filtered.cols.size()));
+        m_lumped_begin.push_back(static_cast<Index>(m_lumped_source.size()));
+    }
+    L = std::move(filtered);
+    m_fine_source = std::move(source);
+    m_fine_transposed = std::move(transposed);
+}
+
+template <typename Real>
 void AmgPreconditioner<Real>::set_fine_values(const PartitionedMatrix<Real>& A) {
     AmgLevelMatrix<Real>& L = m_levels[0].A;
     L.values.assign(9 * L.cols.size(), Real(0));
@@ -355,6 +389,23 @@ void AmgPreconditioner<Real>::set_fine_values(const PartitionedMatrix<Real>& A) 
         } else {
             std::copy(B, B + 9, dst);
         }
+    }
+    // A^F's diagonal gains c_ij I per dropped coupling, c_ij = (||A_ij||_1 ||A_ij||_inf)^(1/2) >=
+    // sigma_max(A_ij).  [[c I, -B], [-B^T, c I]] is PSD for c >= sigma_max(B), so A^F - A^ is a sum
+    // of PSD pairs and A^F >= A^ > 0.  The bound is exact for the bending stencils' blocks, multiples
+    // of the identity; the Frobenius norm (sqrt(3) too large on them) cost the ribbon 10% more iterations.
+    if (m_lumped_begin.empty()) return;
+    for (Index i = 0; i < L.num_rows; ++i) {
+        double lump = 0.0;
+        for (Index k = m_lumped_begin[i]; k < m_lumped_begin[i + 1]; ++k) {
+            const auto B = Eigen::Map<const Eigen::Matrix<Real, 3, 3>>(A.data() + 9 * size_t(m_lumped_source[k]))
+                               .template cast<double>()
+                               .cwiseAbs()
+                               .eval();
+            lump += std::sqrt(B.colwise().sum().maxCoeff() * B.rowwise().sum().maxCoeff());
+        }
+        Real* diagonal = L.values.data() + 9 * size_t(L.row_begin[i]);
+        for (int d = 0; d < 3; ++d) diagonal[4 * d] += static_cast<Real>(lump);
     }
 }
 
@@ -671,18 +722,19 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
 template <typename Real>
 void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
     Level& L = m_levels[l];
-    L.smoother_inverse.resize(L.A.num_rows);
-    L.l1_term.resize(L.A.num_rows);
-    for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
+    const AmgLevelMatrix<Real>& A = L.A;
+    L.smoother_inverse.resize(A.num_rows);
+    L.l1_term.resize(A.num_rows);
+    for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
         for (Index i = b; i < e; ++i) {
-            Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
-            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
-                const Mat3 B = load_block(L.A.values, s);
+            Mat3 d = load_block(A.values, A.row_begin[i]);
+            for (Index s = A.loc_end[i]; s < A.row_begin[i + 1]; ++s) {
+                const Mat3 B = load_block(A.values, s);
                 const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
                 const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
                 d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
             }
-            L.l1_term[i] = d - load_block(L.A.values, L.A.row_begin[i]);
+            L.l1_term[i] = d - load_block(A.values, A.row_begin[i]);
             L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
         }
     });
@@ -690,8 +742,11 @@ void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
 
 template <typename Real>
 AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, const std::vector<char>& free_mask,
-                                           const MatX3& positions, const AmgSettings& settings, const Parallelism& par)
+                                           const MatX3& positions, const AmgSettings& settings, const Parallelism& par,
+                                           const std::vector<char>* filterable)
     : m_settings(settings), m_pattern(A.pattern_ptr()), m_free(free_mask) {
+    if (filterable && static_cast<Index>(filterable->size()) != A.pattern().num_blocks())
+        throw std::invalid_argument("AmgPreconditioner: filterable needs one flag per block of the matrix");
     const Index n = A.num_rows();
     if (Index(free_mask.size()) != n || positions.rows() != n)
         throw std::invalid_argument("AmgPreconditioner: free_mask and positions need one entry per vertex");
@@ -717,8 +772,21 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
         const Index m = agg.num_aggregates();
         if (m == 0 || 6 * m > 0.8 * 3 * L.A.num_rows) break;  // no coarsening left: this is the coarsest level
         L.aggregation = std::move(agg);
-        L.smoothing_block = smoothing_blocks(L.A, L.rows_per_node, graph,
-                                             m_settings.filtered_smoothing ? m_settings.strength_threshold : 0.0);
+        if (l == 0 && m_settings.filtered_operator && m_settings.smoother == AmgSmoother::gauss_seidel) {
+            // The weak blocks measured on the demo, the dress and the ribbon were all below 1e-3 of
+            // the strength scale, so the aggregation's threshold serves this filter too.
+            std::vector<char> kept = smoothing_blocks(L.A, L.rows_per_node, graph, m_settings.strength_threshold);
+            if (filterable)
+                for (size_t s = 0; s < kept.size(); ++s)
+                    if (m_fine_source[s] >= 0 && !(*filterable)[m_fine_source[s]]) kept[s] = 1;
+            filter_fine_level(kept);
+            set_fine_values(A);
+            L.smoothing_block = smoothing_blocks(L.A, L.rows_per_node, node_graph(L.A, L.rows_per_node),
+                                                 m_settings.filtered_smoothing ? m_settings.strength_threshold : 0.0);
+        } else {
+            L.smoothing_block = smoothing_blocks(L.A, L.rows_per_node, graph,
+                                                 m_settings.filtered_smoothing ? m_settings.strength_threshold : 0.0);
+        }
         build_tentative(l, l == 0 ? &positions : nullptr);
         prof.lap("tentative (QR)");
         build_coarse_patterns(l);
@@ -737,9 +805,10 @@ void AmgPreconditioner<Real>::refresh_fine_values(const PartitionedMatrix<Real>&
     set_smoother(0, par);
     if (m_settings.smoother == AmgSmoother::chebyshev) {
         Level& L = m_levels[0];
-        for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
+        const AmgLevelMatrix<Real>& A0 = L.A;
+        for_rows_of_parts(A0.part_begin, par, [&](Index b, Index e) {
             for (Index i = b; i < e; ++i)
-                L.diagonal_inverse[i] = inverse_or_throw(load_block(L.A.values, L.A.row_begin[i]), i, "the filtered matrix");
+                L.diagonal_inverse[i] = inverse_or_throw(load_block(A0.values, A0.row_begin[i]), i, "the filtered matrix");
         });
     }
 }
@@ -779,9 +848,10 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         team.barrier();
         return;
     }
+    const AmgLevelMatrix<Real>& A = L.A;
     const auto [part_first, part_last] = team.share(m_num_parts);
-    auto for_parts = [&](const AmgLevelMatrix<Real>& A, auto&& body) {
-        for (Index p = part_first; p < part_last; ++p) body(A.part_begin[p], A.part_begin[p + 1]);
+    auto for_parts = [&](const AmgLevelMatrix<Real>& M, auto&& body) {
+        for (Index p = part_first; p < part_last; ++p) body(M.part_begin[p], M.part_begin[p + 1]);
     };
     auto add_correction = [&](Index begin, Index end) {
         L.x.segment(3 * begin, 3 * (end - begin)) += L.d.segment(3 * begin, 3 * (end - begin));
@@ -795,22 +865,22 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     // Pre-smoothing: forward sweeps, x = 0 initially.
     for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         if (s == 0) {
-            for_parts(L.A, [&](Index b, Index e) { forward_sweep(L.A, L.smoother_inverse, b, e, L.b, L.x); });
+            for_parts(A, [&](Index b, Index e) { forward_sweep(A, L.smoother_inverse, b, e, L.b, L.x); });
             continue;
         }
         team.barrier();
-        for_parts(L.A, [&](Index b, Index e) {
-            L.A.residual_rows(b, e, L.b, L.x, L.r);
-            forward_sweep(L.A, L.smoother_inverse, b, e, L.r, L.d);
+        for_parts(A, [&](Index b, Index e) {
+            A.residual_rows(b, e, L.b, L.x, L.r);
+            forward_sweep(A, L.smoother_inverse, b, e, L.r, L.d);
         });
         team.barrier();  // every residual read x before it changes
-        for_parts(L.A, add_correction);
+        for_parts(A, add_correction);
     }
     team.barrier();
     if (!cheb && m_settings.sweeps == 1)
-        for_parts(L.A, [&](Index b, Index e) { residual_after_forward_sweep(L.A, L.l1_term, b, e, L.x, L.r); });
+        for_parts(A, [&](Index b, Index e) { residual_after_forward_sweep(A, L.l1_term, b, e, L.x, L.r); });
     else
-        for_parts(L.A, [&](Index b, Index e) { L.A.residual_rows(b, e, L.b, L.x, L.r); });
+        for_parts(A, [&](Index b, Index e) { A.residual_rows(b, e, L.b, L.x, L.r); });
     team.barrier();
     const Level& C = m_levels[l + 1];
     for_parts(C.A, [&](Index b, Index e) {
@@ -819,7 +889,7 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     });
     vcycle(team, l + 1);
     team.barrier();
-    for_parts(L.A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
+    for_parts(A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
     if (cheb)
         for (int s = 0; s < m_settings.sweeps; ++s) {
             team.barrier();  // x complete
@@ -828,9 +898,9 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     // Post-smoothing: backward sweeps (the adjoint of the pre-smoother), in place.
     for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         team.barrier();  // x complete
-        for_parts(L.A, [&](Index b, Index e) { external_products(L.A, b, e, L.x, L.r); });
+        for_parts(A, [&](Index b, Index e) { external_products(A, b, e, L.x, L.r); });
         team.barrier();  // every part read the others' x before any changes it
-        for_parts(L.A, [&](Index b, Index e) { backward_sweep_in_place(L.A, L.smoother_inverse, b, e, L.b, L.r, L.x); });
+        for_parts(A, [&](Index b, Index e) { backward_sweep_in_place(A, L.smoother_inverse, b, e, L.b, L.r, L.x); });
     }
 }
 

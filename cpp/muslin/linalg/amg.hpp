@@ -56,6 +56,12 @@ struct AmgSettings {
     /// the bending stencils' second ring, 1e-5 of the membrane's couplings, would otherwise widen
     /// every prolongator row and every coarse operator (see AmgPreconditioner).
     bool filtered_smoothing = true;
+    /// Build the whole hierarchy (fine smoother, fine residuals, the first Galerkin product) on the
+    /// filtered fine matrix A^F rather than A^: the couplings that fail the strength test are dropped
+    /// and each one's Frobenius norm lumped onto both diagonals, so A^F >= A^ stays SPD.  The CG still
+    /// multiplies by the true matrix; M^-1 is an SPD V-cycle of a spectrally close operator whose
+    /// blocks per row are the strong stencil only (see AmgPreconditioner).
+    bool filtered_operator = true;
 };
 
 /// Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996) for the constraint-
@@ -80,6 +86,14 @@ struct AmgSettings {
 ///   the first coarse operator's blocks for no fewer iterations;
 ///   omega = 4 / (3 rho), rho(D^-1 A^) from a fixed number of deterministic power iterations;
 ///   Galerkin coarse operator P^T A^ P; Cholesky (dense, Eigen) of the coarsest level;
+/// * filtered fine operator (settings.filtered_operator, with the Gauss-Seidel smoother): the
+///   hierarchy is built on A^F = A^ without its weak filterable couplings (the constructor's
+///   `filterable` blocks: the simulator passes the bending stencils' second ring, never a mesh edge
+///   or a seam), each lumped as a multiple of the identity onto both diagonals so that
+///   A^F >= A^ (see set_fine_values).  That ring is three quarters of A^'s blocks; without it a
+///   V-cycle costs about half (docs/benchmarks.md, "Filtered fine operator").  CG's own products
+///   use the true matrix; smoothing A^F but correcting with A^'s coarse levels instead doubled the
+///   ribbon's iterations, and filtering a seam's springs too kept a sewn skirt from closing;
 /// * V-cycle: `sweeps` forward block Gauss-Seidel sweeps per part before the coarse correction,
 ///   the same number of backward sweeps after it (the adjoint), so M^-1 is symmetric.  Blocks to
 ///   other parts are not in the sweep (the parts run in parallel); to keep the smoother convergent
@@ -105,8 +119,11 @@ template <typename Real>
 class AmgPreconditioner final : public TeamPreconditioner {
 public:
     /// `positions_solver`: vertex positions in solver order (n x 3).
+    /// `filterable`: per block of A's pattern, whether settings.filtered_operator may drop it (null:
+    /// every block).
     AmgPreconditioner(const PartitionedMatrix<Real>& A, const std::vector<char>& free_mask,
-                      const MatX3& positions_solver, const AmgSettings& settings = {}, const Parallelism& par = {});
+                      const MatX3& positions_solver, const AmgSettings& settings = {}, const Parallelism& par = {},
+                      const std::vector<char>* filterable = nullptr);
 
     /// New values for a matrix with the pattern given at setup; aggregates and patterns are kept.
     /// Rows run in parallel over parts, each computed in a fixed order (thread-count independent).
@@ -126,6 +143,7 @@ public:
 
     int num_levels() const { return static_cast<int>(m_levels.size()); }
     const AmgLevelMatrix<Real>& level_matrix(int l) const { return m_levels[l].A; }
+
     /// Aggregate of each node of level l (< num_levels - 1), -1 for constrained nodes; part ranges.
     const AmgAggregation& aggregation(int l) const { return m_levels[l].aggregation; }
     /// Near-nullspace of level l (3 * rows x 6).
@@ -156,6 +174,7 @@ private:
     };
 
     void build_fine_pattern(const PartitionedMatrix<Real>& A);
+    void filter_fine_level(const std::vector<char>& kept);
     void set_fine_values(const PartitionedMatrix<Real>& A);
     void build_tentative(int l, const MatX3* positions);
     void build_coarse_patterns(int l);
@@ -167,6 +186,7 @@ private:
 
     std::vector<Index> m_fine_source;         ///< level 0 slot -> block of A (-1: identity diagonal)
     std::vector<char> m_fine_transposed;
+    std::vector<Index> m_lumped_begin, m_lumped_source;  ///< per fine row: blocks of A lumped onto A^F's diagonal
     AmgSettings m_settings;
     std::shared_ptr<const PartitionedPattern> m_pattern;
     Index m_num_parts = 0;

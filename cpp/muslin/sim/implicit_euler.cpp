@@ -1,5 +1,7 @@
 #include "muslin/sim/implicit_euler.hpp"
 
+#include <algorithm>
+
 #include "muslin/common/timer.hpp"
 
 namespace muslin {
@@ -107,6 +109,26 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
     m_triangle_scale.resize(nf);
     m_unit_scale.assign(nf, 1.0);
     for (Index f = 0; f < nf; ++f) m_triangle_scale[f] = dt + model.materials()[model.triangle_material()[f]].damping_s;
+}
+
+std::vector<char> ImplicitEulerSystem::bending_only_blocks() const {
+    const auto& new_of_old = decomposition().new_of_old();
+    std::vector<std::pair<Index, Index>> direct;  // mesh edges and seams, solver order, (low, high)
+    auto add = [&](Index a, Index b) {
+        const Index i = new_of_old[a], j = new_of_old[b];
+        direct.emplace_back(std::min(i, j), std::max(i, j));
+    };
+    for (const auto& e : m_model.topology().edges()) add(e[0], e[1]);
+    for (const auto& p : m_model.seams().pairs()) add(p[0], p[1]);
+    std::sort(direct.begin(), direct.end());
+    const PartitionedPattern& P = *m_pattern;
+    std::vector<char> bending_only(P.num_blocks(), 0);
+    for (Index i = 0; i < P.num_rows(); ++i)
+        for (Index s = P.loc_begin(i) + 1; s < P.ext_end(i); ++s) {
+            const Index j = P.cols()[s];
+            bending_only[s] = !std::binary_search(direct.begin(), direct.end(), std::pair{std::min(i, j), std::max(i, j)});
+        }
+    return bending_only;
 }
 
 void ImplicitEulerSystem::compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& scale,

@@ -38,6 +38,9 @@ public:
     const AirDrag& air_drag() const { return m_drag; }
 
     std::shared_ptr<const PartitionedPattern> pattern() const { return m_pattern; }
+    /// Per block of the pattern: it couples two vertices through bending alone (its stencils'
+    /// second ring), neither along a mesh edge nor across a seam.  The AMG may filter these.
+    std::vector<char> bending_only_blocks() const;
     const DomainDecomposition& decomposition() const { return m_pattern->decomposition(); }
 
     /// Fills A and b (solver order) for the state (x0, v0) (user order).

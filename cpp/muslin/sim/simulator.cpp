@@ -180,7 +180,8 @@ std::unique_ptr<AmgPreconditioner<Real>> Simulator::build_amg(PartitionedMatrix<
     const auto& old_of_new = m_system->decomposition().old_of_new();
     MatX3 rest_solver(old_of_new.size(), 3);
     for (size_t i = 0; i < old_of_new.size(); ++i) rest_solver.row(i) = m_model->rest().row(old_of_new[i]);
-    return std::make_unique<AmgPreconditioner<Real>>(A, m_free_mask, rest_solver, AmgSettings{}, m_par);
+    const std::vector<char> filterable = m_system->bending_only_blocks();
+    return std::make_unique<AmgPreconditioner<Real>>(A, m_free_mask, rest_solver, AmgSettings{}, m_par, &filterable);
 }
 
 void Simulator::set_threads(int threads) {
