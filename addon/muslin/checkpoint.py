@@ -48,7 +48,8 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
     }
     if "pin_targets" in state:  # where soft pins aim (a state without them: they aim where they are)
         arrays["pin_targets"] = np.asarray(state["pin_targets"], dtype=np.float64).reshape(-1, 3)
-    for key in ("seams_welded", "seams_rest"):  # a sewn garment's welded seams (muslin.seams)
+    # a sewn garment's welded seams (muslin.seams); BDF2's previous step (integrator="bdf2")
+    for key in ("seams_welded", "seams_rest", "bdf2_positions", "bdf2_velocities", "bdf2_forces"):
         if key in state:
             arrays[key] = np.asarray(state[key])
     for i, c in enumerate(colliders):
@@ -114,7 +115,7 @@ def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | No
                 "scene_hash": int(data["scene_hash"]),
                 "collider_positions": [data[f"collider_{i}"] for i in range(int(data["num_colliders"]))],
             }
-            for key in ("pin_targets", "seams_welded", "seams_rest"):
+            for key in ("pin_targets", "seams_welded", "seams_rest", "bdf2_positions", "bdf2_velocities", "bdf2_forces"):
                 if key in data:
                     state[key] = data[key]
             return state, int(data["frame"])

@@ -323,6 +323,7 @@ _DEFAULTS = _engine.SimulatorParams()
 _SETTINGS = {
     "dt": (("dt",), float),
     "substeps": (("substeps",), int),
+    "integrator": (("integrator",), str),
     "threads": (("threads",), int),
     "air_drag": (("air_drag",), float),
     "cg_tolerance": (("cg", "tolerance"), float),
@@ -416,7 +417,7 @@ class Collider:
 
 
 class Simulator:
-    """Implicit-Euler cloth simulation of one or more :class:`Cloth` objects.
+    """Implicit cloth simulation (one linear solve per step) of one or more :class:`Cloth` objects.
 
     quality: "draft", "default" or "high" (``muslin.quality.QUALITY_LEVELS``): the time step, CG
     tolerance and collision passes that dt, substeps, cg_tolerance, impulse_iterations and
@@ -424,6 +425,9 @@ class Simulator:
     frame, tolerance 1e-5, 4 passes; "draft": 1/72 s, 1e-4, 2; "high": 1/240 s, 1e-6, 8).
     dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps); given
     one of them, the other is chosen so that a frame lasts 1/24 s;
+    integrator: "implicit_euler" (default, first order: its numerical damping grows with the step)
+    or "bdf2" (second order, the same one solve per step: swinging and falling cloth keeps more of
+    its motion at large steps; docs/benchmarks.md, "BDF2");
     gravity: m/s^2; threads: engine threads (results are identical for any count);
     air_drag: linear isotropic drag in N*s/m^3.  None (the default): each material's own drag
     (``Material.drag_normal_n_s_m3`` / ``drag_tangential_n_s_m3``), and the engine's 0.5 for
@@ -476,6 +480,7 @@ class Simulator:
 
     def __init__(self, cloths: Union[Cloth, Sequence[Cloth]], dt: float | None = None,
                  substeps: int | None = None, gravity=tuple(_DEFAULTS.gravity),
+                 integrator: str = default_setting("integrator"),
                  threads: int = default_setting("threads"), air_drag: float | None = None,
                  cg_tolerance: float | None = None, cg_max_iterations: int = default_setting("cg_max_iterations"),
                  partitions: int = default_setting("partitions"), preconditioner: str = default_setting("preconditioner"),
@@ -514,7 +519,7 @@ class Simulator:
         impulse_iterations = level.impulse_iterations if impulse_iterations is None else impulse_iterations
         self_impulse_iterations = level.impulse_iterations if self_impulse_iterations is None else self_impulse_iterations
         self.quality = quality
-        values = dict(dt=dt, substeps=substeps, threads=threads, air_drag=air_drag, cg_tolerance=cg_tolerance,
+        values = dict(dt=dt, substeps=substeps, integrator=integrator, threads=threads, air_drag=air_drag, cg_tolerance=cg_tolerance,
                       cg_max_iterations=cg_max_iterations, partitions=partitions, preconditioner=preconditioner,
                       ssor_omega=ssor_omega, max_speed_m_s=max_speed_m_s, strain_limit=strain_limit,
                       strain_limit_iterations=strain_limit_iterations,

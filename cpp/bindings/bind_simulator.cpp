@@ -23,6 +23,8 @@ std::string enum_name(PreconditionerKind kind) { return preconditioner_name(kind
 std::string enum_name(SplitStrategy strategy) { return split_strategy_name(strategy); }
 PreconditionerKind enum_from_name(const std::string& name, PreconditionerKind) { return preconditioner_from_name(name); }
 SplitStrategy enum_from_name(const std::string& name, SplitStrategy) { return split_strategy_from_name(name); }
+std::string enum_name(Integrator kind) { return integrator_name(kind); }
+Integrator enum_from_name(const std::string& name, Integrator) { return integrator_from_name(name); }
 
 /// A settings struct as a Python class with one read-write attribute per entry of its field table
 /// (enums by name, nested settings as nested objects), default-constructible with the engine's
@@ -190,6 +192,7 @@ void define_simulator(py::module_& m) {
                                                  "must be #V x 3 for the whole scene");
                  s.positions_mutable() = x;
                  s.velocities_mutable() = v;
+                 s.forget_integrator_history();
              }, py::arg("positions"), py::arg("velocities"),
              "Tests only: replaces positions and velocities, unchecked for finiteness, leaving the warm start, "
              "counts and colliders as they are (restore_state restores a whole state).")
@@ -204,6 +207,11 @@ void define_simulator(py::module_& m) {
                  d["collider_positions"] = st.collider_positions;
                  d["scene_hash"] = st.scene_hash;
                  d["pin_targets"] = st.pin_targets;
+                 if (!st.bdf2_history.empty()) {
+                     d["bdf2_positions"] = st.bdf2_history.positions;
+                     d["bdf2_velocities"] = st.bdf2_history.velocities;
+                     d["bdf2_forces"] = st.bdf2_history.forces;
+                 }
                  return d;
              }, "Everything carried between frames, as a dict of arrays (see SimulatorState).")
         .def("restore_state", [](Simulator& s, const py::dict& d) {
@@ -218,6 +226,12 @@ void define_simulator(py::module_& m) {
                      st.scene_hash = d["scene_hash"].cast<std::uint64_t>();
                      // Optional: states saved before soft pins have none (soft pins then aim where they are).
                      if (d.contains("pin_targets")) st.pin_targets = d["pin_targets"].cast<MatX3>();
+                     // Optional: BDF2's history (absent with implicit Euler; without it BDF2 restarts).
+                     if (d.contains("bdf2_positions")) {
+                         st.bdf2_history.positions = d["bdf2_positions"].cast<MatX3>();
+                         st.bdf2_history.velocities = d["bdf2_velocities"].cast<MatX3>();
+                         st.bdf2_history.forces = d["bdf2_forces"].cast<MatX3>();
+                     }
                  } catch (const py::error_already_set&) {
                      throw std::invalid_argument("restore_state: not a Simulator.state() dict (missing key)");
                  } catch (const py::cast_error&) {

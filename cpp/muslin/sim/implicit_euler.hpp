@@ -52,6 +52,8 @@ public:
     template <typename Real>
     void add_diagonal_terms(const std::vector<DiagonalTerm>& terms, PartitionedMatrix<Real>& A, VecX& b) const;
 
+    /// The elastic forces (membrane, bending, seams) at the x0 of the last assemble(), #V x 3, user order.
+    const MatX3& step_start_elastic_forces() const { return m_force; }
     /// Elastic forces (membrane + bending), #V x 3, user order.
     MatX3 elastic_forces(const MatX3& x, const Parallelism& par);
     /// Dense stiffness K = sum_e H_e in user order (no time-step scaling); tests and diagnostics.

@@ -146,7 +146,8 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
         m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision, *m_cloth_bvh);
     m_par.threads = m_params.threads;
     m_strain_limiter = std::make_unique<StrainLimiter>(*m_model);
-    m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_params.dt, m_params.air_drag,
+    m_system_dt = system_step(m_params.integrator, m_params.dt);
+    m_system = std::make_unique<ImplicitEulerSystem>(*m_model, m_system_dt, m_params.air_drag,
                                                      m_params.resolved_partitions(m_model->num_vertices()),
                                                      m_params.air_drag_overrides_materials);
     if (m_params.single_precision) {
@@ -244,7 +245,7 @@ void Simulator::add_external_force_terms() {
         if (!free[i] || f.row(i).isZero(0.0)) continue;
         DiagonalTerm term;
         term.vertex = i;
-        term.rhs = m_params.dt * f.row(i).transpose();
+        term.rhs = m_system_dt * f.row(i).transpose();
         m_external_terms.push_back(term);
     }
 }
@@ -292,6 +293,7 @@ SimulatorState Simulator::state() const {
     for (Index c = 0; c < num_colliders(); ++c) s.collider_positions.push_back(m_contacts->collider(c).x0());
     s.pin_targets.resize(m_model->pinned().size(), 3);
     for (size_t k = 0; k < m_model->pinned().size(); ++k) s.pin_targets.row(k) = pin_target(nullptr, k).transpose();
+    s.bdf2_history = m_bdf2;
     return s;
 }
 
@@ -306,6 +308,12 @@ void Simulator::restore_state(const SimulatorState& s) {
     if (!s.positions.allFinite() || !s.velocities.allFinite() || !s.warm_start.allFinite() || !s.pin_targets.allFinite())
         fail("the state contains NaN or infinite values");
     if (s.step_count < 0 || s.frame_count < 0) fail("step and frame counts must be non-negative");
+    const Bdf2History& history = s.bdf2_history;
+    if (!history.empty() && (history.positions.rows() != n || history.velocities.rows() != n || history.forces.rows() != n))
+        fail("the BDF2 history must have " + std::to_string(n) + " rows per array");
+    if (!history.empty() &&
+        !(history.positions.allFinite() && history.velocities.allFinite() && history.forces.allFinite()))
+        fail("the BDF2 history contains NaN or infinite values");
     if (s.scene_hash != m_scene_hash)
         fail("the state was taken from another scene (the rest shape, triangles, materials or colliders differ, "
              "even if the vertex counts match): restore it only into a Simulator built from the same cloths and "
@@ -326,6 +334,7 @@ void Simulator::restore_state(const SimulatorState& s) {
         for (size_t k = 0; k < pins.size(); ++k) m_pin_target.row(k) = m_x.row(pins[k]);
     }
     m_step_count = s.step_count;
+    m_bdf2 = m_params.integrator == Integrator::bdf2 ? history : Bdf2History{};
     m_amg_stale = true;
     m_frame_count = s.frame_count;
 }
@@ -369,6 +378,12 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
     AssemblyTimers timers;
     A = PartitionedMatrix<double>(m_system->pattern());
     m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
+    if (m_params.integrator == Integrator::bdf2) {
+        if (m_bdf2.empty()) start_bdf2_history();
+        std::swap(b, m_b);
+        add_bdf2_history_terms();
+        std::swap(b, m_b);
+    }
     free_mask = m_free_mask;
 }
 
@@ -390,6 +405,10 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
         m_system->add_diagonal_terms(m_contact_terms, A, m_b);
         m_system->add_diagonal_terms(m_soft_pin_terms, A, m_b);
         m_system->add_diagonal_terms(m_external_terms, A, m_b);
+    }
+    if (m_params.integrator == Integrator::bdf2) {
+        ScopedTimer t(assembly.assembly);
+        add_bdf2_history_terms();
     }
     stats.forces = assembly.forces;
     stats.assembly = assembly.assembly;
@@ -528,18 +547,24 @@ void Simulator::apply_pins(const MatX3* pin_targets) {
         if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
         const Vec3 target = pin_target(pin_targets, k);
-        m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+        // The velocity change whose x1 (integrate) lands on the target.
+        if (m_params.integrator == Integrator::bdf2)
+            m_dv.segment<3>(3 * new_of_old[i]) = (target - bdf2_carried_position(i)) / m_system_dt - m_v.row(i).transpose();
+        else
+            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
     }
     add_soft_pin_terms(pin_targets);
     add_external_force_terms();
 }
 
 void Simulator::add_soft_pin_terms(const MatX3* pin_targets) {
-    const double h = m_params.dt;
+    const double h = m_system_dt;  // x1 = carried + h v1 for either integrator
+    const bool bdf2 = m_params.integrator == Integrator::bdf2;
     m_soft_pin_terms.clear();
     for (const SoftPin& pin : m_model->soft_pins()) {
         const Vec3 target = pin_target(pin_targets, static_cast<size_t>(pin.pin));
-        const Vec3 predicted = (m_x.row(pin.vertex) + h * m_v.row(pin.vertex)).transpose();
+        const Vec3 carried = bdf2 ? bdf2_carried_position(pin.vertex) : Vec3(m_x.row(pin.vertex));
+        const Vec3 predicted = carried + h * m_v.row(pin.vertex).transpose();
         DiagonalTerm term;
         term.vertex = pin.vertex;
         term.block = (h * h * pin.stiffness) * Mat3::Identity();
@@ -572,7 +597,12 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
     const auto& old_of_new = m_system->decomposition().old_of_new();
     v1 = m_v;
     for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
-    x1 = m_x + h * v1;
+    if (m_params.integrator == Integrator::bdf2) {
+        x1.resize(m_x.rows(), 3);
+        for (Index i = 0; i < m_x.rows(); ++i) x1.row(i) = (bdf2_carried_position(i) + m_system_dt * v1.row(i).transpose()).transpose();
+    } else {
+        x1 = m_x + h * v1;
+    }
     for (size_t k = 0; k < pins.size(); ++k) {
         if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
@@ -580,6 +610,60 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
         v1.row(i) = (target - m_x.row(i).transpose()).transpose() / h;
         x1.row(i) = target.transpose();  // exactly on target, no round-off drift
     }
+}
+
+void Simulator::start_bdf2_history() {
+    // The previous step of the motion through (x0, v0) with its current acceleration a0 (elastic
+    // forces and gravity; at the usual start from rest there is no drag or damping force), by
+    // Taylor expansion: x_1 = x0 - h v0 + h^2 a0 / 2, v_1 = v0 - h a0.  Starting from a history of
+    // constant velocity instead left an O(h) velocity error that BDF2's root 1 never damps.
+    const double h = m_params.dt;
+    const MatX3 f0 = m_system->elastic_forces(m_x, m_par);
+    const VecX& mass = m_model->vertex_mass();
+    const auto& free = m_model->free_mask();
+    MatX3 a0 = MatX3::Zero(m_x.rows(), 3);
+    for (Index i = 0; i < m_x.rows(); ++i)
+        if (free[i] && mass[i] > 0.0) a0.row(i) = f0.row(i) / mass[i] + m_params.gravity.transpose();
+    m_bdf2.positions = m_x - h * m_v + (0.5 * h * h) * a0;
+    m_bdf2.velocities = m_v - h * a0;
+    m_bdf2.forces = m_system->elastic_forces(m_bdf2.positions, m_par);
+}
+
+Vec3 Simulator::bdf2_carried_position(Index i) const {
+    const Vec3 x0 = m_x.row(i).transpose();
+    return x0 + (x0 - m_bdf2.positions.row(i).transpose()) / 3.0;
+}
+
+void Simulator::add_bdf2_history_terms() {
+    // With x1 - x0 = (x0 - x_1)/3 + g v1 and g = 2h/3, linearizing M (v1 - v0 - (v0 - v_1)/3) = g f(x1, v1)
+    // about x0 gives implicit Euler's system at step g plus M (v0 - v_1)/3 - g K (x0 - x_1)/3, whose
+    // stiffness product is taken as the secant K (x0 - x_1) = f(x_1) - f(x0) of the elastic forces
+    // (exact for the linear bending and seam forces).
+    const MatX3& f0 = m_system->step_start_elastic_forces();
+    const VecX& mass = m_model->vertex_mass();
+    const auto& new_of_old = m_system->decomposition().new_of_old();
+    const double g = m_system_dt;
+    for (Index i = 0; i < m_x.rows(); ++i) {
+        const Vec3 term = (mass[i] / 3.0) * (m_v.row(i) - m_bdf2.velocities.row(i)).transpose() +
+                          (g / 3.0) * (f0.row(i) - m_bdf2.forces.row(i)).transpose();
+        m_b.segment<3>(3 * new_of_old[i]) += term;
+    }
+}
+
+void Simulator::advance_bdf2_history(const MatX3& x1_integrated, MatX3& x1, MatX3& v1) {
+    const double h = m_params.dt;
+    Bdf2History next;
+    next.positions = m_x;
+    next.velocities = m_v;
+    next.forces = m_system->step_start_elastic_forces();
+    for (Index i = 0; i < x1.rows(); ++i) {
+        if (x1.row(i) == x1_integrated.row(i)) continue;
+        // Moved by a constraint stage: its velocity is the step's motion, its history one of
+        // constant velocity (so the next step's history terms vanish for it).
+        v1.row(i) = (x1.row(i) - m_x.row(i)) / h;
+        next.velocities.row(i) = v1.row(i);
+    }
+    m_bdf2 = std::move(next);
 }
 
 void Simulator::limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const {
@@ -635,14 +719,17 @@ void Simulator::step(const MatX3* pin_targets) {
     StepStats stats;
     {
         ScopedTimer step_timer(stats.step);
+        if (m_params.integrator == Integrator::bdf2 && m_bdf2.empty()) start_bdf2_history();
         detect_proximity(stats.collision);
         apply_pins(pin_targets);
         solve_velocity_change(stats);
         MatX3 x1, v1;
         integrate(pin_targets, x1, v1);
+        const MatX3 x1_integrated = m_params.integrator == Integrator::bdf2 ? x1 : MatX3();
         limit_strain(x1, v1, stats);
         resolve_collisions(x1, v1, stats.collision);
         check_state(x1, v1);
+        if (m_params.integrator == Integrator::bdf2) advance_bdf2_history(x1_integrated, x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;
         m_v = v1;

@@ -14,6 +14,7 @@
 #include "muslin/linalg/pcg.hpp"
 #include "muslin/model/strain_limit.hpp"
 #include "muslin/sim/implicit_euler.hpp"
+#include "muslin/sim/integrator.hpp"
 
 namespace muslin {
 
@@ -29,6 +30,8 @@ public:
 #define MUSLIN_SIMULATOR_PARAMS_FIELDS(X)                                                                      \
     X(double, dt, 1.0 / 120.0, "seconds per substep")                                                          \
     X(int, substeps, 5, "substeps per frame; frame duration = dt * substeps")                                  \
+    X(Integrator, integrator, Integrator::implicit_euler,                                                      \
+      "'implicit_euler' (first order) or 'bdf2' (second order: less numerical damping at large steps)")        \
     X(Vec3, gravity, Vec3(0.0, 0.0, -9.81), "m/s^2")                                                           \
     X(int, threads, 1, "engine threads (results are identical for any count)")                                 \
     X(double, air_drag, 0.5, "linear drag, N*s/m^3 (force per area per velocity), of materials without their own") \
@@ -104,6 +107,9 @@ struct SimulatorState {
     /// another pin count (a bake rebuilt with a new pin set): soft pins aim where their vertices are.
     MatX3 pin_targets;
     std::uint64_t scene_hash = 0;           ///< Simulator::scene_hash() of the scene it was taken from
+    /// BDF2's history (Bdf2History); empty with implicit Euler, or from a state saved without it
+    /// (BDF2 then restarts from constant velocity).
+    Bdf2History bdf2_history;
 };
 
 /// Sequences one scene's steps: assemble the implicit system, solve it, advance the state.
@@ -143,6 +149,8 @@ public:
     const MatX3& velocities() const { return m_v; }
     MatX3& positions_mutable() { return m_x; }
     MatX3& velocities_mutable() { return m_v; }
+    /// After positions or velocities were overwritten: BDF2 restarts from constant velocity.
+    void forget_integrator_history() { m_bdf2.clear(); }
     MatX3 pin_positions() const;
     /// #pins x 3, model order: where each pin's target is now (an exact pin's is its position; a
     /// soft pin's is the last target it was given, its start position before any).
@@ -199,8 +207,20 @@ private:
     Vec3 pin_target(const MatX3* pin_targets, size_t k) const;
     /// Assembles and solves the implicit system for dv (solver order, in m_dv).
     void solve_velocity_change(StepStats& stats);
-    /// x1 = x0 + h (v0 + dv), pinned vertices exactly on their targets.
+    /// x1 = x0 + h (v0 + dv) (BDF2: x0 + (x0 - x_1)/3 + (2h/3) (v0 + dv)), pinned vertices
+    /// exactly on their targets.
     void integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const;
+    /// BDF2 before its first step (or after the state was overwritten): the history of the motion
+    /// through the current state.
+    void start_bdf2_history();
+    /// BDF2: the history's terms of the right-hand side, M (v0 - v_1)/3 + (2h/3)(f(x0) - f(x_1))/3,
+    /// added to m_b.
+    void add_bdf2_history_terms();
+    /// BDF2: x0 + (x0 - x_1)/3, the part of x1 the history gives, for vertex i.
+    Vec3 bdf2_carried_position(Index i) const;
+    /// BDF2: the history for the next step.  A vertex that the strain limit or the collision response
+    /// moved off the integrator's x1 gets v1 = (x1 - x0)/h and a constant-velocity history.
+    void advance_bdf2_history(const MatX3& x1_integrated, MatX3& x1, MatX3& v1);
     /// Edges stretched beyond strain_limit are shortened to it (before collisions, so CCD sees the result).
     void limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const;
     /// CCD over x0 -> x1: stopping impulses, then the fail-safes, so no crossing survives the step.
@@ -244,6 +264,8 @@ private:
     std::vector<DiagonalTerm> m_external_terms;
     MatX3 m_wind;  ///< #V x 3 m/s, or 0 rows
     MatX3 m_pin_target;  ///< #pins x 3: each pin's current target (used for soft pins)
+    Bdf2History m_bdf2;  ///< BDF2's previous step (empty: none yet)
+    double m_system_dt = 0.0;  ///< the step the system is assembled with (system_step)
     std::vector<char> m_free_mask;  ///< solver order
     PartitionedMatrix<float> m_A_float;
     PartitionedMatrix<double> m_A_double;
