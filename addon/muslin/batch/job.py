@@ -190,7 +190,7 @@ def build_scene_bake(job: Job, threads: int, staging: str | os.PathLike):
         if c.pin_box is not None:
             lo, hi = np.asarray(c.pin_box[0]), np.asarray(c.pin_box[1])
             pinned |= np.all((vertices >= lo) & (vertices <= hi), axis=1)
-        material = c.material if isinstance(c.material, str) else Material(**{k: float(v) for k, v in c.material.items()})
+        material = c.material if isinstance(c.material, str) else Material(**c.material)
         cloths.append(ClothSpec(ClothMesh(c.name, vertices, triangles), os.path.join(staging, f"{c.name}.pc2"),
                                 material, pin_weights=pinned.astype(np.float64) if pinned.any() else None,
                                 self_collision=c.self_collision, self_contact_distance_m=c.self_contact_distance_m,

@@ -58,8 +58,17 @@ __all__ = ["JobFileError", "Job", "ClothInput", "ColliderInput", "load_jobs", "p
 
 #: Where jobs write when the file names no ``output``: this folder beside the job file.
 DEFAULT_OUTPUT = "batch_out"
-MATERIAL_FIELDS = ("density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_nm",
+#: A custom material's required fields (muslin.Material's isotropic base)...
+MATERIAL_FIELDS = ("density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m",
                    "damping_s")
+#: ... and its optional ones, as muslin.Material takes them: an orthotropic membrane (all three
+#: stiffnesses, E*h and G*h in N/m; youngs_modulus_pa may then be left out), a strain limit (0: off;
+#: left out: the simulator's) and air drag along the normal and in the plane (both or neither).
+ORTHOTROPIC_FIELDS = ("warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m")
+DRAG_FIELDS = ("drag_normal_n_s_m3", "drag_tangential_n_s_m3")
+OPTIONAL_MATERIAL_FIELDS = ORTHOTROPIC_FIELDS + ("strain_limit",) + DRAG_FIELDS
+#: The former name of bending_stiffness_n_m (it read as nanometres): still read, same value in N*m.
+_RENAMED_MATERIAL_FIELDS = {"bending_stiffness_nm": "bending_stiffness_n_m"}
 
 _JOB_FIELDS = {"name", "frames", "frame_rate", "substeps", "quality", "gravity", "air_drag", "output", "cloth",
                "collider", "blend", "objects"}
@@ -490,8 +499,8 @@ def _check_cloth(cloth: Any, i: int, base_dir: Path, p: _Problems, digest) -> Cl
     friction = _number(cloth, "friction", _Field(p, at), None, lambda v: v >= 0, "a number >= 0")
     if p.count > before:
         return None
-    return ClothInput(name, mesh, material if isinstance(material, str) else dict(material), tuple(pins), pin_box,
-                      self_collision, float(distance), None if friction is None else float(friction))
+    return ClothInput(name, mesh, material if isinstance(material, str) else custom_material_fields(material),
+                      tuple(pins), pin_box, self_collision, float(distance), None if friction is None else float(friction))
 
 
 class _Field:
@@ -509,25 +518,74 @@ def _in_box(vertices: np.ndarray, box) -> np.ndarray:
     return np.all((vertices >= lo) & (vertices <= hi), axis=1)
 
 
+def custom_material_fields(material: dict) -> dict:
+    """A checked custom material table as muslin.Material's keywords (floats; the renamed bending
+    field under its current name; an orthotropic material without youngs_modulus_pa gets the warp's,
+    E1 = E1*h / h, as the presets do: the orthotropic membrane does not use it)."""
+    fields = {_RENAMED_MATERIAL_FIELDS.get(k, k): float(v) for k, v in material.items()}
+    if "youngs_modulus_pa" not in fields and "warp_stiffness_n_m" in fields:
+        fields["youngs_modulus_pa"] = fields["warp_stiffness_n_m"] / fields["thickness_m"]
+    return fields
+
+
 def _check_material(material: Any, field: str, p: _Problems) -> None:
     from .. import Material, material_presets
 
+    known = MATERIAL_FIELDS + OPTIONAL_MATERIAL_FIELDS
     if isinstance(material, str):
         if material not in material_presets():
             p.add(field, f"unknown material {material!r}; choose one of {', '.join(material_presets())} "
-                         "or give a table of " + ", ".join(MATERIAL_FIELDS))
+                         "or give a table of " + ", ".join(MATERIAL_FIELDS) + " (optional: "
+                         + ", ".join(OPTIONAL_MATERIAL_FIELDS) + ")")
         return
     if not isinstance(material, dict):
         p.add(field, f"must be a preset name or a table of {', '.join(MATERIAL_FIELDS)}, got {material!r}")
         return
-    unknown = sorted(set(material) - set(MATERIAL_FIELDS))
-    missing = [f for f in MATERIAL_FIELDS if f not in material]
+    problems_before = p.count
+    given = set(material)
+    for old, new in _RENAMED_MATERIAL_FIELDS.items():
+        if old in given:
+            if new in given:
+                p.add(field, f"gives both {old} and {new}; {old} is the former name of {new}: keep {new} only")
+            given.discard(old)
+            given.add(new)
+    unknown = sorted(given - set(known))
+    required = [f for f in MATERIAL_FIELDS
+                if not (f == "youngs_modulus_pa" and any(o in given for o in ORTHOTROPIC_FIELDS))]
+    missing = [f for f in required if f not in given]
     if unknown or missing:
         p.add(field, (f"unknown fields {unknown}; " if unknown else "") + (f"missing fields {missing}; " if missing else "")
-              + f"a custom material gives all of {', '.join(MATERIAL_FIELDS)}")
+              + f"a custom material gives all of {', '.join(MATERIAL_FIELDS)}; optional: "
+              + ", ".join(OPTIONAL_MATERIAL_FIELDS) + " (youngs_modulus_pa may be left out of an orthotropic one)")
+        return
+    for key, value in material.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            p.add(f"{field}.{key}", f"must be a finite number, got {value!r}")
+    if p.count > problems_before:
+        return
+    ortho = [f for f in ORTHOTROPIC_FIELDS if f in given]
+    if ortho and len(ortho) != len(ORTHOTROPIC_FIELDS):
+        p.add(field, f"gives {', '.join(ortho)} but not {', '.join(f for f in ORTHOTROPIC_FIELDS if f not in ortho)}: "
+                     "an orthotropic membrane needs all three (warp and weft E*h, shear G*h, in N/m); "
+                     "give none for an isotropic one (youngs_modulus_pa, poisson_ratio)")
+    for key in ortho:
+        if material[key] <= 0:
+            p.add(f"{field}.{key}", f"must be > 0 (N/m), got {material[key]!r}; leave all three out for an "
+                                    "isotropic membrane")
+    drag = [f for f in DRAG_FIELDS if f in given]
+    if drag and len(drag) != len(DRAG_FIELDS):
+        p.add(field, f"gives {drag[0]} but not {next(f for f in DRAG_FIELDS if f not in drag)}: give both "
+                     "(N*s/m^3, e.g. 0.5 and 0.05) or neither (the job's air_drag, or the engine's default)")
+    for key in drag:
+        if material[key] < 0:
+            p.add(f"{field}.{key}", f"must be >= 0 (N*s/m^3), got {material[key]!r}")
+    if "strain_limit" in given and material["strain_limit"] < 0:
+        p.add(f"{field}.strain_limit", f"must be >= 0 (a stretch fraction: 0.1 keeps yarns within 110%; 0: off), got "
+                                       f"{material['strain_limit']!r}; leave it out for the simulator's")
+    if p.count > problems_before:
         return
     try:
-        Material(**{k: float(v) for k, v in material.items()}).validate()
+        Material(**custom_material_fields(material)).validate()
     except (TypeError, ValueError) as exc:
         p.add(field, str(exc))
 
