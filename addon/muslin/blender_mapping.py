@@ -340,6 +340,40 @@ def map_scale(weights: Any, factor: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------------
+# Air drag: per material, with a scene-wide override
+
+
+def with_air_drag(material: Any, normal_n_s_m3: float, tangential_n_s_m3: float):
+    """``material`` (a preset name or ``muslin.Material``) as a ``muslin.Material`` with its own air
+    drag: ``normal_n_s_m3`` against motion along the surface normal, ``tangential_n_s_m3`` in its
+    plane (N s/m^3, both >= 0). The other fields are the material's, unchanged."""
+    from . import Material
+
+    for name, value in (("normal", normal_n_s_m3), ("tangential", tangential_n_s_m3)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise ValueError(f"the material's {name} air drag must be a number >= 0 (N s/m^3), got {value!r}")
+    out = Material.preset(material) if isinstance(material, str) else Material(**_material_fields(material))
+    out.drag_normal_n_s_m3, out.drag_tangential_n_s_m3 = float(normal_n_s_m3), float(tangential_n_s_m3)
+    out.validate()
+    return out
+
+
+def _material_fields(material) -> dict[str, Any]:
+    """The keywords that rebuild ``material`` (a copy, so the caller's stays as it is)."""
+    names = ("density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m",
+             "damping_s", "warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m", "strain_limit",
+             "drag_normal_n_s_m3", "drag_tangential_n_s_m3")
+    return {name: getattr(material, name) for name in names}
+
+
+def scene_air_drag(override: bool, air_drag: float) -> float | None:
+    """The simulator's ``air_drag`` for a scene: ``air_drag`` (N s/m^3, isotropic, replacing every
+    material's own) when the scene overrides, else None: each material's own drag, and the engine's
+    default for materials without one."""
+    return float(air_drag) if override else None
+
+
+# --------------------------------------------------------------------------------------------------
 # Force fields (Blender's Wind and Turbulence) -> the air's velocity at the cloth's vertices
 
 

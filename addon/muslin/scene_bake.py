@@ -72,7 +72,9 @@ class BakeSettings:
     quality      key of :data:`QUALITY_LEVELS` (time step, CG tolerance, collision passes)
     gravity      m/s^2, world space
     threads      engine threads (0: all cores)
-    air_drag     N s/m^3, or None for the engine's default
+    air_drag     N s/m^3, isotropic, replacing every material's own drag; None: each material's
+                 own (``Material.drag_normal_n_s_m3`` / ``drag_tangential_n_s_m3``), and the
+                 engine's default for materials without one
     untangle     move cloth that starts through a collider or a cloth clean before the first
                  frame (``muslin.Simulator(untangle=)``, docs/untangle.md); False: such a start
                  is simulated as it is

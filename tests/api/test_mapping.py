@@ -123,3 +123,29 @@ def test_resolve_cache_path():
         bm.resolve_cache_path("", blend)
     with pytest.raises(ValueError, match="is a folder"):
         bm.resolve_cache_path("/tmp/", "")
+
+
+# --- air drag: per material, with a scene override -----------------------------------------------
+
+MATERIAL_FIELDS = ("density_kg_m2", "thickness_m", "youngs_modulus_pa", "poisson_ratio", "bending_stiffness_n_m",
+                   "damping_s", "warp_stiffness_n_m", "weft_stiffness_n_m", "shear_stiffness_n_m", "strain_limit")
+
+
+@pytest.mark.parametrize("source", ["denim", "custom"])
+def test_with_air_drag_gives_the_material_its_own_drag_and_changes_nothing_else(source):
+    import muslin
+
+    base = muslin.Material.preset("denim") if source == "denim" else muslin.Material(
+        0.2, 4e-4, 1e6, 0.3, 1e-5, 1e-3, strain_limit=0.05)
+    dragged = bm.with_air_drag("denim" if source == "denim" else base, 2.5, 0.25)
+    assert (dragged.drag_normal_n_s_m3, dragged.drag_tangential_n_s_m3) == (2.5, 0.25)
+    for field in MATERIAL_FIELDS:
+        assert getattr(dragged, field) == getattr(base, field), field
+    assert base.drag_normal_n_s_m3 is None  # the caller's material is left as it was
+    with pytest.raises(ValueError, match="tangential air drag must be a number >= 0"):
+        bm.with_air_drag(base, 1.0, -0.1)
+
+
+def test_the_scene_air_drag_is_an_override_only_when_asked():
+    assert bm.scene_air_drag(False, 3.0) is None  # per material (the engine's default without one)
+    assert bm.scene_air_drag(True, 3.0) == 3.0

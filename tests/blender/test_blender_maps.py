@@ -62,7 +62,7 @@ def make_cloth(obj, frames, substeps=6, air_drag=None):
     solver = scene.muslin
     solver.substeps, solver.threads, solver.quality = substeps, 1, "DRAFT"
     if air_drag is not None:
-        solver.air_drag = air_drag
+        solver.override_air_drag, solver.air_drag = True, air_drag
     obj.muslin.self_collision = False
 
 

@@ -787,25 +787,84 @@ def test_solver_settings_are_the_scenes_whichever_cloth_is_active():
     assert ("prop", "substeps") not in draw_panel(a)                          # not in the cloth's panel
 
 
+def bake_drop(cloth, label):
+    """Bake ``cloth`` to its own cache; its mean drop in world z over the bake, metres (the cache
+    holds object-local positions)."""
+    cloth.muslin.cache_path = str(bpy.path.abspath(f"//{label}.pc2") if bpy.data.filepath else
+                                  os.path.join(bm.temporary_cache_root(), f"{label}.pc2"))
+    assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
+    cached, _ = read_pc2(cloth.muslin.cache_path)
+    world_z = np.array(cloth.matrix_world)[2, :3]
+    return float((cached[0] @ world_z).mean() - (cached[-1] @ world_z).mean())
+
+
+def dragged_fall(drag_n_s_m3, density_kg_m2, steps, dt, g=9.81):
+    """Implicit Euler's fall of a free, unstretched sheet under linear drag c along the fall:
+    v <- (v + g dt) / (1 + dt c / rho), x <- x + dt v (every vertex's drag per mass is c / rho)."""
+    v = drop = 0.0
+    for _ in range(steps):
+        v = (v + g * dt) / (1.0 + dt * drag_n_s_m3 / density_kg_m2)
+        drop += dt * v
+    return drop
+
+
 def test_scene_air_drag_reaches_the_bake():
     """Without drag a free, unstretched sheet falls as implicit Euler's exact free fall,
-    g dt^2 n (n + 1) / 2 after n steps; drag from Scene > Muslin slows it."""
+    g dt^2 n (n + 1) / 2 after n steps; the drag from Scene > Muslin (Override Air Drag) slows it."""
     frames, substeps = 6, 4
     configure_scene(frames)
     cloth = sheet("Sheet", 1.0, size=0.3, subdivisions=3)
     make_cloth(cloth, substeps=substeps)
     bpy.context.scene.muslin.quality = "HIGH"
+    bpy.context.scene.muslin.override_air_drag = True
     drops = {}
     for drag in (0.0, 5.0):
         bpy.context.scene.muslin.air_drag = drag
-        cloth.muslin.cache_path = str(bpy.path.abspath(f"//d{drag}.pc2") if bpy.data.filepath else
-                                      os.path.join(bm.temporary_cache_root(), f"d{drag}.pc2"))
-        assert run(bpy.ops.muslin.bake, cloth) == {"FINISHED"}
-        cached, _ = read_pc2(cloth.muslin.cache_path)
-        drops[drag] = cached[0, :, 2].mean() - cached[-1, :, 2].mean()
+        drops[drag] = bake_drop(cloth, f"d{drag}")
     n, dt = (frames - 1) * substeps, 1.0 / (24 * substeps)
     assert drops[0.0] == pytest.approx(9.81 * dt * dt * n * (n + 1) / 2, rel=1e-4)
+    assert drops[5.0] == pytest.approx(dragged_fall(5.0, 0.150, n, dt), rel=1e-4)
     assert drops[5.0] < 0.97 * drops[0.0]
+
+
+def test_each_material_s_own_normal_and_tangential_drag_reaches_the_bake_unless_the_scene_overrides():
+    """A free sheet falling flat moves along its normal, one falling edgewise in its own plane:
+    each falls as implicit Euler under the material's normal or tangential drag (per material, the
+    scene's default), and the scene's Override Air Drag replaces both."""
+    frames, substeps = 6, 4
+    n, dt = (frames - 1) * substeps, 1.0 / (24 * substeps)
+    configure_scene(frames)
+    flat = sheet("Flat", 1.0, size=0.3, subdivisions=3)
+    make_cloth(flat, substeps=substeps)
+    bpy.context.scene.muslin.quality = "HIGH"
+    assert not bpy.context.scene.muslin.override_air_drag              # per material by default
+    s = flat.muslin
+    s.material, s.use_air_drag = "denim", True
+    from tests.helpers.blender_panel import draw_panel
+
+    drawn = draw_panel(flat)
+    assert {("prop", "use_air_drag"), ("prop", "drag_normal_n_s_m3"), ("prop", "drag_tangential_n_s_m3")} <= set(drawn)
+    assert {("prop", "override_air_drag"), ("prop", "air_drag")} <= set(draw_panel(flat, "MUSLIN_PT_scene"))
+    drops = {}
+    for normal, tangential in ((8.0, 0.2), (2.0, 0.2), (2.0, 6.0)):
+        s.drag_normal_n_s_m3, s.drag_tangential_n_s_m3 = normal, tangential
+        drops[normal, tangential] = bake_drop(flat, f"flat_{normal}_{tangential}")
+    for normal, tangential in drops:
+        assert drops[normal, tangential] == pytest.approx(dragged_fall(normal, 0.324, n, dt), rel=1e-4)
+    assert drops[8.0, 0.2] < 0.95 * drops[2.0, 0.2]                    # two materials, two falls
+    assert drops[2.0, 6.0] == pytest.approx(drops[2.0, 0.2], rel=1e-5)  # the plane's drag: not along the normal
+
+    assert run(bpy.ops.muslin.disable, flat) == {"FINISHED"}           # one cloth at a time
+    edgewise = sheet("Edgewise", 1.0, size=0.3, subdivisions=3)
+    edgewise.rotation_euler = (math.pi / 2, 0.0, 0.0)                   # its plane holds the fall
+    bpy.context.view_layer.update()
+    make_cloth(edgewise, substeps=substeps)
+    e = edgewise.muslin
+    e.material, e.use_air_drag, e.drag_normal_n_s_m3, e.drag_tangential_n_s_m3 = "denim", True, 8.0, 3.0
+    assert bake_drop(edgewise, "edgewise") == pytest.approx(dragged_fall(3.0, 0.324, n, dt), rel=1e-4)
+
+    bpy.context.scene.muslin.override_air_drag, bpy.context.scene.muslin.air_drag = True, 0.0
+    assert bake_drop(edgewise, "override") == pytest.approx(9.81 * dt * dt * n * (n + 1) / 2, rel=1e-4)
 
 
 # --- the UI's modal operators, driven by hand (background mode has no event loop) ----------------

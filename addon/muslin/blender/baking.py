@@ -92,12 +92,14 @@ def settings_object(cloths: Sequence[bpy.types.Object], active) -> bpy.types.Obj
 
 def bake_settings(scene, obj, scene_bake):
     """The simulator's settings: the scene's (Scene > Muslin); ``obj`` gives the default material."""
+    from muslin import blender_mapping
+
     s = scene.muslin
     return scene_bake.BakeSettings(
         material=obj.muslin.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
         substeps=s.substeps or None, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads,
-        air_drag=s.air_drag, untangle=s.untangle)
+        air_drag=blender_mapping.scene_air_drag(s.override_air_drag, s.air_drag), untangle=s.untangle)
 
 
 def cloth_material(obj, muslin):
@@ -110,10 +112,16 @@ def cloth_material(obj, muslin):
                          shear_stiffness_n_m=s.shear_stiffness_n_m)
         if s.use_strain_limit:
             extra.update(strain_limit=s.strain_limit)
-        return muslin.Material(density_kg_m2=s.density_kg_m2, thickness_m=s.sheet_thickness_m,
-                               youngs_modulus_pa=s.youngs_modulus_pa, poisson_ratio=s.poisson_ratio,
-                               bending_stiffness_n_m=s.bending_stiffness_n_m, damping_s=s.damping_s, **extra)
-    return s.material
+        material = muslin.Material(density_kg_m2=s.density_kg_m2, thickness_m=s.sheet_thickness_m,
+                                   youngs_modulus_pa=s.youngs_modulus_pa, poisson_ratio=s.poisson_ratio,
+                                   bending_stiffness_n_m=s.bending_stiffness_n_m, damping_s=s.damping_s, **extra)
+    else:
+        material = s.material
+    if s.use_air_drag:
+        from muslin import blender_mapping
+
+        material = blender_mapping.with_air_drag(material, s.drag_normal_n_s_m3, s.drag_tangential_n_s_m3)
+    return material
 
 
 def default_cache_path(obj, scene, mapping=None) -> str:

@@ -63,6 +63,12 @@ class MUSLIN_PT_cloth(Panel):
             sub.prop(settings, "strain_limit")
         else:
             col.prop(settings, "material")
+        row = col.row(align=True)
+        row.prop(settings, "use_air_drag")
+        sub = row.column(align=True)
+        sub.active = settings.use_air_drag and not context.scene.muslin.override_air_drag
+        sub.prop(settings, "drag_normal_n_s_m3")
+        sub.prop(settings, "drag_tangential_n_s_m3")
         col.prop(settings, "warp_from_uv")
         col.prop(settings, "pressure_pa")
         row = col.row(align=True)
@@ -154,7 +160,11 @@ class MUSLIN_PT_scene(Panel):
         col.prop(settings, "substeps")
         col.prop(settings, "quality")
         col.prop(settings, "threads")
-        layout.column(heading="Forces").prop(settings, "air_drag")
+        forces = layout.column(heading="Forces")
+        forces.prop(settings, "override_air_drag")
+        sub = forces.column()
+        sub.active = settings.override_air_drag
+        sub.prop(settings, "air_drag")
         layout.prop(settings, "untangle")
         row = layout.row(align=True)
         row.operator("muslin.bake", text="Bake Scene", icon="PHYSICS")

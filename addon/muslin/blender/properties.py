@@ -95,6 +95,17 @@ class MuslinObjectSettings(bpy.types.PropertyGroup):
     strain_limit: FloatProperty(name="Limit", description="Largest edge stretch kept after each step "
                                 "(0.1: 10%; the presets: wovens 0.1, jersey 0.2)", default=0.1, min=0.0, max=10.0,
                                 subtype="FACTOR", precision=3)
+    use_air_drag: BoolProperty(
+        name="Air Drag", description="Give this material air drag of its own, along the surface normal and in "
+        "its plane (off: the engine's isotropic default; the presets carry none). The scene's Override Air Drag, "
+        "when on, replaces it", default=False)
+    drag_normal_n_s_m3: FloatProperty(
+        name="Normal (N·s/m³)", description="Air drag against motion along the surface normal: force per cloth "
+        "area per speed through the air", default=0.5, min=0.0, max=1e4, precision=3)
+    drag_tangential_n_s_m3: FloatProperty(
+        name="Tangential (N·s/m³)", description="Air drag against motion in the surface's plane (sliding "
+        "edgewise through the air; usually far below the normal drag)", default=0.05, min=0.0, max=1e4,
+        precision=3)
     warp_from_uv: BoolProperty(
         name="Warp from UV Map", description="The fabric's warp runs along the active UV map's U axis, as a "
         "sewing pattern's grain line (off, or without a UV map: along world X projected onto each face); "
@@ -236,8 +247,13 @@ class MuslinSceneSettings(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", description="Time step, solver accuracy and collision passes", items=QUALITY_ITEMS,
                           default="STANDARD")
     threads: IntProperty(name="Threads", description="Engine threads (0: all cores)", default=0, min=0, max=1024)
+    override_air_drag: BoolProperty(
+        name="Override Air Drag", description="One isotropic air drag for every cloth of the scene, replacing "
+        "each material's (off: per material, each cloth's own Air Drag, else the engine's default)",
+        default=False)
     air_drag: FloatProperty(
-        name="Air Drag (N·s/m³)", description="Linear air drag: force per cloth area per speed through still air",
+        name="Air Drag (N·s/m³)", description="With Override Air Drag: linear air drag of every cloth, force per "
+        "cloth area per speed through still air, the same along the normal and in the plane",
         default=_engine_default(lambda s: s.default_setting("air_drag")), min=0.0, max=1000.0, precision=3)
     untangle: BoolProperty(
         name="Untangle",
