@@ -6,8 +6,7 @@ DC = (shadow area - pedestal area) / (specimen area - pedestal area), the shadow
 outline of the cloth projected on the floor.  The outline is measured as the largest projected
 radius in each of 720 angular bins (the cloth's triangle edges sampled finely), its area
 (1/2) sum r^2 dtheta; the fold (node) count is the number of local maxima of that outline after a
-smoothing over 10 degrees, counting only maxima at least 10% of the outline's radial range above
-their neighbouring minima.
+smoothing over 10 degrees, counting only maxima at least 5 mm above their neighbouring minima.
 
 The disc is an equilateral-triangle mesh cut to the circle (no preferred radial lines).  The cloth
 is dropped from flat with a light air drag and run until its kinetic energy is below 1e-9 J per
@@ -77,17 +76,31 @@ def disc_mesh(radius: float = DISC_RADIUS_M, spacing: float = 0.01):
 
 
 def outline(x: np.ndarray, triangles: np.ndarray, bins: int = 720) -> np.ndarray:
-    """Largest projected radius per angular bin of the cloth's outline seen from above."""
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    t = np.linspace(0.0, 1.0, 6)[:, None, None]
-    pts = (x[edges[:, 0], :2][None] * (1 - t) + x[edges[:, 1], :2][None] * t).reshape(-1, 2)
-    angle = np.arctan2(pts[:, 1], pts[:, 0])
-    k = np.floor((angle + math.pi) / (2 * math.pi) * bins).astype(int) % bins
+    """The outer outline of the cloth seen from above: on each of `bins` rays from the axis (angles
+    -pi + 2 pi k / bins), the largest radius at which the projected cloth crosses it, exactly: every
+    edge that crosses a ray is intersected with it.  (Sampling each edge at a few points and keeping
+    the largest per angular bin left the bins between two samples of the hem with an inner point, and
+    the largest radius in a bin is biased outward: a flat 30 cm disc on a 1 cm mesh measured 95.8%.)"""
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
+                              axis=1), axis=0)
+    p, q = x[edges[:, 0], :2], x[edges[:, 1], :2]
+    scale = bins / (2 * math.pi)
+    u0 = (np.arctan2(p[:, 1], p[:, 0]) + math.pi) * scale            # continuous ray coordinate
+    turn = np.arctan2(np.cross(p, q), (p * q).sum(axis=1))           # signed angle p -> q, (-pi, pi]
+    u1 = u0 + turn * scale
+    # Rays k (integer u) met by the edge, ends included.  An edge turning by more than 90 degrees
+    # passes within its own length of the axis, inside the pedestal: left out.
+    first, last = np.ceil(np.minimum(u0, u1)).astype(int), np.floor(np.maximum(u0, u1)).astype(int)
+    count = np.where(np.abs(turn) < math.pi / 2, np.maximum(last - first + 1, 0), 0)
+    which = np.repeat(np.arange(len(edges)), count)
+    k = first[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+    ray = k / scale - math.pi
+    d = np.column_stack([np.cos(ray), np.sin(ray)])
+    a, b = p[which], q[which] - p[which]
+    across = np.cross(d, b)                                          # p + t b on the ray: cross(d, p + t b) = 0
+    t = np.clip(np.divide(-np.cross(d, a), across, out=np.zeros_like(across), where=across != 0), 0.0, 1.0)
     radius = np.zeros(bins)
-    np.maximum.at(radius, k, np.linalg.norm(pts, axis=1))
-    # Empty bins (none expected at this sampling): the neighbours' mean.
-    for i in np.flatnonzero(radius == 0):
-        radius[i] = 0.5 * (radius[i - 1] + radius[(i + 1) % bins])
+    np.maximum.at(radius, k % bins, np.linalg.norm(a + t[:, None] * b, axis=1))
     return radius
 
 
