@@ -151,21 +151,47 @@ def yarn_strains(rest: np.ndarray, triangles: np.ndarray, x: np.ndarray, warp) -
     return np.linalg.norm(Ds @ np.linalg.inv(Dm), axis=1).ravel() - 1.0
 
 
-def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: float = 0.0,
-           log=lambda message: None) -> dict:
-    """Drapes `material` (a preset name or muslin.Material) in the Cusick test; returns DC (%), folds,
+def bending_length(material) -> float:
+    """(B / (rho g))^(1/3), metres: the length over which the fabric's own weight bends it (Peirce)."""
+    return (material.bending_stiffness_n_m / (material.density_kg_m2 * 9.81)) ** (1.0 / 3.0)
+
+
+RESOLUTIONS_M = (0.01, 0.005)
+
+
+def resolving_spacing(material) -> float:
+    """The disc's mesh spacing for `material`: the coarsest of 1 cm and 5 mm that is at most 2/3 of
+    its bending length.  Measured: the faille-like material (bending length 1.1 cm) drapes at DC 53%
+    with 8 folds on the 1 cm mesh and 40% with 11 folds on a 5 mm one, while cotton (2.0 cm) gives
+    66% on both: a mesh too coarse for the limp fabric's narrow folds lets its membrane (stiff
+    in-plane, on linear triangles) hold the disc up instead (docs/materials.md)."""
+    length = bending_length(material)
+    return next((h for h in RESOLUTIONS_M if h <= 2.0 * length / 3.0), RESOLUTIONS_M[-1])
+
+
+def cusick(material, spacing: float | None = None, seconds: float = 5.0, warp_angle: float = 0.0,
+           log=lambda message: None, descent_drag: float | None = None) -> dict:
+    """Drapes `material` (a preset name or muslin.Material) in the Cusick test, on a mesh of `spacing`
+    metres (None: :func:`resolving_spacing`); returns DC (%), folds,
     the largest strain during the drape that the limit bounds (yarns of an orthotropic material,
-    edges of an isotropic one), the largest edge strain, and the material's limit."""
+    edges of an isotropic one), the largest edge strain, and the material's limit.
+
+    `descent_drag` (N s/m^3): an isotropic air drag for every material instead of their own, e.g. 20
+    for a near quasi-static descent (terminal speed rho g / drag, 7 cm/s for cotton): drag changes
+    the path to rest, not the equilibria, so the drop's inertia is taken out of the fold pattern."""
     import muslin
 
+    mat = muslin.Material.preset(material) if isinstance(material, str) else material
+    if spacing is None:
+        spacing = resolving_spacing(mat)
     V, T = disc_mesh(DISC_RADIUS_M, spacing)
     V[:, 2] = 0.5  # the pedestal top at z = 0.5 m
     pinned = np.flatnonzero(np.linalg.norm(V[:, :2], axis=1) <= PEDESTAL_RADIUS_M)
-    mat = muslin.Material.preset(material) if isinstance(material, str) else material
     frame_kwargs = {}
     if getattr(mat, "orthotropic", False):
         frame_kwargs["warp_direction"] = [math.cos(warp_angle), math.sin(warp_angle), 0.0]
-    sim = muslin.Simulator(muslin.Cloth(V, T, mat, pinned=pinned, **frame_kwargs), self_collision=False)
+    drag = {} if descent_drag is None else {"air_drag": float(descent_drag)}
+    sim = muslin.Simulator(muslin.Cloth(V, T, mat, pinned=pinned, **frame_kwargs), self_collision=False, **drag)
     mass = sim.vertex_masses().sum()
     E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
     rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
@@ -188,4 +214,5 @@ def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: fl
     return {"dc": float(100.0 * drape_coefficient(radius)), "folds": int(fold_count(radius)), "max_edge_strain": worst,
             "max_strain": worst_yarn if orthotropic else worst,
             "strain_limit": getattr(mat, "strain_limit", None), "seconds": (frame + 1) * sim.frame_duration,
-            "vertices": len(V), "kinetic_energy_per_kg": sim.kinetic_energy() / mass}
+            "vertices": len(V), "spacing_m": spacing, "descent_drag": descent_drag,
+            "kinetic_energy_per_kg": sim.kinetic_energy() / mass}

@@ -261,7 +261,8 @@ def _uniaxial_stiffness(engine, V, angle: float, strain: float = 1e-4) -> float:
     return 2 * (w0 - 0.5 * b @ np.linalg.solve(H, b)) / (area * strain ** 2)
 
 
-def cusick_table(log=lambda message: None, names=None) -> list[dict]:
+def cusick_table(log=lambda message: None, names=None, spacing: float | None = None, descent_drag=None,
+                 seconds: float = 5.0) -> list[dict]:
     """The Cusick drape of every preset and of the two test materials: DC, folds, the largest yarn
     (or edge) strain during the drape against the material's limit, and the published band."""
     import muslin
@@ -270,7 +271,7 @@ def cusick_table(log=lambda message: None, names=None) -> list[dict]:
 
     rows = []
     for name in names or list(muslin.material_presets()) + list(CUSICK_TEST_BENDING):
-        result = cusick(cusick_material(name))
+        result = cusick(cusick_material(name), spacing=spacing, seconds=seconds, descent_drag=descent_drag)
         band = CUSICK_BANDS.get(name)
         result.update(material=name, band=band, in_band=None if band is None else bool(band[0] <= result["dc"] <= band[1]))
         log(f"Cusick {name}: DC {result['dc']:.1f}% folds {result['folds']}")
@@ -285,9 +286,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write every number to PATH as JSON")
     parser.add_argument("--kinds", nargs="+", choices=MESH_KINDS, default=list(MESH_KINDS), metavar="KIND",
                         help=f"mesh kinds to run (default: all of {', '.join(MESH_KINDS)})")
+    parser.add_argument("--cusick-materials", nargs="+", default=None, metavar="NAME",
+                        help="Cusick drape of these only (presets, broadcloth-like, faille-like; default: all, "
+                             "--quick: cotton)")
+    parser.add_argument("--cusick-spacing", type=float, default=None, metavar="M",
+                        help="the Cusick disc's mesh spacing in metres (default: 1 cm, or 5 mm where the material's "
+                             "bending length is below 1.5 cm: the faille-like material, jersey and wool; docs/materials.md)")
+    parser.add_argument("--cusick-descent-drag", type=float, default=None, metavar="N_S_M3",
+                        help="an air drag (N s/m^3) for the whole drape, e.g. 20 for a near quasi-static descent "
+                             "instead of the drop (default: each material's own)")
 
 
-def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None, cantilever_table: bool = True) -> dict:
+def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None, cantilever_table: bool = True,
+            cusick_materials=None, cusick_spacing: float | None = None, cusick_descent_drag=None) -> dict:
     """The cantilever table (every mesh kind x resolution x Gamma), the Cusick drape and strain table
     per preset and the orthotropic stiffness table; returns the JSON-ready result."""
     from .. import __version__ as version
@@ -303,7 +314,10 @@ def measure(quick: bool = False, kinds=MESH_KINDS, log=lambda message: None, can
                 rows.append(result)
     return {"meta": {"benchmark": "muslin bench fidelity", "version": version, "quick": bool(quick),
                      "strip": "0.10 m x 0.02 m, clamped for x <= 0, B 1.16e-5 N*m, E*h 2e3 N/m"},
-            "cantilever": rows, "cusick": cusick_table(log, ["cotton"] if quick else None), "orthotropic": orthotropic_table()}
+            "cantilever": rows,
+            "cusick": cusick_table(log, cusick_materials or (["cotton"] if quick else None), cusick_spacing,
+                                   cusick_descent_drag, seconds=8.0 if cusick_descent_drag else 5.0),
+            "orthotropic": orthotropic_table()}
 
 
 def format_report(result: dict) -> str:
@@ -316,16 +330,18 @@ def format_report(result: dict) -> str:
     if result["cantilever"]:
         worst = max(abs(r["relative_error"]) for r in result["cantilever"])
         lines += ["", f"largest |error|: {worst:.1%}"]
-    lines += ["", "Cusick drape (30 cm disc, 18 cm clamp; DC from the outline) and the strain during the drape",
+    first = result["cusick"][0] if result["cusick"] else {}
+    protocol = "dropped" if first.get("descent_drag") is None else f"descent drag {first['descent_drag']:g} N s/m^3"
+    lines += ["", f"Cusick drape (30 cm disc, 18 cm clamp, {protocol}; DC from the outline) and the strain during the drape",
               "(max strain: yarns of orthotropic materials, edges of isotropic ones, what the limit bounds)",
               f"{'material':<16} {'DC %':>6} {'band %':>11} {'in band':>7} {'folds':>5} {'max strain':>10} {'limit':>6} "
-              f"{'max edge':>8}"]
+              f"{'max edge':>8} {'mesh mm':>7}"]
     for r in result["cusick"]:
         band = "" if r["band"] is None else f"{r['band'][0]:.0f}-{r['band'][1]:.0f}"
         inside = "" if r["in_band"] is None else ("yes" if r["in_band"] else "NO")
         limit = "-" if r["strain_limit"] is None else f"{r['strain_limit']:.2f}"
         lines.append(f"{r['material']:<16} {r['dc']:6.1f} {band:>11} {inside:>7} {r['folds']:5d} "
-                     f"{r['max_strain']:10.4f} {limit:>6} {r['max_edge_strain']:8.4f}")
+                     f"{r['max_strain']:10.4f} {limit:>6} {r['max_edge_strain']:8.4f} {r.get('spacing_m', 0.01) * 1e3:7.1f}")
     lines += ["", "Orthotropic membrane: E*h (N/m) under uniaxial stress along warp, weft and bias, set vs measured",
               f"{'preset':<10} {'warp':>17} {'weft':>17} {'bias (from G*h)':>19}"]
     for r in result["orthotropic"]:
@@ -338,5 +354,7 @@ def run(args: argparse.Namespace) -> int:
     """`muslin bench fidelity`: measure, print the table, write JSON. Returns the exit status."""
     log = make_logger("fidelity")
     return run_and_report("fidelity", args,
-                          lambda: measure(args.quick, args.kinds, log, not getattr(args, "no_cantilever", False)),
+                          lambda: measure(args.quick, args.kinds, log, not getattr(args, "no_cantilever", False),
+                                          getattr(args, "cusick_materials", None), getattr(args, "cusick_spacing", None),
+                                          getattr(args, "cusick_descent_drag", None)),
                           format_report)
