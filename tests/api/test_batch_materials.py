@@ -117,10 +117,13 @@ ISOTROPIC = {"density_kg_m2": 0.2, "thickness_m": 4e-4, "youngs_modulus_pa": 1e6
      r"cloth\[0\]\.material: material drag_normal_n_s_m3 = 1e\+06 N\*s/m\^3 is outside \[0, 10000\]"),
     ({"warp_stiffness_n_m": 1e12, "weft_stiffness_n_m": 900.0, "shear_stiffness_n_m": 50.0},
      r"cloth\[0\]\.material: material warp_stiffness_n_m = 1e\+12 N/m is outside"),
+    ({"thickness_m": 0.0, "youngs_modulus_pa": None, "warp_stiffness_n_m": 200.0, "weft_stiffness_n_m": 900.0,
+      "shear_stiffness_n_m": 50.0}, r"cloth\[0\]\.material: material thickness_m = 0 m is outside \(0, 0\.1\]"),
     ({"bending_stiffness_nm": 1e-5}, r"cloth\[0\]\.material: gives both bending_stiffness_nm and bending_stiffness_n_m"),
 ])
 def test_bad_custom_material_values_are_named_before_anything_runs(tmp_path, change, message):
-    path = write_job(tmp_path, "bad", toml_table({**ISOTROPIC, **change}))
+    fields = {k: v for k, v in {**ISOTROPIC, **change}.items() if v is not None}  # None: left out
+    path = write_job(tmp_path, "bad", toml_table(fields))
     with pytest.raises(batch.JobFileError, match="job 'bad': " + message):
         batch.load_jobs(path)
     assert not (tmp_path / "out").exists()

@@ -523,7 +523,7 @@ def custom_material_fields(material: dict) -> dict:
     field under its current name; an orthotropic material without youngs_modulus_pa gets the warp's,
     E1 = E1*h / h, as the presets do: the orthotropic membrane does not use it)."""
     fields = {_RENAMED_MATERIAL_FIELDS.get(k, k): float(v) for k, v in material.items()}
-    if "youngs_modulus_pa" not in fields and "warp_stiffness_n_m" in fields:
+    if "youngs_modulus_pa" not in fields and "warp_stiffness_n_m" in fields and fields.get("thickness_m", 0) > 0:
         fields["youngs_modulus_pa"] = fields["warp_stiffness_n_m"] / fields["thickness_m"]
     return fields
 
