@@ -18,6 +18,7 @@ def test_bench_fidelity_quick_json(tmp_path):
     cusick = json.loads(out.read_text())["cusick"]
     assert [r["material"] for r in cusick] == ["cotton"]
     assert 0.0 < cusick[0]["dc"] < 100.0 and cusick[0]["band"] == [50.0, 80.0]
+    assert cusick[0]["spacing_m"] == 0.01 and cusick[0]["descent_drag"] is None  # cotton resolves at 1 cm, dropped
     assert "Cusick" in result.stdout and "Orthotropic" in result.stdout
     for row in json.loads(out.read_text())["orthotropic"]:
         for set_value, measured in zip(row["set"], row["measured"]):

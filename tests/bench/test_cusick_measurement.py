@@ -55,3 +55,20 @@ def test_a_star_shaped_outline_gives_its_exact_area_and_its_folds(folds, a, b):
     area = math.pi * (a ** 2 + b ** 2 / 2)
     assert 100.0 * drape_coefficient(radius) == pytest.approx(exact_dc(area), abs=0.5)
     assert fold_count(radius) == folds
+
+
+def test_the_disc_is_meshed_finer_than_two_thirds_of_the_material_s_bending_length():
+    import muslin
+    from muslin.bench.cusick import bending_length, resolving_spacing
+    from muslin.bench.fidelity import CUSICK_TEST_BENDING, cusick_material
+
+    for name in muslin.material_presets() + list(CUSICK_TEST_BENDING):
+        material = cusick_material(name)
+        material = muslin.Material.preset(material) if isinstance(material, str) else material
+        length = bending_length(material)
+        assert length == pytest.approx((material.bending_stiffness_n_m / (material.density_kg_m2 * 9.81)) ** (1 / 3))
+        spacing = resolving_spacing(material)
+        assert spacing in (0.01, 0.005) and (spacing <= 2 * length / 3 or spacing == 0.005), name
+        assert spacing == 0.01 or 0.01 > 2 * length / 3, name            # the coarser mesh where it resolves
+    faille = cusick_material("faille-like")
+    assert resolving_spacing(faille) == 0.005 and resolving_spacing(muslin.Material.preset("cotton")) == 0.01
