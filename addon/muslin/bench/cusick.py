@@ -6,8 +6,7 @@ DC = (shadow area - pedestal area) / (specimen area - pedestal area), the shadow
 outline of the cloth projected on the floor.  The outline is measured as the largest projected
 radius in each of 720 angular bins (the cloth's triangle edges sampled finely), its area
 (1/2) sum r^2 dtheta; the fold (node) count is the number of local maxima of that outline after a
-smoothing over 10 degrees, counting only maxima at least 10% of the outline's radial range above
-their neighbouring minima.
+smoothing over 10 degrees, counting only maxima at least 5 mm above their neighbouring minima.
 
 The disc is an equilateral-triangle mesh cut to the circle (no preferred radial lines).  The cloth
 is dropped from flat with a light air drag and run until its kinetic energy is below 1e-9 J per
@@ -77,17 +76,31 @@ def disc_mesh(radius: float = DISC_RADIUS_M, spacing: float = 0.01):
 
 
 def outline(x: np.ndarray, triangles: np.ndarray, bins: int = 720) -> np.ndarray:
-    """Largest projected radius per angular bin of the cloth's outline seen from above."""
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    t = np.linspace(0.0, 1.0, 6)[:, None, None]
-    pts = (x[edges[:, 0], :2][None] * (1 - t) + x[edges[:, 1], :2][None] * t).reshape(-1, 2)
-    angle = np.arctan2(pts[:, 1], pts[:, 0])
-    k = np.floor((angle + math.pi) / (2 * math.pi) * bins).astype(int) % bins
+    """The outer outline of the cloth seen from above: on each of `bins` rays from the axis (angles
+    -pi + 2 pi k / bins), the largest radius at which the projected cloth crosses it, exactly: every
+    edge that crosses a ray is intersected with it.  (Sampling each edge at a few points and keeping
+    the largest per angular bin left the bins between two samples of the hem with an inner point, and
+    the largest radius in a bin is biased outward: a flat 30 cm disc on a 1 cm mesh measured 95.8%.)"""
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
+                              axis=1), axis=0)
+    p, q = x[edges[:, 0], :2], x[edges[:, 1], :2]
+    scale = bins / (2 * math.pi)
+    u0 = (np.arctan2(p[:, 1], p[:, 0]) + math.pi) * scale            # continuous ray coordinate
+    turn = np.arctan2(np.cross(p, q), (p * q).sum(axis=1))           # signed angle p -> q, (-pi, pi]
+    u1 = u0 + turn * scale
+    # Rays k (integer u) met by the edge, ends included.  An edge turning by more than 90 degrees
+    # passes within its own length of the axis, inside the pedestal: left out.
+    first, last = np.ceil(np.minimum(u0, u1)).astype(int), np.floor(np.maximum(u0, u1)).astype(int)
+    count = np.where(np.abs(turn) < math.pi / 2, np.maximum(last - first + 1, 0), 0)
+    which = np.repeat(np.arange(len(edges)), count)
+    k = first[which] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+    ray = k / scale - math.pi
+    d = np.column_stack([np.cos(ray), np.sin(ray)])
+    a, b = p[which], q[which] - p[which]
+    across = np.cross(d, b)                                          # p + t b on the ray: cross(d, p + t b) = 0
+    t = np.clip(np.divide(-np.cross(d, a), across, out=np.zeros_like(across), where=across != 0), 0.0, 1.0)
     radius = np.zeros(bins)
-    np.maximum.at(radius, k, np.linalg.norm(pts, axis=1))
-    # Empty bins (none expected at this sampling): the neighbours' mean.
-    for i in np.flatnonzero(radius == 0):
-        radius[i] = 0.5 * (radius[i - 1] + radius[(i + 1) % bins])
+    np.maximum.at(radius, k % bins, np.linalg.norm(a + t[:, None] * b, axis=1))
     return radius
 
 
@@ -138,21 +151,47 @@ def yarn_strains(rest: np.ndarray, triangles: np.ndarray, x: np.ndarray, warp) -
     return np.linalg.norm(Ds @ np.linalg.inv(Dm), axis=1).ravel() - 1.0
 
 
-def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: float = 0.0,
-           log=lambda message: None) -> dict:
-    """Drapes `material` (a preset name or muslin.Material) in the Cusick test; returns DC (%), folds,
+def bending_length(material) -> float:
+    """(B / (rho g))^(1/3), metres: the length over which the fabric's own weight bends it (Peirce)."""
+    return (material.bending_stiffness_n_m / (material.density_kg_m2 * 9.81)) ** (1.0 / 3.0)
+
+
+RESOLUTIONS_M = (0.01, 0.005)
+
+
+def resolving_spacing(material) -> float:
+    """The disc's mesh spacing for `material`: the coarsest of 1 cm and 5 mm that is at most 2/3 of
+    its bending length.  Measured: the faille-like material (bending length 1.1 cm) drapes at DC 53%
+    with 8 folds on the 1 cm mesh and 40% with 11 folds on a 5 mm one, while cotton (2.0 cm) gives
+    66% on both: a mesh too coarse for the limp fabric's narrow folds lets its membrane (stiff
+    in-plane, on linear triangles) hold the disc up instead (docs/materials.md)."""
+    length = bending_length(material)
+    return next((h for h in RESOLUTIONS_M if h <= 2.0 * length / 3.0), RESOLUTIONS_M[-1])
+
+
+def cusick(material, spacing: float | None = None, seconds: float = 5.0, warp_angle: float = 0.0,
+           log=lambda message: None, descent_drag: float | None = None) -> dict:
+    """Drapes `material` (a preset name or muslin.Material) in the Cusick test, on a mesh of `spacing`
+    metres (None: :func:`resolving_spacing`); returns DC (%), folds,
     the largest strain during the drape that the limit bounds (yarns of an orthotropic material,
-    edges of an isotropic one), the largest edge strain, and the material's limit."""
+    edges of an isotropic one), the largest edge strain, and the material's limit.
+
+    `descent_drag` (N s/m^3): an isotropic air drag for every material instead of their own, e.g. 20
+    for a near quasi-static descent (terminal speed rho g / drag, 7 cm/s for cotton): drag changes
+    the path to rest, not the equilibria, so the drop's inertia is taken out of the fold pattern."""
     import muslin
 
+    mat = muslin.Material.preset(material) if isinstance(material, str) else material
+    if spacing is None:
+        spacing = resolving_spacing(mat)
     V, T = disc_mesh(DISC_RADIUS_M, spacing)
     V[:, 2] = 0.5  # the pedestal top at z = 0.5 m
     pinned = np.flatnonzero(np.linalg.norm(V[:, :2], axis=1) <= PEDESTAL_RADIUS_M)
-    mat = muslin.Material.preset(material) if isinstance(material, str) else material
     frame_kwargs = {}
     if getattr(mat, "orthotropic", False):
         frame_kwargs["warp_direction"] = [math.cos(warp_angle), math.sin(warp_angle), 0.0]
-    sim = muslin.Simulator(muslin.Cloth(V, T, mat, pinned=pinned, **frame_kwargs), self_collision=False)
+    drag = {} if descent_drag is None else {"air_drag": float(descent_drag)}
+    sim = muslin.Simulator(muslin.Cloth(V, T, mat, pinned=pinned, **frame_kwargs), self_collision=False, **drag)
     mass = sim.vertex_masses().sum()
     E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
     rest = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
@@ -175,4 +214,5 @@ def cusick(material, spacing: float = 0.01, seconds: float = 5.0, warp_angle: fl
     return {"dc": float(100.0 * drape_coefficient(radius)), "folds": int(fold_count(radius)), "max_edge_strain": worst,
             "max_strain": worst_yarn if orthotropic else worst,
             "strain_limit": getattr(mat, "strain_limit", None), "seconds": (frame + 1) * sim.frame_duration,
-            "vertices": len(V), "kinetic_energy_per_kg": sim.kinetic_energy() / mass}
+            "vertices": len(V), "spacing_m": spacing, "descent_drag": descent_drag,
+            "kinetic_energy_per_kg": sim.kinetic_energy() / mass}
