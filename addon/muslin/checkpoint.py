@@ -30,6 +30,10 @@ def checkpoint_path(cache_path: str | os.PathLike) -> Path:
     return Path(os.fspath(cache_path) + ".state.npz")
 
 
+#: The keys of Simulator.state() that carry BDF2's history (integrator="bdf2"; absent otherwise).
+BDF2_HISTORY_KEYS = ("bdf2_positions", "bdf2_velocities", "bdf2_forces")
+
+
 def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: int,
                     fingerprint: Mapping[str, Any] | None = None) -> None:
     """Writes ``state`` (from Simulator.state()) taken after scene frame ``frame`` to ``path`` atomically."""
@@ -49,7 +53,7 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any], frame: in
     if "pin_targets" in state:  # where soft pins aim (a state without them: they aim where they are)
         arrays["pin_targets"] = np.asarray(state["pin_targets"], dtype=np.float64).reshape(-1, 3)
     # a sewn garment's welded seams (muslin.seams); BDF2's previous step (integrator="bdf2")
-    for key in ("seams_welded", "seams_rest", "bdf2_positions", "bdf2_velocities", "bdf2_forces"):
+    for key in ("seams_welded", "seams_rest") + BDF2_HISTORY_KEYS:
         if key in state:
             arrays[key] = np.asarray(state[key])
     for i, c in enumerate(colliders):
@@ -115,7 +119,7 @@ def load_checkpoint(path: str | os.PathLike, fingerprint: Mapping[str, Any] | No
                 "scene_hash": int(data["scene_hash"]),
                 "collider_positions": [data[f"collider_{i}"] for i in range(int(data["num_colliders"]))],
             }
-            for key in ("pin_targets", "seams_welded", "seams_rest", "bdf2_positions", "bdf2_velocities", "bdf2_forces"):
+            for key in ("pin_targets", "seams_welded", "seams_rest") + BDF2_HISTORY_KEYS:
                 if key in data:
                     state[key] = data[key]
             return state, int(data["frame"])

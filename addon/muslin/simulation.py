@@ -504,6 +504,10 @@ class Simulator:
         for c in self.cloths:
             if not isinstance(c, Cloth):
                 raise TypeError(f"Simulator takes muslin.Cloth objects; got {type(c).__name__}")
+        if integrator == "bdf2" and any(c.seams for c in self.cloths):
+            raise ValueError("integrator='bdf2' does not sew: its light damping keeps a seam's springs swinging "
+                             "and bouncing off the other panel, so the seam may not weld; bake sewn cloth with "
+                             "integrator='implicit_euler' (the default)")
         self.colliders = [colliders] if isinstance(colliders, Collider) else list(colliders)
         for c in self.colliders:
             if not isinstance(c, Collider):

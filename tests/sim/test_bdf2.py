@@ -145,3 +145,13 @@ def test_implicit_euler_states_carry_no_bdf2_history_and_the_integrator_is_check
     state["bdf2_forces"] = state["bdf2_forces"][:-1]
     with pytest.raises(ValueError, match="BDF2 history"):
         make_sim(*small_sheet(4), "cotton", integrator="bdf2").restore_state(state)
+
+
+def test_bdf2_refuses_seams_with_a_clear_error():
+    """Measured: the seam springs, which implicit Euler closes in a frame, swing and bounce off the
+    other panel under BDF2 (gap 30 -> 9 -> 62 mm with self-collision), and the seam did not weld in
+    8 frames."""
+    from tests.sim.test_seams import N, two_squares
+    V, F, seam = two_squares()
+    with pytest.raises(ValueError, match="implicit_euler"):
+        muslin.Simulator(muslin.Cloth(V, F, pinned=[N * (N + 1)], seams=[seam]), integrator="bdf2")

@@ -613,20 +613,20 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
 }
 
 void Simulator::start_bdf2_history() {
-    // The previous step of the motion through (x0, v0) with its current acceleration a0 (elastic
-    // forces and gravity; at the usual start from rest there is no drag or damping force), by
-    // Taylor expansion: x_1 = x0 - h v0 + h^2 a0 / 2, v_1 = v0 - h a0.  Starting from a history of
-    // constant velocity instead left an O(h) velocity error that BDF2's root 1 never damps.
+    // The previous step of a motion through (x0, v0) under gravity alone, by Taylor expansion:
+    // x_1 = x0 - h v0 + h^2 g / 2, v_1 = v0 - h g for free vertices, the elastic forces unchanged.
+    // (A constant-velocity start left an O(h) velocity error that BDF2's root 1 never damps; with
+    // the elastic acceleration too, a stiff seam spring's h^2 a0 / 2 put the history 10 cm away.)
     const double h = m_params.dt;
-    const MatX3 f0 = m_system->elastic_forces(m_x, m_par);
-    const VecX& mass = m_model->vertex_mass();
     const auto& free = m_model->free_mask();
-    MatX3 a0 = MatX3::Zero(m_x.rows(), 3);
+    m_bdf2.positions = m_x - h * m_v;
+    m_bdf2.velocities = m_v;
     for (Index i = 0; i < m_x.rows(); ++i)
-        if (free[i] && mass[i] > 0.0) a0.row(i) = f0.row(i) / mass[i] + m_params.gravity.transpose();
-    m_bdf2.positions = m_x - h * m_v + (0.5 * h * h) * a0;
-    m_bdf2.velocities = m_v - h * a0;
-    m_bdf2.forces = m_system->elastic_forces(m_bdf2.positions, m_par);
+        if (free[i]) {
+            m_bdf2.positions.row(i) += (0.5 * h * h) * m_params.gravity.transpose();
+            m_bdf2.velocities.row(i) -= h * m_params.gravity.transpose();
+        }
+    m_bdf2.forces = m_system->elastic_forces(m_x, m_par);
 }
 
 Vec3 Simulator::bdf2_carried_position(Index i) const {

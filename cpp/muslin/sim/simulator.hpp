@@ -211,7 +211,7 @@ private:
     /// exactly on their targets.
     void integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const;
     /// BDF2 before its first step (or after the state was overwritten): the history of the motion
-    /// through the current state.
+    /// through the current state under gravity.
     void start_bdf2_history();
     /// BDF2: the history's terms of the right-hand side, M (v0 - v_1)/3 + (2h/3)(f(x0) - f(x_1))/3,
     /// added to m_b.
