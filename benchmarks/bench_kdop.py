@@ -1,7 +1,10 @@
 """Measures k-DOP hierarchies with K = 18 and K = 26 on a crumpled cloth (self) and cloth vs sphere.
 
-Reports per K: refit, self and collider detection times (minimum over interleaved repeats) (traversal with leaf tests), BV tests and leaf
-tests.  Usage: python benchmarks/bench_kdop.py [--n 64] [--threads 1] [--repeat 7]
+Reports per K: refit, self and collider detection times (minimum over interleaved repeats) (traversal with leaf tests),
+the traversals alone (candidate pairs: k-DOP overlap tests and the pair list, no leaf tests), BV tests and leaf tests,
+and which overlap test the build uses (`kdop_overlap_kernel`: "avx2" or "scalar"; absent before it existed).  Compare two
+builds by running this alternately with each one's Python (docs/benchmarks.md, "SIMD k-DOP overlap tests").
+Usage: python benchmarks/bench_kdop.py [--n 64] [--threads 1] [--repeat 7]
 """
 import argparse
 import json
@@ -46,7 +49,8 @@ def main():
     prim, sprim = E.MeshPrimitives(T), E.MeshPrimitives(ST)
     results = {}
     setups = {name: (cls(X0, T), cls(S, ST)) for name, cls in (("k18", E.KDopBvh), ("k26", E.KDopBvh26))}
-    times = {name: {"refit": [], "self": [], "collider": []} for name in setups}
+    times = {name: {"refit": [], "self": [], "collider": [], "self_traversal": [], "collider_traversal": []}
+             for name in setups}
     # Interleaved repeats and the minimum: this machine is shared, so medians drift between runs.
     for _ in range(args.repeat):
         for name, (cloth, ball) in setups.items():
@@ -63,6 +67,12 @@ def main():
             out_c = E.detect_contacts(prim, cloth, X0, sprim, ball, S, thickness, "continuous", E.WorkEstimate(),
                                       vertices_a_end=X1, vertices_b_end=S, threads=args.threads)
             times_k["collider"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            E.candidate_pairs_self(cloth, E.WorkEstimate(), threads=args.threads)
+            times_k["self_traversal"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            E.candidate_pairs(cloth, ball, E.WorkEstimate(), threads=args.threads)
+            times_k["collider_traversal"].append(time.perf_counter() - t)
             results[name] = {
                 **{f"{k}_ms": 1e3 * float(np.min(v)) for k, v in times[name].items()},
                 "self_bv_tests": out_s["stats"]["bv_tests"], "self_leaf_tests": out_s["stats"]["leaf_tests"],
@@ -70,7 +80,9 @@ def main():
                 "collider_bv_tests": out_c["stats"]["bv_tests"], "collider_leaf_tests": out_c["stats"]["leaf_tests"],
                 "collider_contacts": len(out_c["vt"]["toi"]) + len(out_c["tv"]["toi"]) + len(out_c["ee"]["toi"]),
             }
-    print(json.dumps({"triangles": int(len(T)), "threads": args.threads, **results}, indent=1))
+    print(json.dumps({"triangles": int(len(T)), "threads": args.threads,
+                      "kdop_overlap_kernel": getattr(E, "kdop_overlap_kernel", "scalar (before the AVX2 test)"),
+                      **results}, indent=1))
 
 
 if __name__ == "__main__":

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <optional>
 #include <string>
 
@@ -99,6 +100,39 @@ TraversalSettings traversal_settings(SplitStrategy strategy, int threads, std::u
     return t;
 }
 
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// Row q of `boxes` (K/2 lower bounds, then K/2 upper bounds) as a k-DOP.
+template <int K>
+KDop<K> kdop_of(const RowMatrix& boxes, Index q, const char* what) {
+    if (boxes.cols() != K)
+        throw py::value_error(std::string(what) + " must have K = " + std::to_string(K) + " columns (K/2 lower bounds, "
+                              "then K/2 upper bounds), got " + std::to_string(boxes.cols()) + ".");
+    KDop<K> d;
+    for (int a = 0; a < K / 2; ++a) {
+        d.lo[a] = boxes(q, a);
+        d.hi[a] = boxes(q, K / 2 + a);
+    }
+    return d;
+}
+
+/// Row-wise overlap of two box lists, with this build's test and with the scalar one.
+template <int K>
+py::tuple kdop_overlaps(const RowMatrix& a, const RowMatrix& b) {
+    if (a.rows() != b.rows())
+        throw py::value_error("boxes_a and boxes_b must have the same number of rows, got " + std::to_string(a.rows()) +
+                              " and " + std::to_string(b.rows()) + ".");
+    py::array_t<bool> test(a.rows()), scalar(a.rows());
+    auto t = test.mutable_unchecked<1>();
+    auto r = scalar.mutable_unchecked<1>();
+    for (Index q = 0; q < static_cast<Index>(a.rows()); ++q) {
+        const KDop<K> x = kdop_of<K>(a, q, "boxes_a"), y = kdop_of<K>(b, q, "boxes_b");
+        t(q) = x.overlaps(y);
+        r(q) = x.overlaps_scalar(y);
+    }
+    return py::make_tuple(test, scalar);
+}
+
 DetectionMode parse_mode(const std::string& mode) {
     if (mode == "proximity") return DetectionMode::proximity;
     if (mode == "continuous") return DetectionMode::continuous;
@@ -136,6 +170,18 @@ void define_bvh(py::module_& m, const char* name) {
         .def_property_readonly("num_triangles", &Bvh::num_triangles)
         .def_property_readonly("margin_m", &Bvh::margin)
         .def_property_readonly("last_refit_seconds", &Bvh::last_refit_seconds)
+        .def("overlapping_leaves",
+             [](const Bvh& b, const RowMatrix& boxes) {
+                 // Each box's leaves, as the incremental CCD queries them (KDopBvh::for_each_overlap).
+                 std::vector<TrianglePair> pairs;
+                 for (Index q = 0; q < static_cast<Index>(boxes.rows()); ++q)
+                     b.for_each_overlap(kdop_of<K>(boxes, q, "boxes"), [&](Index f) { pairs.push_back({q, f}); });
+                 std::sort(pairs.begin(), pairs.end());
+                 return pair_array(pairs);
+             },
+             py::arg("boxes"),
+             "Leaves whose volume overlaps each query box (rows: K/2 lower then K/2 upper bounds): (box, triangle) "
+             "pairs, sorted.")
         .def("leaf_volumes",
              [](const Bvh& b) {
                  // #F x K: columns [lo_0 .. lo_{K/2-1}, hi_0 .. hi_{K/2-1}] of each triangle's leaf.
@@ -370,6 +416,18 @@ void define_collision(py::module_& m) {
           },
           py::arg("x0"), py::arg("x1"), py::arg("thickness_m"),
           "The conservative CCD filters (as edge_edge_ccd's arguments): False only where it finds no impact.");
+    m.attr("kdop_overlap_kernel") = kKdopOverlap;  // "avx2" or "scalar" (broad_phase/kdop.hpp)
+    m.def(
+        "kdop_overlaps",
+        [](const RowMatrix& a, const RowMatrix& b) {
+            if (a.cols() == 18) return kdop_overlaps<18>(a, b);
+            if (a.cols() == 26) return kdop_overlaps<26>(a, b);
+            throw py::value_error("boxes must have 18 or 26 columns (K/2 lower bounds, then K/2 upper bounds), got " +
+                                  std::to_string(a.cols()) + ".");
+        },
+        py::arg("boxes_a"), py::arg("boxes_b"),
+        "Row-wise k-DOP overlap (closed slabs) of two #N x K box lists: (this build's test, the scalar test), each #N "
+        "bools.  The build's test is kdop_overlap_kernel.");
     m.def("cubic_roots_in_unit_interval",
           [](const std::array<double, 4>& c, double tangent_tolerance) {
               std::array<double, 5> roots;

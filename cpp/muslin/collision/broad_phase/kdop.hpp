@@ -4,7 +4,27 @@
 
 #include "muslin/common/types.hpp"
 
+// The overlap test, the traversals' innermost operation, is chosen here at compile time, in one
+// place, as the linalg block kernels are (linalg/block_kernels.hpp):
+//   AVX2 (the default -march=x86-64-v3 build): the K/2 slabs compared four at a time, branch-free,
+//     the last group of four overlapping the one before it when K/2 is not a multiple of 4 (18-DOP:
+//     slabs 0-3, 4-7, 5-8), so no load runs past the arrays;
+//   anything else (or -DMUSLIN_SCALAR_KDOP): the scalar slab loop with its early exit.
+// Both give the same answer for every input (the comparisons are the same, ordered and NaN-false),
+// so the traversals' pairs, and with them the simulation, do not depend on the build.
+#if defined(__AVX2__) && !defined(MUSLIN_SCALAR_KDOP)
+#define MUSLIN_AVX2_KDOP 1
+#include <immintrin.h>
+#endif
+
 namespace muslin {
+
+/// Which overlap test this build uses (benchmarks and reports): "avx2" or "scalar".
+#if MUSLIN_AVX2_KDOP
+inline constexpr const char* kKdopOverlap = "avx2";
+#else
+inline constexpr const char* kKdopOverlap = "scalar";
+#endif
 
 /// Discrete oriented polytope with K faces (K/2 fixed slab directions; Klosowski et al. 1998,
 /// paper sec. 3.2).  Directions are the integer vectors below, deliberately *not* normalised, so a
@@ -84,10 +104,35 @@ struct KDop {
 
     /// Closed-interval overlap on every slab (touching counts as overlapping).
     bool overlaps(const KDop& o) const {
+#if MUSLIN_AVX2_KDOP
+        return overlaps_avx2(o);
+#else
+        return overlaps_scalar(o);
+#endif
+    }
+
+    /// The scalar test, in every build (the reference the AVX2 test is checked against).
+    bool overlaps_scalar(const KDop& o) const {
         for (int i = 0; i < num_axes; ++i)
             if (lo[i] > o.hi[i] || o.lo[i] > hi[i]) return false;
         return true;
     }
+
+#if MUSLIN_AVX2_KDOP
+    /// Separated on slabs [first, first + 4): a lane is set where lo > o.hi or o.lo > hi.
+    __m256d separated4(const KDop& o, int first) const {
+        const __m256d a = _mm256_cmp_pd(_mm256_loadu_pd(lo.data() + first), _mm256_loadu_pd(o.hi.data() + first), _CMP_GT_OQ);
+        const __m256d b = _mm256_cmp_pd(_mm256_loadu_pd(o.lo.data() + first), _mm256_loadu_pd(hi.data() + first), _CMP_GT_OQ);
+        return _mm256_or_pd(a, b);
+    }
+    bool overlaps_avx2(const KDop& o) const {
+        static_assert(num_axes >= 4, "groups of four slabs");
+        __m256d separated = separated4(o, 0);
+        for (int first = 4; first + 4 <= num_axes; first += 4) separated = _mm256_or_pd(separated, separated4(o, first));
+        if constexpr (num_axes % 4 != 0) separated = _mm256_or_pd(separated, separated4(o, num_axes - 4));
+        return _mm256_movemask_pd(separated) == 0;
+    }
+#endif
 };
 
 }  // namespace muslin
