@@ -1,12 +1,14 @@
 #include "muslin/collision/response/self_response.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <sstream>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
+#include "muslin/common/parallel.hpp"
 #include "muslin/common/timer.hpp"
 
 namespace muslin {
@@ -74,13 +76,29 @@ ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::
     for (Index i = 0; i < n; ++i) moved[i] = view.x1.row(i) != m_ccd_x1.row(i);
     const MatX3i& tris = m_primitives.triangles();
     auto touches = [&](Index f) { return moved[tris(f, 0)] || moved[tris(f, 1)] || moved[tris(f, 2)]; };
+    // The queries of fixed blocks of triangles run in parallel, blocks handed out one at a time (the
+    // moved triangles cluster where the contacts are), each block into its own list; the lists are
+    // joined in block order and sorted, so the pairs do not depend on the threads.
+    const Index num_triangles = m_primitives.num_triangles();
+    constexpr Index kBlock = 256, kMinQueriesPerThread = 64;
+    const Index num_blocks = (num_triangles + kBlock - 1) / kBlock;
+    std::vector<std::vector<TrianglePair>> block_pairs(static_cast<size_t>(num_blocks));
+    Index touched = 0;  // a team only where there are enough queries to share
+    for (Index f = 0; f < num_triangles; ++f) touched += touches(f);
+    std::atomic<Index> next_block{0};
+    run_team(Parallelism{ds.traversal.threads}, std::min(num_blocks, touched / kMinQueriesPerThread), [&](const Team&) {
+        for (Index block = next_block.fetch_add(1); block < num_blocks; block = next_block.fetch_add(1)) {
+            std::vector<TrianglePair>& out = block_pairs[block];
+            for (Index f = block * kBlock; f < std::min(num_triangles, (block + 1) * kBlock); ++f) {
+                if (!touches(f)) continue;
+                m_bvh.for_each_overlap(m_bvh.volume(m_bvh.leaf_of(f)), [&](Index g) {
+                    if (m_primitives.disjoint(f, g)) out.push_back({std::min(f, g), std::max(f, g)});
+                });
+            }
+        }
+    });
     std::vector<TrianglePair> pairs;
-    for (Index f = 0; f < m_primitives.num_triangles(); ++f) {
-        if (!touches(f)) continue;
-        m_bvh.for_each_overlap(m_bvh.volume(m_bvh.leaf_of(f)), [&](Index g) {
-            if (m_primitives.disjoint(f, g)) pairs.push_back({std::min(f, g), std::max(f, g)});
-        });
-    }
+    for (const auto& b : block_pairs) pairs.insert(pairs.end(), b.begin(), b.end());
     std::sort(pairs.begin(), pairs.end());
     pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
     const double query_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
