@@ -96,6 +96,7 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
     result = {"meta": {"threads": threads, "quick": bool(quick), "scale": scale, "substeps": SUBSTEPS,
                        "dt": 1.0 / (FRAMES_PER_SECOND * SUBSTEPS), "hardware_threads": _engine.hardware_threads(),
                        "machine": platform.machine(), "python": platform.python_version(),
+                       "kdop_overlap_kernel": _engine.kdop_overlap_kernel,
                        "strategies": list(STRATEGIES)},
               "scenes": {}}
     configs = [(s, th) for s in STRATEGIES for th in threads]
@@ -183,7 +184,8 @@ def measure(threads, quick=False, scale=1.0, frames=None, log=lambda m: None) ->
 def format_report(result: dict) -> str:
     lines = []
     meta = result["meta"]
-    lines.append(f"muslin bench collisions: threads {meta['threads']}, {meta['hardware_threads']} hardware threads"
+    lines.append(f"muslin bench collisions: threads {meta['threads']}, {meta['hardware_threads']} hardware threads, "
+                 f"{meta.get('kdop_overlap_kernel', 'scalar')} k-DOP overlap test"
                  + (f", SCALE {meta['scale']} (not the benchmark's sizes)" if meta["scale"] != 1.0 else "")
                  + (" --quick" if meta["quick"] else ""))
     for key, sc in result["scenes"].items():
