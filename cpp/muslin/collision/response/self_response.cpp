@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
+#include "muslin/collision/narrow_phase/ccd_filter.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
@@ -184,6 +185,8 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
         if (continuous) {
             if (rest_touching_vt(v, f)) continue;
+            // The leaf tests' conservative filter first (it drops only pairs the exact test finds nothing for).
+            if (!vertex_triangle_may_collide(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness)) continue;
             const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
             if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
         } else {
@@ -199,6 +202,8 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         Vec3 n;
         if (continuous) {
             if (rest_touching_ee(ea, eb)) continue;
+            if (!edge_edge_may_collide(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness))
+                continue;
             const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
             if (!r) continue;
             dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;
