@@ -164,14 +164,16 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
     # A limp jersey: stretchy enough that its folds close fast enough for stopping impulses (cotton's
-    # close under repulsion alone once the step is implicit in the tension stiffness).  Half the
-    # preset's bending: with the calibrated plate bending the preset's folds no longer close within
-    # 16 frames (the former hinge bending was 18-30% too soft and zig-zagged).
+    # close under repulsion alone once the step is implicit in the tension stiffness).  A quarter of
+    # the preset's bending: with the calibrated plate bending the preset's folds no longer close
+    # within 16 frames (the former hinge bending was 18-30% too soft and zig-zagged), and at half of
+    # it whether a fold closes by impact within 20 frames changed with rounding-level changes of the
+    # solver (measured: impacts from frame 10, or none); at a quarter both closed by impact.
     limp_jersey = muslin.Material.preset("jersey")
-    limp_jersey.bending_stiffness_n_m *= 0.5
+    limp_jersey.bending_stiffness_n_m *= 0.25
     sim = muslin.Simulator(muslin.Cloth(V, F, limp_jersey), self_collision=True,
                            colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.3)])
-    for _ in range(16):
+    for _ in range(20):
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0
     assert sim.stats()["total_self_impacts"] > 0
