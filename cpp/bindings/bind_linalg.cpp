@@ -159,8 +159,19 @@ int check_level(const M& amg, int l, bool needs_coarser = false) {
 
 AmgSettings amg_settings(double strength_threshold, int max_levels, Index coarse_dofs, int sweeps,
                          const std::string& smoother, int chebyshev_degree, bool filtered_smoothing = true,
-                         bool filtered_operator = AmgSettings{}.filtered_operator) {
+                         bool filtered_operator = AmgSettings{}.filtered_operator,
+                         int cycle_index = AmgSettings{}.cycle_index,
+                         double prolongator_weight = AmgSettings{}.prolongator_weight,
+                         bool rotations = AmgSettings{}.rotations,
+                         double filter_threshold = AmgSettings{}.filter_threshold) {
     AmgSettings s;
+    s.filter_threshold = filter_threshold;
+    if (cycle_index < 1 || cycle_index > 3) throw std::invalid_argument("AMG: cycle_index must be 1 (V), 2 (W) or 3");
+    if (!(prolongator_weight >= 0.0 && prolongator_weight < 2.0))
+        throw std::invalid_argument("AMG: prolongator_weight must be in [0, 2)");
+    s.cycle_index = cycle_index;
+    s.prolongator_weight = prolongator_weight;
+    s.rotations = rotations;
     s.filtered_smoothing = filtered_smoothing;
     s.filtered_operator = filtered_operator;
     if (smoother == "gauss_seidel") s.smoother = AmgSmoother::gauss_seidel;
@@ -287,10 +298,12 @@ void define_linalg(py::module_& m) {
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
                          bool single_precision, double strength_threshold, int max_levels, Index coarse_dofs,
                          int sweeps, int threads, const std::string& smoother, int chebyshev_degree,
-                         bool filtered_smoothing, bool filtered_operator) {
+                         bool filtered_smoothing, bool filtered_operator, int cycle_index, double prolongator_weight,
+                         bool rotations, double filter_threshold) {
                  return new PyAmg(A, free_mask, positions, single_precision,
                                   amg_settings(strength_threshold, max_levels, coarse_dofs, sweeps, smoother,
-                                               chebyshev_degree, filtered_smoothing, filtered_operator),
+                                               chebyshev_degree, filtered_smoothing, filtered_operator, cycle_index,
+                                               prolongator_weight, rotations, filter_threshold),
                                   threads);
              }),
              py::arg("A"), py::arg("free_mask"), py::arg("positions"), py::arg("single_precision") = false,
@@ -300,9 +313,15 @@ void define_linalg(py::module_& m) {
              py::arg("chebyshev_degree") = AmgSettings{}.chebyshev_degree,
              py::arg("filtered_smoothing") = AmgSettings{}.filtered_smoothing,
              py::arg("filtered_operator") = AmgSettings{}.filtered_operator,
+             py::arg("cycle_index") = AmgSettings{}.cycle_index,
+             py::arg("prolongator_weight") = AmgSettings{}.prolongator_weight,
+             py::arg("rotations") = AmgSettings{}.rotations,
+             py::arg("filter_threshold") = AmgSettings{}.filter_threshold,
              "Setup (aggregates, patterns, values) for A, its free mask and vertex positions (user order, n x 3); "
              "filtered_smoothing: smooth the prolongator with the strong couplings only (weak ones lumped); "
-             "filtered_operator: build the hierarchy on the fine matrix with its weak couplings lumped onto the diagonal.")
+             "filtered_operator: build the hierarchy on the fine matrix with its weak couplings lumped onto the diagonal; "
+             "cycle_index: 1 V-cycle, 2 W-cycle; prolongator_weight: omega * rho(D^-1 A); rotations: rigid rotations "
+             "in the near-nullspace (else translations only).")
         .def("refresh", &PyAmg::refresh, py::arg("A"), py::arg("threads") = 1, py::arg("reuse_spectral_radius") = false,
              "New values (prolongators, coarse operators, smoothers) for a matrix of the same pattern; "
              "reuse_spectral_radius keeps each level's rho(D^-1 A) from the last refresh.")

@@ -435,6 +435,7 @@ void AmgPreconditioner<Real>::build_tentative(int l, const MatX3* positions) {
                 rows << 1, 0, 0, 0, d.z(), -d.y(),  //
                     0, 1, 0, -d.z(), 0, d.x(),      //
                     0, 0, 1, d.y(), -d.x(), 0;
+                if (!m_settings.rotations) rows.rightCols<3>().setZero();
                 L.B.middleRows(3 * i, 3) = rows;
             }
         }
@@ -595,7 +596,7 @@ void AmgPreconditioner<Real>::coarsen_values(int l, const Parallelism& par, bool
         if (!(norm > 0.0)) break;
         v = w / norm;
     }
-    L.omega = 4.0 / (3.0 * rho);
+    L.omega = m_settings.prolongator_weight / rho;
     L.rho = rho;
     L.diagonal_inverse = Dinv;
     prof.lap("power iterations");
@@ -694,6 +695,7 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
         Level& L = m_levels[l];
         const Index n3 = 3 * L.A.num_rows;
         L.x.setZero(n3), L.b.setZero(n3), L.r.setZero(n3), L.d.setZero(n3);
+        if (m_settings.cycle_index > 1) L.saved_x.setZero(n3), L.saved_b.setZero(n3);
         if (l + 1 == m_levels.size()) {
             // The Galerkin product of an SPD matrix is SPD, but stored in float32 a badly conditioned
             // one (sub-millimetre edges, where bending's 1/h^4 dwarfs the mass) can round to
@@ -775,7 +777,9 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
         if (l == 0 && m_settings.filtered_operator && m_settings.smoother == AmgSmoother::gauss_seidel) {
             // The weak blocks measured on the demo, the dress and the ribbon were all below 1e-3 of
             // the strength scale, so the aggregation's threshold serves this filter too.
-            std::vector<char> kept = smoothing_blocks(L.A, L.rows_per_node, graph, m_settings.strength_threshold);
+            const double filter = m_settings.filter_threshold >= 0.0 ? m_settings.filter_threshold
+                                                                      : m_settings.strength_threshold;
+            std::vector<char> kept = smoothing_blocks(L.A, L.rows_per_node, graph, filter);
             if (filterable)
                 for (size_t s = 0; s < kept.size(); ++s)
                     if (m_fine_source[s] >= 0 && !(*filterable)[m_fine_source[s]]) kept[s] = 1;
@@ -888,6 +892,26 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         L.R_blocks.multiply_add_rows(b, e, L.r, C.b);
     });
     vcycle(team, l + 1);
+    // W-cycle: iterate the coarse cycle, x_c += B_c (b_c - A_c x_c); with B_c symmetric, the
+    // correction 2 B_c - B_c A_c B_c is too.  Not below the direct solve (exact already).
+    for (int g = 1; g < m_settings.cycle_index && l + 2 < num_levels(); ++g) {
+        team.barrier();  // x_c complete
+        for_parts(C.A, [&](Index b, Index e) { C.A.residual_rows(b, e, C.b, C.x, C.r); });
+        for_parts(C.A, [&](Index b, Index e) {
+            const Index o = 3 * b, len = 3 * (e - b);
+            C.saved_x.segment(o, len) = C.x.segment(o, len);
+            C.saved_b.segment(o, len) = C.b.segment(o, len);
+            C.b.segment(o, len) = C.r.segment(o, len);
+        });
+        team.barrier();  // every residual read x_c before the cycle rewrites it
+        vcycle(team, l + 1);
+        team.barrier();  // the cycle's last writes (a direct solve on thread 0) are complete
+        for_parts(C.A, [&](Index b, Index e) {
+            const Index o = 3 * b, len = 3 * (e - b);
+            C.x.segment(o, len) += C.saved_x.segment(o, len);
+            C.b.segment(o, len) = C.saved_b.segment(o, len);
+        });
+    }
     team.barrier();
     for_parts(A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
     if (cheb)

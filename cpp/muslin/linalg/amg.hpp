@@ -62,6 +62,15 @@ struct AmgSettings {
     /// multiplies by the true matrix; M^-1 is an SPD V-cycle of a spectrally close operator whose
     /// blocks per row are the strong stencil only (see AmgPreconditioner).
     bool filtered_operator = true;
+    /// Strength below which filtered_operator drops a coupling (negative: strength_threshold).
+    double filter_threshold = -1.0;
+    /// Coarse corrections per level visit: 1 is the V-cycle, 2 the W-cycle (each level below the
+    /// first coarse one is iterated twice, x += B_c (b_c - A_c x), so M^-1 stays symmetric).
+    int cycle_index = 1;
+    /// omega = prolongator_weight / rho(D^-1 A) in the prolongator smoothing (4/3 is Vanek's).
+    double prolongator_weight = 4.0 / 3.0;
+    /// Near-nullspace: translations and rotations per aggregate (true) or translations only.
+    bool rotations = true;
 };
 
 /// Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996) for the constraint-
@@ -171,6 +180,7 @@ private:
         std::vector<Mat3> diagonal_inverse;   ///< A_ii^-1 (Chebyshev)
         double omega = 0.0, rho = 1.0;        ///< omega = 4 / (3 rho), rho ~ rho(D^-1 A)
         mutable VecX x, b, r, d;
+        mutable VecX saved_x, saved_b;        ///< the first correction and right side (W-cycle)
     };
 
     void build_fine_pattern(const PartitionedMatrix<Real>& A);
