@@ -82,6 +82,24 @@ def test_vcycle_is_symmetric_and_positive_definite(rng, single_precision, sweeps
         assert u @ M.apply(u) > 0
 
 
+def test_w_cycle_is_symmetric_positive_definite_and_thread_count_independent(rng):
+    A, b, free, x = random_system(rng, 18, pinned=[0, 17, 70], partitions=3)
+    M = _engine.AmgPreconditioner(A, free, x, coarse_dofs=12, cycle_index=2)
+    assert M.num_levels >= 4  # the W-cycle iterates at least one level that is not the direct solve
+    N = 3 * A.num_rows
+    Minv = dense_preconditioner(M, N)
+    mask = np.repeat(free, 3)
+    np.testing.assert_allclose(Minv, Minv.T, rtol=0, atol=1e-12 * np.abs(Minv).max())
+    assert np.linalg.eigvalsh(0.5 * (Minv + Minv.T)[np.ix_(mask, mask)]).min() > 0
+    V = _engine.AmgPreconditioner(A, free, x, coarse_dofs=12)
+    assert not np.allclose(Minv, dense_preconditioner(V, N))  # not the V-cycle
+    r = rng.normal(size=N)
+    z = [_engine.AmgPreconditioner(A, free, x, coarse_dofs=12, cycle_index=2, threads=t).apply(r, threads=t)
+         for t in (1, 2, 3)]
+    np.testing.assert_array_equal(z[1], z[0])
+    np.testing.assert_array_equal(z[2], z[0])
+
+
 @pytest.mark.parametrize("single_precision", [False, True])
 def test_fine_level_refresh_keeps_the_vcycle_spd_and_pcg_exact(rng, single_precision):
     """The simulator refreshes only the fine level between frames: coarse levels from one step's
@@ -167,6 +185,24 @@ def test_iterations_stay_bounded_under_refinement_while_ssor_grows(smoother):
     # AMG: bounded (at most +50% and a few iterations over 16x the vertices); SSOR: grows by >= 1.8x.
     assert max(amg) <= 1.5 * amg[0] + 3 and amg[-1] <= 25, (amg, ssor)
     assert ssor[-1] >= 1.8 * ssor[0] and ssor[-1] >= 3 * amg[-1], (amg, ssor)
+
+
+def test_iterations_stay_bounded_under_refinement_at_the_large_step():
+    """Fresh float32 hierarchies, CG from zero to 1e-5, pinned sheets at dt = 1/120: at most 1.5x the
+    iterations from 33x33 to 129x129 (16x the vertices).  Lumping every bending coupling below the
+    aggregation's strength threshold (0.02) onto the diagonal, as the filter did before, stiffens
+    the slack sheet's smooth bending modes by a factor growing as 1/h^2 and fails this (15 -> 24)."""
+    iterations = {}
+    for n in (33, 129):
+        A, b, free, x = pinned_sheet_system(n, dt=1.0 / 120.0)
+        for name, threshold in (("default", None), ("old", 0.02)):
+            kwargs = {} if threshold is None else {"filter_threshold": threshold}
+            M = _engine.AmgPreconditioner(A, free, x, single_precision=True, **kwargs)
+            _, it, _, converged = M.solve(b, np.zeros_like(b), tolerance=1e-5, max_iterations=300)
+            assert converged
+            iterations[name, n] = it
+    assert iterations["default", 129] <= 1.5 * iterations["default", 33], iterations
+    assert iterations["old", 129] > 1.5 * iterations["old", 33], iterations  # the test tells the two apart
 
 
 @pytest.mark.parametrize("theta", [0.02, 0.0, 10.0])

@@ -62,8 +62,15 @@ struct AmgSettings {
     /// multiplies by the true matrix; M^-1 is an SPD V-cycle of a spectrally close operator whose
     /// blocks per row are the strong stencil only (see AmgPreconditioner).
     bool filtered_operator = true;
-    /// Strength below which filtered_operator drops a coupling (negative: strength_threshold).
-    double filter_threshold = -1.0;
+    /// Relative strength below which filtered_operator drops a coupling (negative: strength_threshold).
+    /// Far below the aggregation's threshold: a dropped bending coupling B = b I (second ring, b > 0)
+    /// lumped onto both diagonals adds b |u_i - u_j|^2, a membrane-like energy that bending's own
+    /// (zero on linear fields) does not have; against the bending of a slack region it grows as 1/h^2.
+    /// Dropping everything below 0.02 took a pinned sheet (dt 1/120) from 17 CG iterations at 4k
+    /// vertices to 72 at 64k; below 5e-5, 17 to 25, at the same V-cycle cost on the demo and the
+    /// dress and 29 instead of 39 iterations on the ribbon (docs/benchmarks.md, "AMG iterations
+    /// under refinement").
+    double filter_threshold = 5e-5;
     /// Coarse corrections per level visit: 1 is the V-cycle, 2 the W-cycle (each level below the
     /// first coarse one is iterated twice, x += B_c (b_c - A_c x), so M^-1 stays symmetric).
     int cycle_index = 1;
@@ -99,7 +106,8 @@ struct AmgSettings {
 ///   hierarchy is built on A^F = A^ without its weak filterable couplings (the constructor's
 ///   `filterable` blocks: the simulator passes the bending stencils' second ring, never a mesh edge
 ///   or a seam), each lumped as a multiple of the identity onto both diagonals so that
-///   A^F >= A^ (see set_fine_values).  That ring is three quarters of A^'s blocks; without it a
+///   A^F >= A^ (see set_fine_values); only couplings weaker than settings.filter_threshold (5e-5,
+///   not the aggregation's 0.02: a lump stiffens smooth bending modes by a factor growing as 1/h^2).  That ring is three quarters of A^'s blocks; without it a
 ///   V-cycle costs about half (docs/benchmarks.md, "Filtered fine operator").  CG's own products
 ///   use the true matrix; smoothing A^F but correcting with A^'s coarse levels instead doubled the
 ///   ribbon's iterations, and filtering a seam's springs too kept a sewn skirt from closing;
