@@ -775,8 +775,9 @@ AmgPreconditioner<Real>::AmgPreconditioner(const PartitionedMatrix<Real>& A, con
         if (m == 0 || 6 * m > 0.8 * 3 * L.A.num_rows) break;  // no coarsening left: this is the coarsest level
         L.aggregation = std::move(agg);
         if (l == 0 && m_settings.filtered_operator && m_settings.smoother == AmgSmoother::gauss_seidel) {
-            // The weak blocks measured on the demo, the dress and the ribbon were all below 1e-3 of
-            // the strength scale, so the aggregation's threshold serves this filter too.
+            // Its own threshold, far below the aggregation's: each lump adds a membrane-like stiffness
+            // to smooth bending modes that grows as 1/h^2 (docs/benchmarks.md, "AMG iterations under
+            // refinement"); a negative filter_threshold falls back to the strength threshold.
             const double filter = m_settings.filter_threshold >= 0.0 ? m_settings.filter_threshold
                                                                       : m_settings.strength_threshold;
             std::vector<char> kept = smoothing_blocks(L.A, L.rows_per_node, graph, filter);

@@ -107,8 +107,9 @@ struct AmgSettings {
 ///   `filterable` blocks: the simulator passes the bending stencils' second ring, never a mesh edge
 ///   or a seam), each lumped as a multiple of the identity onto both diagonals so that
 ///   A^F >= A^ (see set_fine_values); only couplings weaker than settings.filter_threshold (5e-5,
-///   not the aggregation's 0.02: a lump stiffens smooth bending modes by a factor growing as 1/h^2).  That ring is three quarters of A^'s blocks; without it a
-///   V-cycle costs about half (docs/benchmarks.md, "Filtered fine operator").  CG's own products
+///   not the aggregation's 0.02: a lump stiffens smooth bending modes by a factor growing as
+///   1/h^2).  That ring is three quarters of A^'s blocks; without it a V-cycle costs about half
+///   (docs/benchmarks.md, "Filtered fine operator", "AMG iterations under refinement").  CG's own products
 ///   use the true matrix; smoothing A^F but correcting with A^'s coarse levels instead doubled the
 ///   ribbon's iterations, and filtering a seam's springs too kept a sewn skirt from closing;
 /// * V-cycle: `sweeps` forward block Gauss-Seidel sweeps per part before the coarse correction,
