@@ -724,19 +724,18 @@ void AmgPreconditioner<Real>::finish_setup(const Parallelism& par) {
 template <typename Real>
 void AmgPreconditioner<Real>::set_smoother(int l, const Parallelism& par) {
     Level& L = m_levels[l];
-    const AmgLevelMatrix<Real>& A = L.A;
-    L.smoother_inverse.resize(A.num_rows);
-    L.l1_term.resize(A.num_rows);
-    for_rows_of_parts(A.part_begin, par, [&](Index b, Index e) {
+    L.smoother_inverse.resize(L.A.num_rows);
+    L.l1_term.resize(L.A.num_rows);
+    for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
         for (Index i = b; i < e; ++i) {
-            Mat3 d = load_block(A.values, A.row_begin[i]);
-            for (Index s = A.loc_end[i]; s < A.row_begin[i + 1]; ++s) {
-                const Mat3 B = load_block(A.values, s);
+            Mat3 d = load_block(L.A.values, L.A.row_begin[i]);
+            for (Index s = L.A.loc_end[i]; s < L.A.row_begin[i + 1]; ++s) {
+                const Mat3 B = load_block(L.A.values, s);
                 const Eigen::SelfAdjointEigenSolver<Mat3> eig(B * B.transpose());
                 const Vec3 root = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
                 d += 0.5 * eig.eigenvectors() * root.asDiagonal() * eig.eigenvectors().transpose();
             }
-            L.l1_term[i] = d - load_block(A.values, A.row_begin[i]);
+            L.l1_term[i] = d - load_block(L.A.values, L.A.row_begin[i]);
             L.smoother_inverse[i] = inverse_or_throw(d, i, l == 0 ? "the filtered matrix" : "an AMG coarse level");
         }
     });
@@ -810,10 +809,9 @@ void AmgPreconditioner<Real>::refresh_fine_values(const PartitionedMatrix<Real>&
     set_smoother(0, par);
     if (m_settings.smoother == AmgSmoother::chebyshev) {
         Level& L = m_levels[0];
-        const AmgLevelMatrix<Real>& A0 = L.A;
-        for_rows_of_parts(A0.part_begin, par, [&](Index b, Index e) {
+        for_rows_of_parts(L.A.part_begin, par, [&](Index b, Index e) {
             for (Index i = b; i < e; ++i)
-                L.diagonal_inverse[i] = inverse_or_throw(load_block(A0.values, A0.row_begin[i]), i, "the filtered matrix");
+                L.diagonal_inverse[i] = inverse_or_throw(load_block(L.A.values, L.A.row_begin[i]), i, "the filtered matrix");
         });
     }
 }
@@ -853,10 +851,9 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         team.barrier();
         return;
     }
-    const AmgLevelMatrix<Real>& A = L.A;
     const auto [part_first, part_last] = team.share(m_num_parts);
-    auto for_parts = [&](const AmgLevelMatrix<Real>& M, auto&& body) {
-        for (Index p = part_first; p < part_last; ++p) body(M.part_begin[p], M.part_begin[p + 1]);
+    auto for_parts = [&](const AmgLevelMatrix<Real>& A, auto&& body) {
+        for (Index p = part_first; p < part_last; ++p) body(A.part_begin[p], A.part_begin[p + 1]);
     };
     auto add_correction = [&](Index begin, Index end) {
         L.x.segment(3 * begin, 3 * (end - begin)) += L.d.segment(3 * begin, 3 * (end - begin));
@@ -870,22 +867,22 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     // Pre-smoothing: forward sweeps, x = 0 initially.
     for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         if (s == 0) {
-            for_parts(A, [&](Index b, Index e) { forward_sweep(A, L.smoother_inverse, b, e, L.b, L.x); });
+            for_parts(L.A, [&](Index b, Index e) { forward_sweep(L.A, L.smoother_inverse, b, e, L.b, L.x); });
             continue;
         }
         team.barrier();
-        for_parts(A, [&](Index b, Index e) {
-            A.residual_rows(b, e, L.b, L.x, L.r);
-            forward_sweep(A, L.smoother_inverse, b, e, L.r, L.d);
+        for_parts(L.A, [&](Index b, Index e) {
+            L.A.residual_rows(b, e, L.b, L.x, L.r);
+            forward_sweep(L.A, L.smoother_inverse, b, e, L.r, L.d);
         });
         team.barrier();  // every residual read x before it changes
-        for_parts(A, add_correction);
+        for_parts(L.A, add_correction);
     }
     team.barrier();
     if (!cheb && m_settings.sweeps == 1)
-        for_parts(A, [&](Index b, Index e) { residual_after_forward_sweep(A, L.l1_term, b, e, L.x, L.r); });
+        for_parts(L.A, [&](Index b, Index e) { residual_after_forward_sweep(L.A, L.l1_term, b, e, L.x, L.r); });
     else
-        for_parts(A, [&](Index b, Index e) { A.residual_rows(b, e, L.b, L.x, L.r); });
+        for_parts(L.A, [&](Index b, Index e) { L.A.residual_rows(b, e, L.b, L.x, L.r); });
     team.barrier();
     const Level& C = m_levels[l + 1];
     for_parts(C.A, [&](Index b, Index e) {
@@ -914,7 +911,7 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
         });
     }
     team.barrier();
-    for_parts(A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
+    for_parts(L.A, [&](Index b, Index e) { L.P_blocks.multiply_add_rows(b, e, C.x, L.x); });
     if (cheb)
         for (int s = 0; s < m_settings.sweeps; ++s) {
             team.barrier();  // x complete
@@ -923,9 +920,9 @@ void AmgPreconditioner<Real>::vcycle(const Team& team, int l) const {
     // Post-smoothing: backward sweeps (the adjoint of the pre-smoother), in place.
     for (int s = 0; s < (cheb ? 0 : m_settings.sweeps); ++s) {
         team.barrier();  // x complete
-        for_parts(A, [&](Index b, Index e) { external_products(A, b, e, L.x, L.r); });
+        for_parts(L.A, [&](Index b, Index e) { external_products(L.A, b, e, L.x, L.r); });
         team.barrier();  // every part read the others' x before any changes it
-        for_parts(A, [&](Index b, Index e) { backward_sweep_in_place(A, L.smoother_inverse, b, e, L.b, L.r, L.x); });
+        for_parts(L.A, [&](Index b, Index e) { backward_sweep_in_place(L.A, L.smoother_inverse, b, e, L.b, L.r, L.x); });
     }
 }
 

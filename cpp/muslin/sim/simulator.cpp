@@ -380,9 +380,7 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
     m_system->assemble(m_x, m_v, m_params.gravity, A, b, m_par, timers);
     if (m_params.integrator == Integrator::bdf2) {
         if (m_bdf2.empty()) start_bdf2_history();
-        std::swap(b, m_b);
-        add_bdf2_history_terms();
-        std::swap(b, m_b);
+        add_bdf2_history_terms(b);
     }
     free_mask = m_free_mask;
 }
@@ -408,7 +406,7 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     }
     if (m_params.integrator == Integrator::bdf2) {
         ScopedTimer t(assembly.assembly);
-        add_bdf2_history_terms();
+        add_bdf2_history_terms(m_b);
     }
     stats.forces = assembly.forces;
     stats.assembly = assembly.assembly;
@@ -541,17 +539,13 @@ void Simulator::detect_proximity(CollisionStats& coll) {
 
 void Simulator::apply_pins(const MatX3* pin_targets) {
     const auto& pins = m_model->pinned();
-    const double h = m_params.dt;
     const auto& new_of_old = m_system->decomposition().new_of_old();
     for (size_t k = 0; k < pins.size(); ++k) {
         if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
         const Vec3 target = pin_target(pin_targets, k);
-        // The velocity change whose x1 (integrate) lands on the target.
-        if (m_params.integrator == Integrator::bdf2)
-            m_dv.segment<3>(3 * new_of_old[i]) = (target - bdf2_carried_position(i)) / m_system_dt - m_v.row(i).transpose();
-        else
-            m_dv.segment<3>(3 * new_of_old[i]) = (target - m_x.row(i).transpose()) / h - m_v.row(i).transpose();
+        // The velocity change whose x1 = carried + dt_system v1 (integrate) lands on the target.
+        m_dv.segment<3>(3 * new_of_old[i]) = (target - carried_position(i)) / m_system_dt - m_v.row(i).transpose();
     }
     add_soft_pin_terms(pin_targets);
     add_external_force_terms();
@@ -559,12 +553,10 @@ void Simulator::apply_pins(const MatX3* pin_targets) {
 
 void Simulator::add_soft_pin_terms(const MatX3* pin_targets) {
     const double h = m_system_dt;  // x1 = carried + h v1 for either integrator
-    const bool bdf2 = m_params.integrator == Integrator::bdf2;
     m_soft_pin_terms.clear();
     for (const SoftPin& pin : m_model->soft_pins()) {
         const Vec3 target = pin_target(pin_targets, static_cast<size_t>(pin.pin));
-        const Vec3 carried = bdf2 ? bdf2_carried_position(pin.vertex) : Vec3(m_x.row(pin.vertex));
-        const Vec3 predicted = carried + h * m_v.row(pin.vertex).transpose();
+        const Vec3 predicted = carried_position(pin.vertex) + h * m_v.row(pin.vertex).transpose();
         DiagonalTerm term;
         term.vertex = pin.vertex;
         term.block = (h * h * pin.stiffness) * Mat3::Identity();
@@ -597,12 +589,8 @@ void Simulator::integrate(const MatX3* pin_targets, MatX3& x1, MatX3& v1) const 
     const auto& old_of_new = m_system->decomposition().old_of_new();
     v1 = m_v;
     for (size_t i = 0; i < old_of_new.size(); ++i) v1.row(old_of_new[i]) += m_dv.segment<3>(3 * i).transpose();
-    if (m_params.integrator == Integrator::bdf2) {
-        x1.resize(m_x.rows(), 3);
-        for (Index i = 0; i < m_x.rows(); ++i) x1.row(i) = (bdf2_carried_position(i) + m_system_dt * v1.row(i).transpose()).transpose();
-    } else {
-        x1 = m_x + h * v1;
-    }
+    x1.resize(m_x.rows(), 3);
+    for (Index i = 0; i < m_x.rows(); ++i) x1.row(i) = (carried_position(i) + m_system_dt * v1.row(i).transpose()).transpose();
     for (size_t k = 0; k < pins.size(); ++k) {
         if (!m_model->is_exact_pin(k)) continue;
         const Index i = pins[k];
@@ -629,12 +617,13 @@ void Simulator::start_bdf2_history() {
     m_bdf2.forces = m_system->elastic_forces(m_x, m_par);
 }
 
-Vec3 Simulator::bdf2_carried_position(Index i) const {
+Vec3 Simulator::carried_position(Index i) const {
     const Vec3 x0 = m_x.row(i).transpose();
+    if (m_params.integrator != Integrator::bdf2) return x0;
     return x0 + (x0 - m_bdf2.positions.row(i).transpose()) / 3.0;
 }
 
-void Simulator::add_bdf2_history_terms() {
+void Simulator::add_bdf2_history_terms(VecX& b) const {
     // With x1 - x0 = (x0 - x_1)/3 + g v1 and g = 2h/3, linearizing M (v1 - v0 - (v0 - v_1)/3) = g f(x1, v1)
     // about x0 gives implicit Euler's system at step g plus M (v0 - v_1)/3 - g K (x0 - x_1)/3, whose
     // stiffness product is taken as the secant K (x0 - x_1) = f(x_1) - f(x0) of the elastic forces
@@ -646,7 +635,7 @@ void Simulator::add_bdf2_history_terms() {
     for (Index i = 0; i < m_x.rows(); ++i) {
         const Vec3 term = (mass[i] / 3.0) * (m_v.row(i) - m_bdf2.velocities.row(i)).transpose() +
                           (g / 3.0) * (f0.row(i) - m_bdf2.forces.row(i)).transpose();
-        m_b.segment<3>(3 * new_of_old[i]) += term;
+        b.segment<3>(3 * new_of_old[i]) += term;
     }
 }
 

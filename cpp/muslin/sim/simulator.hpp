@@ -214,10 +214,11 @@ private:
     /// through the current state under gravity.
     void start_bdf2_history();
     /// BDF2: the history's terms of the right-hand side, M (v0 - v_1)/3 + (2h/3)(f(x0) - f(x_1))/3,
-    /// added to m_b.
-    void add_bdf2_history_terms();
-    /// BDF2: x0 + (x0 - x_1)/3, the part of x1 the history gives, for vertex i.
-    Vec3 bdf2_carried_position(Index i) const;
+    /// added to b (solver order).
+    void add_bdf2_history_terms(VecX& b) const;
+    /// The part of vertex i's x1 that does not depend on v1, x1 = carried + dt_system v1: x0 for
+    /// implicit Euler, x0 + (x0 - x_1)/3 for BDF2.
+    Vec3 carried_position(Index i) const;
     /// BDF2: the history for the next step.  A vertex that the strain limit or the collision response
     /// moved off the integrator's x1 gets v1 = (x1 - x0)/h and a constant-velocity history.
     void advance_bdf2_history(const MatX3& x1_integrated, MatX3& x1, MatX3& v1);
