@@ -140,12 +140,10 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
         const Node& n = m_nodes[id];
         Volume& v = m_volumes[id];
         if (n.is_leaf()) {
-            v.clear();
-            for (int c = 0; c < 3; ++c) {
-                const Index i = m_triangles(n.triangle, c);
-                v.extend(Vec3(x0.row(i).transpose()));
-                v.extend(Vec3(x1.row(i).transpose()));
-            }
+            // Min and max are exact, so this equals extending by the six corner positions directly.
+            v = m_vertex_volumes[m_triangles(n.triangle, 0)];
+            v.extend(m_vertex_volumes[m_triangles(n.triangle, 1)]);
+            v.extend(m_vertex_volumes[m_triangles(n.triangle, 2)]);
             v.inflate(grow);
         } else {
             Volume merged = m_volumes[n.left];
@@ -155,6 +153,15 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     };
     // Below ~1,000 triangles per thread a team costs more than it saves.
     const Parallelism team{std::max(1, std::min<int>(par.threads, static_cast<int>(num_triangles() / 1024)))};
+    m_vertex_volumes.resize(static_cast<size_t>(m_num_vertices));
+    parallel_for(m_num_vertices, team, [&](Index i0, Index i1) {
+        for (Index i = i0; i < i1; ++i) {
+            Volume& v = m_vertex_volumes[i];
+            v.clear();
+            v.extend(Vec3(x0.row(i).transpose()));
+            v.extend(Vec3(x1.row(i).transpose()));
+        }
+    });
     parallel_for(static_cast<Index>(m_refit_subtrees.size()), team, [&](Index s0, Index s1) {
         for (Index s = s0; s < s1; ++s) {
             const Index root = m_refit_subtrees[s];

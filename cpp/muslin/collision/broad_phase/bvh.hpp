@@ -92,6 +92,9 @@ private:
     /// shallower leaves, and the inner nodes above them in depth order.
     static constexpr Index kRefitDepth = 6;
     std::vector<Index> m_refit_subtrees, m_refit_top;
+    /// Per vertex, its swept positions' projections (a refit's scratch): a vertex is shared by about
+    /// six triangles, so the leaves take these instead of projecting each corner again.
+    std::vector<Volume> m_vertex_volumes;
     double m_margin = 0.0;
     double m_refit_seconds = 0.0;
 };
