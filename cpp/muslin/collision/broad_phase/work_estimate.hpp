@@ -21,6 +21,7 @@ public:
     bool empty() const { return m_entries.empty() && m_total == 0; }
     void clear() {
         m_entries.clear();
+        m_slots.clear();
         m_total = 0;
     }
     /// Installs a pass's counts (key(a, b), work), any order; keeps them sorted by key.
@@ -31,6 +32,10 @@ public:
 
 private:
     std::vector<std::pair<std::uint64_t, std::int64_t>> m_entries;
+    /// Open addressing over m_entries (index + 1 per slot, 0 empty; a power of two at most half
+    /// full): a traversal looks up every tracked pair's children, and a binary search over
+    /// thousands of entries was 2.6% of a dress step.
+    std::vector<std::uint32_t> m_slots;
     std::int64_t m_total = 0;
 };
 
