@@ -75,10 +75,11 @@ std::array<double, 4> coplanarity_cubic(const Vec3& e1, const Vec3& de1, const V
 }
 
 double motion_scale(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1) {
-    double s = 0.0;
-    for (int i = 1; i < 4; ++i) s = std::max({s, (x0[i] - x0[0]).norm(), (x1[i] - x1[0]).norm()});
-    for (int i = 0; i < 4; ++i) s = std::max(s, (x1[i] - x0[i]).norm());
-    return s;
+    // One square root: sqrt is correctly rounded and monotone, so sqrt(max) equals max(sqrt) exactly.
+    double s2 = 0.0;
+    for (int i = 1; i < 4; ++i) s2 = std::max({s2, (x0[i] - x0[0]).squaredNorm(), (x1[i] - x1[0]).squaredNorm()});
+    for (int i = 0; i < 4; ++i) s2 = std::max(s2, (x1[i] - x0[i]).squaredNorm());
+    return std::sqrt(s2);
 }
 }  // namespace detail
 

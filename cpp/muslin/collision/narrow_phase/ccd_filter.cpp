@@ -21,7 +21,6 @@ struct Box {
 // Points [0, split) form one primitive and [split, 4) the other, at the step's start and end.
 bool may_collide(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1, int split, const Vec3& e1,
                  const Vec3& de1, const Vec3& e2, const Vec3& de2, const Vec3& w, const Vec3& dw, double thickness) {
-    const double L = detail::motion_scale(x0, x1);
     // Filter 1: the swept boxes.  The exact test reports a contact only within thickness plus
     // 1e-12 of the scale (its rounding allowance); the margins here cover that and our own rounding.
     Box a, b;
@@ -30,6 +29,16 @@ bool may_collide(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1, i
         box.extend(x0[i]);
         box.extend(x1[i]);
     }
+    // First against the scale's bound by the joint box's diagonal (every distance the scale takes
+    // lies in it), which rejects most pairs without the scale's six-point norms; a pair it keeps
+    // meets the same test as before, so the filter's answers are unchanged.
+    Box joint = a;
+    joint.extend(b.lo);
+    joint.extend(b.hi);
+    const double bound_reach = thickness * (1.0 + 1e-9) + 4e-12 * (joint.hi - joint.lo).norm() * (1.0 + 1e-12);
+    for (int k = 0; k < 3; ++k)
+        if (a.lo[k] - b.hi[k] > bound_reach || b.lo[k] - a.hi[k] > bound_reach) return false;
+    const double L = detail::motion_scale(x0, x1);
     const double reach = thickness * (1.0 + 1e-9) + 4e-12 * L;
     for (int k = 0; k < 3; ++k)
         if (a.lo[k] - b.hi[k] > reach || b.lo[k] - a.hi[k] > reach) return false;
