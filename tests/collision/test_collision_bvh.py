@@ -136,6 +136,22 @@ def test_work_estimate_is_exact_for_an_unchanged_scene_and_tracks_motion(rng):
     assert all(0.0 < e < 0.5 for e in errors), errors  # coherent motion: small but non-zero error (Fig. 2)
 
 
+def test_work_estimate_lookup_finds_every_recorded_pair_and_nothing_else(rng):
+    # The lookups are hashed: a pair the pass recorded gives its work, any other pair 0.
+    X, T = folded_cloth(24, rng)
+    bvh = E.KDopBvh(X, T)
+    est = E.WorkEstimate()
+    assert est.lookup(0, 0) == 0  # empty
+    bvh.refit(X, margin_m=0.01)
+    E.candidate_pairs_self(bvh, est, threads=1, work_threshold=16)
+    n = bvh.num_nodes
+    found = {(a, b): est.lookup(a, b) for a in range(n) for b in range(a, n) if est.lookup(a, b) != 0}
+    assert len(found) == est.size > 100
+    assert all(w > 0 for w in found.values())
+    assert est.lookup(0, 0) == est.total == max(found.values())
+    assert est.lookup(n, n) == 0 and est.lookup(-1, 0) == 0
+
+
 def test_bad_input_raises_with_a_fix(rng):
     X, T = grid_mesh(4)
     with pytest.raises(ValueError, match="vertices"):
