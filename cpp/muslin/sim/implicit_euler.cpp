@@ -82,28 +82,26 @@ ImplicitEulerSystem::ImplicitEulerSystem(const SceneModel& model, double dt, dou
     }
     m_element_forces.resize(3 * size_t(nf) + size_t(nb) + 2 * size_t(ns));
 
-    // Constant bending Hessian q I3 per block, unscaled and scaled by (h + beta).
-    m_bending_values.assign(9 * size_t(nblocks), 0.0);
+    // Constant bending Hessian q I3 per block (q alone is stored), unscaled and scaled by (h + beta).
+    m_bending_values.assign(size_t(nblocks), 0.0);
     m_bending_values_scaled.assign(m_bending_values.size(), 0.0);
     std::array<Index, 2> slot;
     std::array<bool, 2> transposed;
     bending.for_each_hessian_block([&](Index row, Index va, Index vc, double q) {
         const double beta = model.materials()[bending.row_material(row)].damping_s;
         const int count = m_pattern->slots(new_of_old[va], new_of_old[vc], slot, transposed);
-        for (int k = 0; k < count; ++k)
-            for (int d = 0; d < 3; ++d) {  // q I3 is symmetric: orientation does not matter
-                m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
-                m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += (dt + beta) * q;
-            }
+        for (int k = 0; k < count; ++k) {  // q I3 is symmetric: orientation does not matter
+            m_bending_values[size_t(slot[k])] += q;
+            m_bending_values_scaled[size_t(slot[k])] += (dt + beta) * q;
+        }
     });
     // Seam springs' constant Hessian k [I -I; -I I] per pair, undamped (h alone).
     model.seams().for_each_hessian_block([&](Index va, Index vc, double q) {
         const int count = m_pattern->slots(new_of_old[va], new_of_old[vc], slot, transposed);
-        for (int k = 0; k < count; ++k)
-            for (int d = 0; d < 3; ++d) {
-                m_bending_values[9 * size_t(slot[k]) + 4 * d] += q;
-                m_bending_values_scaled[9 * size_t(slot[k]) + 4 * d] += dt * q;
-            }
+        for (int k = 0; k < count; ++k) {
+            m_bending_values[size_t(slot[k])] += q;
+            m_bending_values_scaled[size_t(slot[k])] += dt * q;
+        }
     });
 
     m_triangle_scale.resize(nf);
@@ -162,7 +160,8 @@ void ImplicitEulerSystem::gather_stiffness(const std::vector<double>& bending_va
         [&](Index p0, Index p1) {
             for (Index s = m_pattern->part_block_begin(p0); s < m_pattern->part_block_begin(p1); ++s) {
                 Eigen::Map<RowBlock> out(values + 9 * size_t(s));
-                out = Eigen::Map<const RowBlock>(bending_values.data() + 9 * size_t(s));
+                out.setZero();
+                out.diagonal().setConstant(bending_values[size_t(s)]);
                 for (Index k = m_slot_begin[s]; k < m_slot_begin[s + 1]; ++k) {
                     const Mat3& blk = m_element_blocks[m_contributions[k].block];
                     if (m_contributions[k].transposed) out += blk.transpose();

@@ -80,8 +80,10 @@ private:
     std::vector<Contribution> m_contributions;
     std::vector<Index> m_vertex_begin;  ///< CRS over vertices (user order) into m_vertex_entries
     std::vector<Index> m_vertex_entries;  ///< entries of m_element_forces: 3 per triangle, then 1 per bending stencil entry
-    std::vector<double> m_bending_values;         ///< constant bending Hessian per block (9 per block)
-    std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) Q_e per block
+    /// The constant bending (and seam) Hessian, q I3 per block: q alone (9x less memory than the
+    /// blocks: 1.7 GB on a 1M-vertex sheet).
+    std::vector<double> m_bending_values;
+    std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) q_e per block
     std::vector<double> m_triangle_scale, m_unit_scale;
     std::vector<Vec3> m_element_forces;
     std::vector<Mat3> m_element_blocks;
