@@ -4,9 +4,10 @@ is taken after the strain limiter, before the collision response, which can stre
 Run:  python benchmarks/strain_after_contact.py {demo,dress,ribbon} FRAMES [THREADS]
 Prints, over all steps, the largest triangle area ratio (now / rest: shear keeps it near 1, stretch
 does not), the largest edge strain (|e| / |e_rest| - 1), how many steps leave a triangle above 1.3x
-its rest area, and the stat's value for comparison.  Session 8 (docs: closing note): the ribbon at
-defaults reached an area ratio of 6.5 and an edge strain of 225% in 51 of 150 steps while the stat
-said 0.101; the demo sheet and the dress stayed at 1.04 / 1.12 and 10%.
+its rest area, and the stat's value for comparison.  Session 8, 2 threads: over 30 frames at
+defaults the ribbon reached an area ratio of 6.5 and an edge strain of 225%, with 51 of 150 steps
+above 1.3x, while the stat said 0.101; over 24 frames the demo sheet and the dress stayed at 1.04 /
+1.12 and 10%.
 """
 import sys
 

@@ -68,6 +68,7 @@ private:
     void compute_element_forces(const MatX3& x, bool with_blocks, const std::vector<double>& block_scale,
                                 double tension_scale, const Parallelism& par);
     void gather_forces(MatX3& f, const Parallelism& par) const;
+    /// K = bending_values[s] I3 per block s plus the elements' blocks.
     void gather_stiffness(const std::vector<double>& bending_values, PartitionedMatrix<double>& K,
                           const Parallelism& par) const;
 
@@ -80,8 +81,8 @@ private:
     std::vector<Contribution> m_contributions;
     std::vector<Index> m_vertex_begin;  ///< CRS over vertices (user order) into m_vertex_entries
     std::vector<Index> m_vertex_entries;  ///< entries of m_element_forces: 3 per triangle, then 1 per bending stencil entry
-    /// The constant bending (and seam) Hessian, q I3 per block: q alone (9x less memory than the
-    /// blocks: 1.7 GB on a 1M-vertex sheet).
+    /// The constant bending (and seam) Hessian, q I3 per block: q alone is stored (as full blocks
+    /// the two arrays took 0.48 GB on a 255k-vertex sheet).
     std::vector<double> m_bending_values;
     std::vector<double> m_bending_values_scaled;  ///< sum_e (h + beta_e) q_e per block
     std::vector<double> m_triangle_scale, m_unit_scale;

@@ -24,7 +24,8 @@ public:
         m_slots.clear();
         m_total = 0;
     }
-    /// Installs a pass's counts (key(a, b), work), any order; keeps them sorted by key.
+    /// Installs a pass's counts (key(a, b), work), any order; keeps them sorted by key, so that their
+    /// order, and the hash table's, does not depend on which thread recorded what.
     void replace(std::vector<std::pair<std::uint64_t, std::int64_t>> entries, std::int64_t total);
     static std::uint64_t key(Index a, Index b) {
         return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);

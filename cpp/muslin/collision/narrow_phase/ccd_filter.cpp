@@ -29,19 +29,15 @@ bool may_collide(const std::array<Vec3, 4>& x0, const std::array<Vec3, 4>& x1, i
         box.extend(x0[i]);
         box.extend(x1[i]);
     }
-    // First against the scale's bound by the joint box's diagonal (every distance the scale takes
-    // lies in it), which rejects most pairs without the scale's six-point norms; a pair it keeps
-    // meets the same test as before, so the filter's answers are unchanged.
-    Box joint = a;
-    joint.extend(b.lo);
-    joint.extend(b.hi);
-    const double bound_reach = thickness * (1.0 + 1e-9) + 4e-12 * (joint.hi - joint.lo).norm() * (1.0 + 1e-12);
-    for (int k = 0; k < 3; ++k)
-        if (a.lo[k] - b.hi[k] > bound_reach || b.lo[k] - a.hi[k] > bound_reach) return false;
+    double gap = -INFINITY;  // the boxes' largest separation along an axis (negative: they overlap)
+    for (int k = 0; k < 3; ++k) gap = std::max({gap, a.lo[k] - b.hi[k], b.lo[k] - a.hi[k]});
+    const double reach = thickness * (1.0 + 1e-9);
+    // The scale L is at most the diagonal of the box around all eight points: that bound rejects
+    // most pairs before L's norms are taken, and a pair it keeps meets the test with L itself.
+    const Vec3 diagonal = a.hi.cwiseMax(b.hi) - a.lo.cwiseMin(b.lo);
+    if (gap > reach + 4e-12 * diagonal.norm() * (1.0 + 1e-12)) return false;
     const double L = detail::motion_scale(x0, x1);
-    const double reach = thickness * (1.0 + 1e-9) + 4e-12 * L;
-    for (int k = 0; k < 3; ++k)
-        if (a.lo[k] - b.hi[k] > reach || b.lo[k] - a.hi[k] > reach) return false;
+    if (gap > reach + 4e-12 * L) return false;
     // Filter 2: the Bernstein coefficients of the coplanarity cubic over [0, 1].
     const std::array<double, 4> c = detail::coplanarity_cubic(e1, de1, e2, de2, w, dw);
     const double L3 = L * L * L;
