@@ -205,3 +205,25 @@ def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it()
         assert not crossing, f"frame {frame + 1}: cloth crosses the ridge at triangle pairs {crossing[:5]}"
     assert sim.stats()["total_contacts"] > 0  # edge-edge springs hold it (CCD impulses stop what they miss)
     assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"
+
+
+def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there():
+    """A flat sheet 11.8 mm above a floor at a step's start, falling 16 mm that step: the stopping
+    impulse takes it to the contact distance and no further (an impulse that stops it dead leaves it
+    hovering 11.8 mm up, to fall again and bounce off the penalty layer), and it rests there."""
+    from muslin.scenes import rectangle
+    V, F = grid_sheet(0.2, 0.2, 5, 5, origin=(-0.1, -0.1, 0.405), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
+                           colliders=[muslin.Collider(*rectangle((0.0, 0.0, 0.0), (1.0, 1.0)), contact_distance_m=THICKNESS)])
+    while sim.stats().get("ccd_impacts", 0) == 0:
+        start = sim.positions()[:, 2].min()
+        sim.step()
+        assert sim.step_count < 100
+    assert start > 2 * THICKNESS  # the impact step began well above the contact distance
+    z = sim.positions()[:, 2]
+    assert z.min() > 0.1 * THICKNESS and z.max() == pytest.approx(THICKNESS, rel=1e-6)
+    for _ in range(20):
+        sim.step()
+        z = sim.positions()[:, 2]
+        assert 0.8 * THICKNESS < z.min() and z.max() < 1.01 * THICKNESS
+    assert np.abs(sim.velocities()).max() < 1e-3

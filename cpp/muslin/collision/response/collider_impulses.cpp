@@ -1,5 +1,6 @@
-// Collider response, stage 2: CCD of the solved motion and inelastic stopping impulses with friction
-// (BFA02 sec. 7.1, infinite-mass collider), re-detected on the corrected motion.
+// Collider response, stage 2: CCD of the solved motion and stopping impulses with friction (BFA02
+// sec. 7.1, infinite-mass collider) that end the approach at the contact distance, re-detected on
+// the corrected motion.
 #include <algorithm>
 #include <cmath>
 
@@ -21,21 +22,33 @@ bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, doub
         if (impacts.empty()) return true;
         ++stats.impulse_passes;
         ScopedTimer t(stats.coll_response);
-        // Remove the cloth point's approaching normal velocity relative to the collider point;
-        // friction takes min(1, mu |dv_n| / |v_t|) of the tangential velocity.  Impacts are applied
-        // one at a time in sorted order (Gauss-Seidel), so the result is fixed whatever the threads.
+        // The cloth point approaches the collider point to the contact distance and stops there: its
+        // relative normal velocity is raised to -(s0 - contact distance) / h, s0 its separation at
+        // x0 (to 0 once it is that close).  Stopping it dead instead (BFA02's inelastic impulse)
+        // leaves it where the step began: a ribbon falling 17 mm per step onto a plane had its
+        // lowest rows held 6-17 mm up while the next row, not yet at the plane, fell past them
+        // (126% stretch in one step), and a sheet hovered, fell again and bounced off the penalty
+        // layer.  Ending at the contact distance puts the point where the next step's penalty
+        // spring is at rest (deeper, its force on a few millimetres grips the cloth by friction: a
+        // sewn skirt's seams stalled 6 mm open) and, at the default ccd_thickness_fraction, ten CCD
+        // thicknesses out of re-detection.
+        // Friction takes min(1, mu |dv_n| / |v_t|) of the tangential velocity.  Impacts are
+        // applied one at a time in sorted order (Gauss-Seidel), so the result is fixed whatever
+        // the threads.
         for (const Impact& k : impacts) {
             const Collider& col = *m_colliders[k.collider];
             const Vec3 v_rel = cloth_point(k, v1) - collider_point_velocity(k, h);
             const double vn = k.normal.dot(v_rel);
-            if (!(vn < 0.0)) continue;
-            Vec3 dv = -vn * k.normal;
+            const double s0 = k.normal.dot(cloth_point(k, x0) - collider_point_start(k));
+            const double allowed = -std::max(0.0, s0 - col.contact_distance()) / h;
+            if (!(vn < allowed)) continue;
+            Vec3 dv = (allowed - vn) * k.normal;
             const Vec3 vt = v_rel - vn * k.normal;
             const double speed = vt.norm();
             double mu = 0.0;  // the cloth point's friction: its vertices' by weight
             for (int q = 0; q < 3; ++q)
                 if (k.cloth[q] >= 0) mu += k.weight[q] * m_model.friction_with(k.cloth[q], col.friction());
-            if (speed > 0.0) dv -= std::min(1.0, mu * (-vn) / speed) * vt;
+            if (speed > 0.0) dv -= std::min(1.0, mu * (allowed - vn) / speed) * vt;
             if (spread_point_change(k, dv, v1)) update_positions(k);
         }
     }

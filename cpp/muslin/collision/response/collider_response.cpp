@@ -76,6 +76,20 @@ Vec3 ContactResponse::collider_point_velocity(const Impact& k, double h) const {
     return (1.0 - u) * col.velocity_of_vertex(e[0], h) + u * col.velocity_of_vertex(e[1], h);
 }
 
+Vec3 ContactResponse::collider_point_start(const Impact& k) const {
+    const Collider& col = *m_colliders[k.collider];
+    if (k.kind == 0) {
+        const MatX3i& tri = col.primitives().triangles();
+        Vec3 p = Vec3::Zero();
+        for (int q = 0; q < 3; ++q) p += k.collider_weights[q] * col.x0().row(tri(k.other, q)).transpose();
+        return p;
+    }
+    if (k.kind == 1) return col.x0().row(k.other).transpose();
+    const auto& e = col.primitives().edges()[k.other];
+    const double u = k.collider_weights[0];
+    return (1.0 - u) * col.x0().row(e[0]).transpose() + u * col.x0().row(e[1]).transpose();
+}
+
 bool ContactResponse::spread_point_change(const Impact& k, const Vec3& target_change, MatX3& values) const {
     const VecX& mass = m_model.vertex_mass();
     const auto& free = m_model.free_mask();

@@ -24,8 +24,9 @@ namespace muslin {
 ///      its normal, a damper on approaching normal velocity and a Coulomb-limited tangential
 ///      damper, all on the cloth vertex's diagonal block (k n n^T, c (I - n n^T): the matrix stays
 ///      SPD and its pattern is unchanged).
-///   2. apply_impulses (after the solve, collider_impulses.cpp): CCD of x0 -> x1, inelastic
-///      stopping impulses with friction, repeated on the corrected motion.
+///   2. apply_impulses (after the solve, collider_impulses.cpp): CCD of x0 -> x1, stopping
+///      impulses with friction that let the cloth approach to the contact distance and no further,
+///      repeated on the corrected motion.
 ///   3. apply_fail_safe (collider_fail_safe.cpp): projection out of the collider, then holding.
 /// Contacts are merged and applied per vertex in sorted order, so results do not depend on the
 /// thread count or on task order.  SelfContactResponse has the same stages and signatures.
@@ -86,6 +87,8 @@ private:
     }
     /// Velocity of the impact's collider point over the step of length h.
     Vec3 collider_point_velocity(const Impact& k, double h) const;
+    /// The impact's collider point at the start of the step.
+    Vec3 collider_point_start(const Impact& k) const;
     /// Adds to the rows of `values` (velocities or positions) of the impact's free cloth vertices
     /// changes d_i = (w_i / m_i) / sum_j (w_j^2 / m_j) * change, so that the cloth point changes by
     /// sum w_i d_i = change (BFA02's weighting); false if every vertex is pinned.
