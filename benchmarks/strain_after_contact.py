@@ -1,13 +1,17 @@
-"""Stretch of the final positions of every step, which `stats()["max_strain"]` does not see: that stat
-is taken after the strain limiter, before the collision response, which can stretch the cloth again.
+"""Stretch of the final positions of every step, where the collision response (which runs after the
+strain limit) can stretch the cloth again.
 
 Run:  python benchmarks/strain_after_contact.py {demo,dress,ribbon} FRAMES [THREADS]
 Prints, over all steps, the largest triangle area ratio (now / rest: shear keeps it near 1, stretch
-does not), the largest edge strain (|e| / |e_rest| - 1), how many steps leave a triangle above 1.3x
-its rest area, and the stat's value for comparison.  Session 8, 2 threads: over 30 frames at
-defaults the ribbon reached an area ratio of 6.5 and an edge strain of 225%, with 51 of 150 steps
-above 1.3x, while the stat said 0.101; over 24 frames the demo sheet and the dress stayed at 1.04 /
-1.12 and 10%.
+does not), the largest edge strain (|e| / |e_rest| - 1; for the woven presets this includes the
+diagonals' shear, which is not limited), how many steps leave a triangle above 1.3x its rest area,
+and the largest stats()["max_strain"] (the limited edge or yarn strain of each step's final
+positions).  2 threads, cotton (10% yarn limit):
+  session 8, the limit only before the response: the ribbon over 30 frames reached an area ratio of
+  6.5 and an edge strain of 225%, with 51 of 150 steps above 1.3x (the stat, then taken before the
+  response, said 0.101); the demo sheet and the dress over 24 frames stayed at 1.04 / 1.12 and 10%.
+  session 9, the limit again after the response: ribbon 1.21, yarn strain 0.101 at most, 0 steps
+  above 1.3x; demo and dress unchanged.
 """
 import sys
 
@@ -46,7 +50,7 @@ def areas(P):
 edges = np.unique(np.sort(np.vstack([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1), axis=0)
 rest_length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
 rest_area = areas(V)
-worst_area = worst_edge = 0.0
+worst_area = worst_edge = worst_stat = 0.0
 stretched_steps = steps = 0
 for _ in range(frames):
     for _ in range(sim.substeps):
@@ -56,6 +60,7 @@ for _ in range(frames):
         area_ratio = (areas(X) / rest_area).max()
         edge_strain = (np.linalg.norm(X[edges[:, 0]] - X[edges[:, 1]], axis=1) / rest_length).max() - 1.0
         worst_area, worst_edge = max(worst_area, area_ratio), max(worst_edge, edge_strain)
+        worst_stat = max(worst_stat, sim.stats()["max_strain"])
         stretched_steps += area_ratio > 1.3
 print(f"{which}: max area ratio {worst_area:.2f}, max edge strain {worst_edge:.3f}, steps leaving a triangle "
-      f"above 1.3x its area: {stretched_steps} of {steps}; stats()['max_strain'] at the end {sim.stats()['max_strain']:.3f}")
+      f"above 1.3x its area: {stretched_steps} of {steps}; largest stats()['max_strain'] {worst_stat:.3f}")

@@ -83,8 +83,8 @@ def test_filters_never_drop_an_impact_of_recorded_ribbon_steps():
         x0 = sim.positions().copy()
         sim.step()
         x1 = sim.positions().copy()
-        # The step itself is crossing-free; five times its motion folds through the pile.
-        total, rejected, hits = check(x0, x0 + 5.0 * (x1 - x0), T)
+        # The step itself is crossing-free; twenty times its motion folds through the pile.
+        total, rejected, hits = check(x0, x0 + 20.0 * (x1 - x0), T)
         found += hits
         assert total > 0
     assert found > 0

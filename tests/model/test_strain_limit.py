@@ -1,13 +1,14 @@
 """Strain limiting (model/strain_limit.*): after every step no edge (for orthotropic materials: no
 triangle's warp or weft yarn) is stretched beyond the limit (by more than the projection's 0.1%
-tolerance), in a hanging stretchy sheet and at contact; the limit changes nothing where nothing
+tolerance), in a hanging stretchy sheet and at contact (the limit runs again after the collision
+response); the limit changes nothing where nothing
 reaches it; each material keeps its own limit; results are bit-identical for any thread count."""
 import numpy as np
 import pytest
 
 import muslin
 from muslin.intersections import mesh_edges
-from muslin.scenes import grid_sheet
+from muslin.scenes import grid_sheet, rectangle
 from tests.helpers.collider_meshes import icosphere
 
 def bound(limit):
@@ -156,21 +157,52 @@ def test_yarn_limit_leaves_the_bias_free_to_shear():
     assert _edge_strains(X, V, T).max() > 0.08
 
 
-def test_a_jersey_sheet_dropped_on_a_sphere_keeps_its_presets_limit_at_every_step():
-    """The preset's own limit (20%) at contact: no yarn jumps beyond it at any step.  (A 3% limit on
-    the same jersey is exceeded at contact, up to 14%: the collision response runs after the limit;
-    docs/materials.md.)"""
+@pytest.mark.parametrize("limit", [None, 0.03])
+def test_a_jersey_sheet_dropped_on_a_sphere_keeps_its_limit_at_every_step(limit):
+    """The preset's own limit (20%) and a tight 3% one at contact: no yarn jumps beyond it at any
+    step.  (Before the limit ran again after the collision response, the 3% limit reached 14%.)"""
     n = 21
     V, T = grid_sheet(0.4, 0.4, n, n, origin=(-0.2, -0.2, 0.2), plane="xy")
     S, F = icosphere(0.12, 3)
-    sim = muslin.Simulator(muslin.Cloth(V, T, "jersey"), colliders=[muslin.Collider(S, F, contact_distance_m=0.005)])
-    limit = muslin.Material.preset("jersey").strain_limit
+    material = muslin.Material.preset("jersey")
+    if limit is not None:
+        material.strain_limit = limit
+    sim = muslin.Simulator(muslin.Cloth(V, T, material), colliders=[muslin.Collider(S, F, contact_distance_m=0.005)])
     worst = 0.0
     for _ in range(10 * sim.substeps):
         sim.step()
-        worst = max(worst, _strains(sim, V, T).max())
-        assert worst <= bound(limit)
-    assert worst > 0.25 * limit, worst  # the landing really stretched it
+        strains = _strains(sim, V, T)
+        assert sim.stats()["max_strain"] == pytest.approx(strains.max(), abs=1e-9)  # the stat sees the final positions
+        worst = max(worst, strains.max())
+        assert worst <= bound(material.strain_limit)
+    assert worst > 0.25 * material.strain_limit, worst  # the landing really stretched it
+
+
+def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_step():
+    """A 1 m cotton ribbon (5.3 mm edges) dropped end first onto a 40-degree plane, off it onto the
+    floor, folding onto itself: the stopping impulses, the repulsion and the rigid impact zones stop
+    some rows while the next still fall, which stretched yarns to 393% (84 of 150 steps beyond the
+    limit) when the limit ran only before the response.  Now the limit and the response alternate
+    (up to 8 rounds, the response last): every step stays within the limit's projection tolerance
+    but for the rare step that needs more rounds, which stays within one point of strain."""
+    ny = 190
+    V, T = grid_sheet(0.05, (ny - 1) * 2.0 / 376, 11, ny, origin=(-0.025, 0.0, 0.5), plane="xz")
+    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
+    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
+        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
+        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
+    limit = muslin.Material.preset("cotton").strain_limit
+    beyond = 0
+    for _ in range(30 * sim.substeps):
+        sim.step()
+        worst = yarn_strains(np.asarray(sim.positions()), V, T).max()
+        assert worst <= limit + 0.01, worst
+        beyond += worst > bound(limit)
+    assert beyond <= 3, beyond
+    totals = sim.stats()
+    assert totals["total_impact_zones"] > 0 and totals["total_strain_limit_rounds"] > 0  # it piled up; the rounds acted
+    assert np.asarray(sim.positions())[:, 2].max() < 0.0  # it slid off the plane onto the floor
 
 
 def _two_sheets(**kwargs):

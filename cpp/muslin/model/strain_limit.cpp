@@ -265,18 +265,21 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
             for (Index i = begin; i < end; ++i)
                 if (moved[i]) v1.row(i) = (x1.row(i) - x0.row(i)) / h;
         });
+    return stats;
+}
+
+double StrainLimiter::max_strain(const MatX3& x) const {
     double largest = 0.0;
     for (size_t k = 0; k < m_edges.size(); ++k)
         if (m_edge_limited[k])
-            largest = std::max(largest, (x1.row(m_edges[k][1]) - x1.row(m_edges[k][0])).norm() / m_rest_length[k] - 1.0);
+            largest = std::max(largest, (x.row(m_edges[k][1]) - x.row(m_edges[k][0])).norm() / m_rest_length[k] - 1.0);
     for (const Fibre& fibre : m_fibres)
         for (int axis = 0; axis < 2; ++axis) {
             Vec3 stretch = Vec3::Zero();
-            for (int a = 0; a < 3; ++a) stretch += fibre.c[axis][a] * x1.row(fibre.v[a]).transpose();
+            for (int a = 0; a < 3; ++a) stretch += fibre.c[axis][a] * x.row(fibre.v[a]).transpose();
             largest = std::max(largest, stretch.norm() - 1.0);
         }
-    stats.max_strain = largest;
-    return stats;
+    return largest;
 }
 
 }  // namespace muslin

@@ -14,7 +14,6 @@ struct StrainLimitStats {
     int iterations = 0;        ///< passes that moved something
     Index limited_edges = 0;   ///< edges beyond the limit before the first pass
     Index tethered_vertices = 0;  ///< vertices pulled back towards their attachment
-    double max_strain = 0.0;   ///< largest length / rest length - 1 left after the last pass
 };
 
 /// Strain limiting by iterated constraint projection on the mesh edges (Provot 1995; the velocity
@@ -51,6 +50,8 @@ public:
     StrainLimitStats apply(const MatX3& x0, MatX3& x1, MatX3& v1, double h, double fallback_limit,
                            bool override_materials, int max_iterations, const Parallelism& par,
                            double tolerance = 1e-3) const;
+    /// Largest strain of the limited edges and yarns at positions x (length / rest length - 1).
+    double max_strain(const MatX3& x) const;
     /// Whether any edge has a positive limit with these settings (else apply does nothing).
     bool active(double fallback_limit, bool override_materials) const;
 

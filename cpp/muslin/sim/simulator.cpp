@@ -84,6 +84,10 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
 /// 16, 32, and a refresh at every substep or at frame starts only: docs/benchmarks.md, "AMG
 /// refresh policy".
 constexpr int kAmgRefreshWorth = 8;
+// Rounds of strain limit and collision response after the first response (limit_and_resolve): the
+// ribbon at defaults needed up to 5 in a step (0.7 per step in contact), and with 4 left 27% yarn
+// strain against a 10% limit in one step.
+constexpr int kLimitResponseRounds = 8;
 
 }  // namespace
 
@@ -655,14 +659,9 @@ void Simulator::advance_bdf2_history(const MatX3& x1_integrated, MatX3& x1, MatX
     m_bdf2 = std::move(next);
 }
 
-void Simulator::limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const {
-    if (!m_strain_limiter->active(m_params.strain_limit, m_params.strain_limit_overrides_materials)) return;
-    const StrainLimitStats s = m_strain_limiter->apply(m_x, x1, v1, m_params.dt, m_params.strain_limit,
-                                                       m_params.strain_limit_overrides_materials,
-                                                       m_params.strain_limit_iterations, m_par);
-    stats.strain_limited_edges = static_cast<int>(s.limited_edges);
-    stats.strain_limit_passes = s.iterations;
-    stats.max_strain = s.max_strain;
+StrainLimitStats Simulator::limit_strain(MatX3& x1, MatX3& v1) const {
+    return m_strain_limiter->apply(m_x, x1, v1, m_params.dt, m_params.strain_limit,
+                                   m_params.strain_limit_overrides_materials, m_params.strain_limit_iterations, m_par);
 }
 
 void Simulator::resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll) {
@@ -670,14 +669,14 @@ void Simulator::resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& c
         m_contacts->apply_fail_safe(m_x, x1, v1, m_params.dt, m_par, coll);
 }
 
-void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll) {
+void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionStats& coll) {
     const double h = m_params.dt;
     // Cloth-cloth repulsion and stopping impulses first, then the collider response (infinite-mass
     // obstacles), then the cloth-cloth fail-safe (rigid zones, freeze to x0), so no cloth-cloth
     // crossing survives.  Pinned vertices are never moved.
     bool self_clean = false;
     if (m_self) {
-        m_self->apply_repulsion(m_x, x1, v1, h, coll);
+        if (repel) m_self->apply_repulsion(m_x, x1, v1, h, coll);
         self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
     }
     if (m_contacts) resolve_collider_impacts(x1, v1, coll);
@@ -702,6 +701,34 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll) {
     coll.ccd_impacts = first_impacts;
 }
 
+void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
+    const bool limited = m_strain_limiter->active(m_params.strain_limit, m_params.strain_limit_overrides_materials);
+    if (limited) {
+        const StrainLimitStats s = limit_strain(x1, v1);
+        stats.strain_limited_edges = static_cast<int>(s.limited_edges);
+        stats.strain_limit_passes = s.iterations;
+    }
+    const MatX3 limited_x1 = limited ? x1 : MatX3();
+    resolve_collisions(x1, v1, true, stats.collision);
+    if (!limited || x1 == limited_x1) return;
+    // The response moves vertices without regard to the limit (a row of a falling ribbon stopped
+    // by the plane below while the next row falls on, a repelled layer, a rigid impact zone held at
+    // x0: a ribbon at defaults reached 225% yarn strain), so the limit runs again on its result and
+    // the response (without the repulsion, whose pairs are x0's) checks the limited motion, until
+    // the limit finds nothing or kLimitResponseRounds pass.  The response always has the last word:
+    // no crossing for a strain within the limit.
+    const int first_impacts = stats.collision.ccd_impacts, first_self_impacts = stats.collision.self_impacts;
+    for (int round = 0; round < kLimitResponseRounds; ++round) {
+        const StrainLimitStats s = limit_strain(x1, v1);
+        if (s.limited_edges == 0) break;
+        stats.strain_limit_passes += s.iterations;
+        ++stats.strain_limit_rounds;
+        resolve_collisions(x1, v1, false, stats.collision);
+    }
+    stats.collision.ccd_impacts = first_impacts;
+    stats.collision.self_impacts = first_self_impacts;
+}
+
 void Simulator::step(const MatX3* pin_targets) {
     const ExclusiveUse::Scope use(m_in_use, "step");
     check_pin_targets(pin_targets);
@@ -715,9 +742,9 @@ void Simulator::step(const MatX3* pin_targets) {
         MatX3 x1, v1;
         integrate(pin_targets, x1, v1);
         const MatX3 x1_integrated = m_params.integrator == Integrator::bdf2 ? x1 : MatX3();
-        limit_strain(x1, v1, stats);
-        resolve_collisions(x1, v1, stats.collision);
+        limit_and_resolve(x1, v1, stats);
         check_state(x1, v1);
+        stats.max_strain = m_strain_limiter->max_strain(x1);
         if (m_params.integrator == Integrator::bdf2) advance_bdf2_history(x1_integrated, x1, v1);
         // Assign (not swap): storage stays put, so numpy views of the positions remain valid.
         m_x = x1;

@@ -76,7 +76,8 @@ struct SimulatorParams {
     X(double, coll_handling, 0.0, sum, "seconds of collision handling: coll_refit + coll_traversal + coll_response") \
     X(int, strain_limited_edges, 0, sum, "edges (yarns of orthotropic triangles) beyond the limit after the solve") \
     X(int, strain_limit_passes, 0, sum, "Gauss-Seidel passes of the strain limit")                                   \
-    X(double, max_strain, 0.0, last, "largest limited edge or yarn strain (length / rest - 1) after the strain limit")
+    X(int, strain_limit_rounds, 0, sum, "rounds of the strain limit on what the collision response moved, each followed by the response") \
+    X(double, max_strain, 0.0, last, "largest edge or yarn strain (length / rest - 1) of the step's final positions")
 
 struct StepStats {
     MUSLIN_STATS(StepStats, MUSLIN_STEP_STATS_FIELDS)
@@ -222,10 +223,14 @@ private:
     /// BDF2: the history for the next step.  A vertex that the strain limit or the collision response
     /// moved off the integrator's x1 gets v1 = (x1 - x0)/h and a constant-velocity history.
     void advance_bdf2_history(const MatX3& x1_integrated, MatX3& x1, MatX3& v1);
-    /// Edges stretched beyond strain_limit are shortened to it (before collisions, so CCD sees the result).
-    void limit_strain(MatX3& x1, MatX3& v1, StepStats& stats) const;
-    /// CCD over x0 -> x1: stopping impulses, then the fail-safes, so no crossing survives the step.
-    void resolve_collisions(MatX3& x1, MatX3& v1, CollisionStats& coll);
+    /// Edges (yarns) stretched beyond strain_limit are shortened to it.
+    StrainLimitStats limit_strain(MatX3& x1, MatX3& v1) const;
+    /// The strain limit, then the collision response (CCD sees the limited motion), then the two in
+    /// turn while the limit finds an edge beyond it, the response last.
+    void limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats);
+    /// CCD over x0 -> x1: (with `repel`, the cloth-cloth repulsion first) stopping impulses, then the
+    /// fail-safes, so no crossing survives the step.
+    void resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionStats& coll);
     /// Collider stopping impulses, then the collider fail-safe if an impact remains.
     void resolve_collider_impacts(MatX3& x1, MatX3& v1, CollisionStats& coll);
     /// Throws SimulationError for a non-finite state or a free vertex beyond max_speed_m_s.
