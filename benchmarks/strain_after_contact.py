@@ -5,8 +5,8 @@ Run:  python benchmarks/strain_after_contact.py {demo,dress,ribbon} FRAMES [THRE
 Prints, over all steps, the largest triangle area ratio (now / rest: shear keeps it near 1, stretch
 does not), the largest edge strain (|e| / |e_rest| - 1; for the woven presets this includes the
 diagonals' shear, which is not limited), how many steps leave a triangle above 1.3x its rest area,
-and the largest stats()["max_strain"] (the limited edge or yarn strain of each step's final
-positions).  2 threads, cotton (10% yarn limit):
+the largest stats()["max_strain"] (the limited edge or yarn strain of each step's final
+positions) and how many steps it leaves above 11% and 15% (the woven presets' limit is 10%).  2 threads, cotton (10% yarn limit):
   session 8, the limit only before the response: the ribbon over 30 frames reached an area ratio of
   6.5 and an edge strain of 225%, with 51 of 150 steps above 1.3x (the stat, then taken before the
   response, said 0.101); the demo sheet and the dress over 24 frames stayed at 1.04 / 1.12 and 10%.
@@ -51,6 +51,7 @@ edges = np.unique(np.sort(np.vstack([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]),
 rest_length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
 rest_area = areas(V)
 worst_area = worst_edge = worst_stat = 0.0
+above_11 = above_15 = 0
 stretched_steps = steps = 0
 for _ in range(frames):
     for _ in range(sim.substeps):
@@ -61,6 +62,9 @@ for _ in range(frames):
         edge_strain = (np.linalg.norm(X[edges[:, 0]] - X[edges[:, 1]], axis=1) / rest_length).max() - 1.0
         worst_area, worst_edge = max(worst_area, area_ratio), max(worst_edge, edge_strain)
         worst_stat = max(worst_stat, sim.stats()["max_strain"])
+        above_11 += sim.stats()["max_strain"] > 0.11
+        above_15 += sim.stats()["max_strain"] > 0.15
         stretched_steps += area_ratio > 1.3
 print(f"{which}: max area ratio {worst_area:.2f}, max edge strain {worst_edge:.3f}, steps leaving a triangle "
-      f"above 1.3x its area: {stretched_steps} of {steps}; largest stats()['max_strain'] {worst_stat:.3f}")
+      f"above 1.3x its area: {stretched_steps} of {steps}; largest stats()['max_strain'] {worst_stat:.3f}, "
+      f"steps above 11% / 15%: {above_11} / {above_15}")

@@ -85,8 +85,9 @@ std::uint64_t hash_scene(const std::vector<ClothDesc>& cloths, const std::vector
 /// refresh policy".
 constexpr int kAmgRefreshWorth = 8;
 // Rounds of strain limit and collision response after the first response (limit_and_resolve): the
-// ribbon at defaults needed up to 5 in a step (0.7 per step in contact), and with 4 left 27% yarn
-// strain against a 10% limit in one step.
+// ribbon at defaults needs at most 3 in a step (0.55 per step over 30 frames); capped at 1 or 2 it
+// keeps 152% or 18% yarn strain in some step against its 10% limit (docs/benchmarks.md).  Rounds
+// run only while the limit finds an edge beyond it, so the spare ones cost nothing.
 constexpr int kLimitResponseRounds = 8;
 
 }  // namespace
