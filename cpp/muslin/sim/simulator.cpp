@@ -716,12 +716,17 @@ void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
     // by the plane below while the next row falls on, a repelled layer, a rigid impact zone held at
     // x0: a ribbon at defaults reached 225% yarn strain), so the limit runs again on its result and
     // the response (without the repulsion, whose pairs are x0's) checks the limited motion, until
-    // the limit finds nothing or kLimitResponseRounds pass.  The response always has the last word:
-    // no crossing for a strain within the limit.
+    // the limit finds nothing, or fewer than half as many edges beyond it as the round before (the
+    // two then fight: in a piled ribbon, eight such rounds cost 4x the frame and left 127%), or
+    // kLimitResponseRounds pass.  The response always has the last word: no crossing for a strain
+    // within the limit.
     const int first_impacts = stats.collision.ccd_impacts, first_self_impacts = stats.collision.self_impacts;
+    Index previous_limited = 0;
     for (int round = 0; round < kLimitResponseRounds; ++round) {
         const StrainLimitStats s = limit_strain(x1, v1);
         if (s.limited_edges == 0) break;
+        if (round > 0 && 2 * s.limited_edges > previous_limited) break;
+        previous_limited = s.limited_edges;
         stats.strain_limit_passes += s.iterations;
         ++stats.strain_limit_rounds;
         resolve_collisions(x1, v1, false, stats.collision);
