@@ -87,7 +87,8 @@ constexpr int kAmgRefreshWorth = 8;
 // Rounds of strain limit and collision response after the first response (limit_and_resolve): the
 // ribbon at defaults needs at most 3 in a step (0.55 per step over 30 frames); capped at 1 or 2 it
 // keeps 152% or 18% yarn strain in some step against its 10% limit (docs/benchmarks.md).  Rounds
-// run only while the limit finds an edge beyond it, so the spare ones cost nothing.
+// run only while the limit finds edges beyond it, at most half as many as the round before, so the
+// spare ones cost nothing.
 constexpr int kLimitResponseRounds = 8;
 
 }  // namespace
