@@ -20,7 +20,7 @@ void ContactResponse::apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1, dou
             const Collider& col = *m_colliders[k.collider];
             const double target = m_settings.ccd_thickness_fraction * col.contact_distance();
             Vec3 n = k.normal, anchor;
-            if (k.kind == 0) {
+            if (k.kind == 0) {  // a face's plane: any of its points, its corner a
                 const MatX3i& tri = col.primitives().triangles();
                 const Vec3 a = col.x1().row(tri(k.other, 0)).transpose();
                 const Vec3 b = col.x1().row(tri(k.other, 1)).transpose();
@@ -28,12 +28,8 @@ void ContactResponse::apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                 Vec3 face = (b - a).cross(c - a);
                 if (face.squaredNorm() > 0.0) n = (face.dot(k.normal) < 0.0 ? -1.0 : 1.0) * face.normalized();
                 anchor = a;
-            } else if (k.kind == 1) {
-                anchor = col.x1().row(k.other).transpose();
             } else {
-                const auto& e = col.primitives().edges()[k.other];
-                const double u = k.collider_weights[0];
-                anchor = (1.0 - u) * col.x1().row(e[0]).transpose() + u * col.x1().row(e[1]).transpose();
+                anchor = collider_point(k, col.x1());
             }
             const double s = n.dot(cloth_point(k, x1) - anchor);
             if (s < target) spread_point_change(k, (target - s) * n, x1);

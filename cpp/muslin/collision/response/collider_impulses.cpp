@@ -39,7 +39,7 @@ bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, doub
             const Collider& col = *m_colliders[k.collider];
             const Vec3 v_rel = cloth_point(k, v1) - collider_point_velocity(k, h);
             const double vn = k.normal.dot(v_rel);
-            const double s0 = k.normal.dot(cloth_point(k, x0) - collider_point_start(k));
+            const double s0 = k.normal.dot(cloth_point(k, x0) - collider_point(k, col.x0()));
             const double allowed = -std::max(0.0, s0 - col.contact_distance()) / h;
             if (!(vn < allowed)) continue;
             Vec3 dv = (allowed - vn) * k.normal;

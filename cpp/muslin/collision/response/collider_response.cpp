@@ -76,18 +76,18 @@ Vec3 ContactResponse::collider_point_velocity(const Impact& k, double h) const {
     return (1.0 - u) * col.velocity_of_vertex(e[0], h) + u * col.velocity_of_vertex(e[1], h);
 }
 
-Vec3 ContactResponse::collider_point_start(const Impact& k) const {
+Vec3 ContactResponse::collider_point(const Impact& k, const MatX3& x) const {
     const Collider& col = *m_colliders[k.collider];
     if (k.kind == 0) {
         const MatX3i& tri = col.primitives().triangles();
         Vec3 p = Vec3::Zero();
-        for (int q = 0; q < 3; ++q) p += k.collider_weights[q] * col.x0().row(tri(k.other, q)).transpose();
+        for (int q = 0; q < 3; ++q) p += k.collider_weights[q] * x.row(tri(k.other, q)).transpose();
         return p;
     }
-    if (k.kind == 1) return col.x0().row(k.other).transpose();
+    if (k.kind == 1) return x.row(k.other).transpose();
     const auto& e = col.primitives().edges()[k.other];
     const double u = k.collider_weights[0];
-    return (1.0 - u) * col.x0().row(e[0]).transpose() + u * col.x0().row(e[1]).transpose();
+    return (1.0 - u) * x.row(e[0]).transpose() + u * x.row(e[1]).transpose();
 }
 
 bool ContactResponse::spread_point_change(const Impact& k, const Vec3& target_change, MatX3& values) const {

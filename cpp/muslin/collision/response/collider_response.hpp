@@ -87,8 +87,8 @@ private:
     }
     /// Velocity of the impact's collider point over the step of length h.
     Vec3 collider_point_velocity(const Impact& k, double h) const;
-    /// The impact's collider point at the start of the step.
-    Vec3 collider_point_start(const Impact& k) const;
+    /// The impact's collider point at the collider's positions `x` (its x0() or x1()).
+    Vec3 collider_point(const Impact& k, const MatX3& x) const;
     /// Adds to the rows of `values` (velocities or positions) of the impact's free cloth vertices
     /// changes d_i = (w_i / m_i) / sum_j (w_j^2 / m_j) * change, so that the cloth point changes by
     /// sum w_i d_i = change (BFA02's weighting); false if every vertex is pinned.
