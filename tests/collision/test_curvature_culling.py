@@ -1,12 +1,12 @@
 """Self-collision culling by curvature (issue 13, must-have 2; Volino & Magnenat-Thalmann 1994,
-Provot 1997): a node's region is skipped whole when it is a disk whose normals lie in a 45-degree
+Provot 1997): a node's region is skipped whole when it is a disk whose normals lie in a 60-degree
 cone and whose contour, projected along the cone's axis, stays simple (with the contact distance
 as clearance) over the step.  Checked against the unculled detector and a brute force over every
 vertex-triangle pair: the culled pass finds every contact the others find except neighbours in
 the cloth's own plane, on flat, folded, crumpled and helical sheets and on recorded ribbon steps;
 and it does cull.  What a flat region can hold is in-plane proximity: features joined within the
-region by a path at most sqrt(2) times their distance (45-degree cone), so at most
-sqrt(2) d / (1 - 0.1) apart at rest for the strain limit's 10% compression.  Every contact lost
+region by a path at most 1 / cos 60 = 2 times their distance (60-degree cone), so at most
+2 d / (1 - 0.1) apart at rest for the strain limit's 10% compression.  Every contact lost
 must be such a rest neighbour; contacts between layers never are."""
 import numpy as np
 import pytest
@@ -17,7 +17,7 @@ from tests.collision.test_self_collision import floor, folded_strip, ribbon
 from tests.helpers.collision_reference import folded_cloth, grid_mesh, point_triangle_distance
 
 D = 3e-3  # the cloth-cloth contact distance (default)
-REST_NEIGHBOUR = np.sqrt(2.0) / 0.9  # in-plane contacts of a flat region span at most this times d at rest
+REST_NEIGHBOUR = 2.0 / 0.9  # in-plane contacts of a flat region span at most this times d at rest
 
 
 def contact_keys(out):
@@ -80,6 +80,20 @@ def test_a_flat_sheet_is_culled_whole_in_proximity_and_in_its_own_plane_motion(r
     X1 = X @ R.T + [0.05, 0.02, -0.01] + np.c_[np.zeros((len(X), 2)), 2e-3 * np.sin(40 * X[:, 0])]
     culled, full, _ = check_exact(X, T, X, 0.1 * D, X1)
     assert culled["leaf_tests"] < 0.01 * full["leaf_tests"] and culled["culled_regions"] >= 1
+
+
+def test_a_sheet_in_waves_up_to_55_degrees_is_culled_whole():
+    """Slopes between the former 45-degree cone and 60 degrees: still one height field, skipped whole
+    (a 45-degree cone tests 1,302 of its 1,482 overlapping leaf pairs)."""
+    X, T = grid_mesh(21, size=0.08)
+    wavelength = 0.04
+    slope = np.tan(np.radians(55.0))
+    k = 2 * np.pi / wavelength
+    X = X.copy()
+    X[:, 2] = (slope / k) * np.sin(k * X[:, 0])
+    rest, _ = grid_mesh(21, size=0.08)
+    culled, full, _ = check_exact(X, T, rest, D)
+    assert full["leaf_tests"] > 1000 and culled["leaf_tests"] == 0 and culled["culled_regions"] == 1
 
 
 def crumpled_fold(rng, n=24, size=0.2, radius=1.2e-3):

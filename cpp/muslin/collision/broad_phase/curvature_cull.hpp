@@ -32,9 +32,11 @@ namespace muslin {
 /// of Curtis, Tamstorf, Manocha 2008), and a culled pair's features both lie in the culled region.
 class CurvatureCull final {
 public:
-    /// Regions whose normals stay within this angle (radians) of one axis count as flat (cos 45 deg:
-    /// a contact across a flat region then spans at most sqrt(2) times its distance along the cloth).
-    static constexpr double kFlatCos = 0.70710678118654752;
+    /// Regions whose normals stay within 60 degrees of one axis count as flat: a contact across a flat
+    /// region then spans at most 1 / cos 60 = 2 times its distance along the cloth, so what the cull
+    /// skips are neighbours in the cloth's own plane.  Volino's theorem holds to 90 degrees; 45 (the
+    /// former value) let wavy layers of a piled ribbon repel their own 2-ring neighbours (docs/benchmarks.md).
+    static constexpr double kFlatCos = 0.5;
     /// Nodes with a longer boundary loop are never culled (their children may be): the contour test
     /// costs about n log n in the loop's length.
     static constexpr Index kMaxContour = 4096;
