@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import muslin
-from muslin.intersections import mesh_edges
+from muslin.intersections import count_intersections, mesh_edges
 from muslin.scenes import grid_sheet, rectangle
 from tests.helpers.collider_meshes import icosphere
 
@@ -203,6 +203,26 @@ def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_st
     totals = sim.stats()
     assert totals["total_impact_zones"] > 0 and totals["total_strain_limit_rounds"] > 0  # it piled up; the rounds acted
     assert np.asarray(sim.positions())[:, 2].max() < 0.0  # it slid off the plane onto the floor
+
+
+def test_a_two_metre_ribbon_piling_on_a_slope_never_crosses_itself():
+    """The same slope with a 2 m ribbon (4,147 vertices), which piles up on the floor in layers: the
+    rounds of limit and response stopped after a limit whose motion no response had checked, and
+    the pile crossed itself (45ad51b: from frame 28, 475 intersecting triangle pairs by frame 60).
+    A round that stops keeps the limited motion only if the response finds nothing in it."""
+    ny = 377
+    V, T = grid_sheet(0.05, (ny - 1) * 2.0 / 376, 11, ny, origin=(-0.025, 0.0, 0.5), plane="xz")
+    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
+    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
+        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
+        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
+    for frame in range(32):
+        sim.advance_frame()
+        if frame >= 24:
+            found = count_intersections(np.asarray(sim.positions()), T, [plane, floor])
+            assert found["self"] == 0 and found["colliders"] == 0, (frame + 1, found)
+    assert sim.stats()["total_impact_zones"] > 0  # it piled up
 
 
 def _two_sheets(**kwargs):

@@ -720,16 +720,31 @@ void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
     // the limit finds nothing, or fewer than half as many edges beyond it as the round before (the
     // two then fight: in a piled ribbon, eight such rounds cost 4x the frame and left 127%), or
     // kLimitResponseRounds pass.  The response always has the last word: no crossing for a strain
-    // within the limit.
+    // within the limit.  The round that stops keeps its limited motion only if the response finds
+    // nothing to change in it (kept unchecked, it let a piled ribbon cross itself).
     const int first_impacts = stats.collision.ccd_impacts, first_self_impacts = stats.collision.self_impacts;
     Index previous_limited = 0;
+    MatX3 limited_x, limited_v;
     for (int round = 0; round < kLimitResponseRounds; ++round) {
-        const StrainLimitStats s = limit_strain(x1, v1);
+        // Limited into a copy: a round that stops here must leave the response's (checked) motion.
+        limited_x = x1;
+        limited_v = v1;
+        const StrainLimitStats s = limit_strain(limited_x, limited_v);
         if (s.limited_edges == 0) break;
-        if (round > 0 && 2 * s.limited_edges > previous_limited) break;
-        previous_limited = s.limited_edges;
         stats.strain_limit_passes += s.iterations;
         ++stats.strain_limit_rounds;
+        if (round > 0 && 2 * s.limited_edges > previous_limited) {
+            const MatX3 trial = limited_x;
+            resolve_collisions(limited_x, limited_v, false, stats.collision);
+            if (limited_x == trial) {
+                x1.swap(limited_x);
+                v1.swap(limited_v);
+            }
+            break;
+        }
+        previous_limited = s.limited_edges;
+        x1.swap(limited_x);
+        v1.swap(limited_v);
         resolve_collisions(x1, v1, false, stats.collision);
     }
     stats.collision.ccd_impacts = first_impacts;
