@@ -178,6 +178,18 @@ def test_a_jersey_sheet_dropped_on_a_sphere_keeps_its_limit_at_every_step(limit)
     assert worst > 0.25 * material.strain_limit, worst  # the landing really stretched it
 
 
+def _ribbon_above_a_slope(rows):
+    """An 11-column cotton ribbon of `rows` rows (5.3 mm spacing) hanging end down above a 40-degree
+    plane and a floor: (V, T, simulator, collider meshes)."""
+    V, T = grid_sheet(0.05, (rows - 1) * 2.0 / 376, 11, rows, origin=(-0.025, 0.0, 0.5), plane="xz")
+    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
+    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
+        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
+        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
+    return V, T, sim, [plane, floor]
+
+
 def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_step():
     """A 1 m cotton ribbon (5.3 mm edges) dropped end first onto a 40-degree plane, off it onto the
     floor, folding onto itself: the stopping impulses, the repulsion and the rigid impact zones stop
@@ -185,13 +197,7 @@ def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_st
     limit) when the limit ran only before the response.  Now the limit and the response alternate
     (up to 8 rounds, the response last): every step stays within the limit's projection tolerance
     but for the rare step that needs more rounds, which stays within one point of strain."""
-    ny = 190
-    V, T = grid_sheet(0.05, (ny - 1) * 2.0 / 376, 11, ny, origin=(-0.025, 0.0, 0.5), plane="xz")
-    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
-    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
-    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
-        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
-        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
+    V, T, sim, _ = _ribbon_above_a_slope(190)
     limit = muslin.Material.preset("cotton").strain_limit
     beyond = 0
     for _ in range(30 * sim.substeps):
@@ -210,17 +216,11 @@ def test_a_two_metre_ribbon_piling_on_a_slope_never_crosses_itself():
     rounds of limit and response stopped after a limit whose motion no response had checked, and
     the pile crossed itself (45ad51b: from frame 28, 475 intersecting triangle pairs by frame 60).
     A round that stops keeps the limited motion only if the response finds nothing in it."""
-    ny = 377
-    V, T = grid_sheet(0.05, (ny - 1) * 2.0 / 376, 11, ny, origin=(-0.025, 0.0, 0.5), plane="xz")
-    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
-    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
-    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
-        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
-        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
+    _, T, sim, colliders = _ribbon_above_a_slope(377)
     for frame in range(32):
         sim.advance_frame()
         if frame >= 24:
-            found = count_intersections(np.asarray(sim.positions()), T, [plane, floor])
+            found = count_intersections(np.asarray(sim.positions()), T, colliders)
             assert found["self"] == 0 and found["colliders"] == 0, (frame + 1, found)
     assert sim.stats()["total_impact_zones"] > 0  # it piled up
 
