@@ -2,8 +2,8 @@
 
 Run:  python benchmarks/pile_up.py {ribbon,slope} FRAMES [THREADS]
 ribbon: the paper's ribbon scene (scenes.ribbon_planes, 4,147 vertices), piled on the floor from
-about frame 50.  slope: a 2 m cotton ribbon (11 x 377) dropped end first onto a 40-degree plane
-above a floor, piled from about frame 28.  Prints the worst cloth-cloth and cloth-collider
+about frame 50.  slope: scenes.ribbon_on_slope(), a 2 m ribbon (11 x 377) dropped end first onto a
+40-degree plane above a floor, piled from about frame 28.  Prints the worst cloth-cloth and cloth-collider
 intersecting pairs of any frame (`muslin.intersections.count_intersections`, exact), the largest
 stats()["max_strain"] and the steps above 11% and 50%, and the seconds per frame of the steps alone.
 docs/benchmarks.md, "Correction (session 10)": 45ad51b crossed itself on both (269 and 475 pairs);
@@ -20,17 +20,11 @@ from muslin.intersections import count_intersections
 
 which, frames = sys.argv[1], int(sys.argv[2])
 threads = int(sys.argv[3]) if len(sys.argv) > 3 else 2
-if which == "ribbon":
-    sc = scenes.ribbon_planes()
-    V, T = sc["vertices"], sc["triangles"]
-    meshes = [(c["vertices"], c["triangles"], c["friction"]) for c in sc["colliders"]]
-elif which == "slope":
-    ny = 377
-    V, T = scenes.grid_sheet(0.05, (ny - 1) * 2.0 / 376, 11, ny, origin=(-0.025, 0.0, 0.5), plane="xz")
-    meshes = [(*scenes.rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4), 0.1),
-              (*scenes.rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2), 0.1)]
-else:
+if which not in ("ribbon", "slope"):
     sys.exit("scene must be ribbon or slope")
+sc = scenes.ribbon_planes() if which == "ribbon" else scenes.ribbon_on_slope()
+V, T = sc["vertices"], sc["triangles"]
+meshes = [(c["vertices"], c["triangles"], c["friction"]) for c in sc["colliders"]]
 colliders = [muslin.Collider(v, t, contact_distance_m=0.005, friction=mu) for v, t, mu in meshes]
 sim = muslin.Simulator(muslin.Cloth(V, T, material="cotton"), colliders=colliders, threads=threads)
 worst = {"self": 0, "colliders": 0}

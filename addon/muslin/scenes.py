@@ -367,6 +367,29 @@ def ribbon_planes(nx: int = 11, ny: int = 377, bottom_m: float = 1.25) -> dict:
             "name": "ribbon_planes", "colliders": colliders}
 
 
+def ribbon_on_slope(rows: int = 377) -> dict:
+    """A pile-up test: a 0.05 m wide ribbon (11 columns) of `rows` rows (5.3 mm spacing; 377 rows = 2 m,
+    4,147 vertices) hanging end down in the XZ plane from z = 0.5 m, above one plane (0.4 m x 0.6 m,
+    tilted -40 degrees, centre (0, 0.1, 0)) and a floor (2 m x 2 m at z = -0.25 m), friction 0.1.
+    Released free, it slides off the plane and piles up on the floor in layers from about frame 28
+    (at 377 rows): the scene of tests/model/test_strain_limit.py and benchmarks/pile_up.py.
+
+    Returns dict(vertices, triangles, pinned (0,) int64, name, colliders: list of dict(vertices,
+    triangles, name, friction)), like ribbon_planes().
+    """
+    if int(rows) != rows or rows < 2:
+        raise ValueError(f"rows must be an integer >= 2, got {rows!r}")
+    rows = int(rows)
+    vertices, triangles = grid_sheet(0.05, (rows - 1) * 2.0 / 376, 11, rows, origin=(-0.025, 0.0, 0.5), plane="xz")
+    planes = [
+        ("slope", rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)),
+        ("floor", rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)),
+    ]
+    colliders = [{"vertices": v, "triangles": t, "name": name, "friction": 0.1} for name, (v, t) in planes]
+    return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
+            "name": "ribbon_on_slope", "colliders": colliders}
+
+
 def skirt_panels(spacing_m: float = 0.03, length_m: float = 0.40, waist_z: float = 1.02, clearance_m: float = 0.03,
                  gap_m: float = 0.02, waistband_margin_m: float = 0.04) -> dict:
     """Two flat rectangular skirt panels (front, back) of one cloth, placed around :func:`mannequin`'s

@@ -449,7 +449,7 @@ class Simulator:
     length are shortened to it by constraint projection (Provot 1995), before collisions and, where
     the collision response stretched edges beyond it again, in turn with the response (the response
     last, while each round finds at most half as many such edges as the one before, up to 8
-    rounds); stats "strain_limited_edges", "strain_limit_rounds" and
+    rounds; the round that stops is kept only if the response finds nothing to change in it); stats "strain_limited_edges", "strain_limit_rounds" and
     "max_strain" (largest strain of the step's final positions).  None (the default): each edge its cloth material's
     ``Material.strain_limit`` (the presets: 10% wovens, 20% jersey), 0.1 for materials without one; a
     number: that limit for every edge, overriding the materials' (0 turns it off).

@@ -52,3 +52,15 @@ def test_ribbon_planes_layout():
     assert names == ["plane_1", "plane_2", "floor"]
     plane_1 = s["colliders"][0]["vertices"]
     assert v[:, 2].min() > plane_1[:, 2].max()  # starts above everything
+
+
+def test_ribbon_on_slope_layout():
+    s = scenes.ribbon_on_slope()
+    v = s["vertices"]
+    assert len(v) == 11 * 377 and len(s["pinned"]) == 0
+    assert np.ptp(v[:, 0]) == pytest.approx(0.05) and np.ptp(v[:, 2]) == pytest.approx(2.0)
+    assert [c["name"] for c in s["colliders"]] == ["slope", "floor"]
+    assert v[:, 2].min() > s["colliders"][0]["vertices"][:, 2].max()  # starts above everything
+    assert len(scenes.ribbon_on_slope(190)["vertices"]) == 11 * 190
+    with pytest.raises(ValueError, match="rows"):
+        scenes.ribbon_on_slope(1)

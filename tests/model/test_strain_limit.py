@@ -8,7 +8,7 @@ import pytest
 
 import muslin
 from muslin.intersections import count_intersections, mesh_edges
-from muslin.scenes import grid_sheet, rectangle
+from muslin.scenes import grid_sheet, ribbon_on_slope
 from tests.helpers.collider_meshes import icosphere
 
 def bound(limit):
@@ -179,15 +179,13 @@ def test_a_jersey_sheet_dropped_on_a_sphere_keeps_its_limit_at_every_step(limit)
 
 
 def _ribbon_above_a_slope(rows):
-    """An 11-column cotton ribbon of `rows` rows (5.3 mm spacing) hanging end down above a 40-degree
-    plane and a floor: (V, T, simulator, collider meshes)."""
-    V, T = grid_sheet(0.05, (rows - 1) * 2.0 / 376, 11, rows, origin=(-0.025, 0.0, 0.5), plane="xz")
-    plane = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=4)
-    floor = rectangle((0.0, 0.0, -0.25), (2.0, 2.0), subdivisions=2)
-    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), colliders=[
-        muslin.Collider(*plane, contact_distance_m=0.005, friction=0.1),
-        muslin.Collider(*floor, contact_distance_m=0.005, friction=0.1)])
-    return V, T, sim, [plane, floor]
+    """scenes.ribbon_on_slope(rows) at defaults: (V, T, simulator, collider meshes)."""
+    scene = ribbon_on_slope(rows)
+    colliders = [(c["vertices"], c["triangles"]) for c in scene["colliders"]]
+    sim = muslin.Simulator(muslin.Cloth(scene["vertices"], scene["triangles"], "cotton"), colliders=[
+        muslin.Collider(c["vertices"], c["triangles"], contact_distance_m=0.005, friction=c["friction"])
+        for c in scene["colliders"]])
+    return scene["vertices"], scene["triangles"], sim, colliders
 
 
 def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_step():
@@ -197,14 +195,17 @@ def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_st
     limit) when the limit ran only before the response.  Now the limit and the response alternate
     (up to 8 rounds, the response last): every step stays within the limit's projection tolerance
     but for the rare step that needs more rounds, which stays within one point of strain."""
-    V, T, sim, _ = _ribbon_above_a_slope(190)
+    V, T, sim, colliders = _ribbon_above_a_slope(190)
     limit = muslin.Material.preset("cotton").strain_limit
     beyond = 0
-    for _ in range(30 * sim.substeps):
+    for step in range(30 * sim.substeps):
         sim.step()
         worst = yarn_strains(np.asarray(sim.positions()), V, T).max()
         assert worst <= limit + 0.01, worst
         beyond += worst > bound(limit)
+        if step % sim.substeps == sim.substeps - 1:  # and no strain is bought with a crossing
+            found = count_intersections(np.asarray(sim.positions()), T, colliders)
+            assert found["self"] == 0 and found["colliders"] == 0, (step, found)
     assert beyond <= 3, beyond
     totals = sim.stats()
     assert totals["total_impact_zones"] > 0 and totals["total_strain_limit_rounds"] > 0  # it piled up; the rounds acted

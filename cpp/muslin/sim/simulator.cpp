@@ -726,26 +726,21 @@ void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
     Index previous_limited = 0;
     MatX3 limited_x, limited_v;
     for (int round = 0; round < kLimitResponseRounds; ++round) {
-        // Limited into a copy: a round that stops here must leave the response's (checked) motion.
+        // Limited into a copy, which replaces x1 only once the response has checked it.
         limited_x = x1;
         limited_v = v1;
         const StrainLimitStats s = limit_strain(limited_x, limited_v);
         if (s.limited_edges == 0) break;
         stats.strain_limit_passes += s.iterations;
         ++stats.strain_limit_rounds;
-        if (round > 0 && 2 * s.limited_edges > previous_limited) {
-            const MatX3 trial = limited_x;
-            resolve_collisions(limited_x, limited_v, false, stats.collision);
-            if (limited_x == trial) {
-                x1.swap(limited_x);
-                v1.swap(limited_v);
-            }
-            break;
-        }
-        previous_limited = s.limited_edges;
+        const bool last = round > 0 && 2 * s.limited_edges > previous_limited;
+        const MatX3 before_response = last ? limited_x : MatX3();
+        resolve_collisions(limited_x, limited_v, false, stats.collision);
+        if (last && limited_x != before_response) break;
         x1.swap(limited_x);
         v1.swap(limited_v);
-        resolve_collisions(x1, v1, false, stats.collision);
+        if (last) break;
+        previous_limited = s.limited_edges;
     }
     stats.collision.ccd_impacts = first_impacts;
     stats.collision.self_impacts = first_self_impacts;

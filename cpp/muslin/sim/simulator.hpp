@@ -227,7 +227,7 @@ private:
     StrainLimitStats limit_strain(MatX3& x1, MatX3& v1) const;
     /// The strain limit, then the collision response (CCD sees the limited motion), then the two in
     /// turn while the limit finds edges beyond it and at most half as many as in the round before,
-    /// the response last.
+    /// the response last; the round that stops keeps its limit only if the response changes nothing.
     void limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats);
     /// CCD over x0 -> x1: (with `repel`, the cloth-cloth repulsion first) stopping impulses, then the
     /// fail-safes, so no crossing survives the step.
