@@ -207,6 +207,38 @@ def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it()
     assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"
 
 
+def shallow_roof(crease_deg=5.0, half_width=1.0, length=0.4):
+    """Two faces (two triangles each) meeting along y at z = 0 with a convex crease of crease_deg:
+    an edge smooth by the collider's ~10 degree rule, like a bump of a finely tessellated body."""
+    drop = -half_width * np.tan(np.radians(crease_deg / 2))
+    y0, y1 = -length / 2, length / 2
+    V = np.array([[-half_width, y0, drop], [-half_width, y1, drop], [0, y0, 0], [0, y1, 0],
+                  [half_width, y0, drop], [half_width, y1, drop]], float)
+    F = np.array([[0, 2, 3], [0, 3, 1], [2, 4, 5], [2, 5, 3]], np.int32)
+    return V, F
+
+
+def test_a_coarse_sheet_on_a_smooth_convex_crease_never_crosses_it():
+    # Edges 25 cm long across a 5 degree crease: when the cloth vertices rest on the faces at the
+    # contact distance, the crease stands 5.9 mm above the chord between them, so the crease cuts
+    # through the cloth edges unless the edge-edge impacts stop it; no cloth vertex meets a face
+    # on the way and the crease's ends lie outside the sheet.  (Found on a sheet dropped on the
+    # mannequin at 10 substeps: a smooth vertex of the chin crossed a cloth edge.)
+    from tests.helpers.tri_tri import intersecting_triangle_pairs
+
+    RV, RF = shallow_roof()
+    V, F = grid_sheet(0.5, 0.2, 2, 3, origin=(-0.25, -0.1, 0.01), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
+                           colliders=[muslin.Collider(RV, RF, contact_distance_m=THICKNESS, friction=0.5, name="roof")])
+    X_all_F = np.vstack([F, RF + len(V)])
+    for frame in range(24):
+        sim.advance_frame()
+        X = np.vstack([sim.positions(), RV])
+        pairs = intersecting_triangle_pairs(X, X_all_F)
+        crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
+        assert not crossing, f"frame {frame + 1}: cloth crosses the crease at triangle pairs {crossing[:5]}"
+
+
 def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there():
     """A flat sheet 11.8 mm above a floor at a step's start, falling 16 mm that step: the stopping
     impulse takes it to the contact distance and no further (an impulse that stops it dead leaves it

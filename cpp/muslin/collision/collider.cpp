@@ -89,6 +89,7 @@ Vec3 Collider::velocity_of_vertex(Index v, double h) const {
 namespace {
 /// Faces meeting at more than ~10 degrees make a feature (cos 10 degrees = 0.985).
 constexpr double kSmoothCosine = 0.985;
+constexpr double kFlatSine = 1e-6;
 }  // namespace
 
 Vec3 Collider::face_normal(Index f) const {
@@ -116,6 +117,31 @@ bool Collider::is_sharp_edge(Index edge) const {
     if (end - begin != 2) return true;
     const Vec3 n0 = face_normal(begin[0]), n1 = face_normal(begin[1]);
     return n0.dot(n1) < kSmoothCosine * n0.norm() * n1.norm();
+}
+
+bool Collider::is_convex_edge_towards(Index edge, const Vec3& p) const {
+    const auto [begin, end] = m_primitives.triangles_of_edge(edge);
+    if (end - begin != 2) return true;
+    const auto& e = m_primitives.edges()[edge];
+    const MatX3i& t = m_primitives.triangles();
+    auto runs_forward = [&](Index f) {  // the edge runs e[0] -> e[1] in f's winding
+        for (int q = 0; q < 3; ++q)
+            if (t(f, q) == e[0]) return t(f, (q + 1) % 3) == e[1];
+        return false;
+    };
+    if (runs_forward(begin[0]) == runs_forward(begin[1])) return true;
+    Index opposite = -1;
+    for (int q = 0; q < 3; ++q)
+        if (t(begin[1], q) != e[0] && t(begin[1], q) != e[1]) opposite = t(begin[1], q);
+    const Vec3 a = m_x0.row(e[0]).transpose();
+    const Vec3 n0 = face_normal(begin[0]), n1 = face_normal(begin[1]);
+    const Vec3 to_opposite = m_x0.row(opposite).transpose() - a;
+    // Below ~1e-6 rad the faces are one plane (rounding of a rotated flat mesh).
+    const double bend = n0.dot(to_opposite);
+    if (!(std::abs(bend) > kFlatSine * n0.norm() * to_opposite.norm())) return false;
+    const Vec3 d = p - a;
+    if (bend < 0.0) return n0.dot(d) > 0.0 || n1.dot(d) > 0.0;  // convex from the front: p in front of either face
+    return n0.dot(d) < 0.0 || n1.dot(d) < 0.0;                  // convex from the back: p behind either
 }
 
 }  // namespace muslin

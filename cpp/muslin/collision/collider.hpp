@@ -73,6 +73,11 @@ public:
     /// tilted towards the edge) only adds friction: a sheet on a two-triangle incline stopped
     /// sliding on the diagonal.
     bool is_sharp_edge(Index edge) const;
+    /// True if edge `edge`'s two faces meet (at x0) convex as seen from point p, by any angle:
+    /// where a cloth edge can cross the collider with both its vertices outside, because at first
+    /// contact a segment's interior touches a polyhedron at a convex edge or vertex.  Coplanar
+    /// faces make no such edge; unknown orientation (inconsistent winding) counts as convex.
+    bool is_convex_edge_towards(Index edge, const Vec3& p) const;
 
 private:
     /// Area-weighted normal of triangle f at x0 (not normalized).

@@ -134,13 +134,17 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         }
         for (const EdgeEdgeContact& k : cs.ee) {
             // edge_a: cloth edge, edge_b: collider edge; k.normal points from edge_b towards edge_a.
-            // Across a smooth collider edge a crossing takes a cloth vertex through a face, which the
-            // vertex-face impacts stop; there, edge impacts only duplicate them with normals tilted
-            // off the surface, and the fail-safe then holds far more vertices than cross.
-            if (!col.is_sharp_edge(k.edge_b) || !col.pushes_to_front(2, k.edge_b, k.normal)) continue;
+            // Across a flat or concave collider edge a crossing takes a cloth vertex through a face,
+            // which the vertex-face impacts stop; there, edge impacts only duplicate them with
+            // normals tilted off the surface, and the fail-safe then holds far more vertices than
+            // cross.  A convex one, however smooth, can cut through a cloth edge between its
+            // vertices (a sheet with 1 cm edges on the mannequin's chin).
             const auto& e = cloth_edges[k.edge_a];
-            const std::array<Index, 3> v{e[0], e[1], -1};
             const double s = k.weights[0];
+            const Vec3 cloth_at_start = (1.0 - s) * x0.row(e[0]).transpose() + s * x0.row(e[1]).transpose();
+            if (!col.is_sharp_edge(k.edge_b) && !col.is_convex_edge_towards(k.edge_b, cloth_at_start)) continue;
+            if (!col.pushes_to_front(2, k.edge_b, k.normal)) continue;
+            const std::array<Index, 3> v{e[0], e[1], -1};
             if (any_free(v)) out.push_back({2, c, k.edge_b, v, {1.0 - s, s, 0.0}, Vec3(k.weights[1], 0.0, 0.0), k.normal});
         }
     }
