@@ -187,22 +187,27 @@ def ridge(half_width=0.01, height=0.1, length=0.4):
     return V, F
 
 
+def drape_without_crossing(V, F, CV, CF, name, frames=24):
+    """Drops the sheet (V, F) on collider (CV, CF) for `frames` frames, asserting at every frame that
+    no cloth triangle crosses a collider triangle (exact check); returns the simulator."""
+    from tests.helpers.tri_tri import intersecting_triangle_pairs
+
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
+                           colliders=[muslin.Collider(CV, CF, contact_distance_m=THICKNESS, friction=0.5, name=name)])
+    X_all_F = np.vstack([F, CF + len(V)])
+    for frame in range(frames):
+        sim.advance_frame()
+        pairs = intersecting_triangle_pairs(np.vstack([sim.positions(), CV]), X_all_F)
+        crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
+        assert not crossing, f"frame {frame + 1}: cloth crosses the {name} at triangle pairs {crossing[:5]}"
+    return sim
+
+
 def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it():
     # 7.5 cm cells and the ridge's edge midway between two vertex columns: no cloth vertex ever
     # meets a ridge face, so only the edge-edge and ridge-vertex impacts can hold the sheet.
-    from tests.helpers.tri_tri import intersecting_triangle_pairs
-
-    RV, RF = ridge()
     V, F = grid_sheet(0.3, 0.3, 4, 4, origin=(-0.1125, -0.15, 0.02), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
-                           colliders=[muslin.Collider(RV, RF, contact_distance_m=THICKNESS, friction=0.5, name="ridge")])
-    X_all_F = np.vstack([F, RF + len(V)])
-    for frame in range(24):
-        sim.advance_frame()
-        X = np.vstack([sim.positions(), RV])
-        pairs = intersecting_triangle_pairs(X, X_all_F)
-        crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
-        assert not crossing, f"frame {frame + 1}: cloth crosses the ridge at triangle pairs {crossing[:5]}"
+    sim = drape_without_crossing(V, F, *ridge(), name="ridge")
     assert sim.stats()["total_contacts"] > 0  # edge-edge springs hold it (CCD impulses stop what they miss)
     assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"
 
@@ -224,19 +229,8 @@ def test_a_coarse_sheet_on_a_smooth_convex_crease_never_crosses_it():
     # through the cloth edges unless the edge-edge impacts stop it; no cloth vertex meets a face
     # on the way and the crease's ends lie outside the sheet.  (Found on a sheet dropped on the
     # mannequin at 10 substeps: a smooth vertex of the chin crossed a cloth edge.)
-    from tests.helpers.tri_tri import intersecting_triangle_pairs
-
-    RV, RF = shallow_roof()
     V, F = grid_sheet(0.5, 0.2, 2, 3, origin=(-0.25, -0.1, 0.01), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
-                           colliders=[muslin.Collider(RV, RF, contact_distance_m=THICKNESS, friction=0.5, name="roof")])
-    X_all_F = np.vstack([F, RF + len(V)])
-    for frame in range(24):
-        sim.advance_frame()
-        X = np.vstack([sim.positions(), RV])
-        pairs = intersecting_triangle_pairs(X, X_all_F)
-        crossing = [(f, g) for f, g in pairs if (f < len(F)) != (g < len(F))]
-        assert not crossing, f"frame {frame + 1}: cloth crosses the crease at triangle pairs {crossing[:5]}"
+    drape_without_crossing(V, F, *shallow_roof(), name="roof")
 
 
 def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there():
