@@ -2,8 +2,8 @@
 on: docs/benchmarks.md, "Cloth resting on cloth does not come to rest".)
 
 Run:  python benchmarks/body_sheet_rest.py [SUBSTEPS] [SECONDS] [--no-self-collision]
-An 81 x 81 cotton sheet (0.8 m, 1 cm cells) 5 cm above the 27,000-vertex mannequin
-(`scenes.mannequin(27000)`), collider contact distance 5 mm, friction 0.5, 1 thread.  Prints every
+`scenes.sheet_over_mannequin()`: an 81 x 81 cotton sheet (0.8 m, 1 cm cells) 5 cm above the
+27,000-vertex mannequin, collider contact distance 5 mm, friction 0.5, 1 thread.  Prints every
 half second the largest vertex speed over that frame's substeps (and where: row, column, height),
 the 99th percentile and median, and how many vertices move faster than 1 cm/s.
 """
@@ -19,11 +19,10 @@ substeps = int(args[0]) if args else 5
 seconds = float(args[1]) if len(args) > 1 else 4.0
 self_collision = "--no-self-collision" not in sys.argv
 
-body = scenes.mannequin(27000)
 n = 81
-V, T = scenes.grid_sheet(0.8, 0.8, n, n, origin=(-0.4, -0.4, body["vertices"][:, 2].max() + 0.05), plane="xy")
-V = np.asarray(V) + [*body["vertices"][:, :2].mean(0), 0.0]
-collider = muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005, friction=0.5)
+scene = scenes.sheet_over_mannequin(n)
+V, T, body = scene["vertices"], scene["triangles"], scene["colliders"][0]
+collider = muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005, friction=body["friction"])
 sim = muslin.Simulator(muslin.Cloth(V, T, material="cotton"), colliders=[collider], threads=1,
                        substeps=substeps, dt=1 / (24 * substeps), self_collision=self_collision)
 frames = int(round(seconds * 24))

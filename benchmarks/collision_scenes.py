@@ -24,10 +24,10 @@ from muslin.bench.collisions import CONTACT_DISTANCE_M, build_scene
 def scene_data(key):
     if key != "body":
         return build_scene(key, 1.0)
-    body = scenes.mannequin(27000)
-    V, F = scenes.grid_sheet(0.8, 0.8, 81, 81, origin=(-0.4, -0.4, body["vertices"][:, 2].max() + 0.05), plane="xy")
-    V = np.asarray(V) + [*body["vertices"][:, :2].mean(0), 0.0]
-    return {"cloth": (V, F, None), "colliders": [(body["vertices"], body["triangles"], "mannequin")], "friction": 0.5}
+    s = scenes.sheet_over_mannequin()
+    body = s["colliders"][0]
+    return {"cloth": (s["vertices"], s["triangles"], None),
+            "colliders": [(body["vertices"], body["triangles"], body["name"])], "friction": body["friction"]}
 
 
 def main():

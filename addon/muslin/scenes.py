@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["grid_sheet", "pinned_sheet", "ribbon", "large_sheet", "mannequin", "dress", "ribbon_planes",
-           "rectangle", "skirt_panels"]
+           "ribbon_on_slope", "sheet_over_mannequin", "rectangle", "skirt_panels"]
 
 # Plane name -> (axis along the width, axis along the height).
 _PLANE_AXES = {"xy": (0, 1), "xz": (0, 2)}
@@ -388,6 +388,27 @@ def ribbon_on_slope(rows: int = 377) -> dict:
     colliders = [{"vertices": v, "triangles": t, "name": name, "friction": 0.1} for name, (v, t) in planes]
     return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
             "name": "ribbon_on_slope", "colliders": colliders}
+
+
+def sheet_over_mannequin(resolution: int = 81, body_vertices: int = 27000) -> dict:
+    """The garment on a body of issue 13: a flat 0.8 m x 0.8 m sheet of resolution x resolution vertices
+    (81: 1 cm cells, 6,561 vertices) 5 cm above :func:`mannequin` (body_vertices), centred over it,
+    to be dropped and draped (collider friction 0.5).  The scene of benchmarks/collision_scenes.py
+    ("body") and benchmarks/body_sheet_rest.py.
+
+    Returns dict(vertices, triangles, pinned (0,) int64, name, colliders: [dict(vertices, triangles,
+    name, friction)]), like ribbon_planes().
+    """
+    if int(resolution) != resolution or resolution < 2:
+        raise ValueError(f"resolution must be an integer >= 2, got {resolution!r}")
+    resolution = int(resolution)
+    body = mannequin(body_vertices)
+    vertices, triangles = grid_sheet(0.8, 0.8, resolution, resolution,
+                                     origin=(-0.4, -0.4, body["vertices"][:, 2].max() + 0.05), plane="xy")
+    vertices = vertices + [*body["vertices"][:, :2].mean(0), 0.0]
+    collider = {"vertices": body["vertices"], "triangles": body["triangles"], "name": "mannequin", "friction": 0.5}
+    return {"vertices": vertices, "triangles": triangles, "pinned": np.zeros(0, dtype=np.int64),
+            "name": "sheet_over_mannequin", "colliders": [collider]}
 
 
 def skirt_panels(spacing_m: float = 0.03, length_m: float = 0.40, waist_z: float = 1.02, clearance_m: float = 0.03,

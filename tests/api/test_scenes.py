@@ -54,6 +54,17 @@ def test_ribbon_planes_layout():
     assert v[:, 2].min() > plane_1[:, 2].max()  # starts above everything
 
 
+def test_sheet_over_mannequin_layout():
+    s = scenes.sheet_over_mannequin(21, body_vertices=3000)
+    v, body = s["vertices"], s["colliders"][0]["vertices"]
+    assert len(v) == 21 * 21 and len(s["pinned"]) == 0 and s["colliders"][0]["name"] == "mannequin"
+    assert np.ptp(v[:, 0]) == pytest.approx(0.8) and np.ptp(v[:, 1]) == pytest.approx(0.8)
+    assert np.ptp(v[:, 2]) == 0.0 and v[0, 2] == pytest.approx(body[:, 2].max() + 0.05)  # flat, 5 cm above
+    assert v[:, :2].mean(0) == pytest.approx(body[:, :2].mean(0))  # centred over the body
+    with pytest.raises(ValueError, match="resolution"):
+        scenes.sheet_over_mannequin(1)
+
+
 def test_ribbon_on_slope_layout():
     s = scenes.ribbon_on_slope()
     v = s["vertices"]

@@ -212,25 +212,29 @@ def test_coarse_sheet_on_a_sharp_ridge_is_held_by_its_edge_without_crossing_it()
     assert sim.positions()[:, 2].max() > -0.02, "the sheet fell through the ridge"
 
 
-def shallow_roof(crease_deg=5.0, half_width=1.0, length=0.4):
-    """Two faces (two triangles each) meeting along y at z = 0 with a convex crease of crease_deg:
-    an edge smooth by the collider's ~10 degree rule, like a bump of a finely tessellated body."""
+def shallow_roof(crease_deg=5.0, turn_deg=0.0, half_width=1.0, length=1.0):
+    """Two faces (two triangles each) meeting at z = 0 along y turned by turn_deg about z, with a
+    convex crease of crease_deg: an edge smooth by the collider's ~10 degree rule, like a bump of a
+    finely tessellated body."""
     drop = -half_width * np.tan(np.radians(crease_deg / 2))
     y0, y1 = -length / 2, length / 2
     V = np.array([[-half_width, y0, drop], [-half_width, y1, drop], [0, y0, 0], [0, y1, 0],
                   [half_width, y0, drop], [half_width, y1, drop]], float)
     F = np.array([[0, 2, 3], [0, 3, 1], [2, 4, 5], [2, 5, 3]], np.int32)
-    return V, F
+    a = np.radians(turn_deg)
+    return V @ np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]).T, F
 
 
-def test_a_coarse_sheet_on_a_smooth_convex_crease_never_crosses_it():
+@pytest.mark.parametrize("turn_deg", [0.0, 30.0])
+def test_a_coarse_sheet_on_a_smooth_convex_crease_never_crosses_it(turn_deg):
     # Edges 25 cm long across a 5 degree crease: when the cloth vertices rest on the faces at the
     # contact distance, the crease stands 5.9 mm above the chord between them, so the crease cuts
     # through the cloth edges unless the edge-edge impacts stop it; no cloth vertex meets a face
-    # on the way and the crease's ends lie outside the sheet.  (Found on a sheet dropped on the
-    # mannequin at 10 substeps: a smooth vertex of the chin crossed a cloth edge.)
+    # on the way and the crease's ends lie outside the sheet.  Turned 30 degrees, the crease runs
+    # across the quad's edges obliquely.  (Found on a sheet dropped on the mannequin at 10
+    # substeps: a smooth vertex of the chin crossed a cloth edge.)
     V, F = grid_sheet(0.5, 0.2, 2, 3, origin=(-0.25, -0.1, 0.01), plane="xy")
-    drape_without_crossing(V, F, *shallow_roof(), name="roof")
+    drape_without_crossing(V, F, *shallow_roof(turn_deg=turn_deg), name="roof")
 
 
 def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there():

@@ -133,6 +133,7 @@ bool Collider::is_convex_edge_towards(Index edge, const Vec3& p) const {
     Index opposite = -1;
     for (int q = 0; q < 3; ++q)
         if (t(begin[1], q) != e[0] && t(begin[1], q) != e[1]) opposite = t(begin[1], q);
+    if (opposite < 0) return true;  // a triangle repeating a vertex (colliders accept them): no shape to judge
     const Vec3 a = m_x0.row(e[0]).transpose();
     const Vec3 n0 = face_normal(begin[0]), n1 = face_normal(begin[1]);
     const Vec3 to_opposite = m_x0.row(opposite).transpose() - a;
