@@ -338,6 +338,7 @@ _SETTINGS = {
     "impulse_iterations": (("collision", "impulse_iterations"), int),
     "self_collision": (("self_collision", "enabled"), bool),
     "self_contact_distance_m": (("self_collision", "contact_distance_m"), float),
+    "self_contact_stiffness": (("self_collision", "penalty_stiffness"), float),
     "self_impulse_iterations": (("self_collision", "impulse_iterations"), int),
     "self_zone_iterations": (("self_collision", "zone_iterations"), int),
     "self_curvature_culling": (("self_collision", "curvature_culling"), bool),
@@ -460,10 +461,14 @@ class Simulator:
     vertex under its own weight sinks g dt^2 / contact_stiffness into the collider's contact distance);
     impulse_iterations: CCD passes of stopping impulses before the fail-safe.
     self_collision: cloth-cloth response (self contact and contact between the scene's cloths):
-    repulsion impulses within ``self_contact_distance_m`` (metres) before each step, CCD
-    stopping impulses after it, then rigid impact zones and a freeze to the step's start as the
-    fail-safe, so no cloth-cloth crossing survives a step.  On by default; turn it off for cloth
-    that cannot touch itself, to save its time.
+    contact springs, dampers and friction in the implicit step for the pairs within
+    ``self_contact_distance_m`` (metres) at the step's start, or about to come within it,
+    repulsion impulses after the solve, CCD stopping impulses, then rigid impact zones and a
+    freeze to the step's start as the fail-safe, so no cloth-cloth crossing survives a step.
+    On by default; turn it off for cloth that cannot touch itself, to save its time.
+    self_contact_stiffness: the cloth-cloth contact spring per pair, in units of the pair's
+    effective mass / dt^2 (a layer resting on another sinks g dt^2 / self_contact_stiffness into
+    the distance); 0 leaves cloth-cloth contact to the impulses alone.
     self_impulse_iterations / self_zone_iterations: CCD passes of stopping impulses, then of rigid
     impact zones, before the final freeze (0 skips a stage; the freeze always runs).
     self_curvature_culling: skip the cloth-cloth tests inside regions that cannot touch themselves
@@ -496,6 +501,7 @@ class Simulator:
                  impulse_iterations: int | None = None,
                  self_collision: bool = default_setting("self_collision"),
                  self_contact_distance_m: float = default_setting("self_contact_distance_m"),
+                 self_contact_stiffness: float = default_setting("self_contact_stiffness"),
                  self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
                  self_curvature_culling: bool = default_setting("self_curvature_culling"),
@@ -532,7 +538,7 @@ class Simulator:
                       strain_limit_iterations=strain_limit_iterations,
                       contact_stiffness=contact_stiffness,
                       impulse_iterations=impulse_iterations, self_collision=self_collision,
-                      self_contact_distance_m=self_contact_distance_m,
+                      self_contact_distance_m=self_contact_distance_m, self_contact_stiffness=self_contact_stiffness,
                       self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,
                       self_curvature_culling=self_curvature_culling,
                       collision_strategy=collision_strategy)

@@ -94,12 +94,17 @@ def test_ribbon_piling_up_on_the_floor_never_intersects_itself():
     assert sim.stats()["total_self_contacts"] > 0
 
 
-def test_self_collision_is_thread_independent():
+@pytest.mark.parametrize("springs", [True, False])
+def test_self_collision_is_thread_independent(springs):
+    # With the contact springs (the default) the ribbon's folds land on them; without, on the
+    # repulsion and stopping impulses alone: both paths bit-identical for 1 and 2 threads.
     V, F = ribbon()
     one, two = [], []
-    sim, _ = run(V, F, frames=12, threads=1, record=one)
-    assert sim.stats()["total_self_contacts"] > 0 and sim.stats()["total_self_impacts"] > 0
-    run(V, F, frames=12, threads=2, record=two)
+    kwargs = {} if springs else {"self_contact_stiffness": 0.0}
+    sim, _ = run(V, F, frames=12, threads=1, record=one, **kwargs)
+    assert sim.stats()["total_self_contacts"] > 0
+    assert springs or sim.stats()["total_self_impacts"] > 0
+    run(V, F, frames=12, threads=2, record=two, **kwargs)
     for a, b in zip(one, two):
         assert np.array_equal(a, b)
 
@@ -156,10 +161,12 @@ def test_napkin_caught_by_a_pinned_hammock(self_collision):
         assert sim.positions(1)[:, 2].max() < -0.5, "without self collision the napkin falls through"
 
 
-def test_sheet_draped_over_a_sphere_never_intersects_itself():
+@pytest.mark.parametrize("springs", [True, False])
+def test_sheet_draped_over_a_sphere_never_intersects_itself(springs):
     # Coarse drape whose folds close within a 2-ring of the mesh: vertex-triangle and edge-edge pairs
     # there are never tested by the traversal (every triangle pair holding them shares a vertex), so
-    # this checks that the response tests them separately.
+    # this checks that the response tests them separately: in proximity (the contact springs catch
+    # the closing folds) and, with the springs off, in the CCD of the stopping impulses.
     from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 24, 24, origin=(-0.4, -0.4, 0.23), plane="xy")
@@ -172,11 +179,12 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself():
     limp_jersey = muslin.Material.preset("jersey")
     limp_jersey.bending_stiffness_n_m *= 0.25
     sim = muslin.Simulator(muslin.Cloth(V, F, limp_jersey), self_collision=True,
-                           colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.3)])
+                           colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.3)],
+                           **({} if springs else {"self_contact_stiffness": 0.0}))
     for _ in range(20):
         sim.advance_frame()
         assert len(intersecting_triangle_pairs(sim.positions(), F)) == 0
-    assert sim.stats()["total_self_impacts"] > 0
+    assert sim.stats()["total_self_contacts" if springs else "total_self_impacts"] > 0
 
 
 def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected():

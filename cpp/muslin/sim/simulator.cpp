@@ -140,7 +140,7 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
         // One cloth hierarchy for every pass (issue 13); its margins are the cloth-cloth pass's
         // (half its thickness per side; the settings are validated with that pass).
         const SelfCollisionSettings& self = m_params.self_collision;
-        const double proximity = self.enabled ? std::max(0.0, 0.5 * self.contact_distance_m) : 0.0;
+        const double proximity = self.enabled ? std::max(0.0, 0.5 * (self.contact_distance_m + self_landing_band())) : 0.0;
         const double ccd = self.enabled ? std::max(0.0, 0.5 * self.ccd_thickness_fraction * self.contact_distance_m) : 0.0;
         m_cloth_bvh = std::make_unique<SharedClothBvh>(m_model->rest(), m_model->topology().triangles(),
                                                        std::isfinite(proximity) ? proximity : 0.0,
@@ -149,7 +149,8 @@ Simulator::Simulator(const std::vector<ClothDesc>& cloths, const SimulatorParams
     if (!colliders.empty())
         m_contacts = std::make_unique<ContactResponse>(*m_model, colliders, m_params.collision, *m_cloth_bvh);
     if (m_params.self_collision.enabled)
-        m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision, *m_cloth_bvh);
+        m_self = std::make_unique<SelfContactResponse>(*m_model, m_params.self_collision, *m_cloth_bvh,
+                                                       self_landing_band());
     m_par.threads = m_params.threads;
     m_strain_limiter = std::make_unique<StrainLimiter>(*m_model);
     m_system_dt = system_step(m_params.integrator, m_params.dt);
@@ -404,9 +405,10 @@ PcgResult Simulator::solve(PartitionedMatrix<Real>& A, SsorSplitting<Real>* ssor
     AssemblyTimers assembly;
     bool amg_refreshed = false;
     m_system->assemble(m_x, v0, m_params.gravity, A, m_b, m_par, assembly);
-    if (!m_contact_terms.empty() || !m_soft_pin_terms.empty() || !m_external_terms.empty()) {
+    if (!m_contact_terms.empty() || !m_self_terms.empty() || !m_soft_pin_terms.empty() || !m_external_terms.empty()) {
         ScopedTimer t(assembly.assembly);
         m_system->add_diagonal_terms(m_contact_terms, A, m_b);
+        m_system->add_diagonal_terms(m_self_terms, A, m_b);
         m_system->add_diagonal_terms(m_soft_pin_terms, A, m_b);
         m_system->add_diagonal_terms(m_external_terms, A, m_b);
     }
@@ -532,9 +534,23 @@ void Simulator::check_pin_targets(const MatX3* pin_targets) const {
         throw std::invalid_argument("pin targets contain NaN or infinite values: pass finite positions");
 }
 
+double Simulator::self_landing_band() const {
+    // A layer lying still closes g h^2 of its gap in a step of free fall; the cloth-cloth springs
+    // see a pair that far outside the contact distance (twice: the layer may also move), up to one
+    // contact distance more (faster approaches are the CCD impulses' to stop).
+    const SelfCollisionSettings& self = m_params.self_collision;
+    if (!(self.penalty_stiffness > 0.0)) return 0.0;
+    const double h = m_params.dt;
+    return std::min(self.contact_distance_m, 2.0 * m_params.gravity.norm() * h * h);
+}
+
 void Simulator::detect_proximity(CollisionStats& coll) {
     m_contact_terms.clear();
-    if (m_self) m_self->detect_proximity(m_x, m_par, coll);
+    m_self_terms.clear();
+    if (m_self) {
+        m_self->detect_proximity(m_x, m_par, coll);
+        m_self->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_self_terms, coll);
+    }
     if (m_contacts) {
         const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
         m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);

@@ -194,6 +194,8 @@ private:
     /// Proximity at x0: cloth-cloth pairs (repelled after the solve, BFA02 sec. 7.2) and collider
     /// contacts, which become penalty terms of this step's implicit system.
     void detect_proximity(CollisionStats& coll);
+    /// How far beyond the contact distance the cloth-cloth proximity reaches (SelfContactResponse).
+    double self_landing_band() const;
     /// Pinned vertices get the exact velocity change that lands them on their targets (the
     /// constraint-filtered unknowns); free ones keep the previous step's as the warm start.  Soft
     /// pins become goal-spring terms of this step's implicit system (add_soft_pin_terms).
@@ -267,6 +269,7 @@ private:
     std::unique_ptr<SelfContactResponse> m_self;  ///< null unless self_collision.enabled
     std::unique_ptr<StrainLimiter> m_strain_limiter;
     std::vector<DiagonalTerm> m_contact_terms;
+    std::vector<DiagonalTerm> m_self_terms;  ///< cloth-cloth contact springs (SelfContactResponse::add_penalty_terms)
     std::vector<DiagonalTerm> m_soft_pin_terms;
     std::vector<DiagonalTerm> m_external_terms;
     MatX3 m_wind;  ///< #V x 3 m/s, or 0 rows

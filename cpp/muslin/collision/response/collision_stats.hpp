@@ -19,7 +19,7 @@ namespace muslin {
     X(int, impulse_passes, 0, sum, "collider CCD passes that found impacts and applied impulses")              \
     X(int, failsafe_projected, 0, sum, "vertices the fail-safe projected out of a collider face")              \
     X(int, failsafe_frozen, 0, sum, "vertices the fail-safe held at their start position")                     \
-    X(int, self_contacts, 0, sum, "cloth-cloth proximity pairs repelled")                                      \
+    X(int, self_contacts, 0, sum, "cloth-cloth proximity pairs within the contact distance")                 \
     X(int, self_impacts, 0, sum, "cloth-cloth CCD impacts after the solve (first pass)")                       \
     X(int, impact_zones, 0, sum, "rigid impact zones of the cloth-cloth fail-safe (last zone pass)")           \
     X(int, self_frozen, 0, sum, "vertices the cloth-cloth fail-safe held at x0")                               \

@@ -15,6 +15,7 @@ namespace muslin {
     X(double, contact_distance_m, 0.003, "proximity within this distance (metres) is repelled before the solve") \
     X(double, ccd_thickness_fraction, 0.1, "CCD thickness as a fraction of contact_distance_m")                \
     X(double, repulsion_rate, 0.1, "fraction of the overlap a repelled pair closes per step")                  \
+    X(double, penalty_stiffness, 10.0, "contact spring per cloth-cloth proximity pair, in units of its effective mass / h^2 (0: off)") \
     X(int, impulse_iterations, 4, "CCD passes of stopping impulses before the rigid impact zones")             \
     X(int, zone_iterations, 16, "rigid impact zone passes before the final freeze to x0")                     \
     X(bool, curvature_culling, true,                                                                          \

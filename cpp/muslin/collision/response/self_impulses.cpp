@@ -70,7 +70,8 @@ void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1,
     ScopedTimer t(stats.coll_response);
     MatX3 u = (x1 - x0) / h;
     for (const Stencil& s : m_proximity) {
-        const double overlap = std::max(0.0, s.contact_distance - s.distance);
+        if (s.distance > s.contact_distance) continue;  // in the landing band: the springs' business
+        const double overlap = s.contact_distance - s.distance;
         push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
     }
     commit(x0, u, x1, v1, h);

@@ -7,6 +7,7 @@
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/ccd_filter.hpp"
+#include "muslin/collision/narrow_phase/closest_feature.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
@@ -15,15 +16,18 @@
 namespace muslin {
 
 SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings,
-                                         SharedClothBvh& bvh)
+                                         SharedClothBvh& bvh, double landing_band_m)
     : m_model(model),
       m_settings(settings),
+      m_landing_band(landing_band_m),
       m_primitives(model.topology().triangles()),
       m_shared_bvh(bvh),
       m_bvh(bvh.bvh()) {
     m_settings.validate();
     const double thickness = m_settings.contact_distance_m, ccd = m_settings.ccd_thickness_fraction * thickness;
-    if (bvh.proximity_margin() < 0.5 * thickness || bvh.ccd_margin() < 0.5 * ccd)
+    if (!(std::isfinite(landing_band_m) && landing_band_m >= 0.0))
+        throw std::invalid_argument("SelfContactResponse: the landing band must be a distance >= 0");
+    if (bvh.proximity_margin() < 0.5 * (thickness + landing_band_m) || bvh.ccd_margin() < 0.5 * ccd)
         throw std::invalid_argument("SelfContactResponse: the shared cloth hierarchy's margins are below half the "
                                     "self-collision thicknesses; build it with margins >= contact_distance_m / 2 and "
                                     ">= ccd_thickness_fraction * contact_distance_m / 2.");
@@ -124,7 +128,8 @@ ContactSet SelfContactResponse::detect_incremental(const CollisionMeshView<Bvh::
 void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuous, const Parallelism& par,
                                  std::vector<Stencil>& out, CollisionStats& stats) {
     out.clear();
-    const double thickness = continuous ? m_settings.ccd_thickness_fraction * m_settings.contact_distance_m : m_settings.contact_distance_m;
+    const double thickness = continuous ? m_settings.ccd_thickness_fraction * m_settings.contact_distance_m
+                                        : m_settings.contact_distance_m + m_landing_band;
     {
         ScopedTimer t(stats.coll_refit);
         const bool refitted = continuous ? m_shared_bvh.refit_swept(x0, x1, par) : m_shared_bvh.refit_static(x0, par);
@@ -167,11 +172,13 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     const MatX3i& tris = m_primitives.triangles();
     const auto& edges = m_primitives.edges();
     out.reserve(cs.vt.size() + cs.ee.size());
-    for (const VertexTriangleContact& k : cs.vt)
+    for (const VertexTriangleContact& k : cs.vt) {
         out.push_back({{k.vertex, tris(k.triangle, 0), tris(k.triangle, 1), tris(k.triangle, 2)},
                        {1.0, -k.weights[0], -k.weights[1], -k.weights[2]},
                        k.normal,
                        k.distance});
+        out.back().triangle = k.triangle;
+    }
     for (const EdgeEdgeContact& k : cs.ee) {
         const auto& a = edges[k.edge_a];
         const auto& b = edges[k.edge_b];
@@ -189,10 +196,13 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
             if (!vertex_triangle_may_collide(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness)) continue;
             const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
             if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
+            if (r) out.back().triangle = f;
         } else {
             const PointTriangleProximity r = point_triangle_proximity(p0(v), p0(a), p0(b), p0(c));
-            if (r.distance <= thickness && !rest_close_vt(v, f))
+            if (r.distance <= thickness && !rest_close_vt(v, f)) {
                 out.push_back({{v, a, b, c}, {1.0, -r.weights[0], -r.weights[1], -r.weights[2]}, r.normal, r.distance});
+                out.back().triangle = f;
+            }
         }
     }
     for (const auto& [ea, eb] : m_culled_ee) {
@@ -224,11 +234,25 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
     }
     if (!continuous) {
+        // One spring per surface sheet near each vertex (closest_feature.hpp): the triangles beside
+        // the closest one reach the vertex through their boundary with tilted normals, and an
+        // edge-edge pair whose closest point nears an edge end hands over to that end's own
+        // vertex-triangle pair (the collider's springs do the same, collider_penalty.cpp).
+        auto end_fade = [](double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); };
+        for (Stencil& s : out) {
+            if (s.triangle >= 0) {
+                const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
+                s.spring_share = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(),
+                                                    s.distance) ? 1.0 : 0.0;
+            } else {
+                s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
+            }
+        }
         // Each pair within its own cloths' distance (detection ran at the largest).
         for (Stencil& s : out) s.contact_distance = m_uniform_distance ? m_settings.contact_distance_m : pair_distance(s.vertex[0], s.vertex[3]);
         if (!m_uniform_distance)
             out.erase(std::remove_if(out.begin(), out.end(),
-                                     [](const Stencil& s) { return s.distance > s.contact_distance; }),
+                                     [&](const Stencil& s) { return s.distance > s.contact_distance + m_landing_band; }),
                       out.end());
     }
     assign_friction(out);
@@ -237,7 +261,9 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
 
 void SelfContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
     detect(x0, x0, false, par, m_proximity, stats);
-    stats.self_contacts = static_cast<int>(m_proximity.size());
+    // Within the contact distance (the landing band's pairs are candidates for the springs only).
+    stats.self_contacts = static_cast<int>(std::count_if(m_proximity.begin(), m_proximity.end(),
+                                                         [](const Stencil& s) { return s.distance <= s.contact_distance; }));
 }
 
 }  // namespace muslin

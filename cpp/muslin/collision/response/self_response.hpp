@@ -9,6 +9,7 @@
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/response/collision_stats.hpp"
+#include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/collision/response/self_collision_settings.hpp"
 #include "muslin/model/scene_model.hpp"
 
@@ -24,24 +25,24 @@ namespace muslin {
 /// detection runs at the settings' (the largest) and drops the pairs beyond their own; the CCD
 /// thickness stays ccd_thickness_fraction times the settings' distance.
 ///   1. detect_proximity (before the solve): proximity at x0 (vertex-triangle and edge-edge,
-///      triangles sharing a vertex culled) within contact_distance_m, less the pairs already that
-///      close at rest (self_rest_close.cpp).  apply_repulsion (after the solve, before CCD):
-///      velocity impulses on the candidate motion (BFA02 sec. 7.2): each pair's relative normal
-///      velocity is raised to repulsion_rate * overlap / h (this both stops the approach
-///      inelastically and pushes apart like a spring).  As in BFA02 they act on the candidate
-///      velocities, not on v0: applied to v0, gravity and the collider penalty inside the solve
-///      undo about half of the push (the floor holds the lower layer), and a folded sheet resting
-///      on a floor sinks inside the CCD thickness between its layers.
+///      triangles sharing a vertex culled) within contact_distance_m plus the landing band, less
+///      the pairs already that close at rest (self_rest_close.cpp).  add_penalty_terms
+///      (self_penalty.cpp): each pair within the distance, or about to come within it, becomes a
+///      contact spring, an approach damper and a Coulomb friction damper in the implicit step, like
+///      the collider's (paper sec. 3.2), so resting contact is a force balance in the solve.
+///      apply_repulsion (after the solve, before CCD): velocity impulses on the candidate motion
+///      (BFA02 sec. 7.2): each pair's relative normal velocity within the distance is raised to
+///      repulsion_rate * overlap / h.  As in BFA02 they act on the candidate velocities, not on v0.
 ///   2. apply_impulses (after the solve, self_impulses.cpp): CCD x0 -> x1, inelastic stopping
 ///      impulses, re-detected impulse_iterations times.
 ///   3. apply_fail_safe (self_impact_zones.cpp): rigid impact zones (BFA02 sec. 7.4) iterated until
 ///      CCD finds nothing or zone_iterations pass, then every free vertex of a remaining impact is
 ///      frozen at x0, repeated until nothing is left (x0 was intersection-free, so the limit is too).
-/// Why impulses and not penalty terms inside the implicit step: a spring between a vertex and a
-/// triangle couples four vertices (off-diagonal blocks outside the fixed pattern), and the
-/// diagonal-only approximation of it lets both sides be pushed by k n n^T on their own block
-/// without the reaction, which over-stiffens thin layers; a velocity impulse conserves momentum
-/// exactly, needs no matrix changes, and is what BFA02 do.
+/// The springs couple four vertices (off-diagonal blocks outside the matrix's fixed pattern), so
+/// the step keeps only a diagonal that dominates their Hessian and never under-estimates it
+/// (self_penalty.cpp); forces and their product with v0 are exact and equal and opposite.  With
+/// the impulses alone (self_contact_stiffness 0) a layer resting on another never came to rest:
+/// docs/benchmarks.md, "Cloth-cloth contact springs in the step".
 /// Impulses are applied one contact at a time (Gauss-Seidel) in the detector's sorted order, and
 /// zones are built and averaged in vertex order, so results do not depend on threads or task order.
 /// An impulse j on a pair with weights w (relative velocity sum_i w_i v_i) changes v_i by
@@ -50,10 +51,17 @@ class SelfContactResponse final {
 public:
     /// `bvh`: the scene's one cloth hierarchy (shared with the collider response), kept by reference;
     /// its margins must be at least half of this response's proximity and CCD thicknesses.
-    SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings, SharedClothBvh& bvh);
+    /// `landing_band_m`: proximity is detected this far beyond the contact distance, so that the
+    /// contact springs (add_penalty_terms) catch a pair that one step's motion brings inside it.
+    SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings, SharedClothBvh& bvh,
+                        double landing_band_m = 0.0);
 
     /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
+    /// Contact springs and dampers of the pairs found at x0, as terms on the implicit step's
+    /// diagonal blocks (self_penalty.cpp); none when penalty_stiffness is 0.
+    void add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
+                           CollisionStats& stats) const;
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
     void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
     /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
@@ -73,7 +81,15 @@ private:
         double distance;
         double friction = 0.0;  ///< Coulomb coefficient of the two cloths (SceneModel::friction_between)
         double contact_distance = 0.0;  ///< the pair's cloth-cloth contact distance (pair_distance)
+        /// Proximity only: the fraction of a contact spring the pair carries (add_penalty_terms).
+        /// 0 for a vertex-triangle pair that is not the closest feature of its sheet, fading towards
+        /// the ends of either edge for an edge-edge pair.
+        double spring_share = 1.0;
+        Index triangle = -1;  ///< the triangle of a vertex-triangle pair (-1: edge-edge)
     };
+    /// Whether a pair's closest points lie inside both features (a triangle's interior, the
+    /// interiors of both edges), not on a boundary where the normal tilts.
+    static bool is_face_on(const Stencil& s);
     /// Each cloth's contact distance: its own (ClothDesc::self_contact_distance_m) or the settings'.
     std::vector<double> m_cloth_distance;
     bool m_uniform_distance = true;  ///< every cloth at the settings' distance
@@ -108,6 +124,7 @@ private:
 
     const SceneModel& m_model;
     SelfCollisionSettings m_settings;
+    double m_landing_band = 0.0;  ///< proximity reaches this far beyond each pair's contact distance
     MeshPrimitives m_primitives;
     SharedClothBvh& m_shared_bvh;
     const Bvh& m_bvh;  ///< m_shared_bvh's tree

@@ -75,33 +75,40 @@ void SelfContactResponse::find_rest_close_pairs() {
     const auto& edges = m_primitives.edges();
     m_shared_bvh.refit_static(rest, Parallelism{});
     DetectionSettings ds;
-    ds.thickness_m = m_settings.contact_distance_m;
+    ds.thickness_m = m_settings.contact_distance_m + m_landing_band;
     WorkEstimate scratch;
     const ContactSet close = detect_self_contacts<Bvh::k>({m_primitives, m_bvh, rest, rest}, ds, scratch);
     // A pair is rest-close within its own cloths' distance (the detection ran at the largest).
     auto same_cloth = [&](Index a, Index b) { return m_model.cloth_of_vertex(a) == m_model.cloth_of_vertex(b); };
-    auto add_vt = [&](Index v, Index f, double distance) {
+    // Pairs in the landing band (beyond the contact distance, within its reach) are neighbours
+    // only where their closest points are not face-on (a fine mesh's 2-ring, in its own plane); a
+    // layer modelled just beyond the distance above another (a fold) keeps its springs.
+    auto inside = [](double w) { return w > 0.0 && w < 1.0; };
+    auto add_vt = [&](Index v, Index f, double distance, const Vec3& w) {
         if (!same_cloth(v, tris(f, 0))) return;
-        if (!m_uniform_distance && distance > pair_distance(v, tris(f, 0))) return;
+        if (distance > pair_distance(v, tris(f, 0)) &&
+            (distance > pair_distance(v, tris(f, 0)) + m_landing_band || (inside(w[0]) && inside(w[1]) && inside(w[2]))))
+            return;
         m_rest_close_vt.push_back({v, f});
         if (distance <= touching) m_rest_touching_vt.push_back({v, f});
     };
-    auto add_ee = [&](Index a, Index b, double distance) {
+    auto add_ee = [&](Index a, Index b, double distance, double s, double u) {
         if (!same_cloth(edges[a][0], edges[b][0])) return;
-        if (!m_uniform_distance && distance > pair_distance(edges[a][0], edges[b][0])) return;
+        const double own = pair_distance(edges[a][0], edges[b][0]);
+        if (distance > own && (distance > own + m_landing_band || (inside(s) && inside(u)))) return;
         m_rest_close_ee.push_back({a, b});
         if (distance <= touching) m_rest_touching_ee.push_back({a, b});
     };
-    for (const VertexTriangleContact& c : close.vt) add_vt(c.vertex, c.triangle, c.distance);
-    for (const EdgeEdgeContact& c : close.ee) add_ee(c.edge_a, c.edge_b, c.distance);
+    for (const VertexTriangleContact& c : close.vt) add_vt(c.vertex, c.triangle, c.distance, c.weights);
+    for (const EdgeEdgeContact& c : close.ee) add_ee(c.edge_a, c.edge_b, c.distance, c.weights[0], c.weights[1]);
     auto p = [&](Index i) { return Vec3(rest.row(i).transpose()); };
     for (const auto& [v, f] : m_culled_vt) {
-        const double d = point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2))).distance;
-        if (d <= ds.thickness_m) add_vt(v, f, d);
+        const PointTriangleProximity r = point_triangle_proximity(p(v), p(tris(f, 0)), p(tris(f, 1)), p(tris(f, 2)));
+        if (r.distance <= ds.thickness_m) add_vt(v, f, r.distance, r.weights);
     }
     for (const auto& [ea, eb] : m_culled_ee) {
-        const double d = edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1])).distance;
-        if (d <= ds.thickness_m) add_ee(ea, eb, d);
+        const EdgeEdgeProximity r = edge_edge_proximity(p(edges[ea][0]), p(edges[ea][1]), p(edges[eb][0]), p(edges[eb][1]));
+        if (r.distance <= ds.thickness_m) add_ee(ea, eb, r.distance, r.weights[0], r.weights[1]);
     }
     for (auto* pairs : {&m_rest_close_vt, &m_rest_close_ee, &m_rest_touching_vt, &m_rest_touching_ee}) {
         std::sort(pairs->begin(), pairs->end());

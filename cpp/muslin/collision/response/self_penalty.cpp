@@ -1,0 +1,154 @@
+// Cloth-cloth response, stage 1 inside the solve: each proximity pair found at x0 becomes a contact
+// spring, an approach damper and a Coulomb friction damper in the implicit step, the cloth-cloth
+// counterpart of the collider's penalty terms (collider_penalty.cpp; paper sec. 3.2, friction
+// after BFA02 sec. 7.2).
+#include <algorithm>
+#include <cmath>
+
+#include "muslin/collision/response/self_response.hpp"
+#include "muslin/common/timer.hpp"
+
+namespace muslin {
+
+namespace {
+// Cap of the friction damping while sticking, in units of m* / h (the collider's default stick_damping).
+constexpr double kStickDamping = 1000.0;
+}  // namespace
+
+bool SelfContactResponse::is_face_on(const Stencil& s) {
+    auto inside = [](double w) { return w > 0.0 && w < 1.0; };
+    if (s.triangle >= 0) return inside(-s.weight[1]) && inside(-s.weight[2]) && inside(-s.weight[3]);
+    return inside(s.weight[1]) && inside(-s.weight[3]);  // edge-edge: s and u
+}
+
+void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,
+                                            std::vector<DiagonalTerm>& terms, CollisionStats& stats) const {
+    if (m_proximity.empty() || !(m_settings.penalty_stiffness > 0.0)) return;
+    ScopedTimer t(stats.coll_response);
+    // A pair's gap g = n . sum_q w_q x_q (the stencil's weights: +1 / +(1-s) for the first side,
+    // minus the barycentric weights for the second) and its energy k / 2 (d - g)^2 within the
+    // contact distance d: the force on participant q is k (d - g) w_q n, equal and opposite on the
+    // two sides (momentum is kept exactly).  Its Hessian k (w w^T) (x) n n^T couples the four
+    // vertices, outside the matrix's fixed pattern; the step keeps only a diagonal that dominates it
+    // (Gershgorin: k |w_q| sum_r |w_r| n n^T on vertex q, sums over free participants), so the
+    // implicit part is never softer than the spring and the step stays stable, while the force and
+    // its product with v0 are exact.  The spring, in units of the pair's effective mass
+    // m* = 1 / sum_q w_q^2 / m_q (the impulse's), does what the collider's does for a vertex: a
+    // layer resting under its own weight sinks g h^2 / penalty_stiffness into the distance.
+    const int nv = static_cast<int>(v0.rows());
+    // The pairs that get a spring, with what the terms need (first pass), and per vertex what the
+    // friction's normal force estimate needs (see below).
+    struct Active {
+        const Stencil* stencil;
+        double m_eff, lever, vn, trial_vn, stop_force;
+        Vec3 relative, fall;
+    };
+    std::vector<Active> active;
+    std::vector<double> stop_sum(nv, 0.0), stop_need(nv, 0.0);
+    for (const Stencil& s : m_proximity) {
+        if (!(s.spring_share > 0.0)) continue;
+        const double overlap = s.contact_distance - s.distance;
+        double inverse = 0.0, lever = 0.0;
+        Vec3 relative = Vec3::Zero(), fall = Vec3::Zero();
+        for (int q = 0; q < 4; ++q) {
+            const double im = m_inverse_mass[s.vertex[q]];
+            inverse += s.weight[q] * s.weight[q] * im;
+            if (im > 0.0) lever += std::abs(s.weight[q]), fall += s.weight[q] * gravity;
+            relative += s.weight[q] * v0.row(s.vertex[q]).transpose();
+        }
+        if (!(inverse > 0.0)) continue;
+        const Vec3& n = s.normal;
+        const double vn = n.dot(relative), trial_vn = vn + h * n.dot(fall);
+        // A pair in the landing band (outside the distance) gets its spring when the step, v0 plus a
+        // step of gravity on the free side, would take it inside: the spring, linear in the step's
+        // motion, then stops it at the distance instead of letting it fall g h^2 into it unchecked
+        // and be thrown back out (the bounce that kept a layer on a layer moving at 0.1 m/s).
+        // Only a pair whose closest points lie inside both features, where the gap is linear in the
+        // motion along n: through a feature's boundary the normal tilts and the distance curves away
+        // (a vertex sliding under a sheet's free edge would be predicted to hit it).
+        if (!(overlap > 0.0) && !(is_face_on(s) && s.distance + h * trial_vn < s.contact_distance)) continue;
+        const double m_eff = s.spring_share / inverse;
+        // What stops the pair's trial approach in one step, were it alone.
+        const double stop_force = std::max(0.0, -m_eff * trial_vn / h);
+        active.push_back({&s, m_eff, lever, vn, trial_vn, stop_force, relative, fall});
+        for (int q = 0; q < 4; ++q) {
+            const Index i = s.vertex[q];
+            if (m_inverse_mass[i] == 0.0) continue;
+            stop_sum[i] += std::abs(s.weight[q]) * stop_force;
+            stop_need[i] = std::max(stop_need[i], std::max(0.0, -trial_vn) / (h * m_inverse_mass[i]));
+        }
+    }
+    std::vector<Mat3> block(nv, Mat3::Zero());
+    std::vector<Vec3> rhs(nv, Vec3::Zero());
+    std::vector<char> touched(nv, 0);
+    const Mat3 I = Mat3::Identity();
+    for (const Active& a : active) {
+        const Stencil& s = *a.stencil;
+        const double overlap = s.contact_distance - s.distance, m_eff = a.m_eff, vn = a.vn;
+        const Vec3& n = s.normal;
+        const Mat3 nn = n * n.transpose();
+        const double stiffness = m_settings.penalty_stiffness * m_eff / (h * h);
+        // f_q = w_q F n with F the stencil's normal force; the implicit Euler rows get
+        // h (f_q - h K_q v0) with K v0 the exact product k w_q n vn.
+        double normal_force = stiffness * overlap;
+        double rhs_normal = h * (stiffness * overlap - h * stiffness * vn);
+        double normal_diagonal = h * h * stiffness;
+        if (vn < 0.0 && overlap > 0.0) {
+            // Inelastic approach: a damper c = m* / h on the relative normal velocity.
+            const double damping = m_eff / h;
+            rhs_normal -= h * damping * vn;
+            normal_diagonal += h * damping;
+            normal_force -= damping * vn;
+        }
+        // Coulomb friction as a damper on the relative tangential velocity, sized like the
+        // collider's (collider_penalty.cpp) with the pair's effective mass.  The normal force it is
+        // bounded by: the spring and damper at x0 (real forces: several pairs on a vertex add up),
+        // or, where more, the pair's part in stopping its vertices' trial approach in one step (a
+        // layer held at the distance by the springs' implicit part has no overlap at x0 but bears
+        // its weight).  Each pair's stop_force would stop its vertices alone; the several pairs on a
+        // vertex share its load, so each takes the fraction of it that makes their stop forces sum
+        // to what stops the vertex, and of the mass it holds against sliding the same fraction (so
+        // that pairs sharing a vertex stick together where the vertex alone would, and Coulomb's
+        // bound holds for their sum).
+        double tangential_diagonal = 0.0;
+        Vec3 rhs_tangential = Vec3::Zero();
+        double fraction = 0.0;
+        if (s.friction > 0.0) {
+            for (int q = 0; q < 4; ++q) {
+                const Index i = s.vertex[q];
+                if (m_inverse_mass[i] == 0.0 || !(stop_sum[i] > 0.0)) continue;
+                fraction += std::abs(s.weight[q]) * std::min(1.0, stop_need[i] / stop_sum[i]);
+            }
+            fraction /= a.lever;
+            normal_force = std::max(normal_force, fraction * a.stop_force);
+        }
+        if (s.friction > 0.0 && normal_force > 0.0 && fraction > 0.0) {
+            // The trial slip: v0 and a step of gravity on the free side (a layer on a pinned slope);
+            // gravity pulls two free sides alike.
+            const Vec3 vt = a.relative - vn * n;
+            const Vec3 trial = vt + h * (a.fall - n.dot(a.fall) * n);
+            const double held_mass = fraction * m_eff, limit = s.friction * normal_force;
+            const double cap = kStickDamping * held_mass / h;
+            const double excess = held_mass * trial.norm() - h * limit;
+            const double ct = excess <= 0.0 ? cap : std::min(cap, held_mass * limit / excess);
+            tangential_diagonal = h * ct;
+            rhs_tangential = -h * ct * vt;
+        }
+        for (int q = 0; q < 4; ++q) {
+            const Index i = s.vertex[q];
+            if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;
+            const double w = s.weight[q], lumped = std::abs(w) * a.lever;
+            block[i] += (lumped * normal_diagonal) * nn;
+            rhs[i] += (w * rhs_normal) * n;
+            if (tangential_diagonal > 0.0) {
+                block[i] += (lumped * tangential_diagonal) * (I - nn);
+                rhs[i] += w * rhs_tangential;
+            }
+            touched[i] = 1;
+        }
+    }
+    for (Index i = 0; i < nv; ++i)
+        if (touched[i]) terms.push_back({i, block[i], rhs[i]});
+}
+
+}  // namespace muslin

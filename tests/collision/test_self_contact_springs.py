@@ -1,0 +1,67 @@
+"""Cloth-cloth contact springs in the implicit step (self_penalty.cpp): a layer lying on another comes
+to rest at the contact distance, where with the repulsion impulses alone it never did (it fell
+g h^2 unchecked in every step that began just outside the distance and was thrown back out)."""
+import numpy as np
+import pytest
+
+import muslin
+from muslin.scenes import grid_sheet
+from muslin.simulation import default_setting
+
+SELF_DISTANCE = default_setting("self_contact_distance_m")
+
+
+def layered_sheets(threads=1, **kwargs):
+    """A 0.2 m cotton sheet (turned 30 degrees, so no edge runs parallel to one below) laid 2.9 mm
+    above a pinned 0.4 m sheet; its rest shape lifted away, so the layers are not rest-close
+    neighbours of each other."""
+    bottom_v, bottom_f = grid_sheet(0.4, 0.4, 21, 21, origin=(-0.2, -0.2, 0.0), plane="xy")
+    top_v, top_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, SELF_DISTANCE - 1e-4), plane="xy")
+    a = np.radians(30.0)
+    spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    cloths = [muslin.Cloth(bottom_v, bottom_f, "cotton", name="bottom", pinned=np.arange(len(bottom_v))),
+              muslin.Cloth(top_v @ spin.T, top_f, "cotton", name="top", rest_vertices=top_v + [0, 0, 0.5])]
+    return muslin.Simulator(cloths, threads=threads, **kwargs)
+
+
+def settle(sim, seconds):
+    """Runs `seconds`; returns the top sheet's largest vertex speed over the last frame's steps."""
+    frames = int(round(seconds / (sim.dt * sim.substeps)))
+    for _ in range(frames - 1):
+        sim.advance_frame()
+    speed = 0.0
+    for _ in range(sim.substeps):
+        sim.step()
+        speed = max(speed, float(np.linalg.norm(sim.velocities(1), axis=1).max()))
+    return speed
+
+
+def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance():
+    sim = layered_sheets()
+    speed = settle(sim, 2.0)
+    # 1.5 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
+    assert speed < 3e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"
+    z = np.asarray(sim.positions(1))[:, 2]
+    # at the distance, sunk g h^2 / self_contact_stiffness at most (7 um at h = 1/120 s)
+    assert z.min() > SELF_DISTANCE - 5e-5 and z.max() < SELF_DISTANCE + 5e-5, (z.min(), z.max())
+
+
+def test_without_the_springs_the_layer_keeps_bouncing():
+    # The defect the springs fix, kept visible: the impulses alone leave the layer moving.
+    sim = layered_sheets(self_contact_stiffness=0.0)
+    assert settle(sim, 1.0) > 0.03
+
+
+def test_the_springs_are_bit_identical_for_one_and_two_threads():
+    runs = []
+    for threads in (1, 2):
+        sim = layered_sheets(threads=threads, partitions=2)
+        settle(sim, 0.25)
+        runs.append(np.array(sim.positions(1)))
+    assert np.array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("stiffness", [-1.0, float("nan"), 1e9])
+def test_absurd_contact_stiffness_is_refused(stiffness):
+    with pytest.raises(ValueError, match="self penalty_stiffness"):
+        layered_sheets(self_contact_stiffness=stiffness)
