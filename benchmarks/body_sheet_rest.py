@@ -1,5 +1,6 @@
-"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Not with self-collision
-on: docs/benchmarks.md, "Cloth resting on cloth does not come to rest".)
+"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Nearly: 7-9 cm/s at the free
+edges after 5 s with self-collision, 1.5 m/s before the cloth-cloth contact springs; docs/benchmarks.md,
+"Cloth-cloth contact springs in the step".)
 
 Run:  python benchmarks/body_sheet_rest.py [SUBSTEPS] [SECONDS] [--no-self-collision]
 `scenes.sheet_over_mannequin()`: an 81 x 81 cotton sheet (0.8 m, 1 cm cells) 5 cm above the

@@ -1,5 +1,6 @@
-"""A cloth resting on another cloth: does it come to rest?  (Not yet: docs/benchmarks.md,
-"Cloth resting on cloth does not come to rest".)
+"""A cloth resting on another cloth: does it come to rest?  (1.5 mm/s after 2 s at 5 substeps, 118 mm/s
+with the impulses alone, `self_contact_stiffness=0`: docs/benchmarks.md, "Cloth-cloth contact springs
+in the step".)
 
 Run:  python benchmarks/cloth_on_cloth_rest.py [SUBSTEPS] [SECONDS]
 A 0.2 m cotton sheet (11 x 11, turned 30 degrees so no edge runs parallel to one below) laid 2.9 mm
