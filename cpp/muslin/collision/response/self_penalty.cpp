@@ -28,23 +28,22 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
     // A pair's gap g = n . sum_q w_q x_q (the stencil's weights: +1 / +(1-s) for the first side,
     // minus the barycentric weights for the second) and its energy k / 2 (d - g)^2 within the
     // contact distance d: the force on participant q is k (d - g) w_q n, equal and opposite on the
-    // two sides (momentum is kept exactly).  Its Hessian k (w w^T) (x) n n^T couples the four
+    // two sides.  Its Hessian k (w w^T) (x) n n^T couples the four
     // vertices, outside the matrix's fixed pattern; the step keeps only a diagonal that dominates it
     // (Gershgorin: k |w_q| sum_r |w_r| n n^T on vertex q, sums over free participants), so the
     // implicit part is never softer than the spring and the step stays stable, while the force and
     // its product with v0 are exact.  The spring, in units of the pair's effective mass
     // m* = 1 / sum_q w_q^2 / m_q (the impulse's), does what the collider's does for a vertex: a
     // layer resting under its own weight sinks g h^2 / penalty_stiffness into the distance.
-    const int nv = static_cast<int>(v0.rows());
-    // The pairs that get a spring, with what the terms need (first pass), and per vertex what the
-    // friction's normal force estimate needs (see below).
+    // The pairs that get a spring, with what the terms need (first pass), and per vertex in contact
+    // (`slot_of`: the sorted free vertices of those pairs) what the friction's normal force estimate
+    // needs (see below).  Storage scales with the contacts, not the mesh.
     struct Active {
         const Stencil* stencil;
         double m_eff, lever, vn, trial_vn, stop_force;
         Vec3 relative, fall;
     };
     std::vector<Active> active;
-    std::vector<double> stop_sum(nv, 0.0), stop_need(nv, 0.0);
     for (const Stencil& s : m_proximity) {
         if (!(s.spring_share > 0.0)) continue;
         const double overlap = s.contact_distance - s.distance;
@@ -71,16 +70,25 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
         // What stops the pair's trial approach in one step, were it alone.
         const double stop_force = std::max(0.0, -m_eff * trial_vn / h);
         active.push_back({&s, m_eff, lever, vn, trial_vn, stop_force, relative, fall});
-        for (int q = 0; q < 4; ++q) {
-            const Index i = s.vertex[q];
-            if (m_inverse_mass[i] == 0.0) continue;
-            stop_sum[i] += std::abs(s.weight[q]) * stop_force;
-            stop_need[i] = std::max(stop_need[i], std::max(0.0, -trial_vn) / (h * m_inverse_mass[i]));
-        }
     }
-    std::vector<Mat3> block(nv, Mat3::Zero());
-    std::vector<Vec3> rhs(nv, Vec3::Zero());
-    std::vector<char> touched(nv, 0);
+    std::vector<Index> vertices;
+    for (const Active& a : active)
+        for (Index i : a.stencil->vertex)
+            if (m_inverse_mass[i] > 0.0) vertices.push_back(i);
+    std::sort(vertices.begin(), vertices.end());
+    vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
+    auto slot_of = [&](Index i) { return std::lower_bound(vertices.begin(), vertices.end(), i) - vertices.begin(); };
+    std::vector<double> stop_sum(vertices.size(), 0.0), stop_need(vertices.size(), 0.0);
+    for (const Active& a : active)
+        for (int q = 0; q < 4; ++q) {
+            const Index i = a.stencil->vertex[q];
+            if (m_inverse_mass[i] == 0.0) continue;
+            const auto k = slot_of(i);
+            stop_sum[k] += std::abs(a.stencil->weight[q]) * a.stop_force;
+            stop_need[k] = std::max(stop_need[k], std::max(0.0, -a.trial_vn) / (h * m_inverse_mass[i]));
+        }
+    std::vector<Mat3> block(vertices.size(), Mat3::Zero());
+    std::vector<Vec3> rhs(vertices.size(), Vec3::Zero());
     const Mat3 I = Mat3::Identity();
     for (const Active& a : active) {
         const Stencil& s = *a.stencil;
@@ -116,8 +124,9 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
         if (s.friction > 0.0) {
             for (int q = 0; q < 4; ++q) {
                 const Index i = s.vertex[q];
-                if (m_inverse_mass[i] == 0.0 || !(stop_sum[i] > 0.0)) continue;
-                fraction += std::abs(s.weight[q]) * std::min(1.0, stop_need[i] / stop_sum[i]);
+                if (m_inverse_mass[i] == 0.0) continue;
+                const auto k = slot_of(i);
+                if (stop_sum[k] > 0.0) fraction += std::abs(s.weight[q]) * std::min(1.0, stop_need[k] / stop_sum[k]);
             }
             fraction /= a.lever;
             normal_force = std::max(normal_force, fraction * a.stop_force);
@@ -138,17 +147,16 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
             const Index i = s.vertex[q];
             if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;
             const double w = s.weight[q], lumped = std::abs(w) * a.lever;
-            block[i] += (lumped * normal_diagonal) * nn;
-            rhs[i] += (w * rhs_normal) * n;
+            const auto k = slot_of(i);
+            block[k] += (lumped * normal_diagonal) * nn;
+            rhs[k] += (w * rhs_normal) * n;
             if (tangential_diagonal > 0.0) {
-                block[i] += (lumped * tangential_diagonal) * (I - nn);
-                rhs[i] += w * rhs_tangential;
+                block[k] += (lumped * tangential_diagonal) * (I - nn);
+                rhs[k] += w * rhs_tangential;
             }
-            touched[i] = 1;
         }
     }
-    for (Index i = 0; i < nv; ++i)
-        if (touched[i]) terms.push_back({i, block[i], rhs[i]});
+    for (size_t k = 0; k < vertices.size(); ++k) terms.push_back({vertices[k], block[k], rhs[k]});
 }
 
 }  // namespace muslin
