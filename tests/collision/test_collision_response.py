@@ -147,6 +147,8 @@ def test_bad_collider_input_raises_with_clear_messages():
 
     with pytest.raises(ValueError, match="uses vertex 8, out of range for 8 vertices"):
         build(muslin.Collider(V, np.vstack([F, [[0, 1, 8]]])))
+    with pytest.raises(ValueError, match=r"collider 1 .*triangle 12 \[0, 5, 5\] repeats a vertex"):
+        build(muslin.Collider(V, np.vstack([F, [[0, 5, 5]]])))
     with pytest.raises(ValueError, match=r"collider 1 \('floor'\): contact_distance_m must be in"):
         build(muslin.Collider(V, F, contact_distance_m=0.0, name="floor"))
     with pytest.raises(ValueError, match="friction must be"):

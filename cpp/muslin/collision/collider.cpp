@@ -19,6 +19,14 @@ void ColliderDesc::validate(Index index) const {
             if (triangles(f, c) < 0 || triangles(f, c) >= vertices.rows())
                 fail("triangle " + std::to_string(f) + " uses vertex " + std::to_string(triangles(f, c)) +
                      ", out of range for " + std::to_string(vertices.rows()) + " vertices: indices must be 0-based");
+    // A triangle naming one vertex twice has no plane or normal (the contact and CCD tests divide by
+    // its area); cloths refuse it the same way (mesh/topology.cpp).
+    for (Index f = 0; f < triangles.rows(); ++f) {
+        const Index a = triangles(f, 0), b = triangles(f, 1), c = triangles(f, 2);
+        if (a == b || b == c || a == c)
+            fail("triangle " + std::to_string(f) + " [" + std::to_string(a) + ", " + std::to_string(b) + ", " +
+                 std::to_string(c) + "] repeats a vertex (degenerate): remove it");
+    }
     if (!(std::isfinite(contact_distance_m) && contact_distance_m > 0.0 && contact_distance_m <= 1.0))
         fail("contact_distance_m must be in (0, 1] metres (e.g. 0.005); got " + std::to_string(contact_distance_m));
     if (!(std::isfinite(friction) && friction >= 0.0 && friction <= 100.0))
@@ -133,7 +141,7 @@ bool Collider::is_convex_edge_towards(Index edge, const Vec3& p) const {
     Index opposite = -1;
     for (int q = 0; q < 3; ++q)
         if (t(begin[1], q) != e[0] && t(begin[1], q) != e[1]) opposite = t(begin[1], q);
-    if (opposite < 0) return true;  // a triangle repeating a vertex (colliders accept them): no shape to judge
+    if (opposite < 0) return true;  // a triangle repeating a vertex (ColliderDesc::validate refuses them)
     const Vec3 a = m_x0.row(e[0]).transpose();
     const Vec3 n0 = face_normal(begin[0]), n1 = face_normal(begin[1]);
     const Vec3 to_opposite = m_x0.row(opposite).transpose() - a;
