@@ -1,4 +1,4 @@
-"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Nearly: 7-9 cm/s at the free
+"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Nearly: 7-12 cm/s at the free
 edges after 5 s with self-collision, 1.5 m/s before the cloth-cloth contact springs; docs/benchmarks.md,
 "Cloth-cloth contact springs in the step".)
 

@@ -12,9 +12,12 @@ from tests.collision.test_self_collision import floor
 
 def crumpling_sheet(threads, frames=24):
     # A vertical 30 x 30 sheet (1,682 triangles: 7 query blocks) standing on the floor folds onto itself from
-    # frame ~12; its impulse passes then move hundreds of vertices, enough queries for a team.
+    # frame ~12; its impulse passes then move hundreds of vertices, enough queries for a team.  The
+    # cloth-cloth contact springs are off: they catch most folds before CCD does (with them the
+    # busiest first pass found 51 impacts), and this is the CCD passes' test.
     V, F = grid_sheet(0.6, 0.6, 30, 30, origin=(-0.3, -0.3, 0.01), plane="xz")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], threads=threads)
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), colliders=[floor()], threads=threads,
+                           self_contact_stiffness=0.0)
     frames_out, busiest = [], 0
     for _ in range(frames):
         sim.advance_frame()

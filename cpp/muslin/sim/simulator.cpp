@@ -90,6 +90,8 @@ constexpr int kAmgRefreshWorth = 8;
 // run only while the limit finds edges beyond it, at most half as many as the round before, so the
 // spare ones cost nothing.
 constexpr int kLimitResponseRounds = 8;
+/// The cloth-cloth landing band in steps of free fall, g h^2 (Simulator::self_landing_band).
+constexpr double kLandingBandFalls = 1.25;
 
 }  // namespace
 
@@ -536,12 +538,13 @@ void Simulator::check_pin_targets(const MatX3* pin_targets) const {
 
 double Simulator::self_landing_band() const {
     // A layer lying still closes g h^2 of its gap in a step of free fall; the cloth-cloth springs
-    // see a pair that far outside the contact distance (twice: the layer may also move), up to one
-    // contact distance more (faster approaches are the CCD impulses' to stop).
+    // see a pair that far outside the contact distance, and a quarter more for its own motion, up to
+    // one contact distance (faster approaches land on the next step's springs or the CCD impulses).
+    // Twice g h^2 tests 1.4x the pairs on the piled ribbon for the same outcome (docs/benchmarks.md).
     const SelfCollisionSettings& self = m_params.self_collision;
     if (!(self.penalty_stiffness > 0.0)) return 0.0;
     const double h = m_params.dt;
-    return std::min(self.contact_distance_m, 2.0 * m_params.gravity.norm() * h * h);
+    return std::min(self.contact_distance_m, kLandingBandFalls * m_params.gravity.norm() * h * h);
 }
 
 void Simulator::detect_proximity(CollisionStats& coll) {
