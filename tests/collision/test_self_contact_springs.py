@@ -11,12 +11,12 @@ from muslin.simulation import default_setting
 SELF_DISTANCE = default_setting("self_contact_distance_m")
 
 
-def layered_sheets(threads=1, **kwargs):
-    """A 0.2 m cotton sheet (turned 30 degrees, so no edge runs parallel to one below) laid 2.9 mm
-    above a pinned 0.4 m sheet; its rest shape lifted away, so the layers are not rest-close
-    neighbours of each other."""
+def layered_sheets(threads=1, height=SELF_DISTANCE - 1e-4, **kwargs):
+    """A 0.2 m cotton sheet (turned 30 degrees, so no edge runs parallel to one below) laid `height`
+    (default 2.9 mm) above a pinned 0.4 m sheet; its rest shape lifted away, so the layers are not
+    rest-close neighbours of each other."""
     bottom_v, bottom_f = grid_sheet(0.4, 0.4, 21, 21, origin=(-0.2, -0.2, 0.0), plane="xy")
-    top_v, top_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, SELF_DISTANCE - 1e-4), plane="xy")
+    top_v, top_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, height), plane="xy")
     a = np.radians(30.0)
     spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     cloths = [muslin.Cloth(bottom_v, bottom_f, "cotton", name="bottom", pinned=np.arange(len(bottom_v))),
@@ -36,8 +36,10 @@ def settle(sim, seconds):
     return speed
 
 
-def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance():
-    sim = layered_sheets()
+@pytest.mark.parametrize("height", [SELF_DISTANCE - 1e-4, 0.02])
+def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance(height):
+    # laid just inside the distance, or dropped from 2 cm (it lands without bouncing off)
+    sim = layered_sheets(height=height)
     speed = settle(sim, 2.0)
     # 1.4 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
     assert speed < 3e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"
