@@ -16,9 +16,9 @@ constexpr double kStickDamping = 1000.0;
 }  // namespace
 
 bool SelfContactResponse::is_face_on(const Stencil& s) {
-    auto inside = [](double w) { return w > 0.0 && w < 1.0; };
-    if (s.triangle >= 0) return inside(-s.weight[1]) && inside(-s.weight[2]) && inside(-s.weight[3]);
-    return inside(s.weight[1]) && inside(-s.weight[3]);  // edge-edge: s and u
+    if (s.triangle >= 0)
+        return is_inside_feature(-s.weight[1]) && is_inside_feature(-s.weight[2]) && is_inside_feature(-s.weight[3]);
+    return is_inside_feature(s.weight[1]) && is_inside_feature(-s.weight[3]);  // edge-edge: s and u
 }
 
 void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,

@@ -29,7 +29,8 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
         throw std::invalid_argument("SelfContactResponse: the landing band must be a distance >= 0");
     if (bvh.proximity_margin() < 0.5 * (thickness + landing_band_m) || bvh.ccd_margin() < 0.5 * ccd)
         throw std::invalid_argument("SelfContactResponse: the shared cloth hierarchy's margins are below half the "
-                                    "self-collision thicknesses; build it with margins >= contact_distance_m / 2 and "
+                                    "self-collision thicknesses; build it with margins >= (contact_distance_m + "
+                                    "landing band) / 2 and "
                                     ">= ccd_thickness_fraction * contact_distance_m / 2.");
     for (Index c = 0; c < model.num_cloths(); ++c) {
         const double own = model.self_contact_distance(c);

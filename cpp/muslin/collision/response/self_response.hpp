@@ -87,6 +87,8 @@ private:
         double spring_share = 1.0;
         Index triangle = -1;  ///< the triangle of a vertex-triangle pair (-1: edge-edge)
     };
+    /// Whether a barycentric or edge parameter lies strictly inside its feature (not on its boundary).
+    static bool is_inside_feature(double w) { return w > 0.0 && w < 1.0; }
     /// Whether a pair's closest points lie inside both features (a triangle's interior, the
     /// interiors of both edges), not on a boundary where the normal tilts.
     static bool is_face_on(const Stencil& s);

@@ -83,11 +83,10 @@ void SelfContactResponse::find_rest_close_pairs() {
     // Pairs in the landing band (beyond the contact distance, within its reach) are neighbours
     // only where their closest points are not face-on (a fine mesh's 2-ring, in its own plane); a
     // layer modelled just beyond the distance above another (a fold) keeps its springs.
-    auto inside = [](double w) { return w > 0.0 && w < 1.0; };
     auto add_vt = [&](Index v, Index f, double distance, const Vec3& w) {
         if (!same_cloth(v, tris(f, 0))) return;
         if (distance > pair_distance(v, tris(f, 0)) &&
-            (distance > pair_distance(v, tris(f, 0)) + m_landing_band || (inside(w[0]) && inside(w[1]) && inside(w[2]))))
+            (distance > pair_distance(v, tris(f, 0)) + m_landing_band || (is_inside_feature(w[0]) && is_inside_feature(w[1]) && is_inside_feature(w[2]))))
             return;
         m_rest_close_vt.push_back({v, f});
         if (distance <= touching) m_rest_touching_vt.push_back({v, f});
@@ -95,7 +94,7 @@ void SelfContactResponse::find_rest_close_pairs() {
     auto add_ee = [&](Index a, Index b, double distance, double s, double u) {
         if (!same_cloth(edges[a][0], edges[b][0])) return;
         const double own = pair_distance(edges[a][0], edges[b][0]);
-        if (distance > own && (distance > own + m_landing_band || (inside(s) && inside(u)))) return;
+        if (distance > own && (distance > own + m_landing_band || (is_inside_feature(s) && is_inside_feature(u)))) return;
         m_rest_close_ee.push_back({a, b});
         if (distance <= touching) m_rest_touching_ee.push_back({a, b});
     };
