@@ -1,5 +1,7 @@
 #include "muslin/collision/narrow_phase/closest_feature.hpp"
 
+#include <algorithm>
+
 #include "muslin/collision/narrow_phase/proximity.hpp"
 
 namespace muslin {
@@ -29,6 +31,24 @@ bool is_closest_feature(const MeshPrimitives& primitives, ConstRefX3 x, Index f,
         if (point_triangle_proximity(p, row(0), row(1), row(2)).distance < distance - tie) return false;
     }
     return true;
+}
+
+namespace {
+constexpr double kSameNormal = 0.97, kDistinctNormal = 0.87;
+
+double distinctness(const Vec3& n, const Vec3& kept) {
+    return std::clamp((kSameNormal - n.dot(kept)) / (kSameNormal - kDistinctNormal), 0.0, 1.0);
+}
+}  // namespace
+
+void weigh_by_distinct_normals(const std::vector<Vec3>& normals, std::vector<double>& weights) {
+    weights.assign(normals.size(), 0.0);
+    for (size_t j = 0; j < normals.size(); ++j) {
+        double w = 1.0;
+        for (size_t i = 0; i < j && w > 0.0; ++i)
+            if (weights[i] > 0.0) w = std::min(w, distinctness(normals[j], normals[i]));
+        weights[j] = w;
+    }
 }
 
 }  // namespace muslin

@@ -29,29 +29,6 @@ struct VertexContact {
     auto key() const { return std::make_tuple(vertex, kind != 0, distance, collider, kind, other); }
 };
 
-// Two closest-feature contacts of one cloth vertex whose normals are this close (cos ~14 degrees)
-// are one contact seen twice (two faces' closest points at nearly the same spot of one surface):
-// only the closer counts.  Normals this far apart (cos ~30 degrees: two sheets of a concave
-// collider, or two colliders) both count.  In between the farther one fades in linearly, so that
-// no contact switches on with a finite force as the cloth moves (that switching made cloth buzz).
-constexpr double kSameNormal = 0.97, kDistinctNormal = 0.87;
-
-double distinctness(const Vec3& n, const Vec3& kept) {
-    return std::clamp((kSameNormal - n.dot(kept)) / (kSameNormal - kDistinctNormal), 0.0, 1.0);
-}
-
-// Weights of contacts sorted closest first: the first counts fully, each later one by how distinct
-// its normal is from every earlier one that counts.
-void weigh_by_distinct_normals(const std::vector<Vec3>& normals, std::vector<double>& weights) {
-    weights.assign(normals.size(), 0.0);
-    for (size_t j = 0; j < normals.size(); ++j) {
-        double w = 1.0;
-        for (size_t i = 0; i < j && w > 0.0; ++i)
-            if (weights[i] > 0.0) w = std::min(w, distinctness(normals[j], normals[i]));
-        weights[j] = w;
-    }
-}
-
 // Lumped contacts fade out where the closest point on the cloth reaches a cloth vertex (collider
 // vertex vs cloth triangle) or an end of either edge (edge-edge): there the cloth vertex's own
 // contact with the same collider point takes over, with the same distance and normal.
