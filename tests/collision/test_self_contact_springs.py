@@ -67,3 +67,24 @@ def test_the_springs_are_bit_identical_for_one_and_two_threads():
 def test_absurd_contact_stiffness_is_refused(stiffness):
     with pytest.raises(ValueError, match="self penalty_stiffness"):
         layered_sheets(self_contact_stiffness=stiffness)
+
+
+def test_two_sheets_in_contact_fall_together_at_g():
+    # The springs' implicit part is a diagonal, which alone would resist the motion both sides
+    # share (two layers in contact fell at a third of g); about the previous step's velocity change
+    # it is exact for that motion, so after two frames (the guess lags where the shared motion
+    # changes: 7.0 and 9.2 m/s^2 there) the stack falls like a single sheet.
+    lower_v, lower_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0), plane="xy")
+    upper_v, upper_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0 + SELF_DISTANCE - 1e-4), plane="xy")
+    a = np.radians(30.0)
+    spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    cloths = [muslin.Cloth(lower_v, lower_f, "cotton", name="lower", rest_vertices=lower_v - [0, 0, 0.5]),
+              muslin.Cloth(upper_v @ spin.T, upper_f, "cotton", name="upper", rest_vertices=upper_v + [0, 0, 0.5])]
+    sim = muslin.Simulator(cloths, threads=1, air_drag=0.0)
+    fall = []
+    for _ in range(8):
+        sim.advance_frame()
+        fall.append(-np.asarray(sim.velocities(0))[:, 2].mean())
+    assert sim.stats()["total_self_contacts"] > 0
+    acceleration = np.diff(fall) / (sim.dt * sim.substeps)
+    assert np.all(acceleration > 0.7 * 9.81) and np.all(np.abs(acceleration[2:] - 9.81) < 0.01 * 9.81), acceleration

@@ -550,15 +550,23 @@ double Simulator::self_landing_band() const {
 void Simulator::detect_proximity(CollisionStats& coll) {
     m_contact_terms.clear();
     m_self_terms.clear();
-    if (m_self) {
-        m_self->detect_proximity(m_x, m_par, coll);
-        m_self->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_self_terms, coll);
-    }
+    if (m_self) m_self->detect_proximity(m_x, m_par, coll);
     if (m_contacts) {
         const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
         m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);
         m_contacts->detect_proximity(m_x, m_par, coll);
         m_contacts->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_contact_terms, coll);
+    }
+    if (m_self) {
+        // The previous solve's velocity change (the warm start, solver order) as the springs' guess
+        // of this one's, except where a collider holds a vertex this step (a landing layer's motion
+        // changes at once: the guess of its fall pressed the stack into the floor).
+        const auto& new_of_old = m_system->decomposition().new_of_old();
+        MatX3 dv_guess(m_x.rows(), 3);
+        for (Index i = 0; i < m_x.rows(); ++i) dv_guess.row(i) = m_dv.segment<3>(3 * new_of_old[i]).transpose();
+        std::vector<char> held(m_x.rows(), 0);
+        for (const DiagonalTerm& term : m_contact_terms) held[term.vertex] = 1;
+        m_self->add_penalty_terms(m_v, dv_guess, held, m_params.gravity, m_params.dt, m_self_terms, coll);
     }
 }
 

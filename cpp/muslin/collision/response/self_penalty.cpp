@@ -21,8 +21,9 @@ bool SelfContactResponse::is_face_on(const Stencil& s) {
     return is_inside_feature(s.weight[1]) && is_inside_feature(-s.weight[3]);  // edge-edge: s and u
 }
 
-void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,
-                                            std::vector<DiagonalTerm>& terms, CollisionStats& stats) const {
+void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held,
+                                            const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
+                                            CollisionStats& stats) const {
     if (m_proximity.empty() || !(m_settings.penalty_stiffness > 0.0)) return;
     ScopedTimer t(stats.coll_response);
     // A pair's gap g = n . sum_q w_q x_q (the stencil's weights: +1 / +(1-s) for the first side,
@@ -32,7 +33,12 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
     // vertices, outside the matrix's fixed pattern; the step keeps only a diagonal that dominates it
     // (Gershgorin: k |w_q| sum_r |w_r| n n^T on vertex q, sums over free participants), so the
     // implicit part is never softer than the spring and the step stays stable, while the force and
-    // its product with v0 are exact.  The spring, in units of the pair's effective mass
+    // its product with v0 are exact.  A diagonal alone would also resist the motion the pair's sides
+    // share (the exact Hessian does not: sum_q w_q = 0): two layers in contact falling together fell
+    // at a third of g.  So the step's product with the velocity change is split about a guess dv*
+    // of it (the previous step's): K dv = D dv + (K - D) dv*, with (K - D) dv* on the right-hand
+    // side, exact whenever dv = dv* (docs/benchmarks.md: the guess lags where the shared motion
+    // changes; the exact coupling in the solve's operator is the open fix).  The spring, in units of the pair's effective mass
     // m* = 1 / sum_q w_q^2 / m_q (the impulse's), does what the collider's does for a vertex: a
     // layer resting under its own weight sinks g h^2 / penalty_stiffness into the distance.
     // The pairs that get a spring, with what the terms need (first pass), and per vertex in contact
@@ -143,16 +149,31 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
             tangential_diagonal = h * ct;
             rhs_tangential = -h * ct * vt;
         }
+        // Only the motion the pair's free participants share is taken from the guess (their
+        // |w|-weighted mean): what the diagonal gets wrong is that shared motion; the relative part
+        // it over-damps stably, and a lagged relative part fed back the previous step's jitter.
+        Vec3 shared = Vec3::Zero();
+        double free_weight = 0.0;
+        bool guessed = true;
+        for (int q = 0; q < 4; ++q)
+            if (m_inverse_mass[s.vertex[q]] > 0.0) {
+                shared += std::abs(s.weight[q]) * dv_guess.row(s.vertex[q]).transpose();
+                free_weight += s.weight[q];
+                guessed = guessed && !held[s.vertex[q]];
+            }
+        shared = guessed ? Vec3(shared / a.lever) : Vec3::Zero();
+        const Vec3 guess_relative = free_weight * shared;
         for (int q = 0; q < 4; ++q) {
             const Index i = s.vertex[q];
             if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;
             const double w = s.weight[q], lumped = std::abs(w) * a.lever;
+            const Vec3& guess = shared;
             const auto k = slot_of(i);
             block[k] += (lumped * normal_diagonal) * nn;
-            rhs[k] += (w * rhs_normal) * n;
+            rhs[k] += (w * rhs_normal) * n + normal_diagonal * nn * (lumped * guess - w * guess_relative);
             if (tangential_diagonal > 0.0) {
                 block[k] += (lumped * tangential_diagonal) * (I - nn);
-                rhs[k] += w * rhs_tangential;
+                rhs[k] += w * rhs_tangential + tangential_diagonal * (I - nn) * (lumped * guess - w * guess_relative);
             }
         }
     }

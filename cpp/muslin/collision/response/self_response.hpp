@@ -59,9 +59,11 @@ public:
     /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
     /// Contact springs and dampers of the pairs found at x0, as terms on the implicit step's
-    /// diagonal blocks (self_penalty.cpp); none when penalty_stiffness is 0.
-    void add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
-                           CollisionStats& stats) const;
+    /// diagonal blocks (self_penalty.cpp); none when penalty_stiffness is 0.  `dv_guess` (#V x 3): a
+    /// guess of the step's velocity change (the previous step's), about which the springs' coupling
+    /// is split (exact where the guess is); not used for a pair with a vertex `held` (#V) nonzero.
+    void add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held, const Vec3& gravity,
+                           double h, std::vector<DiagonalTerm>& terms, CollisionStats& stats) const;
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
     void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
     /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
