@@ -1,4 +1,4 @@
-"""A cloth resting on another cloth: does it come to rest?  (1.4 mm/s after 2 s at 5 substeps, 118 mm/s
+"""A cloth resting on another cloth: does it come to rest?  (1.85 mm/s after 2 s at 5 substeps, 118 mm/s
 with the impulses alone, `self_contact_stiffness=0`: docs/benchmarks.md, "Cloth-cloth contact springs
 in the step".)
 

@@ -41,7 +41,7 @@ def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance(height):
     # laid just inside the distance, or dropped from 2 cm (it lands without bouncing off)
     sim = layered_sheets(height=height)
     speed = settle(sim, 2.0)
-    # 1.4 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
+    # 1.85 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
     assert speed < 3e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"
     z = np.asarray(sim.positions(1))[:, 2]
     # at the distance, sunk g h^2 / self_contact_stiffness at most (7 um at h = 1/120 s)

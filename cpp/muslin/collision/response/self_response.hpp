@@ -39,7 +39,8 @@ namespace muslin {
 ///      CCD finds nothing or zone_iterations pass, then every free vertex of a remaining impact is
 ///      frozen at x0, repeated until nothing is left (x0 was intersection-free, so the limit is too).
 /// The springs couple four vertices (off-diagonal blocks outside the matrix's fixed pattern), so
-/// the step keeps only a diagonal that dominates their Hessian and never under-estimates it
+/// the step keeps only a diagonal that dominates their Hessian and never under-estimates it, split
+/// about the previous solve's shared motion of the pair so that motion is not resisted
 /// (self_penalty.cpp); forces and their product with v0 are exact and equal and opposite.  With
 /// the impulses alone (self_contact_stiffness 0) a layer resting on another never came to rest:
 /// docs/benchmarks.md, "Cloth-cloth contact springs in the step".
