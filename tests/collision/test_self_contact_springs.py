@@ -88,3 +88,23 @@ def test_two_sheets_in_contact_fall_together_at_g():
     assert sim.stats()["total_self_contacts"] > 0
     acceleration = np.diff(fall) / (sim.dt * sim.substeps)
     assert np.all(acceleration > 0.7 * 9.81) and np.all(np.abs(acceleration[2:] - 9.81) < 0.01 * 9.81), acceleration
+
+
+def test_a_draped_sheet_with_cloth_friction_settles():
+    # Cloth-cloth friction in the springs: a 0.8 m sheet with friction of its own draped on a sphere
+    # folds onto itself.  The shared-motion split of the stiff sticking dampers fed their lagged
+    # guess back (1.3 m/s at 1.5-2 s, the garment on the mannequin at 5 m/s); it is applied to the
+    # normal springs only, and the drape settles (0.12 m/s at 1.5 s, 0.10 at 2 s).
+    from tests.helpers.collider_meshes import icosphere
+    SV, SF = icosphere(0.2, 3)
+    V, F = grid_sheet(0.8, 0.8, 41, 41, origin=(-0.4, -0.4, 0.23), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton", friction=0.5), threads=2,
+                           colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.5)])
+    for _ in range(36):
+        sim.advance_frame()
+    speed = 0.0
+    for _ in range(12 * sim.substeps):
+        sim.step()
+        speed = max(speed, float(np.linalg.norm(sim.velocities(), axis=1).max()))
+    assert sim.stats()["total_self_contacts"] > 0
+    assert speed < 0.3, f"the draped sheet still moves at {speed:.2f} m/s at 1.5-2 s"

@@ -152,6 +152,8 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_gue
         // Only the motion the pair's free participants share is taken from the guess (their
         // |w|-weighted mean): what the diagonal gets wrong is that shared motion; the relative part
         // it over-damps stably, and a lagged relative part fed back the previous step's jitter.
+        // Only for the normal spring and damper: the friction damper's sticking cap (1000 m* / h)
+        // amplified the guess's lag into 1-5 m/s jumps of folds with friction.
         Vec3 shared = Vec3::Zero();
         double free_weight = 0.0;
         bool guessed = true;
@@ -173,7 +175,7 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_gue
             rhs[k] += (w * rhs_normal) * n + normal_diagonal * nn * (lumped * guess - w * guess_relative);
             if (tangential_diagonal > 0.0) {
                 block[k] += (lumped * tangential_diagonal) * (I - nn);
-                rhs[k] += w * rhs_tangential + tangential_diagonal * (I - nn) * (lumped * guess - w * guess_relative);
+                rhs[k] += w * rhs_tangential;
             }
         }
     }
