@@ -11,12 +11,15 @@ from muslin.simulation import default_setting
 SELF_DISTANCE = default_setting("self_contact_distance_m")
 
 
-def layered_sheets(threads=1, height=SELF_DISTANCE - 1e-4, **kwargs):
+def layered_sheets(threads=1, height=SELF_DISTANCE - 1e-4, mirrored=False, **kwargs):
     """A 0.2 m cotton sheet (turned 30 degrees, so no edge runs parallel to one below) laid `height`
     (default 2.9 mm) above a pinned 0.4 m sheet; its rest shape lifted away, so the layers are not
-    rest-close neighbours of each other."""
+    rest-close neighbours of each other.  `mirrored`: the top sheet's grid mirrored in x, so its
+    diagonals run the other way over the bottom's."""
     bottom_v, bottom_f = grid_sheet(0.4, 0.4, 21, 21, origin=(-0.2, -0.2, 0.0), plane="xy")
     top_v, top_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, height), plane="xy")
+    if mirrored:
+        top_v, top_f = top_v * [-1.0, 1.0, 1.0], top_f[:, ::-1].copy()
     a = np.radians(30.0)
     spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     cloths = [muslin.Cloth(bottom_v, bottom_f, "cotton", name="bottom", pinned=np.arange(len(bottom_v))),
@@ -36,10 +39,11 @@ def settle(sim, seconds):
     return speed
 
 
-@pytest.mark.parametrize("height", [SELF_DISTANCE - 1e-4, 0.02])
-def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance(height):
-    # laid just inside the distance, or dropped from 2 cm (it lands without bouncing off)
-    sim = layered_sheets(height=height)
+@pytest.mark.parametrize("height, mirrored", [(SELF_DISTANCE - 1e-4, False), (0.02, False), (0.02, True)])
+def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance(height, mirrored):
+    # laid just inside the distance, or dropped from 2 cm (it lands without bouncing off), also
+    # with the top mesh cut the other way
+    sim = layered_sheets(height=height, mirrored=mirrored)
     speed = settle(sim, 2.0)
     # 1.85 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
     assert speed < 3e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"

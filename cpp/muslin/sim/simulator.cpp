@@ -557,17 +557,22 @@ void Simulator::detect_proximity(CollisionStats& coll) {
         m_contacts->detect_proximity(m_x, m_par, coll);
         m_contacts->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_contact_terms, coll);
     }
-    if (m_self) {
+    if (m_self && m_self->has_penalty_terms()) {
         // The previous solve's velocity change (the warm start, solver order) as the springs' guess
         // of this one's, except where a collider holds a vertex this step (a landing layer's motion
         // changes at once: the guess of its fall pressed the stack into the floor).
         const auto& new_of_old = m_system->decomposition().new_of_old();
         MatX3 dv_guess(m_x.rows(), 3);
         for (Index i = 0; i < m_x.rows(); ++i) dv_guess.row(i) = m_dv.segment<3>(3 * new_of_old[i]).transpose();
-        std::vector<char> held(m_x.rows(), 0);
-        for (const DiagonalTerm& term : m_contact_terms) held[term.vertex] = 1;
-        m_self->add_penalty_terms(m_v, dv_guess, held, m_params.gravity, m_params.dt, m_self_terms, coll);
+        m_self->add_penalty_terms(m_v, dv_guess, vertices_on_colliders(), m_params.gravity, m_params.dt, m_self_terms,
+                                  coll);
     }
+}
+
+std::vector<char> Simulator::vertices_on_colliders() const {
+    std::vector<char> on_collider(m_x.rows(), 0);
+    for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
+    return on_collider;
 }
 
 void Simulator::apply_pins(const MatX3* pin_targets) {
@@ -716,8 +721,7 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionSt
     // rounds at most: the cloth-cloth fail-safe ends by holding vertices at x0).
     if (!m_self || (self_clean && coll.impulse_passes == 0 && coll.failsafe_projected == 0 && coll.failsafe_frozen == 0))
         return;
-    std::vector<char> on_collider(m_x.rows(), 0);
-    for (const DiagonalTerm& term : m_contact_terms) on_collider[term.vertex] = 1;
+    const std::vector<char> on_collider = vertices_on_colliders();
     const int first_impacts = coll.ccd_impacts;
     for (int round = 0; round < 4; ++round) {
         const MatX3 before_self = x1;

@@ -196,6 +196,8 @@ private:
     void detect_proximity(CollisionStats& coll);
     /// How far beyond the contact distance the cloth-cloth proximity reaches (SelfContactResponse).
     double self_landing_band() const;
+    /// #V flags: vertices with a collider contact term this step (m_contact_terms).
+    std::vector<char> vertices_on_colliders() const;
     /// Pinned vertices get the exact velocity change that lands them on their targets (the
     /// constraint-filtered unknowns); free ones keep the previous step's as the warm start.  Soft
     /// pins become goal-spring terms of this step's implicit system (add_soft_pin_terms).

@@ -4,7 +4,9 @@
 // after BFA02 sec. 7.2).
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
+#include "muslin/collision/narrow_phase/closest_feature.hpp"
 #include "muslin/collision/response/self_response.hpp"
 #include "muslin/common/timer.hpp"
 
@@ -21,27 +23,66 @@ bool SelfContactResponse::is_face_on(const Stencil& s) {
     return is_inside_feature(s.weight[1]) && is_inside_feature(-s.weight[3]);  // edge-edge: s and u
 }
 
+void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out) const {
+    // One spring per surface sheet near each vertex (closest_feature.hpp): the triangles beside
+    // the closest one reach the vertex through their boundary with tilted normals, and an
+    // edge-edge pair whose closest point nears an edge end hands over to that end's own
+    // vertex-triangle pair (the collider's springs do the same, collider_penalty.cpp).
+    // A closest point on an edge or corner of the sheet is reached through each of its
+    // triangles: the vertex's pairs with the same normal count once (weigh_by_distinct_normals,
+    // closest first), else a vertex over a mesh vertex had six springs and one a step later.
+    auto end_fade = [](double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); };
+    std::vector<size_t> vertex_triangle;
+    for (size_t k = 0; k < out.size(); ++k) {
+        Stencil& s = out[k];
+        if (s.triangle >= 0) {
+            const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
+            s.spring_share = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(),
+                                                s.distance) ? 1.0 : 0.0;
+            if (s.spring_share > 0.0) vertex_triangle.push_back(k);
+        } else {
+            s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
+        }
+    }
+    std::sort(vertex_triangle.begin(), vertex_triangle.end(), [&](size_t a, size_t b) {
+        return std::tie(out[a].vertex[0], out[a].distance, out[a].triangle) <
+               std::tie(out[b].vertex[0], out[b].distance, out[b].triangle);
+    });
+    std::vector<Vec3> normals;
+    std::vector<double> weights;
+    for (size_t begin = 0; begin < vertex_triangle.size();) {
+        size_t end = begin;
+        normals.clear();
+        while (end < vertex_triangle.size() && out[vertex_triangle[end]].vertex[0] == out[vertex_triangle[begin]].vertex[0])
+            normals.push_back(out[vertex_triangle[end++]].normal);
+        weigh_by_distinct_normals(normals, weights);
+        for (size_t q = begin; q < end; ++q) out[vertex_triangle[q]].spring_share = weights[q - begin];
+        begin = end;
+    }
+}
+
 void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held,
                                             const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
                                             CollisionStats& stats) const {
-    if (m_proximity.empty() || !(m_settings.penalty_stiffness > 0.0)) return;
+    if (!has_penalty_terms()) return;
     ScopedTimer t(stats.coll_response);
     // A pair's gap g = n . sum_q w_q x_q (the stencil's weights: +1 / +(1-s) for the first side,
     // minus the barycentric weights for the second) and its energy k / 2 (d - g)^2 within the
     // contact distance d: the force on participant q is k (d - g) w_q n, equal and opposite on the
-    // two sides.  Its Hessian k (w w^T) (x) n n^T couples the four
-    // vertices, outside the matrix's fixed pattern; the step keeps only a diagonal that dominates it
-    // (Gershgorin: k |w_q| sum_r |w_r| n n^T on vertex q, sums over free participants), so the
-    // implicit part is never softer than the spring and the step stays stable, while the force and
-    // its product with v0 are exact.  A diagonal alone would also resist the motion the pair's sides
-    // share (the exact Hessian does not: sum_q w_q = 0): two layers in contact falling together fell
-    // at a third of g.  So the step's product with the velocity change is split about a guess dv*
-    // of it (the previous step's): K dv = D dv + (K - D) dv*, with (K - D) dv* on the right-hand
-    // side, exact whenever dv = dv* (docs/benchmarks.md: the guess lags where the shared motion
-    // changes; the exact coupling in the solve's operator is the open fix).  The spring, in units of the pair's effective mass
-    // m* = 1 / sum_q w_q^2 / m_q (the impulse's), does what the collider's does for a vertex: a
-    // layer resting under its own weight sinks g h^2 / penalty_stiffness into the distance.
-    // The pairs that get a spring, with what the terms need (first pass), and per vertex in contact
+    // two sides.  The spring, in units of the pair's effective mass m* = 1 / sum_q w_q^2 / m_q (the
+    // impulse's), does what the collider's does for a vertex: a layer resting under its own weight
+    // sinks g h^2 / penalty_stiffness into the distance.
+    // Its Hessian k (w w^T) (x) n n^T couples the four vertices, outside the matrix's fixed pattern;
+    // the step keeps only a diagonal D that dominates it (Gershgorin: k |w_q| sum_r |w_r| n n^T on
+    // vertex q, sums over free participants), so the implicit part is never softer than the spring
+    // and the step stays stable, while the force and its product with v0 are exact.  A diagonal
+    // alone would also resist the motion the pair's sides share (the exact Hessian does not:
+    // sum_q w_q = 0): two layers in contact falling together fell at a third of g.  So the step's
+    // product with the velocity change is split about a guess dv* of it (the previous step's):
+    // K dv = D dv + (K - D) dv*, with (K - D) dv* on the right-hand side, exact whenever dv = dv*
+    // (docs/benchmarks.md: the guess lags where the shared motion changes; the exact coupling in
+    // the solve's operator is the open fix).
+    // First pass: the pairs that get a spring, with what the terms need; then per vertex in contact
     // (`slot_of`: the sorted free vertices of those pairs) what the friction's normal force estimate
     // needs (see below).  Storage scales with the contacts, not the mesh.
     struct Active {
@@ -169,10 +210,9 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_gue
             const Index i = s.vertex[q];
             if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;
             const double w = s.weight[q], lumped = std::abs(w) * a.lever;
-            const Vec3& guess = shared;
             const auto k = slot_of(i);
             block[k] += (lumped * normal_diagonal) * nn;
-            rhs[k] += (w * rhs_normal) * n + normal_diagonal * nn * (lumped * guess - w * guess_relative);
+            rhs[k] += (w * rhs_normal) * n + normal_diagonal * nn * (lumped * shared - w * guess_relative);
             if (tangential_diagonal > 0.0) {
                 block[k] += (lumped * tangential_diagonal) * (I - nn);
                 rhs[k] += w * rhs_tangential;

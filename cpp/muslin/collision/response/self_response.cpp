@@ -4,11 +4,9 @@
 #include <atomic>
 #include <chrono>
 #include <sstream>
-#include <tuple>
 
 #include "muslin/collision/narrow_phase/ccd.hpp"
 #include "muslin/collision/narrow_phase/ccd_filter.hpp"
-#include "muslin/collision/narrow_phase/closest_feature.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
@@ -236,41 +234,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
     }
     if (!continuous) {
-        // One spring per surface sheet near each vertex (closest_feature.hpp): the triangles beside
-        // the closest one reach the vertex through their boundary with tilted normals, and an
-        // edge-edge pair whose closest point nears an edge end hands over to that end's own
-        // vertex-triangle pair (the collider's springs do the same, collider_penalty.cpp).
-        // A closest point on an edge or corner of the sheet is reached through each of its
-        // triangles: the vertex's pairs with the same normal count once (weigh_by_distinct_normals,
-        // closest first), else a vertex over a mesh vertex had six springs and one a step later.
-        auto end_fade = [](double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); };
-        std::vector<size_t> vertex_triangle;
-        for (size_t k = 0; k < out.size(); ++k) {
-            Stencil& s = out[k];
-            if (s.triangle >= 0) {
-                const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
-                s.spring_share = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(),
-                                                    s.distance) ? 1.0 : 0.0;
-                if (s.spring_share > 0.0) vertex_triangle.push_back(k);
-            } else {
-                s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
-            }
-        }
-        std::sort(vertex_triangle.begin(), vertex_triangle.end(), [&](size_t a, size_t b) {
-            return std::tie(out[a].vertex[0], out[a].distance, out[a].triangle) <
-                   std::tie(out[b].vertex[0], out[b].distance, out[b].triangle);
-        });
-        std::vector<Vec3> normals;
-        std::vector<double> weights;
-        for (size_t begin = 0; begin < vertex_triangle.size();) {
-            size_t end = begin;
-            normals.clear();
-            while (end < vertex_triangle.size() && out[vertex_triangle[end]].vertex[0] == out[vertex_triangle[begin]].vertex[0])
-                normals.push_back(out[vertex_triangle[end++]].normal);
-            weigh_by_distinct_normals(normals, weights);
-            for (size_t q = begin; q < end; ++q) out[vertex_triangle[q]].spring_share = weights[q - begin];
-            begin = end;
-        }
+        if (springs_on()) assign_spring_shares(x0, out);
         // Each pair within its own cloths' distance (detection ran at the largest).
         for (Stencil& s : out) s.contact_distance = m_uniform_distance ? m_settings.contact_distance_m : pair_distance(s.vertex[0], s.vertex[3]);
         if (!m_uniform_distance)

@@ -65,6 +65,8 @@ public:
     /// is split (exact where the guess is); not used for a pair with a vertex `held` (#V) nonzero.
     void add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held, const Vec3& gravity,
                            double h, std::vector<DiagonalTerm>& terms, CollisionStats& stats) const;
+    /// Whether add_penalty_terms has anything to add this step (springs on and pairs found).
+    bool has_penalty_terms() const { return springs_on() && !m_proximity.empty(); }
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
     void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
     /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
@@ -90,11 +92,14 @@ private:
         double spring_share = 1.0;
         Index triangle = -1;  ///< the triangle of a vertex-triangle pair (-1: edge-edge)
     };
+    bool springs_on() const { return m_settings.penalty_stiffness > 0.0; }
     /// Whether a barycentric or edge parameter lies strictly inside its feature (not on its boundary).
     static bool is_inside_feature(double w) { return w > 0.0 && w < 1.0; }
     /// Whether a pair's closest points lie inside both features (a triangle's interior, the
     /// interiors of both edges), not on a boundary where the normal tilts.
     static bool is_face_on(const Stencil& s);
+    /// Sets each proximity pair's spring_share (one spring per surface sheet near a vertex).
+    void assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out) const;
     /// Each cloth's contact distance: its own (ClothDesc::self_contact_distance_m) or the settings'.
     std::vector<double> m_cloth_distance;
     bool m_uniform_distance = true;  ///< every cloth at the settings' distance
