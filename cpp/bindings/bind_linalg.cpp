@@ -1,6 +1,9 @@
 #include "bindings.hpp"
 #include <chrono>
+#include <memory>
 #include <mutex>
+#include <optional>
+#include <tuple>
 #include <variant>
 
 #include "muslin/linalg/amg.hpp"
@@ -14,9 +17,33 @@ namespace muslin::bindings {
 
 namespace {
 
+/// Optional cloth-cloth couplings for the solve's operator (stencil_couplings.hpp), as arrays in
+/// solver order: rows (m, 4), weights (m, 4), normals (m, 3), coefficients (m,), lumped (m, 4).
+using CouplingArrays = std::tuple<Eigen::Matrix<Index, Eigen::Dynamic, 4, Eigen::RowMajor>,
+                                  Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>, MatX3, VecX,
+                                  Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>>;
+
+std::unique_ptr<StencilCouplings> couplings_from(const std::optional<CouplingArrays>& arrays, Index num_rows) {
+    if (!arrays) return nullptr;
+    const auto& [rows, weights, normals, coefficients, lumped] = *arrays;
+    const Index m = static_cast<Index>(rows.rows());
+    if (weights.rows() != m || normals.rows() != m || coefficients.size() != m || lumped.rows() != m)
+        throw std::invalid_argument("couplings: rows, weights, normals, coefficients and lumped need one row per term");
+    auto out = std::make_unique<StencilCouplings>();
+    for (Index p = 0; p < m; ++p) {
+        std::array<Index, 4> r;
+        std::array<double, 4> w, l;
+        for (int q = 0; q < 4; ++q) r[q] = rows(p, q), w[q] = weights(p, q), l[q] = lumped(p, q);
+        out->add(r, w, normals.row(p).transpose(), coefficients[p], l);
+    }
+    out->finish(num_rows);
+    return out;
+}
+
 template <typename Real>
 py::tuple run_pcg(const PartitionedMatrix<Real>& A, const VecX& b, VecX x, const std::vector<char>& mask,
-                  PreconditionerKind kind, double omega, double tolerance, int max_iterations, int threads) {
+                  PreconditionerKind kind, double omega, double tolerance, int max_iterations, int threads,
+                  const StencilCouplings* couplings) {
     const Parallelism par{threads};
     SsorSplitting<Real> M(kind, omega);
     PcgTimers timers;
@@ -24,7 +51,7 @@ py::tuple run_pcg(const PartitionedMatrix<Real>& A, const VecX& b, VecX x, const
     {
         py::gil_scoped_release release;
         setup_preconditioner(M, A, par);
-        r = pcg(A, M, b, x, mask, PcgSettings{tolerance, max_iterations}, par, timers);
+        r = pcg(A, M, b, x, mask, PcgSettings{tolerance, max_iterations}, par, timers, couplings);
     }
     return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
 }
@@ -103,9 +130,12 @@ public:
     /// PCG on the setup's matrix, stored in double or (float_operator) float; the hierarchy keeps its precision.
     /// With `other`, CG runs on that matrix (same pattern) with this hierarchy: a stale preconditioner.
     py::tuple solve(const VecX& b, VecX x, double tolerance, int max_iterations, int threads, bool float_operator,
-                    const PartitionedMatrix<double>* other = nullptr) const {
+                    const PartitionedMatrix<double>* other = nullptr,
+                    const std::optional<CouplingArrays>& coupling_arrays = std::nullopt) const {
         if (b.size() != 3 * m_double->num_rows() || x.size() != b.size())
             throw std::invalid_argument("solve: b and x0 need 3 * num_rows entries");
+        const auto couplings_owned = couplings_from(coupling_arrays, m_double->num_rows());
+        const StencilCouplings* couplings = couplings_owned.get();
         if (other) {
             if (other->num_rows() != m_double->num_rows() || other->pattern().num_parts() != m_double->pattern().num_parts())
                 throw std::invalid_argument("solve: A must have the setup matrix's size and parts");
@@ -117,9 +147,10 @@ public:
                 const PcgSettings settings{tolerance, max_iterations};
                 if (float_operator)
                     r = pcg_preconditioned(PartitionedMatrix<float>(*other), preconditioner(), b, x, m_mask, settings,
-                                           Parallelism{threads}, timers);
+                                           Parallelism{threads}, timers, couplings);
                 else
-                    r = pcg_preconditioned(*other, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+                    r = pcg_preconditioned(*other, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers,
+                                           couplings);
             }
             return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
         }
@@ -130,9 +161,11 @@ public:
             const std::lock_guard<std::mutex> lock(m_in_use);
             const PcgSettings settings{tolerance, max_iterations};
             if (float_operator)
-                r = pcg_preconditioned(*m_float, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+                r = pcg_preconditioned(*m_float, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers,
+                                       couplings);
             else
-                r = pcg_preconditioned(*m_double, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers);
+                r = pcg_preconditioned(*m_double, preconditioner(), b, x, m_mask, settings, Parallelism{threads}, timers,
+                                       couplings);
         }
         return py::make_tuple(x, r.iterations, r.relative_residual, r.converged);
     }
@@ -280,19 +313,23 @@ void define_linalg(py::module_& m) {
     m.def("pcg",
           [](const Matrix& A, const VecX& b, const VecX& x0, const std::vector<bool>& free_mask,
              const std::string& preconditioner, double omega, bool single_precision, double tolerance,
-             int max_iterations, int threads) {
+             int max_iterations, int threads, const std::optional<CouplingArrays>& coupling_arrays) {
               if (b.size() != 3 * A.num_rows() || x0.size() != b.size() || Index(free_mask.size()) != A.num_rows())
                   throw std::invalid_argument("pcg: b and x0 need 3 * num_rows entries and free_mask num_rows");
               const std::vector<char> mask(free_mask.begin(), free_mask.end());
               const PreconditionerKind kind = preconditioner_from_name(preconditioner);
+              const auto couplings = couplings_from(coupling_arrays, A.num_rows());
               if (single_precision)
-                  return run_pcg(PartitionedMatrix<float>(A), b, x0, mask, kind, omega, tolerance, max_iterations, threads);
-              return run_pcg(A, b, x0, mask, kind, omega, tolerance, max_iterations, threads);
+                  return run_pcg(PartitionedMatrix<float>(A), b, x0, mask, kind, omega, tolerance, max_iterations, threads,
+                                 couplings.get());
+              return run_pcg(A, b, x0, mask, kind, omega, tolerance, max_iterations, threads, couplings.get());
           },
           py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("free_mask"), py::arg("preconditioner") = "ssor",
           py::arg("omega") = 1.0, py::arg("single_precision") = false, py::arg("tolerance") = 1e-8,
-          py::arg("max_iterations") = 10000, py::arg("threads") = 1,
-          "Partitioned PCG with constraint filtering; returns (x, iterations, relative residual, converged).");
+          py::arg("max_iterations") = 10000, py::arg("threads") = 1, py::arg("couplings") = std::nullopt,
+          "Partitioned PCG with constraint filtering, on A plus `couplings` (rows, weights, normals, coefficients, "
+          "lumped: the cloth-cloth springs' four-vertex terms, solver order) if given; returns (x, iterations, "
+          "relative residual, converged).");
     py::class_<PyAmg>(m, "AmgPreconditioner",
                       "Smoothed-aggregation AMG V-cycle of the constraint-filtered matrix (tests, benchmarks).")
         .def(py::init([](const Matrix& A, const std::vector<bool>& free_mask, const MatX3& positions,
@@ -330,9 +367,11 @@ void define_linalg(py::module_& m) {
         .def("apply", &PyAmg::apply, py::arg("r"), py::arg("threads") = 1, "z = S M^-1 S r (solver order).")
         .def("solve", &PyAmg::solve, py::arg("b"), py::arg("x0"), py::arg("tolerance") = 1e-8,
              py::arg("max_iterations") = 1000, py::arg("threads") = 1, py::arg("float_operator") = false,
-             py::arg("A") = nullptr,
+             py::arg("A") = nullptr, py::arg("couplings") = std::nullopt,
              "AMG-preconditioned CG on the setup's matrix (in float storage if float_operator), or on A (same "
-             "pattern) with this possibly stale hierarchy: (x, iterations, relative residual, converged).")
+             "pattern) with this possibly stale hierarchy, plus `couplings` (rows, weights, normals, coefficients, "
+             "lumped: the cloth-cloth springs' four-vertex terms, solver order) in the operator: (x, iterations, "
+             "relative residual, converged).")
         .def_property_readonly("setup_seconds", &PyAmg::setup_seconds, "Seconds of the last setup or refresh.")
         .def_property_readonly("num_levels", [](const PyAmg& h) {
             return h.inspect([](const auto&, const auto& M) { return M.num_levels(); });

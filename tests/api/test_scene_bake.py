@@ -189,7 +189,7 @@ def test_drape_settles_a_sheet_on_the_floor():
 
     two = sb.drape([cloth, sb.ClothSpec(sheet("b", z=0.25), "")], [floor], sb.SceneFrame([sb.ClothFrame()] * 2,
                    [floor.vertices]), SETTINGS, max_frames=5)  # drapes have no caches: no path clash
-    assert len(two.positions) == 2 and two.frames == 5
+    assert len(two.positions) == 2 and (two.frames == 5 or two.settled)  # the stack may rest by frame 4
 
     capped = sb.drape([cloth], [floor], scene, SETTINGS, rest_speed_m_s=1e-12, max_frames=3)
     assert capped.frames == 3 and not capped.settled

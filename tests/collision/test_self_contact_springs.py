@@ -45,11 +45,13 @@ def test_a_sheet_lying_on_a_sheet_comes_to_rest_at_the_contact_distance(height, 
     # with the top mesh cut the other way
     sim = layered_sheets(height=height, mirrored=mirrored)
     speed = settle(sim, 2.0)
-    # 1.85 mm/s at 5 substeps (docs/benchmarks.md); 0.12 m/s with the impulses alone.
-    assert speed < 3e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"
+    # 0.06 mm/s at 5 substeps (docs/benchmarks.md); 1.85 mm/s while the repulsion pushed out what
+    # the springs held, 0.12 m/s with the impulses alone.  The issue's bar: below 1 mm/s.
+    assert speed < 1e-3, f"the top sheet still moves at {speed * 1e3:.2f} mm/s after 2 s"
     z = np.asarray(sim.positions(1))[:, 2]
-    # at the distance, sunk g h^2 / self_contact_stiffness at most (7 um at h = 1/120 s)
-    assert z.min() > SELF_DISTANCE - 5e-5 and z.max() < SELF_DISTANCE + 5e-5, (z.min(), z.max())
+    # at the distance, sunk at most g h^2 / self_contact_stiffness (68 um at h = 1/120 s; 2-23 um:
+    # a vertex rests on several springs)
+    assert z.min() > SELF_DISTANCE - 6.8e-5 and z.max() < SELF_DISTANCE + 1e-6, (z.min(), z.max())
 
 
 def test_without_the_springs_the_layer_keeps_bouncing():
@@ -74,10 +76,10 @@ def test_absurd_contact_stiffness_is_refused(stiffness):
 
 
 def test_two_sheets_in_contact_fall_together_at_g():
-    # The springs' implicit part is a diagonal, which alone would resist the motion both sides
-    # share (two layers in contact fell at a third of g); about the previous step's velocity change
-    # it is exact for that motion, so after two frames (the guess lags where the shared motion
-    # changes: 7.0 and 9.2 m/s^2 there) the stack falls like a single sheet.
+    # The springs' Hessian is in the solve's operator, exactly: it resists only the motion of one
+    # side against the other (sum_q w_q = 0), so a stack falls like a single sheet from the first
+    # frame.  (As a diagonal alone it fell at a third of g; split about the previous step's motion,
+    # at 7.0 and 9.2 m/s^2 in its first two frames.)
     lower_v, lower_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0), plane="xy")
     upper_v, upper_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0 + SELF_DISTANCE - 1e-4), plane="xy")
     a = np.radians(30.0)
@@ -91,14 +93,15 @@ def test_two_sheets_in_contact_fall_together_at_g():
         fall.append(-np.asarray(sim.velocities(0))[:, 2].mean())
     assert sim.stats()["total_self_contacts"] > 0
     acceleration = np.diff(fall) / (sim.dt * sim.substeps)
-    assert np.all(acceleration > 0.7 * 9.81) and np.all(np.abs(acceleration[2:] - 9.81) < 0.01 * 9.81), acceleration
+    assert np.all(np.abs(acceleration - 9.81) < 0.01 * 9.81), acceleration
 
 
 def test_a_draped_sheet_with_cloth_friction_settles():
     # Cloth-cloth friction in the springs: a 0.8 m sheet with friction of its own draped on a sphere
-    # folds onto itself.  The shared-motion split of the stiff sticking dampers fed their lagged
-    # guess back (1.3 m/s at 1.5-2 s, the garment on the mannequin at 5 m/s); it is applied to the
-    # normal springs only, and the drape settles (0.12 m/s at 1.5 s, 0.10 at 2 s).
+    # folds onto itself.  The friction dampers stay on the diagonal: split about the previous step's
+    # motion (session 12) their stiff sticking cap fed its lag back, 1.3 m/s at 1.5-2 s (the
+    # garment on the mannequin at 5 m/s).  Settling, it moves at 0.11-0.26 m/s over this window
+    # (chaotic: docs/benchmarks.md).
     from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 41, 41, origin=(-0.4, -0.4, 0.23), plane="xy")

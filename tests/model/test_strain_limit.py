@@ -208,7 +208,9 @@ def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_st
             assert found["self"] == 0 and found["colliders"] == 0, (step, found)
     assert beyond <= 3, beyond
     totals = sim.stats()
-    assert totals["total_impact_zones"] > 0 and totals["total_strain_limit_rounds"] > 0  # it piled up; the rounds acted
+    # it piled up (layers in contact: 41,323 cloth-cloth pairs within the distance over the run), and
+    # the rounds acted
+    assert totals["total_self_contacts"] > 10_000 and totals["total_strain_limit_rounds"] > 0
     assert np.asarray(sim.positions())[:, 2].max() < 0.0  # it slid off the plane onto the floor
 
 
@@ -223,7 +225,7 @@ def test_a_two_metre_ribbon_piling_on_a_slope_never_crosses_itself():
         if frame >= 24:
             found = count_intersections(np.asarray(sim.positions()), T, colliders)
             assert found["self"] == 0 and found["colliders"] == 0, (frame + 1, found)
-    assert sim.stats()["total_impact_zones"] > 0  # it piled up
+    assert sim.stats()["total_self_contacts"] > 100_000  # it piled up (980,295 pairs in contact over the run)
 
 
 def _two_sheets(**kwargs):

@@ -149,7 +149,10 @@ def test_restored_welded_state_continues_bit_identically():
 
 @pytest.fixture(scope="module")
 def sewn_skirt():
-    """The example's skirt (coarse), with the exact checks at every frame."""
+    """The example's skirt (coarse), with the exact checks at every frame, for 18 frames (0.75 s):
+    most seams weld in the second frame, but which pair the hips' friction holds a few millimetres
+    open is a matter of the trajectory (at gap 0.12 m one pair, held at 7.4 mm with self-collision
+    on or off, closed in frame 15)."""
     body = mannequin(3000)
     panels = skirt_panels(spacing_m=0.04, gap_m=0.12)
     cloth = muslin.Cloth(panels["vertices"], panels["triangles"], pinned=panels["pinned"],
@@ -157,7 +160,7 @@ def sewn_skirt():
     collider = muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005, friction=0.5)
     sim = muslin.Simulator(cloth, colliders=[collider])
     checks = []
-    for _ in range(12):
+    for _ in range(18):
         sim.advance_frame(pin_targets=panels["waistband_targets"])
         x, merged_triangles = merged_pairs(sim)
         triangles = panels["triangles"] if merged_triangles is None else merged_triangles

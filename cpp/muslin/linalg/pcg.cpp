@@ -85,7 +85,7 @@ void apply_ssor_inverse(const SsorSplitting<Real>& M, const PartitionedMatrix<Re
 template <typename Real>
 PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, const VecX& b, VecX& x,
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
-              PcgTimers& timers) {
+              PcgTimers& timers, const StencilCouplings* couplings) {
     const DomainDecomposition& dd = A.pattern().decomposition();
     const Index num_parts = dd.num_parts();
     const Index n = static_cast<Index>(b.size());
@@ -125,6 +125,7 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
         auto true_residual = [&](double& rr_out) {  // r = S (b - A x); needs x complete
             for_parts([&](Index part, Index begin, Index end) {
                 A.multiply_part(part, x, w);
+                if (couplings) couplings->multiply_add_rows(begin, end, x, w);
                 double rr = 0.0;
                 for (Index i = begin; i < end; ++i) {
                     if (!free_mask[i]) {
@@ -194,11 +195,14 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
             bool breakdown = false;
             while (rz > stop && k < settings.max_iterations) {
                 ++k;
-                // q = A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t),  t = (D~ + U)^-1 p
+                // q = A^ p = t + (D~ + L)^-1 (p + (D - 2 D~) t + E t + C t),  t = (D~ + U)^-1 p
                 solve(true, p, t);
                 team.barrier();  // the explicit product reads t on neighbouring parts
                 clock.lap(timers.pc_apply);
-                for_parts([&](Index part, Index, Index) { M.add_explicit_part(A, part, p, t, w); });
+                for_parts([&](Index part, Index begin, Index end) {
+                    M.add_explicit_part(A, part, p, t, w);
+                    if (couplings) couplings->multiply_add_rows(begin, end, t, w);  // + C t, outside A's split
+                });
                 clock.lap(timers.spmv);
                 solve(false, w, v);
                 clock.lap(timers.pc_apply);
@@ -256,7 +260,7 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
 template <typename Real>
 PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPreconditioner& M, const VecX& b, VecX& x,
                              const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
-                             PcgTimers& timers) {
+                             PcgTimers& timers, const StencilCouplings* couplings) {
     const DomainDecomposition& dd = A.pattern().decomposition();
     const Index num_parts = dd.num_parts();
     if (M.num_parts() != num_parts) throw std::invalid_argument("pcg_preconditioned: preconditioner has other parts");
@@ -277,6 +281,7 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
         auto true_residual = [&]() {  // r = S (b - A x); needs x complete
             for_parts([&](Index part, Index begin, Index end) {
                 A.multiply_part(part, x, q);
+                if (couplings) couplings->multiply_add_rows(begin, end, x, q);
                 double rr = 0.0;
                 for (Index i = begin; i < end; ++i) {
                     if (!free_mask[i]) {
@@ -335,6 +340,7 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
                     // q = S A p (p is zero on constrained rows)
                     for_parts([&](Index part, Index begin, Index end) {
                         A.multiply_part(part, p, q);
+                        if (couplings) couplings->multiply_add_rows(begin, end, p, q);
                         double pq = 0.0;
                         for (Index i = begin; i < end; ++i) {
                             if (!free_mask[i]) q.segment<3>(3 * i).setZero();
@@ -392,14 +398,16 @@ template void apply_ssor_inverse<float>(const SsorSplitting<float>&, const Parti
 template void apply_ssor_inverse<double>(const SsorSplitting<double>&, const PartitionedMatrix<double>&, const VecX&,
                                          VecX&, const std::vector<char>&, const Parallelism&);
 template PcgResult pcg<float>(const PartitionedMatrix<float>&, const SsorSplitting<float>&, const VecX&, VecX&,
-                              const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
+                              const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&,
+                              const StencilCouplings*);
 template PcgResult pcg<double>(const PartitionedMatrix<double>&, const SsorSplitting<double>&, const VecX&, VecX&,
-                               const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&);
+                               const std::vector<char>&, const PcgSettings&, const Parallelism&, PcgTimers&,
+                              const StencilCouplings*);
 template PcgResult pcg_preconditioned<float>(const PartitionedMatrix<float>&, const TeamPreconditioner&, const VecX&,
                                              VecX&, const std::vector<char>&, const PcgSettings&, const Parallelism&,
-                                             PcgTimers&);
+                                             PcgTimers&, const StencilCouplings*);
 template PcgResult pcg_preconditioned<double>(const PartitionedMatrix<double>&, const TeamPreconditioner&, const VecX&,
                                               VecX&, const std::vector<char>&, const PcgSettings&, const Parallelism&,
-                                              PcgTimers&);
+                                              PcgTimers&, const StencilCouplings*);
 
 }  // namespace muslin

@@ -4,6 +4,7 @@
 #include "muslin/common/fields.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/linalg/preconditioners.hpp"
+#include "muslin/linalg/stencil_couplings.hpp"
 
 namespace muslin {
 
@@ -48,10 +49,12 @@ void apply_ssor_inverse(const SsorSplitting<Real>& M, const PartitionedMatrix<Re
 /// One parallel region for the whole solve: each thread owns a contiguous range of parts and does
 /// the solves, products and vector updates on their rows; dot products are summed per part and then
 /// over parts in part order, so the iterates are bit-identical for any thread count.
+/// With `couplings` (may be null) the operator is A + C (stencil_couplings.hpp) while M is built
+/// from A alone.
 template <typename Real>
 PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, const VecX& b, VecX& x,
               const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
-              PcgTimers& timers);
+              PcgTimers& timers, const StencilCouplings* couplings = nullptr);
 
 /// A symmetric positive definite preconditioner applied in standard form, z = M^-1 r, by a whole
 /// team (every thread calls apply; it synchronises inside as it needs).  Rows outside a thread's
@@ -71,9 +74,10 @@ public:
 /// reduced in part order (bit-identical for any thread count).  CG stops when the recurrence
 /// residual meets ||r|| <= tolerance ||S b||; "converged" means the true residual ||S (b - A x)||
 /// does, and CG restarts from the true residual (target tightened by the miss) when they disagree.
+/// `couplings` as for pcg().
 template <typename Real>
 PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPreconditioner& M, const VecX& b, VecX& x,
                              const std::vector<char>& free_mask, const PcgSettings& settings, const Parallelism& par,
-                             PcgTimers& timers);
+                             PcgTimers& timers, const StencilCouplings* couplings = nullptr);
 
 }  // namespace muslin

@@ -397,8 +397,9 @@ void Simulator::system(PartitionedMatrix<double>& A, VecX& b, std::vector<char>&
 template <typename Real>
 PcgResult Simulator::run_pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>* ssor,
                              const AmgPreconditioner<Real>* amg, const PcgSettings& settings, PcgTimers& timers) {
-    if (amg) return pcg_preconditioned(A, *amg, m_b, m_dv, m_free_mask, settings, m_par, timers);
-    return pcg(A, *ssor, m_b, m_dv, m_free_mask, settings, m_par, timers);
+    const StencilCouplings* couplings = m_self_couplings.empty() ? nullptr : &m_self_couplings;
+    if (amg) return pcg_preconditioned(A, *amg, m_b, m_dv, m_free_mask, settings, m_par, timers, couplings);
+    return pcg(A, *ssor, m_b, m_dv, m_free_mask, settings, m_par, timers, couplings);
 }
 
 template <typename Real>
@@ -557,15 +558,17 @@ void Simulator::detect_proximity(CollisionStats& coll) {
         m_contacts->detect_proximity(m_x, m_par, coll);
         m_contacts->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_contact_terms, coll);
     }
+    m_self_couplings.clear();
     if (m_self && m_self->has_penalty_terms()) {
-        // The previous solve's velocity change (the warm start, solver order) as the springs' guess
-        // of this one's, except where a collider holds a vertex this step (a landing layer's motion
-        // changes at once: the guess of its fall pressed the stack into the floor).
+        std::vector<ContactCoupling> couplings;
+        m_self->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_self_terms, couplings, coll);
         const auto& new_of_old = m_system->decomposition().new_of_old();
-        MatX3 dv_guess(m_x.rows(), 3);
-        for (Index i = 0; i < m_x.rows(); ++i) dv_guess.row(i) = m_dv.segment<3>(3 * new_of_old[i]).transpose();
-        m_self->add_penalty_terms(m_v, dv_guess, vertices_on_colliders(), m_params.gravity, m_params.dt, m_self_terms,
-                                  coll);
+        for (const ContactCoupling& c : couplings) {
+            std::array<Index, 4> rows;
+            for (int q = 0; q < 4; ++q) rows[q] = new_of_old[c.vertex[q]];
+            m_self_couplings.add(rows, c.weight, c.normal, c.coefficient, c.lumped);
+        }
+        m_self_couplings.finish(static_cast<Index>(m_x.rows()));
     }
 }
 
@@ -710,7 +713,7 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionSt
     // crossing survives.  Pinned vertices are never moved.
     bool self_clean = false;
     if (m_self) {
-        if (repel) m_self->apply_repulsion(m_x, x1, v1, h, coll);
+        if (repel) m_self->apply_repulsion(m_x, x1, v1, h, m_params.gravity, coll);
         self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
     }
     if (m_contacts) resolve_collider_impacts(x1, v1, coll);

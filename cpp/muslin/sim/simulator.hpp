@@ -272,6 +272,7 @@ private:
     std::unique_ptr<StrainLimiter> m_strain_limiter;
     std::vector<DiagonalTerm> m_contact_terms;
     std::vector<DiagonalTerm> m_self_terms;  ///< cloth-cloth contact springs (SelfContactResponse::add_penalty_terms)
+    StencilCouplings m_self_couplings;  ///< their couplings of four vertices, in the solve's operator (solver order)
     std::vector<DiagonalTerm> m_soft_pin_terms;
     std::vector<DiagonalTerm> m_external_terms;
     MatX3 m_wind;  ///< #V x 3 m/s, or 0 rows

@@ -65,13 +65,22 @@ void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, Mat
     }
 }
 
-void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats) {
+void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity,
+                                          CollisionStats& stats) {
     if (m_proximity.empty()) return;
     ScopedTimer t(stats.coll_response);
+    // With the contact springs on, a layer resting on a layer sinks into the distance until its
+    // springs carry its weight: at most g h^2 / penalty_stiffness for a vertex on one spring
+    // (self_penalty.cpp).  The repulsion leaves that depth to the springs and pushes only what lies
+    // deeper (a fast approach, a layer pressed in): pushing it out too, it fought the springs every
+    // step, and a layer on a layer never came to rest (1.85 mm/s, 0.06 without the fight;
+    // docs/benchmarks.md).
+    const double resting_sink = springs_on() ? gravity.norm() * h * h / m_settings.penalty_stiffness : 0.0;
     MatX3 u = (x1 - x0) / h;
     for (const Stencil& s : m_proximity) {
         if (s.distance > s.contact_distance) continue;  // in the landing band: the springs' business
-        const double overlap = s.contact_distance - s.distance;
+        const double overlap = s.contact_distance - resting_sink - s.distance;
+        if (resting_sink > 0.0 && !(overlap > 0.0)) continue;
         push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
     }
     commit(x0, u, x1, v1, h);

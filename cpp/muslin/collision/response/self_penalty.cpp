@@ -61,8 +61,8 @@ void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Sten
     }
 }
 
-void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held,
-                                            const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
+void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,
+                                            std::vector<DiagonalTerm>& terms, std::vector<ContactCoupling>& couplings,
                                             CollisionStats& stats) const {
     if (!has_penalty_terms()) return;
     ScopedTimer t(stats.coll_response);
@@ -72,16 +72,12 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_gue
     // two sides.  The spring, in units of the pair's effective mass m* = 1 / sum_q w_q^2 / m_q (the
     // impulse's), does what the collider's does for a vertex: a layer resting under its own weight
     // sinks g h^2 / penalty_stiffness into the distance.
-    // Its Hessian k (w w^T) (x) n n^T couples the four vertices, outside the matrix's fixed pattern;
-    // the step keeps only a diagonal D that dominates it (Gershgorin: k |w_q| sum_r |w_r| n n^T on
-    // vertex q, sums over free participants), so the implicit part is never softer than the spring
-    // and the step stays stable, while the force and its product with v0 are exact.  A diagonal
-    // alone would also resist the motion the pair's sides share (the exact Hessian does not:
-    // sum_q w_q = 0): two layers in contact falling together fell at a third of g.  So the step's
-    // product with the velocity change is split about a guess dv* of it (the previous step's):
-    // K dv = D dv + (K - D) dv*, with (K - D) dv* on the right-hand side, exact whenever dv = dv*
-    // (docs/benchmarks.md: the guess lags where the shared motion changes; the exact coupling in
-    // the solve's operator is the open fix).
+    // Its Hessian k (w w^T) (x) n n^T (and the approach damper's, alike) couples the four vertices,
+    // outside the matrix's fixed pattern: the solve's operator applies it exactly (`couplings`),
+    // and the matrix carries a diagonal D that dominates it (Gershgorin: k |w_q| sum_r |w_r| n n^T
+    // on vertex q, sums over free participants) for the preconditioner, which the operator takes
+    // out again.  A diagonal alone resists the motion the pair's sides share (the Hessian does not:
+    // sum_q w_q = 0): two layers in contact falling together fell at a third of g.
     // First pass: the pairs that get a spring, with what the terms need; then per vertex in contact
     // (`slot_of`: the sorted free vertices of those pairs) what the friction's normal force estimate
     // needs (see below).  Storage scales with the contacts, not the mesh.
@@ -190,34 +186,24 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const MatX3& dv_gue
             tangential_diagonal = h * ct;
             rhs_tangential = -h * ct * vt;
         }
-        // Only the motion the pair's free participants share is taken from the guess (their
-        // |w|-weighted mean): what the diagonal gets wrong is that shared motion; the relative part
-        // it over-damps stably, and a lagged relative part fed back the previous step's jitter.
-        // Only for the normal spring and damper: the friction damper's sticking cap (1000 m* / h)
-        // amplified the guess's lag into 1-5 m/s jumps of folds with friction.
-        Vec3 shared = Vec3::Zero();
-        double free_weight = 0.0;
-        bool guessed = true;
-        for (int q = 0; q < 4; ++q)
-            if (m_inverse_mass[s.vertex[q]] > 0.0) {
-                shared += std::abs(s.weight[q]) * dv_guess.row(s.vertex[q]).transpose();
-                free_weight += s.weight[q];
-                guessed = guessed && !held[s.vertex[q]];
-            }
-        shared = guessed ? Vec3(shared / a.lever) : Vec3::Zero();
-        const Vec3 guess_relative = free_weight * shared;
+        // The friction damper stays a diagonal, which also resists the motion the sides share:
+        // its sticking cap (1000 m* / h) in the operator would leave the preconditioner, which
+        // sees only the diagonal, far from it.
+        ContactCoupling coupling{s.vertex, s.weight, n, normal_diagonal, {}};
         for (int q = 0; q < 4; ++q) {
             const Index i = s.vertex[q];
             if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;
             const double w = s.weight[q], lumped = std::abs(w) * a.lever;
+            coupling.lumped[q] = lumped;
             const auto k = slot_of(i);
             block[k] += (lumped * normal_diagonal) * nn;
-            rhs[k] += (w * rhs_normal) * n + normal_diagonal * nn * (lumped * shared - w * guess_relative);
+            rhs[k] += (w * rhs_normal) * n;
             if (tangential_diagonal > 0.0) {
                 block[k] += (lumped * tangential_diagonal) * (I - nn);
                 rhs[k] += w * rhs_tangential;
             }
         }
+        couplings.push_back(coupling);
     }
     for (size_t k = 0; k < vertices.size(); ++k) terms.push_back({vertices[k], block[k], rhs[k]});
 }

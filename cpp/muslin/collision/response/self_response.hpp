@@ -9,6 +9,7 @@
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/response/collision_stats.hpp"
+#include "muslin/collision/response/contact_coupling.hpp"
 #include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/collision/response/self_collision_settings.hpp"
 #include "muslin/model/scene_model.hpp"
@@ -33,14 +34,16 @@ namespace muslin {
 ///      apply_repulsion (after the solve, before CCD): velocity impulses on the candidate motion
 ///      (BFA02 sec. 7.2): each pair's relative normal velocity within the distance is raised to
 ///      repulsion_rate * overlap / h.  As in BFA02 they act on the candidate velocities, not on v0.
+///      With the springs on, the overlap a resting layer's springs hold (g h^2 / penalty_stiffness)
+///      is theirs: only what lies deeper is repelled.
 ///   2. apply_impulses (after the solve, self_impulses.cpp): CCD x0 -> x1, inelastic stopping
 ///      impulses, re-detected impulse_iterations times.
 ///   3. apply_fail_safe (self_impact_zones.cpp): rigid impact zones (BFA02 sec. 7.4) iterated until
 ///      CCD finds nothing or zone_iterations pass, then every free vertex of a remaining impact is
 ///      frozen at x0, repeated until nothing is left (x0 was intersection-free, so the limit is too).
-/// The springs couple four vertices (off-diagonal blocks outside the matrix's fixed pattern), so
-/// the step keeps only a diagonal that dominates their Hessian and never under-estimates it, split
-/// about the previous solve's shared motion of the pair so that motion is not resisted
+/// The springs couple four vertices (off-diagonal blocks outside the matrix's fixed pattern): the
+/// solve's operator applies their Hessian exactly (ContactCoupling, linalg/stencil_couplings.hpp)
+/// while the matrix, which the preconditioner is built from, carries a diagonal that dominates it
 /// (self_penalty.cpp); forces and their product with v0 are exact and equal and opposite.  With
 /// the impulses alone (self_contact_stiffness 0) a layer resting on another never came to rest:
 /// docs/benchmarks.md, "Cloth-cloth contact springs in the step".
@@ -59,16 +62,16 @@ public:
 
     /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
-    /// Contact springs and dampers of the pairs found at x0, as terms on the implicit step's
-    /// diagonal blocks (self_penalty.cpp); none when penalty_stiffness is 0.  `dv_guess` (#V x 3): a
-    /// guess of the step's velocity change (the previous step's), about which the springs' coupling
-    /// is split (exact where the guess is); not used for a pair with a vertex `held` (#V) nonzero.
-    void add_penalty_terms(const MatX3& v0, const MatX3& dv_guess, const std::vector<char>& held, const Vec3& gravity,
-                           double h, std::vector<DiagonalTerm>& terms, CollisionStats& stats) const;
+    /// Contact springs and dampers of the pairs found at x0 (self_penalty.cpp): terms on the implicit
+    /// step's diagonal blocks, and each spring's coupling of its four vertices for the solve's
+    /// operator; none when penalty_stiffness is 0.
+    void add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
+                           std::vector<ContactCoupling>& couplings, CollisionStats& stats) const;
     /// Whether add_penalty_terms has anything to add this step (springs on and pairs found).
     bool has_penalty_terms() const { return springs_on() && !m_proximity.empty(); }
-    /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0.
-    void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, CollisionStats& stats);
+    /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0 (with
+    /// the springs on, only for the overlap beyond a resting layer's sink under `gravity`).
+    void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity, CollisionStats& stats);
     /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
     /// to be crossing-free).
     bool apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
