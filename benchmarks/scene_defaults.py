@@ -38,7 +38,5 @@ steps = stats["total_steps"]
 print(f"{which}: {threads} thread(s), dt {sim.dt:.5f} x {sim.substeps} substeps: {wall / frames:.3f} s/frame ({cpu / frames:.3f} CPU s/frame), "
       f"{stats['total_cg_iterations'] / steps:.1f} CG iterations/step, "
       f"{stats.get('total_amg_refreshes', 0) / steps:.2f} AMG refreshes/step")
-phases = ("forces", "assembly", "pc_setup", "solve", "coll_handling", "coll_refit", "coll_traversal", "coll_response")
-print("  ms/step: " + ", ".join(f"{p} {1e3 * stats['total_' + p] / steps:.2f}" for p in phases))
 for phase in ("forces", "assembly", "pc_setup", "pc_apply", "solve", "coll_handling", "step"):
     print(f"  {phase:14s} {stats['total_' + phase] / steps * 1e3:8.2f} ms/step")

@@ -78,6 +78,9 @@ class BakeSettings:
     untangle     move cloth that starts through a collider or a cloth clean before the first
                  frame (``muslin.Simulator(untangle=)``, docs/untangle.md); False: such a start
                  is simulated as it is
+    self_contact_stiffness  the cloth-cloth contact springs, in units of a pair's effective mass
+                 per step squared (``muslin.Simulator(self_contact_stiffness=)``); None: the
+                 engine's default; 0: the stopping impulses alone (a layer on a layer never rests)
     """
 
     material: Any = "cotton"
@@ -88,6 +91,7 @@ class BakeSettings:
     threads: int = 0
     air_drag: float | None = None
     untangle: bool = True
+    self_contact_stiffness: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
@@ -119,6 +123,8 @@ class BakeSettings:
         }
         if self.air_drag is not None:
             kwargs["air_drag"] = float(self.air_drag)
+        if self.self_contact_stiffness is not None:
+            kwargs["self_contact_stiffness"] = float(self.self_contact_stiffness)
         return kwargs
 
 

@@ -240,6 +240,11 @@ def test_bake_settings_map_to_simulator_arguments():
     assert kwargs["threads"] == 3 and kwargs["air_drag"] == 0.0
     assert sb.BakeSettings(threads=0).simulator_kwargs()["threads"] == (os.cpu_count() or 1)
     assert "air_drag" not in sb.BakeSettings().simulator_kwargs()
+    assert "self_contact_stiffness" not in sb.BakeSettings().simulator_kwargs()  # None: the engine's default
+    springs = sb.BakeSettings(self_contact_stiffness=2.5).simulator_kwargs()
+    sim = muslin.Simulator(muslin.Cloth(*grid_sheet(0.1, 0.1, 3, 3), "cotton"), **{
+        k: v for k, v in springs.items() if k != "threads"})
+    assert sim._engine.params.self_collision.penalty_stiffness == 2.5
     for bad in ({"frame_rate": 0}, {"substeps": 0}, {"quality": "ULTRA"}, {"threads": -1}, {"gravity": (0, 0)}):
         with pytest.raises(ValueError):
             sb.BakeSettings(**bad)

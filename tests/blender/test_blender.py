@@ -127,6 +127,26 @@ def test_register_adds_operators_panel_and_properties():
     assert bpy.types.MUSLIN_PT_scene.bl_context == "scene"
 
 
+def test_the_cloth_contact_stiffness_reaches_the_engine():
+    import importlib
+
+    from muslin import scene_bake
+
+    from tests.blender.conftest import ADDON_MODULE
+    baking = importlib.import_module(ADDON_MODULE + ".baking")
+    obj, _ = make_grid()
+    configure(obj)
+    scene = bpy.context.scene
+    default = muslin.simulation.default_setting("self_contact_stiffness")
+    assert scene.muslin.self_contact_stiffness == pytest.approx(default)
+    assert ("prop", "self_contact_stiffness") in draw_panel(obj, "MUSLIN_PT_scene")
+    scene.muslin.self_contact_stiffness = 2.5
+    kwargs = baking.bake_settings(scene, obj, scene_bake).simulator_kwargs()
+    sim = muslin.Simulator(muslin.Cloth(*muslin.scenes.grid_sheet(0.1, 0.1, 3, 3), "cotton"),
+                           **{k: v for k, v in kwargs.items() if k != "threads"})
+    assert sim._engine.params.self_collision.penalty_stiffness == pytest.approx(2.5)
+
+
 def test_unregister_then_register_again(addon):
     addon.unregister()
     assert not hasattr(bpy.types, "MUSLIN_PT_cloth") and "muslin" not in bpy.types.Object.bl_rna.properties

@@ -99,7 +99,8 @@ def bake_settings(scene, obj, scene_bake):
         material=obj.muslin.material,
         frame_rate=bpy_io.scene_frame_rate(scene) if s.use_scene_frame_rate else s.frame_rate,
         substeps=s.substeps or None, quality=s.quality, gravity=bpy_io.scene_gravity(scene), threads=s.threads,
-        air_drag=blender_mapping.scene_air_drag(s.override_air_drag, s.air_drag), untangle=s.untangle)
+        air_drag=blender_mapping.scene_air_drag(s.override_air_drag, s.air_drag), untangle=s.untangle,
+        self_contact_stiffness=s.self_contact_stiffness)
 
 
 def cloth_material(obj, muslin):

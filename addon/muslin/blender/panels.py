@@ -165,6 +165,7 @@ class MUSLIN_PT_scene(Panel):
         sub = forces.column()
         sub.active = settings.override_air_drag
         sub.prop(settings, "air_drag")
+        layout.column(heading="Collisions").prop(settings, "self_contact_stiffness")
         layout.prop(settings, "untangle")
         row = layout.row(align=True)
         row.operator("muslin.bake", text="Bake Scene", icon="PHYSICS")

@@ -255,6 +255,13 @@ class MuslinSceneSettings(bpy.types.PropertyGroup):
         name="Air Drag (N·s/m³)", description="With Override Air Drag: linear air drag of every cloth, force per "
         "cloth area per speed through still air, the same along the normal and in the plane",
         default=_engine_default(lambda s: s.default_setting("air_drag")), min=0.0, max=1000.0, precision=3)
+    self_contact_stiffness: FloatProperty(
+        name="Cloth Contact Stiffness",
+        description="Cloth-cloth contact springs inside the step, per pair's effective mass over the step squared "
+                    "(softer: a layer sinks deeper into the contact distance; 0: stopping impulses alone, and a layer "
+                    "lying on a layer never comes to rest)",
+        default=_engine_default(lambda s: s.default_setting("self_contact_stiffness")), min=0.0, max=1000.0,
+        precision=1)
     untangle: BoolProperty(
         name="Untangle",
         description="Cloth that starts through a collider or through cloth is moved clean before the first frame "
