@@ -181,6 +181,24 @@ def test_bad_cloth_fields_are_named(tmp_path, field, value, message):
         batch.load_jobs(path)
 
 
+def test_a_jobs_cloth_contact_stiffness_reaches_its_bake(tmp_path):
+    from muslin.batch.job import build_scene_bake
+
+    write_meshes(tmp_path / "meshes")
+    path = tmp_path / "jobs.toml"
+    body = '[[job]]\nname = "j"\nframes = [1, 3]\n{}\n[[job.cloth]]\nmesh = "meshes/sheet_small.obj"\n'
+    path.write_text(body.format("self_contact_stiffness = 2.5"))
+    (job,) = batch.load_jobs(path)
+    bake, _ = build_scene_bake(job, 1, tmp_path / "staging")
+    assert job.self_contact_stiffness == 2.5 and bake.settings.simulator_kwargs()["self_contact_stiffness"] == 2.5
+    path.write_text(body.format(""))  # not given: the engine's default
+    assert "self_contact_stiffness" not in build_scene_bake(batch.load_jobs(path)[0], 1, tmp_path / "s")[0] \
+        .settings.simulator_kwargs()
+    path.write_text(body.format("self_contact_stiffness = -1"))
+    with pytest.raises(batch.JobFileError, match="job 'j': self_contact_stiffness: must be a number from 0 to 1e4"):
+        batch.load_jobs(path)
+
+
 def test_resume_after_an_interrupted_batch_skips_finished_jobs_and_resumes_the_unfinished(client, tmp_path):
     frames = 150
     path = write_sweep(tmp_path, frames=frames)

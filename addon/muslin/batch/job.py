@@ -205,7 +205,8 @@ def build_scene_bake(job: Job, threads: int, staging: str | os.PathLike):
         return SceneFrame(still, [t.positions(frame) for t in tracks] if animated else ())
 
     settings = BakeSettings(material=cloths[0].material, frame_rate=job.frame_rate, substeps=job.substeps,
-                            quality=job.quality, gravity=job.gravity, threads=threads, air_drag=job.air_drag)
+                            quality=job.quality, gravity=job.gravity, threads=threads, air_drag=job.air_drag,
+                            self_contact_stiffness=job.self_contact_stiffness)
     bake = SceneBake(cloths, colliders, job.frame_start, job.frame_end, motion, settings)
     return bake, tracks
 

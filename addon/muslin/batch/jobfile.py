@@ -70,8 +70,8 @@ OPTIONAL_MATERIAL_FIELDS = ORTHOTROPIC_FIELDS + ("strain_limit",) + DRAG_FIELDS
 #: The former name of bending_stiffness_n_m (it read as nanometres): still read, same value in N*m.
 _RENAMED_MATERIAL_FIELDS = {"bending_stiffness_nm": "bending_stiffness_n_m"}
 
-_JOB_FIELDS = {"name", "frames", "frame_rate", "substeps", "quality", "gravity", "air_drag", "output", "cloth",
-               "collider", "blend", "objects"}
+_JOB_FIELDS = {"name", "frames", "frame_rate", "substeps", "quality", "gravity", "air_drag", "self_contact_stiffness",
+               "output", "cloth", "collider", "blend", "objects"}
 _CLOTH_FIELDS = {"name", "mesh", "material", "pins", "pin_box", "self_collision", "self_contact_distance_m",
                  "friction"}
 _COLLIDER_FIELDS = {"name", "mesh", "motion", "sequence", "contact_distance_m", "friction"}
@@ -127,6 +127,7 @@ class Job:
     quality: str = "STANDARD"
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     air_drag: float | None = None
+    self_contact_stiffness: float | None = None
     cloths: tuple[ClothInput, ...] = ()
     colliders: tuple[ColliderInput, ...] = ()
     blend: str | None = None
@@ -343,6 +344,8 @@ def _check_job(table: dict, where: str, base_dir: Path, output_root: Path, sink:
         gravity = [0.0, 0.0, -9.81]
     fields["gravity"] = tuple(float(g) for g in gravity)
     fields["air_drag"] = _number(table, "air_drag", p, None, lambda v: v >= 0, "a number >= 0 (N s/m^3)")
+    fields["self_contact_stiffness"] = _number(table, "self_contact_stiffness", p, None, lambda v: 0 <= v <= 1e4,
+                                               "a number from 0 to 1e4 (the cloth-cloth springs; 0: impulses alone)")
 
     digest = hashlib.sha256()
     cloths: list[ClothInput] = []
