@@ -1,6 +1,7 @@
-"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Nearly: 7-12 cm/s at the free
-edges after 5 s with self-collision, 1.5 m/s before the cloth-cloth contact springs; docs/benchmarks.md,
-"Cloth-cloth contact springs in the step".)
+"""A garment-sized sheet dropped on the mannequin: does it come to rest?  (Nearly: after 5 s with
+self-collision the median vertex moves at 1.3 mm/s and 669 of 6,561 above 1 cm/s, the fastest at 0.16 m/s
+in a fold on the head; 1.5 m/s before the cloth-cloth contact springs; docs/benchmarks.md, "Cloth-cloth
+contact springs in the step".)
 
 Run:  python benchmarks/body_sheet_rest.py [SUBSTEPS] [SECONDS] [--no-self-collision]
 `scenes.sheet_over_mannequin()`: an 81 x 81 cotton sheet (0.8 m, 1 cm cells) 5 cm above the

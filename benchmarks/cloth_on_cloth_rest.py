@@ -1,6 +1,6 @@
-"""A cloth resting on another cloth: does it come to rest?  (1.85 mm/s after 2 s at 5 substeps, 118 mm/s
-with the impulses alone, `self_contact_stiffness=0`: docs/benchmarks.md, "Cloth-cloth contact springs
-in the step".)
+"""A cloth resting on another cloth: does it come to rest?  (0.06 mm/s after 2 s at 5 substeps; 1.85 mm/s
+while the repulsion pushed out what the springs held, 118 mm/s with the impulses alone,
+`self_contact_stiffness=0`: docs/benchmarks.md, "Cloth-cloth contact springs in the step".)
 
 Run:  python benchmarks/cloth_on_cloth_rest.py [SUBSTEPS] [SECONDS]
 A 0.2 m cotton sheet (11 x 11, turned 30 degrees so no edge runs parallel to one below) laid 2.9 mm
