@@ -29,14 +29,15 @@ std::unique_ptr<StencilCouplings> couplings_from(const std::optional<CouplingArr
     const Index m = static_cast<Index>(rows.rows());
     if (weights.rows() != m || normals.rows() != m || coefficients.size() != m || lumped.rows() != m)
         throw std::invalid_argument("couplings: rows, weights, normals, coefficients and lumped need one row per term");
-    auto out = std::make_unique<StencilCouplings>();
+    std::vector<CouplingTerm> terms(m);
     for (Index p = 0; p < m; ++p) {
-        std::array<Index, 4> r;
-        std::array<double, 4> w, l;
-        for (int q = 0; q < 4; ++q) r[q] = rows(p, q), w[q] = weights(p, q), l[q] = lumped(p, q);
-        out->add(r, w, normals.row(p).transpose(), coefficients[p], l);
+        for (int q = 0; q < 4; ++q)
+            terms[p].row[q] = rows(p, q), terms[p].weight[q] = weights(p, q), terms[p].lumped[q] = lumped(p, q);
+        terms[p].normal = normals.row(p).transpose();
+        terms[p].coefficient = coefficients[p];
     }
-    out->finish(num_rows);
+    auto out = std::make_unique<StencilCouplings>();
+    out->assign(std::move(terms), num_rows);
     return out;
 }
 

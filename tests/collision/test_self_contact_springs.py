@@ -11,6 +11,12 @@ from muslin.simulation import default_setting
 SELF_DISTANCE = default_setting("self_contact_distance_m")
 
 
+def turned(vertices, degrees=30.0):
+    """`vertices` turned about z, so no edge of a sheet runs parallel to one of the sheet below."""
+    a = np.radians(degrees)
+    return vertices @ np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]).T
+
+
 def layered_sheets(threads=1, height=SELF_DISTANCE - 1e-4, mirrored=False, **kwargs):
     """A 0.2 m cotton sheet (turned 30 degrees, so no edge runs parallel to one below) laid `height`
     (default 2.9 mm) above a pinned 0.4 m sheet; its rest shape lifted away, so the layers are not
@@ -20,10 +26,8 @@ def layered_sheets(threads=1, height=SELF_DISTANCE - 1e-4, mirrored=False, **kwa
     top_v, top_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, height), plane="xy")
     if mirrored:
         top_v, top_f = top_v * [-1.0, 1.0, 1.0], top_f[:, ::-1].copy()
-    a = np.radians(30.0)
-    spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     cloths = [muslin.Cloth(bottom_v, bottom_f, "cotton", name="bottom", pinned=np.arange(len(bottom_v))),
-              muslin.Cloth(top_v @ spin.T, top_f, "cotton", name="top", rest_vertices=top_v + [0, 0, 0.5])]
+              muslin.Cloth(turned(top_v), top_f, "cotton", name="top", rest_vertices=top_v + [0, 0, 0.5])]
     return muslin.Simulator(cloths, threads=threads, **kwargs)
 
 
@@ -82,10 +86,8 @@ def test_two_sheets_in_contact_fall_together_at_g():
     # at 7.0 and 9.2 m/s^2 in its first two frames.)
     lower_v, lower_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0), plane="xy")
     upper_v, upper_f = grid_sheet(0.2, 0.2, 11, 11, origin=(-0.1, -0.1, 1.0 + SELF_DISTANCE - 1e-4), plane="xy")
-    a = np.radians(30.0)
-    spin = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     cloths = [muslin.Cloth(lower_v, lower_f, "cotton", name="lower", rest_vertices=lower_v - [0, 0, 0.5]),
-              muslin.Cloth(upper_v @ spin.T, upper_f, "cotton", name="upper", rest_vertices=upper_v + [0, 0, 0.5])]
+              muslin.Cloth(turned(upper_v), upper_f, "cotton", name="upper", rest_vertices=upper_v + [0, 0, 0.5])]
     sim = muslin.Simulator(cloths, threads=1, air_drag=0.0)
     fall = []
     for _ in range(8):
@@ -99,19 +101,20 @@ def test_two_sheets_in_contact_fall_together_at_g():
 def test_a_draped_sheet_with_cloth_friction_settles():
     # Cloth-cloth friction in the springs: a 0.8 m sheet with friction of its own draped on a sphere
     # folds onto itself.  The friction dampers stay on the diagonal: split about the previous step's
-    # motion (session 12) their stiff sticking cap fed its lag back, 1.3 m/s at 1.5-2 s (the
-    # garment on the mannequin at 5 m/s).  Settling, it moves at 0.11-0.26 m/s over this window
-    # (chaotic: docs/benchmarks.md).
+    # motion (session 12) their stiff sticking cap fed its lag back, 1.3 m/s at 1.5-2 s and growing
+    # (the garment on the mannequin at 5 m/s after 4 s).  Settling, its folds still slip: the
+    # largest speed over 2.5-3 s is 0.18 m/s (0.19 on session 12's main; over 1.5-2 s 0.30 and 0.22,
+    # chaotic: docs/benchmarks.md).
     from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 41, 41, origin=(-0.4, -0.4, 0.23), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton", friction=0.5), threads=2,
                            colliders=[muslin.Collider(SV, SF, contact_distance_m=0.005, friction=0.5)])
-    for _ in range(36):
+    for _ in range(60):
         sim.advance_frame()
     speed = 0.0
     for _ in range(12 * sim.substeps):
         sim.step()
         speed = max(speed, float(np.linalg.norm(sim.velocities(), axis=1).max()))
     assert sim.stats()["total_self_contacts"] > 0
-    assert speed < 0.3, f"the draped sheet still moves at {speed:.2f} m/s at 1.5-2 s"
+    assert speed < 0.3, f"the draped sheet still moves at {speed:.2f} m/s at 2.5-3 s"

@@ -560,15 +560,12 @@ void Simulator::detect_proximity(CollisionStats& coll) {
     }
     m_self_couplings.clear();
     if (m_self && m_self->has_penalty_terms()) {
-        std::vector<ContactCoupling> couplings;
+        std::vector<CouplingTerm> couplings;
         m_self->add_penalty_terms(m_v, m_params.gravity, m_params.dt, m_self_terms, couplings, coll);
         const auto& new_of_old = m_system->decomposition().new_of_old();
-        for (const ContactCoupling& c : couplings) {
-            std::array<Index, 4> rows;
-            for (int q = 0; q < 4; ++q) rows[q] = new_of_old[c.vertex[q]];
-            m_self_couplings.add(rows, c.weight, c.normal, c.coefficient, c.lumped);
-        }
-        m_self_couplings.finish(static_cast<Index>(m_x.rows()));
+        for (CouplingTerm& c : couplings)
+            for (Index& row : c.row) row = new_of_old[row];  // user vertices -> solver rows
+        m_self_couplings.assign(std::move(couplings), static_cast<Index>(m_x.rows()));
     }
 }
 

@@ -62,7 +62,7 @@ void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Sten
 }
 
 void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,
-                                            std::vector<DiagonalTerm>& terms, std::vector<ContactCoupling>& couplings,
+                                            std::vector<DiagonalTerm>& terms, std::vector<CouplingTerm>& couplings,
                                             CollisionStats& stats) const {
     if (!has_penalty_terms()) return;
     ScopedTimer t(stats.coll_response);
@@ -189,7 +189,7 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
         // The friction damper stays a diagonal, which also resists the motion the sides share:
         // its sticking cap (1000 m* / h) in the operator would leave the preconditioner, which
         // sees only the diagonal, far from it.
-        ContactCoupling coupling{s.vertex, s.weight, n, normal_diagonal, {}};
+        CouplingTerm coupling{s.vertex, s.weight, n, normal_diagonal, {}};
         for (int q = 0; q < 4; ++q) {
             const Index i = s.vertex[q];
             if (m_inverse_mass[i] == 0.0 || s.weight[q] == 0.0) continue;

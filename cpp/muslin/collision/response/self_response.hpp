@@ -9,9 +9,9 @@
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/response/collision_stats.hpp"
-#include "muslin/collision/response/contact_coupling.hpp"
 #include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/collision/response/self_collision_settings.hpp"
+#include "muslin/common/coupling_term.hpp"
 #include "muslin/model/scene_model.hpp"
 
 namespace muslin {
@@ -42,7 +42,7 @@ namespace muslin {
 ///      CCD finds nothing or zone_iterations pass, then every free vertex of a remaining impact is
 ///      frozen at x0, repeated until nothing is left (x0 was intersection-free, so the limit is too).
 /// The springs couple four vertices (off-diagonal blocks outside the matrix's fixed pattern): the
-/// solve's operator applies their Hessian exactly (ContactCoupling, linalg/stencil_couplings.hpp)
+/// solve's operator applies their Hessian exactly (CouplingTerms, linalg/stencil_couplings.hpp)
 /// while the matrix, which the preconditioner is built from, carries a diagonal that dominates it
 /// (self_penalty.cpp); forces and their product with v0 are exact and equal and opposite.  With
 /// the impulses alone (self_contact_stiffness 0) a layer resting on another never came to rest:
@@ -63,10 +63,11 @@ public:
     /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
     void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
     /// Contact springs and dampers of the pairs found at x0 (self_penalty.cpp): terms on the implicit
-    /// step's diagonal blocks, and each spring's coupling of its four vertices for the solve's
-    /// operator; none when penalty_stiffness is 0.
+    /// step's diagonal blocks, and each spring's coupling of its four vertices (rows: user vertices)
+    /// for the solve's operator, whose lumped part is in those diagonal terms; none when
+    /// penalty_stiffness is 0.
     void add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,
-                           std::vector<ContactCoupling>& couplings, CollisionStats& stats) const;
+                           std::vector<CouplingTerm>& couplings, CollisionStats& stats) const;
     /// Whether add_penalty_terms has anything to add this step (springs on and pairs found).
     bool has_penalty_terms() const { return springs_on() && !m_proximity.empty(); }
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0 (with
