@@ -186,44 +186,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
     }
     // The pairs the traversal's adjacent-triangle culling skips, in their fixed order.
-    auto p0 = [&](Index i) { return Vec3(x0.row(i).transpose()); };
-    auto p1 = [&](Index i) { return Vec3(x1.row(i).transpose()); };
-    for (const auto& [v, f] : m_culled_vt) {
-        const Index a = tris(f, 0), b = tris(f, 1), c = tris(f, 2);
-        if (continuous) {
-            if (rest_touching_vt(v, f)) continue;
-            // The leaf tests' conservative filter first (it drops only pairs the exact test finds nothing for).
-            if (!vertex_triangle_may_collide(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness)) continue;
-            const auto r = vertex_triangle_ccd(p0(v), p0(a), p0(b), p0(c), p1(v), p1(a), p1(b), p1(c), thickness);
-            if (r) out.push_back({{v, a, b, c}, {1.0, -r->weights[0], -r->weights[1], -r->weights[2]}, r->normal, r->distance});
-            if (r) out.back().triangle = f;
-        } else {
-            const PointTriangleProximity r = point_triangle_proximity(p0(v), p0(a), p0(b), p0(c));
-            if (r.distance <= thickness && !rest_close_vt(v, f)) {
-                out.push_back({{v, a, b, c}, {1.0, -r.weights[0], -r.weights[1], -r.weights[2]}, r.normal, r.distance});
-                out.back().triangle = f;
-            }
-        }
-    }
-    for (const auto& [ea, eb] : m_culled_ee) {
-        const auto& a = edges[ea];
-        const auto& b = edges[eb];
-        double dist = 0.0, s = 0.0, u = 0.0;
-        Vec3 n;
-        if (continuous) {
-            if (rest_touching_ee(ea, eb)) continue;
-            if (!edge_edge_may_collide(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness))
-                continue;
-            const auto r = edge_edge_ccd(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]), p1(a[0]), p1(a[1]), p1(b[0]), p1(b[1]), thickness);
-            if (!r) continue;
-            dist = r->distance, s = r->weights[0], u = r->weights[1], n = r->normal;
-        } else {
-            const EdgeEdgeProximity r = edge_edge_proximity(p0(a[0]), p0(a[1]), p0(b[0]), p0(b[1]));
-            if (!(r.distance <= thickness) || rest_close_ee(ea, eb)) continue;
-            dist = r.distance, s = r.weights[0], u = r.weights[1], n = r.normal;
-        }
-        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, n, dist});
-    }
+    test_culled_pairs(x0, x1, continuous, thickness, par, out);
     if (!m_model.every_cloth_self_collides()) {
         // A cloth whose cloth-cloth switch is off takes part in no cloth-cloth contact (issue 14).
         auto left_out = [&](const Stencil& s) {

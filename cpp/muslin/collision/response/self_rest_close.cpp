@@ -113,6 +113,17 @@ void SelfContactResponse::find_rest_close_pairs() {
         std::sort(pairs->begin(), pairs->end());
         pairs->erase(std::unique(pairs->begin(), pairs->end()), pairs->end());
     }
+    // Each stage's culled pairs, without the ones it would drop after testing them.
+    auto keep = [](const std::vector<std::array<Index, 2>>& pairs, auto&& left_out) {
+        std::vector<std::array<Index, 2>> kept;
+        for (const auto& [a, b] : pairs)
+            if (!left_out(a, b)) kept.push_back({a, b});
+        return kept;
+    };
+    m_proximity_culled_vt = keep(m_culled_vt, [&](Index v, Index f) { return rest_close_vt(v, f); });
+    m_proximity_culled_ee = keep(m_culled_ee, [&](Index a, Index b) { return rest_close_ee(a, b); });
+    m_ccd_culled_vt = keep(m_culled_vt, [&](Index v, Index f) { return rest_touching_vt(v, f); });
+    m_ccd_culled_ee = keep(m_culled_ee, [&](Index a, Index b) { return rest_touching_ee(a, b); });
 }
 
 }  // namespace muslin
