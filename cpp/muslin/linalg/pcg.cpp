@@ -123,6 +123,7 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
             team.barrier();
         };
         auto true_residual = [&](double& rr_out) {  // r = S (b - A x); needs x complete
+            if (couplings) couplings->project(team, x);
             for_parts([&](Index part, Index begin, Index end) {
                 A.multiply_part(part, x, w);
                 if (couplings) couplings->multiply_add_rows(begin, end, x, w);
@@ -199,6 +200,7 @@ PcgResult pcg(const PartitionedMatrix<Real>& A, const SsorSplitting<Real>& M, co
                 solve(true, p, t);
                 team.barrier();  // the explicit product reads t on neighbouring parts
                 clock.lap(timers.pc_apply);
+                if (couplings) couplings->project(team, t);
                 for_parts([&](Index part, Index begin, Index end) {
                     M.add_explicit_part(A, part, p, t, w);
                     if (couplings) couplings->multiply_add_rows(begin, end, t, w);  // + C t, outside A's split
@@ -279,6 +281,7 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
             for (Index part = part_first; part < part_last; ++part) body(part, dd.part_begin(part), dd.part_end(part));
         };
         auto true_residual = [&]() {  // r = S (b - A x); needs x complete
+            if (couplings) couplings->project(team, x);
             for_parts([&](Index part, Index begin, Index end) {
                 A.multiply_part(part, x, q);
                 if (couplings) couplings->multiply_add_rows(begin, end, x, q);
@@ -338,6 +341,7 @@ PcgResult pcg_preconditioned(const PartitionedMatrix<Real>& A, const TeamPrecond
                 while (k < settings.max_iterations) {
                     ++k;
                     // q = S A p (p is zero on constrained rows)
+                    if (couplings) couplings->project(team, p);
                     for_parts([&](Index part, Index begin, Index end) {
                         A.multiply_part(part, p, q);
                         if (couplings) couplings->multiply_add_rows(begin, end, p, q);

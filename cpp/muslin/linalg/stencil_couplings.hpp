@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "muslin/common/coupling_term.hpp"
+#include "muslin/common/parallel.hpp"
 #include "muslin/common/types.hpp"
 
 namespace muslin {
@@ -13,8 +14,10 @@ namespace muslin {
 /// coupling's place (a Gershgorin bound of it, so that a preconditioner built from the matrix sees
 /// the spring).  PCG multiplies by A + C (pcg.hpp): the
 /// step's operator is the exact Hessian while the preconditioner keeps the dominating diagonal.
-/// Row i's product sums row i's terms in the order they were added, so a product is bit-identical
-/// however the rows are split among threads.
+/// A product takes two passes: project() stores each term's u_p^T x once (the team's share of the
+/// terms, then a barrier), and multiply_add_rows sums row i's terms in the order they were added
+/// from those values, so a product is bit-identical however the rows are split among threads.  (One
+/// pass recomputed u_p^T x for each of a term's four rows: 5.7% of a piled ribbon's step.)
 class StencilCouplings {
 public:
     void clear();
@@ -24,13 +27,23 @@ public:
     bool empty() const { return m_terms.empty(); }
     Index size() const { return static_cast<Index>(m_terms.size()); }
 
-    /// y_i += (C x)_i for rows [begin, end) of 3-vectors; reads x on any row.
+    /// Every thread of `team` calls it, with x complete (written on every row): stores u_p^T x of
+    /// each term for the next multiply_add_rows on the same x, and returns after a barrier.
+    void project(const Team& team, const VecX& x) const;
+    /// y_i += (C x)_i for rows [begin, end) of 3-vectors, x the vector of the last project().
     void multiply_add_rows(Index begin, Index end, const VecX& x, VecX& y) const;
 
 private:
     std::vector<CouplingTerm> m_terms;
     std::vector<Index> m_row_offsets;                 ///< CSR over rows into m_entries
-    std::vector<std::pair<Index, int>> m_entries;     ///< (term, slot), in term order per row
+    struct RowEntry {
+        Vec3 scaled_normal;  ///< c_p w_q n_p of the term's row q
+        Index term;
+    };
+    std::vector<RowEntry> m_entries;                  ///< in term order per row
+    std::vector<Mat3> m_lumped;                       ///< per coupled row: sum of its terms' c_p l_q n_p n_p^T
+    std::vector<Index> m_lumped_slot;                 ///< per row: its m_lumped entry, -1 where no term
+    mutable std::vector<double> m_projection;         ///< u_p^T x per term (project())
 };
 
 }  // namespace muslin
