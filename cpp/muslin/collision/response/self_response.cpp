@@ -5,10 +5,7 @@
 #include <chrono>
 #include <sstream>
 
-#include "muslin/collision/narrow_phase/ccd.hpp"
-#include "muslin/collision/narrow_phase/ccd_filter.hpp"
 #include "muslin/collision/narrow_phase/detector.hpp"
-#include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/common/timer.hpp"
 

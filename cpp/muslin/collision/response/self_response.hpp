@@ -147,7 +147,7 @@ private:
     /// Vertex-triangle (vertex, triangle) and edge-edge (edge, edge) pairs that share no vertex but
     /// that the traversal never tests: every triangle pair holding them shares a vertex (e.g. a
     /// boundary vertex whose triangles all contain the neighbour a 2-ring triangle also holds).
-    /// A fold within a 2-ring crosses exactly such pairs, so they are tested here, every pass.
+    /// A fold within a 2-ring crosses exactly such pairs, so every pass tests them (test_culled_pairs).
     std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
     /// The culled pairs each stage tests (same order): proximity leaves out the rest-close ones,
     /// CCD the ones touching at rest (split once by find_rest_close_pairs).
