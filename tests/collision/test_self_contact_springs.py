@@ -103,8 +103,10 @@ def test_a_draped_sheet_with_cloth_friction_settles():
     # folds onto itself.  The friction dampers stay on the diagonal: split about the previous step's
     # motion (session 12) their stiff sticking cap fed its lag back, 1.3 m/s at 1.5-2 s and growing
     # (the garment on the mannequin at 5 m/s after 4 s).  Settling, its folds still slip: the
-    # largest speed over 2.5-3 s is 0.18 m/s (0.19 on session 12's main; over 1.5-2 s 0.30 and 0.22,
-    # chaotic: docs/benchmarks.md).
+    # largest speed over 2.5-3 s is 0.15 m/s (0.18 before the couplings' two-pass product, 0.19 on
+    # session 12's main; over 1.5-2 s 0.24-0.30, chaotic: docs/benchmarks.md).  The sanitized build
+    # (scripts/sanitize, other rounding) reads 0.49 here: the bound holds for this build's rounding,
+    # not for every trajectory of the scene.
     from tests.helpers.collider_meshes import icosphere
     SV, SF = icosphere(0.2, 3)
     V, F = grid_sheet(0.8, 0.8, 41, 41, origin=(-0.4, -0.4, 0.23), plane="xy")
