@@ -1,6 +1,7 @@
 #include "muslin/collision/narrow_phase/detector.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <stdexcept>
 #include <string>
@@ -21,6 +22,21 @@ struct alignas(64) SlotOutput {
 
 inline Vec3 row(ConstRefX3 x, Index i) { return x.row(i).transpose(); }
 
+/// Whether the boxes of two point sets lie farther apart than `gap` along some axis, so that no points
+/// of their convex hulls are within `gap`: proximity's cheap rejection before the exact distance.
+/// The factor keeps it conservative against the exact tests' own rounding.
+template <size_t A, size_t B>
+bool boxes_apart(const std::array<Vec3, A>& a, const std::array<Vec3, B>& b, double gap) {
+    const double reach = gap * (1.0 + 1e-9);
+    for (int axis = 0; axis < 3; ++axis) {
+        double a_lo = a[0][axis], a_hi = a_lo, b_lo = b[0][axis], b_hi = b_lo;
+        for (size_t k = 1; k < A; ++k) a_lo = std::min(a_lo, a[k][axis]), a_hi = std::max(a_hi, a[k][axis]);
+        for (size_t k = 1; k < B; ++k) b_lo = std::min(b_lo, b[k][axis]), b_hi = std::max(b_hi, b[k][axis]);
+        if (b_lo - a_hi > reach || a_lo - b_hi > reach) return true;
+    }
+    return false;
+}
+
 template <int K>
 class NarrowPhase {
 public:
@@ -33,6 +49,8 @@ public:
         const auto& t = pt.primitives.triangles();
         const Index i = t(f, 0), j = t(f, 1), k = t(f, 2);
         if (s.mode == DetectionMode::proximity) {
+            if (boxes_apart<1, 3>({row(pv.x0, v)}, {row(pt.x0, i), row(pt.x0, j), row(pt.x0, k)}, s.thickness_m))
+                return false;
             const PointTriangleProximity r = point_triangle_proximity(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k));
             if (!(r.distance <= s.thickness_m)) return false;
             out = {v, f, r.distance, 0.0, r.weights, r.normal};
@@ -55,6 +73,8 @@ public:
         const auto& A = ma.primitives.edges()[ea];
         const auto& B = mb.primitives.edges()[eb];
         if (s.mode == DetectionMode::proximity) {
+            if (boxes_apart<2, 2>({row(ma.x0, A[0]), row(ma.x0, A[1])}, {row(mb.x0, B[0]), row(mb.x0, B[1])}, s.thickness_m))
+                return false;
             const EdgeEdgeProximity r = edge_edge_proximity(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]));
             if (!(r.distance <= s.thickness_m)) return false;
             out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
@@ -226,6 +246,46 @@ ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vec
     return out;
 }
 
+template <int K>
+ContactSet detect_self_pairs(const CollisionMeshView<K>& a, const std::vector<std::array<Index, 2>>& vertex_triangle,
+                             const std::vector<std::array<Index, 2>>& edge_edge, const DetectionSettings& settings) {
+    check_view(a, settings, "first");
+    // Fixed blocks of pairs, each into its own list, joined in block order: the contacts keep the
+    // pairs' order for any thread count.
+    constexpr Index kBlock = 512;
+    const Index num_vt = static_cast<Index>(vertex_triangle.size()), num_ee = static_cast<Index>(edge_edge.size());
+    const Index vt_blocks = (num_vt + kBlock - 1) / kBlock, ee_blocks = (num_ee + kBlock - 1) / kBlock;
+    std::vector<ContactSet> blocks(static_cast<size_t>(vt_blocks + ee_blocks));
+    parallel_for(vt_blocks + ee_blocks, Parallelism{std::max(1, settings.traversal.threads)}, [&](Index first, Index last) {
+        std::int64_t filtered = 0;
+        VertexTriangleContact vt;
+        EdgeEdgeContact ee;
+        for (Index block = first; block < last; ++block) {
+            ContactSet& found = blocks[block];
+            if (block < vt_blocks) {
+                for (Index k = block * kBlock; k < std::min(num_vt, (block + 1) * kBlock); ++k)
+                    if (NarrowPhase<K>::vertex_triangle(a, vertex_triangle[k][0], a, vertex_triangle[k][1], settings, vt, filtered))
+                        found.vt.push_back(vt);
+            } else {
+                const Index begin = (block - vt_blocks) * kBlock;
+                for (Index k = begin; k < std::min(num_ee, begin + kBlock); ++k)
+                    if (NarrowPhase<K>::edge_edge(a, edge_edge[k][0], a, edge_edge[k][1], settings, ee, filtered))
+                        found.ee.push_back(ee);
+            }
+        }
+    }, /*grain=*/2);
+    ContactSet out;
+    for (const ContactSet& found : blocks) {
+        out.vt.insert(out.vt.end(), found.vt.begin(), found.vt.end());
+        out.ee.insert(out.ee.end(), found.ee.begin(), found.ee.end());
+    }
+    return out;
+}
+
+template ContactSet detect_self_pairs<18>(const CollisionMeshView<18>&, const std::vector<std::array<Index, 2>>&,
+                                          const std::vector<std::array<Index, 2>>&, const DetectionSettings&);
+template ContactSet detect_self_pairs<26>(const CollisionMeshView<26>&, const std::vector<std::array<Index, 2>>&,
+                                          const std::vector<std::array<Index, 2>>&, const DetectionSettings&);
 template ContactSet detect_self_contacts_in<18>(const CollisionMeshView<18>&, const std::vector<TrianglePair>&,
                                                 const DetectionSettings&, DetectionStats*);
 template ContactSet detect_self_contacts_in<26>(const CollisionMeshView<26>&, const std::vector<TrianglePair>&,

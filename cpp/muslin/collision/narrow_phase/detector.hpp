@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
@@ -67,5 +68,13 @@ ContactSet detect_self_contacts(const CollisionMeshView<K>& a, const DetectionSe
 template <int K>
 ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vector<TrianglePair>& candidates,
                                    const DetectionSettings& settings, DetectionStats* stats = nullptr);
+
+/// The leaf tests of given (vertex, triangle) and (edge, edge) pairs of one mesh, as the traversal's
+/// leaf tests run them (proximity at x0, or the CCD filter then CCD over x0 -> x1), in fixed blocks
+/// over settings.traversal.threads: for pairs no traversal reaches (SelfContactResponse's 2-ring
+/// pairs).  The contacts keep the pairs' order (vertex-triangle in vt, edge-edge in ee), not sorted.
+template <int K>
+ContactSet detect_self_pairs(const CollisionMeshView<K>& a, const std::vector<std::array<Index, 2>>& vertex_triangle,
+                             const std::vector<std::array<Index, 2>>& edge_edge, const DetectionSettings& settings);
 
 }  // namespace muslin

@@ -168,22 +168,26 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     ScopedTimer t(stats.coll_response);
     const MatX3i& tris = m_primitives.triangles();
     const auto& edges = m_primitives.edges();
-    out.reserve(cs.vt.size() + cs.ee.size());
-    for (const VertexTriangleContact& k : cs.vt) {
-        out.push_back({{k.vertex, tris(k.triangle, 0), tris(k.triangle, 1), tris(k.triangle, 2)},
-                       {1.0, -k.weights[0], -k.weights[1], -k.weights[2]},
-                       k.normal,
-                       k.distance});
-        out.back().triangle = k.triangle;
+    // The traversal's contacts, then those of the pairs its adjacent-triangle culling skips (in
+    // their fixed order; each stage's list leaves out what it would drop, self_rest_close.cpp).
+    const ContactSet culled = detect_self_pairs<Bvh::k>(view, continuous ? m_ccd_culled_vt : m_proximity_culled_vt,
+                                                        continuous ? m_ccd_culled_ee : m_proximity_culled_ee, ds);
+    out.reserve(cs.vt.size() + cs.ee.size() + culled.vt.size() + culled.ee.size());
+    for (const ContactSet* set : {static_cast<const ContactSet*>(&cs), &culled}) {
+        for (const VertexTriangleContact& k : set->vt) {
+            out.push_back({{k.vertex, tris(k.triangle, 0), tris(k.triangle, 1), tris(k.triangle, 2)},
+                           {1.0, -k.weights[0], -k.weights[1], -k.weights[2]},
+                           k.normal,
+                           k.distance});
+            out.back().triangle = k.triangle;
+        }
+        for (const EdgeEdgeContact& k : set->ee) {
+            const auto& a = edges[k.edge_a];
+            const auto& b = edges[k.edge_b];
+            const double s = k.weights[0], u = k.weights[1];
+            out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
+        }
     }
-    for (const EdgeEdgeContact& k : cs.ee) {
-        const auto& a = edges[k.edge_a];
-        const auto& b = edges[k.edge_b];
-        const double s = k.weights[0], u = k.weights[1];
-        out.push_back({{a[0], a[1], b[0], b[1]}, {1.0 - s, s, -(1.0 - u), -u}, k.normal, k.distance});
-    }
-    // The pairs the traversal's adjacent-triangle culling skips, in their fixed order.
-    test_culled_pairs(x0, x1, continuous, thickness, par, out);
     if (!m_model.every_cloth_self_collides()) {
         // A cloth whose cloth-cloth switch is off takes part in no cloth-cloth contact (issue 14).
         auto left_out = [&](const Stencil& s) {

@@ -147,16 +147,11 @@ private:
     /// Vertex-triangle (vertex, triangle) and edge-edge (edge, edge) pairs that share no vertex but
     /// that the traversal never tests: every triangle pair holding them shares a vertex (e.g. a
     /// boundary vertex whose triangles all contain the neighbour a 2-ring triangle also holds).
-    /// A fold within a 2-ring crosses exactly such pairs, so every pass tests them (test_culled_pairs).
+    /// A fold within a 2-ring crosses exactly such pairs, so every pass tests them (detect_self_pairs).
     std::vector<std::array<Index, 2>> m_culled_vt, m_culled_ee;
     /// The culled pairs each stage tests (same order): proximity leaves out the rest-close ones,
     /// CCD the ones touching at rest (split once by find_rest_close_pairs).
     std::vector<std::array<Index, 2>> m_proximity_culled_vt, m_proximity_culled_ee, m_ccd_culled_vt, m_ccd_culled_ee;
-    /// Appends to `out` the culled pairs within `thickness` (proximity at x0) or colliding over
-    /// x0 -> x1 (continuous), in their fixed order (self_culled_pairs.cpp).
-    void test_culled_pairs(const MatX3& x0, const MatX3& x1, bool continuous, double thickness, const Parallelism& par,
-                           std::vector<Stencil>& out);
-    std::vector<std::vector<Stencil>> m_culled_block_stencils;  ///< test_culled_pairs' per-block results
     /// Pairs within contact_distance_m in the rest shape (sorted): neighbours, left out of the repulsion.
     std::vector<std::array<Index, 2>> m_rest_close_vt, m_rest_close_ee;
     bool rest_close_vt(Index v, Index f) const {
