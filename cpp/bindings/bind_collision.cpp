@@ -218,7 +218,7 @@ void define_bvh(py::module_& m, const char* name) {
               std::vector<TrianglePair> pairs;
               if (curvature && curvature->num_nodes() != a.num_nodes())
                   throw py::value_error("curvature was built for another hierarchy; build CurvatureCull from this KDopBvh.");
-              const RegionCull flat = [&](Index n) { return curvature->region_is_flat(n, clearance_m); };
+              const RegionCull flat = curvature ? curvature->culling(clearance_m) : RegionCull{};
               pairs = candidate_pairs_self(a, s, estimate, &stats, curvature ? &flat : nullptr);
               return py::make_tuple(pair_array(pairs), stats_dict(stats));
           },

@@ -155,6 +155,65 @@ def test_a_flat_helix_is_not_culled_its_layers_touch():
     assert kept > 50
 
 
+def tube(n_around=48, n_along=20, radius=0.05, height=0.1):
+    """A closed cylinder (6.5 mm cells): curved all round, so no region holding a whole
+    circumference is flat, while every strip of it is."""
+    a, z = np.meshgrid(np.arange(n_around) * 2 * np.pi / n_around, np.linspace(0, height, n_along), indexing="ij")
+    X = np.c_[(radius * np.cos(a)).ravel(), (radius * np.sin(a)).ravel(), z.ravel()]
+    T = []
+    for i in range(n_around):
+        for j in range(n_along - 1):
+            p, q = i * n_along + j, ((i + 1) % n_around) * n_along + j
+            T += [[p, q, p + 1], [p + 1, q, q + 1]]
+    return X, np.array(T, np.int32)
+
+
+def test_hierarchy_regions_are_disks():
+    """The hierarchy's median splits hand each side's islands across, so nearly every inner node is
+    a disk the cull can judge (a plain median split: 57% of the grid's, 56% of the tube's, 53% of
+    the paper dress's)."""
+    from muslin import scenes
+    dress = scenes.dress(scenes.mannequin())
+    for X, T in (grid_mesh(41, size=0.2), tube(), (dress["vertices"], dress["triangles"])):
+        T = np.asarray(T, np.int32)
+        X = np.asarray(X, float)
+        cc = E.CurvatureCull(E.KDopBvh(X, T), E.MeshPrimitives(T), X)
+        assert cc.num_disk_nodes >= 0.98 * (len(T) - 1)
+
+
+def test_a_tube_is_culled_along_its_seams(rng):
+    """Two flat strips of a tube side by side overlap along their common edge, and without the
+    union test every level of the hierarchy follows that seam down to adjacent leaves (20,107 BV
+    tests with the node test alone); the union of the two strips is flat, so the pair is skipped
+    whole.  Nothing is lost against the unculled pass, at rest and over a noisy step."""
+    X, T = tube()
+    culled, full, _ = check_exact(X, T, X, D)
+    assert culled["bv_tests"] < 0.05 * full["bv_tests"] and culled["leaf_tests"] < 0.05 * full["leaf_tests"]
+    X1 = X + 5e-4 * rng.standard_normal(X.shape)
+    culled, full, _ = check_exact(X, T, X, 0.1 * D, X1)
+    assert culled["bv_tests"] < 0.2 * full["bv_tests"]
+
+
+def test_a_flat_ring_keeps_the_contacts_across_its_narrow_gap():
+    """A flat ring cut open, its ends 2-3 mm apart: each half is flat with a simple contour, and the
+    two halves meet along one edge, so their union is a disk; but its contour passes within the
+    contact distance of itself across the gap, so the union test keeps that pair (rest shape
+    unrolled: the ends far apart)."""
+    n_theta, n_r = 60, 4  # 4.2-6.3 mm along, 6.7 mm across: segments longer than the distance
+    opening = 2 * np.pi - 0.05  # the gap: 2 mm at the inner radius, 3 mm at the outer
+    t, r = np.meshgrid(np.linspace(0.0, opening, n_theta + 1), np.linspace(0.04, 0.06, n_r), indexing="ij")
+    X = np.c_[(r * np.cos(t)).ravel(), (r * np.sin(t)).ravel(), np.zeros(r.size)]
+    T = []
+    for i in range(n_theta):
+        for j in range(n_r - 1):
+            a = i * n_r + j
+            T += [[a, a + n_r, a + 1], [a + 1, a + n_r, a + n_r + 1]]
+    T = np.array(T, np.int32)
+    rest = np.c_[(0.05 * t).ravel(), r.ravel(), np.zeros(r.size)]
+    culled, full, kept = check_exact(X, T, rest, D)
+    assert kept > 0 and culled["culled_regions"] > 0 and culled["bv_tests"] < full["bv_tests"]
+
+
 def test_contours_are_the_boundary_loops_of_disks():
     X, T = grid_mesh(9)
     bvh, prim = E.KDopBvh(X, T), E.MeshPrimitives(T)

@@ -10,6 +10,38 @@ namespace muslin {
 
 namespace {
 
+// Triangles sharing an edge (two corners), as CSR lists per triangle.
+struct EdgeNeighbours {
+    std::vector<Index> offsets, list;
+
+    explicit EdgeNeighbours(const MatX3i& tris) {
+        const Index nf = static_cast<Index>(tris.rows());
+        std::vector<std::array<Index, 3>> edges;  // (lower corner, upper corner, triangle)
+        edges.reserve(3 * static_cast<size_t>(nf));
+        for (Index f = 0; f < nf; ++f)
+            for (int k = 0; k < 3; ++k) {
+                const Index a = tris(f, k), b = tris(f, (k + 1) % 3);
+                edges.push_back({std::min(a, b), std::max(a, b), f});
+            }
+        std::sort(edges.begin(), edges.end());
+        std::vector<std::array<Index, 2>> pairs;
+        for (size_t i = 0; i < edges.size();) {
+            size_t j = i;
+            while (j < edges.size() && edges[j][0] == edges[i][0] && edges[j][1] == edges[i][1]) ++j;
+            for (size_t p = i; p < j; ++p)
+                for (size_t q = i; q < j; ++q)
+                    if (p != q) pairs.push_back({edges[p][2], edges[q][2]});
+            i = j;
+        }
+        std::sort(pairs.begin(), pairs.end());
+        offsets.assign(static_cast<size_t>(nf) + 1, 0);
+        for (const auto& pq : pairs) ++offsets[pq[0] + 1];
+        for (Index f = 0; f < nf; ++f) offsets[f + 1] += offsets[f];
+        list.reserve(pairs.size());
+        for (const auto& pq : pairs) list.push_back(pq[1]);
+    }
+};
+
 template <int K>
 struct Builder {
     using Node = typename KDopBvh<K>::Node;
@@ -17,6 +49,65 @@ struct Builder {
     std::vector<Node>& nodes;
     std::vector<std::vector<Index>>& inner_by_depth;
     std::vector<Index>& leaf_of;
+    const EdgeNeighbours& neighbours;
+    std::vector<signed char>& side;  // per triangle: -1 outside the node being split, else 0 / 1
+    std::vector<Index>& queue;
+
+    // Marks (side = to) every triangle of the edge-connected part of side `from` that holds
+    // `seed` and returns its size.
+    Index flood(Index seed, signed char from, signed char to) {
+        queue.assign(1, seed);
+        side[seed] = to;
+        for (size_t head = 0; head < queue.size(); ++head)
+            for (Index i = neighbours.offsets[queue[head]]; i < neighbours.offsets[queue[head] + 1]; ++i) {
+                const Index g = neighbours.list[i];
+                if (side[g] == from) {
+                    side[g] = to;
+                    queue.push_back(g);
+                }
+            }
+        return static_cast<Index>(queue.size());
+    }
+
+    // Keeps only the largest edge-connected part of side `which` there and hands the others to
+    // the other side.  Uses the marks 2 (visiting) and 3 (kept) transiently.
+    void keep_largest_part(const Index* begin, const Index* end, signed char which) {
+        Index best = -1, best_size = 0;
+        for (const Index* f = begin; f != end; ++f)
+            if (side[*f] == which) {
+                const Index size = flood(*f, which, 2);
+                if (size > best_size) best_size = size, best = *f;
+            }
+        if (best >= 0) flood(best, 2, 3);
+        for (const Index* f = begin; f != end; ++f)
+            if (side[*f] == 2) side[*f] = static_cast<signed char>(1 - which);
+            else if (side[*f] == 3) side[*f] = which;
+    }
+
+    // A median split cuts a connected region along a staircase of triangles that leaves islands
+    // on each side; islands are not disks, which the curvature cull needs (curvature_cull.hpp).
+    // When [begin, end) is connected, each side's islands move across: an island of the left side
+    // touches the right (the region is connected), and an island of the right then touches the
+    // left's remaining part, so both sides end connected.  Kept only if neither side falls below a
+    // quarter, which bounds the depth by log_{4/3} of the triangle count.
+    Index* connected_split(Index* begin, Index* mid, Index* end) {
+        const Index n = static_cast<Index>(end - begin);
+        for (Index* f = begin; f != end; ++f) side[*f] = 0;
+        const bool connected = flood(*begin, 0, 1) == n;  // one flood reaches every triangle
+        Index* split = mid;
+        if (connected) {
+            for (Index* f = begin; f != end; ++f) side[*f] = f < mid ? 0 : 1;
+            keep_largest_part(begin, end, 0);
+            keep_largest_part(begin, end, 1);
+            const Index left = static_cast<Index>(std::count_if(begin, end, [&](Index f) { return side[f] == 0; }));
+            if (4 * left >= n && 4 * (n - left) >= n) {
+                std::stable_partition(begin, end, [&](Index f) { return side[f] == 0; });
+                split = begin + left;
+            }
+        }
+        for (Index* f = begin; f != end; ++f) side[*f] = -1;
+        return split;
+    }
 
     // Preorder: a node is appended before its subtrees, so children always follow parents and
     // the bottom-up refit can sweep depth groups from deepest to shallowest.
@@ -53,6 +144,7 @@ struct Builder {
             const double pf = centroid_proj[f][axis], pg = centroid_proj[g][axis];
             return pf < pg || (pf == pg && f < g);
         });
+        mid = connected_split(begin, mid, end);
         const Index left = build(begin, mid, depth + 1);
         const Index right = build(mid, end, depth + 1);
         nodes[id].left = left;
@@ -84,7 +176,10 @@ KDopBvh<K>::KDopBvh(ConstRefX3 x, const MatX3i& triangles) : m_num_vertices(stat
     for (Index f = 0; f < nf; ++f) order[f] = f;
     m_nodes.reserve(2 * static_cast<size_t>(nf) - 1);
     m_leaf_of.assign(nf, -1);
-    Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of};
+    const EdgeNeighbours neighbours(triangles);
+    std::vector<signed char> side(nf, -1);
+    std::vector<Index> queue;
+    Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of, neighbours, side, queue};
     builder.build(order.data(), order.data() + nf, 0);
     // Refit work units: the subtrees at depth kRefitDepth (or shallower leaves), each a contiguous
     // preorder range, and the few nodes above them.

@@ -10,7 +10,9 @@ namespace muslin {
 /// Bounding volume hierarchy of k-DOPs over the triangles of one mesh (paper sec. 3.2).
 ///
 /// The tree (which triangles sit under which node) is built top-down once per topology, by median
-/// splits of triangle centroids along the widest of the K/2 directions.  The bounding volumes are
+/// splits of triangle centroids along the widest of the K/2 directions; where the node's triangles
+/// are edge-connected, each side's islands then go to the other side, so that nodes stay connected
+/// regions (disks, which the self-collision curvature cull can judge; curvature_cull.hpp).  The bounding volumes are
 /// refitted bottom-up every step, swept over the step's linear motion x0 -> x1: a leaf holds the
 /// k-DOP of its triangle's six corner positions (three at x0, three at x1), which contains the
 /// whole moving triangle, grown by `margin_m` in every direction.  Two leaves of hierarchies with
@@ -60,7 +62,7 @@ public:
     /// against the tree, e.g. a leaf's own volume to find its candidate partners).
     template <class Visit>
     void for_each_overlap(const Volume& box, Visit&& visit) const {
-        Index stack[128];  // depth of a median-split tree over < 2^64 triangles stays far below
+        Index stack[128];  // a side keeps at least a quarter: depth <= log_{4/3} #F, far below
         int top = 0;
         stack[top++] = 0;
         while (top > 0) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numeric>
 #include <utility>
 
@@ -50,6 +51,17 @@ bool corner_may_fold(const Point2& a0, const Point2& b0, const Point2& c0, const
     if ((c0c > 0.0 && c1c > 0.0 && c2c > 0.0) || (c0c < 0.0 && c1c < 0.0 && c2c < 0.0)) return false;
     return true;
 }
+
+struct SegmentBox {
+    double lo_u, hi_u, lo_w, hi_w;
+    Index segment;
+};
+
+struct ContourScratch {
+    std::vector<Point2> p0, p1;
+    std::vector<double> moved;
+    std::vector<SegmentBox> boxes;
+};
 
 }  // namespace
 
@@ -137,6 +149,9 @@ void CurvatureCull::find_disks(const MeshPrimitives& primitives) {
         }
         close_node();
     }
+    m_sorted_contours = m_contour_vertices;
+    for (Index n = 0; n < num_nodes; ++n)
+        std::sort(m_sorted_contours.begin() + m_contour_offsets[n], m_sorted_contours.begin() + m_contour_offsets[n + 1]);
 }
 
 void CurvatureCull::refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par) {
@@ -182,10 +197,10 @@ void CurvatureCull::refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par) 
     }
     m_x0 = x0;
     m_x1 = x1;
+    m_static = m_x0 == m_x1;
 }
 
-Vec3 CurvatureCull::axis(Index node, double* cos_bound) const {
-    const NormalBox& b = m_normals[node];
+Vec3 CurvatureCull::axis(const NormalBox& b, double* cos_bound) {
     const Vec3 center(0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5]));
     const double len = center.norm();
     if (!(len > 1e-12)) {
@@ -193,16 +208,23 @@ Vec3 CurvatureCull::axis(Index node, double* cos_bound) const {
         return Vec3::Zero();
     }
     const Vec3 c = center / len;
-    // Every unit normal n lies in the box, so c . n >= the minimum of c . p over the box's corners.
-    double bound = 0.0;
-    for (int k = 0; k < 3; ++k) bound += std::min(c[k] * b[k], c[k] * b[k + 3]);
-    *cos_bound = bound;
+    // Every unit normal lies in the box, the convex hull of its corners.  Within an angle below 90
+    // degrees of c the points form a convex cone, so if every corner lies within it so does the
+    // box: the smallest cosine between c and a corner bounds the normals' (exact for the corners,
+    // where the box's c . p bound overstates the angle up to 1.4-fold off the coordinate axes).
+    double bound = 1.0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const Vec3 p(b[corner & 1 ? 3 : 0], b[corner & 2 ? 4 : 1], b[corner & 4 ? 5 : 2]);
+        const double norm = p.norm();
+        bound = std::min(bound, norm > 0.0 ? c.dot(p) / norm : -1.0);
+    }
+    *cos_bound = bound;  // <= 0: no cone of less than 90 degrees holds the box
     return c;
 }
 
 double CurvatureCull::cone_cos(Index node) const {
     double bound;
-    axis(node, &bound);
+    axis(m_normals[node], &bound);
     return bound;
 }
 
@@ -221,20 +243,99 @@ bool CurvatureCull::region_is_flat(Index node, double clearance) const {
     const Index m = end - begin;
     if (m < 3) return false;
     double cos_bound;
-    const Vec3 c = axis(node, &cos_bound);
+    const Vec3 c = axis(m_normals[node], &cos_bound);
     if (!(cos_bound >= kFlatCos)) return false;
+    return contour_stays_simple(m_contour_vertices.data() + begin, m, c, clearance);
+}
+
+PairCull CurvatureCull::union_verdict(Index a, Index b, double clearance) const {
+    const Index* loop_a = m_contour_vertices.data() + m_contour_offsets[a];
+    const Index* loop_b = m_contour_vertices.data() + m_contour_offsets[b];
+    const Index ma = m_contour_offsets[a + 1] - m_contour_offsets[a], mb = m_contour_offsets[b + 1] - m_contour_offsets[b];
+    if (ma < 3 || mb < 3) return PairCull::test; // not disks; their descendants may be
+    NormalBox box;
+    for (int k = 0; k < 3; ++k) {
+        box[k] = std::min(m_normals[a][k], m_normals[b][k]);
+        box[k + 3] = std::max(m_normals[a][k + 3], m_normals[b][k + 3]);
+    }
+    double cos_bound;
+    const Vec3 c = axis(box, &cos_bound);
+    if (!(cos_bound >= kFlatCos)) return PairCull::test;
+    // The shared vertices (on both loops: a vertex of both regions bounds both, their triangles
+    // being disjoint).  Descendants share a subset of them.
+    const Index* sorted_a = m_sorted_contours.data() + m_contour_offsets[a];
+    const Index* sorted_b = m_sorted_contours.data() + m_contour_offsets[b];
+    thread_local std::vector<Index> shared;
+    shared.clear();
+    std::set_intersection(sorted_a, sorted_a + ma, sorted_b, sorted_b + mb, std::back_inserter(shared));
+    const Index k = static_cast<Index>(shared.size());
+    if (k <= 1) return PairCull::test_below;
+    // Glued along the whole of a loop, or too long a union loop to test: leave it to the children.
+    if (k >= ma || k >= mb || ma + mb - 2 * k + 2 > kMaxContour) return PairCull::test;
+    auto is_shared = [&](Index v) { return std::binary_search(shared.begin(), shared.end(), v); };
+    // The shared vertices must be one run s_1 .. s_k of a's loop (starting at i0) ...
+    Index i0 = -1;
+    for (Index i = 0; i < ma && i0 < 0; ++i)
+        if (is_shared(loop_a[i]) && !is_shared(loop_a[i == 0 ? ma - 1 : i - 1])) i0 = i;
+    for (Index t = 0; t < k; ++t)
+        if (!is_shared(loop_a[(i0 + t) % ma])) return PairCull::test;  // several arcs: not a disk
+    // ... and the same run, in either direction, of b's: the arc's k - 1 edges bound both regions.
+    const Index j0 = static_cast<Index>(std::find(loop_b, loop_b + mb, loop_a[i0]) - loop_b);
+    if (j0 == mb) return PairCull::test;
+    const Index step = loop_b[(j0 + 1) % mb] == loop_a[(i0 + 1) % ma] ? 1 : mb - 1;
+    for (Index t = 1; t < k; ++t)
+        if (loop_b[(j0 + t * step) % mb] != loop_a[(i0 + t) % ma]) return PairCull::test;
+    // The union's loop: a's from s_k round to s_1, then b's from s_1 away from the arc to before s_k.
+    thread_local std::vector<Index> loop;
+    loop.clear();
+    for (Index t = k - 1; t <= ma; ++t) loop.push_back(loop_a[(i0 + t) % ma]);
+    for (Index t = 1; t <= mb - k; ++t) loop.push_back(loop_b[(j0 + (mb - t) * step) % mb]);
+    return contour_stays_simple(loop.data(), static_cast<Index>(loop.size()), c, clearance) ? PairCull::skip
+                                                                                             : PairCull::test;
+}
+
+RegionCull CurvatureCull::culling(double clearance) const {
+    return {[this, clearance](Index node) { return region_is_flat(node, clearance); },
+            [this, clearance](Index a, Index b) { return union_verdict(a, b, clearance); }};
+}
+
+bool CurvatureCull::contour_stays_simple(const Index* loop, Index m, const Vec3& c, double clearance) const {
     // Projection onto the plane normal to c.
     int smallest = 0;
     for (int k = 1; k < 3; ++k)
         if (std::abs(c[k]) < std::abs(c[smallest])) smallest = k;
     const Vec3 u = c.cross(Vec3::Unit(smallest)).normalized(), w = c.cross(u);
-    std::vector<Point2> p0(m), p1(m);
+    // Per-thread scratch: the traversal asks this for thousands of small loops per pass.
+    thread_local ContourScratch scratch;
+    std::vector<Point2>& p0 = scratch.p0;
+    std::vector<Point2>& p1 = scratch.p1;
+    std::vector<double>& moved = scratch.moved;
+    std::vector<SegmentBox>& boxes = scratch.boxes;
+    p0.resize(m);
+    p1.resize(m);
+    moved.resize(m);
+    boxes.resize(m);
+    Point2 lo{INFINITY, INFINITY}, hi{-INFINITY, -INFINITY};
     for (Index i = 0; i < m; ++i) {
-        const Index v = m_contour_vertices[begin + i];
-        const Vec3 a = m_x0.row(v).transpose(), b = m_x1.row(v).transpose();
+        const Index v = loop[i];
+        const Vec3 a = m_x0.row(v).transpose();
         p0[i] = {u.dot(a), w.dot(a)};
-        p1[i] = {u.dot(b), w.dot(b)};
+        lo = {std::min(lo.u, p0[i].u), std::min(lo.w, p0[i].w)};
+        hi = {std::max(hi.u, p0[i].u), std::max(hi.w, p0[i].w)};
+        if (m_static) {
+            p1[i] = p0[i];
+        } else {
+            const Vec3 b = m_x1.row(v).transpose();
+            p1[i] = {u.dot(b), w.dot(b)};
+        }
     }
+    // The sweep below runs along u: make u the loop's longer extent (a mirror image changes nothing
+    // the tests read).
+    if (hi.w - lo.w > hi.u - lo.u)
+        for (Index i = 0; i < m; ++i) {
+            std::swap(p0[i].u, p0[i].w);
+            std::swap(p1[i].u, p1[i].w);
+        }
     auto next = [m](Index i) { return i + 1 == m ? 0 : i + 1; };
     for (Index i = 0; i < m; ++i) {
         const Index j = next(i), k = next(j);
@@ -244,32 +345,30 @@ bool CurvatureCull::region_is_flat(Index node, double clearance) const {
     // of the largest displacements of their ends, and a common translation moves it not at all, so
     // over the step it stays above its start value less twice the largest displacement relative to
     // the loop's mean motion (the ribbon falling in its own plane keeps its contour's shape).
-    Point2 mean{0.0, 0.0};
-    for (Index i = 0; i < m; ++i) {
-        mean.u += (p1[i].u - p0[i].u) / static_cast<double>(m);
-        mean.w += (p1[i].w - p0[i].w) / static_cast<double>(m);
-    }
-    std::vector<double> moved(m);
     double most = 0.0;
-    for (Index i = 0; i < m; ++i) {
-        const Point2 d{p1[i].u - p0[i].u - mean.u, p1[i].w - p0[i].w - mean.w};
-        moved[i] = std::sqrt(dot2(d, d));
-        most = std::max(most, moved[i]);
+    if (m_static) {
+        std::fill(moved.begin(), moved.end(), 0.0);
+    } else {
+        Point2 mean{0.0, 0.0};
+        for (Index i = 0; i < m; ++i) {
+            mean.u += (p1[i].u - p0[i].u) / static_cast<double>(m);
+            mean.w += (p1[i].w - p0[i].w) / static_cast<double>(m);
+        }
+        for (Index i = 0; i < m; ++i) {
+            const Point2 d{p1[i].u - p0[i].u - mean.u, p1[i].w - p0[i].w - mean.w};
+            moved[i] = std::sqrt(dot2(d, d));
+            most = std::max(most, moved[i]);
+        }
     }
     // Segment i joins loop vertices i and i + 1; its box holds it at the start, grown by half the
     // clearance and the largest relative displacement.  Boxes are swept in order of their lower u.
-    struct Box {
-        double lo_u, hi_u, lo_w, hi_w;
-        Index segment;
-    };
-    std::vector<Box> boxes(m);
     const double grow = 0.5 * clearance + most;
     for (Index i = 0; i < m; ++i) {
         const Index j = next(i);
         boxes[i] = {std::min(p0[i].u, p0[j].u) - grow, std::max(p0[i].u, p0[j].u) + grow,
                     std::min(p0[i].w, p0[j].w) - grow, std::max(p0[i].w, p0[j].w) + grow, i};
     }
-    std::sort(boxes.begin(), boxes.end(), [](const Box& a, const Box& b) {
+    std::sort(boxes.begin(), boxes.end(), [](const SegmentBox& a, const SegmentBox& b) {
         return a.lo_u < b.lo_u || (a.lo_u == b.lo_u && a.segment < b.segment);
     });
     for (Index a = 0; a < m; ++a)

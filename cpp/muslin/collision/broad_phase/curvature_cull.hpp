@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
+#include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/common/parallel.hpp"
 #include "muslin/common/types.hpp"
@@ -26,6 +27,13 @@ namespace muslin {
 /// region can still hold is in-plane proximity of neighbouring features (their rest neighbours, or
 /// features pressed together in the plane by compression); those contacts never cross and the
 /// cloth-cloth response leaves the rest-close ones out anyway.
+///
+/// Two overlapping nodes a and b whose regions are disks are skipped together when their union is
+/// such a region: the two disks meet along one boundary arc and nowhere else (then the union is a
+/// disk, its loop the two loops less the arc), the union of their normal boxes passes the cone test
+/// and the union's loop the contour test.  That takes the seams between flat siblings, which every
+/// overlap test otherwise follows down to adjacent leaves, and which dominate a self traversal of a
+/// tube or any cloth too curved to be culled whole.
 ///
 /// No feature pair is tested twice regardless: the detector tests each vertex-triangle and edge-edge
 /// pair only in its owner triangle pair (detector.cpp, in the spirit of the representative triangles
@@ -51,6 +59,13 @@ public:
     /// True if node n's region cannot touch itself (conditions 1-3 above) at the refitted positions.
     /// Pure: safe to call from several threads at once.
     bool region_is_flat(Index node, double clearance) const;
+    /// The same for the union of the regions of two distinct nodes with disjoint triangles:
+    /// PairCull::skip if it is a disk passing conditions 2-3; PairCull::test_below if the two share at
+    /// most one vertex (nor can any pair of their descendants then be such a disk); PairCull::test
+    /// otherwise.  Pure.
+    PairCull union_verdict(Index a, Index b, double clearance) const;
+    /// Both tests with `clearance`, for a self traversal.  The RegionCull refers to this object.
+    RegionCull culling(double clearance) const;
 
     Index num_vertices() const { return m_bvh.num_vertices(); }
     /// Nodes of the hierarchy it was built for.
@@ -59,19 +74,24 @@ public:
     Index num_disk_nodes() const;
     /// The node's boundary loop (vertex ids, in order), empty if it is not a disk.
     std::vector<Index> contour(Index node) const;
-    /// Lower bound on cos(angle) between the node's normals and its cone axis (-1 for none).
+    /// Lower bound on cos(angle) between the node's normals and its cone axis where positive;
+    /// <= 0 (-1 for a node without normals): no cone narrower than 90 degrees is known to hold them.
     double cone_cos(Index node) const;
 
 private:
     using NormalBox = std::array<double, 6>;  ///< lo xyz, hi xyz of unit normals
     void find_disks(const MeshPrimitives& primitives);
-    Vec3 axis(Index node, double* cos_bound) const;
+    static Vec3 axis(const NormalBox& box, double* cos_bound);
+    /// Condition 3 for a loop of m vertex ids projected along the unit axis c.
+    bool contour_stays_simple(const Index* loop, Index m, const Vec3& c, double clearance) const;
 
     const Bvh& m_bvh;
     std::vector<NormalBox> m_normals;          ///< per node
     std::vector<Index> m_contour_offsets{0};   ///< per node: CSR range into m_contour_vertices
     std::vector<Index> m_contour_vertices;
+    std::vector<Index> m_sorted_contours;      ///< per node: its loop's vertex ids in increasing order
     MatX3 m_x0, m_x1;
+    bool m_static = true;  ///< x1 == x0: no motion over the step
 };
 
 }  // namespace muslin

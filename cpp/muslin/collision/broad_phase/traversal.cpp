@@ -27,9 +27,17 @@ struct Frame {
     std::atomic<int> pending{0};
 };
 
+// `ask`: whether the region cull's pair test may still skip this pair (a self pair of distinct
+// nodes whose ancestors were not found to share too few vertices).
 struct Entry {
     Index a, b;
     Frame* parent;
+    bool ask;
+};
+
+struct NodePair {
+    Index a, b;
+    bool ask;
 };
 
 // Per-thread accumulators, padded so threads do not share cache lines.
@@ -38,7 +46,7 @@ struct alignas(64) ThreadState {
     double abs_error = 0.0, tracked_actual = 0.0;
     std::vector<std::pair<std::uint64_t, std::int64_t>> records;
     std::deque<Frame> frames;                    // stable addresses: tasks on other threads point here
-    std::vector<std::array<Index, 2>> scratch;  // stack of the inline kernel (it never yields)
+    std::vector<NodePair> scratch;               // stack of the inline kernel (it never yields)
 };
 
 inline std::uint64_t splitmix64(std::uint64_t z) {
@@ -55,6 +63,7 @@ public:
               const WorkEstimate& previous, const LeafVisitor& visit, int slots, const RegionCull* cull)
         : m_a(a), m_b(b), m_self(self), m_settings(settings), m_previous(previous), m_visit(visit), m_cull(cull),
           m_threads(slots),
+          m_ask_pairs(cull && cull->pair),
           m_threshold(std::max<std::int64_t>(3, settings.work_threshold)),
           // Without a previous pass there is nothing to estimate from: split like leftmost once.
           m_use_estimate(settings.strategy == SplitStrategy::work_estimate && !previous.empty()) {}
@@ -70,12 +79,12 @@ public:
         m_parallel = threads > 1;
         if (!m_parallel) {
             // No region at all: even a one-thread region enters libgomp, which hangs in a forked child.
-            run_task(Entry{0, 0, &root});
+            run_task(Entry{0, 0, &root, false});
             return root.work.load();
         }
 #pragma omp parallel num_threads(threads)
 #pragma omp single
-        run_task(Entry{0, 0, &root});
+        run_task(Entry{0, 0, &root, false});
         return root.work.load();
     }
 
@@ -85,6 +94,7 @@ private:
     struct Children {
         std::array<std::array<Index, 2>, 4> pair;
         int count = 0;
+        bool ask = false;  // Entry::ask of every child pair
     };
 
     // Upper bound on the tests below a node pair: every pair of their nodes once, plus every pair of
@@ -97,13 +107,13 @@ private:
 
     // The one node kernel, used by inline and tracked traversal alike: tests node pair (a, b),
     // returns its own work and fills the children to descend into.
-    std::int64_t visit_pair(Index a, Index b, ThreadState& ts, int slot, Children& ch) const {
+    std::int64_t visit_pair(Index a, Index b, bool ask, ThreadState& ts, int slot, Children& ch) const {
         ch.count = 0;
         const auto& na = m_a.node(a);
         const auto& nb = m_b.node(b);
         if (m_self && a == b) {  // a subtree against itself: no test, three child pairs
             if (na.is_leaf()) return 0;
-            if (m_cull && (*m_cull)(a)) {
+            if (m_cull && m_cull->node && m_cull->node(a)) {
                 ++ts.culled_regions;
                 return 0;
             }
@@ -111,10 +121,20 @@ private:
             ch.pair[1] = {na.right, na.right};
             ch.pair[2] = {na.left, na.right};
             ch.count = 3;
+            ch.ask = m_ask_pairs;
             return 0;
         }
         ++ts.bv_tests;
         if (!m_a.volume(a).overlaps(m_b.volume(b))) return 1;
+        ch.ask = ask;
+        if (ask && !na.is_leaf() && !nb.is_leaf()) {
+            const PairCull verdict = m_cull->pair(a, b);
+            if (verdict == PairCull::skip) {
+                ++ts.culled_regions;
+                return 1;
+            }
+            ch.ask = verdict == PairCull::test;
+        }
         if (na.is_leaf() && nb.is_leaf()) {
             Index f = na.triangle, g = nb.triangle;
             if (m_self) {
@@ -147,17 +167,17 @@ private:
     }
 
     // Depth-first over an untracked subtree on an explicit stack; never creates tasks.
-    std::int64_t inline_subtree(Index a, Index b, ThreadState& ts, int slot) const {
+    std::int64_t inline_subtree(Index a, Index b, bool ask, ThreadState& ts, int slot) const {
         auto& stack = ts.scratch;
         const size_t base = stack.size();
-        stack.push_back({a, b});
+        stack.push_back({a, b, ask});
         std::int64_t work = 0;
         Children ch;
         while (stack.size() > base) {
-            const auto p = stack.back();
+            const NodePair p = stack.back();
             stack.pop_back();
-            work += visit_pair(p[0], p[1], ts, slot, ch);
-            for (int i = ch.count - 1; i >= 0; --i) stack.push_back(ch.pair[i]);
+            work += visit_pair(p.a, p.b, p.ask, ts, slot, ch);
+            for (int i = ch.count - 1; i >= 0; --i) stack.push_back({ch.pair[i][0], ch.pair[i][1], ch.ask});
         }
         return work;
     }
@@ -197,10 +217,10 @@ private:
             const int slot = omp_get_thread_num();  // tied task: fixed while it runs
             ThreadState& ts = m_threads[slot];
             if (!tracked(e.a, e.b)) {
-                complete(e.parent, inline_subtree(e.a, e.b, ts, slot), ts);
+                complete(e.parent, inline_subtree(e.a, e.b, e.ask, ts, slot), ts);
                 continue;
             }
-            const std::int64_t own = visit_pair(e.a, e.b, ts, slot, ch);
+            const std::int64_t own = visit_pair(e.a, e.b, e.ask, ts, slot, ch);
             if (ch.count == 0) {
                 complete(e.parent, own, ts);
                 continue;
@@ -222,7 +242,7 @@ private:
             const int now = pick_immediate(ch, e.a, e.b, est);
             for (int i = ch.count - 1; i >= 0; --i) {
                 if (i == now) continue;
-                const Entry c{ch.pair[i][0], ch.pair[i][1], f};
+                const Entry c{ch.pair[i][0], ch.pair[i][1], f, ch.ask};
                 const bool spawn = m_use_estimate ? est[i] >= m_threshold : big[i];
                 if (spawn && m_parallel) {
                     ++ts.tasks;
@@ -232,7 +252,7 @@ private:
                     stack.push_back(c);
                 }
             }
-            stack.push_back(Entry{ch.pair[now][0], ch.pair[now][1], f});
+            stack.push_back(Entry{ch.pair[now][0], ch.pair[now][1], f, ch.ask});
         }
     }
 
@@ -245,6 +265,7 @@ private:
     const RegionCull* m_cull;
     std::vector<ThreadState> m_threads;
     bool m_parallel = false;
+    bool m_ask_pairs;
     std::int64_t m_threshold;
     bool m_use_estimate;
 };

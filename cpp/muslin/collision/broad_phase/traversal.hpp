@@ -18,7 +18,7 @@ struct TraversalStats {
     std::int64_t bv_tests = 0;         ///< k-DOP overlap tests
     std::int64_t leaf_tests = 0;       ///< overlapping leaf pairs handed to the leaf visitor
     std::int64_t culled_adjacent = 0;  ///< overlapping self leaf pairs skipped for sharing a vertex
-    std::int64_t culled_regions = 0;   ///< self node pairs (n, n) skipped whole: n's region cannot touch itself
+    std::int64_t culled_regions = 0;   ///< self node pairs skipped whole: (n, n), or (a, b) by the union of a and b
     std::int64_t tasks = 0;            ///< OpenMP tasks created (depends on strategy and threads)
     std::int64_t actual_work = 0;      ///< bv_tests + leaf_tests of this pass
     std::int64_t estimated_work = 0;   ///< total work of the previous pass (the root's estimate)
@@ -34,10 +34,21 @@ struct TraversalStats {
 /// (write per-slot outputs; no two concurrent calls share a slot).  Self traversals pass tri_a < tri_b.
 using LeafVisitor = std::function<void(int slot, Index tri_a, Index tri_b)>;
 
-/// For self traversals: true if the region under a node cannot touch itself (e.g.
-/// CurvatureCull::region_is_flat), so its self pair (n, n) is skipped whole.  Called concurrently
-/// from the traversal's threads; must be a pure function of the node.
-using RegionCull = std::function<bool(Index node)>;
+/// A RegionCull's verdict on a self pair of two distinct nodes whose volumes overlap.
+enum class PairCull : std::uint8_t {
+    test,        ///< descend as usual, asking again about the child pairs
+    skip,        ///< the two regions together cannot touch themselves: the pair is skipped whole
+    test_below,  ///< descend, and no pair below it can be skipped either: stop asking
+};
+
+/// For self traversals (e.g. CurvatureCull::culling): `node` is true if the region under a node
+/// cannot touch itself, so its self pair (n, n) is skipped whole; `pair` (may be empty) judges two
+/// distinct overlapping inner nodes, the union of their regions.  Called concurrently from the
+/// traversal's threads; both must be pure functions of their nodes.
+struct RegionCull {
+    std::function<bool(Index node)> node;
+    std::function<PairCull(Index a, Index b)> pair;
+};
 
 /// BVH-vs-BVH traversal (paper sec. 3.2, 5.1) on explicit per-task stacks, parallel by OpenMP tasks.
 /// Descends both nodes when both are inner.  Updates `estimate` with this pass's work.
@@ -47,7 +58,8 @@ TraversalStats traverse(const KDopBvh<K>& a, const KDopBvh<K>& b, const Traversa
 
 /// Self traversal of one hierarchy: node (n, n) expands to (l, l), (r, r), (l, r); leaf pairs whose
 /// triangles share a vertex are culled (adjacent triangles always touch), and so is every node
-/// pair (n, n) for which `cull` (if given) says n's region cannot touch itself.
+/// pair that `cull` (if given) says cannot touch itself: (n, n) by cull->node, overlapping (a, b)
+/// of inner nodes by cull->pair.
 template <int K>
 TraversalStats traverse_self(const KDopBvh<K>& a, const TraversalSettings& settings, WorkEstimate& estimate,
                              const LeafVisitor& visit, const RegionCull* cull = nullptr);

@@ -202,7 +202,7 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
         throw std::invalid_argument("detect_self_contacts: the curvature bounds were built for another hierarchy ("
                                     + std::to_string(curvature->num_nodes()) + " nodes, this one has " +
                                     std::to_string(a.bvh.num_nodes()) + "); build them from the same KDopBvh.");
-    const RegionCull flat = [&](Index node) { return curvature->region_is_flat(node, settings.thickness_m); };
+    const RegionCull flat = curvature ? curvature->culling(settings.thickness_m) : RegionCull{};
     s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit, curvature ? &flat : nullptr)
                        : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
     ContactSet out = merge(slots, s);
