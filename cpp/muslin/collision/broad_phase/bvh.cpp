@@ -3,6 +3,7 @@
 #include "muslin/common/timer.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -10,35 +11,32 @@ namespace muslin {
 
 namespace {
 
-// Triangles sharing an edge (two corners), as CSR lists per triangle.
+// Triangles sharing an edge (two corners) with each triangle, as CSR lists, found through each
+// vertex's triangles (no sort: the build's own cost is a few passes over the triangles).
 struct EdgeNeighbours {
     std::vector<Index> offsets, list;
 
-    explicit EdgeNeighbours(const MatX3i& tris) {
+    EdgeNeighbours(const MatX3i& tris, Index num_vertices) {
         const Index nf = static_cast<Index>(tris.rows());
-        std::vector<std::array<Index, 3>> edges;  // (lower corner, upper corner, triangle)
-        edges.reserve(3 * static_cast<size_t>(nf));
+        std::vector<Index> first(static_cast<size_t>(num_vertices) + 1, 0), of_vertex(3 * static_cast<size_t>(nf));
         for (Index f = 0; f < nf; ++f)
+            for (int k = 0; k < 3; ++k) ++first[tris(f, k) + 1];
+        for (Index v = 0; v < num_vertices; ++v) first[v + 1] += first[v];
+        std::vector<Index> fill(first.begin(), first.end() - 1);
+        for (Index f = 0; f < nf; ++f)
+            for (int k = 0; k < 3; ++k) of_vertex[fill[tris(f, k)]++] = f;
+        offsets.assign(static_cast<size_t>(nf) + 1, 0);
+        list.reserve(3 * static_cast<size_t>(nf));
+        for (Index f = 0; f < nf; ++f) {
             for (int k = 0; k < 3; ++k) {
                 const Index a = tris(f, k), b = tris(f, (k + 1) % 3);
-                edges.push_back({std::min(a, b), std::max(a, b), f});
+                for (Index i = first[a]; i < first[a + 1]; ++i) {
+                    const Index g = of_vertex[i];
+                    if (g != f && (tris(g, 0) == b || tris(g, 1) == b || tris(g, 2) == b)) list.push_back(g);
+                }
             }
-        std::sort(edges.begin(), edges.end());
-        std::vector<std::array<Index, 2>> pairs;
-        for (size_t i = 0; i < edges.size();) {
-            size_t j = i;
-            while (j < edges.size() && edges[j][0] == edges[i][0] && edges[j][1] == edges[i][1]) ++j;
-            for (size_t p = i; p < j; ++p)
-                for (size_t q = i; q < j; ++q)
-                    if (p != q) pairs.push_back({edges[p][2], edges[q][2]});
-            i = j;
+            offsets[f + 1] = static_cast<Index>(list.size());
         }
-        std::sort(pairs.begin(), pairs.end());
-        offsets.assign(static_cast<size_t>(nf) + 1, 0);
-        for (const auto& pq : pairs) ++offsets[pq[0] + 1];
-        for (Index f = 0; f < nf; ++f) offsets[f + 1] += offsets[f];
-        list.reserve(pairs.size());
-        for (const auto& pq : pairs) list.push_back(pq[1]);
     }
 };
 
@@ -50,68 +48,81 @@ struct Builder {
     std::vector<std::vector<Index>>& inner_by_depth;
     std::vector<Index>& leaf_of;
     const EdgeNeighbours& neighbours;
-    std::vector<signed char>& side;  // per triangle: -1 outside the node being split, else 0 / 1
+    // Per triangle, the side it was last put on: each split draws two fresh values (left, right),
+    // so marks of other nodes never match and nothing needs clearing.
+    std::vector<std::int64_t>& side;
+    std::vector<std::int64_t>& part;   // per triangle: label of its last flood (labels only grow)
     std::vector<Index>& queue;
+    std::int64_t next_label = 0, next_side = 0;
 
-    // Marks (side = to) every triangle of the edge-connected part of side `from` that holds
-    // `seed` and returns its size.
-    Index flood(Index seed, signed char from, signed char to) {
+    // Labels (fresh label) the edge-connected part of side `which` that holds `seed`, returns its size.
+    Index flood(Index seed, std::int64_t which, std::int64_t label) {
         queue.assign(1, seed);
-        side[seed] = to;
+        part[seed] = label;
         for (size_t head = 0; head < queue.size(); ++head)
             for (Index i = neighbours.offsets[queue[head]]; i < neighbours.offsets[queue[head] + 1]; ++i) {
                 const Index g = neighbours.list[i];
-                if (side[g] == from) {
-                    side[g] = to;
+                if (side[g] == which && part[g] != label) {
+                    part[g] = label;
                     queue.push_back(g);
                 }
             }
         return static_cast<Index>(queue.size());
     }
 
-    // Keeps only the largest edge-connected part of side `which` there and hands the others to
-    // the other side.  Uses the marks 2 (visiting) and 3 (kept) transiently.
-    void keep_largest_part(const Index* begin, const Index* end, signed char which) {
-        Index best = -1, best_size = 0;
-        for (const Index* f = begin; f != end; ++f)
-            if (side[*f] == which) {
-                const Index size = flood(*f, which, 2);
-                if (size > best_size) best_size = size, best = *f;
+    // True if the triangles of [begin, end) are edge-connected.
+    bool is_connected(const Index* begin, const Index* end) {
+        const std::int64_t all = next_side++;
+        for (const Index* f = begin; f != end; ++f) side[*f] = all;
+        return flood(*begin, all, next_label++) == static_cast<Index>(end - begin);
+    }
+
+    // Keeps the largest edge-connected part of side `which` (count triangles) there and hands the
+    // others to the other side; returns how many moved.
+    Index move_islands(const Index* begin, const Index* end, std::int64_t which, std::int64_t other, Index count) {
+        const std::int64_t base = next_label;
+        std::int64_t best = -1;
+        Index best_size = 0, seen = 0;
+        for (const Index* f = begin; f != end && seen < count; ++f)
+            if (side[*f] == which && part[*f] < base) {
+                const Index size = flood(*f, which, next_label);
+                if (size > best_size) best_size = size, best = next_label;
+                ++next_label;
+                seen += size;
             }
-        if (best >= 0) flood(best, 2, 3);
+        if (best_size == count) return 0;
         for (const Index* f = begin; f != end; ++f)
-            if (side[*f] == 2) side[*f] = static_cast<signed char>(1 - which);
-            else if (side[*f] == 3) side[*f] = which;
+            if (side[*f] == which && part[*f] != best) side[*f] = other;
+        return count - best_size;
     }
 
     // A median split cuts a connected region along a staircase of triangles that leaves islands
     // on each side; islands are not disks, which the curvature cull needs (curvature_cull.hpp).
     // When [begin, end) is connected, each side's islands move across: an island of the left side
     // touches the right (the region is connected), and an island of the right then touches the
-    // left's remaining part, so both sides end connected.  Kept only if neither side falls below a
-    // quarter, which bounds the depth by log_{4/3} of the triangle count.
-    Index* connected_split(Index* begin, Index* mid, Index* end) {
+    // left's remaining part, so both sides end connected, which the children then know without a
+    // flood.  Kept only if neither side falls below a quarter, which bounds the depth by log_{4/3}
+    // of the triangle count; otherwise the median stays and the children find out themselves.
+    Index* connected_split(Index* begin, Index* mid, Index* end, bool& children_connected) {
         const Index n = static_cast<Index>(end - begin);
-        for (Index* f = begin; f != end; ++f) side[*f] = 0;
-        const bool connected = flood(*begin, 0, 1) == n;  // one flood reaches every triangle
+        const std::int64_t left_side = next_side++, right_side = next_side++;
+        for (Index* f = begin; f != end; ++f) side[*f] = f < mid ? left_side : right_side;
+        Index left = static_cast<Index>(mid - begin);
+        const Index moved_right = move_islands(begin, end, left_side, right_side, left);
+        left -= moved_right;
+        const Index moved_left = move_islands(begin, end, right_side, left_side, n - left);
+        left += moved_left;
         Index* split = mid;
-        if (connected) {
-            for (Index* f = begin; f != end; ++f) side[*f] = f < mid ? 0 : 1;
-            keep_largest_part(begin, end, 0);
-            keep_largest_part(begin, end, 1);
-            const Index left = static_cast<Index>(std::count_if(begin, end, [&](Index f) { return side[f] == 0; }));
-            if (4 * left >= n && 4 * (n - left) >= n) {
-                std::stable_partition(begin, end, [&](Index f) { return side[f] == 0; });
-                split = begin + left;
-            }
+        children_connected = 4 * left >= n && 4 * (n - left) >= n;
+        if (children_connected && moved_right + moved_left > 0) {
+            std::stable_partition(begin, end, [&](Index f) { return side[f] == left_side; });
+            split = begin + left;
         }
-        for (Index* f = begin; f != end; ++f) side[*f] = -1;
         return split;
     }
 
-    // Preorder: a node is appended before its subtrees, so children always follow parents and
-    // the bottom-up refit can sweep depth groups from deepest to shallowest.
-    Index build(Index* begin, Index* end, int depth) {
+    // `connected`: the caller knows [begin, end) is edge-connected (else it is tested here).
+    Index build(Index* begin, Index* end, int depth, bool connected) {
         const Index id = static_cast<Index>(nodes.size());
         nodes.emplace_back();
         nodes[id].num_leaves = static_cast<Index>(end - begin);
@@ -144,9 +155,11 @@ struct Builder {
             const double pf = centroid_proj[f][axis], pg = centroid_proj[g][axis];
             return pf < pg || (pf == pg && f < g);
         });
-        mid = connected_split(begin, mid, end);
-        const Index left = build(begin, mid, depth + 1);
-        const Index right = build(mid, end, depth + 1);
+        if (!connected) connected = is_connected(begin, end);
+        bool children_connected = false;
+        if (connected) mid = connected_split(begin, mid, end, children_connected);
+        const Index left = build(begin, mid, depth + 1, children_connected);
+        const Index right = build(mid, end, depth + 1, children_connected);
         nodes[id].left = left;
         nodes[id].right = right;
         return id;
@@ -176,11 +189,12 @@ KDopBvh<K>::KDopBvh(ConstRefX3 x, const MatX3i& triangles) : m_num_vertices(stat
     for (Index f = 0; f < nf; ++f) order[f] = f;
     m_nodes.reserve(2 * static_cast<size_t>(nf) - 1);
     m_leaf_of.assign(nf, -1);
-    const EdgeNeighbours neighbours(triangles);
-    std::vector<signed char> side(nf, -1);
+    const EdgeNeighbours neighbours(triangles, m_num_vertices);
+    std::vector<std::int64_t> side(nf, -1);
+    std::vector<std::int64_t> part(nf, -1);
     std::vector<Index> queue;
-    Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of, neighbours, side, queue};
-    builder.build(order.data(), order.data() + nf, 0);
+    Builder<K> builder{centroid_proj, m_nodes, m_inner_by_depth, m_leaf_of, neighbours, side, part, queue};
+    builder.build(order.data(), order.data() + nf, 0, false);
     // Refit work units: the subtrees at depth kRefitDepth (or shallower leaves), each a contiguous
     // preorder range, and the few nodes above them.
     for (Index d = 0; d < static_cast<Index>(m_inner_by_depth.size()) && d < kRefitDepth; ++d)
