@@ -68,6 +68,34 @@ def test_self_candidates_equal_brute_force_and_cull_adjacent(rng, k):
         assert stats["leaf_tests"] + stats["culled_adjacent"] == np.sum(all_overlaps[:, 0] < all_overlaps[:, 1])
 
 
+def awkward_meshes(rng):
+    """Meshes the connected split must not trip on: a soup of separate triangles, a fan of five
+    triangles on one edge (non-manifold), two grids side by side and a strip whose median split
+    leaves islands."""
+    soup = rng.uniform(-0.2, 0.2, (300, 3)), np.arange(300, dtype=np.int32).reshape(100, 3)
+    fan_x = np.array([[0, 0, 0], [0, 0, 0.1]] + [[0.1 * np.cos(a), 0.1 * np.sin(a), 0.05] for a in np.linspace(0, 5, 5)])
+    fan = fan_x, np.array([[0, 1, 2 + i] for i in range(5)], np.int32)
+    Xg, Tg = grid_mesh(12, size=0.2)
+    two = np.r_[Xg, Xg + [0.205, 0.0, 0.002]], np.r_[Tg, Tg + len(Xg)].astype(np.int32)
+    strip = grid_mesh(40, size=0.4)
+    strip = strip[0] * [1.0, 0.05, 1.0], np.asarray(strip[1], np.int32)
+    return [soup, fan, two, strip]
+
+
+def test_hierarchies_of_awkward_meshes_find_every_overlap(rng):
+    for X, T in awkward_meshes(rng):
+        bvh = E.KDopBvh(X, T)
+        assert bvh.num_nodes == 2 * len(T) - 1
+        bvh.refit(X, margin_m=0.01)
+        pairs, stats = E.candidate_pairs_self(bvh, E.WorkEstimate())
+        lo, hi = leaf_kdops(X, T, 18, 0.01)
+        np.testing.assert_array_equal(pairs, self_pairs(lo, hi, T))
+        other = E.KDopBvh(X + [0.003, 0.0, 0.0], T)
+        other.refit(X + [0.003, 0.0, 0.0], margin_m=0.01)
+        pairs, _ = E.candidate_pairs(bvh, other, E.WorkEstimate())
+        np.testing.assert_array_equal(pairs, overlapping_pairs(lo, hi, *leaf_kdops(X + [0.003, 0.0, 0.0], T, 18, 0.01)))
+
+
 def test_candidates_are_conservative_for_close_triangles(rng):
     """Any two triangles closer than 2 * margin (sampled points) must be a candidate pair."""
     Xa, Ta, Xb, Tb = two_meshes(rng)
