@@ -121,7 +121,9 @@ struct Builder {
         return split;
     }
 
-    // `connected`: the caller knows [begin, end) is edge-connected (else it is tested here).
+    // Preorder: a node is appended before its subtrees, so children always follow parents and
+    // the bottom-up refit can sweep depth groups from deepest to shallowest.  `connected`: the
+    // caller knows [begin, end) is edge-connected (else it is tested here).
     Index build(Index* begin, Index* end, int depth, bool connected) {
         const Index id = static_cast<Index>(nodes.size());
         nodes.emplace_back();

@@ -42,9 +42,9 @@ enum class PairCull : std::uint8_t {
 };
 
 /// For self traversals (e.g. CurvatureCull::culling): `node` is true if the region under a node
-/// cannot touch itself, so its self pair (n, n) is skipped whole; `pair` (may be empty) judges two
+/// cannot touch itself, so its self pair (n, n) is skipped whole; `pair` judges two
 /// distinct overlapping inner nodes, the union of their regions.  Called concurrently from the
-/// traversal's threads; both must be pure functions of their nodes.
+/// traversal's threads; both must be pure functions of their nodes, and either may be empty.
 struct RegionCull {
     std::function<bool(Index node)> node;
     std::function<PairCull(Index a, Index b)> pair;
