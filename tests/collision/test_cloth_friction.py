@@ -5,6 +5,7 @@ import pytest
 
 import muslin
 from muslin.scenes import grid_sheet
+from tests.helpers.simhelpers import sliding_acceleration
 
 SELF_DISTANCE = 0.003  # the simulator's default self_contact_distance_m
 # The top sheets rest (rest_vertices) well above the bottom ones: pairs already within the contact
@@ -45,14 +46,13 @@ def stacked_on_incline(angle_deg, top_friction, bottom_friction=0.8, frames=6, t
 
 def test_top_sheet_stays_on_a_tilted_sheet_with_cloth_friction_and_slides_without():
     angle, g, frames = 20.0, 9.81, 6
-    t_end = frames / 24.0
     free_slide = g * np.sin(np.radians(angle))
     # without a friction of its own the top sheet's pair with the bottom one is frictionless
     top, _ = stacked_on_incline(angle, top_friction=None, frames=frames)
-    assert 2 * top[-1] / t_end ** 2 == pytest.approx(free_slide, rel=0.05)
+    assert sliding_acceleration(top, 1 / 24.0, settle_frames=1) == pytest.approx(free_slide, rel=0.05)
     # ...and so is a pair where only the top sheet has one (sqrt(0.8 * 0) = 0)
     top_alone, _ = stacked_on_incline(angle, top_friction=0.8, bottom_friction=None, frames=frames)
-    assert 2 * top_alone[-1] / t_end ** 2 == pytest.approx(free_slide, rel=0.05)
+    assert sliding_acceleration(top_alone, 1 / 24.0, settle_frames=1) == pytest.approx(free_slide, rel=0.05)
     # sqrt(0.8 * 0.8) = 0.8 > tan 20 = 0.36: static friction holds the top sheet
     held, _ = stacked_on_incline(angle, top_friction=0.8, frames=frames)
     assert abs(held[-1]) < 2e-3 and abs(held[-1]) < 0.02 * top[-1], \
@@ -88,8 +88,10 @@ def test_dragged_sheet_slows_by_kinetic_friction_without_reversing():
     vx, dt, _ = dragged_sheet(None, 4.0, v0, steps=24)
     assert vx.min() > 0.85 * v0
     # sqrt(0.0225 * 4) = 0.3: Coulomb deceleration mu g while it slides
+    # (fitted while it slides: at 2.9 m/s^2 it stops after 0.14 s, 10 steps of 1/72 s)
     vx, dt, _ = dragged_sheet(0.0225, 4.0, v0, steps=14)
-    slope = np.polyfit(dt * np.arange(1, len(vx) + 1), vx, 1)[0]
+    sliding = np.flatnonzero(vx > 0.25 * v0)
+    slope = np.polyfit(dt * (1 + sliding), vx[sliding], 1)[0]
     assert -slope == pytest.approx(0.3 * g, rel=0.2)
     # A huge coefficient stops the sliding within a step or two but never reverses it (reversal
     # would send the sheet back at up to mu * dv_N ~ 0.8 m/s; the meshes' contact normals alone

@@ -6,6 +6,7 @@ import pytest
 
 import muslin
 from tests.helpers.collider_meshes import box, icosphere, inside_closed_mesh
+from tests.helpers.simhelpers import sliding_acceleration
 from muslin.scenes import grid_sheet
 
 THICKNESS = 0.005
@@ -96,27 +97,23 @@ def test_frictionless_incline_slides_with_g_sin_angle_and_kinetic_friction_slows
     angle, g = 20.0, 9.81
     frames = 18
     s, T = incline(angle, 0.0, frames)
-    t = T * np.arange(1, frames + 1)
-    a_fit = 2 * s[-1] / t[-1] ** 2
-    assert a_fit == pytest.approx(g * np.sin(np.radians(angle)), rel=0.02)
+    assert sliding_acceleration(s, T) == pytest.approx(g * np.sin(np.radians(angle)), rel=0.005)
     # Coulomb sliding: a = g (sin - mu cos) for mu below tan(angle).
     mu = 0.2
     s, _ = incline(angle, mu, frames)
-    a_fit = 2 * s[-1] / t[-1] ** 2
     a_ref = g * (np.sin(np.radians(angle)) - mu * np.cos(np.radians(angle)))
-    assert a_fit == pytest.approx(a_ref, rel=0.03)
+    assert sliding_acceleration(s, T) == pytest.approx(a_ref, rel=0.005)
 
 
 def test_cloth_friction_combines_with_the_colliders_by_geometric_mean():
     angle, g, frames = 20.0, 9.81, 18
-    t_end = frames / 24.0
     # cloth 0.1 on a 0.4 collider: sqrt(0.04) = 0.2, Coulomb sliding at g (sin - 0.2 cos)
-    s, _ = incline(angle, 0.4, frames, cloth_friction=0.1)
+    s, T = incline(angle, 0.4, frames, cloth_friction=0.1)
     a_ref = g * (np.sin(np.radians(angle)) - 0.2 * np.cos(np.radians(angle)))
-    assert 2 * s[-1] / t_end ** 2 == pytest.approx(a_ref, rel=0.03)
+    assert sliding_acceleration(s, T) == pytest.approx(a_ref, rel=0.005)
     # a frictionless cloth slides freely even on a sticky collider
     s, _ = incline(angle, 1.0, frames, cloth_friction=0.0)
-    assert 2 * s[-1] / t_end ** 2 == pytest.approx(g * np.sin(np.radians(angle)), rel=0.02)
+    assert sliding_acceleration(s, T) == pytest.approx(g * np.sin(np.radians(angle)), rel=0.005)
     with pytest.raises(ValueError, match="friction must be in"):
         muslin.Cloth(*grid_sheet(0.1, 0.1, 3, 3), friction=-0.5)
 
@@ -239,13 +236,16 @@ def test_a_coarse_sheet_on_a_smooth_convex_crease_never_crosses_it(turn_deg):
     drape_without_crossing(V, F, *shallow_roof(turn_deg=turn_deg), name="roof")
 
 
-def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there():
-    """A flat sheet 11.8 mm above a floor at a step's start, falling 16 mm that step: the stopping
-    impulse takes it to the contact distance and no further (an impulse that stops it dead leaves it
-    hovering 11.8 mm up, to fall again and bounce off the penalty layer), and it rests there."""
+@pytest.mark.parametrize("dt, height", [(1.0 / 120.0, 0.405), (1.0 / 72.0, 0.41)])
+def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_stays_there(dt, height):
+    """A flat sheet 11.8 mm (dt 1/120 s) or 13.9 mm (1/72 s) above a floor at a step's start, falling
+    further than that in the step: the stopping impulse takes it to the contact distance and no
+    further (an impulse that stops it dead leaves it hovering that high, to fall again and bounce
+    off the penalty layer), and it rests there.  The heights put the impact step's start well
+    above the contact distance at each step size."""
     from muslin.scenes import rectangle
-    V, F = grid_sheet(0.2, 0.2, 5, 5, origin=(-0.1, -0.1, 0.405), plane="xy")
-    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False,
+    V, F = grid_sheet(0.2, 0.2, 5, 5, origin=(-0.1, -0.1, height), plane="xy")
+    sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False, dt=dt,
                            colliders=[muslin.Collider(*rectangle((0.0, 0.0, 0.0), (1.0, 1.0)), contact_distance_m=THICKNESS)])
     while sim.stats().get("ccd_impacts", 0) == 0:
         start = sim.positions()[:, 2].min()

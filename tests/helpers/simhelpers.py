@@ -76,3 +76,15 @@ def isotropic_cotton():
     orthotropic cotton (G*h 100 N/m, lightly damped) reaches only later: see docs/materials.md."""
     return muslin.Material(density_kg_m2=0.150, thickness_m=3.2e-4, youngs_modulus_pa=2.0e3 / 3.2e-4,
                            poisson_ratio=0.24, bending_stiffness_n_m=1.16e-5, damping_s=1e-3)
+
+
+def sliding_acceleration(displacement, frame_s, settle_frames=3):
+    """The constant acceleration of a body whose displacement after each frame is `displacement`:
+    twice the leading coefficient of a quadratic fitted to it after the first `settle_frames`
+    (while a sheet laid on a surface sinks into its contact layer).  Implicit Euler under a
+    constant acceleration a moves a (t^2 + h t) / 2, exactly quadratic in t, so the fit returns a
+    itself at any step h; the kinematic 2 s / t^2 reads a (1 + h / t), 1.9% high after 18 frames of
+    3 steps."""
+    s = np.asarray(displacement, np.float64)
+    t = frame_s * np.arange(1, len(s) + 1)
+    return 2.0 * np.polyfit(t[settle_frames:], s[settle_frames:], 2)[0]

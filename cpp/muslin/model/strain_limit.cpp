@@ -194,6 +194,12 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
         tethered += count;
     });
     stats.tethered_vertices = tethered;
+    std::atomic<double> worst_excess{0.0};
+    auto note_excess = [&](double excess) {  // a maximum: the same whatever order the threads come in
+        double seen = worst_excess.load(std::memory_order_relaxed);
+        while (excess > seen && !worst_excess.compare_exchange_weak(seen, excess, std::memory_order_relaxed)) {
+        }
+    };
     for (int pass = 0; pass < max_iterations; ++pass) {
         // One Gauss-Seidel pass colour by colour; each edge too long is projected back to
         // (1 + limit) rest lengths at once.  Counts and maxima are order-independent reductions.
@@ -212,6 +218,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                     const double length = d.norm(), allowed = (1.0 + limit) * m_rest_length[k];
                     if (!(length > allowed * (1.0 + tolerance))) continue;
                     ++count;
+                    if (pass == 0) note_excess(length / allowed - 1.0);
                     const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
                     const Vec3 shorten = (omega * (length - allowed) / (length * (wa + wb))) * d;
                     x1.row(a) += wa * shorten.transpose();
@@ -241,6 +248,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                         const double length = stretch.norm(), allowed = 1.0 + limit;
                         if (denominator == 0.0 || !(length > allowed * (1.0 + tolerance))) continue;
                         ++count;
+                        if (pass == 0) note_excess(length / allowed - 1.0);
                         const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
                         const Vec3 step = (omega * (length - allowed) / (length * denominator)) * stretch;
                         for (int a = 0; a < 3; ++a) {
@@ -254,7 +262,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                 violated += count;
             }, 512);
         }
-        if (pass == 0) stats.limited_edges = violated;
+        if (pass == 0) stats.limited_edges = violated, stats.worst_excess = worst_excess;
         if (violated == 0) break;
         ++stats.iterations;
     }

@@ -13,6 +13,7 @@ class SceneModel;
 struct StrainLimitStats {
     int iterations = 0;        ///< passes that moved something
     Index limited_edges = 0;   ///< edges beyond the limit before the first pass
+    double worst_excess = 0.0; ///< before the first pass: the largest length / allowed length - 1
     Index tethered_vertices = 0;  ///< vertices pulled back towards their attachment
 };
 

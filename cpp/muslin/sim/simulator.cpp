@@ -90,6 +90,10 @@ constexpr int kAmgRefreshWorth = 8;
 // run only while the limit finds edges beyond it, at most half as many as the round before, so the
 // spare ones cost nothing.
 constexpr int kLimitResponseRounds = 8;
+/// A round whose limit finds a yarn or edge this far beyond its allowed length (relative) is never
+/// the last for its count of edges: at 3 substeps a ribbon landing on a slope had 6 triangles at
+/// 268% after the rounds stopped on a count that did not halve.
+constexpr double kFarBeyondLimit = 0.05;
 /// The cloth-cloth landing band in steps of free fall, g h^2 (Simulator::self_landing_band).
 constexpr double kLandingBandFalls = 1.25;
 
@@ -749,10 +753,11 @@ void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
     // x0: a ribbon at defaults reached 225% yarn strain), so the limit runs again on its result and
     // the response (without the repulsion, whose pairs are x0's) checks the limited motion, until
     // the limit finds nothing, or fewer than half as many edges beyond it as the round before (the
-    // two then fight: in a piled ribbon, eight such rounds cost 4x the frame and left 127%), or
-    // kLimitResponseRounds pass.  The response always has the last word: no crossing for a strain
-    // within the limit.  The round that stops keeps its limited motion only if the response finds
-    // nothing to change in it (kept unchecked, it let a piled ribbon cross itself).
+    // two then fight: in a piled ribbon, eight such rounds cost 4x the frame and left 127%) while
+    // none of them is more than kFarBeyondLimit beyond its length, or kLimitResponseRounds pass.
+    // The response always has the last word: no crossing for a strain within the limit.  The round
+    // that stops keeps its limited motion only if the response finds nothing to change in it (kept
+    // unchecked, it let a piled ribbon cross itself).
     const int first_impacts = stats.collision.ccd_impacts, first_self_impacts = stats.collision.self_impacts;
     Index previous_limited = 0;
     MatX3 limited_x, limited_v;
@@ -764,7 +769,7 @@ void Simulator::limit_and_resolve(MatX3& x1, MatX3& v1, StepStats& stats) {
         if (s.limited_edges == 0) break;
         stats.strain_limit_passes += s.iterations;
         ++stats.strain_limit_rounds;
-        const bool last = round > 0 && 2 * s.limited_edges > previous_limited;
+        const bool last = round > 0 && 2 * s.limited_edges > previous_limited && s.worst_excess < kFarBeyondLimit;
         const MatX3 before_response = last ? limited_x : MatX3();
         resolve_collisions(limited_x, limited_v, false, stats.collision);
         if (last && limited_x != before_response) break;
