@@ -103,6 +103,11 @@ def test_frictionless_incline_slides_with_g_sin_angle_and_kinetic_friction_slows
     s, _ = incline(angle, mu, frames)
     a_ref = g * (np.sin(np.radians(angle)) - mu * np.cos(np.radians(angle)))
     assert sliding_acceleration(s, T) == pytest.approx(a_ref, rel=0.005)
+    # ...from the first frame on (against the scheme's exact a (1 + h / t)): friction grips with the
+    # normal force of the step it acts in, so the sheet sinking into its contact layer over the
+    # first steps slides no further for it (with the force at x0 alone: 3.6% further at 1/72 s).
+    t_end, h = T * frames, muslin.quality.QUALITY_LEVELS["default"].step_s
+    assert 2 * s[-1] / t_end ** 2 == pytest.approx(a_ref * (1 + h / t_end), rel=0.01)
 
 
 def test_cloth_friction_combines_with_the_colliders_by_geometric_mean():

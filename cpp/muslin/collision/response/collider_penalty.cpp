@@ -35,6 +35,19 @@ struct VertexContact {
 double fade_towards_ends(double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); }
 double fade_towards_corners(const Vec3& w) { return std::min(1.0, 2.0 * (1.0 - w.maxCoeff())); }
 
+// The normal force a contact exerts over this step, spring and damper at the step's end velocity
+// (implicit Euler of a lone point of mass m under gravity).  Friction's bound takes the larger of it
+// and the force at x0: the step's force is the larger where gravity presses a point deeper into its
+// layer (a sheet laid on an incline sinks over its first steps; bounded by the x0 force alone it slid
+// 1.39 mm with mu = 1.2 tan(angle) at 1/72 s steps), the x0 force on a landing, where the spring
+// stops the approach within the step (bounded by the step's force alone, the landing grip halved
+// and the paper dress landed at 1/72 s with 80% yarn strain).  At rest the two agree.
+double step_normal_force(double m, double vn, double gravity_n, double overlap, double stiffness, double damping,
+                         double h) {
+    const double vn_end = (m * vn + h * (stiffness * overlap + m * gravity_n)) / (m + h * h * stiffness + h * damping);
+    return std::max(0.0, stiffness * (overlap - h * vn_end) - damping * vn_end);
+}
+
 }  // namespace
 
 void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
@@ -167,15 +180,15 @@ void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, do
             const double stiffness = k.weight * m_settings.penalty_stiffness * m / (h * h);
             term.block += (h * h * stiffness) * nn;
             term.rhs += h * (stiffness * overlap - h * stiffness * vn) * n;
-            double normal_force = stiffness * overlap;
+            // Inelastic approach: a normal damper c = m / h takes out about half the approach
+            // velocity in this step (the CCD pass stops whatever still reaches the surface).
+            const double damping = vn < 0.0 ? k.weight * m / h : 0.0;
             if (vn < 0.0) {
-                // Inelastic approach: a normal damper c = m / h takes out about half the approach
-                // velocity in this step (the CCD pass stops whatever still reaches the surface).
-                const double damping = k.weight * m / h;
                 term.block += (h * damping) * nn;
                 term.rhs -= h * damping * vn * n;
-                normal_force -= damping * vn;
             }
+            const double normal_force = std::max(stiffness * overlap - damping * vn,
+                                                 step_normal_force(k.weight * m, vn, gravity.dot(n), overlap, stiffness, damping, h));
             // Coulomb friction as tangential damping c_t (I - nn^T) (BFA02 sec. 7.2, taken into the
             // implicit step).  With u the trial tangential velocity (v0 plus a step of gravity), a
             // lone vertex of mass m ends the step at v_t = m u / (m + h c_t).  Sticking (stopping it
