@@ -2,10 +2,11 @@
 
 A level sets the time step, the linear solver's tolerance and the collision passes; any of those
 given explicitly to the simulator wins over its level. "default" is what ``Simulator()`` runs
-with. The step sizes come from the substep study in docs/benchmarks.md ("Large steps"): at 1/120 s
-(5 substeps of a 24 fps frame) the paper dress and the demo sheet keep zero intersecting pairs at
-every frame and a maximum edge strain no worse than at 1/240 s; at 1/72 s the dress's strain
-spiked to 72% at landing, which is why that step is only "draft".
+with. The step sizes come from the substep studies in docs/benchmarks.md ("Large steps"): at 1/72 s
+(3 substeps of a 24 fps frame) the paper dress, the paper ribbon and a sheet dropped on the
+mannequin keep zero intersecting pairs at every frame, yarn strain within the strain limit as at
+1/240 s, and cloth resting on colliders and on cloth at rest; 1/48 s (2 substeps) strains the
+dress's yarns beyond the limit at landing, so it is only "draft".
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ def steps_in(frame_s: float, step_s: float) -> int:
 
 
 QUALITY_LEVELS: dict[str, QualityLevel] = {
-    "draft": QualityLevel(step_s=1.0 / 72.0, cg_tolerance=1e-4, impulse_iterations=2),
-    "default": QualityLevel(step_s=1.0 / 120.0, cg_tolerance=1e-5, impulse_iterations=4),
+    "draft": QualityLevel(step_s=1.0 / 48.0, cg_tolerance=1e-4, impulse_iterations=2),
+    "default": QualityLevel(step_s=1.0 / 72.0, cg_tolerance=1e-5, impulse_iterations=4),
     "high": QualityLevel(step_s=1.0 / 240.0, cg_tolerance=1e-6, impulse_iterations=8),
 }
 DEFAULT_QUALITY = "default"

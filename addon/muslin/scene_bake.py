@@ -68,7 +68,7 @@ class BakeSettings:
     material     preset name (see ``muslin.material_presets()``) or a ``muslin.Material``
     frame_rate   scene frames per second; one frame lasts 1/frame_rate s
     substeps     engine steps per frame (dt = 1 / (frame_rate * substeps)); None: the quality
-                 level's step (1/120 s at STANDARD), rounded to a whole number per frame
+                 level's step (1/72 s at STANDARD), rounded to a whole number per frame
     quality      key of :data:`QUALITY_LEVELS` (time step, CG tolerance, collision passes)
     gravity      m/s^2, world space
     threads      engine threads (0: all cores)

@@ -235,8 +235,8 @@ def test_bake_settings_map_to_simulator_arguments():
     sim = muslin.Simulator(muslin.Cloth(*grid_sheet(0.1, 0.1, 3, 3), "cotton"), **{
         k: v for k, v in kwargs.items() if k != "threads"})
     assert sim._engine.params.cg.tolerance == 1e-6 and (sim.dt, sim.substeps) == (pytest.approx(1 / 200), 8)
-    # Without substeps, the quality level's step: 1/120 s at STANDARD, 1/72 s at DRAFT (25 fps: 5, 3).
-    assert sb.BakeSettings(frame_rate=25.0).substeps == 5 and sb.BakeSettings(quality="DRAFT").substeps == 3
+    # Without substeps, the quality level's step: 1/72 s at STANDARD (25 fps: 3), 1/48 s at DRAFT (24 fps: 2).
+    assert sb.BakeSettings(frame_rate=25.0).substeps == 3 and sb.BakeSettings(quality="DRAFT").substeps == 2
     assert kwargs["threads"] == 3 and kwargs["air_drag"] == 0.0
     assert sb.BakeSettings(threads=0).simulator_kwargs()["threads"] == (os.cpu_count() or 1)
     assert "air_drag" not in sb.BakeSettings().simulator_kwargs()

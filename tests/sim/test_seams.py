@@ -95,7 +95,9 @@ def test_seamed_cloth_is_bit_identical_for_any_thread_count():
     top = [N * (N + 1) + i for i in range(N + 1)]
     runs = []
     for threads in (1, 2, 3):
-        sim = muslin.Simulator(muslin.Cloth(V, F, pinned=top, seams=[seam], seam_stiffness_n_m=5.0),
+        # 10 N/m welds within the first frame at 3 and 5 substeps; at 5 N/m the hanging square's
+        # weight holds the seam open at 1/72 s steps (gap 9 mm after a frame, then 20 mm).
+        sim = muslin.Simulator(muslin.Cloth(V, F, pinned=top, seams=[seam], seam_stiffness_n_m=10.0),
                                threads=threads, partitions=2)
         trace = []
         for _ in range(6):

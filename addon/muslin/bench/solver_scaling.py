@@ -2,7 +2,7 @@
 sheets from about 4k to 1M vertices, with the fitted exponent of time against vertex count.
 
 Each sheet is `scenes.large_sheet(R)` (1 m, pinned at two corners, R x R vertices) at the default
-quality's step (1/120 s) and CG tolerance, warmed up for WARMUP_STEPS steps (the sheet starts
+quality's step (1/72 s) and CG tolerance, warmed up for WARMUP_STEPS steps (the sheet starts
 falling; the first step also pays page faults), then STEPS steps are timed. "solve" is the
 preconditioner's set-up plus CG, per step. The exponent is the least-squares slope of
 log(solve time) against log(vertices) over the sheets measured; a preconditioner whose cost is

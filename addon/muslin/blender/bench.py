@@ -21,7 +21,7 @@ load from other processes hits all alike), each timed per frame:
     blender_matched    Blender's defaults at Muslin's physics: vertex mass from cotton's areal
                        density (0.15 kg/m^2 x cloth area / vertices), distance_min 5 mm (Muslin's
                        collider contact distance), self_distance_min 3 mm (its cloth-cloth one)
-    muslin             `muslin.Simulator` at quality "default" (5 substeps, dt 1/120 s), cotton, self-collision on,
+    muslin             `muslin.Simulator` at quality "default" (3 substeps, dt 1/72 s), cotton, self-collision on,
                        `--threads` threads (default: all cores)
     muslin_1_thread    the same on 1 thread (skipped when --threads is 1)
 

@@ -28,8 +28,8 @@ public:
 /// domains of the solver's decomposition (paper sec. 4.1); results are bit-identical for any thread
 /// count at a given partition count.
 #define MUSLIN_SIMULATOR_PARAMS_FIELDS(X)                                                                      \
-    X(double, dt, 1.0 / 120.0, "seconds per substep")                                                          \
-    X(int, substeps, 5, "substeps per frame; frame duration = dt * substeps")                                  \
+    X(double, dt, 1.0 / 72.0, "seconds per substep")                                                           \
+    X(int, substeps, 3, "substeps per frame; frame duration = dt * substeps")                                  \
     X(Integrator, integrator, Integrator::implicit_euler,                                                      \
       "'implicit_euler' (first order) or 'bdf2' (second order: less numerical damping at large steps)")        \
     X(Vec3, gravity, Vec3(0.0, 0.0, -9.81), "m/s^2")                                                           \
