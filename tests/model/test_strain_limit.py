@@ -8,7 +8,7 @@ import pytest
 
 import muslin
 from muslin.intersections import count_intersections, mesh_edges
-from muslin.scenes import grid_sheet, ribbon_on_slope
+from muslin.scenes import dress, grid_sheet, mannequin, ribbon_on_slope
 from tests.helpers.collider_meshes import icosphere
 
 def bound(limit):
@@ -261,3 +261,22 @@ def test_each_cloth_keeps_its_own_materials_limit_and_the_simulators_overrides_t
         for i in range(2):
             worst[i] = max(worst[i], _cloth_strains(sim, i, *meshes[i]).max())
     assert max(worst) <= bound(0.05)
+
+
+def test_the_paper_dress_landing_at_the_draft_step_keeps_its_yarns_near_the_limit():
+    """At 2 substeps a frame the dress lands on the mannequin with 1,637 CCD impacts in one step, and
+    limit and response take all 8 rounds.  The rounds used to stop when the count of long yarns did
+    not halve, whatever their strain: 28.1% yarn strain left in that step against the 10% limit.
+    Now a round that finds a yarn more than 5% beyond its length is never the last: 15.7%."""
+    body = mannequin()
+    garment = dress(body)
+    sim = muslin.Simulator(muslin.Cloth(garment["vertices"], garment["triangles"], "cotton", pinned=garment["pinned"]),
+                           quality="draft", colliders=[muslin.Collider(body["vertices"], body["triangles"],
+                                                                       contact_distance_m=0.005, friction=0.5)])
+    worst, impacts = 0.0, 0
+    for _ in range(5 * sim.substeps):
+        sim.step()
+        worst = max(worst, sim.stats()["max_strain"])
+        impacts = max(impacts, sim.stats()["ccd_impacts"])
+    assert impacts > 1000  # the landing happened inside the run
+    assert worst < 0.2, worst
