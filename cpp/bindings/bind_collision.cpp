@@ -332,15 +332,16 @@ void define_collision(py::module_& m) {
 
     py::class_<CurvatureCull>(m, "CurvatureCull",
                               "Normal cones and contours of a KDopBvh's nodes (self-collision culling by curvature, "
-                              "Volino & Magnenat-Thalmann 1994): keeps a reference to the hierarchy.")
-        .def(py::init([](const KDopBvh<18>& bvh, const MeshPrimitives& primitives, ConstRefX3 vertices) {
+                              "Volino & Magnenat-Thalmann 1994): keeps a reference to the hierarchy.  rest: the "
+                              "mesh's rest shape (contour neighbours are read there), also the first refit.")
+        .def(py::init([](const KDopBvh<18>& bvh, const MeshPrimitives& primitives, ConstRefX3 rest) {
                  if (primitives.num_triangles() != bvh.num_triangles())
                      throw py::value_error("CurvatureCull: primitives and hierarchy were built from different triangle lists.");
-                 if (vertices.rows() != bvh.num_vertices())
-                     throw py::value_error("CurvatureCull: vertices must be a #V x 3 array for the hierarchy's mesh.");
-                 return std::make_unique<CurvatureCull>(bvh, primitives, vertices);
+                 if (rest.rows() != bvh.num_vertices())
+                     throw py::value_error("CurvatureCull: rest must be a #V x 3 array for the hierarchy's mesh.");
+                 return std::make_unique<CurvatureCull>(bvh, primitives, rest);
              }),
-             py::arg("bvh"), py::arg("primitives"), py::arg("vertices"), py::keep_alive<1, 2>())
+             py::arg("bvh"), py::arg("primitives"), py::arg("rest"), py::keep_alive<1, 2>())
         .def("refit",
              [](CurvatureCull& c, const MatX3& x0, std::optional<MatX3> x1) {
                  if (x0.rows() != c.num_vertices() || (x1 && x1->rows() != c.num_vertices()))

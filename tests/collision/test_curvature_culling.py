@@ -25,14 +25,15 @@ def contact_keys(out):
             {(int(a), int(b)) for a, b in zip(out["ee"]["edge_a"], out["ee"]["edge_b"])})
 
 
-def detect(X0, T, thickness, X1=None, cull=True):
-    """(vt, ee, stats) of one self pass, on a fresh hierarchy refitted like the simulator's."""
+def detect(X0, T, thickness, X1=None, cull=True, rest=None):
+    """(vt, ee, stats) of one self pass, on a fresh hierarchy refitted like the simulator's (the
+    cull reads contour neighbours in `rest`, X0 if not given)."""
     bvh, prim = E.KDopBvh(X0, T), E.MeshPrimitives(T)
     mode = "proximity" if X1 is None else "continuous"
     bvh.refit(X0, X1, margin_m=0.5 * thickness)
     curvature = None
     if cull:
-        curvature = E.CurvatureCull(bvh, prim, X0)
+        curvature = E.CurvatureCull(bvh, prim, X0 if rest is None else rest)
         curvature.refit(X0, X1)
     out = E.detect_self_contacts(prim, bvh, X0, thickness, mode, E.WorkEstimate(), vertices_end=X1, threads=2,
                                  work_threshold=16, curvature=curvature)
@@ -59,7 +60,7 @@ def brute_force_vt(X, T, thickness):
 def check_exact(X0, T, rest, thickness, X1=None):
     """The culled pass keeps every contact of the unculled one except rest neighbours; returns
     (culled stats, unculled stats, contacts of the unculled pass that are not rest neighbours)."""
-    vt, ee, culled_stats = detect(X0, T, thickness, X1)
+    vt, ee, culled_stats = detect(X0, T, thickness, X1, rest=rest)
     vt_all, ee_all, full_stats = detect(X0, T, thickness, X1, cull=False)
     near_vt, near_ee = rest_close(rest, T, REST_NEIGHBOUR * thickness)
     assert vt <= vt_all and ee <= ee_all
@@ -80,6 +81,35 @@ def test_a_flat_sheet_is_culled_whole_in_proximity_and_in_its_own_plane_motion(r
     X1 = X @ R.T + [0.05, 0.02, -0.01] + np.c_[np.zeros((len(X), 2)), 2e-3 * np.sin(40 * X[:, 0])]
     culled, full, _ = check_exact(X, T, X, 0.1 * D, X1)
     assert culled["leaf_tests"] < 0.01 * full["leaf_tests"] and culled["culled_regions"] >= 1
+
+
+def test_a_border_of_cells_narrower_than_the_clearance_is_culled_its_segments_are_rest_neighbours():
+    """At the default step the proximity pass reaches 5.4 mm (3 mm plus the landing band), more than
+    a 5 mm cell: two segments of a straight border one segment apart are within the clearance.  They
+    were as close at rest, so they are neighbours, not the sides of a notch: the sheet is still
+    culled whole (it was not: the paper ribbon's free fall made 226k BV tests per step, not 6).
+    The same contour compressed from a rest shape 2.5 times larger is not."""
+    X, T = grid_mesh(21, size=0.1)  # 5 mm cells
+    clearance = 5.4e-3
+    culled, full, _ = check_exact(X, T, X, clearance)
+    assert full["leaf_tests"] > 1000 and culled["leaf_tests"] == 0 and culled["culled_regions"] == 1
+    bvh, prim = E.KDopBvh(X, T), E.MeshPrimitives(T)
+    assert E.CurvatureCull(bvh, prim, X).region_is_flat(0, clearance)
+    compressed = E.CurvatureCull(bvh, prim, 2.5 * X)
+    compressed.refit(X)
+    assert compressed.cone_cos(0) > 0.99 and not compressed.region_is_flat(0, clearance)
+    assert compressed.region_is_flat(0, 0.8 * 5e-3)  # the border's segments apart by more than it
+
+
+def test_the_paper_ribbon_falling_at_the_default_step_is_culled_whole():
+    """4,147 vertices, 5 mm cells, falling in its own plane before it lands: one flat disk."""
+    from muslin import scenes
+    sc = scenes.ribbon_planes()
+    sim = muslin.Simulator(muslin.Cloth(sc["vertices"], sc["triangles"], "cotton"),
+                           colliders=[muslin.Collider(c["vertices"], c["triangles"]) for c in sc["colliders"]])
+    sim.advance_frame()
+    stats = sim.stats()
+    assert stats["self_contacts"] == 0 and stats["leaf_tests"] == 0 and stats["bv_tests"] < 20
 
 
 def test_a_sheet_in_waves_up_to_55_degrees_is_culled_whole():

@@ -8,6 +8,8 @@
 #include <numeric>
 #include <utility>
 
+#include "muslin/collision/narrow_phase/proximity.hpp"
+
 namespace muslin {
 
 namespace {
@@ -65,10 +67,11 @@ struct ContourScratch {
 
 }  // namespace
 
-CurvatureCull::CurvatureCull(const Bvh& bvh, const MeshPrimitives& primitives, ConstRefX3 x) : m_bvh(bvh) {
+CurvatureCull::CurvatureCull(const Bvh& bvh, const MeshPrimitives& primitives, ConstRefX3 rest)
+    : m_bvh(bvh), m_rest(rest) {
     m_normals.resize(bvh.num_nodes());
     find_disks(primitives);
-    refit(x, x);
+    refit(rest, rest);
 }
 
 void CurvatureCull::find_disks(const MeshPrimitives& primitives) {
@@ -377,9 +380,17 @@ bool CurvatureCull::contour_stays_simple(const Index* loop, Index m, const Vec3&
             const Index s = boxes[a].segment, t = boxes[b].segment;
             if (next(s) == t || next(t) == s) continue;  // neighbours: the corner test above
             const double drift = 2.0 * std::max({moved[s], moved[next(s)], moved[t], moved[next(t)]});
-            if (segment_distance(p0[s], p0[next(s)], p0[t], p0[next(t)]) <= clearance + drift) return false;
+            const double distance = segment_distance(p0[s], p0[next(s)], p0[t], p0[next(t)]);
+            if (distance <= drift) return false;  // they may cross over the step
+            if (distance <= clearance + drift && !rest_neighbours(loop[s], loop[next(s)], loop[t], loop[next(t)], clearance))
+                return false;
         }
     return true;
+}
+
+bool CurvatureCull::rest_neighbours(Index a, Index b, Index c, Index d, double clearance) const {
+    auto p = [this](Index v) { return Vec3(m_rest.row(v).transpose()); };
+    return edge_edge_proximity(p(a), p(b), p(c), p(d)).distance <= kRestNeighbour * clearance;
 }
 
 }  // namespace muslin

@@ -23,7 +23,9 @@ namespace muslin {
 /// Then the projection along c maps the region one-to-one onto the plane (a local homeomorphism of
 /// a disk, injective on the boundary), so the region is a height field over it: no two of its
 /// features can cross or meet through it (Volino's theorem).  The clearance keeps in-plane contacts
-/// across a notch of the contour (two arms of a U within `clearance`) from being culled.  What a flat
+/// across a notch of the contour (two arms of a U within `clearance`) from being culled; contour
+/// segments that were that close in the rest shape already are neighbours, not a notch (a straight
+/// border of 5 mm cells under a 5.4 mm clearance), and need only stay apart.  What a flat
 /// region can still hold is in-plane proximity of neighbouring features (their rest neighbours, or
 /// features pressed together in the plane by compression); those contacts never cross and the
 /// cloth-cloth response leaves the rest-close ones out anyway.
@@ -48,9 +50,14 @@ public:
     /// Nodes with a longer boundary loop are never culled (their children may be): the contour test
     /// costs about n log n in the loop's length.
     static constexpr Index kMaxContour = 4096;
+    /// Contour segments within this many clearances of each other at rest are neighbours: the
+    /// in-plane span of a flat region's contacts (1 / cos 60 = 2) over the strain limit's 10%
+    /// compression, the rest neighbours it holds inside as well.
+    static constexpr double kRestNeighbour = 2.0 / 0.9;
 
-    /// Topology of every node of `bvh` (built over `primitives`' triangles), then normals at x.
-    CurvatureCull(const Bvh& bvh, const MeshPrimitives& primitives, ConstRefX3 x);
+    /// Topology of every node of `bvh` (built over `primitives`' triangles), then normals at the
+    /// rest shape, which the contour test reads for neighbours (kRestNeighbour).
+    CurvatureCull(const Bvh& bvh, const MeshPrimitives& primitives, ConstRefX3 rest);
 
     /// Normal bounds of every node over x0 -> x1 (x1 == x0 for static volumes), and the positions
     /// the contour test reads.
@@ -84,13 +91,15 @@ private:
     static Vec3 axis(const NormalBox& box, double* cos_bound);
     /// Condition 3 for a loop of m vertex ids projected along the unit axis c.
     bool contour_stays_simple(const Index* loop, Index m, const Vec3& c, double clearance) const;
+    /// Whether segments ab and cd (vertex ids) were within kRestNeighbour clearances at rest.
+    bool rest_neighbours(Index a, Index b, Index c, Index d, double clearance) const;
 
     const Bvh& m_bvh;
     std::vector<NormalBox> m_normals;          ///< per node
     std::vector<Index> m_contour_offsets{0};   ///< per node: CSR range into m_contour_vertices
     std::vector<Index> m_contour_vertices;
     std::vector<Index> m_sorted_contours;      ///< per node: its loop's vertex ids in increasing order
-    MatX3 m_x0, m_x1;
+    MatX3 m_rest, m_x0, m_x1;
     bool m_static = true;  ///< x1 == x0: no motion over the step
 };
 
