@@ -230,9 +230,11 @@ void define_bvh(py::module_& m, const char* name) {
     auto detect = [](const MeshPrimitives* pa, const Bvh* ba, const MatX3& xa0, std::optional<MatX3> xa1,
                      const MeshPrimitives* pb, const Bvh* bb, const MatX3* xb0, std::optional<MatX3> xb1,
                      double thickness_m, const std::string& mode, WorkEstimate& estimate, SplitStrategy strategy, int threads,
-                     std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature = nullptr) {
+                     std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature = nullptr,
+                     const FeaturePairMasks* skipped_pairs = nullptr) {
         DetectionSettings s;
         s.curvature = curvature;
+        s.skipped_pairs = skipped_pairs;
         s.mode = parse_mode(mode);
         s.thickness_m = thickness_m;
         s.traversal = traversal_settings(strategy, threads, seed, work_threshold);
@@ -254,6 +256,7 @@ void define_bvh(py::module_& m, const char* name) {
         st["edge_edge_tests"] = stats.edge_edge_tests;
         st["sort_seconds"] = stats.sort_seconds;
         st["filtered_tests"] = stats.filtered_tests;
+        st["skipped_pairs"] = stats.skipped_pairs;
         py::dict out;
         out["vt"] = vt_dict(c.vt);
         out["tv"] = vt_dict(c.tv);
@@ -278,22 +281,28 @@ void define_bvh(py::module_& m, const char* name) {
     m.def("detect_self_contacts",
           [detect](const MeshPrimitives& pa, const Bvh& ba, const MatX3& xa, double thickness_m, const std::string& mode,
                    WorkEstimate& estimate, std::optional<MatX3> xa_end, SplitStrategy strategy, int threads,
-                   std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature) {
+                   std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature,
+                   const FeaturePairMasks* skipped_pairs) {
+              if (skipped_pairs && skipped_pairs->num_triangles() != pa.num_triangles())
+                  throw py::value_error("skipped_pairs was built for " + std::to_string(skipped_pairs->num_triangles()) +
+                                        " triangles, the mesh has " + std::to_string(pa.num_triangles()) + ".");
               if constexpr (K != Bvh::k) {
                   if (curvature) throw py::value_error("curvature culling works on KDopBvh (K = 18) hierarchies only.");
                   return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
-                                estimate, strategy, threads, seed, work_threshold);
+                                estimate, strategy, threads, seed, work_threshold, nullptr, skipped_pairs);
               } else {
                   return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
-                                estimate, strategy, threads, seed, work_threshold, curvature);
+                                estimate, strategy, threads, seed, work_threshold, curvature, skipped_pairs);
               }
           },
           py::arg("primitives"), py::arg("bvh"), py::arg("vertices"), py::arg("thickness_m"), py::arg("mode"),
           py::arg("estimate"), py::arg("vertices_end") = py::none(), py::arg("strategy") = defaults.strategy,
           py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
           py::arg("work_threshold") = defaults.work_threshold, py::arg("curvature") = py::none(),
+          py::arg("skipped_pairs") = py::none(),
           "Self contacts of one mesh: dict with 'vt', 'ee' and 'stats'.  curvature: a CurvatureCull built on "
-          "this hierarchy and refitted for the same positions skips regions that cannot touch themselves.");
+          "this hierarchy and refitted for the same positions skips regions that cannot touch themselves; "
+          "skipped_pairs: a FeaturePairMasks whose feature pairs are left out of the exact tests.");
 }
 
 }  // namespace
@@ -329,6 +338,30 @@ void define_collision(py::module_& m) {
                 for (int k = 0; k < 3; ++k) out(f, k) = p.triangle_edges(f)[k];
             return out;
         });
+
+    py::class_<FeaturePairMasks>(m, "FeaturePairMasks",
+                                 "Per triangle pair (f < g) a 15-bit mask of feature pairs a self pass leaves out: bit c "
+                                 "vertex c of f vs g, bit 3 + c vertex c of g vs f, bit 6 + 3 i + j edge i of f vs edge j of "
+                                 "g (MeshPrimitives' vertex and edge orders).")
+        .def(py::init([](const Eigen::Matrix<Index, Eigen::Dynamic, 2, Eigen::RowMajor>& pairs,
+                             const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>& masks, Index num_triangles) {
+                 if (pairs.rows() != masks.size())
+                     throw py::value_error("FeaturePairMasks: pairs must be #P x 2 with one mask per pair.");
+                 std::vector<std::pair<std::array<Index, 2>, FeaturePairMasks::Mask>> list;
+                 for (Index i = 0; i < pairs.rows(); ++i) {
+                     if (!(masks[i] >= 0 && masks[i] <= FeaturePairMasks::kAll))
+                         throw py::value_error("FeaturePairMasks: masks are 15-bit values (0 to 32767).");
+                     list.push_back({{pairs(i, 0), pairs(i, 1)}, static_cast<FeaturePairMasks::Mask>(masks[i])});
+                 }
+                 try {
+                     return FeaturePairMasks(std::move(list), num_triangles);
+                 } catch (const std::invalid_argument& e) {
+                     throw py::value_error(e.what());
+                 }
+             }),
+             py::arg("pairs"), py::arg("masks"), py::arg("num_triangles"))
+        .def("find", &FeaturePairMasks::find, py::arg("f"), py::arg("g"))
+        .def_property_readonly("size", &FeaturePairMasks::size);
 
     py::class_<CurvatureCull>(m, "CurvatureCull",
                               "Normal cones and contours of a KDopBvh's nodes (self-collision culling by curvature, "

@@ -41,4 +41,8 @@ struct ContactSet {
 /// pairs stays: passes that find a pair twice compute identical values for it).
 void sort_contacts(ContactSet& contacts);
 
+/// Merges `more` into `into`, both as sort_contacts leaves them: the union, sorted by index pair,
+/// without repeated pairs (into's copy stays).
+void merge_sorted_contacts(ContactSet& into, const ContactSet& more);
+
 }  // namespace muslin

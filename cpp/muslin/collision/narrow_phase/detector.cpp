@@ -17,7 +17,7 @@ namespace {
 
 struct alignas(64) SlotOutput {
     ContactSet contacts;
-    std::int64_t vt_tests = 0, ee_tests = 0, filtered = 0;
+    std::int64_t vt_tests = 0, ee_tests = 0, filtered = 0, skipped = 0;
 };
 
 inline Vec3 row(ConstRefX3 x, Index i) { return x.row(i).transpose(); }
@@ -118,18 +118,24 @@ public:
     }
 
     void operator()(SlotOutput& o, Index f, Index g) const {
+        using Masks = FeaturePairMasks;
+        const Masks::Mask skip = m_self && m_settings.skipped_pairs ? m_settings.skipped_pairs->find(f, g) : Masks::Mask{0};
+        if (skip) {
+            ++o.skipped;
+            if (skip == Masks::kAll) return;
+        }
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (m_settings.vertex_triangle && !(m_self && triangle_has_vertex(tb, g, v)) &&
-                vertex_owner(m_a, v, g) == f) {
+            if (m_settings.vertex_triangle && !(skip & Masks::vertex_of_first(c)) &&
+                !(m_self && triangle_has_vertex(tb, g, v)) && vertex_owner(m_a, v, g) == f) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt, o.filtered)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
-            if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
+            if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) && !(skip & Masks::vertex_of_second(c)) &&
                 !(m_self && triangle_has_vertex(ta, f, w)) && vertex_owner(m_b, w, f) == g) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
@@ -139,6 +145,7 @@ public:
         EdgeEdgeContact ee;
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j) {
+                if (skip & Masks::edges(i, j)) continue;
                 Index ea = m_a.primitives.triangle_edges(f)[i], eb = m_b.primitives.triangle_edges(g)[j];
                 if (m_self) {
                     if (edges_share_vertex(m_a.primitives.edges()[ea], m_a.primitives.edges()[eb])) continue;
@@ -172,18 +179,22 @@ void check_view(const CollisionMeshView<K>& v, const DetectionSettings& s, const
     if (!(s.thickness_m >= 0.0)) throw std::invalid_argument("detect_contacts: thickness_m must be >= 0.");
 }
 
-ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s) {
+ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s, const Parallelism& par) {
     const auto start = std::chrono::steady_clock::now();
-    ContactSet out;
-    for (SlotOutput& o : slots) {
-        out.vt.insert(out.vt.end(), o.contacts.vt.begin(), o.contacts.vt.end());
-        out.tv.insert(out.tv.end(), o.contacts.tv.begin(), o.contacts.tv.end());
-        out.ee.insert(out.ee.end(), o.contacts.ee.begin(), o.contacts.ee.end());
+    // Each slot sorts its own lists on its own thread and the sorted lists are merged: one serial
+    // sort of everything was a fifth of a proximity pass at 2 threads (0.6 of 3.3 ms, the dress
+    // against the body).  The merged lists are the same whatever the slots held.
+    parallel_for(static_cast<Index>(slots.size()), par, [&](Index first, Index last) {
+        for (Index i = first; i < last; ++i) sort_contacts(slots[i].contacts);
+    }, 1);
+    ContactSet out = std::move(slots[0].contacts);
+    for (size_t i = 1; i < slots.size(); ++i) merge_sorted_contacts(out, slots[i].contacts);
+    for (const SlotOutput& o : slots) {
         s.vertex_triangle_tests += o.vt_tests;
         s.edge_edge_tests += o.ee_tests;
         s.filtered_tests += o.filtered;
+        s.skipped_pairs += o.skipped;
     }
-    sort_contacts(out);
     s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return out;
 }
@@ -205,7 +216,7 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
     const RegionCull flat = curvature ? curvature->culling(settings.thickness_m) : RegionCull{};
     s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit, curvature ? &flat : nullptr)
                        : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);
-    ContactSet out = merge(slots, s);
+    ContactSet out = merge(slots, s, Parallelism{std::max(1, settings.traversal.threads)});
     if (stats) *stats = s;
     return out;
 }
@@ -241,7 +252,7 @@ ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vec
     DetectionStats s;
     s.traversal.leaf_tests = n;
     s.traversal.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    ContactSet out = merge(slots, s);
+    ContactSet out = merge(slots, s, par);
     if (stats) *stats = s;
     return out;
 }

@@ -6,6 +6,7 @@
 #include "muslin/collision/broad_phase/curvature_cull.hpp"
 #include "muslin/collision/narrow_phase/contacts.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
+#include "muslin/collision/narrow_phase/feature_pair_masks.hpp"
 #include "muslin/collision/broad_phase/traversal.hpp"
 #include "muslin/common/types.hpp"
 
@@ -28,6 +29,9 @@ struct DetectionSettings {
     /// positions), so regions that cannot touch themselves are skipped (curvature_cull.hpp), with
     /// thickness_m as the contour clearance.  Null: every overlapping pair is tested.
     const CurvatureCull* curvature = nullptr;
+    /// Self passes only: feature pairs of triangle pairs (f < g) left out of the exact tests, because
+    /// the caller would drop their contacts anyway (e.g. rest neighbours).  Null: none.
+    const FeaturePairMasks* skipped_pairs = nullptr;
 };
 
 /// Cost of a detection pass (paper sec. 6.2: coll_handling and its parts; refit is timed by the
@@ -38,6 +42,7 @@ struct DetectionStats {
     std::int64_t edge_edge_tests = 0;
     std::int64_t filtered_tests = 0;       ///< of those, CCD pairs the conservative filters rejected (ccd_filter.hpp)
     double sort_seconds = 0.0;             ///< merging and sorting the per-thread contact lists
+    std::int64_t skipped_pairs = 0;        ///< leaf pairs some of whose feature pairs settings.skipped_pairs left out
 };
 
 /// One mesh as a detection pass sees it: its primitives, its hierarchy (refitted by the caller with

@@ -29,6 +29,7 @@ namespace muslin {
     X(std::int64_t, leaf_tests, 0, sum, "candidate triangle pairs the traversals of all passes handed to the leaf tests") \
     X(std::int64_t, exact_tests, 0, sum, "exact vertex-triangle and edge-edge tests (proximity or CCD) of all passes") \
     X(std::int64_t, filtered_pairs, 0, sum, "pairs dropped by the filters: before an exact test or, as duplicates, after it") \
+    X(std::int64_t, neighbour_pairs, 0, sum, "cloth-cloth leaf pairs whose rest-neighbour feature pairs proximity left out untested") \
     X(std::int64_t, impacts, 0, sum, "CCD impacts found by all passes, collider and cloth-cloth")                \
     X(std::int64_t, traversal_tasks, 0, sum, "OpenMP tasks of all traversals")                                 \
     X(std::int64_t, estimated_work, 0, sum, "previous-pass work estimate of the estimated traversals")         \
@@ -46,6 +47,7 @@ struct CollisionStats {
         culled_regions += d.traversal.culled_regions;
         exact_tests += d.vertex_triangle_tests + d.edge_edge_tests - d.filtered_tests;
         filtered_pairs += d.filtered_tests;
+        neighbour_pairs += d.skipped_pairs;
         traversal_tasks += d.traversal.tasks;
         if (d.traversal.estimated_work > 0) {
             estimated_work += d.traversal.estimated_work;

@@ -138,6 +138,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     ds.traversal = m_settings.traversal;
     ds.traversal.threads = par.threads;
     if (m_settings.curvature_culling) ds.curvature = &m_shared_bvh.curvature();
+    if (!continuous) ds.skipped_pairs = &m_rest_neighbours;  // it drops their contacts anyway
     DetectionStats dstats;
     const CollisionMeshView<Bvh::k> view{m_primitives, m_bvh, x0, x1};
     const bool incremental = continuous && m_ccd_valid && m_ccd_x0.rows() == x0.rows() && m_ccd_x0 == x0;

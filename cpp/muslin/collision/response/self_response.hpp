@@ -160,6 +160,11 @@ private:
     bool rest_close_ee(Index a, Index b) const {
         return std::binary_search(m_rest_close_ee.begin(), m_rest_close_ee.end(), std::array<Index, 2>{a, b});
     }
+    /// Per triangle pair (f < g, sharing no vertex) its rest-close vertex-triangle and edge-edge
+    /// pairs: proximity drops their contacts, so it leaves them out of the exact tests (half of a
+    /// piled ribbon's proximity contacts were such in-plane neighbours, found and then dropped).
+    FeaturePairMasks m_rest_neighbours;
+    void find_rest_neighbours();
     /// The rest-close pairs within the CCD thickness at rest (sorted): touching features (an
     /// unwelded seam's duplicate vertices), left out of CCD too, so no stage sees them.
     std::vector<std::array<Index, 2>> m_rest_touching_vt, m_rest_touching_ee;

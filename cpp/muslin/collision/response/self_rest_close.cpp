@@ -124,6 +124,44 @@ void SelfContactResponse::find_rest_close_pairs() {
     m_proximity_culled_ee = keep(m_culled_ee, [&](Index a, Index b) { return rest_close_ee(a, b); });
     m_ccd_culled_vt = keep(m_culled_vt, [&](Index v, Index f) { return rest_touching_vt(v, f); });
     m_ccd_culled_ee = keep(m_culled_ee, [&](Index a, Index b) { return rest_touching_ee(a, b); });
+    find_rest_neighbours();
+}
+
+void SelfContactResponse::find_rest_neighbours() {
+    const MatX3i& tris = m_primitives.triangles();
+    // The triangle pairs that hold a rest-close pair, each then masked whole.
+    std::vector<std::array<Index, 2>> candidates;
+    auto add = [&](Index f, Index g) {
+        if (m_primitives.disjoint(f, g)) candidates.push_back({std::min(f, g), std::max(f, g)});
+    };
+    for (const auto& [v, g] : m_rest_close_vt) {
+        const auto [begin, end] = m_primitives.triangles_of_vertex(v);
+        for (const Index* f = begin; f != end; ++f) add(*f, g);
+    }
+    for (const auto& [a, b] : m_rest_close_ee) {
+        const auto [begin_a, end_a] = m_primitives.triangles_of_edge(a);
+        const auto [begin_b, end_b] = m_primitives.triangles_of_edge(b);
+        for (const Index* f = begin_a; f != end_a; ++f)
+            for (const Index* g = begin_b; g != end_b; ++g) add(*f, *g);
+    }
+    std::sort(candidates.begin(), candidates.end());
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    using Masks = FeaturePairMasks;
+    std::vector<std::pair<std::array<Index, 2>, Masks::Mask>> masks;
+    for (const auto& [f, g] : candidates) {
+        Masks::Mask mask = 0;
+        for (int c = 0; c < 3; ++c) {
+            if (rest_close_vt(tris(f, c), g)) mask |= Masks::vertex_of_first(c);
+            if (rest_close_vt(tris(g, c), f)) mask |= Masks::vertex_of_second(c);
+        }
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) {
+                const Index a = m_primitives.triangle_edges(f)[i], b = m_primitives.triangle_edges(g)[j];
+                if (rest_close_ee(std::min(a, b), std::max(a, b))) mask |= Masks::edges(i, j);
+            }
+        if (mask) masks.push_back({{f, g}, mask});
+    }
+    m_rest_neighbours = FeaturePairMasks(std::move(masks), m_primitives.num_triangles());
 }
 
 }  // namespace muslin
