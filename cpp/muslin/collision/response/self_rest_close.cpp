@@ -1,6 +1,7 @@
 // Cloth-cloth response: the pairs the stages treat apart from the traversal's contacts, found once
 // from the topology and the rest shape.
 #include <algorithm>
+#include <cstdint>
 
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/collision/response/self_response.hpp"
@@ -128,38 +129,46 @@ void SelfContactResponse::find_rest_close_pairs() {
 }
 
 void SelfContactResponse::find_rest_neighbours() {
+    // Each rest-close pair sets its bit in every triangle pair (sharing no vertex) that holds it:
+    // (packed triangle pair, bit) entries, sorted and or-ed per pair.
+    using Masks = FeaturePairMasks;
+    std::vector<std::pair<std::uint64_t, Masks::Mask>> bits;
+    auto add = [&](Index f, Index g, Masks::Mask f_first, Masks::Mask g_first) {
+        if (!m_primitives.disjoint(f, g)) return;
+        const bool in_order = f < g;
+        const std::uint64_t key = (static_cast<std::uint64_t>(in_order ? f : g) << 32) | static_cast<std::uint32_t>(in_order ? g : f);
+        bits.push_back({key, in_order ? f_first : g_first});
+    };
     const MatX3i& tris = m_primitives.triangles();
-    // The triangle pairs that hold a rest-close pair, each then masked whole.
-    std::vector<std::array<Index, 2>> candidates;
-    auto add = [&](Index f, Index g) {
-        if (m_primitives.disjoint(f, g)) candidates.push_back({std::min(f, g), std::max(f, g)});
+    auto corner = [&](Index f, Index v) { return tris(f, 0) == v ? 0 : (tris(f, 1) == v ? 1 : 2); };
+    auto side = [&](Index f, Index e) {
+        const auto& edges = m_primitives.triangle_edges(f);
+        return edges[0] == e ? 0 : (edges[1] == e ? 1 : 2);
     };
     for (const auto& [v, g] : m_rest_close_vt) {
         const auto [begin, end] = m_primitives.triangles_of_vertex(v);
-        for (const Index* f = begin; f != end; ++f) add(*f, g);
+        for (const Index* f = begin; f != end; ++f) {
+            const int c = corner(*f, v);
+            add(*f, g, Masks::vertex_of_first(c), Masks::vertex_of_second(c));
+        }
     }
     for (const auto& [a, b] : m_rest_close_ee) {
         const auto [begin_a, end_a] = m_primitives.triangles_of_edge(a);
         const auto [begin_b, end_b] = m_primitives.triangles_of_edge(b);
         for (const Index* f = begin_a; f != end_a; ++f)
-            for (const Index* g = begin_b; g != end_b; ++g) add(*f, *g);
-    }
-    std::sort(candidates.begin(), candidates.end());
-    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
-    using Masks = FeaturePairMasks;
-    std::vector<std::pair<std::array<Index, 2>, Masks::Mask>> masks;
-    for (const auto& [f, g] : candidates) {
-        Masks::Mask mask = 0;
-        for (int c = 0; c < 3; ++c) {
-            if (rest_close_vt(tris(f, c), g)) mask |= Masks::vertex_of_first(c);
-            if (rest_close_vt(tris(g, c), f)) mask |= Masks::vertex_of_second(c);
-        }
-        for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j) {
-                const Index a = m_primitives.triangle_edges(f)[i], b = m_primitives.triangle_edges(g)[j];
-                if (rest_close_ee(std::min(a, b), std::max(a, b))) mask |= Masks::edges(i, j);
+            for (const Index* g = begin_b; g != end_b; ++g) {
+                const int i = side(*f, a), j = side(*g, b);
+                add(*f, *g, Masks::edges(i, j), Masks::edges(j, i));
             }
-        if (mask) masks.push_back({{f, g}, mask});
+    }
+    std::sort(bits.begin(), bits.end());
+    std::vector<std::pair<std::array<Index, 2>, Masks::Mask>> masks;
+    for (size_t k = 0; k < bits.size(); ++k) {
+        const std::array<Index, 2> pair{static_cast<Index>(bits[k].first >> 32), static_cast<Index>(bits[k].first & 0xffffffffu)};
+        if (!masks.empty() && masks.back().first == pair)
+            masks.back().second |= bits[k].second;
+        else
+            masks.push_back({pair, bits[k].second});
     }
     m_rest_neighbours = FeaturePairMasks(std::move(masks), m_primitives.num_triangles());
 }
