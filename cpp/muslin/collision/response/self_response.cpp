@@ -148,15 +148,14 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     } else {
         cs = detect_incremental(view, ds, dstats);
     }
-    // Proximity skips every rest-close pair, CCD the ones touching at rest (self_rest_close.cpp).
-    auto skip_vt = [&](Index v, Index f) { return continuous ? rest_touching_vt(v, f) : rest_close_vt(v, f); };
-    auto skip_ee = [&](Index a, Index b) { return continuous ? rest_touching_ee(a, b) : rest_close_ee(a, b); };
-    if (!(m_rest_close_vt.empty() && m_rest_close_ee.empty())) {
+    // Proximity skips every rest-close pair (its traversal never tests them: m_rest_neighbours),
+    // CCD the ones touching at rest (self_rest_close.cpp).
+    if (continuous && !(m_rest_touching_vt.empty() && m_rest_touching_ee.empty())) {
         cs.vt.erase(std::remove_if(cs.vt.begin(), cs.vt.end(),
-                                   [&](const VertexTriangleContact& c) { return skip_vt(c.vertex, c.triangle); }),
+                                   [&](const VertexTriangleContact& c) { return rest_touching_vt(c.vertex, c.triangle); }),
                     cs.vt.end());
         cs.ee.erase(std::remove_if(cs.ee.begin(), cs.ee.end(),
-                                   [&](const EdgeEdgeContact& c) { return skip_ee(c.edge_a, c.edge_b); }),
+                                   [&](const EdgeEdgeContact& c) { return rest_touching_ee(c.edge_a, c.edge_b); }),
                     cs.ee.end());
     }
     if (continuous) {
