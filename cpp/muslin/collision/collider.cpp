@@ -61,6 +61,7 @@ bool Collider::begin_step(double w0, double w1, double margin_m, const Paralleli
     if (m_moving) {
         m_x0 = (w0 == 0.0) ? m_frame_start : MatX3((1.0 - w0) * m_frame_start + w0 * m_frame_end);
         m_x1 = (w1 == 1.0) ? m_frame_end : MatX3((1.0 - w1) * m_frame_start + w1 * m_frame_end);
+        m_step_motion = m_x0.rows() > 0 ? (m_x1 - m_x0).rowwise().norm().maxCoeff() : 0.0;
     }
     m_bvh.refit(m_x0, m_x1, margin_m, par);
     m_refit_margin = margin_m;
@@ -72,6 +73,7 @@ void Collider::end_frame() {
     m_frame_start = m_frame_end;
     m_x0 = m_x1 = m_frame_end;
     m_moving = false;
+    m_step_motion = 0.0;
     m_refit_margin = -1.0;  // refit once more at rest
 }
 

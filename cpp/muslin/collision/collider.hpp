@@ -50,6 +50,8 @@ public:
     const MatX3& x0() const { return m_x0; }
     const MatX3& x1() const { return m_x1; }
     Index num_vertices() const { return static_cast<Index>(m_x0.rows()); }
+    /// The largest displacement of a vertex over the current step, x0 -> x1 (0 at rest).
+    double step_motion() const { return m_step_motion; }
 
     /// Positions at the end of the current frame (#V x 3); steps interpolate towards them linearly.
     void set_frame_target(const MatX3& x_end);
@@ -91,6 +93,7 @@ private:
     MatX3 m_frame_start, m_frame_end;  ///< positions at the start and end of the current frame
     MatX3 m_x0, m_x1;                  ///< positions at the start and end of the current step
     bool m_moving = false;
+    double m_step_motion = 0.0;
     double m_refit_margin = -1.0;
 };
 

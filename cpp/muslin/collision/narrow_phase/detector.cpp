@@ -258,45 +258,70 @@ ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vec
 }
 
 template <int K>
-ContactSet detect_self_pairs(const CollisionMeshView<K>& a, const std::vector<std::array<Index, 2>>& vertex_triangle,
-                             const std::vector<std::array<Index, 2>>& edge_edge, const DetectionSettings& settings) {
+ContactSet detect_pairs(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, const FeaturePairs& pairs,
+                        const DetectionSettings& settings, DetectionStats* stats) {
     check_view(a, settings, "first");
+    check_view(b, settings, "second");
+    const auto start = std::chrono::steady_clock::now();
     // Fixed blocks of pairs, each into its own list, joined in block order: the contacts keep the
     // pairs' order for any thread count.
     constexpr Index kBlock = 512;
-    const Index num_vt = static_cast<Index>(vertex_triangle.size()), num_ee = static_cast<Index>(edge_edge.size());
-    const Index vt_blocks = (num_vt + kBlock - 1) / kBlock, ee_blocks = (num_ee + kBlock - 1) / kBlock;
-    std::vector<ContactSet> blocks(static_cast<size_t>(vt_blocks + ee_blocks));
-    parallel_for(vt_blocks + ee_blocks, Parallelism{std::max(1, settings.traversal.threads)}, [&](Index first, Index last) {
-        std::int64_t filtered = 0;
+    const std::array<const std::vector<std::array<Index, 2>>*, 3> lists{&pairs.vt, &pairs.tv, &pairs.ee};
+    std::array<Index, 4> first_block{0, 0, 0, 0};
+    for (int l = 0; l < 3; ++l)
+        first_block[l + 1] = first_block[l] + (static_cast<Index>(lists[l]->size()) + kBlock - 1) / kBlock;
+    std::vector<ContactSet> blocks(static_cast<size_t>(first_block[3]));
+    std::vector<std::int64_t> filtered(blocks.size(), 0);
+    parallel_for(first_block[3], Parallelism{std::max(1, settings.traversal.threads)}, [&](Index first, Index last) {
         VertexTriangleContact vt;
         EdgeEdgeContact ee;
         for (Index block = first; block < last; ++block) {
+            const int l = block < first_block[1] ? 0 : (block < first_block[2] ? 1 : 2);
+            const auto& list = *lists[l];
+            const Index begin = (block - first_block[l]) * kBlock;
+            const Index end = std::min(static_cast<Index>(list.size()), begin + kBlock);
             ContactSet& found = blocks[block];
-            if (block < vt_blocks) {
-                for (Index k = block * kBlock; k < std::min(num_vt, (block + 1) * kBlock); ++k)
-                    if (NarrowPhase<K>::vertex_triangle(a, vertex_triangle[k][0], a, vertex_triangle[k][1], settings, vt, filtered))
-                        found.vt.push_back(vt);
-            } else {
-                const Index begin = (block - vt_blocks) * kBlock;
-                for (Index k = begin; k < std::min(num_ee, begin + kBlock); ++k)
-                    if (NarrowPhase<K>::edge_edge(a, edge_edge[k][0], a, edge_edge[k][1], settings, ee, filtered))
-                        found.ee.push_back(ee);
+            std::int64_t& dropped = filtered[block];
+            for (Index k = begin; k < end; ++k) {
+                const auto [p, q] = list[k];
+                if (l == 0 && NarrowPhase<K>::vertex_triangle(a, p, b, q, settings, vt, dropped)) found.vt.push_back(vt);
+                if (l == 1 && NarrowPhase<K>::vertex_triangle(b, p, a, q, settings, vt, dropped)) found.tv.push_back(vt);
+                if (l == 2 && NarrowPhase<K>::edge_edge(a, p, b, q, settings, ee, dropped)) found.ee.push_back(ee);
             }
         }
     }, /*grain=*/2);
     ContactSet out;
-    for (const ContactSet& found : blocks) {
+    DetectionStats s;
+    for (size_t block = 0; block < blocks.size(); ++block) {
+        const ContactSet& found = blocks[block];
         out.vt.insert(out.vt.end(), found.vt.begin(), found.vt.end());
+        out.tv.insert(out.tv.end(), found.tv.begin(), found.tv.end());
         out.ee.insert(out.ee.end(), found.ee.begin(), found.ee.end());
+        s.filtered_tests += filtered[block];
+    }
+    if (stats) {
+        s.vertex_triangle_tests = static_cast<std::int64_t>(pairs.vt.size() + pairs.tv.size());
+        s.edge_edge_tests = static_cast<std::int64_t>(pairs.ee.size());
+        s.traversal.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        *stats = s;
     }
     return out;
+}
+
+template <int K>
+ContactSet detect_self_pairs(const CollisionMeshView<K>& a, const std::vector<std::array<Index, 2>>& vertex_triangle,
+                             const std::vector<std::array<Index, 2>>& edge_edge, const DetectionSettings& settings) {
+    return detect_pairs<K>(a, a, FeaturePairs{vertex_triangle, {}, edge_edge}, settings, nullptr);
 }
 
 template ContactSet detect_self_pairs<18>(const CollisionMeshView<18>&, const std::vector<std::array<Index, 2>>&,
                                           const std::vector<std::array<Index, 2>>&, const DetectionSettings&);
 template ContactSet detect_self_pairs<26>(const CollisionMeshView<26>&, const std::vector<std::array<Index, 2>>&,
                                           const std::vector<std::array<Index, 2>>&, const DetectionSettings&);
+template ContactSet detect_pairs<18>(const CollisionMeshView<18>&, const CollisionMeshView<18>&, const FeaturePairs&,
+                                     const DetectionSettings&, DetectionStats*);
+template ContactSet detect_pairs<26>(const CollisionMeshView<26>&, const CollisionMeshView<26>&, const FeaturePairs&,
+                                     const DetectionSettings&, DetectionStats*);
 template ContactSet detect_self_contacts_in<18>(const CollisionMeshView<18>&, const std::vector<TrianglePair>&,
                                                 const DetectionSettings&, DetectionStats*);
 template ContactSet detect_self_contacts_in<26>(const CollisionMeshView<26>&, const std::vector<TrianglePair>&,

@@ -74,6 +74,20 @@ template <int K>
 ContactSet detect_self_contacts_in(const CollisionMeshView<K>& a, const std::vector<TrianglePair>& candidates,
                                    const DetectionSettings& settings, DetectionStats* stats = nullptr);
 
+/// Feature pairs of two meshes a and b: (vertex of a, triangle of b), (vertex of b, triangle of a),
+/// (edge of a, edge of b), as ContactSet's vt, tv and ee.
+struct FeaturePairs {
+    std::vector<std::array<Index, 2>> vt, tv, ee;
+};
+
+/// The leaf tests of given feature pairs of two meshes, as the traversal's leaf tests run them
+/// (proximity at x0, or the CCD filter then CCD over x0 -> x1), in fixed blocks over
+/// settings.traversal.threads, without a traversal.  Each list's contacts keep the pairs' order
+/// (sorted pairs give sorted lists, as a traversal's).
+template <int K>
+ContactSet detect_pairs(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, const FeaturePairs& pairs,
+                        const DetectionSettings& settings, DetectionStats* stats = nullptr);
+
 /// The leaf tests of given (vertex, triangle) and (edge, edge) pairs of one mesh, as the traversal's
 /// leaf tests run them (proximity at x0, or the CCD filter then CCD over x0 -> x1), in fixed blocks
 /// over settings.traversal.threads: for pairs no traversal reaches (SelfContactResponse's 2-ring

@@ -59,6 +59,13 @@ void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, 
         const Collider& col = *m_colliders[c];
         ContactSet cs = detect(c, x0, x0, DetectionMode::proximity, col.contact_distance(), m_proximity_estimate[c],
                                par, stats);
+        FeaturePairs& pairs = m_proximity_pairs[c];
+        pairs.vt.clear();
+        pairs.tv.clear();
+        pairs.ee.clear();
+        for (const VertexTriangleContact& k : cs.vt) pairs.vt.push_back({k.vertex, k.triangle});
+        for (const VertexTriangleContact& k : cs.tv) pairs.tv.push_back({k.vertex, k.triangle});
+        for (const EdgeEdgeContact& k : cs.ee) pairs.ee.push_back({k.edge_a, k.edge_b});
         // One contact per surface sheet near each point (closest_feature.hpp), for cloth vertices
         // against the collider and collider vertices against the cloth: what makes the springs
         // continuous across collider vertices and edges.
@@ -77,6 +84,7 @@ void ContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, 
         stats.filtered_pairs += before - static_cast<std::int64_t>(cs.vt.size() + cs.tv.size());
         m_proximity[c] = std::move(cs);
     }
+    m_proximity_x0 = x0;
 }
 
 void ContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h, std::vector<DiagonalTerm>& terms,

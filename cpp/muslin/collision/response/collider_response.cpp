@@ -1,6 +1,7 @@
 #include "muslin/collision/response/collider_response.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -18,6 +19,7 @@ ContactResponse::ContactResponse(const SceneModel& model, const std::vector<Coll
     m_proximity_estimate.resize(colliders.size());
     m_ccd_estimate.resize(colliders.size());
     m_proximity.resize(colliders.size());
+    m_proximity_pairs.resize(colliders.size());
 }
 
 Collider& ContactResponse::collider(Index i) {
@@ -116,11 +118,32 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
     auto any_free = [&](const std::array<Index, 3>& v) {
         return (v[0] >= 0 && free[v[0]]) || (v[1] >= 0 && free[v[1]]) || (v[2] >= 0 && free[v[2]]);
     };
+    // A pair that CCD finds comes within the CCD thickness during the step; a feature pair's distance
+    // moves by at most the largest displacement of each side's vertices, so at x0 it was within the
+    // thickness plus both sides' largest motion.  Where that is inside the contact distance, the pair
+    // is one the step's proximity pass found, and CCD tests only those (the same contacts as a
+    // traversal, without its k-DOP tests: most steps of a draped garment).
+    const bool same_start = m_proximity_x0.rows() == x0.rows() && m_proximity_x0 == x0;
+    const double cloth_motion = same_start && x0.rows() > 0 ? (x1 - x0).rowwise().norm().maxCoeff() : INFINITY;
     for (Index c = 0; c < num_colliders(); ++c) {
         const Collider& col = *m_colliders[c];
-        const ContactSet cs = detect(c, x0, x1, DetectionMode::continuous,
-                                     m_settings.ccd_thickness_fraction * col.contact_distance(), m_ccd_estimate[c], par,
-                                     stats);
+        const double thickness = m_settings.ccd_thickness_fraction * col.contact_distance();
+        const double reach = thickness + cloth_motion + col.step_motion();
+        ContactSet cs;
+        if (m_settings.ccd_from_proximity && reach < (1.0 - 1e-9) * col.contact_distance()) {
+            DetectionSettings ds;
+            ds.mode = DetectionMode::continuous;
+            ds.thickness_m = thickness;
+            ds.traversal = m_settings.traversal;
+            ds.traversal.threads = par.threads;
+            DetectionStats dstats;
+            cs = detect_pairs<Bvh::k>({m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1},
+                                      {col.primitives(), col.bvh(), col.x0(), col.x1()}, m_proximity_pairs[c], ds, &dstats);
+            stats.add(dstats);
+            ++stats.ccd_from_proximity;
+        } else {
+            cs = detect(c, x0, x1, DetectionMode::continuous, thickness, m_ccd_estimate[c], par, stats);
+        }
         // A one-sided collider stops only cloth coming from its front (the impact would push it back
         // out the front); cloth crossing from behind passes.
         for (const VertexTriangleContact& k : cs.vt)

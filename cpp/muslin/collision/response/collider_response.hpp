@@ -101,6 +101,11 @@ private:
     std::vector<std::unique_ptr<Collider>> m_colliders;
     std::vector<WorkEstimate> m_proximity_estimate, m_ccd_estimate;  ///< one per collider
     std::vector<ContactSet> m_proximity;                             ///< this step's, one per collider
+    /// Every pair the step's proximity pass found within each collider's contact distance (before
+    /// the closest-feature choice), at cloth positions m_proximity_x0: a CCD pass whose motion
+    /// cannot reach farther tests only these (detect_impacts).
+    std::vector<FeaturePairs> m_proximity_pairs;
+    MatX3 m_proximity_x0;
 };
 
 }  // namespace muslin

@@ -18,6 +18,8 @@ namespace muslin {
     X(double, ccd_thickness_fraction, 0.1,                                                                     \
       "CCD thickness as a fraction of each collider's contact distance (impacts: crossings within it)")        \
     X(int, impulse_iterations, 4, "passes of stopping impulses, each re-running CCD, before the fail-safe")    \
+    X(bool, ccd_from_proximity, true,                                                                          \
+      "CCD tests only the step's proximity pairs when the motion cannot reach others (same impacts, less time)") \
     X(TraversalSettings, traversal, TraversalSettings(), "split strategy, seed and work threshold of the BVH traversals")
 
 struct CollisionSettings {

@@ -17,6 +17,7 @@ namespace muslin {
     X(int, contacts, 0, sum, "proximity contacts taken into the implicit step")                                \
     X(int, ccd_impacts, 0, sum, "collider CCD impacts after the solve (first pass)")                           \
     X(int, impulse_passes, 0, sum, "collider CCD passes that found impacts and applied impulses")              \
+    X(int, ccd_from_proximity, 0, sum, "collider CCD passes that tested only the step's proximity pairs (the motion too small to reach others)") \
     X(int, failsafe_projected, 0, sum, "vertices the fail-safe projected out of a collider face")              \
     X(int, failsafe_frozen, 0, sum, "vertices the fail-safe held at their start position")                     \
     X(int, self_contacts, 0, sum, "cloth-cloth proximity pairs within the contact distance")                 \
