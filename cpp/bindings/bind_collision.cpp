@@ -283,9 +283,6 @@ void define_bvh(py::module_& m, const char* name) {
                    WorkEstimate& estimate, std::optional<MatX3> xa_end, SplitStrategy strategy, int threads,
                    std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature,
                    const FeaturePairMasks* skipped_pairs) {
-              if (skipped_pairs && skipped_pairs->num_triangles() != pa.num_triangles())
-                  throw py::value_error("skipped_pairs was built for " + std::to_string(skipped_pairs->num_triangles()) +
-                                        " triangles, the mesh has " + std::to_string(pa.num_triangles()) + ".");
               if constexpr (K != Bvh::k) {
                   if (curvature) throw py::value_error("curvature culling works on KDopBvh (K = 18) hierarchies only.");
                   return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
@@ -353,11 +350,7 @@ void define_collision(py::module_& m) {
                          throw py::value_error("FeaturePairMasks: masks are 15-bit values (0 to 32767).");
                      list.push_back({{pairs(i, 0), pairs(i, 1)}, static_cast<FeaturePairMasks::Mask>(masks[i])});
                  }
-                 try {
-                     return FeaturePairMasks(std::move(list), num_triangles);
-                 } catch (const std::invalid_argument& e) {
-                     throw py::value_error(e.what());
-                 }
+                 return FeaturePairMasks(std::move(list), num_triangles);
              }),
              py::arg("pairs"), py::arg("masks"), py::arg("num_triangles"))
         .def("find", &FeaturePairMasks::find, py::arg("f"), py::arg("g"))

@@ -194,8 +194,10 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
         tethered += count;
     });
     stats.tethered_vertices = tethered;
+    // The first pass's largest excess: each chunk keeps its own and notes it once, a maximum that
+    // comes out the same whatever order the threads come in.
     std::atomic<double> worst_excess{0.0};
-    auto note_excess = [&](double excess) {  // a maximum: the same whatever order the threads come in
+    auto note_excess = [&](double excess) {
         double seen = worst_excess.load(std::memory_order_relaxed);
         while (excess > seen && !worst_excess.compare_exchange_weak(seen, excess, std::memory_order_relaxed)) {
         }
@@ -208,6 +210,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
             const Index first = m_colour_begin[c];
             parallel_for(m_colour_begin[c + 1] - first, par, [&](Index begin, Index end) {
                 Index count = 0;
+                double worst = 0.0;
                 for (Index k = first + begin; k < first + end; ++k) {
                     const auto [a, b] = m_edges[k];
                     const double wa = m_inverse_mass[a], wb = m_inverse_mass[b];
@@ -218,7 +221,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                     const double length = d.norm(), allowed = (1.0 + limit) * m_rest_length[k];
                     if (!(length > allowed * (1.0 + tolerance))) continue;
                     ++count;
-                    if (pass == 0) note_excess(length / allowed - 1.0);
+                    worst = std::max(worst, length / allowed - 1.0);
                     const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
                     const Vec3 shorten = (omega * (length - allowed) / (length * (wa + wb))) * d;
                     x1.row(a) += wa * shorten.transpose();
@@ -226,6 +229,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                     moved[a] = moved[b] = 1;  // no other edge of this colour touches a or b
                 }
                 violated += count;
+                if (pass == 0) note_excess(worst);
             }, 512);
         }
         // Yarn constraints, colour by colour: C = |F e_k| - (1 + limit) <= 0 with F e_k = sum_a c_a x_a,
@@ -234,6 +238,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
             const Index first = m_fibre_colour_begin[c];
             parallel_for(m_fibre_colour_begin[c + 1] - first, par, [&](Index begin, Index end) {
                 Index count = 0;
+                double worst = 0.0;
                 for (Index k = first + begin; k < first + end; ++k) {
                     const Fibre& fibre = m_fibres[k];
                     const double limit = effective_limit(fibre.own_limit, fallback_limit, override_materials);
@@ -248,7 +253,7 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                         const double length = stretch.norm(), allowed = 1.0 + limit;
                         if (denominator == 0.0 || !(length > allowed * (1.0 + tolerance))) continue;
                         ++count;
-                        if (pass == 0) note_excess(length / allowed - 1.0);
+                        worst = std::max(worst, length / allowed - 1.0);
                         const double omega = pass < kExactPasses ? 1.0 : kOverRelaxation;
                         const Vec3 step = (omega * (length - allowed) / (length * denominator)) * stretch;
                         for (int a = 0; a < 3; ++a) {
@@ -260,9 +265,13 @@ StrainLimitStats StrainLimiter::apply(const MatX3& x0, MatX3& x1, MatX3& v1, dou
                     }
                 }
                 violated += count;
+                if (pass == 0) note_excess(worst);
             }, 512);
         }
-        if (pass == 0) stats.limited_edges = violated, stats.worst_excess = worst_excess;
+        if (pass == 0) {
+            stats.limited_edges = violated;
+            stats.worst_excess = worst_excess;
+        }
         if (violated == 0) break;
         ++stats.iterations;
     }

@@ -213,6 +213,11 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
         throw std::invalid_argument("detect_self_contacts: the curvature bounds were built for another hierarchy ("
                                     + std::to_string(curvature->num_nodes()) + " nodes, this one has " +
                                     std::to_string(a.bvh.num_nodes()) + "); build them from the same KDopBvh.");
+    const FeaturePairMasks* skipped = self ? settings.skipped_pairs : nullptr;
+    if (skipped && skipped->num_triangles() != a.primitives.num_triangles())
+        throw std::invalid_argument("detect_self_contacts: skipped_pairs was built for " +
+                                    std::to_string(skipped->num_triangles()) + " triangles, the mesh has " +
+                                    std::to_string(a.primitives.num_triangles()) + ".");
     const RegionCull flat = curvature ? curvature->culling(settings.thickness_m) : RegionCull{};
     s.traversal = self ? traverse_self(a.bvh, settings.traversal, estimate, visit, curvature ? &flat : nullptr)
                        : traverse(a.bvh, b.bvh, settings.traversal, estimate, visit);

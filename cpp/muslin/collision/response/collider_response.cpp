@@ -43,7 +43,8 @@ void ContactResponse::end_frame() {
 }
 
 ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, DetectionMode mode, double thickness,
-                                   WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats) const {
+                                   WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats,
+                                   const FeaturePairs* only) const {
     const Collider& col = *m_colliders[c];
     DetectionSettings ds;
     ds.mode = mode;
@@ -51,8 +52,10 @@ ContactSet ContactResponse::detect(Index c, const MatX3& x0, const MatX3& x1, De
     ds.traversal = m_settings.traversal;
     ds.traversal.threads = par.threads;
     DetectionStats dstats;
-    ContactSet cs = detect_contacts<Bvh::k>({m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1},
-                                            {col.primitives(), col.bvh(), col.x0(), col.x1()}, ds, estimate, &dstats);
+    const CollisionMeshView<Bvh::k> cloth{m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1};
+    const CollisionMeshView<Bvh::k> collider{col.primitives(), col.bvh(), col.x0(), col.x1()};
+    ContactSet cs = only ? detect_pairs<Bvh::k>(cloth, collider, *only, ds, &dstats)
+                         : detect_contacts<Bvh::k>(cloth, collider, ds, estimate, &dstats);
     stats.add(dstats);
     if (!m_model.every_cloth_sees_every_collider()) {
         // Cloths whose collision collection leaves collider c out pass through it: their contacts
@@ -129,21 +132,10 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
         const Collider& col = *m_colliders[c];
         const double thickness = m_settings.ccd_thickness_fraction * col.contact_distance();
         const double reach = thickness + cloth_motion + col.step_motion();
-        ContactSet cs;
-        if (m_settings.ccd_from_proximity && reach < (1.0 - 1e-9) * col.contact_distance()) {
-            DetectionSettings ds;
-            ds.mode = DetectionMode::continuous;
-            ds.thickness_m = thickness;
-            ds.traversal = m_settings.traversal;
-            ds.traversal.threads = par.threads;
-            DetectionStats dstats;
-            cs = detect_pairs<Bvh::k>({m_cloth_primitives, m_cloth_bvh.bvh(), x0, x1},
-                                      {col.primitives(), col.bvh(), col.x0(), col.x1()}, m_proximity_pairs[c], ds, &dstats);
-            stats.add(dstats);
-            ++stats.ccd_from_proximity;
-        } else {
-            cs = detect(c, x0, x1, DetectionMode::continuous, thickness, m_ccd_estimate[c], par, stats);
-        }
+        const bool from_proximity = m_settings.ccd_from_proximity && reach < (1.0 - 1e-9) * col.contact_distance();
+        stats.ccd_from_proximity += from_proximity;
+        const ContactSet cs = detect(c, x0, x1, DetectionMode::continuous, thickness, m_ccd_estimate[c], par, stats,
+                                     from_proximity ? &m_proximity_pairs[c] : nullptr);
         // A one-sided collider stops only cloth coming from its front (the impact would push it back
         // out the front); cloth crossing from behind passes.
         for (const VertexTriangleContact& k : cs.vt)

@@ -71,10 +71,11 @@ private:
         Vec3 collider_weights;  ///< kind 0: barycentric on the collider triangle; 2: (u, -, -) along the edge
         Vec3 normal;
     };
-    /// Cloth (hierarchy as last refitted, positions x0 -> x1) against collider c; adds the pass's
-    /// time and work to stats.
+    /// Cloth (hierarchy as last refitted, positions x0 -> x1) against collider c, by a traversal or,
+    /// given `only`, on those feature pairs alone; adds the pass's time and work to stats.
     ContactSet detect(Index c, const MatX3& x0, const MatX3& x1, DetectionMode mode, double thickness,
-                      WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats) const;
+                      WorkEstimate& estimate, const Parallelism& par, CollisionStats& stats,
+                      const FeaturePairs* only = nullptr) const;
     /// CCD of x0 -> x1 against every collider: the impacts on free cloth vertices, sorted.
     void detect_impacts(const MatX3& x0, const MatX3& x1, const Parallelism& par, std::vector<Impact>& out,
                         CollisionStats& stats);
