@@ -24,6 +24,7 @@ py::dict stats_dict(const TraversalStats& s) {
     d["leaf_tests"] = s.leaf_tests;
     d["culled_adjacent"] = s.culled_adjacent;
     d["culled_regions"] = s.culled_regions;
+    d["cull_work"] = s.cull_work;
     d["tasks"] = s.tasks;
     d["actual_work"] = s.actual_work;
     d["estimated_work"] = s.estimated_work;

@@ -49,7 +49,7 @@ def test_two_mesh_candidates_equal_brute_force_static_swept_and_after_refit(rng,
         assert len(ref) > 50, "test scene should produce overlaps"
         np.testing.assert_array_equal(pairs, ref)
         assert stats["leaf_tests"] == len(ref)
-        assert stats["actual_work"] == stats["bv_tests"] + stats["leaf_tests"]
+        assert stats["cull_work"] == 0 and stats["actual_work"] == stats["bv_tests"] + stats["leaf_tests"]
 
 
 @pytest.mark.parametrize("k", [18, 26])

@@ -301,3 +301,30 @@ def test_simulation_with_and_without_culling_stays_intersection_free_and_thread_
     for _ in range(4):
         off.advance_frame()
     assert off.stats()["culled_regions"] == 0
+
+
+def test_the_cull_s_contour_tests_count_as_traversal_work():
+    """A tube's self pass spends most of its time in contour tests of its flat strips (the paper
+    dress's: 3,000 BV tests and 2.7 ms).  The work estimate counts them (kContourSegmentWork per
+    segment), so such a pass is split into tasks though its BV tests alone are too few to start a
+    team (4 x work_threshold), and the contacts do not depend on it."""
+    X, T = grid_mesh(40, size=0.4)
+    angle = X[:, 0] / 0.4 * 2 * np.pi * 0.9  # rolled nine tenths of the way round
+    radius = 0.4 / (2 * np.pi)
+    tube = np.c_[radius * np.cos(angle), radius * np.sin(angle), X[:, 1]]
+    bvh, prim = E.KDopBvh(tube, T), E.MeshPrimitives(T)
+    bvh.refit(tube, None, margin_m=0.5 * D)
+    curvature = E.CurvatureCull(bvh, prim, tube)
+    curvature.refit(tube, tube)
+    outs = {}
+    for threads in (1, 2):
+        estimate = E.WorkEstimate()
+        for _ in range(2):  # the second pass splits by the first one's estimate
+            outs[threads] = E.detect_self_contacts(prim, bvh, tube, D, "proximity", estimate, threads=threads,
+                                                   curvature=curvature)
+        s = outs[threads]["stats"]
+        assert s["culled_regions"] > 0 and s["cull_work"] > 2 * (s["bv_tests"] + s["leaf_tests"])
+        assert s["actual_work"] == s["bv_tests"] + s["leaf_tests"] + s["cull_work"] == estimate.total
+        assert s["bv_tests"] + s["leaf_tests"] < 4 * 1024 <= s["actual_work"]
+    assert outs[1]["stats"]["tasks"] == 0 and outs[2]["stats"]["tasks"] > 0
+    assert contact_keys(outs[1]) == contact_keys(outs[2])

@@ -241,17 +241,18 @@ std::vector<Index> CurvatureCull::contour(Index node) const {
     return {m_contour_vertices.begin() + m_contour_offsets[node], m_contour_vertices.begin() + m_contour_offsets[node + 1]};
 }
 
-bool CurvatureCull::region_is_flat(Index node, double clearance) const {
+bool CurvatureCull::region_is_flat(Index node, double clearance, std::int64_t* work) const {
     const Index begin = m_contour_offsets[node], end = m_contour_offsets[node + 1];
     const Index m = end - begin;
     if (m < 3) return false;
     double cos_bound;
     const Vec3 c = axis(m_normals[node], &cos_bound);
     if (!(cos_bound >= kFlatCos)) return false;
+    if (work) *work += kContourSegmentWork * m;
     return contour_stays_simple(m_contour_vertices.data() + begin, m, c, clearance);
 }
 
-PairCull CurvatureCull::union_verdict(Index a, Index b, double clearance) const {
+PairCull CurvatureCull::union_verdict(Index a, Index b, double clearance, std::int64_t* work) const {
     const Index* loop_a = m_contour_vertices.data() + m_contour_offsets[a];
     const Index* loop_b = m_contour_vertices.data() + m_contour_offsets[b];
     const Index ma = m_contour_offsets[a + 1] - m_contour_offsets[a], mb = m_contour_offsets[b + 1] - m_contour_offsets[b];
@@ -268,6 +269,7 @@ PairCull CurvatureCull::union_verdict(Index a, Index b, double clearance) const 
     // being disjoint).  Descendants share a subset of them.
     const Index* sorted_a = m_sorted_contours.data() + m_contour_offsets[a];
     const Index* sorted_b = m_sorted_contours.data() + m_contour_offsets[b];
+    if (work) *work += kContourSegmentWork * (ma + mb) / 4;  // the intersection and arc checks below
     thread_local std::vector<Index> shared;
     shared.clear();
     std::set_intersection(sorted_a, sorted_a + ma, sorted_b, sorted_b + mb, std::back_inserter(shared));
@@ -293,13 +295,14 @@ PairCull CurvatureCull::union_verdict(Index a, Index b, double clearance) const 
     loop.clear();
     for (Index t = k - 1; t <= ma; ++t) loop.push_back(loop_a[(i0 + t) % ma]);
     for (Index t = 1; t <= mb - k; ++t) loop.push_back(loop_b[(j0 + (mb - t) * step) % mb]);
+    if (work) *work += kContourSegmentWork * static_cast<std::int64_t>(loop.size());
     return contour_stays_simple(loop.data(), static_cast<Index>(loop.size()), c, clearance) ? PairCull::skip
                                                                                              : PairCull::test;
 }
 
 RegionCull CurvatureCull::culling(double clearance) const {
-    return {[this, clearance](Index node) { return region_is_flat(node, clearance); },
-            [this, clearance](Index a, Index b) { return union_verdict(a, b, clearance); }};
+    return {[this, clearance](Index node, std::int64_t& work) { return region_is_flat(node, clearance, &work); },
+            [this, clearance](Index a, Index b, std::int64_t& work) { return union_verdict(a, b, clearance, &work); }};
 }
 
 bool CurvatureCull::contour_stays_simple(const Index* loop, Index m, const Vec3& c, double clearance) const {

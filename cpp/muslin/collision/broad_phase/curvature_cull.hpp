@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <cstdint>
 #include <vector>
 
 #include "muslin/collision/broad_phase/bvh.hpp"
@@ -54,6 +55,8 @@ public:
     /// in-plane span of a flat region's contacts (1 / cos 60 = 2) over the strain limit's 10%
     /// compression, the rest neighbours it holds inside as well.
     static constexpr double kRestNeighbour = 2.0 / 0.9;
+    /// The contour test's cost per segment, in BV tests (work estimate unit; measured on the dress).
+    static constexpr std::int64_t kContourSegmentWork = 1;
 
     /// Topology of every node of `bvh` (built over `primitives`' triangles), then normals at the
     /// rest shape, which the contour test reads for neighbours (kRestNeighbour).
@@ -64,13 +67,14 @@ public:
     void refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par = {});
 
     /// True if node n's region cannot touch itself (conditions 1-3 above) at the refitted positions.
-    /// Pure: safe to call from several threads at once.
-    bool region_is_flat(Index node, double clearance) const;
+    /// Pure: safe to call from several threads at once.  `work`, where given, grows by the cost of
+    /// the verdict in the traversal's unit (kContourSegmentWork per contour segment tested).
+    bool region_is_flat(Index node, double clearance, std::int64_t* work = nullptr) const;
     /// The same for the union of the regions of two distinct nodes with disjoint triangles:
     /// PairCull::skip if it is a disk passing conditions 2-3; PairCull::test_below if the two share at
     /// most one vertex (nor can any pair of their descendants then be such a disk); PairCull::test
-    /// otherwise.  Pure.
-    PairCull union_verdict(Index a, Index b, double clearance) const;
+    /// otherwise.  Pure; `work` as for region_is_flat.
+    PairCull union_verdict(Index a, Index b, double clearance, std::int64_t* work = nullptr) const;
     /// Both tests with `clearance`, for a self traversal.  The RegionCull refers to this object.
     RegionCull culling(double clearance) const;
 

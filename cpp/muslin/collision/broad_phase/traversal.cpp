@@ -42,7 +42,7 @@ struct NodePair {
 
 // Per-thread accumulators, padded so threads do not share cache lines.
 struct alignas(64) ThreadState {
-    std::int64_t bv_tests = 0, leaf_tests = 0, culled = 0, culled_regions = 0, tasks = 0;
+    std::int64_t bv_tests = 0, leaf_tests = 0, culled = 0, culled_regions = 0, cull_work = 0, tasks = 0;
     double abs_error = 0.0, tracked_actual = 0.0;
     std::vector<std::pair<std::uint64_t, std::int64_t>> records;
     std::deque<Frame> frames;                    // stable addresses: tasks on other threads point here
@@ -113,25 +113,34 @@ private:
         const auto& nb = m_b.node(b);
         if (m_self && a == b) {  // a subtree against itself: no test, three child pairs
             if (na.is_leaf()) return 0;
-            if (m_cull && m_cull->node && m_cull->node(a)) {
-                ++ts.culled_regions;
-                return 0;
+            std::int64_t cull_work = 0;
+            if (m_cull && m_cull->node) {
+                const bool flat = m_cull->node(a, cull_work);
+                ts.cull_work += cull_work;
+                if (flat) {
+                    ++ts.culled_regions;
+                    return cull_work;
+                }
             }
             ch.pair[0] = {na.left, na.left};
             ch.pair[1] = {na.right, na.right};
             ch.pair[2] = {na.left, na.right};
             ch.count = 3;
             ch.ask = m_ask_pairs;
-            return 0;
+            return cull_work;
         }
         ++ts.bv_tests;
         if (!m_a.volume(a).overlaps(m_b.volume(b))) return 1;
         ch.ask = ask;
+        std::int64_t own = 1;
         if (ask && !na.is_leaf() && !nb.is_leaf()) {
-            const PairCull verdict = m_cull->pair(a, b);
+            std::int64_t cull_work = 0;
+            const PairCull verdict = m_cull->pair(a, b, cull_work);
+            ts.cull_work += cull_work;
+            own += cull_work;
             if (verdict == PairCull::skip) {
                 ++ts.culled_regions;
-                return 1;
+                return own;
             }
             ch.ask = verdict == PairCull::test;
         }
@@ -163,7 +172,7 @@ private:
             ch.pair[3] = {na.right, nb.right};
             ch.count = 4;
         }
-        return 1;
+        return own;
     }
 
     // Depth-first over an untracked subtree on an explicit stack; never creates tasks.
@@ -286,6 +295,7 @@ TraversalStats run_traversal(const KDopBvh<K>& a, const KDopBvh<K>& b, bool self
         s.leaf_tests += ts.leaf_tests;
         s.culled_adjacent += ts.culled;
         s.culled_regions += ts.culled_regions;
+        s.cull_work += ts.cull_work;
         s.tasks += ts.tasks;
         abs_error += ts.abs_error;
         tracked_actual += ts.tracked_actual;

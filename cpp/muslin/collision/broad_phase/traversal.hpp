@@ -19,8 +19,9 @@ struct TraversalStats {
     std::int64_t leaf_tests = 0;       ///< overlapping leaf pairs handed to the leaf visitor
     std::int64_t culled_adjacent = 0;  ///< overlapping self leaf pairs skipped for sharing a vertex
     std::int64_t culled_regions = 0;   ///< self node pairs skipped whole: (n, n), or (a, b) by the union of a and b
+    std::int64_t cull_work = 0;        ///< work of the region cull's verdicts (RegionCull)
     std::int64_t tasks = 0;            ///< OpenMP tasks created (depends on strategy and threads)
-    std::int64_t actual_work = 0;      ///< bv_tests + leaf_tests of this pass
+    std::int64_t actual_work = 0;      ///< bv_tests + leaf_tests + cull_work of this pass
     std::int64_t estimated_work = 0;   ///< total work of the previous pass (the root's estimate)
     /// Paper Fig. 2: (estimated_work - actual_work) / actual_work; 0 on the first pass.
     double estimate_error = 0.0;
@@ -45,9 +46,12 @@ enum class PairCull : std::uint8_t {
 /// cannot touch itself, so its self pair (n, n) is skipped whole; `pair` judges two
 /// distinct overlapping inner nodes, the union of their regions.  Called concurrently from the
 /// traversal's threads; both must be pure functions of their nodes, and either may be empty.
+/// Each adds what its verdict cost to `work`, in the traversal's unit (about one BV test): the
+/// work estimate counts it, so that a self traversal whose time goes into its cull (a dress's:
+/// 3,000 tests and 2.7 ms) is still split into tasks.
 struct RegionCull {
-    std::function<bool(Index node)> node;
-    std::function<PairCull(Index a, Index b)> pair;
+    std::function<bool(Index node, std::int64_t& work)> node;
+    std::function<PairCull(Index a, Index b, std::int64_t& work)> pair;
 };
 
 /// BVH-vs-BVH traversal (paper sec. 3.2, 5.1) on explicit per-task stacks, parallel by OpenMP tasks.
