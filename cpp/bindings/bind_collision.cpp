@@ -11,6 +11,7 @@
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/narrow_phase/proximity.hpp"
 #include "muslin/collision/broad_phase/traversal.hpp"
+#include "muslin/collision/response/contact_coloring.hpp"
 
 namespace muslin::bindings {
 
@@ -356,6 +357,38 @@ void define_collision(py::module_& m) {
              py::arg("pairs"), py::arg("masks"), py::arg("num_triangles"))
         .def("find", &FeaturePairMasks::find, py::arg("f"), py::arg("g"))
         .def_property_readonly("size", &FeaturePairMasks::size);
+
+    m.def(
+        "color_contacts",
+        [](Index num_vertices, const Eigen::Matrix<Index, Eigen::Dynamic, 4, Eigen::RowMajor>& vertices, int threads) {
+            if (num_vertices < 0) throw py::value_error("color_contacts: num_vertices must be >= 0.");
+            if (vertices.size() > 0 && vertices.minCoeff() < -1)
+                throw py::value_error("color_contacts: vertex ids are >= 0, or -1 for an unused entry.");
+            ContactColoring coloring;
+            coloring.build(num_vertices, static_cast<Index>(vertices.rows()), [&](Index c) {
+                return ContactColoring::Vertices{vertices(c, 0), vertices(c, 1), vertices(c, 2), vertices(c, 3)};
+            });
+            // The sweep itself, recording the order each thread applied its contacts in.
+            std::vector<Index> color_of(vertices.rows(), -1);
+            for (Index k = 0; k < coloring.num_colors(); ++k) {
+                const auto [begin, end] = coloring.color_range(k);
+                for (Index i = begin; i < end; ++i) color_of[coloring.contacts()[i]] = k;
+            }
+            std::vector<int> visits(vertices.rows(), 0);
+            CollisionStats stats;
+            coloring.for_each(Parallelism{threads}, [&](Index c) { ++visits[c]; }, stats);
+            py::dict out;
+            out["color"] = color_of;
+            out["order"] = coloring.contacts();
+            out["colors"] = coloring.num_colors();
+            out["visits"] = visits;
+            out["parallel"] = stats.parallel_sweeps > 0;
+            return out;
+        },
+        py::arg("num_vertices"), py::arg("vertices"), py::arg("threads") = 1,
+        "Greedy coloring of contacts (#C x 4 vertex ids, -1 unused) in their order, as the impulse sweeps use it: "
+        "dict with 'color' per contact, 'order' (contacts by color), 'colors', and of one sweep 'visits' per "
+        "contact and 'parallel' (whether a team ran it).");
 
     py::class_<CurvatureCull>(m, "CurvatureCull",
                               "Normal cones and contours of a KDopBvh's nodes (self-collision culling by curvature, "

@@ -714,7 +714,7 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionSt
     // crossing survives.  Pinned vertices are never moved.
     bool self_clean = false;
     if (m_self) {
-        if (repel) m_self->apply_repulsion(m_x, x1, v1, h, m_params.gravity, coll);
+        if (repel) m_self->apply_repulsion(m_x, x1, v1, h, m_params.gravity, m_par, coll);
         self_clean = m_self->apply_impulses(m_x, x1, v1, h, m_par, coll);
     }
     if (m_contacts) resolve_collider_impacts(x1, v1, coll);

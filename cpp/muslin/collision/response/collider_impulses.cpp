@@ -12,9 +12,10 @@ namespace muslin {
 bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
                                      CollisionStats& stats) {
     std::vector<Impact> impacts;
+    const auto& free = m_model.free_mask();
     auto update_positions = [&](const Impact& k) {
         for (int q = 0; q < 3; ++q)
-            if (k.cloth[q] >= 0) x1.row(k.cloth[q]) = x0.row(k.cloth[q]) + h * v1.row(k.cloth[q]);
+            if (k.cloth[q] >= 0 && free[k.cloth[q]]) x1.row(k.cloth[q]) = x0.row(k.cloth[q]) + h * v1.row(k.cloth[q]);
     };
     for (int pass = 0; pass < m_settings.impulse_iterations; ++pass) {
         detect_impacts(x0, x1, par, impacts, stats);
@@ -33,15 +34,23 @@ bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, doub
         // sewn skirt's seams stalled 6 mm open) and, at the default ccd_thickness_fraction, ten CCD
         // thicknesses out of re-detection.
         // Friction takes min(1, mu |dv_n| / |v_t|) of the tangential velocity.  Impacts are
-        // applied one at a time in sorted order (Gauss-Seidel), so the result is fixed whatever
-        // the threads.
-        for (const Impact& k : impacts) {
+        // applied as Gauss-Seidel over colors of the sorted impacts (ContactColoring: impacts of
+        // one color share no free vertex and go in parallel), so the result is fixed whatever the
+        // threads.
+        m_coloring.build(static_cast<Index>(x1.rows()), static_cast<Index>(impacts.size()), [&](Index c) {
+            ContactColoring::Vertices moved{-1, -1, -1, -1};
+            for (int q = 0; q < 3; ++q)
+                if (impacts[c].cloth[q] >= 0 && free[impacts[c].cloth[q]]) moved[q] = impacts[c].cloth[q];
+            return moved;
+        });
+        m_coloring.for_each(par, [&](Index c) {
+            const Impact& k = impacts[c];
             const Collider& col = *m_colliders[k.collider];
             const Vec3 v_rel = cloth_point(k, v1) - collider_point_velocity(k, h);
             const double vn = k.normal.dot(v_rel);
             const double s0 = k.normal.dot(cloth_point(k, x0) - collider_point(k, col.x0()));
             const double allowed = -std::max(0.0, s0 - col.contact_distance()) / h;
-            if (!(vn < allowed)) continue;
+            if (!(vn < allowed)) return;
             Vec3 dv = (allowed - vn) * k.normal;
             const Vec3 vt = v_rel - vn * k.normal;
             const double speed = vt.norm();
@@ -50,7 +59,7 @@ bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, doub
                 if (k.cloth[q] >= 0) mu += k.weight[q] * m_model.friction_with(k.cloth[q], col.friction());
             if (speed > 0.0) dv -= std::min(1.0, mu * (allowed - vn) / speed) * vt;
             if (spread_point_change(k, dv, v1)) update_positions(k);
-        }
+        }, stats);
     }
     return false;
 }

@@ -10,6 +10,7 @@
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/response/collision_settings.hpp"
 #include "muslin/collision/response/collision_stats.hpp"
+#include "muslin/collision/response/contact_coloring.hpp"
 #include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/model/scene_model.hpp"
 
@@ -107,6 +108,7 @@ private:
     /// cannot reach farther tests only these (detect_impacts).
     std::vector<FeaturePairs> m_proximity_pairs;
     MatX3 m_proximity_x0;
+    ContactColoring m_coloring;  ///< apply_impulses' independent sets of impacts
 };
 
 }  // namespace muslin

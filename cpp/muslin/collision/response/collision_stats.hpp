@@ -33,6 +33,8 @@ namespace muslin {
     X(std::int64_t, neighbour_pairs, 0, sum, "cloth-cloth leaf pairs whose rest-neighbour feature pairs proximity left out untested") \
     X(std::int64_t, impacts, 0, sum, "CCD impacts found by all passes, collider and cloth-cloth")                \
     X(std::int64_t, traversal_tasks, 0, sum, "OpenMP tasks of all traversals")                                 \
+    X(std::int64_t, impulse_colors, 0, sum, "colors of the impulse sweeps: sets of contacts sharing no free vertex, applied in parallel") \
+    X(std::int64_t, parallel_sweeps, 0, sum, "impulse sweeps run by a team of two or more threads (depends on threads)") \
     X(std::int64_t, estimated_work, 0, sum, "previous-pass work estimate of the estimated traversals")         \
     X(std::int64_t, estimated_actual_work, 0, sum, "actual work of those traversals")
 

@@ -41,6 +41,7 @@ bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3*
     }
     for (int q = 0; q < 4; ++q) {
         const Index i = s.vertex[q];
+        if (m_inverse_mass[i] == 0.0) continue;  // never moved: other contacts of its color may read it
         Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
         if (with_friction) dv += (s.weight[q] * m_inverse_mass[i]) * tangential_impulse;
         u.row(i) += dv.transpose();
@@ -65,8 +66,19 @@ void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, Mat
     }
 }
 
+void SelfContactResponse::push_colored(const std::vector<const Stencil*>& stencils, const std::vector<double>& targets,
+                                       MatX3& u, double h, const Parallelism& par, CollisionStats& stats) {
+    m_coloring.build(static_cast<Index>(u.rows()), static_cast<Index>(stencils.size()), [&](Index c) {
+        ContactColoring::Vertices moved{-1, -1, -1, -1};
+        for (int q = 0; q < 4; ++q)
+            if (m_inverse_mass[stencils[c]->vertex[q]] > 0.0) moved[q] = stencils[c]->vertex[q];
+        return moved;
+    });
+    m_coloring.for_each(par, [&](Index c) { push(*stencils[c], targets[c], u, nullptr, h); }, stats);
+}
+
 void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity,
-                                          CollisionStats& stats) {
+                                          const Parallelism& par, CollisionStats& stats) {
     if (m_proximity.empty()) return;
     ScopedTimer t(stats.coll_response);
     // With the contact springs on, a layer resting on a layer sinks into the distance until its
@@ -76,13 +88,17 @@ void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1,
     // step, and a layer on a layer never came to rest (1.85 mm/s, 0.06 without the fight;
     // docs/benchmarks.md).
     const double resting_sink = springs_on() ? gravity.norm() * h * h / m_settings.penalty_stiffness : 0.0;
-    MatX3 u = (x1 - x0) / h;
+    std::vector<const Stencil*> pushed;
+    std::vector<double> targets;
     for (const Stencil& s : m_proximity) {
         if (s.distance > s.contact_distance) continue;  // in the landing band: the springs' business
         const double overlap = s.contact_distance - resting_sink - s.distance;
         if (resting_sink > 0.0 && !(overlap > 0.0)) continue;
-        push(s, m_settings.repulsion_rate * overlap / h, u, nullptr, h);
+        pushed.push_back(&s);
+        targets.push_back(m_settings.repulsion_rate * overlap / h);
     }
+    MatX3 u = (x1 - x0) / h;
+    push_colored(pushed, targets, u, h, par, stats);
     commit(x0, u, x1, v1, h);
 }
 
@@ -97,7 +113,9 @@ bool SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, 
         // Impulses act on the step's motion u = (x1 - x0) / h (what the CCD saw); the same velocity
         // change goes into v1.
         MatX3 u = (x1 - x0) / h;
-        for (const Stencil& s : impacts) push(s, 0.0, u, nullptr, h);
+        std::vector<const Stencil*> pushed;
+        for (const Stencil& s : impacts) pushed.push_back(&s);
+        push_colored(pushed, std::vector<double>(pushed.size(), 0.0), u, h, par, stats);
         commit(x0, u, x1, v1, h);
     }
     return false;

@@ -9,6 +9,7 @@
 #include "muslin/collision/narrow_phase/detector.hpp"
 #include "muslin/collision/narrow_phase/mesh_primitives.hpp"
 #include "muslin/collision/response/collision_stats.hpp"
+#include "muslin/collision/response/contact_coloring.hpp"
 #include "muslin/collision/response/diagonal_term.hpp"
 #include "muslin/collision/response/self_collision_settings.hpp"
 #include "muslin/common/coupling_term.hpp"
@@ -47,8 +48,9 @@ namespace muslin {
 /// (self_penalty.cpp); forces and their product with v0 are exact and equal and opposite.  With
 /// the impulses alone (self_contact_stiffness 0) a layer resting on another never came to rest:
 /// docs/benchmarks.md, "Cloth-cloth contact springs in the step".
-/// Impulses are applied one contact at a time (Gauss-Seidel) in the detector's sorted order, and
-/// zones are built and averaged in vertex order, so results do not depend on threads or task order.
+/// Impulses are applied as Gauss-Seidel over colors of the detector's sorted contacts (contacts of
+/// one color share no free vertex and are applied in parallel; ContactColoring), and zones are built
+/// and averaged in vertex order, so results do not depend on threads or task order.
 /// An impulse j on a pair with weights w (relative velocity sum_i w_i v_i) changes v_i by
 /// w_i j / m_i n; pinned vertices have 1 / m = 0 and are never moved.
 class SelfContactResponse final {
@@ -72,7 +74,8 @@ public:
     bool has_penalty_terms() const { return springs_on() && !m_proximity.empty(); }
     /// Repulsion impulses on the solved (candidate) motion x0 -> x1 for the pairs found at x0 (with
     /// the springs on, only for the overlap beyond a resting layer's sink under `gravity`).
-    void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity, CollisionStats& stats);
+    void apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity, const Parallelism& par,
+                         CollisionStats& stats);
     /// Stopping impulses on the solved state; true when a CCD pass found nothing (x1 is then known
     /// to be crossing-free).
     bool apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
@@ -132,6 +135,12 @@ private:
     /// friction times the normal velocity change, never reversing; the velocity change of each
     /// participant is added to u and, where given, mirrored into x.  False when nothing changed.
     bool push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const;
+    /// push(stencils[c], targets[c], u) for every c, as Gauss-Seidel over colors of contacts that
+    /// share no free vertex (ContactColoring): parallel within a color, the same bits for any
+    /// thread count.
+    void push_colored(const std::vector<const Stencil*>& stencils, const std::vector<double>& targets, MatX3& u,
+                      double h, const Parallelism& par, CollisionStats& stats);
+    ContactColoring m_coloring;
     /// Sets each stencil's friction from its two sides' cloths (vertex 0: the vertex or first edge,
     /// vertex 3: the triangle or second edge).
     void assign_friction(std::vector<Stencil>& stencils) const;
