@@ -342,6 +342,7 @@ _SETTINGS = {
     "self_impulse_iterations": (("self_collision", "impulse_iterations"), int),
     "self_zone_iterations": (("self_collision", "zone_iterations"), int),
     "self_curvature_culling": (("self_collision", "curvature_culling"), bool),
+    "self_proximity_by_approach": (("self_collision", "proximity_by_approach"), bool),
     "collider_ccd_from_proximity": (("collision", "ccd_from_proximity"), bool),
     "collision_strategy": (("collision", "traversal", "strategy"), str),
 }
@@ -474,6 +475,9 @@ class Simulator:
     impact zones, before the final freeze (0 skips a stage; the freeze always runs).
     self_curvature_culling: skip the cloth-cloth tests inside regions that cannot touch themselves
     (flat disks, by normal cones and contours: docs/ARCHITECTURE.md); on by default, off to compare.
+    self_proximity_by_approach: test a cloth-cloth pair beyond the contact distance only as far as
+    its vertices can approach it over the step (the landing band's springs take no other); on by
+    default, off to compare.
     collider_ccd_from_proximity: a step whose motion cannot carry any pair from beyond the contact
     distance into the CCD thickness tests only its proximity pairs for collider impacts (the same
     impacts as a full traversal); on by default, off to compare.
@@ -509,6 +513,7 @@ class Simulator:
                  self_impulse_iterations: int | None = None,
                  self_zone_iterations: int = default_setting("self_zone_iterations"),
                  self_curvature_culling: bool = default_setting("self_curvature_culling"),
+                 self_proximity_by_approach: bool = default_setting("self_proximity_by_approach"),
                  collider_ccd_from_proximity: bool = default_setting("collider_ccd_from_proximity"),
                  collision_strategy: str = default_setting("collision_strategy"), quality: str = DEFAULT_QUALITY,
                  untangle: bool = True):
@@ -546,6 +551,7 @@ class Simulator:
                       self_contact_distance_m=self_contact_distance_m, self_contact_stiffness=self_contact_stiffness,
                       self_impulse_iterations=self_impulse_iterations, self_zone_iterations=self_zone_iterations,
                       self_curvature_culling=self_curvature_culling,
+                      self_proximity_by_approach=self_proximity_by_approach,
                       collider_ccd_from_proximity=collider_ccd_from_proximity,
                       collision_strategy=collision_strategy)
         params = _engine.SimulatorParams()

@@ -233,10 +233,15 @@ void define_bvh(py::module_& m, const char* name) {
                      const MeshPrimitives* pb, const Bvh* bb, const MatX3* xb0, std::optional<MatX3> xb1,
                      double thickness_m, const std::string& mode, WorkEstimate& estimate, SplitStrategy strategy, int threads,
                      std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature = nullptr,
-                     const FeaturePairMasks* skipped_pairs = nullptr) {
+                     const FeaturePairMasks* skipped_pairs = nullptr, const std::vector<double>* vertex_reach = nullptr,
+                     const MatX3* reach_velocities = nullptr, double reach_base_m = 0.0, double reach_time_s = 0.0) {
         DetectionSettings s;
         s.curvature = curvature;
         s.skipped_pairs = skipped_pairs;
+        s.vertex_reach = vertex_reach;
+        s.reach_velocities = reach_velocities;
+        s.reach_base_m = reach_base_m;
+        s.reach_time_s = reach_time_s;
         s.mode = parse_mode(mode);
         s.thickness_m = thickness_m;
         s.traversal = traversal_settings(strategy, threads, seed, work_threshold);
@@ -284,24 +289,34 @@ void define_bvh(py::module_& m, const char* name) {
           [detect](const MeshPrimitives& pa, const Bvh& ba, const MatX3& xa, double thickness_m, const std::string& mode,
                    WorkEstimate& estimate, std::optional<MatX3> xa_end, SplitStrategy strategy, int threads,
                    std::uint64_t seed, std::int64_t work_threshold, const CurvatureCull* curvature,
-                   const FeaturePairMasks* skipped_pairs) {
+                   const FeaturePairMasks* skipped_pairs, std::optional<std::vector<double>> vertex_reach,
+                   std::optional<MatX3> reach_velocities, double reach_base_m, double reach_time_s) {
+              if (vertex_reach.has_value() != reach_velocities.has_value())
+                  throw py::value_error("detect_self_contacts: give vertex_reach and reach_velocities together.");
+              const std::vector<double>* reach = vertex_reach ? &*vertex_reach : nullptr;
+              const MatX3* velocities = reach_velocities ? &*reach_velocities : nullptr;
               if constexpr (K != Bvh::k) {
                   if (curvature) throw py::value_error("curvature culling works on KDopBvh (K = 18) hierarchies only.");
                   return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
-                                estimate, strategy, threads, seed, work_threshold, nullptr, skipped_pairs);
+                                estimate, strategy, threads, seed, work_threshold, nullptr, skipped_pairs, reach,
+                                velocities, reach_base_m, reach_time_s);
               } else {
                   return detect(&pa, &ba, xa, xa_end, nullptr, nullptr, nullptr, std::nullopt, thickness_m, mode,
-                                estimate, strategy, threads, seed, work_threshold, curvature, skipped_pairs);
+                                estimate, strategy, threads, seed, work_threshold, curvature, skipped_pairs, reach,
+                                velocities, reach_base_m, reach_time_s);
               }
           },
           py::arg("primitives"), py::arg("bvh"), py::arg("vertices"), py::arg("thickness_m"), py::arg("mode"),
           py::arg("estimate"), py::arg("vertices_end") = py::none(), py::arg("strategy") = defaults.strategy,
           py::arg("threads") = defaults.threads, py::arg("seed") = defaults.seed,
           py::arg("work_threshold") = defaults.work_threshold, py::arg("curvature") = py::none(),
-          py::arg("skipped_pairs") = py::none(),
+          py::arg("skipped_pairs") = py::none(), py::arg("vertex_reach") = py::none(),
+          py::arg("reach_velocities") = py::none(), py::arg("reach_base_m") = 0.0, py::arg("reach_time_s") = 0.0,
           "Self contacts of one mesh: dict with 'vt', 'ee' and 'stats'.  curvature: a CurvatureCull built on "
           "this hierarchy and refitted for the same positions skips regions that cannot touch themselves; "
-          "skipped_pairs: a FeaturePairMasks whose feature pairs are left out of the exact tests.");
+          "skipped_pairs: a FeaturePairMasks whose feature pairs are left out of the exact tests.  vertex_reach (#V) "
+          "and reach_velocities (#V x 3): proximity reports a pair only within min(thickness_m, reach_base_m + "
+          "reach_time_s * max |v_i - v_j| over a vertex of each side + its vertices' largest vertex_reach).");
 }
 
 }  // namespace

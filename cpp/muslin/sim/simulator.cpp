@@ -555,7 +555,7 @@ double Simulator::self_landing_band() const {
 void Simulator::detect_proximity(CollisionStats& coll) {
     m_contact_terms.clear();
     m_self_terms.clear();
-    if (m_self) m_self->detect_proximity(m_x, m_par, coll);
+    if (m_self) m_self->detect_proximity(m_x, m_v, m_params.dt, m_par, coll);
     if (m_contacts) {
         const int n = m_params.substeps, s = static_cast<int>(m_step_count % n);
         m_contacts->begin_step(static_cast<double>(s) / n, static_cast<double>(s + 1) / n, m_par, coll);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -37,6 +38,21 @@ bool boxes_apart(const std::array<Vec3, A>& a, const std::array<Vec3, B>& b, dou
     return false;
 }
 
+/// How far a proximity pair of features with vertices `a` and `b` can matter (DetectionSettings::
+/// vertex_reach); thickness_m without a vertex_reach.
+template <size_t A, size_t B>
+double pair_reach(const DetectionSettings& s, const std::array<Index, A>& a, const std::array<Index, B>& b) {
+    if (!s.vertex_reach) return s.thickness_m;
+    const std::vector<double>& r = *s.vertex_reach;
+    const MatX3& v = *s.reach_velocities;
+    double fixed = 0.0, relative = 0.0;
+    for (Index i : a) fixed = std::max(fixed, r[i]);
+    for (Index j : b) fixed = std::max(fixed, r[j]);
+    for (Index i : a)
+        for (Index j : b) relative = std::max(relative, (v.row(i) - v.row(j)).squaredNorm());
+    return std::min(s.thickness_m, s.reach_base_m + fixed + s.reach_time_s * std::sqrt(relative));
+}
+
 template <int K>
 class NarrowPhase {
 public:
@@ -49,10 +65,11 @@ public:
         const auto& t = pt.primitives.triangles();
         const Index i = t(f, 0), j = t(f, 1), k = t(f, 2);
         if (s.mode == DetectionMode::proximity) {
-            if (boxes_apart<1, 3>({row(pv.x0, v)}, {row(pt.x0, i), row(pt.x0, j), row(pt.x0, k)}, s.thickness_m))
+            const double reach = pair_reach<1, 3>(s, {v}, {i, j, k});
+            if (boxes_apart<1, 3>({row(pv.x0, v)}, {row(pt.x0, i), row(pt.x0, j), row(pt.x0, k)}, reach))
                 return false;
             const PointTriangleProximity r = point_triangle_proximity(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k));
-            if (!(r.distance <= s.thickness_m)) return false;
+            if (!(r.distance <= reach)) return false;
             out = {v, f, r.distance, 0.0, r.weights, r.normal};
             return true;
         }
@@ -73,10 +90,11 @@ public:
         const auto& A = ma.primitives.edges()[ea];
         const auto& B = mb.primitives.edges()[eb];
         if (s.mode == DetectionMode::proximity) {
-            if (boxes_apart<2, 2>({row(ma.x0, A[0]), row(ma.x0, A[1])}, {row(mb.x0, B[0]), row(mb.x0, B[1])}, s.thickness_m))
+            const double reach = pair_reach<2, 2>(s, {A[0], A[1]}, {B[0], B[1]});
+            if (boxes_apart<2, 2>({row(ma.x0, A[0]), row(ma.x0, A[1])}, {row(mb.x0, B[0]), row(mb.x0, B[1])}, reach))
                 return false;
             const EdgeEdgeProximity r = edge_edge_proximity(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]));
-            if (!(r.distance <= s.thickness_m)) return false;
+            if (!(r.distance <= reach)) return false;
             out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
             return true;
         }
@@ -126,6 +144,16 @@ public:
         }
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
+        if (m_settings.vertex_reach && m_settings.mode == DetectionMode::proximity) {
+            // Every feature pair of the two triangles has at most this reach.
+            const double reach = pair_reach<3, 3>(m_settings, {ta(f, 0), ta(f, 1), ta(f, 2)}, {tb(g, 0), tb(g, 1), tb(g, 2)});
+            if (reach < m_settings.thickness_m &&
+                boxes_apart<3, 3>({row(m_a.x0, ta(f, 0)), row(m_a.x0, ta(f, 1)), row(m_a.x0, ta(f, 2))},
+                                  {row(m_b.x0, tb(g, 0)), row(m_b.x0, tb(g, 1)), row(m_b.x0, tb(g, 2))}, reach)) {
+                ++o.filtered;
+                return;
+            }
+        }
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
@@ -177,6 +205,10 @@ void check_view(const CollisionMeshView<K>& v, const DetectionSettings& s, const
         throw std::invalid_argument(std::string("detect_contacts: the ") + which +
                                     " mesh's primitives and hierarchy were built from different triangle lists.");
     if (!(s.thickness_m >= 0.0)) throw std::invalid_argument("detect_contacts: thickness_m must be >= 0.");
+    if (s.vertex_reach && (static_cast<Index>(s.vertex_reach->size()) != v.x0.rows() || !s.reach_velocities ||
+                           s.reach_velocities->rows() != v.x0.rows()))
+        throw std::invalid_argument("detect_contacts: vertex_reach and reach_velocities need one entry per vertex of the mesh (" +
+                                    std::to_string(v.x0.rows()) + ").");
 }
 
 ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s, const Parallelism& par) {
@@ -204,6 +236,8 @@ ContactSet run(const CollisionMeshView<K>& a, const CollisionMeshView<K>& b, boo
                WorkEstimate& estimate, DetectionStats* stats) {
     check_view(a, settings, "first");
     if (!self) check_view(b, settings, "second");
+    if (!self && settings.vertex_reach)
+        throw std::invalid_argument("detect_contacts: vertex_reach is for self passes (one mesh's vertices) only.");
     std::vector<SlotOutput> slots(std::max(1, settings.traversal.threads));
     const NarrowPhase<K> narrow(a, b, self, settings);
     const LeafVisitor visit = [&](int slot, Index f, Index g) { narrow(slots[slot], f, g); };
@@ -267,6 +301,8 @@ ContactSet detect_pairs(const CollisionMeshView<K>& a, const CollisionMeshView<K
                         const DetectionSettings& settings, DetectionStats* stats) {
     check_view(a, settings, "first");
     check_view(b, settings, "second");
+    if (settings.vertex_reach && &a.primitives != &b.primitives)
+        throw std::invalid_argument("detect_pairs: vertex_reach is for pairs of one mesh's features only.");
     const auto start = std::chrono::steady_clock::now();
     // Fixed blocks of pairs, each into its own list, joined in block order: the contacts keep the
     // pairs' order for any thread count.

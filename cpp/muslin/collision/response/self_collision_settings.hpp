@@ -18,6 +18,8 @@ namespace muslin {
     X(double, penalty_stiffness, 10.0, "contact spring per cloth-cloth proximity pair, in units of its effective mass / h^2 (0: off)") \
     X(int, impulse_iterations, 4, "CCD passes of stopping impulses before the rigid impact zones")             \
     X(int, zone_iterations, 16, "rigid impact zone passes before the final freeze to x0")                     \
+    X(bool, proximity_by_approach, true,                                                                      \
+      "test each pair against the landing band only as far as its vertices can approach over the step")       \
     X(bool, curvature_culling, true,                                                                          \
       "skip regions of the cloth that cannot touch themselves (flat disks: normal cones and contours)")        \
     X(TraversalSettings, traversal, TraversalSettings(), "split strategy, seed and work threshold of the BVH traversals")

@@ -139,6 +139,12 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     ds.traversal.threads = par.threads;
     if (m_settings.curvature_culling) ds.curvature = &m_shared_bvh.curvature();
     if (!continuous) ds.skipped_pairs = &m_rest_neighbours;  // it drops their contacts anyway
+    if (!continuous && !m_approach_reach.empty()) {
+        ds.vertex_reach = &m_approach_reach;
+        ds.reach_velocities = &m_approach_velocities;
+        ds.reach_base_m = m_settings.contact_distance_m;
+        ds.reach_time_s = m_approach_time;
+    }
     DetectionStats dstats;
     const CollisionMeshView<Bvh::k> view{m_primitives, m_bvh, x0, x1};
     const bool incremental = continuous && m_ccd_valid && m_ccd_x0.rows() == x0.rows() && m_ccd_x0 == x0;
@@ -210,7 +216,29 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
     if (continuous) stats.impacts += static_cast<std::int64_t>(out.size());
 }
 
-void SelfContactResponse::detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats) {
+void SelfContactResponse::set_approach_reach(const MatX3& v0, double h) {
+    m_approach_reach.clear();
+    if (!(m_settings.proximity_by_approach && m_landing_band > 0.0)) return;
+    // A pair outside the contact distance matters only to the springs, which take it when the
+    // step's trial motion would bring it inside (self_penalty.cpp): its gap closes by h times the
+    // relative normal velocity at v0, at most h max |v_i - v_j| over a vertex of each side (each
+    // side's velocity is a convex combination of its vertices'), plus h^2 g where a participant is
+    // pinned (two free sides fall alike).  So a pair is tested to 1.25 h max |v_i - v_j| beyond the
+    // distance (a quarter for slack, as in the band itself), to the whole band where it has a
+    // pinned vertex, and never beyond the band: as far as it can matter, never farther than
+    // before, and the pairs that become springs are the same.  Layers resting or sliding together
+    // in a pile, 3-5.4 mm apart, are not tested.
+    const Index n = static_cast<Index>(v0.rows());
+    m_approach_reach.resize(n);
+    const double slack = 1e-3 * m_landing_band;  // weights that sum to 1 only to rounding
+    for (Index i = 0; i < n; ++i) m_approach_reach[i] = m_inverse_mass[i] == 0.0 ? m_landing_band : slack;
+    m_approach_velocities = v0;
+    m_approach_time = 1.25 * h;
+}
+
+void SelfContactResponse::detect_proximity(const MatX3& x0, const MatX3& v0, double h, const Parallelism& par,
+                                           CollisionStats& stats) {
+    set_approach_reach(v0, h);
     detect(x0, x0, false, par, m_proximity, stats);
     // Within the contact distance (the landing band's pairs are candidates for the springs only).
     stats.self_contacts = static_cast<int>(std::count_if(m_proximity.begin(), m_proximity.end(),

@@ -62,8 +62,9 @@ public:
     SelfContactResponse(const SceneModel& model, const SelfCollisionSettings& settings, SharedClothBvh& bvh,
                         double landing_band_m = 0.0);
 
-    /// Proximity at x0 (before the solve); the pairs are kept for apply_repulsion().
-    void detect_proximity(const MatX3& x0, const Parallelism& par, CollisionStats& stats);
+    /// Proximity at x0 (before the solve) of the step of length h from velocities v0; the pairs are
+    /// kept for apply_repulsion() and add_penalty_terms().
+    void detect_proximity(const MatX3& x0, const MatX3& v0, double h, const Parallelism& par, CollisionStats& stats);
     /// Contact springs and dampers of the pairs found at x0 (self_penalty.cpp): terms on the implicit
     /// step's diagonal blocks, and each spring's coupling of its four vertices (rows: user vertices)
     /// for the solve's operator, whose lumped part is in those diagonal terms; none when
@@ -183,6 +184,13 @@ private:
     bool rest_touching_ee(Index a, Index b) const {
         return std::binary_search(m_rest_touching_ee.begin(), m_rest_touching_ee.end(), std::array<Index, 2>{a, b});
     }
+    /// How far beyond the contact distance a proximity pair can matter this step, from its vertices'
+    /// relative velocity and pins (set_approach_reach; DetectionSettings::vertex_reach): empty when
+    /// every pair is tested to the landing band.
+    std::vector<double> m_approach_reach;
+    MatX3 m_approach_velocities;
+    double m_approach_time = 0.0;
+    void set_approach_reach(const MatX3& v0, double h);
     WorkEstimate m_proximity_estimate, m_ccd_estimate;
     /// The CCD passes of one step (impulses, zones, freezing) move few vertices each.  A pass
     /// after the first in a step (same x0) re-tests only triangle pairs with a vertex whose x1
