@@ -1,11 +1,12 @@
-"""Cloth-cloth proximity tests a pair beyond the contact distance only as far as it can matter
-(issue 13: less work in a pile).  Outside the distance a pair is a candidate for the landing-band
-springs alone, which take it when the step's trial motion would bring it inside: its gap closes
-at most by 1.25 h max |v_i - v_j| over a vertex of each side (plus g h^2 where one is pinned).
-Checked: the engine's filter keeps exactly the pairs of the unfiltered pass within each pair's own
-reach, computed here from the velocities (randomized crumpled sheets, leaf early-outs included);
-and a simulation of layers moving together bakes the same bits with it on and off while testing
-far fewer pairs."""
+"""Cloth-cloth proximity tests an edge pair beyond the contact distance only as far as it can
+matter (issue 13: less work in a pile).  Outside the distance a pair is a candidate for the
+landing-band springs alone, which take it when the step's trial motion would bring it inside: its
+gap closes at most by 1.25 h max |v_i - v_j| over a vertex of each side (plus g h^2 where one is
+pinned).  Vertex-triangle pairs are all kept (nearer ones shade farther ones in the response).
+Checked: the engine's filter keeps exactly the edge pairs of the unfiltered pass within each pair's
+own reach, computed here from the velocities, and every vertex-triangle pair (randomized crumpled
+sheets, leaf early-outs included); and a simulation of layers moving together bakes the same bits
+with it on and off while testing far fewer pairs."""
 import numpy as np
 import pytest
 
@@ -35,18 +36,16 @@ def test_the_reach_filter_keeps_exactly_the_pairs_within_their_own_reach(seed):
                                  vertex_reach=list(reach), reach_velocities=velocities, reach_base_m=base,
                                  reach_time_s=time)
     edges = np.asarray(prim.edges)
-    want_vt = {(v, f) for v, f, d in zip(full["vt"]["vertex"], full["vt"]["triangle"], full["vt"]["distance"])
-               if d <= reach_of((v,), T[f], reach, velocities, base, time, thickness)}
+    want_vt = set(zip(full["vt"]["vertex"], full["vt"]["triangle"]))
     want_ee = {(a, b) for a, b, d in zip(full["ee"]["edge_a"], full["ee"]["edge_b"], full["ee"]["distance"])
                if d <= reach_of(edges[a], edges[b], reach, velocities, base, time, thickness)}
     got_vt = set(zip(cut["vt"]["vertex"], cut["vt"]["triangle"]))
     got_ee = set(zip(cut["ee"]["edge_a"], cut["ee"]["edge_b"]))
     assert got_vt == want_vt and got_ee == want_ee
-    assert len(want_vt) + len(want_ee) < 0.8 * (len(full["vt"]["vertex"]) + len(full["ee"]["edge_a"]))
-    assert len(want_vt) > 50 and len(want_ee) > 50
-    # Leaf pairs whose triangles lie beyond their reach are not tested at all.
-    assert cut["stats"]["vertex_triangle_tests"] + cut["stats"]["edge_edge_tests"] < \
-        full["stats"]["vertex_triangle_tests"] + full["stats"]["edge_edge_tests"]
+    assert 50 < len(want_ee) < 0.8 * len(full["ee"]["edge_a"])
+    # Leaf pairs whose triangles lie beyond their reach test no edge pair at all.
+    assert cut["stats"]["edge_edge_tests"] < full["stats"]["edge_edge_tests"]
+    assert cut["stats"]["vertex_triangle_tests"] == full["stats"]["vertex_triangle_tests"]
 
 
 def test_reach_needs_velocities_for_every_vertex():

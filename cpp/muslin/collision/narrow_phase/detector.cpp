@@ -38,8 +38,8 @@ bool boxes_apart(const std::array<Vec3, A>& a, const std::array<Vec3, B>& b, dou
     return false;
 }
 
-/// How far a proximity pair of features with vertices `a` and `b` can matter (DetectionSettings::
-/// vertex_reach); thickness_m without a vertex_reach.
+/// How far a proximity pair of edges (or of the triangles holding them) with vertices `a` and `b`
+/// can matter (DetectionSettings::vertex_reach); thickness_m without a vertex_reach.
 template <size_t A, size_t B>
 double pair_reach(const DetectionSettings& s, const std::array<Index, A>& a, const std::array<Index, B>& b) {
     if (!s.vertex_reach) return s.thickness_m;
@@ -65,11 +65,10 @@ public:
         const auto& t = pt.primitives.triangles();
         const Index i = t(f, 0), j = t(f, 1), k = t(f, 2);
         if (s.mode == DetectionMode::proximity) {
-            const double reach = pair_reach<1, 3>(s, {v}, {i, j, k});
-            if (boxes_apart<1, 3>({row(pv.x0, v)}, {row(pt.x0, i), row(pt.x0, j), row(pt.x0, k)}, reach))
+            if (boxes_apart<1, 3>({row(pv.x0, v)}, {row(pt.x0, i), row(pt.x0, j), row(pt.x0, k)}, s.thickness_m))
                 return false;
             const PointTriangleProximity r = point_triangle_proximity(row(pv.x0, v), row(pt.x0, i), row(pt.x0, j), row(pt.x0, k));
-            if (!(r.distance <= reach)) return false;
+            if (!(r.distance <= s.thickness_m)) return false;
             out = {v, f, r.distance, 0.0, r.weights, r.normal};
             return true;
         }
@@ -144,15 +143,15 @@ public:
         }
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
+        // Edge pairs beyond their reach (DetectionSettings::vertex_reach): none of the two triangles'
+        // when their boxes lie farther apart than the largest reach their vertices allow.
+        bool edges_apart = false;
         if (m_settings.vertex_reach && m_settings.mode == DetectionMode::proximity) {
-            // Every feature pair of the two triangles has at most this reach.
             const double reach = pair_reach<3, 3>(m_settings, {ta(f, 0), ta(f, 1), ta(f, 2)}, {tb(g, 0), tb(g, 1), tb(g, 2)});
-            if (reach < m_settings.thickness_m &&
-                boxes_apart<3, 3>({row(m_a.x0, ta(f, 0)), row(m_a.x0, ta(f, 1)), row(m_a.x0, ta(f, 2))},
-                                  {row(m_b.x0, tb(g, 0)), row(m_b.x0, tb(g, 1)), row(m_b.x0, tb(g, 2))}, reach)) {
-                ++o.filtered;
-                return;
-            }
+            edges_apart = reach < m_settings.thickness_m &&
+                          boxes_apart<3, 3>({row(m_a.x0, ta(f, 0)), row(m_a.x0, ta(f, 1)), row(m_a.x0, ta(f, 2))},
+                                            {row(m_b.x0, tb(g, 0)), row(m_b.x0, tb(g, 1)), row(m_b.x0, tb(g, 2))}, reach);
+            o.filtered += edges_apart;
         }
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
@@ -169,7 +168,7 @@ public:
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
         }
-        if (!m_settings.edge_edge) return;
+        if (!m_settings.edge_edge || edges_apart) return;
         EdgeEdgeContact ee;
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j) {

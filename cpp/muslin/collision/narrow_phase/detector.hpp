@@ -32,12 +32,14 @@ struct DetectionSettings {
     /// Self passes only: feature pairs of triangle pairs (f < g) left out of the exact tests, because
     /// the caller would drop their contacts anyway (e.g. rest neighbours).  Null: none.
     const FeaturePairMasks* skipped_pairs = nullptr;
-    /// Proximity only, self passes: how far a pair can matter, from its vertices' velocities
-    /// (e.g. how far they can approach each other over the coming step).  A feature pair is
-    /// reported only within min(thickness_m, reach_base_m + reach_time_s * the largest relative
-    /// speed |v_i - v_j| of a vertex of one side and one of the other + the largest vertex_reach of
+    /// Proximity only, self passes: how far an edge-edge pair can matter, from its vertices'
+    /// velocities (e.g. how far they can approach each other over the coming step).  An edge pair
+    /// is reported only within min(thickness_m, reach_base_m + reach_time_s * the largest relative
+    /// speed |v_i - v_j| of a vertex of one edge and one of the other + the largest vertex_reach of
     /// its vertices); a leaf pair whose triangles' boxes lie farther apart than that bound for
-    /// their six vertices is not tested.  Null: thickness_m for every pair.
+    /// their six vertices tests no edge pair.  Vertex-triangle pairs are all reported to
+    /// thickness_m: a vertex's nearer pairs shade its farther ones (the response's spring shares).
+    /// Null: thickness_m for every pair.
     const std::vector<double>* vertex_reach = nullptr;
     const MatX3* reach_velocities = nullptr;  ///< #V x 3, with vertex_reach
     double reach_base_m = 0.0, reach_time_s = 0.0;

@@ -223,11 +223,13 @@ void SelfContactResponse::set_approach_reach(const MatX3& v0, double h) {
     // step's trial motion would bring it inside (self_penalty.cpp): its gap closes by h times the
     // relative normal velocity at v0, at most h max |v_i - v_j| over a vertex of each side (each
     // side's velocity is a convex combination of its vertices'), plus h^2 g where a participant is
-    // pinned (two free sides fall alike).  So a pair is tested to 1.25 h max |v_i - v_j| beyond the
-    // distance (a quarter for slack, as in the band itself), to the whole band where it has a
-    // pinned vertex, and never beyond the band: as far as it can matter, never farther than
-    // before, and the pairs that become springs are the same.  Layers resting or sliding together
-    // in a pile, 3-5.4 mm apart, are not tested.
+    // pinned (two free sides fall alike).  So an edge pair is tested to 1.25 h max |v_i - v_j|
+    // beyond the distance (a quarter for slack, as in the band itself), to the whole band where it
+    // has a pinned vertex, and never beyond the band: as far as it can matter, never farther than
+    // before, and the springs are the same (an edge pair's share is its own).  Vertex-triangle
+    // pairs keep the whole band: a vertex's nearer pairs, springs or not, shade its farther ones
+    // with the same normal (assign_spring_shares), so dropping one changed a ribbon's pile from
+    // frame 64.  Edge pairs of layers resting or sliding together, 3-5.4 mm apart, are not tested.
     const Index n = static_cast<Index>(v0.rows());
     m_approach_reach.resize(n);
     const double slack = 1e-3 * m_landing_band;  // weights that sum to 1 only to rounding
