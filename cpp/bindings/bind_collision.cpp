@@ -375,14 +375,17 @@ void define_collision(py::module_& m) {
 
     m.def(
         "color_contacts",
-        [](Index num_vertices, const Eigen::Matrix<Index, Eigen::Dynamic, 4, Eigen::RowMajor>& vertices, int threads) {
+        [](Index num_vertices, const Eigen::Matrix<Index, Eigen::Dynamic, 4, Eigen::RowMajor>& vertices, int threads,
+           const std::string& order) {
             if (num_vertices < 0) throw py::value_error("color_contacts: num_vertices must be >= 0.");
+            if (order != "greedy" && order != "kept")
+                throw py::value_error("color_contacts: order must be 'greedy' or 'kept', not '" + order + "'.");
             if (vertices.size() > 0 && vertices.minCoeff() < -1)
                 throw py::value_error("color_contacts: vertex ids are >= 0, or -1 for an unused entry.");
             ContactColoring coloring;
             coloring.build(num_vertices, static_cast<Index>(vertices.rows()), [&](Index c) {
                 return ContactColoring::Vertices{vertices(c, 0), vertices(c, 1), vertices(c, 2), vertices(c, 3)};
-            });
+            }, order == "kept" ? ContactColoring::Order::kept : ContactColoring::Order::greedy);
             // The sweep itself, recording the order each thread applied its contacts in.
             std::vector<Index> color_of(vertices.rows(), -1);
             for (Index k = 0; k < coloring.num_colors(); ++k) {
@@ -400,8 +403,9 @@ void define_collision(py::module_& m) {
             out["parallel"] = stats.parallel_sweeps > 0;
             return out;
         },
-        py::arg("num_vertices"), py::arg("vertices"), py::arg("threads") = 1,
-        "Greedy coloring of contacts (#C x 4 vertex ids, -1 unused) in their order, as the impulse sweeps use it: "
+        py::arg("num_vertices"), py::arg("vertices"), py::arg("threads") = 1, py::arg("order") = "greedy",
+        "Coloring of contacts (#C x 4 vertex ids, -1 unused) in their order, as the impulse sweeps use it ('greedy': "
+        "smallest free color; 'kept': each vertex's contacts in list order): "
         "dict with 'color' per contact, 'order' (contacts by color), 'colors', and of one sweep 'visits' per "
         "contact and 'parallel' (whether a team ran it).");
 

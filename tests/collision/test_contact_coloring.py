@@ -1,14 +1,17 @@
 """Parallel response without losing determinism (issue 13, must-have 4): the stopping impulses and
 repulsions are Gauss-Seidel sweeps over colors of the sorted contacts (ContactColoring): contacts
 of one color share no free vertex, so they are applied at once, and the colors depend on the
-contact list alone.  Checked: the coloring is a valid greedy one (no two contacts of a color share
-a vertex; each takes the smallest color its earlier neighbours leave), every contact is applied
-once per sweep by any team, and a scene with tens of thousands of contacts bakes bit-identically
-at 1, 2 and 3 threads while its sweeps do run on a team."""
+contact list alone.  Cloth-cloth sweeps use greedy colors, the collider's keep each vertex's
+impacts in sorted order (they converge only so).  Checked: both colorings against references (no
+two contacts of a color share a vertex; greedy: each takes the smallest color its earlier
+neighbours leave; kept: the one after them), every contact is applied once per sweep by any team,
+a scene with tens of thousands of contacts bakes bit-identically at 1, 2 and 3 threads while its
+sweeps do run on a team, and the dress's collider impulses still converge."""
 import numpy as np
 import pytest
 
 import muslin
+import muslin.scenes
 from muslin import _engine as E
 from tests.helpers.collision_reference import grid_mesh
 
@@ -40,6 +43,43 @@ def test_coloring_is_greedy_in_contact_order_and_every_contact_is_applied_once(r
     assert np.array_equal(order, np.lexsort((np.arange(len(V)), color)))  # by color, then contact order
     assert out["visits"] == [1] * len(V)
     assert out["parallel"] == (threads > 1)  # colors of > 512 contacts: a team of two
+
+
+def test_kept_order_applies_each_vertex_s_contacts_in_list_order(rng):
+    """The collider's impulses keep each vertex's impacts in sorted order: a contact's color comes
+    after every earlier contact sharing a vertex, and is the first such (no idle colors)."""
+    V = random_contacts(rng, 3000, 2000)
+    out = E.color_contacts(2000, V, threads=2, order="kept")
+    color = np.asarray(out["color"])
+    last = np.full(2000, -1)
+    for c in range(len(V)):
+        mine = [v for v in V[c] if v >= 0]
+        assert color[c] == (max(last[mine]) + 1 if mine else 0)
+        last[mine] = color[c]
+    for k in range(out["colors"]):
+        members = [v for c in np.flatnonzero(color == k) for v in {v for v in V[c] if v >= 0}]
+        assert len(members) == len(set(members))
+    assert out["visits"] == [1] * len(V)
+    assert out["colors"] > E.color_contacts(2000, V)["colors"]  # the price of the order
+    with pytest.raises(ValueError, match="greedy"):
+        E.color_contacts(2000, V, order="sorted")
+
+
+def test_the_paper_dress_s_collider_impulses_converge_in_their_sorted_order():
+    """The collider's stopping impulses are order-sensitive: applied greedily by color (each
+    vertex's impacts reordered) the paper dress needed 1.4 CCD passes per step instead of 0.5 over
+    its first 6 frames and the fail-safe froze 1.8 vertices per step; in sorted order it freezes none."""
+    body = muslin.scenes.mannequin()
+    garment = muslin.scenes.dress(body)
+    sim = muslin.Simulator(muslin.Cloth(garment["vertices"], garment["triangles"], "cotton", pinned=garment["pinned"]),
+                           colliders=[muslin.Collider(body["vertices"], body["triangles"], contact_distance_m=0.005,
+                                                      friction=0.5)], threads=2)
+    for _ in range(6):
+        sim.advance_frame()
+    s = sim.stats()
+    assert s["total_ccd_impacts"] > 500  # it did land
+    assert s["total_failsafe_frozen"] == 0
+    assert s["total_impulse_passes"] <= 0.6 * s["total_steps"]
 
 
 def test_a_vertex_in_more_than_64_contacts_gets_as_many_colors():

@@ -34,15 +34,17 @@ bool ContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, doub
         // sewn skirt's seams stalled 6 mm open) and, at the default ccd_thickness_fraction, ten CCD
         // thicknesses out of re-detection.
         // Friction takes min(1, mu |dv_n| / |v_t|) of the tangential velocity.  Impacts are
-        // applied as Gauss-Seidel over colors of the sorted impacts (ContactColoring: impacts of
-        // one color share no free vertex and go in parallel), so the result is fixed whatever the
-        // threads.
+        // applied one at a time in sorted order (Gauss-Seidel), as colors of impacts sharing no
+        // free vertex (ContactColoring) that keep each vertex's impacts in that order: the result
+        // is the serial sweep's, whatever the threads.  The order matters: with each vertex's
+        // impacts reordered (greedy colors) the paper dress needed 3.3 CCD passes per step
+        // instead of 0.17 and the fail-safe froze 8 vertices per step.
         m_coloring.build(static_cast<Index>(x1.rows()), static_cast<Index>(impacts.size()), [&](Index c) {
             ContactColoring::Vertices moved{-1, -1, -1, -1};
             for (int q = 0; q < 3; ++q)
                 if (impacts[c].cloth[q] >= 0 && free[impacts[c].cloth[q]]) moved[q] = impacts[c].cloth[q];
             return moved;
-        });
+        }, ContactColoring::Order::kept);
         m_coloring.for_each(par, [&](Index c) {
             const Impact& k = impacts[c];
             const Collider& col = *m_colliders[k.collider];

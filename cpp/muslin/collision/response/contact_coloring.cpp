@@ -7,7 +7,7 @@
 namespace muslin {
 
 void ContactColoring::build(Index num_vertices, Index num_contacts,
-                            const std::function<Vertices(Index contact)>& vertices_of) {
+                            const std::function<Vertices(Index contact)>& vertices_of, Order order) {
     m_color.assign(num_contacts, -1);
     m_used.assign(num_vertices, 0);
     std::vector<Vertices> vertices(num_contacts);
@@ -18,9 +18,23 @@ void ContactColoring::build(Index num_vertices, Index num_contacts,
                 throw std::out_of_range("ContactColoring: contact " + std::to_string(c) + " names vertex " +
                                         std::to_string(v) + " of " + std::to_string(num_vertices));
     }
-    // Rounds of 64 colors, one bit per color in each vertex's mask; a contact whose vertices hold
-    // all 64 between them waits for the next round (a vertex in more than 64 contacts).
     Index colors = 0, left = num_contacts;
+    if (order == Order::kept) {
+        // Per vertex the color of its latest contact so far (-1: none).
+        std::vector<Index> last(num_vertices, -1);
+        for (Index c = 0; c < num_contacts; ++c) {
+            Index color = 0;
+            for (Index v : vertices[c])
+                if (v >= 0) color = std::max(color, last[v] + 1);
+            for (Index v : vertices[c])
+                if (v >= 0) last[v] = color;
+            m_color[c] = color;
+            colors = std::max(colors, color + 1);
+        }
+        left = 0;
+    }
+    // Greedy: rounds of 64 colors, one bit per color in each vertex's mask; a contact whose
+    // vertices hold all 64 between them waits for the next round (a vertex in more than 64 contacts).
     for (Index round = 0; left > 0; ++round) {
         std::fill(m_used.begin(), m_used.end(), 0);
         Index highest = -1;
