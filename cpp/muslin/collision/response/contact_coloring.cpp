@@ -9,7 +9,6 @@ namespace muslin {
 void ContactColoring::build(Index num_vertices, Index num_contacts,
                             const std::function<Vertices(Index contact)>& vertices_of, Order order) {
     m_color.assign(num_contacts, -1);
-    m_used.assign(num_vertices, 0);
     std::vector<Vertices> vertices(num_contacts);
     for (Index c = 0; c < num_contacts; ++c) {
         vertices[c] = vertices_of(c);
@@ -35,6 +34,7 @@ void ContactColoring::build(Index num_vertices, Index num_contacts,
     }
     // Greedy: rounds of 64 colors, one bit per color in each vertex's mask; a contact whose
     // vertices hold all 64 between them waits for the next round (a vertex in more than 64 contacts).
+    if (left > 0) m_used.resize(num_vertices);
     for (Index round = 0; left > 0; ++round) {
         std::fill(m_used.begin(), m_used.end(), 0);
         Index highest = -1;
