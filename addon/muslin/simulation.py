@@ -793,7 +793,6 @@ class Simulator:
         """Last step's phase seconds and CG outcome, plus running totals (``total_*``)."""
         stats = self._engine.last_stats()
         totals = self._engine.total_stats()
-        stats["total_steps"] = self.step_count
         stats["total_seconds"] = totals["step"]
         for key, combine in _engine.step_stats_fields():
             if combine == "sum":

@@ -61,3 +61,18 @@ def test_checkpoint_errors_are_clear(tmp_path):
         sim.restore_state(state)
     with pytest.raises(ValueError, match="not a Simulator.state"):
         sim.restore_state({"positions": state["positions"]})
+
+
+def test_totals_after_a_restore_count_only_the_steps_they_cover():
+    """total_steps was the step counter, which a restored state sets to its own: 4 frames restored
+    then 1 run read 15 steps against 3 steps' seconds (per-step times 5x too small)."""
+    first, SV = make_sim()
+    drive(first, SV, range(1, 5))
+    assert first.stats()["total_steps"] == first.step_count == 4 * first.substeps
+    resumed, _ = make_sim()
+    resumed.restore_state(first.state())
+    drive(resumed, SV, range(5, 6))
+    s = resumed.stats()
+    assert resumed.step_count == 5 * resumed.substeps
+    assert s["total_steps"] == resumed.substeps and s["steps"] == 1
+    assert s["total_cg_iterations"] >= s["total_steps"]  # the totals are these steps' own

@@ -807,6 +807,7 @@ void Simulator::step(const MatX3* pin_targets) {
     ++m_step_count;
     if (m_contacts && m_step_count % m_params.substeps == 0) m_contacts->end_frame();
     stats.coll_handling = stats.collision.total();
+    stats.steps = 1;
     m_last = stats;
     m_total.accumulate(stats);
 }

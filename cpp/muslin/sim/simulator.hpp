@@ -69,6 +69,7 @@ struct SimulatorParams {
     X(double, vector_ops, 0.0, sum, "seconds in CG vector operations")                                         \
     X(double, solve, 0.0, sum, "seconds in CG")                                                                \
     X(double, step, 0.0, sum, "seconds of the whole step")                                                     \
+    X(int, steps, 0, sum, "steps (1 per step; the total counts the steps the totals cover, not those of a restored state)") \
     X(int, cg_iterations, 0, sum, "CG iterations")                                                             \
     X(double, cg_residual, 0.0, last, "CG's final relative residual (per step)")                               \
     X(bool, cg_converged, true, all, "CG reached its tolerance")                                               \
