@@ -42,7 +42,8 @@ def test_coloring_is_greedy_in_contact_order_and_every_contact_is_applied_once(r
     order = np.asarray(out["order"])
     assert np.array_equal(order, np.lexsort((np.arange(len(V)), color)))  # by color, then contact order
     assert out["visits"] == [1] * len(V)
-    assert out["parallel"] == (threads > 1)  # colors of > 512 contacts: a team of two
+    team = threads > 1 and E.hardware_threads() > 1  # a team never has more threads than processors
+    assert out["parallel"] == team  # colors of ~250 contacts on average: a team of two
 
 
 def test_kept_order_applies_each_vertex_s_contacts_in_list_order(rng):
@@ -113,7 +114,8 @@ def test_two_sheets_pressed_together_bake_the_same_bits_at_1_2_and_3_threads():
     stats = runs[1][1]
     assert stats["total_self_contacts"] > 100_000 and stats["total_self_impacts"] > 5_000
     assert stats["total_impulse_colors"] > 0 and stats["total_parallel_sweeps"] == 0
-    assert runs[2][1]["total_parallel_sweeps"] > 0 and runs[3][1]["total_parallel_sweeps"] > 0
+    if E.hardware_threads() > 1:  # a team never has more threads than processors
+        assert runs[2][1]["total_parallel_sweeps"] > 0 and runs[3][1]["total_parallel_sweeps"] > 0
     for threads in (2, 3):
         assert np.array_equal(runs[threads][0], runs[1][0])
         assert runs[threads][1]["total_impulse_colors"] == stats["total_impulse_colors"]

@@ -326,5 +326,6 @@ def test_the_cull_s_contour_tests_count_as_traversal_work():
         assert s["culled_regions"] > 0 and s["cull_work"] > 2 * (s["bv_tests"] + s["leaf_tests"])
         assert s["actual_work"] == s["bv_tests"] + s["leaf_tests"] + s["cull_work"] == estimate.total
         assert s["bv_tests"] + s["leaf_tests"] < 4 * 1024 <= s["actual_work"]
-    assert outs[1]["stats"]["tasks"] == 0 and outs[2]["stats"]["tasks"] > 0
+    assert outs[1]["stats"]["tasks"] == 0
+    assert outs[2]["stats"]["tasks"] > 0 or E.hardware_threads() == 1  # no team beyond the processors
     assert contact_keys(outs[1]) == contact_keys(outs[2])

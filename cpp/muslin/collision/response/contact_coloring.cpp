@@ -65,10 +65,11 @@ void ContactColoring::build(Index num_vertices, Index num_contacts,
 void ContactColoring::for_each(const Parallelism& par, const std::function<void(Index contact)>& apply,
                                CollisionStats& stats) const {
     const Index colors = num_colors();
-    Index largest = 0;
-    for (Index k = 0; k < colors; ++k) largest = std::max(largest, m_offsets[k + 1] - m_offsets[k]);
     stats.impulse_colors += colors;
-    run_team(par, largest / 256, [&](const Team& team) {
+    // A team pays a barrier per color: worth it where the colors hold ~128 contacts per thread on
+    // average (kept colors of long chains are many and small: those sweeps stay on one thread).
+    const Index per_color = colors > 0 ? num_contacts() / colors : 0;
+    run_team(par, per_color / 128, [&](const Team& team) {
         if (team.thread() == 0 && team.size() > 1) ++stats.parallel_sweeps;
         for (Index k = 0; k < colors; ++k) {
             const Index begin = m_offsets[k], n = m_offsets[k + 1] - begin;

@@ -41,7 +41,8 @@ public:
     std::array<Index, 2> color_range(Index k) const { return {m_offsets[k], m_offsets[k + 1]}; }
     const std::vector<Index>& contacts() const { return m_order; }
     /// apply(contact) for every contact, color after color; within a color by up to par.threads
-    /// threads (one team for the whole sweep; on the calling thread below ~256 contacts per thread).
+    /// threads (one team for the whole sweep; on the calling thread below ~128 contacts per color
+    /// and thread, on average).
     /// Adds the colors to `stats.impulse_colors`, and counts a sweep run by 2+ threads in
     /// `stats.parallel_sweeps`.
     void for_each(const Parallelism& par, const std::function<void(Index contact)>& apply, CollisionStats& stats) const;

@@ -8,7 +8,7 @@
 
 namespace muslin {
 
-bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const {
+bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u) const {
     double inverse = 0.0;
     Vec3 relative = Vec3::Zero();
     for (int q = 0; q < 4; ++q) {
@@ -45,7 +45,6 @@ bool SelfContactResponse::push(const Stencil& s, double target, MatX3& u, MatX3*
         Vec3 dv = (s.weight[q] * m_inverse_mass[i] * j) * s.normal;
         if (with_friction) dv += (s.weight[q] * m_inverse_mass[i]) * tangential_impulse;
         u.row(i) += dv.transpose();
-        if (x) x->row(i) += h * dv.transpose();
     }
     return true;
 }
@@ -67,14 +66,14 @@ void SelfContactResponse::commit(const MatX3& x0, const MatX3& u, MatX3& x1, Mat
 }
 
 void SelfContactResponse::push_colored(const std::vector<const Stencil*>& stencils, const std::vector<double>& targets,
-                                       MatX3& u, double h, const Parallelism& par, CollisionStats& stats) {
+                                       MatX3& u, const Parallelism& par, CollisionStats& stats) {
     m_coloring.build(static_cast<Index>(u.rows()), static_cast<Index>(stencils.size()), [&](Index c) {
         ContactColoring::Vertices moved{-1, -1, -1, -1};
         for (int q = 0; q < 4; ++q)
             if (m_inverse_mass[stencils[c]->vertex[q]] > 0.0) moved[q] = stencils[c]->vertex[q];
         return moved;
     });
-    m_coloring.for_each(par, [&](Index c) { push(*stencils[c], targets[c], u, nullptr, h); }, stats);
+    m_coloring.for_each(par, [&](Index c) { push(*stencils[c], targets[c], u); }, stats);
 }
 
 void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Vec3& gravity,
@@ -98,7 +97,7 @@ void SelfContactResponse::apply_repulsion(const MatX3& x0, MatX3& x1, MatX3& v1,
         targets.push_back(m_settings.repulsion_rate * overlap / h);
     }
     MatX3 u = (x1 - x0) / h;
-    push_colored(pushed, targets, u, h, par, stats);
+    push_colored(pushed, targets, u, par, stats);
     commit(x0, u, x1, v1, h);
 }
 
@@ -115,7 +114,7 @@ bool SelfContactResponse::apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, 
         MatX3 u = (x1 - x0) / h;
         std::vector<const Stencil*> pushed;
         for (const Stencil& s : impacts) pushed.push_back(&s);
-        push_colored(pushed, std::vector<double>(pushed.size(), 0.0), u, h, par, stats);
+        push_colored(pushed, std::vector<double>(pushed.size(), 0.0), u, par, stats);
         commit(x0, u, x1, v1, h);
     }
     return false;

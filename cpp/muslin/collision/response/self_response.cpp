@@ -43,6 +43,22 @@ SelfContactResponse::SelfContactResponse(const SceneModel& model, const SelfColl
     m_inverse_mass.resize(mass.size());
     for (Index i = 0; i < mass.size(); ++i)
         m_inverse_mass[i] = (model.free_mask()[i] && mass[i] > 0.0) ? 1.0 / mass[i] : 0.0;
+    if (m_settings.proximity_by_approach && m_landing_band > 0.0) {
+        // A pair outside the contact distance matters only to the springs, which take it when the
+        // step's trial motion would bring it inside (self_penalty.cpp): its gap closes by h times the
+        // relative normal velocity at v0, at most h max |v_i - v_j| over a vertex of each side (each
+        // side's velocity is a convex combination of its vertices'), plus h^2 g where a participant is
+        // pinned (two free sides fall alike).  So an edge pair is tested to 1.25 h max |v_i - v_j|
+        // beyond the distance (a quarter for slack, as in the band itself), to the whole band where it
+        // has a pinned vertex, and never beyond the band: as far as it can matter, never farther than
+        // before, and the springs are the same (an edge pair's share is its own).  Vertex-triangle
+        // pairs keep the whole band: a vertex's nearer pairs, springs or not, shade its farther ones
+        // with the same normal (assign_spring_shares), so dropping one changed a ribbon's pile from
+        // frame 64.  Edge pairs of layers resting or sliding together, 3-5.4 mm apart, are not tested.
+        const double slack = 1e-3 * m_landing_band;  // weights that sum to 1 only to rounding
+        m_approach_reach.resize(mass.size());
+        for (Index i = 0; i < mass.size(); ++i) m_approach_reach[i] = m_inverse_mass[i] == 0.0 ? m_landing_band : slack;
+    }
 
     find_culled_pairs();
     find_rest_close_pairs();
@@ -217,23 +233,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
 }
 
 void SelfContactResponse::set_approach_reach(const MatX3& v0, double h) {
-    m_approach_reach.clear();
-    if (!(m_settings.proximity_by_approach && m_landing_band > 0.0)) return;
-    // A pair outside the contact distance matters only to the springs, which take it when the
-    // step's trial motion would bring it inside (self_penalty.cpp): its gap closes by h times the
-    // relative normal velocity at v0, at most h max |v_i - v_j| over a vertex of each side (each
-    // side's velocity is a convex combination of its vertices'), plus h^2 g where a participant is
-    // pinned (two free sides fall alike).  So an edge pair is tested to 1.25 h max |v_i - v_j|
-    // beyond the distance (a quarter for slack, as in the band itself), to the whole band where it
-    // has a pinned vertex, and never beyond the band: as far as it can matter, never farther than
-    // before, and the springs are the same (an edge pair's share is its own).  Vertex-triangle
-    // pairs keep the whole band: a vertex's nearer pairs, springs or not, shade its farther ones
-    // with the same normal (assign_spring_shares), so dropping one changed a ribbon's pile from
-    // frame 64.  Edge pairs of layers resting or sliding together, 3-5.4 mm apart, are not tested.
-    const Index n = static_cast<Index>(v0.rows());
-    m_approach_reach.resize(n);
-    const double slack = 1e-3 * m_landing_band;  // weights that sum to 1 only to rounding
-    for (Index i = 0; i < n; ++i) m_approach_reach[i] = m_inverse_mass[i] == 0.0 ? m_landing_band : slack;
+    if (m_approach_reach.empty()) return;
     m_approach_velocities = v0;
     m_approach_time = 1.25 * h;
 }

@@ -134,13 +134,13 @@ private:
     /// Raises the stencil's relative normal velocity (of `u`) to at least `target`, with Coulomb
     /// friction (BFA02 sec. 7.2): the relative tangential velocity shrinks by at most the stencil's
     /// friction times the normal velocity change, never reversing; the velocity change of each
-    /// participant is added to u and, where given, mirrored into x.  False when nothing changed.
-    bool push(const Stencil& s, double target, MatX3& u, MatX3* x, double h) const;
+    /// participant is added to u.  False when nothing changed.
+    bool push(const Stencil& s, double target, MatX3& u) const;
     /// push(stencils[c], targets[c], u) for every c, as Gauss-Seidel over colors of contacts that
     /// share no free vertex (ContactColoring): parallel within a color, the same bits for any
     /// thread count.
     void push_colored(const std::vector<const Stencil*>& stencils, const std::vector<double>& targets, MatX3& u,
-                      double h, const Parallelism& par, CollisionStats& stats);
+                      const Parallelism& par, CollisionStats& stats);
     ContactColoring m_coloring;
     /// Sets each stencil's friction from its two sides' cloths (vertex 0: the vertex or first edge,
     /// vertex 3: the triangle or second edge).
@@ -184,9 +184,9 @@ private:
     bool rest_touching_ee(Index a, Index b) const {
         return std::binary_search(m_rest_touching_ee.begin(), m_rest_touching_ee.end(), std::array<Index, 2>{a, b});
     }
-    /// How far beyond the contact distance a proximity pair can matter this step, from its vertices'
-    /// relative velocity and pins (set_approach_reach; DetectionSettings::vertex_reach): empty when
-    /// every pair is tested to the landing band.
+    /// How far beyond the contact distance an edge pair can matter over a step (DetectionSettings::
+    /// vertex_reach): per vertex its fixed part (the band where pinned, set in the constructor; empty
+    /// when every pair is tested to the band), and the step's velocities and 1.25 h for the rest.
     std::vector<double> m_approach_reach;
     MatX3 m_approach_velocities;
     double m_approach_time = 0.0;
