@@ -21,6 +21,11 @@ using VecXi = Eigen::Matrix<Index, Eigen::Dynamic, 1>;
 using RefX3 = Eigen::Ref<MatX3>;
 using ConstRefX3 = Eigen::Ref<const MatX3>;
 
+/// Two indices >= 0 as one integer ordered as the pair (a first): sort and hash keys of index pairs.
+inline std::uint64_t pack_pair(Index a, Index b) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
+}
+
 /// Flat view of an #V by 3 row-major array as a 3#V vector.
 inline Eigen::Map<VecX> flat(MatX3& m) { return Eigen::Map<VecX>(m.data(), m.size()); }
 inline Eigen::Map<const VecX> flat(const MatX3& m) { return Eigen::Map<const VecX>(m.data(), m.size()); }

@@ -28,7 +28,7 @@ public:
     /// order, and the hash table's, does not depend on which thread recorded what.
     void replace(std::vector<std::pair<std::uint64_t, std::int64_t>> entries, std::int64_t total);
     static std::uint64_t key(Index a, Index b) {
-        return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
+        return pack_pair(a, b);
     }
 
 private:

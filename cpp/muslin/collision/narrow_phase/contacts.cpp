@@ -9,19 +9,15 @@ namespace muslin {
 
 namespace {
 
-// The index pair as one integer, ordered as the pair (both indices are >= 0).
-template <class C, class Key>
-std::uint64_t packed(const C& c, Key key) {
-    const auto [first, second] = key(c);
-    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(first)) << 32) | static_cast<std::uint32_t>(second);
-}
-
 template <class C, class Key>
 void sort_unique(std::vector<C>& v, Key key) {
     // Sorting (key, position) pairs and gathering once moves 16 bytes per comparison instead of a
     // whole contact (88 bytes): 3x faster on a pass's thousands of contacts.
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(v.size());
-    for (size_t i = 0; i < v.size(); ++i) order[i] = {packed(v[i], key), static_cast<std::uint32_t>(i)};
+    for (size_t i = 0; i < v.size(); ++i) {
+        const auto [first, second] = key(v[i]);
+        order[i] = {pack_pair(first, second), static_cast<std::uint32_t>(i)};
+    }
     std::sort(order.begin(), order.end());
     std::vector<C> sorted;
     sorted.reserve(v.size());

@@ -136,8 +136,7 @@ void SelfContactResponse::find_rest_neighbours() {
     auto add = [&](Index f, Index g, Masks::Mask f_first, Masks::Mask g_first) {
         if (!m_primitives.disjoint(f, g)) return;
         const bool in_order = f < g;
-        const std::uint64_t key = (static_cast<std::uint64_t>(in_order ? f : g) << 32) | static_cast<std::uint32_t>(in_order ? g : f);
-        bits.push_back({key, in_order ? f_first : g_first});
+        bits.push_back({in_order ? pack_pair(f, g) : pack_pair(g, f), in_order ? f_first : g_first});
     };
     const MatX3i& tris = m_primitives.triangles();
     auto corner = [&](Index f, Index v) { return tris(f, 0) == v ? 0 : (tris(f, 1) == v ? 1 : 2); };
