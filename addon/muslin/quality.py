@@ -6,7 +6,9 @@ with. The step sizes come from the substep studies in docs/benchmarks.md ("Large
 (3 substeps of a 24 fps frame) the paper dress, the paper ribbon and a sheet dropped on the
 mannequin keep zero intersecting pairs at every frame, yarn strain within the strain limit as at
 1/240 s, and cloth resting on colliders and on cloth at rest; 1/48 s (2 substeps) strains the
-dress's yarns beyond the limit at landing, so it is only "draft".
+dress's yarns beyond the limit at landing, so it is only "draft". The tolerances come from the
+study in docs/benchmarks.md ("CG tolerance 1e-4 by default"): 1e-4 keeps the same gates and stays
+as close to a tight solve as the step's own error allows, at 25-35% fewer CG iterations than 1e-5.
 """
 
 from __future__ import annotations
@@ -46,8 +48,8 @@ def steps_in(frame_s: float, step_s: float) -> int:
 
 
 QUALITY_LEVELS: dict[str, QualityLevel] = {
-    "draft": QualityLevel(step_s=1.0 / 48.0, cg_tolerance=1e-4, impulse_iterations=2),
-    "default": QualityLevel(step_s=1.0 / 72.0, cg_tolerance=1e-5, impulse_iterations=4),
+    "draft": QualityLevel(step_s=1.0 / 48.0, cg_tolerance=1e-3, impulse_iterations=2),
+    "default": QualityLevel(step_s=1.0 / 72.0, cg_tolerance=1e-4, impulse_iterations=4),
     "high": QualityLevel(step_s=1.0 / 240.0, cg_tolerance=1e-6, impulse_iterations=8),
 }
 DEFAULT_QUALITY = "default"

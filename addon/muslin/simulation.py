@@ -425,7 +425,7 @@ class Simulator:
     quality: "draft", "default" or "high" (``muslin.quality.QUALITY_LEVELS``): the time step, CG
     tolerance and collision passes that dt, substeps, cg_tolerance, impulse_iterations and
     self_impulse_iterations take when not given ("default": dt 1/72 s, 3 substeps per 1/24 s
-    frame, tolerance 1e-5, 4 passes; "draft": 1/48 s, 1e-4, 2; "high": 1/240 s, 1e-6, 8).
+    frame, tolerance 1e-4, 4 passes; "draft": 1/48 s, 1e-3, 2; "high": 1/240 s, 1e-6, 8).
     dt: seconds per substep; substeps: substeps per frame (frame duration = dt * substeps); given
     one of them, the other is chosen so that a frame lasts 1/24 s;
     integrator: "implicit_euler" (default, first order: its numerical damping grows with the step)
@@ -772,6 +772,11 @@ class Simulator:
     @property
     def substeps(self) -> int:
         return self._engine.params.substeps
+
+    @property
+    def cg_tolerance(self) -> float:
+        """CG's relative true-residual tolerance of every step's solve."""
+        return self._engine.params.cg.tolerance
 
     @property
     def frame_duration(self) -> float:

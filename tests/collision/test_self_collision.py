@@ -112,9 +112,11 @@ def test_self_collision_is_thread_independent(springs):
 @pytest.mark.parametrize("impulses, zones", [(0, 16), (0, 0)])
 def test_fail_safe_alone_keeps_the_ribbon_free_of_intersections(impulses, zones):
     # No stopping impulses: the rigid impact zones (then the freeze), or the freeze alone, must
-    # still leave every frame intersection-free.
+    # still leave every frame intersection-free.  The tolerance is pinned: this trajectory is one
+    # that needs the zones (at the default 1e-4 the ribbon lands without one).
     V, F = ribbon()
-    sim, worst = run(V, F, frames=20, self_impulse_iterations=impulses, self_zone_iterations=zones)
+    sim, worst = run(V, F, frames=20, self_impulse_iterations=impulses, self_zone_iterations=zones,
+                     cg_tolerance=1e-5)
     assert worst == 0, f"{worst} intersecting triangle pairs"
     stats = sim.stats()
     if zones:

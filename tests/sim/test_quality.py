@@ -7,7 +7,7 @@ import pytest
 import muslin
 from muslin.intersections import count_intersections, mesh_edges
 from muslin.quality import QUALITY_LEVELS
-from muslin.scenes import grid_sheet
+from muslin.scenes import grid_sheet, pinned_sheet
 from tests.helpers.collider_meshes import icosphere
 from tests.helpers.simhelpers import small_sheet
 
@@ -24,7 +24,7 @@ def test_a_level_sets_step_tolerance_and_collision_passes(name):
     params = sim._engine.params
     assert sim.dt == pytest.approx(level.step_s)
     assert sim.substeps * sim.dt == pytest.approx(1 / 24)
-    assert params.cg.tolerance == level.cg_tolerance
+    assert params.cg.tolerance == sim.cg_tolerance == level.cg_tolerance
     assert params.collision.impulse_iterations == level.impulse_iterations
     assert params.self_collision.impulse_iterations == level.impulse_iterations
 
@@ -32,7 +32,7 @@ def test_a_level_sets_step_tolerance_and_collision_passes(name):
 def test_the_default_level_is_what_a_plain_simulator_runs():
     plain, default = _sim(), _sim(quality="default")
     assert (plain.dt, plain.substeps) == (default.dt, default.substeps) == (pytest.approx(1 / 72), 3)
-    assert plain._engine.params.cg.tolerance == default._engine.params.cg.tolerance == 1e-5
+    assert plain._engine.params.cg.tolerance == default._engine.params.cg.tolerance == 1e-4
     assert plain._engine.params.preconditioner == "amg"
 
 
@@ -94,3 +94,20 @@ def test_the_default_step_keeps_the_quality_gates_of_the_high_step():
     # The drape itself is not compared here: on a sphere the sheet slides and folds one way or
     # another (mean distance 24 mm between the two at 1.25 s and at 3 s); the distance gate was
     # measured on the paper dress (docs/benchmarks.md, "Large steps": 6 mm mean after 6 s).
+
+
+def test_the_default_tolerance_swings_a_sheet_as_a_tight_solve_does():
+    # The default level's CG tolerance (1e-4) against a 1e-7 solve over the first second of a pinned
+    # sheet's swing: 0.47 mm at most, 0.011 mm on average (1e-3: 1.2 / 0.067 mm, 1e-2: 3.6 / 0.65;
+    # docs/benchmarks.md, "CG tolerance 1e-4 by default").
+    sheet = pinned_sheet(resolution=31)
+
+    def swing(**kwargs):
+        sim = muslin.Simulator(muslin.Cloth(sheet["vertices"], sheet["triangles"], "cotton", pinned=sheet["pinned"]),
+                               **kwargs)
+        for _ in range(24):
+            sim.advance_frame()
+        return sim.positions()
+
+    distance = np.linalg.norm(swing() - swing(cg_tolerance=1e-7), axis=1)
+    assert distance.max() < 1e-3 and distance.mean() < 5e-5, (distance.max(), distance.mean())

@@ -398,7 +398,7 @@ def _measure_scene(spec: SceneSpec, threads: list[int], log) -> dict:
         "steps_per_block": spec.steps_per_block,
         "timed_steps": spec.blocks * spec.steps_per_block,
         "cg_max_iterations": spec.cg_max_iterations,
-        "cg_tolerance": 1e-5,
+        "cg_tolerance": runs[0].sim.cg_tolerance,
         "note": spec.note,
         "identical_work_across_threads": identical,
         "configs": config_rows,

@@ -12,8 +12,8 @@ _FALLBACK_PRESETS = ("cotton", "silk", "denim", "jersey", "leather")
 DEFAULT_PRESET = "cotton"
 
 QUALITY_ITEMS = (
-    ("DRAFT", "Draft", "1/48 s steps, solver tolerance 1e-4, 2 collision passes: fastest, for blocking out"),
-    ("STANDARD", "Standard", "1/72 s steps, solver tolerance 1e-5, 4 collision passes"),
+    ("DRAFT", "Draft", "1/48 s steps, solver tolerance 1e-3, 2 collision passes: fastest, for blocking out"),
+    ("STANDARD", "Standard", "1/72 s steps, solver tolerance 1e-4, 4 collision passes"),
     ("HIGH", "High", "1/240 s steps, solver tolerance 1e-6, 8 collision passes: slowest, for final bakes"),
 )
 

@@ -9,7 +9,7 @@
 namespace muslin {
 
 #define MUSLIN_PCG_SETTINGS_FIELDS(X)                                                    \
-    X(double, tolerance, 1e-5, "stop when ||r|| <= tolerance * ||S b||, in (0, 1)")      \
+    X(double, tolerance, 1e-4, "stop when ||r|| <= tolerance * ||S b||, in (0, 1)")      \
     X(int, max_iterations, 1000, "iteration cap of one solve (at least 1)")
 
 struct PcgSettings {
