@@ -114,11 +114,10 @@ public:
     // (in incidence order) that holds it and that the traversal visits (for self: shares no
     // vertex).  The owner's bounding volumes contain the primitives, so it overlaps whenever the
     // pair is within the thickness: skipping the others loses nothing and saves ~4x the tests.
-    // First triangle of vertex v of mesh m that shares no vertex with triangle `other` of the
-    // same mesh (self) or just its first triangle (two meshes); -1 if none.
+    // Self: the first triangle of vertex v that shares no vertex with triangle `other`; -1 if none.
+    // (Two meshes: the vertex's first triangle, MeshPrimitives::first_features.)
     Index vertex_owner(const CollisionMeshView<K>& m, Index v, Index other) const {
         const auto [begin, end] = m.primitives.triangles_of_vertex(v);
-        if (!m_self) return begin == end ? -1 : *begin;
         for (const Index* t = begin; t != end; ++t)
             if (m.primitives.disjoint(*t, other)) return *t;
         return -1;
@@ -143,6 +142,10 @@ public:
         }
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
+        // Two meshes: only the pair of the features' first triangles tests them.
+        const std::uint8_t first_a = m_self ? 0xff : m_a.primitives.first_features(f);
+        const std::uint8_t first_b = m_self ? 0xff : m_b.primitives.first_features(g);
+        if (!m_self && !(first_a & 7) && !(first_b & 7) && (!(first_a & 0x38) || !(first_b & 0x38))) return;
         // Edge pairs beyond their reach (DetectionSettings::vertex_reach): none of the two triangles'
         // when their boxes lie farther apart than the largest reach their vertices allow.
         bool edges_apart = false;
@@ -156,14 +159,16 @@ public:
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (m_settings.vertex_triangle && !(skip & Masks::vertex_of_first(c)) &&
-                !(m_self && triangle_has_vertex(tb, g, v)) && vertex_owner(m_a, v, g) == f) {
+            if (m_settings.vertex_triangle && (first_a & MeshPrimitives::first_corner(c)) &&
+                !(skip & Masks::vertex_of_first(c)) && !(m_self && triangle_has_vertex(tb, g, v)) &&
+                (!m_self || vertex_owner(m_a, v, g) == f)) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt, o.filtered)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
-            if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) && !(skip & Masks::vertex_of_second(c)) &&
-                !(m_self && triangle_has_vertex(ta, f, w)) && vertex_owner(m_b, w, f) == g) {
+            if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
+                (first_b & MeshPrimitives::first_corner(c)) && !(skip & Masks::vertex_of_second(c)) &&
+                !(m_self && triangle_has_vertex(ta, f, w)) && (!m_self || vertex_owner(m_b, w, f) == g)) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
@@ -179,8 +184,7 @@ public:
                     const bool owned = ea < eb ? owns_self_edges(ea, f, eb, g) : owns_self_edges(eb, g, ea, f);
                     if (!owned) continue;
                     if (ea > eb) std::swap(ea, eb);
-                } else if (*m_a.primitives.triangles_of_edge(ea).first != f ||
-                           *m_b.primitives.triangles_of_edge(eb).first != g) {
+                } else if (!(first_a & MeshPrimitives::first_edge(i)) || !(first_b & MeshPrimitives::first_edge(j))) {
                     continue;
                 }
                 ++o.ee_tests;

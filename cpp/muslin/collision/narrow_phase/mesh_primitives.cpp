@@ -44,6 +44,12 @@ MeshPrimitives::MeshPrimitives(const MatX3i& triangles) : m_triangles(triangles)
     build(nv, [&](Index f, int k) { return triangles(f, k); }, m_vertex_offsets, m_vertex_triangles);
     build(static_cast<Index>(m_edges.size()), [&](Index f, int k) { return m_triangle_edges[f][k]; }, m_edge_offsets,
           m_edge_triangles);
+    m_first_features.assign(nf, 0);
+    for (Index f = 0; f < nf; ++f)
+        for (int k = 0; k < 3; ++k) {
+            if (*triangles_of_vertex(triangles(f, k)).first == f) m_first_features[f] |= first_corner(k);
+            if (*triangles_of_edge(m_triangle_edges[f][k]).first == f) m_first_features[f] |= first_edge(k);
+        }
 }
 
 }  // namespace muslin

@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <cstdint>
 #include <utility>
 #include <vector>
 
@@ -29,12 +30,19 @@ public:
     }
     /// True if triangles f and g share no vertex.
     bool disjoint(Index f, Index g) const { return !triangles_share_vertex(m_triangles, f, g); }
+    /// Which of triangle f's features list f first among their triangles: bit c (0-2) for corner c,
+    /// bit 3 + k for edge k.  Between two meshes a feature pair is tested in its first triangles'
+    /// pair only; one byte per triangle instead of six scattered incidence lookups per leaf pair.
+    std::uint8_t first_features(Index f) const { return m_first_features[f]; }
+    static constexpr std::uint8_t first_corner(int c) { return std::uint8_t(1u << c); }
+    static constexpr std::uint8_t first_edge(int k) { return std::uint8_t(8u << k); }
 
 private:
     MatX3i m_triangles;
     std::vector<std::array<Index, 2>> m_edges;
     std::vector<std::array<Index, 3>> m_triangle_edges;
     std::vector<Index> m_vertex_offsets, m_vertex_triangles, m_edge_offsets, m_edge_triangles;
+    std::vector<std::uint8_t> m_first_features;
 };
 
 }  // namespace muslin
