@@ -243,10 +243,8 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     constexpr auto len = KDop<K>::axis_lengths();
     for (int a = 0; a < K / 2; ++a) grow[a] = margin_m * len[a];
 
-    // Each subtree is a contiguous preorder range [root, root + 2 leaves - 1) whose children come
-    // after their parents: walked backwards, every node finds its children done.  Subtrees go to
-    // the threads (one parallel region instead of one per tree level, which did not scale: the
-    // levels near the top are too small to split), then the top levels follow serially.
+    // Subtrees go to the threads (one parallel region instead of one per tree level, which did not
+    // scale: the levels near the top are too small to split), then the top levels follow serially.
     auto refit_node = [&](Index id) {
         const Node& n = m_nodes[id];
         Volume& v = m_volumes[id];
@@ -262,10 +260,8 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
             v = merged;
         }
     };
-    // Below ~1,000 triangles per thread a team costs more than it saves.
-    const Parallelism team{std::max(1, std::min<int>(par.threads, static_cast<int>(num_triangles() / 1024)))};
     m_vertex_volumes.resize(static_cast<size_t>(m_num_vertices));
-    parallel_for(m_num_vertices, team, [&](Index i0, Index i1) {
+    parallel_for(m_num_vertices, refit_team(par), [&](Index i0, Index i1) {
         for (Index i = i0; i < i1; ++i) {
             Volume& v = m_vertex_volumes[i];
             v.clear();
@@ -273,13 +269,7 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
             v.extend(Vec3(x1.row(i).transpose()));
         }
     });
-    parallel_for(static_cast<Index>(m_refit_subtrees.size()), team, [&](Index s0, Index s1) {
-        for (Index s = s0; s < s1; ++s) {
-            const Index root = m_refit_subtrees[s];
-            for (Index id = root + 2 * m_nodes[root].num_leaves - 2; id >= root; --id) refit_node(id);
-        }
-    }, 1);
-    for (auto it = m_refit_top.rbegin(); it != m_refit_top.rend(); ++it) refit_node(*it);
+    for_each_node_bottom_up(par, refit_node);
 }
 
 template class KDopBvh<18>;

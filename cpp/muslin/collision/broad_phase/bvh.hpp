@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <vector>
 
 #include "muslin/collision/broad_phase/kdop.hpp"
@@ -77,11 +78,30 @@ public:
             }
         }
     }
+    /// Calls visit(node) for every node, children before parents: the subtrees below depth
+    /// kRefitDepth on the team (one subtree at a time per thread), then the nodes above them.  The
+    /// refit's walk, for any per-node data built bottom-up (curvature_cull.hpp's normal boxes).
+    /// Below ~1,000 triangles per thread a team costs more than it saves, so fewer threads run.
+    template <class Visit>
+    void for_each_node_bottom_up(const Parallelism& par, Visit&& visit) const {
+        parallel_for(static_cast<Index>(m_refit_subtrees.size()), refit_team(par), [&](Index s0, Index s1) {
+            for (Index s = s0; s < s1; ++s) {
+                // A subtree is the contiguous preorder range [root, root + 2 leaves - 1), children
+                // after their parents: walked backwards, every node finds its children done.
+                const Index root = m_refit_subtrees[s];
+                for (Index id = root + 2 * m_nodes[root].num_leaves - 2; id >= root; --id) visit(id);
+            }
+        }, 1);
+        for (auto it = m_refit_top.rbegin(); it != m_refit_top.rend(); ++it) visit(*it);
+    }
     /// Wall time of the last refit (paper sec. 6.2: the refit part of coll_handling).
     double last_refit_seconds() const { return m_refit_seconds; }
 
 private:
     void check_positions(ConstRefX3 x, const char* name) const;
+    Parallelism refit_team(const Parallelism& par) const {
+        return Parallelism{std::max(1, std::min<int>(par.threads, static_cast<int>(num_triangles() / 1024)))};
+    }
 
     Index m_num_vertices;
     MatX3i m_triangles;

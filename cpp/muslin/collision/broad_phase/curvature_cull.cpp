@@ -186,10 +186,10 @@ void CurvatureCull::refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par) 
                 }
         }
     }, 1024);
-    // Children follow their parents in preorder: a backward sweep finds every child done.
-    for (Index id = m_bvh.num_nodes() - 1; id >= 0; --id) {
+    // Inner nodes from their children, in the hierarchy's bottom-up walk (subtrees on the team).
+    m_bvh.for_each_node_bottom_up(par, [&](Index id) {
         const auto& node = m_bvh.node(id);
-        if (node.is_leaf()) continue;
+        if (node.is_leaf()) return;
         const NormalBox& l = m_normals[node.left];
         const NormalBox& r = m_normals[node.right];
         NormalBox& box = m_normals[id];
@@ -197,7 +197,7 @@ void CurvatureCull::refit(ConstRefX3 x0, ConstRefX3 x1, const Parallelism& par) 
             box[k] = std::min(l[k], r[k]);
             box[k + 3] = std::max(l[k + 3], r[k + 3]);
         }
-    }
+    });
     m_x0 = x0;
     m_x1 = x1;
     m_static = m_x0 == m_x1;
