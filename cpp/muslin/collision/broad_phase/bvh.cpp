@@ -243,8 +243,6 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     constexpr auto len = KDop<K>::axis_lengths();
     for (int a = 0; a < K / 2; ++a) grow[a] = margin_m * len[a];
 
-    // Subtrees go to the threads (one parallel region instead of one per tree level, which did not
-    // scale: the levels near the top are too small to split), then the top levels follow serially.
     auto refit_node = [&](Index id) {
         const Node& n = m_nodes[id];
         Volume& v = m_volumes[id];
@@ -269,6 +267,8 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
             v.extend(Vec3(x1.row(i).transpose()));
         }
     });
+    // Subtrees on the team (one parallel region instead of one per tree level, which did not scale:
+    // the levels near the top are too small to split), then the top levels serially.
     for_each_node_bottom_up(par, refit_node);
 }
 

@@ -145,7 +145,10 @@ public:
         // Two meshes: only the pair of the features' first triangles tests them.
         const std::uint8_t first_a = m_self ? 0xff : m_a.primitives.first_features(f);
         const std::uint8_t first_b = m_self ? 0xff : m_b.primitives.first_features(g);
-        if (!m_self && !(first_a & 7) && !(first_b & 7) && (!(first_a & 0x38) || !(first_b & 0x38))) return;
+        using P = MeshPrimitives;
+        if (!m_self && !(first_a & P::kFirstCorners) && !(first_b & P::kFirstCorners) &&
+            (!(first_a & P::kFirstEdges) || !(first_b & P::kFirstEdges)))
+            return;
         // Edge pairs beyond their reach (DetectionSettings::vertex_reach): none of the two triangles'
         // when their boxes lie farther apart than the largest reach their vertices allow.
         bool edges_apart = false;

@@ -36,6 +36,7 @@ public:
     std::uint8_t first_features(Index f) const { return m_first_features[f]; }
     static constexpr std::uint8_t first_corner(int c) { return std::uint8_t(1u << c); }
     static constexpr std::uint8_t first_edge(int k) { return std::uint8_t(8u << k); }
+    static constexpr std::uint8_t kFirstCorners = 0x07, kFirstEdges = 0x38;
 
 private:
     MatX3i m_triangles;
