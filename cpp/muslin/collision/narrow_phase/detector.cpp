@@ -143,9 +143,9 @@ public:
         const MatX3i& ta = m_a.primitives.triangles();
         const MatX3i& tb = m_b.primitives.triangles();
         // Two meshes: only the pair of the features' first triangles tests them.
+        using P = MeshPrimitives;
         const std::uint8_t first_a = m_self ? 0xff : m_a.primitives.first_features(f);
         const std::uint8_t first_b = m_self ? 0xff : m_b.primitives.first_features(g);
-        using P = MeshPrimitives;
         if (!m_self && !(first_a & P::kFirstCorners) && !(first_b & P::kFirstCorners) &&
             (!(first_a & P::kFirstEdges) || !(first_b & P::kFirstEdges)))
             return;
@@ -162,7 +162,7 @@ public:
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
-            if (m_settings.vertex_triangle && (first_a & MeshPrimitives::first_corner(c)) &&
+            if (m_settings.vertex_triangle && (first_a & P::first_corner(c)) &&
                 !(skip & Masks::vertex_of_first(c)) && !(m_self && triangle_has_vertex(tb, g, v)) &&
                 (!m_self || vertex_owner(m_a, v, g) == f)) {
                 ++o.vt_tests;
@@ -170,7 +170,7 @@ public:
             }
             const Index w = tb(g, c);
             if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
-                (first_b & MeshPrimitives::first_corner(c)) && !(skip & Masks::vertex_of_second(c)) &&
+                (first_b & P::first_corner(c)) && !(skip & Masks::vertex_of_second(c)) &&
                 !(m_self && triangle_has_vertex(ta, f, w)) && (!m_self || vertex_owner(m_b, w, f) == g)) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
@@ -187,7 +187,7 @@ public:
                     const bool owned = ea < eb ? owns_self_edges(ea, f, eb, g) : owns_self_edges(eb, g, ea, f);
                     if (!owned) continue;
                     if (ea > eb) std::swap(ea, eb);
-                } else if (!(first_a & MeshPrimitives::first_edge(i)) || !(first_b & MeshPrimitives::first_edge(j))) {
+                } else if (!(first_a & P::first_edge(i)) || !(first_b & P::first_edge(j))) {
                     continue;
                 }
                 ++o.ee_tests;
