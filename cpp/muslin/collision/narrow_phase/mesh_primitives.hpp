@@ -36,7 +36,7 @@ public:
     std::uint8_t first_features(Index f) const { return m_first_features[f]; }
     static constexpr std::uint8_t first_corner(int c) { return std::uint8_t(1u << c); }
     static constexpr std::uint8_t first_edge(int k) { return std::uint8_t(8u << k); }
-    static constexpr std::uint8_t kFirstCorners = 0x07, kFirstEdges = 0x38;
+    static constexpr std::uint8_t kFirstCorners = 0x07, kFirstEdges = kFirstCorners << 3;  // all three of each
 
 private:
     MatX3i m_triangles;
@@ -45,5 +45,10 @@ private:
     std::vector<Index> m_vertex_offsets, m_vertex_triangles, m_edge_offsets, m_edge_triangles;
     std::vector<std::uint8_t> m_first_features;
 };
+
+static_assert(MeshPrimitives::kFirstCorners ==
+              (MeshPrimitives::first_corner(0) | MeshPrimitives::first_corner(1) | MeshPrimitives::first_corner(2)));
+static_assert(MeshPrimitives::kFirstEdges ==
+              (MeshPrimitives::first_edge(0) | MeshPrimitives::first_edge(1) | MeshPrimitives::first_edge(2)));
 
 }  // namespace muslin
