@@ -7,6 +7,7 @@ import pytest
 import muslin
 from tests.helpers.collider_meshes import box, icosphere, inside_closed_mesh
 from tests.helpers.simhelpers import sliding_acceleration
+from muslin.intersections import count_intersections
 from muslin.scenes import grid_sheet
 
 THICKNESS = 0.005
@@ -264,3 +265,38 @@ def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_sta
         z = sim.positions()[:, 2]
         assert 0.8 * THICKNESS < z.min() and z.max() < 1.01 * THICKNESS
     assert np.abs(sim.velocities()).max() < 1e-3
+
+
+def ribbon_landing_on_a_slope(subdivisions, strain_limit=None, frames=16):
+    """A 0.63 m ribbon (11 x 120, 5.3 mm edges) dropped end first onto a 40-degree plane cut into
+    subdivisions^2 squares: the largest edge strain of any step and the final positions."""
+    scene = muslin.scenes.ribbon_on_slope(120)
+    V, T = scene["vertices"], scene["triangles"]
+    SV, ST = muslin.scenes.rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=subdivisions)
+    sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), strain_limit=strain_limit, threads=2,
+                           colliders=[muslin.Collider(SV, ST, contact_distance_m=THICKNESS, friction=0.1)])
+    E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [0, 2]]]), axis=1), axis=0)
+    rest = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    worst = 0.0
+    for _ in range(frames * sim.substeps):
+        sim.step()
+        x = sim.positions()
+        worst = max(worst, float((np.linalg.norm(x[E[:, 0]] - x[E[:, 1]], axis=1) / rest - 1.0).max()))
+    return worst, sim.positions(), (SV, ST), T
+
+
+def test_a_ribbon_lands_on_a_finely_cut_plane_as_on_two_triangles():
+    """A flat plane's interior vertices are no corners cloth can catch on.  Where the falling ribbon
+    bends onto the plane, CCD found them crossing the faces of its still-upright part and stopped
+    those faces along their own normals (across the ribbon's motion), stretching edges 7.6-fold in a
+    step with the strain limit off (0.58 on two triangles) and leaving the limit's rounds to fight
+    the impulses: the paper ribbon kept 485% yarn strain at cg_tolerance 1e-5."""
+    plain, plain_x, _, _ = ribbon_landing_on_a_slope(1, strain_limit=0.0)
+    cut, cut_x, _, _ = ribbon_landing_on_a_slope(16, strain_limit=0.0)
+    assert cut < 1.2 * plain, (cut, plain)  # the response alone: 0.585 against 0.575 (7.584 before)
+    assert np.abs(cut_x - plain_x).max() < 0.03  # 9 mm (0.28 m before)
+    limit = muslin.Material.preset("cotton").strain_limit
+    worst, x, (SV, ST), T = ribbon_landing_on_a_slope(16)
+    assert worst < limit + 0.01, worst  # 0.101 (0.503 before)
+    found = count_intersections(x, T, [(SV, ST)])
+    assert found["self"] == 0 and found["colliders"] == 0, found

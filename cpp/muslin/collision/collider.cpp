@@ -155,4 +155,14 @@ bool Collider::is_convex_edge_towards(Index edge, const Vec3& p) const {
     return n0.dot(d) < 0.0 || n1.dot(d) < 0.0;                  // convex from the back: p behind either
 }
 
+bool Collider::is_convex_vertex_towards(Index v, const Vec3& p) const {
+    const auto [begin, end] = m_primitives.triangles_of_vertex(v);
+    for (const Index* f = begin; f != end; ++f)
+        for (Index e : m_primitives.triangle_edges(*f)) {
+            const auto& ends = m_primitives.edges()[e];
+            if ((ends[0] == v || ends[1] == v) && (is_sharp_edge(e) || is_convex_edge_towards(e, p))) return true;
+        }
+    return false;
+}
+
 }  // namespace muslin

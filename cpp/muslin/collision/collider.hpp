@@ -80,6 +80,10 @@ public:
     /// contact a segment's interior touches a polyhedron at a convex edge or vertex.  Coplanar
     /// faces make no such edge; unknown orientation (inconsistent winding) counts as convex.
     bool is_convex_edge_towards(Index edge, const Vec3& p) const;
+    /// True if vertex v is a corner cloth can catch on as seen from point p: an edge of v bounds the
+    /// surface, is sharp, or is convex towards p.  Elsewhere (a flat or concave neighbourhood) a
+    /// cloth face first meets the surface at one of its own vertices or edges.
+    bool is_convex_vertex_towards(Index v, const Vec3& p) const;
 
 private:
     /// Area-weighted normal of triangle f at x0 (not normalized).
