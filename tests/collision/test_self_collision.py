@@ -190,8 +190,9 @@ def test_sheet_draped_over_a_sphere_never_intersects_itself(springs):
 
 
 def test_vertical_sheet_crumpling_on_the_floor_stays_above_it_and_unintersected():
-    # Impact zones form against the floor here; a zone touching a collider is held at its start
-    # (colliders are infinite mass): moving it rigidly could carry a vertex through the floor.
+    # Impact zones form against the floor here; a zone touching a collider never rotates with its
+    # momentum (colliders are infinite mass; moving it so once carried a vertex through the floor):
+    # it slides with its floor contacts, or, if the floor then has to correct it, is held at x0.
     V, F = grid_sheet(0.6, 0.6, 20, 20, origin=(-0.3, -0.3, 0.01), plane="xz")
     sim, worst = run(V, F, frames=30)  # at the default step its folds meet after 15 frames
     assert worst == 0, f"{worst} intersecting triangle pairs"
@@ -210,3 +211,36 @@ def test_fine_sheet_is_not_pushed_apart_in_its_own_plane():
         runs.append(np.array(sim.positions()))
     assert sim.stats()["total_self_contacts"] == 0
     assert np.array_equal(runs[0], runs[1])
+
+
+def sheets_on_an_incline(layers, frames=12):
+    """`layers` 0.3 m cotton sheets stacked 4 mm and 20 mm above a frictionless 30-degree incline,
+    released at rest: each layer's mean downhill speed after `frames` frames, and the simulator."""
+    from muslin.scenes import rectangle
+    CV, CF = rectangle((0.0, 0.0, 0.0), (2.0, 3.0), tilt_deg=30.0, subdivisions=6)
+    normal = np.cross(CV[CF[0, 1]] - CV[CF[0, 0]], CV[CF[0, 2]] - CV[CF[0, 0]])
+    normal /= np.linalg.norm(normal)
+    downhill = np.cross(normal, [1.0, 0.0, 0.0])
+    downhill *= -np.sign(downhill[2])
+    V, F = rectangle((0.0, 0.0, 0.0), (0.3, 0.3), tilt_deg=30.0, subdivisions=15)
+    cloths = [muslin.Cloth(V + height * normal, F, "cotton") for height in (0.004, 0.020)[:layers]]
+    sim = muslin.Simulator(cloths, threads=2, colliders=[muslin.Collider(CV, CF, contact_distance_m=0.005, friction=0.0)])
+    for _ in range(frames):
+        sim.advance_frame()
+    speeds = [float((sim.velocities(i) @ downhill).mean()) for i in range(layers)]
+    layered = np.vstack([sim.positions(i) for i in range(layers)])
+    return speeds, sim, intersecting_triangle_pairs(layered, np.vstack([F + k * len(V) for k in range(layers)]))
+
+
+def test_two_sheets_stacked_on_a_frictionless_incline_slide_as_one_sheet_does():
+    """The top sheet lands on the bottom one and rigid impact zones form between them while the
+    bottom sheet touches the incline.  Such a zone was held at x0 (the collider is infinite mass),
+    every step: both sheets stayed where they landed (downhill speed 0.000 m/s after 0.5 s, against
+    one sheet's 1.18, air drag its terminal speed's limit).  Now the zone slides with its members
+    on the incline."""
+    (alone,), _, _ = sheets_on_an_incline(1)
+    (bottom, top), sim, crossing = sheets_on_an_incline(2)
+    assert sim.stats()["total_impact_zones"] > 0  # the path under test
+    assert alone > 1.0
+    assert bottom == pytest.approx(alone, rel=0.05) and top == pytest.approx(alone, rel=0.05), (alone, bottom, top)
+    assert len(crossing) == 0

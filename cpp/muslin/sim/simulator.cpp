@@ -729,7 +729,10 @@ void Simulator::resolve_collisions(MatX3& x1, MatX3& v1, bool repel, CollisionSt
     const int first_impacts = coll.ccd_impacts;
     for (int round = 0; round < 4; ++round) {
         const MatX3 before_self = x1;
-        m_self->apply_fail_safe(m_x, x1, v1, h, m_par, coll, &on_collider);
+        // Zones on a collider slide in the first round; should the collider response then have to
+        // correct anything, they are held at x0 from the next (collider-free for static colliders).
+        m_self->apply_fail_safe(m_x, x1, v1, h, m_par, coll, &on_collider,
+                                round == 0 ? AnchoredZones::sliding : AnchoredZones::held);
         if (!m_contacts || x1 == before_self) break;
         const MatX3 before_collider = x1;
         resolve_collider_impacts(x1, v1, coll);

@@ -40,7 +40,8 @@ Mat3 rotation(const Vec3& theta) {
 }  // namespace
 
 void SelfContactResponse::apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par,
-                                          CollisionStats& stats, const std::vector<char>* on_collider) {
+                                          CollisionStats& stats, const std::vector<char>* on_collider,
+                                          AnchoredZones anchored) {
     std::vector<Stencil> impacts;
     const Index n = x0.rows();
     const VecX& mass = m_model.vertex_mass();
@@ -70,9 +71,12 @@ void SelfContactResponse::apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1,
         }
         stats.impact_zones = static_cast<int>(zones.size());
         for (const auto& zone : zones) {
-            bool anchored = false;
-            for (Index i : zone) anchored = anchored || m_inverse_mass[i] == 0.0 || (on_collider && (*on_collider)[i]);
-            if (anchored) {
+            bool pinned = false, on_a_collider = false;
+            for (Index i : zone) {
+                pinned = pinned || m_inverse_mass[i] == 0.0;
+                on_a_collider = on_a_collider || (on_collider && (*on_collider)[i]);
+            }
+            if (pinned || (on_a_collider && anchored == AnchoredZones::held)) {
                 // A pinned vertex (or collider contact) is infinite mass: the zone's free vertices stay
                 // where they were.
                 for (Index i : zone)
@@ -80,6 +84,26 @@ void SelfContactResponse::apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1,
                         x1.row(i) = x0.row(i);
                         v1.row(i).setZero();
                     }
+                continue;
+            }
+            if (on_a_collider) {
+                // Sliding: the zone translates with the mean velocity of its members in collider
+                // contact, which the collider response has left with no approach to it.  Held at x0
+                // instead, two sheets stacked on a frictionless incline never moved (a zone formed
+                // between them every step), and a ribbon sliding down a plane at 1.8 m/s had zones
+                // stop dead beside rows sliding on 25 mm per step.
+                double M = 0.0;
+                Vec3 vc = Vec3::Zero();
+                for (Index i : zone)
+                    if ((*on_collider)[i]) {
+                        M += mass[i];
+                        vc += mass[i] * (x1.row(i) - x0.row(i)).transpose() / h;
+                    }
+                vc /= M;
+                for (Index i : zone) {
+                    x1.row(i) = x0.row(i) + h * vc.transpose();
+                    v1.row(i) = vc.transpose();
+                }
                 continue;
             }
             // Rigid motion with the zone's linear and angular momentum (BFA02 sec. 7.4), about its

@@ -17,6 +17,10 @@
 
 namespace muslin {
 
+/// How the fail-safe moves a rigid impact zone holding a vertex in collider contact (and no pinned
+/// vertex): held at x0, or sliding with its contact members' mean velocity.
+enum class AnchoredZones { held, sliding };
+
 /// Cloth-cloth response for all cloths of a scene (one hierarchy over all their triangles, so
 /// contacts between different cloths are handled like self contacts), after Bridson, Fedkiw,
 /// Anderson 2002 (BFA02) sec. 7.2-7.4.  The stages, with ContactResponse's names and signatures:
@@ -81,10 +85,12 @@ public:
     /// to be crossing-free).
     bool apply_impulses(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats);
     /// `on_collider` (#V, may be null): vertices in contact with a collider this step.  A zone holding
-    /// one is anchored like a zone holding a pinned vertex (colliders are infinite mass too): its
-    /// free vertices stay at x0, since a rigid motion of the zone could carry them into the collider.
+    /// one is anchored (colliders are infinite mass too): a rigid rotation of the zone could carry
+    /// it into the collider.  `held`: its free vertices stay at x0, like a zone holding a pinned
+    /// vertex.  `sliding`: it translates with the mean velocity of its members on the collider (no
+    /// approach to it after the collider response), so cloth sliding on a collider keeps sliding.
     void apply_fail_safe(const MatX3& x0, MatX3& x1, MatX3& v1, double h, const Parallelism& par, CollisionStats& stats,
-                         const std::vector<char>* on_collider = nullptr);
+                         const std::vector<char>* on_collider = nullptr, AnchoredZones anchored = AnchoredZones::held);
 
 private:
     struct Stencil {
