@@ -145,14 +145,14 @@ void ContactResponse::detect_impacts(const MatX3& x0, const MatX3& x1, const Par
             // k.normal points from the cloth triangle towards the collider vertex: the cloth moves against it.
             // As for edges below: where the surface around the collider vertex is flat or concave,
             // a cloth face crossing it takes a cloth vertex through a face (or an edge across a
-            // sharp or convex edge) first, and the face's normal would stop the cloth along itself:
-            // a ribbon coming down onto a plane edge first had its falling part stopped dead by the
-            // plane's interior vertices, stretching yarns to 585%.
+            // sharp or convex edge) first, and the face's own normal would stop the cloth along
+            // itself: where a falling ribbon bent onto a plane, the plane's interior vertices stopped
+            // its upright faces across its fall (485% yarn strain in the step).
             const std::array<Index, 3> v{cloth_tris(k.triangle, 0), cloth_tris(k.triangle, 1), cloth_tris(k.triangle, 2)};
+            if (!any_free(v) || !col.pushes_to_front(1, k.vertex, -k.normal)) continue;
             Vec3 cloth_at_start = Vec3::Zero();
             for (int q = 0; q < 3; ++q) cloth_at_start += k.weights[q] * x0.row(v[q]).transpose();
-            if (!col.is_convex_vertex_towards(k.vertex, cloth_at_start)) continue;
-            if (any_free(v) && col.pushes_to_front(1, k.vertex, -k.normal))
+            if (col.is_convex_vertex_towards(k.vertex, cloth_at_start))
                 out.push_back({1, c, k.vertex, v, {k.weights[0], k.weights[1], k.weights[2]}, Vec3::Zero(), -k.normal});
         }
         for (const EdgeEdgeContact& k : cs.ee) {
