@@ -214,14 +214,21 @@ def test_a_ribbon_falling_onto_a_slope_and_piling_up_keeps_its_limit_at_every_st
     assert np.asarray(sim.positions())[:, 2].max() < 0.0  # it slid off the plane onto the floor
 
 
-def test_a_two_metre_ribbon_piling_on_a_slope_never_crosses_itself():
+def test_a_two_metre_ribbon_piling_on_a_slope_never_crosses_itself_and_keeps_its_limit():
     """The same slope with a 2 m ribbon (4,147 vertices), which piles up on the floor in layers: the
     rounds of limit and response stopped after a limit whose motion no response had checked, and
     the pile crossed itself (45ad51b: from frame 28, 475 intersecting triangle pairs by frame 60).
-    A round that stops keeps the limited motion only if the response finds nothing in it."""
-    _, T, sim, colliders = _ribbon_above_a_slope(377)
+    A round that stops keeps the limited motion only if the response finds nothing in it.  And no
+    step leaves a yarn beyond the limit: impact zones on the slope held at x0 while the ribbon slid
+    into them compressed its yarns to -72%, and the solve that released it made a step with 92%
+    yarn strain at frame 14 (before zones touching a collider slid)."""
+    V, T, sim, colliders = _ribbon_above_a_slope(377)
+    limit = muslin.Material.preset("cotton").strain_limit
     for frame in range(32):
-        sim.advance_frame()
+        for _ in range(sim.substeps):
+            sim.step()
+            worst = yarn_strains(np.asarray(sim.positions()), V, T).max()
+            assert worst <= limit + 0.01, (frame + 1, worst)
         if frame >= 24:
             found = count_intersections(np.asarray(sim.positions()), T, colliders)
             assert found["self"] == 0 and found["colliders"] == 0, (frame + 1, found)
