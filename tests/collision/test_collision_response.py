@@ -7,8 +7,8 @@ import pytest
 import muslin
 from tests.helpers.collider_meshes import box, icosphere, inside_closed_mesh
 from tests.helpers.simhelpers import sliding_acceleration
-from muslin.intersections import count_intersections
-from muslin.scenes import grid_sheet
+from muslin.intersections import count_intersections, mesh_edges
+from muslin.scenes import grid_sheet, rectangle, ribbon_on_slope
 
 THICKNESS = 0.005
 
@@ -249,7 +249,6 @@ def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_sta
     further (an impulse that stops it dead leaves it hovering that high, to fall again and bounce
     off the penalty layer), and it rests there.  The heights put the impact step's start well
     above the contact distance at each step size."""
-    from muslin.scenes import rectangle
     V, F = grid_sheet(0.2, 0.2, 5, 5, origin=(-0.1, -0.1, height), plane="xy")
     sim = muslin.Simulator(muslin.Cloth(V, F, "cotton"), self_collision=False, dt=dt,
                            colliders=[muslin.Collider(*rectangle((0.0, 0.0, 0.0), (1.0, 1.0)), contact_distance_m=THICKNESS)])
@@ -270,12 +269,12 @@ def test_a_sheet_falling_fast_onto_a_floor_lands_at_the_contact_distance_and_sta
 def ribbon_landing_on_a_slope(subdivisions, strain_limit=None, frames=16):
     """A 0.63 m ribbon (11 x 120, 5.3 mm edges) dropped end first onto a 40-degree plane cut into
     subdivisions^2 squares: the largest edge strain of any step and the final positions."""
-    scene = muslin.scenes.ribbon_on_slope(120)
+    scene = ribbon_on_slope(120)
     V, T = scene["vertices"], scene["triangles"]
-    SV, ST = muslin.scenes.rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=subdivisions)
+    SV, ST = rectangle((0.0, 0.1, 0.0), (0.4, 0.6), tilt_deg=-40.0, subdivisions=subdivisions)
     sim = muslin.Simulator(muslin.Cloth(V, T, "cotton"), strain_limit=strain_limit, threads=2,
                            colliders=[muslin.Collider(SV, ST, contact_distance_m=THICKNESS, friction=0.1)])
-    E = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [0, 2]]]), axis=1), axis=0)
+    E = mesh_edges(T)
     rest = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
     worst = 0.0
     for _ in range(frames * sim.substeps):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import muslin
-from muslin.scenes import grid_sheet
+from muslin.scenes import grid_sheet, rectangle
 from tests.helpers.tri_tri import intersecting_triangle_pairs
 
 FLOOR_THICKNESS = 0.005
@@ -216,7 +216,6 @@ def test_fine_sheet_is_not_pushed_apart_in_its_own_plane():
 def sheets_on_an_incline(layers, frames=12):
     """`layers` 0.3 m cotton sheets stacked 4 mm and 20 mm above a frictionless 30-degree incline,
     released at rest: each layer's mean downhill speed after `frames` frames, and the simulator."""
-    from muslin.scenes import rectangle
     CV, CF = rectangle((0.0, 0.0, 0.0), (2.0, 3.0), tilt_deg=30.0, subdivisions=6)
     normal = np.cross(CV[CF[0, 1]] - CV[CF[0, 0]], CV[CF[0, 2]] - CV[CF[0, 0]])
     normal /= np.linalg.norm(normal)
