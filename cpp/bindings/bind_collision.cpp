@@ -264,6 +264,7 @@ void define_bvh(py::module_& m, const char* name) {
         st["sort_seconds"] = stats.sort_seconds;
         st["filtered_tests"] = stats.filtered_tests;
         st["skipped_pairs"] = stats.skipped_pairs;
+        st["separated_pairs"] = stats.separated_pairs;
         py::dict out;
         out["vt"] = vt_dict(c.vt);
         out["tv"] = vt_dict(c.tv);

@@ -126,6 +126,9 @@ def test_two_mesh_proximity_contacts_equal_brute_force(rng):
     for threads in (1, 3):
         out = E.detect_contacts(pa, A, Xa, pb, B, Xb, thickness, "proximity", E.WorkEstimate(), threads=threads,
                                 work_threshold=32)
+        # Some candidate pairs go whole by the plane cull (one triangle beyond the other's plane),
+        # and the contacts are still all of brute force's.
+        assert out["stats"]["separated_pairs"] > 0.05 * out["stats"]["leaf_tests"]
         assert keys(out["vt"], "vertex", "triangle") == ref_vt
         assert keys(out["tv"], "vertex", "triangle") == ref_tv
         assert keys(out["ee"], "edge_a", "edge_b") == ref_ee
@@ -164,3 +167,33 @@ def test_self_proximity_contacts_equal_brute_force_for_every_strategy(rng):
             for kind in ("vt", "ee"):
                 for field, value in out[kind].items():
                     np.testing.assert_array_equal(value, first[kind][field])
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.3])
+def test_the_plane_cull_drops_a_triangle_pair_only_beyond_the_contact_distance(tilt):
+    # Two triangles, the second above the first's plane (tilted about x: its lowest edge is then
+    # the closest feature), the whole turned so the first's normal is (1, 1, 1), which no 18-DOP
+    # slab follows, so the leaves overlap beyond the distance: just beyond it the pair goes whole,
+    # just inside it its contacts stay.
+    thickness = 0.005
+    lower = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.02, 0.0]])
+    upper = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.02 * np.cos(tilt), 0.02 * np.sin(tilt)]])
+    n = np.ones(3) / np.sqrt(3.0)
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    angle = np.arcsin(np.linalg.norm(axis))
+    axis /= np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    T = np.array([[0, 1, 2]], dtype=np.int32)
+    for gap, culled in ((thickness * (1 + 1e-6), True), (thickness * (1 - 1e-6), False)):
+        Xa = lower @ R.T
+        Xb = (upper + np.array([0.002, 0.002, gap])) @ R.T
+        A, B = E.KDopBvh(Xa, T), E.KDopBvh(Xb, T)
+        A.refit(Xa, margin_m=thickness / 2)
+        B.refit(Xb, margin_m=thickness / 2)
+        out = E.detect_contacts(E.MeshPrimitives(T), A, Xa, E.MeshPrimitives(T), B, Xb, thickness, "proximity",
+                                E.WorkEstimate())
+        found = len(out["vt"]["vertex"]) + len(out["tv"]["vertex"]) + len(out["ee"]["edge_a"])
+        assert out["stats"]["leaf_tests"] == 1
+        assert out["stats"]["separated_pairs"] == int(culled)
+        assert (found == 0) == culled

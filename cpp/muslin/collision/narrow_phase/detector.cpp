@@ -18,7 +18,7 @@ namespace {
 
 struct alignas(64) SlotOutput {
     ContactSet contacts;
-    std::int64_t vt_tests = 0, ee_tests = 0, filtered = 0, skipped = 0;
+    std::int64_t vt_tests = 0, ee_tests = 0, filtered = 0, skipped = 0, separated = 0;
 };
 
 inline Vec3 row(ConstRefX3 x, Index i) { return x.row(i).transpose(); }
@@ -89,11 +89,18 @@ public:
         const auto& A = ma.primitives.edges()[ea];
         const auto& B = mb.primitives.edges()[eb];
         if (s.mode == DetectionMode::proximity) {
-            const double reach = pair_reach<2, 2>(s, {A[0], A[1]}, {B[0], B[1]});
-            if (boxes_apart<2, 2>({row(ma.x0, A[0]), row(ma.x0, A[1])}, {row(mb.x0, B[0]), row(mb.x0, B[1])}, reach))
-                return false;
-            const EdgeEdgeProximity r = edge_edge_proximity(row(ma.x0, A[0]), row(ma.x0, A[1]), row(mb.x0, B[0]), row(mb.x0, B[1]));
-            if (!(r.distance <= reach)) return false;
+            // The pair's reach (pair_reach) is at least `least`; it is worked out only for a pair
+            // farther apart than that.
+            const double least = s.vertex_reach ? std::min(s.thickness_m, s.reach_base_m) : s.thickness_m;
+            double reach = -1.0;
+            auto pair_reach_once = [&] {
+                if (reach < 0.0) reach = pair_reach<2, 2>(s, {A[0], A[1]}, {B[0], B[1]});
+                return reach;
+            };
+            const std::array<Vec3, 2> pa{row(ma.x0, A[0]), row(ma.x0, A[1])}, pb{row(mb.x0, B[0]), row(mb.x0, B[1])};
+            if (boxes_apart<2, 2>(pa, pb, least) && boxes_apart<2, 2>(pa, pb, pair_reach_once())) return false;
+            const EdgeEdgeProximity r = edge_edge_proximity(pa[0], pa[1], pb[0], pb[1]);
+            if (!(r.distance <= least) && !(r.distance <= pair_reach_once())) return false;
             out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
             return true;
         }
@@ -122,9 +129,22 @@ public:
             if (m.primitives.disjoint(*t, other)) return *t;
         return -1;
     }
+    // Whether self leaf pair (f, other), which share no vertex, owns the pair of f's vertex v and
+    // triangle `other` (corners `other_corners`): answered from v's first triangle alone unless
+    // that one touches `other`.
+    bool owns_self_vertex(const CollisionMeshView<K>& m, Index v, Index f, Index other,
+                          const std::array<Index, 3>& other_corners) const {
+        const auto& first = m.primitives.first_triangle_of_vertex(v);
+        if (first.triangle == f) return true;
+        if (!corners_share_vertex(first.corners, other_corners)) return false;
+        return vertex_owner(m, v, other) == f;
+    }
     // Owner of the self edge pair (e in triangle te, e2 in triangle te2), e < e2: the first
-    // disjoint (T1, T2) of triangles_of_edge(e) x triangles_of_edge(e2).
+    // disjoint (T1, T2) of triangles_of_edge(e) x triangles_of_edge(e2), most often the first pair.
     bool owns_self_edges(Index e, Index te, Index e2, Index te2) const {
+        const auto& first = m_a.primitives.first_triangle_of_edge(e);
+        const auto& first2 = m_a.primitives.first_triangle_of_edge(e2);
+        if (!corners_share_vertex(first.corners, first2.corners)) return first.triangle == te && first2.triangle == te2;
         const auto [b1, end1] = m_a.primitives.triangles_of_edge(e);
         const auto [b2, end2] = m_a.primitives.triangles_of_edge(e2);
         for (const Index* t1 = b1; t1 != end1; ++t1)
@@ -149,29 +169,39 @@ public:
         if (!m_self && !(first_a & P::kFirstCorners) && !(first_b & P::kFirstCorners) &&
             (!(first_a & P::kFirstEdges) || !(first_b & P::kFirstEdges)))
             return;
-        // Edge pairs beyond their reach (DetectionSettings::vertex_reach): none of the two triangles'
-        // when their boxes lie farther apart than the largest reach their vertices allow.
+        // Proximity: the pair goes whole when one triangle lies beyond the other's plane; edge pairs
+        // beyond their reach (DetectionSettings::vertex_reach) go when the triangles' boxes lie
+        // farther apart than the largest reach their vertices allow (asked only of boxes apart by
+        // more than the smallest reach there can be, min(thickness, reach_base_m)).
         bool edges_apart = false;
-        if (m_settings.vertex_reach && m_settings.mode == DetectionMode::proximity) {
-            const double reach = pair_reach<3, 3>(m_settings, {ta(f, 0), ta(f, 1), ta(f, 2)}, {tb(g, 0), tb(g, 1), tb(g, 2)});
-            edges_apart = reach < m_settings.thickness_m &&
-                          boxes_apart<3, 3>({row(m_a.x0, ta(f, 0)), row(m_a.x0, ta(f, 1)), row(m_a.x0, ta(f, 2))},
-                                            {row(m_b.x0, tb(g, 0)), row(m_b.x0, tb(g, 1)), row(m_b.x0, tb(g, 2))}, reach);
-            o.filtered += edges_apart;
+        if (m_settings.mode == DetectionMode::proximity) {
+            const std::array<Vec3, 3> pf{row(m_a.x0, ta(f, 0)), row(m_a.x0, ta(f, 1)), row(m_a.x0, ta(f, 2))};
+            const std::array<Vec3, 3> pg{row(m_b.x0, tb(g, 0)), row(m_b.x0, tb(g, 1)), row(m_b.x0, tb(g, 2))};
+            if (triangles_beyond_planes(pf, pg, m_settings.thickness_m)) {
+                ++o.separated;
+                return;
+            }
+            if (m_settings.vertex_reach &&
+                boxes_apart<3, 3>(pf, pg, std::min(m_settings.thickness_m, m_settings.reach_base_m))) {
+                const double reach = pair_reach<3, 3>(m_settings, {ta(f, 0), ta(f, 1), ta(f, 2)}, {tb(g, 0), tb(g, 1), tb(g, 2)});
+                edges_apart = reach < m_settings.thickness_m && boxes_apart<3, 3>(pf, pg, reach);
+                o.filtered += edges_apart;
+            }
         }
+        const std::array<Index, 3> corners_f{ta(f, 0), ta(f, 1), ta(f, 2)}, corners_g{tb(g, 0), tb(g, 1), tb(g, 2)};
         VertexTriangleContact vt;
         for (int c = 0; c < 3; ++c) {
             const Index v = ta(f, c);
             if (m_settings.vertex_triangle && (first_a & P::first_corner(c)) &&
                 !(skip & Masks::vertex_of_first(c)) && !(m_self && triangle_has_vertex(tb, g, v)) &&
-                (!m_self || vertex_owner(m_a, v, g) == f)) {
+                (!m_self || owns_self_vertex(m_a, v, f, g, corners_g))) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_a, v, m_b, g, m_settings, vt, o.filtered)) o.contacts.vt.push_back(vt);
             }
             const Index w = tb(g, c);
             if ((m_self ? m_settings.vertex_triangle : m_settings.triangle_vertex) &&
                 (first_b & P::first_corner(c)) && !(skip & Masks::vertex_of_second(c)) &&
-                !(m_self && triangle_has_vertex(ta, f, w)) && (!m_self || vertex_owner(m_b, w, f) == g)) {
+                !(m_self && triangle_has_vertex(ta, f, w)) && (!m_self || owns_self_vertex(m_b, w, g, f, corners_f))) {
                 ++o.vt_tests;
                 if (vertex_triangle(m_b, w, m_a, f, m_settings, vt, o.filtered)) (m_self ? o.contacts.vt : o.contacts.tv).push_back(vt);
             }
@@ -232,6 +262,7 @@ ContactSet merge(std::vector<SlotOutput>& slots, DetectionStats& s, const Parall
         s.edge_edge_tests += o.ee_tests;
         s.filtered_tests += o.filtered;
         s.skipped_pairs += o.skipped;
+        s.separated_pairs += o.separated;
     }
     s.sort_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return out;

@@ -54,6 +54,7 @@ struct DetectionStats {
     std::int64_t filtered_tests = 0;       ///< of those, CCD pairs the conservative filters rejected (ccd_filter.hpp)
     double sort_seconds = 0.0;             ///< merging and sorting the per-thread contact lists
     std::int64_t skipped_pairs = 0;        ///< leaf pairs some of whose feature pairs settings.skipped_pairs left out
+    std::int64_t separated_pairs = 0;      ///< proximity leaf pairs culled whole: one triangle beyond the other's plane (triangles_beyond_planes)
 };
 
 /// One mesh as a detection pass sees it: its primitives, its hierarchy (refitted by the caller with

@@ -50,6 +50,18 @@ MeshPrimitives::MeshPrimitives(const MatX3i& triangles) : m_triangles(triangles)
             if (*triangles_of_vertex(triangles(f, k)).first == f) m_first_features[f] |= first_corner(k);
             if (*triangles_of_edge(m_triangle_edges[f][k]).first == f) m_first_features[f] |= first_edge(k);
         }
+    auto first_of = [&](std::pair<const Index*, const Index*> range) {
+        FirstTriangle first;  // a vertex no triangle uses keeps -1s
+        if (range.first != range.second) {
+            first.triangle = *range.first;
+            first.corners = {triangles(first.triangle, 0), triangles(first.triangle, 1), triangles(first.triangle, 2)};
+        }
+        return first;
+    };
+    m_first_of_vertex.resize(nv);
+    for (Index v = 0; v < nv; ++v) m_first_of_vertex[v] = first_of(triangles_of_vertex(v));
+    m_first_of_edge.resize(m_edges.size());
+    for (size_t e = 0; e < m_edges.size(); ++e) m_first_of_edge[e] = first_of(triangles_of_edge(static_cast<Index>(e)));
 }
 
 }  // namespace muslin

@@ -28,6 +28,15 @@ public:
     std::pair<const Index*, const Index*> triangles_of_edge(Index e) const {
         return {m_edge_triangles.data() + m_edge_offsets[e], m_edge_triangles.data() + m_edge_offsets[e + 1]};
     }
+    /// A vertex's or an edge's first triangle (the first of triangles_of_vertex / triangles_of_edge)
+    /// with its corners, side by side: the self passes' ownership test asks for it at most leaf
+    /// pairs, and one read replaces an offset, an incidence and a corner lookup.
+    struct FirstTriangle {
+        Index triangle = -1;
+        std::array<Index, 3> corners{-1, -1, -1};
+    };
+    const FirstTriangle& first_triangle_of_vertex(Index v) const { return m_first_of_vertex[v]; }
+    const FirstTriangle& first_triangle_of_edge(Index e) const { return m_first_of_edge[e]; }
     /// True if triangles f and g share no vertex.
     bool disjoint(Index f, Index g) const { return !triangles_share_vertex(m_triangles, f, g); }
     /// Which of triangle f's features list f first among their triangles: bit c (0-2) for corner c,
@@ -44,6 +53,7 @@ private:
     std::vector<std::array<Index, 3>> m_triangle_edges;
     std::vector<Index> m_vertex_offsets, m_vertex_triangles, m_edge_offsets, m_edge_triangles;
     std::vector<std::uint8_t> m_first_features;
+    std::vector<FirstTriangle> m_first_of_vertex, m_first_of_edge;
 };
 
 static_assert(MeshPrimitives::kFirstCorners ==

@@ -148,4 +148,24 @@ EdgeEdgeProximity edge_edge_proximity(const Vec3& p0, const Vec3& p1, const Vec3
     return r;
 }
 
+namespace {
+// Corners of `a` all farther than gap_m on one side of b's plane.  The plane is trusted only where
+// the sine of b's angle at its first corner exceeds 1e-4 (the computed normal is then within ~1e-11
+// rad), and the cull asks 1e-7 relative beyond the gap, so rounding never culls a pair the exact
+// tests would find.
+bool beyond_plane_of(const std::array<Vec3, 3>& a, const std::array<Vec3, 3>& b, double gap_m) {
+    const Vec3 e1 = b[1] - b[0], e2 = b[2] - b[0];
+    const Vec3 n = e1.cross(e2);
+    const double area2 = n.norm();
+    if (!(area2 > 1e-4 * e1.norm() * e2.norm())) return false;
+    const double reach = gap_m * (1.0 + 1e-7) * area2;
+    const double s0 = n.dot(a[0] - b[0]), s1 = n.dot(a[1] - b[0]), s2 = n.dot(a[2] - b[0]);
+    return std::min({s0, s1, s2}) > reach || std::max({s0, s1, s2}) < -reach;
+}
+}  // namespace
+
+bool triangles_beyond_planes(const std::array<Vec3, 3>& a, const std::array<Vec3, 3>& b, double gap_m) {
+    return beyond_plane_of(a, b, gap_m) || beyond_plane_of(b, a, gap_m);
+}
+
 }  // namespace muslin

@@ -1,4 +1,6 @@
 #pragma once
+#include <array>
+
 #include "muslin/common/types.hpp"
 
 namespace muslin {
@@ -28,6 +30,13 @@ struct EdgeEdgeProximity {
 PointTriangleProximity point_triangle_proximity(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
 EdgeEdgeProximity edge_edge_proximity(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1);
+
+/// Whether one of triangles a and b lies wholly beyond the other's plane, farther than gap_m from
+/// it: then no point of the two is within gap_m of the other (each lies in its own plane), so no
+/// vertex-triangle or edge-edge pair of theirs is.  The cheap whole-pair cull before a proximity
+/// pass's feature tests: a cloth triangle above a collider's within the volumes' reach, but
+/// tilted or lifted off it.  False for a degenerate (zero-area) triangle's plane.
+bool triangles_beyond_planes(const std::array<Vec3, 3>& a, const std::array<Vec3, 3>& b, double gap_m);
 
 namespace detail {
 /// Any unit vector perpendicular to u (u need not be normalised; returns +z for u = 0).

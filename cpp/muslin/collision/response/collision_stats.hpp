@@ -30,6 +30,7 @@ namespace muslin {
     X(std::int64_t, leaf_tests, 0, sum, "candidate triangle pairs the traversals of all passes handed to the leaf tests") \
     X(std::int64_t, exact_tests, 0, sum, "exact vertex-triangle and edge-edge tests (proximity or CCD) of all passes") \
     X(std::int64_t, filtered_pairs, 0, sum, "pairs dropped by the filters: before an exact test or, as duplicates, after it") \
+    X(std::int64_t, separated_pairs, 0, sum, "proximity leaf pairs culled whole before their feature tests: one triangle lies beyond the other's plane by more than the contact distance") \
     X(std::int64_t, neighbour_pairs, 0, sum, "cloth-cloth leaf pairs whose rest-neighbour feature pairs proximity left out untested") \
     X(std::int64_t, impacts, 0, sum, "CCD impacts found by all passes, collider and cloth-cloth")                \
     X(std::int64_t, traversal_tasks, 0, sum, "OpenMP tasks of all traversals")                                 \
@@ -51,6 +52,7 @@ struct CollisionStats {
         exact_tests += d.vertex_triangle_tests + d.edge_edge_tests - d.filtered_tests;
         filtered_pairs += d.filtered_tests;
         neighbour_pairs += d.skipped_pairs;
+        separated_pairs += d.separated_pairs;
         traversal_tasks += d.traversal.tasks;
         if (d.traversal.estimated_work > 0) {
             estimated_work += d.traversal.estimated_work;
