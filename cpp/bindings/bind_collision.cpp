@@ -112,8 +112,8 @@ KDop<K> kdop_of(const RowMatrix& boxes, Index q, const char* what) {
                               "then K/2 upper bounds), got " + std::to_string(boxes.cols()) + ".");
     KDop<K> d;
     for (int a = 0; a < K / 2; ++a) {
-        d.lo[a] = boxes(q, a);
-        d.hi[a] = boxes(q, K / 2 + a);
+        d.lo[a] = float_at_or_below(boxes(q, a));  // stored in float, rounded outwards (kdop.hpp)
+        d.hi[a] = float_at_or_above(boxes(q, K / 2 + a));
     }
     return d;
 }
@@ -182,8 +182,8 @@ void define_bvh(py::module_& m, const char* name) {
                  return pair_array(pairs);
              },
              py::arg("boxes"),
-             "Leaves whose volume overlaps each query box (rows: K/2 lower then K/2 upper bounds): (box, triangle) "
-             "pairs, sorted.")
+             "Leaves whose volume overlaps each query box (rows: K/2 lower then K/2 upper bounds, rounded outwards to "
+             "float): (box, triangle) pairs, sorted.")
         .def("leaf_volumes",
              [](const Bvh& b) {
                  // #F x K: columns [lo_0 .. lo_{K/2-1}, hi_0 .. hi_{K/2-1}] of each triangle's leaf.
@@ -507,8 +507,9 @@ void define_collision(py::module_& m) {
                                   std::to_string(a.cols()) + ".");
         },
         py::arg("boxes_a"), py::arg("boxes_b"),
-        "Row-wise k-DOP overlap (closed slabs) of two #N x K box lists: (this build's test, the scalar test), each #N "
-        "bools.  The build's test is kdop_overlap_kernel.");
+        "Row-wise k-DOP overlap (closed slabs) of two #N x K box lists, each bound first rounded outwards to float "
+        "as the hierarchies store it: (this build's test, the scalar test), each #N bools.  The build's test is "
+        "kdop_overlap_kernel.");
     m.def("cubic_roots_in_unit_interval",
           [](const std::array<double, 4>& c, double tangent_tolerance) {
               std::array<double, 5> roots;

@@ -8,14 +8,16 @@ against a brute force over the leaves.
 import numpy as np
 import pytest
 
-from tests.helpers.collision_reference import folded_cloth, kdop_project, leaf_kdops
+from tests.helpers.collision_reference import folded_cloth, kdop_project, leaf_kdops, outward_float_boxes
 from muslin import _engine as E
 
 BVH = {18: E.KDopBvh, 26: E.KDopBvh26}
 
 
 def reference_overlaps(a, b):
-    """Closed slabs: a pair overlaps unless some slab has lo_a > hi_b or lo_b > hi_a (NaN compares false)."""
+    """Closed slabs of the boxes rounded outwards to float32 (as the engine stores them): a pair overlaps
+    unless some slab has lo_a > hi_b or lo_b > hi_a (NaN compares false)."""
+    a, b = outward_float_boxes(a), outward_float_boxes(b)
     k = a.shape[1] // 2
     with np.errstate(invalid="ignore"):
         separated = (a[:, :k] > b[:, k:]) | (b[:, :k] > a[:, k:])
@@ -49,8 +51,9 @@ def test_overlap_test_equals_scalar_on_single_slab_separation_and_edge_values(rn
     base_a = np.r_[np.full(slabs, -1.0), np.full(slabs, 1.0)]
     rows_a, rows_b = [], []
     for s in range(slabs):
-        # separated by one ulp and by 1e-12, exactly touching, and just overlapping
-        for step in (np.nextafter(1.0, 2.0) - 1.0, 1e-12, 0.0, -1e-12):
+        # separated by one float32 step and by 1e-6, exactly touching, and just overlapping
+        ulp = float(np.nextafter(np.float32(1.0), np.float32(2.0))) - 1.0
+        for step in (ulp, 1e-6, 0.0, -1e-6):
             for a_first in (True, False):
                 b = base_a.copy()
                 if a_first:  # b lies above a on slab s only
@@ -61,7 +64,7 @@ def test_overlap_test_equals_scalar_on_single_slab_separation_and_edge_values(rn
                     b[slabs + s] = -1.0 - step
                 rows_a.append(base_a)
                 rows_b.append(b)
-    special = [np.inf, -np.inf, np.nan, 0.0, -0.0, 5e-324]
+    special = [np.inf, -np.inf, np.nan, 0.0, -0.0, 5e-324, 1e-40, 3.5e38]  # + a float32 subnormal, beyond float32
     for _ in range(4000):  # special values sprinkled over random boxes
         a, b = random_boxes(rng, 1, k)[0], random_boxes(rng, 1, k)[0]
         for row in (a, b):
@@ -99,6 +102,7 @@ def test_box_queries_equal_brute_force_over_the_leaves(rng, k):
     np.testing.assert_array_equal(bvh.leaf_volumes(), np.c_[lo, hi])
     boxes = np.r_[np.c_[lo, hi][::7], random_boxes(rng, 200, k)]
     pairs = bvh.overlapping_leaves(boxes)
+    boxes = outward_float_boxes(boxes)
     leaves = np.c_[lo, hi]
     ref = [(q, f) for q in range(len(boxes))
            for f in np.flatnonzero(reference_overlaps(np.repeat(boxes[q:q + 1], len(leaves), 0), leaves))]

@@ -20,13 +20,35 @@ def axis_lengths(k):
     return np.array([1.0] * 3 + [SQRT2] * (6 if k >= 18 else 0) + [SQRT3] * (4 if k == 26 else 0))
 
 
+def float_at_or_below(x):
+    """The largest float32 <= each float64 in x (as float64), as the k-DOPs store their lower bounds."""
+    x = np.asarray(x, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        f = x.astype(np.float32)
+        above = f.astype(np.float64) > x
+    f[above] = np.nextafter(f[above], np.float32(-np.inf))
+    return f.astype(np.float64)
+
+
+def float_at_or_above(x):
+    """The smallest float32 >= each float64 in x (as float64): the k-DOPs' upper bounds."""
+    return -float_at_or_below(-np.asarray(x, dtype=np.float64))
+
+
+def outward_float_boxes(boxes):
+    """k-DOP rows (K/2 lower bounds, then K/2 upper) rounded outwards to float32, as the engine stores them."""
+    k = boxes.shape[1] // 2
+    return np.c_[float_at_or_below(boxes[:, :k]), float_at_or_above(boxes[:, k:])]
+
+
 def leaf_kdops(X0, T, k, margin, X1=None):
-    """(lo, hi), each #F x k/2: k-DOP of each triangle's corners at X0 (and X1), grown by margin."""
+    """(lo, hi), each #F x k/2: k-DOP of each triangle's corners at X0 (and X1), grown by margin in float64,
+    then rounded outwards to the engine's float32 bounds."""
     X1 = X0 if X1 is None else X1
     corners = np.concatenate([X0[T], X1[T]], axis=1)  # F x 6 x 3
     proj = kdop_project(corners, k)  # F x 6 x k/2
     grow = margin * axis_lengths(k)
-    return proj.min(axis=1) - grow, proj.max(axis=1) + grow
+    return float_at_or_below(proj.min(axis=1) - grow), float_at_or_above(proj.max(axis=1) + grow)
 
 
 def overlapping_pairs(lo_a, hi_a, lo_b, hi_b):

@@ -237,8 +237,8 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     check_positions(x1, "x1");
     if (!(margin_m >= 0.0)) throw std::invalid_argument("KDopBvh::refit: margin_m must be >= 0.");
     m_margin = margin_m;
-    // One product per axis, stored: every leaf subtracts the same rounded value (and the numpy
-    // reference in the tests can reproduce it bit for bit).
+    // One product per axis, stored: every leaf subtracts the same rounded value, in double before
+    // its outward rounding to float (and the numpy reference in the tests can reproduce it bit for bit).
     std::array<double, K / 2> grow;
     constexpr auto len = KDop<K>::axis_lengths();
     for (int a = 0; a < K / 2; ++a) grow[a] = margin_m * len[a];
@@ -247,11 +247,17 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
         const Node& n = m_nodes[id];
         Volume& v = m_volumes[id];
         if (n.is_leaf()) {
-            // Min and max are exact, so this equals extending by the six corner positions directly.
-            v = m_vertex_volumes[m_triangles(n.triangle, 0)];
-            v.extend(m_vertex_volumes[m_triangles(n.triangle, 1)]);
-            v.extend(m_vertex_volumes[m_triangles(n.triangle, 2)]);
-            v.inflate(grow);
+            // Min and max are exact, so these are the six corner positions' exact bounds, grown in
+            // double and rounded outwards to the stored float once.
+            const VertexBounds& a = m_vertex_volumes[m_triangles(n.triangle, 0)];
+            const VertexBounds& b = m_vertex_volumes[m_triangles(n.triangle, 1)];
+            const VertexBounds& c = m_vertex_volumes[m_triangles(n.triangle, 2)];
+            std::array<double, K / 2> lo, hi;
+            for (int i = 0; i < K / 2; ++i) {
+                lo[i] = std::min(a.lo[i], std::min(b.lo[i], c.lo[i]));
+                hi[i] = std::max(a.hi[i], std::max(b.hi[i], c.hi[i]));
+            }
+            v.assign_inflated(lo, hi, grow);
         } else {
             Volume merged = m_volumes[n.left];
             merged.extend(m_volumes[n.right]);
@@ -261,10 +267,13 @@ void KDopBvh<K>::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Para
     m_vertex_volumes.resize(static_cast<size_t>(m_num_vertices));
     parallel_for(m_num_vertices, refit_team(par), [&](Index i0, Index i1) {
         for (Index i = i0; i < i1; ++i) {
-            Volume& v = m_vertex_volumes[i];
-            v.clear();
-            v.extend(Vec3(x0.row(i).transpose()));
-            v.extend(Vec3(x1.row(i).transpose()));
+            const auto p = Volume::project(Vec3(x0.row(i).transpose()));
+            const auto q = Volume::project(Vec3(x1.row(i).transpose()));
+            VertexBounds& v = m_vertex_volumes[i];
+            for (int a = 0; a < K / 2; ++a) {
+                v.lo[a] = std::min(p[a], q[a]);
+                v.hi[a] = std::max(p[a], q[a]);
+            }
         }
     });
     // Subtrees on the team (one parallel region instead of one per tree level, which did not scale:

@@ -114,15 +114,19 @@ private:
     /// shallower leaves, and the inner nodes above them in depth order.
     static constexpr Index kRefitDepth = 6;
     std::vector<Index> m_refit_subtrees, m_refit_top;
-    /// Per vertex, its swept positions' projections (a refit's scratch): a vertex is shared by about
-    /// six triangles, so the leaves take these instead of projecting each corner again.
-    std::vector<Volume> m_vertex_volumes;
+    /// Per vertex, its swept positions' exact (double) projection bounds (a refit's scratch): a
+    /// vertex is shared by about six triangles, so the leaves take these instead of projecting each
+    /// corner again, and round once, after growing by the margin.
+    struct VertexBounds {
+        std::array<double, K / 2> lo, hi;
+    };
+    std::vector<VertexBounds> m_vertex_volumes;
     double m_margin = 0.0;
     double m_refit_seconds = 0.0;
 };
 
 /// The hierarchy the engine uses: K = 18 ties K = 26 in time (benchmarks/bench_kdop.py; numbers in
-/// docs/benchmarks.md) and takes 144 instead of 208 bytes per volume.  KDopBvh<26> stays
+/// docs/benchmarks.md) and takes 72 instead of 104 bytes per (float) volume.  KDopBvh<26> stays
 /// instantiated for that benchmark.
 using Bvh = KDopBvh<18>;
 

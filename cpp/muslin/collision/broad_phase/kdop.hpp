@@ -1,14 +1,16 @@
 #pragma once
 #include <array>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "muslin/common/types.hpp"
 
 // The overlap test, the traversals' innermost operation, is chosen here at compile time, in one
 // place, as the linalg block kernels are (linalg/block_kernels.hpp):
-//   AVX2 (the default -march=x86-64-v3 build): the K/2 slabs compared four at a time, branch-free,
-//     the last group of four overlapping the one before it when K/2 is not a multiple of 4 (18-DOP:
-//     slabs 0-3, 4-7, 5-8), so no load runs past the arrays;
+//   AVX2 (the default -march=x86-64-v3 build): the K/2 slabs compared eight at a time, branch-free,
+//     the last group of eight overlapping the one before it when K/2 is not a multiple of 8 (18-DOP:
+//     slabs 0-7, 1-8), so no load runs past the arrays;
 //   anything else (or -DMUSLIN_SCALAR_KDOP): the scalar slab loop with its early exit.
 // Both give the same answer for every input (the comparisons are the same, ordered and NaN-false),
 // so the traversals' pairs, and with them the simulation, do not depend on the build.
@@ -18,6 +20,23 @@
 #endif
 
 namespace muslin {
+
+/// The largest float <= d and the smallest float >= d (NaN stays NaN, infinities stay): the k-DOP
+/// bounds are stored in float, rounded outwards from the double projections, so a stored volume
+/// always contains the exact one.  Branch-free (the refit rounds every slab of every vertex): where
+/// the nearest float lies above d, the next one down, by integer steps of the bits (+0 taken as -0,
+/// whose next one down is the smallest negative subnormal).
+inline float float_at_or_below(double d) {
+    const float nearest = static_cast<float>(d);
+    std::int32_t bits;
+    std::memcpy(&bits, &nearest, sizeof bits);
+    const std::int32_t signed_zero = bits == 0 ? std::numeric_limits<std::int32_t>::min() : bits;
+    const std::int32_t down_bits = signed_zero - ((signed_zero >> 31) | 1);  // magnitude down if > 0, up if < 0
+    float down;
+    std::memcpy(&down, &down_bits, sizeof down);
+    return static_cast<double>(nearest) > d ? down : nearest;
+}
+inline float float_at_or_above(double d) { return -float_at_or_below(-d); }
 
 /// Which overlap test this build uses (benchmarks and reports): "avx2" or "scalar".
 #if MUSLIN_AVX2_KDOP
@@ -33,19 +52,24 @@ inline constexpr const char* kKdopOverlap = "scalar";
 ///   K = 26: + (x+y)+z, (x+y)-z, (x-y)+z, (x-y)-z
 /// An empty KDop (lo = +inf, hi = -inf) overlaps nothing.  Units: metres along each direction
 /// times the direction's length.
+///
+/// The bounds are floats, rounded outwards from the double projections (float_at_or_below /
+/// _above): half the bytes of doubles for the traversals and refits to move (72 instead of 144 per
+/// 18-DOP, measured: docs/benchmarks.md), and a volume still contains its points exactly, so two
+/// volumes overlap wherever the exact ones do (a float step is 0.06 um 1 m from the origin).
 template <int K>
 struct KDop {
     static_assert(K == 18 || K == 26, "KDop supports K = 18 or 26");
     static constexpr int num_axes = K / 2;
 
-    std::array<double, num_axes> lo;
-    std::array<double, num_axes> hi;
+    std::array<float, num_axes> lo;
+    std::array<float, num_axes> hi;
 
     KDop() { clear(); }
 
     void clear() {
-        lo.fill(std::numeric_limits<double>::infinity());
-        hi.fill(-std::numeric_limits<double>::infinity());
+        lo.fill(std::numeric_limits<float>::infinity());
+        hi.fill(-std::numeric_limits<float>::infinity());
     }
 
     /// Projections of p onto the K/2 directions, in the order listed above.
@@ -82,8 +106,9 @@ struct KDop {
     void extend(const Vec3& p) {
         const auto d = project(p);
         for (int i = 0; i < num_axes; ++i) {
-            lo[i] = d[i] < lo[i] ? d[i] : lo[i];
-            hi[i] = d[i] > hi[i] ? d[i] : hi[i];
+            const float below = float_at_or_below(d[i]), above = float_at_or_above(d[i]);
+            lo[i] = below < lo[i] ? below : lo[i];
+            hi[i] = above > hi[i] ? above : hi[i];
         }
     }
 
@@ -94,11 +119,21 @@ struct KDop {
         }
     }
 
-    /// Grows every slab by the precomputed per-axis amounts (margin * axis length).
+    /// Grows every slab by the precomputed per-axis amounts (margin * axis length), in double,
+    /// rounded outwards.
     void inflate(const std::array<double, num_axes>& amount) {
         for (int i = 0; i < num_axes; ++i) {
-            lo[i] -= amount[i];
-            hi[i] += amount[i];
+            lo[i] = float_at_or_below(static_cast<double>(lo[i]) - amount[i]);
+            hi[i] = float_at_or_above(static_cast<double>(hi[i]) + amount[i]);
+        }
+    }
+
+    /// The exact (double) bounds `lo_d`, `hi_d` grown by `amount`, rounded outwards once.
+    void assign_inflated(const std::array<double, num_axes>& lo_d, const std::array<double, num_axes>& hi_d,
+                         const std::array<double, num_axes>& amount) {
+        for (int i = 0; i < num_axes; ++i) {
+            lo[i] = float_at_or_below(lo_d[i] - amount[i]);
+            hi[i] = float_at_or_above(hi_d[i] + amount[i]);
         }
     }
 
@@ -119,18 +154,18 @@ struct KDop {
     }
 
 #if MUSLIN_AVX2_KDOP
-    /// Separated on slabs [first, first + 4): a lane is set where lo > o.hi or o.lo > hi.
-    __m256d separated4(const KDop& o, int first) const {
-        const __m256d a = _mm256_cmp_pd(_mm256_loadu_pd(lo.data() + first), _mm256_loadu_pd(o.hi.data() + first), _CMP_GT_OQ);
-        const __m256d b = _mm256_cmp_pd(_mm256_loadu_pd(o.lo.data() + first), _mm256_loadu_pd(hi.data() + first), _CMP_GT_OQ);
-        return _mm256_or_pd(a, b);
+    /// Separated on slabs [first, first + 8): a lane is set where lo > o.hi or o.lo > hi.
+    __m256 separated8(const KDop& o, int first) const {
+        const __m256 a = _mm256_cmp_ps(_mm256_loadu_ps(lo.data() + first), _mm256_loadu_ps(o.hi.data() + first), _CMP_GT_OQ);
+        const __m256 b = _mm256_cmp_ps(_mm256_loadu_ps(o.lo.data() + first), _mm256_loadu_ps(hi.data() + first), _CMP_GT_OQ);
+        return _mm256_or_ps(a, b);
     }
     bool overlaps_avx2(const KDop& o) const {
-        static_assert(num_axes >= 4, "groups of four slabs");
-        __m256d separated = separated4(o, 0);
-        for (int first = 4; first + 4 <= num_axes; first += 4) separated = _mm256_or_pd(separated, separated4(o, first));
-        if constexpr (num_axes % 4 != 0) separated = _mm256_or_pd(separated, separated4(o, num_axes - 4));
-        return _mm256_movemask_pd(separated) == 0;
+        static_assert(num_axes >= 8, "groups of eight slabs");
+        __m256 separated = separated8(o, 0);
+        for (int first = 8; first + 8 <= num_axes; first += 8) separated = _mm256_or_ps(separated, separated8(o, first));
+        if constexpr (num_axes % 8 != 0) separated = _mm256_or_ps(separated, separated8(o, num_axes - 8));
+        return _mm256_movemask_ps(separated) == 0;
     }
 #endif
 };

@@ -19,7 +19,7 @@ bool SharedClothBvh::refit_swept(ConstRefX3 x0, ConstRefX3 x1, const Parallelism
 }
 
 bool SharedClothBvh::refit(ConstRefX3 x0, ConstRefX3 x1, double margin_m, const Parallelism& par) {
-    // Comparing positions reads 2 x 24 bytes per vertex; a refit reads them and writes a 144-byte
+    // Comparing positions reads 2 x 24 bytes per vertex; a refit reads them and writes a 72-byte
     // volume per node, two nodes per triangle.
     if (margin_m == m_margin && m_x0.rows() == x0.rows() && m_x0 == x0 && m_x1 == x1) return false;
     m_bvh.refit(x0, x1, margin_m, par);
