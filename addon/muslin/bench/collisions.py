@@ -42,8 +42,10 @@ __all__ = ["add_arguments", "run", "measure", "STRATEGIES", "COLL_PHASES"]
 
 STRATEGIES = ("leftmost", "randomized", "work_estimate")
 COLL_PHASES = ("coll_handling", "coll_refit", "coll_traversal", "coll_response", "step")
-# Stats of the pair funnel, in order: traversal candidates -> exact tests -> filtered -> impacts/contacts.
-FUNNEL = {"candidate_pairs": "leaf_tests", "culled_regions": "culled_regions", "exact_tests": "exact_tests", "filtered_pairs": "filtered_pairs",
+# Stats of the pair funnel, in order: traversal candidates (less culled regions and plane-separated pairs) ->
+# exact tests -> filtered -> impacts/contacts.
+FUNNEL = {"candidate_pairs": "leaf_tests", "culled_regions": "culled_regions", "separated_pairs": "separated_pairs",
+          "exact_tests": "exact_tests", "filtered_pairs": "filtered_pairs",
           "impacts": "impacts", "contacts": "contacts", "self_contacts": "self_contacts", "cloth_refits": "cloth_refits"}
 FRAMES_PER_SECOND, SUBSTEPS = 24, 10
 CONTACT_DISTANCE_M = collider_default("contact_distance_m")
