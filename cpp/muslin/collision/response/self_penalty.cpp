@@ -23,7 +23,7 @@ bool SelfContactResponse::is_face_on(const Stencil& s) {
     return is_inside_feature(s.weight[1]) && is_inside_feature(-s.weight[3]);  // edge-edge: s and u
 }
 
-void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out) const {
+void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out, const Parallelism& par) const {
     // One spring per surface sheet near each vertex (closest_feature.hpp): the triangles beside
     // the closest one reach the vertex through their boundary with tilted normals, and an
     // edge-edge pair whose closest point nears an edge end hands over to that end's own
@@ -31,34 +31,47 @@ void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Sten
     // A closest point on an edge or corner of the sheet is reached through each of its
     // triangles: the vertex's pairs with the same normal count once (weigh_by_distinct_normals,
     // closest first), else a vertex over a mesh vertex had six springs and one a step later.
+    // Each pair's share, then each vertex's, is its own: both loops run on the team.
     auto end_fade = [](double s) { return std::min(1.0, std::min(s, 1.0 - s) / 0.2); };
+    // The closest-feature tests on the team, over the vertex-triangle pairs alone (they are all
+    // the work, and come first in the list: an even split of the whole list left one thread idle).
     std::vector<size_t> vertex_triangle;
     for (size_t k = 0; k < out.size(); ++k) {
         Stencil& s = out[k];
-        if (s.triangle >= 0) {
-            const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
-            s.spring_share = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(),
-                                                s.distance) ? 1.0 : 0.0;
-            if (s.spring_share > 0.0) vertex_triangle.push_back(k);
-        } else {
-            s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
-        }
+        if (s.triangle >= 0) vertex_triangle.push_back(k);
+        else s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
     }
+    std::vector<char> closest(vertex_triangle.size(), 0);
+    parallel_for(static_cast<Index>(vertex_triangle.size()), par, [&](Index first, Index last) {
+        for (Index j = first; j < last; ++j) {
+            Stencil& s = out[vertex_triangle[j]];
+            const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
+            closest[j] = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(), s.distance);
+            s.spring_share = closest[j] ? 1.0 : 0.0;
+        }
+    });
+    size_t kept = 0;  // the closest ones, in list order
+    for (size_t j = 0; j < vertex_triangle.size(); ++j)
+        if (closest[j]) vertex_triangle[kept++] = vertex_triangle[j];
+    vertex_triangle.resize(kept);
     std::sort(vertex_triangle.begin(), vertex_triangle.end(), [&](size_t a, size_t b) {
         return std::tie(out[a].vertex[0], out[a].distance, out[a].triangle) <
                std::tie(out[b].vertex[0], out[b].distance, out[b].triangle);
     });
-    std::vector<Vec3> normals;
-    std::vector<double> weights;
-    for (size_t begin = 0; begin < vertex_triangle.size();) {
-        size_t end = begin;
-        normals.clear();
-        while (end < vertex_triangle.size() && out[vertex_triangle[end]].vertex[0] == out[vertex_triangle[begin]].vertex[0])
-            normals.push_back(out[vertex_triangle[end++]].normal);
-        weigh_by_distinct_normals(normals, weights);
-        for (size_t q = begin; q < end; ++q) out[vertex_triangle[q]].spring_share = weights[q - begin];
-        begin = end;
-    }
+    std::vector<size_t> group_begin;  // each vertex's run of vertex_triangle
+    for (size_t q = 0; q < vertex_triangle.size(); ++q)
+        if (q == 0 || out[vertex_triangle[q]].vertex[0] != out[vertex_triangle[q - 1]].vertex[0]) group_begin.push_back(q);
+    group_begin.push_back(vertex_triangle.size());
+    parallel_for(static_cast<Index>(group_begin.size()) - 1, par, [&](Index first, Index last) {
+        std::vector<Vec3> normals;
+        std::vector<double> weights;
+        for (Index g = first; g < last; ++g) {
+            normals.clear();
+            for (size_t q = group_begin[g]; q < group_begin[g + 1]; ++q) normals.push_back(out[vertex_triangle[q]].normal);
+            weigh_by_distinct_normals(normals, weights);
+            for (size_t q = group_begin[g]; q < group_begin[g + 1]; ++q) out[vertex_triangle[q]].spring_share = weights[q - group_begin[g]];
+        }
+    });
 }
 
 void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity, double h,
@@ -114,13 +127,18 @@ void SelfContactResponse::add_penalty_terms(const MatX3& v0, const Vec3& gravity
         const double stop_force = std::max(0.0, -m_eff * trial_vn / h);
         active.push_back({&s, m_eff, lever, vn, trial_vn, stop_force, relative, fall});
     }
-    std::vector<Index> vertices;
+    // Their free vertices in increasing order (`vertices`) and each one's place in it (`slot`; a
+    // dense table: sorting and searching the list instead cost half of this function).
+    std::vector<Index> slot(m_inverse_mass.size(), -1), vertices;
     for (const Active& a : active)
         for (Index i : a.stencil->vertex)
-            if (m_inverse_mass[i] > 0.0) vertices.push_back(i);
-    std::sort(vertices.begin(), vertices.end());
-    vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
-    auto slot_of = [&](Index i) { return std::lower_bound(vertices.begin(), vertices.end(), i) - vertices.begin(); };
+            if (m_inverse_mass[i] > 0.0) slot[i] = 0;
+    for (size_t i = 0; i < slot.size(); ++i)
+        if (slot[i] == 0) {
+            slot[i] = static_cast<Index>(vertices.size());
+            vertices.push_back(static_cast<Index>(i));
+        }
+    auto slot_of = [&](Index i) { return slot[i]; };
     std::vector<double> stop_sum(vertices.size(), 0.0), stop_need(vertices.size(), 0.0);
     for (const Active& a : active)
         for (int q = 0; q < 4; ++q) {

@@ -220,7 +220,7 @@ void SelfContactResponse::detect(const MatX3& x0, const MatX3& x1, bool continuo
         out.erase(std::remove_if(out.begin(), out.end(), left_out), out.end());
     }
     if (!continuous) {
-        if (springs_on()) assign_spring_shares(x0, out);
+        if (springs_on()) assign_spring_shares(x0, out, par);
         // Each pair within its own cloths' distance (detection ran at the largest).
         for (Stencil& s : out) s.contact_distance = m_uniform_distance ? m_settings.contact_distance_m : pair_distance(s.vertex[0], s.vertex[3]);
         if (!m_uniform_distance)

@@ -113,7 +113,7 @@ private:
     /// interiors of both edges), not on a boundary where the normal tilts.
     static bool is_face_on(const Stencil& s);
     /// Sets each proximity pair's spring_share (one spring per surface sheet near a vertex).
-    void assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out) const;
+    void assign_spring_shares(const MatX3& x0, std::vector<Stencil>& out, const Parallelism& par) const;
     /// Each cloth's contact distance: its own (ClothDesc::self_contact_distance_m) or the settings'.
     std::vector<double> m_cloth_distance;
     bool m_uniform_distance = true;  ///< every cloth at the settings' distance
