@@ -23,7 +23,7 @@ namespace muslin {
 
 /// The largest float <= d and the smallest float >= d (NaN stays NaN, infinities stay): the k-DOP
 /// bounds are stored in float, rounded outwards from the double projections, so a stored volume
-/// always contains the exact one.  Branch-free (the refit rounds every slab of every vertex): where
+/// always contains the exact one.  Branch-free (the refit rounds every slab of every leaf): where
 /// the nearest float lies above d, the next one down, by integer steps of the bits (+0 taken as -0,
 /// whose next one down is the smallest negative subnormal).
 inline float float_at_or_below(double d) {
@@ -31,7 +31,7 @@ inline float float_at_or_below(double d) {
     std::int32_t bits;
     std::memcpy(&bits, &nearest, sizeof bits);
     const std::int32_t signed_zero = bits == 0 ? std::numeric_limits<std::int32_t>::min() : bits;
-    const std::int32_t down_bits = signed_zero - ((signed_zero >> 31) | 1);  // magnitude down if > 0, up if < 0
+    const std::int32_t down_bits = signed_zero - (signed_zero < 0 ? -1 : 1);  // magnitude down if > 0, up if < 0
     float down;
     std::memcpy(&down, &down_bits, sizeof down);
     return static_cast<double>(nearest) > d ? down : nearest;
