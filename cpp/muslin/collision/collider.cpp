@@ -160,7 +160,10 @@ bool Collider::is_convex_vertex_towards(Index v, const Vec3& p) const {
     for (const Index* f = begin; f != end; ++f)
         for (Index e : m_primitives.triangle_edges(*f)) {
             const auto& ends = m_primitives.edges()[e];
-            if ((ends[0] == v || ends[1] == v) && (is_sharp_edge(e) || is_convex_edge_towards(e, p))) return true;
+            // Each edge of v once: from its first triangle (an interior edge has two around v).
+            if (ends[0] != v && ends[1] != v) continue;
+            if (*m_primitives.triangles_of_edge(e).first != *f) continue;
+            if (is_sharp_edge(e) || is_convex_edge_towards(e, p)) return true;
         }
     return false;
 }

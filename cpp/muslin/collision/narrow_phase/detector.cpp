@@ -92,15 +92,11 @@ public:
             // The pair's reach (pair_reach) is at least `least`; it is worked out only for a pair
             // farther apart than that.
             const double least = s.vertex_reach ? std::min(s.thickness_m, s.reach_base_m) : s.thickness_m;
-            double reach = -1.0;
-            auto pair_reach_once = [&] {
-                if (reach < 0.0) reach = pair_reach<2, 2>(s, {A[0], A[1]}, {B[0], B[1]});
-                return reach;
-            };
+            auto reach = [&] { return pair_reach<2, 2>(s, {A[0], A[1]}, {B[0], B[1]}); };
             const std::array<Vec3, 2> pa{row(ma.x0, A[0]), row(ma.x0, A[1])}, pb{row(mb.x0, B[0]), row(mb.x0, B[1])};
-            if (boxes_apart<2, 2>(pa, pb, least) && boxes_apart<2, 2>(pa, pb, pair_reach_once())) return false;
+            if (boxes_apart<2, 2>(pa, pb, least) && boxes_apart<2, 2>(pa, pb, reach())) return false;
             const EdgeEdgeProximity r = edge_edge_proximity(pa[0], pa[1], pb[0], pb[1]);
-            if (!(r.distance <= least) && !(r.distance <= pair_reach_once())) return false;
+            if (!(r.distance <= least) && !(r.distance <= reach())) return false;
             out = {ea, eb, r.distance, 0.0, r.weights, r.normal};
             return true;
         }

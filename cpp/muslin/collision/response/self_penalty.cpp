@@ -41,18 +41,17 @@ void SelfContactResponse::assign_spring_shares(const MatX3& x0, std::vector<Sten
         if (s.triangle >= 0) vertex_triangle.push_back(k);
         else s.spring_share = end_fade(s.weight[1]) * end_fade(-s.weight[3]);
     }
-    std::vector<char> closest(vertex_triangle.size(), 0);
     parallel_for(static_cast<Index>(vertex_triangle.size()), par, [&](Index first, Index last) {
         for (Index j = first; j < last; ++j) {
             Stencil& s = out[vertex_triangle[j]];
             const Vec3 w(-s.weight[1], -s.weight[2], -s.weight[3]);
-            closest[j] = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(), s.distance);
-            s.spring_share = closest[j] ? 1.0 : 0.0;
+            s.spring_share = is_closest_feature(m_primitives, x0, s.triangle, w, x0.row(s.vertex[0]).transpose(), s.distance)
+                                 ? 1.0 : 0.0;
         }
     });
     size_t kept = 0;  // the closest ones, in list order
     for (size_t j = 0; j < vertex_triangle.size(); ++j)
-        if (closest[j]) vertex_triangle[kept++] = vertex_triangle[j];
+        if (out[vertex_triangle[j]].spring_share > 0.0) vertex_triangle[kept++] = vertex_triangle[j];
     vertex_triangle.resize(kept);
     std::sort(vertex_triangle.begin(), vertex_triangle.end(), [&](size_t a, size_t b) {
         return std::tie(out[a].vertex[0], out[a].distance, out[a].triangle) <
